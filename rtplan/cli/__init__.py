@@ -1,0 +1,1 @@
+"""The ``rtplan`` command line: one thin module per subcommand."""

@@ -1,0 +1,114 @@
+"""``rtplan model show`` and ``rtplan model explicit``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..errors import ModelError
+from .common import add_model_option, load
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("model", help="inspect a model, or freeze it to the explicit form",
+                       description="Inspect or convert a PwD model file.")
+    msub = p.add_subparsers(dest="model_command", metavar="SUBCOMMAND",
+                            parser_class=type(p))
+    msub.required = True
+    show = msub.add_parser("show", help="a summary, or the compiled tables with --json",
+                           description=(
+                               "A summary of the model (space, choice, rewards, episode, "
+                               "compiled sizes, Section-2 checks); with --json the full "
+                               "tables: states, actions, transitions {action: rows in states "
+                               "order}, choice, rewards, episode."))
+    add_model_option(show)
+    show.add_argument("--json", action="store_true", help="print the tables as JSON")
+    show.set_defaults(run=run_show)
+    exp = msub.add_parser("explicit", help="write the model as an explicit-form model file",
+                          description=(
+                              "Write the model with explicit transition tables (a parametric "
+                              "model frozen for editing by hand); the file loads back to "
+                              "identical tables."))
+    add_model_option(exp)
+    exp.add_argument("-o", "--output", required=True, metavar="FILE", help="file to write")
+    exp.set_defaults(run=run_explicit)
+
+
+def model_tables(model) -> dict:
+    names = model.state_names
+    everyone = (*model.actions, model.forced_action)
+    return {
+        "name": model.name, "source": model.source, "description": model.description,
+        "states": names, "state_index_form": [[s.rel, s.emo, s.conf] for s in model.states],
+        "initial": names[model.initial], "actions": list(model.actions),
+        "forced_action": model.forced_action,
+        "transitions": {a: model.transitions[i] for i, a in enumerate(model.actions)},
+        "choice": {n: {"stop": row[0], "continue": row[1], "change": row[2]}
+                   for n, row in zip(names, model.choice)},
+        "rewards": {
+            "emotion": dict(zip(("Neg", "Neu", "Pos"), model.emotion_reward)),
+            "confusion": dict(zip(("No", "Yes"), model.confusion_reward)),
+            "stop_reward": model.stop_reward, "default": model.default_reward,
+            "relevance": {rs: {a: dict(zip(("NR", "IR", "RR"), row))
+                               for a, row in zip(everyone, table)}
+                          for rs, table in model.relevance_reward.items()},
+            "table": {rs: {a: row for a, row in zip(everyone, model.reward_table(rs))}
+                      for rs in model.relevance_reward},
+        },
+        "episode": vars(model.episode).copy(),
+        "family": model.family, "knobs": dict(model.knobs),
+    }
+
+
+def run_show(args: argparse.Namespace) -> int:
+    from ..report import dumps, table
+    model = load(args)
+    if args.json:
+        print(dumps(model_tables(model)))
+        return 0
+    from ..compile import compile_model
+    ep = model.episode
+    lines = [f"model {model.name} ({model.source})", model.description,
+             f"transitions: " + (f"parametric family {model.family}, {len(model.knobs)} knobs"
+                                 if model.family else "explicit tables"),
+             f"initial state {model.states[model.initial].name}; actions "
+             f"{', '.join(model.actions)}; forced {model.forced_action} after "
+             f"{ep.choice_after} bad moments in a row",
+             f"episode: {ep.max_rounds} rounds, {ep.max_triggers} triggers, gamma {ep.gamma}",
+             f"reward sets: {', '.join(model.relevance_reward)} (default {model.default_reward}); "
+             f"stop reward {model.stop_reward}", ""]
+    names = model.state_names
+    lines.append(table(["state", "P(stop)", "P(continue)", "P(change)"],
+                       [[n, *row] for n, row in zip(names, model.choice)], "lrrr"))
+    sizes = []
+    for form in ("episodic", "stationary"):
+        aug = compile_model(model, form=form)
+        sizes.append([form, aug.n_states, aug.mdp.n_rows, int(aug.mdp.labels["reachable"].sum()),
+                      int(aug.layers.sum()) if aug.layers is not None else ""])
+    lines += ["", table(["form", "states", "rows", "reachable", "(round, state) pairs"], sizes,
+                        "lrrrr")]
+    if set(("easy", "moderate", "difficult", "repeat", "explain", "comfort")) <= set(model.actions):
+        from ..checks import section2
+        lines += ["", "Section-2 statements of the paper, checked in every state:"]
+        for name, fails in section2(model).items():
+            lines.append(f"  {name}: " + ("holds" if not fails else
+                                          f"FAILS in {len(fails)} places, e.g. {fails[0]}"))
+    print("\n".join(lines))
+    return 0
+
+
+def run_explicit(args: argparse.Namespace) -> int:
+    from ..model import to_explicit_toml
+    from ..report import write_atomic
+    model = load(args)
+    out = Path(args.output)
+    if not out.parent.is_dir():
+        raise ModelError("--output", str(out), "its folder does not exist")
+    if out.is_dir():
+        raise ModelError("--output", str(out), "is a folder, not a file")
+    try:
+        write_atomic(out, to_explicit_toml(model))
+    except OSError as exc:
+        raise ModelError("--output", str(out), f"cannot write ({exc.strerror or exc})") from None
+    print(f"wrote {out} (explicit form of {model.name})")
+    return 0

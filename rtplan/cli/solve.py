@@ -1,0 +1,130 @@
+"""``rtplan solve --exact``: the optimal strategy, its value and P(stop), exactly."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..errors import ModelError
+from .common import add_model_option, add_reward_option, load
+
+ALL_METHODS = ("backward-induction", "value-iteration", "policy-iteration", "lp")
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "solve", help="solve a model exactly: optimal strategy, value, P(stop)",
+        description=(
+            "Compile the model into its augmented MDP and solve it exactly. Prints the expected "
+            "discounted return from the start (and undiscounted, of the same strategy), "
+            "P(stop) under the optimal strategy with P_min/P_max over all strategies, the "
+            "expected rounds, and the optimal action for every PwD state and bad-moment run k "
+            "(first round, first trigger), with the rounds at which it changes."),
+        epilog=("Methods: episodic form: backward-induction (default), lp (an LP on the unrolled "
+                "MDP as a cross-check; slow). Stationary form: policy-iteration (default), "
+                "value-iteration (stops when ||V - V*|| <= --tol is certified), lp."))
+    p.add_argument("--exact", action="store_true",
+                   help="exact solvers (the only kind so far; accepted for clarity)")
+    add_model_option(p)
+    add_reward_option(p)
+    p.add_argument("--form", choices=("episodic", "stationary"), default="episodic",
+                   help="episodic: rounds and triggers limited, the paper's objective (default); "
+                        "stationary: states (s, k), infinite discounted horizon")
+    p.add_argument("--method", choices=ALL_METHODS, default=None,
+                   help="solver (default: backward-induction, or policy-iteration for stationary)")
+    p.add_argument("--tol", type=float, default=1e-10,
+                   help="value iteration: certified bound on ||V - V*||_inf (default 1e-10)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..exact import METHODS, solve_exact
+    from ..report import dumps
+    model = load(args)
+    method = args.method or METHODS[args.form][0]
+    if method not in METHODS[args.form]:
+        raise ModelError("--method", method, f"does not apply to the {args.form} form (use "
+                         f"{', '.join(METHODS[args.form])})")
+    if args.form == "stationary" and model.episode.gamma >= 1.0:
+        raise ModelError(model.source, "episode.gamma", "the stationary form needs gamma < 1")
+    if method == "lp" and model.episode.gamma >= 1.0:
+        raise ModelError(model.source, "episode.gamma", "the LP needs gamma < 1")
+    if not args.tol > 0:
+        raise ModelError("--tol", str(args.tol), "must be positive")
+    result = solve_exact(model, args.reward, args.form, method, args.tol)
+    report = build_report(result)
+    print(dumps(report) if args.json else render(report))
+    return 0
+
+
+def build_report(result) -> dict:
+    aug, sol, ev, b = result.aug, result.solution, result.evaluation, result.bounds
+    report = {
+        "model": result.model.name, "source": result.model.source, "reward": aug.reward_set,
+        "form": aug.form, "value": ev.value, "value_undiscounted": ev.value_undiscounted,
+        "p_stop": ev.p_stop, "p_stop_min": b.p_min, "p_stop_max": b.p_max,
+        "expected_rounds": ev.expected_rounds, "expected_rr": ev.expected_rr,
+        "bad_share": ev.bad_share, **sol.summary(), "p_stop_bounds_method": b.method,
+        "states": {"augmented": aug.n_states,
+                   "reachable": int(aug.mdp.labels["reachable"].sum())},
+        "policy": result.strategy(), "reachable": result.reachable(),
+    }
+    if aug.form == "episodic":
+        report["horizon"] = aug.horizon
+        report["changes"] = result.changes()
+    if result.cross_check is not None:
+        lp = result.cross_check
+        report.update(method="lp", value=lp["value"], residual=lp["residual"],
+                      bound=lp["bound"], duality_gap=lp["duality_gap"],
+                      iterations=lp["iterations"], policy_method="backward-induction",
+                      lp_vs_backward_induction=lp["max_abs_diff_vs_backward_induction"],
+                      states={**report["states"], "unrolled": lp["unrolled_states"]})
+    return report
+
+
+def render(r: dict) -> str:
+    from ..report import table
+    lines = [f"rtplan solve --exact: model {r['model']} ({r['source']}), reward {r['reward']}, "
+             f"{r['form']} form" + (f", {r['horizon']} rounds" if "horizon" in r else ""),
+             f"method {r['method']}, gamma {r['gamma']}, tolerance {r['tolerance']:g}, "
+             f"residual {r['residual']:.3g}, bound {r['bound']:.3g}, "
+             f"converged {'yes' if r['converged'] else 'NO'}"
+             + (f", duality gap {r['duality_gap']:.3g}, max |LP - backward induction| "
+                f"{r['lp_vs_backward_induction']:.3g}" if "duality_gap" in r else ""), ""]
+    lines.append(table(["quantity", "value"], [
+        ["value at the start (discounted)", r["value"]],
+        ["expected return, undiscounted", r["value_undiscounted"]],
+        ["P(stop), optimal strategy", r["p_stop"]],
+        ["P(stop), min over strategies", r["p_stop_min"]],
+        ["P(stop), max over strategies", r["p_stop_max"]],
+        ["expected rounds", r["expected_rounds"]],
+        ["expected relevant responses", r["expected_rr"]],
+        ["share of bad moments", r["bad_share"]]], "lr"))
+    ks = sorted(next(iter(r["policy"].values())))
+    rows = []
+    for state, by_k in r["policy"].items():
+        from ..space import PwdState
+        st = PwdState.parse(state)
+        cells = [state, st.index_form, "yes" if st.bad else ""]
+        cells += [by_k[k] + ("" if int(k) in r["reachable"][state] else " (unreached)")
+                  for k in ks]
+        if "changes" in r:
+            notes = []
+            for k in ks:
+                ch = r["changes"][state][k]
+                if int(k) in r["reachable"][state]:
+                    notes += [f"k={k}: {c['action']} from round {c['round']}" for c in ch["rounds"]]
+                    if ch["triggers"]:
+                        notes.append(f"k={k}: differs at trigger m={_ranges(ch['triggers'])}")
+            cells.append("; ".join(notes))
+        rows.append(cells)
+    lines += ["", "Optimal action per PwD state and bad-moment run k (first round, first trigger):"]
+    lines.append(table(["state", "[rel, emo, conf]", "bad"] + [f"k={k}" for k in ks]
+                       + (["changes (reachable k)"] if "changes" in r else []), rows))
+    return "\n".join(lines)
+
+
+def _ranges(values: list[int]) -> str:
+    if values == list(range(values[0], values[-1] + 1)) and len(values) > 2:
+        return f"{values[0]}..{values[-1]}"
+    return ",".join(map(str, values))

@@ -1,0 +1,183 @@
+"""Exact evaluation of a given strategy on a compiled model; P_min / P_max of stopping.
+
+A strategy is given as the chosen kernel row of every augmented state: shape (n_states,) for a
+stationary strategy, (horizon, n_states) for a time-dependent one (a backward-induction
+policy). :func:`strategy_rows` turns a strategy over PwD states, or over (PwD state, k), into
+rows; the forced choice is taken wherever it is due.
+
+Episodic form (distribution ``d_t`` of the augmented state after t rounds, ``d_0`` = start):
+
+* ``value``            = sum_t gamma^t  d_t . r_pi_t   (expected discounted return)
+* ``value_undiscounted`` = sum_t d_t . r_pi_t
+* ``p_stop``           = d_T(stopped)                  (the PwD stops within the session)
+* ``expected_rounds``  = sum_t d_t(not stopped, not ended)
+* ``expected_rr``      = expected number of rounds in which a learnable action got a relevant
+                         response (next PwD state RR)
+* ``bad_share``        = E[rounds after which the PwD is in a bad moment] / E[rounds]
+
+Stationary form: the same quantities over the infinite horizon, from linear solves (the
+undiscounted ones are infinite unless the PwD stops almost surely).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .compile import ABSORB, AugmentedMDP
+from .solve import backward_induction, evaluate_rows
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    value: float
+    value_undiscounted: float
+    p_stop: float
+    expected_rounds: float
+    expected_rr: float
+    bad_share: float
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def strategy_rows(aug: AugmentedMDP, actions) -> np.ndarray:
+    """Kernel rows of a stationary strategy given per PwD state (shape (S,)) or per (PwD
+    state, k) (shape (S, K)), as action ids or action names."""
+    model = aug.model
+    actions = np.asarray(actions)
+    if actions.dtype.kind in "US":
+        ids = {a: i for i, a in enumerate(model.actions)}
+        unknown = [a for a in actions.ravel() if a not in ids]
+        if unknown:
+            raise ValueError(f"unknown action {unknown[0]!r} (actions: {', '.join(model.actions)})")
+        actions = np.vectorize(ids.__getitem__)(actions)
+    S, K = model.n_states, aug.choice_after
+    if actions.shape == (S,):
+        actions = np.repeat(actions[:, None], K, axis=1)
+    if actions.shape != (S, K):
+        raise ValueError(f"a strategy gives one action per PwD state (shape ({S},)) or per "
+                         f"(state, k) (shape ({S}, {K})), not shape {actions.shape}")
+    if actions.min() < 0 or actions.max() >= model.n_actions:
+        raise ValueError("action ids must be learnable actions 0..n_actions-1")
+    per_state = np.full(aug.n_states, -1)
+    deciding = (aug.pwd >= 0) & (aug.k < K)
+    per_state[deciding] = actions[aug.pwd[deciding], aug.k[deciding]]
+    return aug.mdp.policy_rows(per_state)
+
+
+def _row_measures(aug: AugmentedMDP) -> dict[str, np.ndarray]:
+    """Per kernel row: expected reward, P(next is RR after a learnable action), P(next bad)."""
+    mdp = aug.mdp
+    learnable = (mdp.row_action >= 0) & (mdp.row_action < aug.model.n_actions)
+    rr = mdp.expect(mdp.labels["relevant"].astype(float)) * learnable
+    bad = mdp.expect(mdp.labels["bad"].astype(float)) * (mdp.row_action != ABSORB)
+    return {"reward": mdp.reward, "rr": rr, "bad": bad}
+
+
+def evaluate(aug: AugmentedMDP, rows: np.ndarray) -> Evaluation:
+    """Exact evaluation of the strategy ``rows`` from the start state."""
+    rows = np.asarray(rows)
+    return _evaluate_episodic(aug, rows) if aug.form == "episodic" \
+        else _evaluate_stationary(aug, rows)
+
+
+def _evaluate_episodic(aug: AugmentedMDP, rows: np.ndarray) -> Evaluation:
+    mdp, T, gamma = aug.mdp, aug.horizon, aug.mdp.gamma
+    measures = _row_measures(aug)
+    live = ~(mdp.labels["stopped"] | mdp.labels["ended"])
+    d = np.zeros(mdp.n_states)
+    d[mdp.initial] = 1.0
+    totals = dict.fromkeys(("disc", "undisc", "rounds", "rr", "bad"), 0.0)
+    step = None
+    for t in range(T):
+        chosen = rows[t] if rows.ndim == 2 else rows
+        if step is None or rows.ndim == 2:
+            step = mdp.select_rows(chosen)
+            entry_state = np.repeat(np.arange(mdp.n_states), np.diff(step.indptr))
+        r = measures["reward"][chosen]
+        totals["disc"] += gamma ** t * float(d @ r)
+        totals["undisc"] += float(d @ r)
+        totals["rounds"] += float(d[live].sum())
+        totals["rr"] += float(d @ measures["rr"][chosen])
+        totals["bad"] += float(d @ measures["bad"][chosen])
+        d = np.bincount(step.indices, weights=d[entry_state] * step.data, minlength=mdp.n_states)
+    rounds = totals["rounds"]
+    return Evaluation(value=totals["disc"], value_undiscounted=totals["undisc"],
+                      p_stop=float(d[aug.stopped]), expected_rounds=rounds,
+                      expected_rr=totals["rr"], bad_share=totals["bad"] / rounds if rounds else 0.0)
+
+
+def _evaluate_stationary(aug: AugmentedMDP, rows: np.ndarray) -> Evaluation:
+    from scipy.sparse import identity
+    from scipy.sparse.linalg import spsolve
+    mdp = aug.mdp
+    measures = _row_measures(aug)
+    value = float(evaluate_rows(mdp, rows)[mdp.initial])
+    # the chain under the strategy, restricted to the states it reaches from the start
+    chain = mdp.csr(rows)
+    seen = np.zeros(mdp.n_states, dtype=bool)
+    seen[mdp.initial] = True
+    while True:
+        grown = seen | (chain.T @ seen.astype(float) > 0)
+        if np.array_equal(grown, seen):
+            break
+        seen = grown
+    transient = np.flatnonzero(seen & ~mdp.labels["stopped"])
+    a = (identity(transient.size, format="csc")
+         - chain[transient][:, transient].tocsc())
+    to_stop = chain[transient][:, [aug.stopped]].toarray().ravel()
+    # absorption probability: solve on the states that can reach `stopped` at all
+    from .graph import prob0a
+    sub = _chain_mdp_view(mdp, rows)
+    never = prob0a(sub, mdp.labels["stopped"])[transient]
+    p = np.zeros(transient.size)
+    ok = ~never
+    if ok.any():
+        p[ok] = spsolve(a[ok][:, ok].tocsc(), to_stop[ok])
+    start = int(np.searchsorted(transient, mdp.initial))
+    p_stop = float(np.atleast_1d(p)[start]) if mdp.initial in transient else 1.0
+    if p_stop < 1.0 - 1e-9:
+        inf = float("inf")
+        return Evaluation(value, float("nan"), p_stop, inf, inf, float("nan"))
+    totals = {}
+    for name in ("reward", "rr", "bad"):
+        totals[name] = float(np.atleast_1d(spsolve(a, measures[name][rows][transient]))[start])
+    rounds = float(np.atleast_1d(spsolve(a, np.ones(transient.size)))[start])
+    return Evaluation(value, totals["reward"], p_stop, rounds, totals["rr"],
+                      totals["bad"] / rounds if rounds else 0.0)
+
+
+def _chain_mdp_view(mdp, rows):
+    """The Markov chain of a strategy as a one-row-per-state MDP (for the graph functions)."""
+    from .mdp import MDP
+    sub = mdp.select_rows(rows)
+    return MDP(row_start=np.arange(mdp.n_states + 1), row_action=np.zeros(mdp.n_states, int),
+               indptr=sub.indptr, indices=sub.indices, data=sub.data,
+               entry_reward=sub.entry_reward, gamma=mdp.gamma, initial=mdp.initial)
+
+
+@dataclass(frozen=True)
+class StopBounds:
+    p_min: float
+    p_max: float
+    method: str
+
+
+def stop_bounds(aug: AugmentedMDP) -> StopBounds:
+    """P_min and P_max over all strategies of the PwD stopping (within the session in the
+    episodic form; ever, in the stationary form)."""
+    mdp = aug.mdp
+    target = mdp.labels["stopped"]
+    if aug.form == "episodic":
+        # one round's probability of entering `stopped`, summed without discount = P(F<=T stop)
+        step = mdp.expect(target.astype(float)) * ~target[mdp.row_state]
+        hi = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0)
+        lo = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0, minimise=True)
+        return StopBounds(float(lo.values[0, mdp.initial]), float(hi.values[0, mdp.initial]),
+                          "backward-induction (bounded reachability)")
+    from .reach import reach_probability
+    lo, method = reach_probability(mdp, target, maximise=False)
+    hi, _ = reach_probability(mdp, target, maximise=True)
+    return StopBounds(float(lo[mdp.initial]), float(hi[mdp.initial]), method)

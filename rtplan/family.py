@@ -1,0 +1,102 @@
+"""Parametric families: named knobs -> transition tables ``P[a, s, s']``.
+
+``yuan2021`` reconstructs the PwD of Yuan et al. (2021), Section 2, whose tables were never
+published. Given the current PwD state s = (rel, emo, conf) and the robot's action a, the next
+state's three parts are drawn independently:
+
+* relevance, ordered NR < IR < RR, by an ordered logit with latent drive
+  ``z_rel = rel_<a> + rel_carry*(rel-1) - rel_negative*[emo=Neg] - rel_confused*[conf=Yes]
+  + rel_comfort_bad*[a=comfort and bad(s)] + rel_clarify*[a in {repeat, explain} and conf=Yes]``,
+  ``P(rel' >= IR) = sigmoid(z_rel - rel_cut_ir)``, ``P(rel' = RR) = sigmoid(z_rel - rel_cut_rr)``;
+* emotion, ordered Neg < Neu < Pos, likewise with
+  ``z_emo = emo_<a> + emo_carry*emo - emo_confused*[conf=Yes]
+  + emo_comfort_bad*[a=comfort and bad(s)] + emo_clarify*[a in {repeat, explain} and conf=Yes]``
+  and cuts ``emo_cut_neu < emo_cut_pos``;
+* confusion by a logit: ``logit P(conf'=Yes) = conf_<a> + conf_carry*conf
+  - conf_clarify*[a in {repeat, explain} and conf=Yes]``.
+
+A larger drive shifts the whole distribution up (first-order stochastic dominance), so each of
+Section 2's qualitative statements is a sign or order condition on the knobs; the tests check
+them on the compiled tables, state by state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .space import PwdState
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-x))
+
+
+class Yuan2021:
+    ACTIONS = ("easy", "moderate", "difficult", "repeat", "explain", "comfort")
+    KNOBS = {
+        **{f"rel_{a}": f"drive of action {a} towards a relevant response" for a in ACTIONS},
+        "rel_cut_ir": "ordered-logit cut between NR and IR",
+        "rel_cut_rr": "ordered-logit cut between IR and RR",
+        "rel_carry": "how much the current relevance carries over",
+        "rel_negative": "drop of the relevance drive in negative emotion",
+        "rel_confused": "drop of the relevance drive when confused",
+        "rel_comfort_bad": "gain of the relevance drive when comforting in a bad moment",
+        "rel_clarify": "gain of the relevance drive when repeating/explaining to a confused PwD",
+        **{f"emo_{a}": f"drive of action {a} towards positive emotion" for a in ACTIONS},
+        "emo_cut_neu": "ordered-logit cut between Neg and Neu",
+        "emo_cut_pos": "ordered-logit cut between Neu and Pos",
+        "emo_carry": "how much the current emotion carries over",
+        "emo_confused": "drop of the emotion drive when confused",
+        "emo_comfort_bad": "gain of the emotion drive when comforting in a bad moment",
+        "emo_clarify": "gain of the emotion drive when repeating/explaining to a confused PwD",
+        **{f"conf_{a}": f"confusion logit after action {a}" for a in ACTIONS},
+        "conf_carry": "confusion logit carried over when already confused",
+        "conf_clarify": "drop of the confusion logit when repeating/explaining to a confused PwD",
+    }
+
+    @classmethod
+    def tables(cls, knobs: dict[str, float], states: tuple[PwdState, ...],
+               actions: tuple[str, ...]) -> np.ndarray:
+        """``P[a, s, s']`` in the given state and action order. Raises ``ValueError`` for
+        knobs outside the family (unordered cuts)."""
+        k = knobs
+        for low, high in (("rel_cut_ir", "rel_cut_rr"), ("emo_cut_neu", "emo_cut_pos")):
+            if not k[low] < k[high]:
+                raise ValueError(f"{low} ({k[low]}) must be below {high} ({k[high]})")
+        rel = np.array([s.rel for s in states], dtype=float)
+        emo = np.array([s.emo for s in states], dtype=float)
+        conf = np.array([s.conf for s in states], dtype=float)
+        bad = ((emo == -1) | (conf == 1)).astype(float)
+        comfort = np.array([a == "comfort" for a in actions], dtype=float)[:, None]
+        clarify = np.array([a in ("repeat", "explain") for a in actions], dtype=float)[:, None]
+
+        def drive(prefix: str) -> np.ndarray:
+            return np.array([k[f"{prefix}_{a}"] for a in actions])[:, None]
+
+        z_rel = (drive("rel") + k["rel_carry"] * (rel - 1) - k["rel_negative"] * (emo == -1)
+                 - k["rel_confused"] * conf + k["rel_comfort_bad"] * comfort * bad
+                 + k["rel_clarify"] * clarify * conf)
+        z_emo = (drive("emo") + k["emo_carry"] * emo - k["emo_confused"] * conf
+                 + k["emo_comfort_bad"] * comfort * bad + k["emo_clarify"] * clarify * conf)
+        z_conf = drive("conf") + k["conf_carry"] * conf - k["conf_clarify"] * clarify * conf
+
+        p_rel = _ordered(z_rel, k["rel_cut_ir"], k["rel_cut_rr"])      # (A, S, 3)
+        p_emo = _ordered(z_emo, k["emo_cut_neu"], k["emo_cut_pos"])    # (A, S, 3)
+        yes = _sigmoid(z_conf)
+        p_conf = np.stack([1.0 - yes, yes], axis=-1)                    # (A, S, 2)
+
+        nxt_rel = rel.astype(int)
+        nxt_emo = emo.astype(int) + 1
+        nxt_conf = conf.astype(int)
+        return (p_rel[:, :, nxt_rel] * p_emo[:, :, nxt_emo] * p_conf[:, :, nxt_conf])
+
+
+def _ordered(z: np.ndarray, cut_low: float, cut_high: float) -> np.ndarray:
+    """Ordered logit over three levels: P(level >= 1) = sigmoid(z - cut_low), P(level = 2) =
+    sigmoid(z - cut_high)."""
+    at_least_mid = _sigmoid(z - cut_low)
+    top = _sigmoid(z - cut_high)
+    return np.stack([1.0 - at_least_mid, at_least_mid - top, top], axis=-1)
+
+
+FAMILIES = {"yuan2021": Yuan2021}

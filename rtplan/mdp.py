@@ -1,0 +1,207 @@
+"""The compiled MDP: an explicit, sparse, state-action-pair structure.
+
+As in QuantEcon's ``DiscreteDP`` (its ``s_indices``/``a_indices`` form) and Storm's row groups,
+state ``i`` owns the consecutive *rows* ``row_start[i] .. row_start[i+1]-1``, one per action
+available there. Row ``r`` is a distribution over next states held in CSR arrays: the entries
+``indptr[r] .. indptr[r+1]-1`` with targets ``indices`` and probabilities ``data``. Each entry
+carries the reward of that transition (``entry_reward``); the reward of a row is its expectation
+
+    reward[r] = sum_j data[j] * entry_reward[j]   over the entries j of r,
+
+which is what solvers read, while simulators read ``entry_reward``. The Bellman operator is
+
+    (T v)(i) = max_{r in rows(i)} reward[r] + gamma * sum_j data[j] v[indices[j]].
+
+The arrays are plain numpy so that the command line need not import scipy; ``csr()`` gives a
+``scipy.sparse`` matrix for the solvers that factorise it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class MDP:
+    """A finite MDP in state-action-pair form.
+
+    Attributes
+    ----------
+    row_start : ndarray of int, shape (n_states + 1,)
+        Rows of state i are ``row_start[i]:row_start[i+1]``; every state has at least one.
+    row_action : ndarray of int, shape (n_rows,)
+        The action id of each row (an index into ``action_names``; -1 for the self-loop of an
+        absorbing state).
+    indptr, indices, data : ndarray
+        CSR form of the row -> next-state probabilities, shape (n_rows, n_states).
+    entry_reward : ndarray, shape (nnz,)
+        Reward of each transition.
+    gamma : float
+        Discount factor.
+    initial : int
+        The initial state.
+    labels : mapping str -> bool ndarray, shape (n_states,)
+        Atomic propositions, as a model checker's labelling.
+    state_names, action_names : tuple of str
+    """
+
+    row_start: np.ndarray
+    row_action: np.ndarray
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
+    entry_reward: np.ndarray
+    gamma: float
+    initial: int
+    labels: Mapping[str, np.ndarray] = field(default_factory=dict)
+    state_names: tuple[str, ...] = ()
+    action_names: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        n_rows = self.row_action.shape[0]
+        if self.row_start[0] != 0 or self.row_start[-1] != n_rows or \
+                np.any(np.diff(self.row_start) < 1):
+            raise ValueError("row_start must start at 0, end at n_rows and give every state a row")
+        if self.indptr.shape != (n_rows + 1,) or np.any(np.diff(self.indptr) < 1):
+            raise ValueError("indptr must give every row at least one entry")
+        if self.indices.shape != self.data.shape or self.data.shape != self.entry_reward.shape:
+            raise ValueError("indices, data and entry_reward must have one value per entry")
+        if self.indices.size and (self.indices.min() < 0 or self.indices.max() >= self.n_states):
+            raise ValueError("a transition leads outside the state space")
+        if not 0.0 < self.gamma <= 1.0:
+            raise ValueError(f"gamma must lie in (0, 1], not {self.gamma}")
+        sums = np.add.reduceat(self.data, self.indptr[:-1])
+        if np.any(self.data < 0) or np.max(np.abs(sums - 1.0), initial=0.0) > 1e-9:
+            raise ValueError("every row must be a probability distribution")
+
+    # -- sizes and derived indices ------------------------------------------------------------
+    @property
+    def n_states(self) -> int:
+        return self.row_start.shape[0] - 1
+
+    @property
+    def n_rows(self) -> int:
+        return self.row_action.shape[0]
+
+    @property
+    def row_state(self) -> np.ndarray:
+        """The state that owns each row."""
+        return np.repeat(np.arange(self.n_states), np.diff(self.row_start))
+
+    @property
+    def entry_row(self) -> np.ndarray:
+        """The row of each entry."""
+        return np.repeat(np.arange(self.n_rows), np.diff(self.indptr))
+
+    @property
+    def reward(self) -> np.ndarray:
+        """Expected reward of each row."""
+        return np.add.reduceat(self.data * self.entry_reward, self.indptr[:-1])
+
+    # -- the operators the solvers share ------------------------------------------------------
+    def expect(self, v: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """``sum_j P(j | r) v[j]`` for every row r (or for ``rows``); v may carry extra
+        trailing axes."""
+        if rows is None:
+            return np.add.reduceat(self.data.reshape(-1, *([1] * (v.ndim - 1)))
+                                   * v[self.indices], self.indptr[:-1], axis=0)
+        sub = self.select_rows(rows)
+        return np.add.reduceat(sub.data.reshape(-1, *([1] * (v.ndim - 1))) * v[sub.indices],
+                               sub.indptr[:-1], axis=0)
+
+    def q_values(self, v: np.ndarray, reward: np.ndarray | None = None) -> np.ndarray:
+        """``reward[r] + gamma * E[v(next) | r]`` for every row."""
+        return (self.reward if reward is None else reward) + self.gamma * self.expect(v)
+
+    def group_max(self, q: np.ndarray, minimise: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Per state, the best row value and the first row that attains it."""
+        starts = self.row_start[:-1]
+        best = (np.minimum if minimise else np.maximum).reduceat(q, starts)
+        hit = q == best[self.row_state]
+        first = np.minimum.reduceat(np.where(hit, np.arange(self.n_rows), self.n_rows), starts)
+        return best, first
+
+    def bellman(self, v: np.ndarray, reward: np.ndarray | None = None,
+                minimise: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """One application of the Bellman optimality operator: ``(T v, greedy rows)``."""
+        return self.group_max(self.q_values(v, reward), minimise)
+
+    # -- restricted views -----------------------------------------------------------------------
+    def select_rows(self, rows: np.ndarray) -> "_Rows":
+        """The CSR slices of the given rows (e.g. one row per state: a policy)."""
+        rows = np.asarray(rows)
+        lengths = self.indptr[rows + 1] - self.indptr[rows]
+        indptr = np.concatenate([[0], np.cumsum(lengths)])
+        offsets = np.repeat(self.indptr[rows] - indptr[:-1], lengths)
+        take = np.arange(indptr[-1]) + offsets
+        return _Rows(indptr, self.indices[take], self.data[take], self.entry_reward[take])
+
+    def csr(self, rows: np.ndarray | None = None):
+        """The row -> next-state matrix as a ``scipy.sparse.csr_array`` (imported here: the
+        command line's fast path never needs scipy.sparse)."""
+        from scipy import sparse
+        if rows is None:
+            return sparse.csr_array((self.data, self.indices, self.indptr),
+                                    shape=(self.n_rows, self.n_states))
+        sub = self.select_rows(rows)
+        return sparse.csr_array((sub.data, sub.indices, sub.indptr),
+                                shape=(len(rows), self.n_states))
+
+    def policy_rows(self, actions_by_state: np.ndarray) -> np.ndarray:
+        """Row index of the given action in each state (``-1`` in a state: its first row)."""
+        actions_by_state = np.asarray(actions_by_state)
+        rows = self.row_start[:-1].copy()
+        match = self.row_action == actions_by_state[self.row_state]
+        chosen = np.minimum.reduceat(np.where(match, np.arange(self.n_rows), self.n_rows),
+                                     self.row_start[:-1])
+        missing = (chosen == self.n_rows) & (actions_by_state != -1)
+        if missing.any():
+            i = int(np.flatnonzero(missing)[0])
+            raise ValueError(f"action {actions_by_state[i]} is not available in state "
+                             f"{self.state_names[i] if self.state_names else i}")
+        return np.where(chosen == self.n_rows, rows, chosen)
+
+    @classmethod
+    def from_rows(cls, row_state: np.ndarray, row_action: np.ndarray, entry_row: np.ndarray,
+                  entry_target: np.ndarray, entry_prob: np.ndarray, entry_reward: np.ndarray,
+                  n_states: int, **kwargs) -> "MDP":
+        """Build from rows sorted by state and entries sorted by row (zero entries dropped)."""
+        keep = entry_prob > 0
+        entry_row, entry_target = entry_row[keep], entry_target[keep]
+        entry_prob, entry_reward = entry_prob[keep], entry_reward[keep]
+        row_start = np.concatenate([[0], np.cumsum(np.bincount(row_state, minlength=n_states))])
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(entry_row,
+                                                            minlength=len(row_action)))])
+        return cls(row_start=row_start, row_action=np.asarray(row_action), indptr=indptr,
+                   indices=np.asarray(entry_target), data=np.asarray(entry_prob, dtype=float),
+                   entry_reward=np.asarray(entry_reward, dtype=float), **kwargs)
+
+    @classmethod
+    def from_dense(cls, P: np.ndarray, R: np.ndarray, gamma: float, initial: int = 0,
+                   available: np.ndarray | None = None, **kwargs) -> "MDP":
+        """From dense ``P[s, a, s']`` and ``R[s, a]`` (QuantEcon's layout); ``available[s, a]``
+        marks the actions a state has (all, by default)."""
+        n, m, _ = P.shape
+        available = np.ones((n, m), dtype=bool) if available is None else available
+        row_state, row_action = np.nonzero(available)
+        probs = P[row_state, row_action]                              # (n_rows, n)
+        entry_row, entry_target = np.nonzero(probs > 0)
+        return cls.from_rows(row_state, row_action, entry_row, entry_target,
+                             probs[entry_row, entry_target],
+                             R[row_state, row_action][entry_row], n, gamma=gamma,
+                             initial=initial, **kwargs)
+
+
+@dataclass(frozen=True)
+class _Rows:
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
+    entry_reward: np.ndarray
+
+    @property
+    def reward(self) -> np.ndarray:
+        return np.add.reduceat(self.data * self.entry_reward, self.indptr[:-1])

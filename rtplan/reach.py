@@ -1,0 +1,47 @@
+"""Unbounded reachability probabilities, P_min / P_max(F target), as a model checker computes
+them: graph pre-computation first (:mod:`rtplan.graph`), then an LP on the remaining states.
+
+After removing the states with probability 0 (prob0a for max, prob0e for min) and 1, the
+fixpoint on the rest is unique, and
+
+* P_max is the least x with ``x_s >= P_r x`` for every row r of s: ``min sum(x)``;
+* P_min is the greatest x with ``x_s <= P_r x`` for every row r of s: ``max sum(x)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .graph import prob0a, prob0e, prob1a, prob1e
+from .mdp import MDP
+from .solve import SolverError, _solve_cvxpy
+
+
+def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool) -> tuple[np.ndarray, str]:
+    zero = prob0a(mdp, target) if maximise else prob0e(mdp, target)
+    one = (prob1e if maximise else prob1a)(mdp, target) | target
+    x = np.where(one, 1.0, 0.0)
+    maybe = ~(zero | one)
+    if not maybe.any():
+        return x, "graph pre-computation"
+    import cvxpy as cp
+    from scipy import sparse
+    idx = np.flatnonzero(maybe)
+    pos = np.full(mdp.n_states, -1)
+    pos[idx] = np.arange(idx.size)
+    rows = np.flatnonzero(maybe[mdp.row_state])
+    p = mdp.csr(rows)
+    known = p @ x                                       # mass into fixed states (0 or 1)
+    p_maybe = p[:, idx]
+    e = sparse.csr_array((np.ones(rows.size), (np.arange(rows.size), pos[mdp.row_state[rows]])),
+                         shape=(rows.size, idx.size))
+    v = cp.Variable(idx.size)
+    if maximise:
+        problem = cp.Problem(cp.Minimize(cp.sum(v)), [(e - p_maybe) @ v >= known, v >= 0])
+    else:
+        problem = cp.Problem(cp.Maximize(cp.sum(v)), [(e - p_maybe) @ v <= known, v <= 1])
+    _solve_cvxpy(problem, "reachability LP")
+    if v.value is None:
+        raise SolverError("reachability LP returned no values")
+    x[idx] = np.clip(v.value, 0.0, 1.0)
+    return x, "graph pre-computation + LP (clarabel)"

@@ -1,0 +1,64 @@
+"""Random models for the property tests, and a few shared builders."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+
+from rtplan import load_model
+from rtplan.mdp import MDP
+from rtplan.model import EpisodeSettings
+
+ROOT = Path(__file__).resolve().parent.parent
+BUNDLED = ROOT / "models" / "yuan2021.toml"
+
+
+def random_rows(rng: np.random.Generator, shape: tuple, n: int, sparsity: float) -> np.ndarray:
+    """Random probability rows over n outcomes; each entry is zero with prob. ``sparsity``
+    (one entry always kept)."""
+    p = rng.dirichlet(np.ones(n) * 0.7, size=shape)
+    if sparsity:
+        keep = rng.random(p.shape) >= sparsity
+        keep[..., 0] |= ~keep.any(axis=-1)
+        p = np.where(keep, p, 0.0)
+        p /= p.sum(axis=-1, keepdims=True)
+    return p
+
+
+def random_pwd_model(seed: int, max_rounds: int = 8, max_triggers: int = 3,
+                     choice_after: int = 2, gamma: float = 0.9, sparsity: float = 0.5,
+                     stop_reward: float = 0.0):
+    """The bundled model with random tables, choice probabilities, rewards and episode."""
+    rng = np.random.default_rng(seed)
+    base = load_model(BUNDLED)
+    S, A = base.n_states, base.n_actions
+    transitions = random_rows(rng, (A, S), S, sparsity)
+    choice = random_rows(rng, (S,), 3, 0.2)
+    relevance = {name: np.round(rng.normal(0, 3, size=(A + 1, 3)), 2)
+                 for name in base.relevance_reward}
+    for a in (transitions, choice, *relevance.values()):
+        a.setflags(write=False)
+    return dataclasses.replace(
+        base, name=f"random-{seed}", transitions=transitions, choice=choice,
+        emotion_reward=np.round(rng.normal(0, 2, 3), 2),
+        confusion_reward=np.round(rng.normal(0, 2, 2), 2),
+        relevance_reward=MappingProxyType(relevance), stop_reward=stop_reward,
+        episode=EpisodeSettings(max_rounds, max_triggers, choice_after, gamma),
+        family=None, knobs=MappingProxyType({}))
+
+
+def random_mdp(seed: int, n: int, m: int, gamma: float, single_action_share: float = 0.3,
+               sparsity: float = 0.4):
+    """A random MDP (dense P[s, a, s'], R[s, a], availability mask) with some states that
+    have a single action. Returns (MDP, P, R, available)."""
+    rng = np.random.default_rng(seed)
+    P = random_rows(rng, (n, m), n, sparsity)
+    R = rng.normal(0, 1, size=(n, m))
+    available = rng.random((n, m)) < 0.7
+    available[:, 0] = True
+    single = rng.random(n) < single_action_share
+    available[single, 1:] = False
+    return MDP.from_dense(P, R, gamma, available=available), P, R, available
