@@ -166,7 +166,7 @@ def compile_model(model: PwdModel, reward_set: str | None = None,
     change_to = np.where(f_m == M, ended, aug(model.reset, 0, np.minimum(f_m + 1, M)))
     if form == "stationary":
         change_to = np.full(frc.size, aug(model.reset, 0, 1))
-    f_target = np.stack([np.full(frc.size, stopped), aug(f_s, min(1, K), f_m), change_to], axis=1)
+    f_target = np.stack([np.full(frc.size, stopped), aug(f_s, 1, f_m), change_to], axis=1)
     f_prob = model.choice[f_s][:, [ChoiceOutcome.STOP, ChoiceOutcome.CONTINUE, ChoiceOutcome.CHANGE]]
     f_reward = np.stack([np.full(frc.size, model.stop_reward), R[A, f_s],
                          np.full(frc.size, R[A, model.reset])], axis=1)

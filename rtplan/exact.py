@@ -32,6 +32,13 @@ class ExactResult:
     def model(self) -> PwdModel:
         return self.aug.model
 
+    @property
+    def value(self) -> float:
+        """The solver's optimal value at the start (what its method, residual and bound
+        describe); the evaluation of its strategy agrees to rounding."""
+        v = self.solution.values
+        return float((v[0] if v.ndim == 2 else v)[self.aug.mdp.initial])
+
     def kernel_rows(self, t: int = 0) -> np.ndarray:
         p = self.solution.policy
         return p[t] if p.ndim == 2 else p

@@ -18,32 +18,35 @@ import numpy as np
 from .mdp import MDP
 
 
-def _graph(mdp: MDP, rows: np.ndarray | None = None):
-    import networkx as nx
-    g = nx.DiGraph()
-    g.add_nodes_from(range(mdp.n_states))
-    src = mdp.row_state[mdp.entry_row]
-    keep = np.ones(src.size, dtype=bool) if rows is None else np.isin(mdp.entry_row, rows)
-    g.add_edges_from(zip(src[keep].tolist(), mdp.indices[keep].tolist()))
-    return g
+def _edges(mdp: MDP) -> tuple[np.ndarray, np.ndarray]:
+    """Source and target of every positive-probability transition."""
+    return mdp.row_state[mdp.entry_row], mdp.indices
 
 
 def reachable(mdp: MDP) -> np.ndarray:
     """States reachable from the initial state."""
     import networkx as nx
+    src, dst = _edges(mdp)
+    g = nx.DiGraph()
+    g.add_nodes_from(range(mdp.n_states))
+    g.add_edges_from(zip(src.tolist(), dst.tolist()))
     out = np.zeros(mdp.n_states, dtype=bool)
-    out[list(nx.descendants(_graph(mdp), mdp.initial) | {mdp.initial})] = True
+    out[list(nx.descendants(g, mdp.initial) | {mdp.initial})] = True
     return out
 
 
-def _can_reach(mdp: MDP, target: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+def _can_reach(mdp: MDP, goal: np.ndarray, blocked: np.ndarray | None = None) -> np.ndarray:
+    """States with a path (under some choice of rows) into ``goal`` that passes through no
+    ``blocked`` state before it gets there; the goal states themselves included."""
     import networkx as nx
-    g = _graph(mdp, rows).reverse(copy=False)
-    seen = set(np.flatnonzero(target).tolist())
-    for t in list(seen):
-        seen |= nx.descendants(g, t)
+    src, dst = _edges(mdp)
+    keep = np.ones(src.size, dtype=bool) if blocked is None else ~blocked[src]
+    g = nx.DiGraph()
+    g.add_nodes_from(range(-1, mdp.n_states))            # -1: one source for all goal states
+    g.add_edges_from(zip(dst[keep].tolist(), src[keep].tolist()))
+    g.add_edges_from((-1, int(s)) for s in np.flatnonzero(goal))
     out = np.zeros(mdp.n_states, dtype=bool)
-    out[list(seen)] = True
+    out[[s for s in nx.descendants(g, -1)]] = True
     return out
 
 
@@ -70,20 +73,9 @@ def prob0e(mdp: MDP, target: np.ndarray) -> np.ndarray:
 
 
 def prob1a(mdp: MDP, target: np.ndarray) -> np.ndarray:
-    """P_min(reach target) = 1: no strategy can stay, with positive probability, in the states
-    that avoid the target forever (complement of: can reach prob0e by some path avoiding
-    target)."""
-    avoid = prob0e(mdp, target)
-    # states that can reach `avoid` via non-target states under some rows
-    import networkx as nx
-    g = _graph(mdp).reverse(copy=False)
-    g.remove_nodes_from(np.flatnonzero(target).tolist())
-    seen = set(np.flatnonzero(avoid).tolist())
-    for t in list(seen):
-        seen |= nx.descendants(g, t)
-    out = np.ones(mdp.n_states, dtype=bool)
-    out[list(seen)] = False
-    return out
+    """P_min(reach target) = 1: the states that cannot reach, avoiding the target, a state
+    where some strategy avoids the target forever (prob0e)."""
+    return ~_can_reach(mdp, prob0e(mdp, target), blocked=target)
 
 
 def prob1e(mdp: MDP, target: np.ndarray) -> np.ndarray:

@@ -168,10 +168,23 @@ class MDP:
     def from_rows(cls, row_state: np.ndarray, row_action: np.ndarray, entry_row: np.ndarray,
                   entry_target: np.ndarray, entry_prob: np.ndarray, entry_reward: np.ndarray,
                   n_states: int, **kwargs) -> "MDP":
-        """Build from rows sorted by state and entries sorted by row (zero entries dropped)."""
+        """Build from rows sorted by state and entries listed by row. Zero entries are
+        dropped; entries of one row with the same target are merged into one (probabilities
+        summed, rewards averaged by probability: every expectation is kept), and each row's
+        entries are put in target order, as model checkers expect."""
         keep = entry_prob > 0
         entry_row, entry_target = entry_row[keep], entry_target[keep]
         entry_prob, entry_reward = entry_prob[keep], entry_reward[keep]
+        order = np.lexsort((entry_target, entry_row))
+        entry_row, entry_target = entry_row[order], entry_target[order]
+        entry_prob, entry_reward = entry_prob[order], entry_reward[order]
+        first = np.ones(entry_row.size, dtype=bool)
+        first[1:] = (entry_row[1:] != entry_row[:-1]) | (entry_target[1:] != entry_target[:-1])
+        if not first.all():
+            starts = np.flatnonzero(first)
+            mass = np.add.reduceat(entry_prob, starts)
+            entry_reward = np.add.reduceat(entry_prob * entry_reward, starts) / mass
+            entry_row, entry_target, entry_prob = entry_row[starts], entry_target[starts], mass
         row_start = np.concatenate([[0], np.cumsum(np.bincount(row_state, minlength=n_states))])
         indptr = np.concatenate([[0], np.cumsum(np.bincount(entry_row,
                                                             minlength=len(row_action)))])

@@ -62,3 +62,41 @@ def random_mdp(seed: int, n: int, m: int, gamma: float, single_action_share: flo
     single = rng.random(n) < single_action_share
     available[single, 1:] = False
     return MDP.from_dense(P, R, gamma, available=available), P, R, available
+
+
+def storm_mdp(mdp: MDP, rows: np.ndarray | None = None, labels=("init", "stopped")):
+    """The MDP built explicitly through stormpy's API (row groups = states), with a reward
+    model "r" per choice; with ``rows`` only those choices (one per state: the chain of a
+    strategy)."""
+    from stormpy import datastructures as ds, models as sm
+    if rows is not None:
+        sub = mdp.select_rows(rows)
+        row_start = np.arange(mdp.n_states + 1)
+        indptr, indices, data, reward = sub.indptr, sub.indices, sub.data, sub.reward
+    else:
+        row_start, indptr, indices, data = mdp.row_start, mdp.indptr, mdp.indices, mdp.data
+        reward = mdp.reward
+    n_rows = indptr.size - 1
+    entry_row = np.repeat(np.arange(n_rows), np.diff(indptr))
+    builder = ds.SparseMatrixBuilder[float](
+        rows=n_rows, columns=mdp.n_states, entries=indices.size, force_dimensions=True,
+        has_custom_row_grouping=True, row_groups=mdp.n_states)
+    builder.add_next_values(entry_row.tolist(), indices.tolist(), data.tolist(),
+                            row_start[:-1].tolist())
+    labelling = sm.StateLabeling(mdp.n_states)
+    marks = dict(mdp.labels)
+    marks["init"] = np.arange(mdp.n_states) == mdp.initial
+    for name in labels:
+        labelling.add_label(name)
+        for s in np.flatnonzero(marks[name]):
+            labelling.add_label_to_state(name, int(s))
+    rewards = sm.SparseRewardModel[float](optional_state_action_reward_vector=reward.tolist())
+    return sm.SparseMdp[float](sm.SparseModelComponents[float](
+        transition_matrix=builder.build(), state_labeling=labelling, reward_models={"r": rewards}))
+
+
+def storm_value(model, query: str, state: int | None = None) -> float:
+    import stormpy
+    prop = stormpy.parse_properties(query)[0]
+    result = stormpy.model_checking(model, prop)
+    return result.get_value(model.initial_states[0] if state is None else state)

@@ -61,7 +61,7 @@ def build_report(result) -> dict:
     aug, sol, ev, b = result.aug, result.solution, result.evaluation, result.bounds
     report = {
         "model": result.model.name, "source": result.model.source, "reward": aug.reward_set,
-        "form": aug.form, "value": ev.value, "value_undiscounted": ev.value_undiscounted,
+        "form": aug.form, "value": result.value, "value_undiscounted": ev.value_undiscounted,
         "p_stop": ev.p_stop, "p_stop_min": b.p_min, "p_stop_max": b.p_max,
         "expected_rounds": ev.expected_rounds, "expected_rr": ev.expected_rr,
         "bad_share": ev.bad_share, **sol.summary(), "p_stop_bounds_method": b.method,

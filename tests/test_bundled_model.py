@@ -1,0 +1,89 @@
+"""models/yuan2021.toml: Section 2 of the paper holds in every state, the exact optimum
+reproduces the strategy the paper reports, and the file's header says so truthfully."""
+
+import dataclasses
+import re
+
+import numpy as np
+import pytest
+
+from helpers import BUNDLED
+from rtplan import load_model
+from rtplan.checks import SECTION2, section2
+from rtplan.exact import solve_exact
+from rtplan.paper import POLICY_FACTS, POLICY_FACTS_UNCERTAIN
+
+
+@pytest.fixture(scope="module")
+def model():
+    return load_model(BUNDLED)
+
+
+@pytest.fixture(scope="module")
+def optimum(model):
+    return {rs: solve_exact(model, rs) for rs in model.relevance_reward}
+
+
+@pytest.mark.parametrize("check", sorted(SECTION2))
+def test_section2_holds_in_every_state(model, check):
+    assert SECTION2[check](model) == []
+
+
+def swapped(model, a, b):
+    P = np.array(model.transitions)
+    i, j = model.actions.index(a), model.actions.index(b)
+    P[[i, j]] = P[[j, i]]
+    return dataclasses.replace(model, transitions=P)
+
+
+@pytest.mark.parametrize("a, b, check", [("easy", "difficult", "difficulty"),
+                                         ("comfort", "difficult", "comfort"),
+                                         ("repeat", "difficult", "clarify")])
+def test_the_checks_can_fail(model, a, b, check):
+    assert section2(swapped(model, a, b))[check] != []
+
+
+def test_bad_state_check_can_fail(model):
+    # give the confused states the rows of their clear counterparts
+    P = np.array(model.transitions)
+    for s, st in enumerate(model.states):
+        if st.conf == 1:
+            clear = model.states.index(st._replace(conf=0))
+            P[:, s] = P[:, clear]
+    assert section2(dataclasses.replace(model, transitions=P))["bad_state"] != []
+
+
+def reached_k(model, state):
+    return 1 if model.states[model.state_names.index(state)].bad else 0
+
+
+@pytest.mark.parametrize("reward, state, action", POLICY_FACTS)
+def test_exact_optimum_reproduces_the_paper(model, optimum, reward, state, action):
+    assert optimum[reward].strategy()[state][str(reached_k(model, state))] == action
+
+
+def test_the_header_states_what_the_model_meets(model, optimum):
+    claims = re.findall(r"^#\s+(meets|misses) (R\d) (\S+) (\S+)$", BUNDLED.read_text(), re.M)
+    facts = {(r, s, a) for r, s, a in POLICY_FACTS + POLICY_FACTS_UNCERTAIN}
+    assert {(r, s, a) for _, r, s, a in claims} == facts
+    for verdict, reward, state, action in claims:
+        met = optimum[reward].strategy()[state][str(reached_k(model, state))] == action
+        assert met == (verdict == "meets"), (verdict, reward, state, action)
+
+
+def test_every_knob_quotes_the_paper_or_says_it_is_an_assumption():
+    text = BUNDLED.read_text()
+    knobs = text[text.index("[transitions.knobs]"):text.index("[choice]")]
+    blocks = re.split(r"\n(?=# [a-z_]+: )", knobs.strip())[1:]
+    assert len(blocks) == len(load_model(BUNDLED).knobs)
+    for block in blocks:
+        assert 'Sec. 2: "' in block or "Reconstruction assumption" in block \
+            or "levels of" in block, block
+
+
+def test_the_optimum_is_better_than_simple_strategies(model, optimum):
+    from rtplan.evaluate import evaluate, strategy_rows
+    best = optimum["R1"]
+    for action in model.actions:
+        fixed = evaluate(best.aug, strategy_rows(best.aug, [action] * model.n_states))
+        assert fixed.value < best.evaluation.value

@@ -1,0 +1,145 @@
+"""The command line: what `rtplan solve --exact` and `rtplan model` print."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from helpers import BUNDLED
+from rtplan import load_model
+from rtplan.cli.main import main
+from rtplan.exact import solve_exact
+from rtplan.model import to_explicit_toml
+
+
+def run_json(capsys, *argv):
+    assert main(list(argv)) == 0
+    out = capsys.readouterr().out
+
+    def no_nan(value):
+        raise AssertionError(f"JSON holds {value}")
+    return json.loads(out, parse_constant=no_nan)
+
+
+@pytest.fixture(scope="module")
+def small_model(tmp_path_factory):
+    """The bundled model with a short session, as an explicit file (LP cross-checks)."""
+    text = to_explicit_toml(load_model(BUNDLED))
+    text = text.replace("max_rounds = 50", "max_rounds = 6").replace("max_triggers = 15",
+                                                                     "max_triggers = 2")
+    path = tmp_path_factory.mktemp("m") / "small.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("reward", ["R1", "R2"])
+def test_solve_json_carries_the_answer(capsys, reward):
+    r = run_json(capsys, "solve", "--exact", "--reward", reward, "--json")
+    for key in ("value", "value_undiscounted", "p_stop", "p_stop_min", "p_stop_max",
+                "expected_rounds", "method", "residual", "policy", "gamma", "tolerance"):
+        assert key in r
+    assert r["method"] == "backward-induction" and r["reward"] == reward
+    assert r["p_stop_min"] <= r["p_stop"] <= r["p_stop_max"]
+    assert 0 < r["expected_rounds"] <= 50
+    model = load_model("yuan2021")
+    assert set(r["policy"]) == set(model.state_names)
+    assert all(set(by_k) == {"0", "1"} for by_k in r["policy"].values())
+    exact = solve_exact(model, reward)
+    assert r["value"] == exact.solution.values[0, exact.aug.mdp.initial]
+    assert r["policy"] == exact.strategy()
+    assert all(a in model.actions for by_k in r["policy"].values() for a in by_k.values())
+
+
+def test_solve_table_names_every_state(capsys):
+    assert main(["solve", "--exact"]) == 0
+    out = capsys.readouterr().out
+    for name in load_model("yuan2021").state_names:
+        assert name in out
+    assert "P(stop), optimal strategy" in out and "value at the start" in out
+
+
+def test_stationary_methods_agree(capsys):
+    runs = {m: run_json(capsys, "solve", "--exact", "--form", "stationary", "--method", m,
+                        "--json") for m in ("policy-iteration", "value-iteration", "lp")}
+    for method, r in runs.items():
+        assert r["method"] == method and r["converged"] and r["form"] == "stationary"
+        assert r["value"] == pytest.approx(runs["policy-iteration"]["value"], abs=1e-6)
+        assert r["bound"] <= 1e-6
+    # with no trigger or round limit the PwD stops almost surely, whatever the strategy
+    assert runs["lp"]["p_stop_min"] == 1.0 == runs["lp"]["p_stop_max"]
+
+
+def test_value_iteration_tolerance_is_reported(capsys):
+    r = run_json(capsys, "solve", "--exact", "--form", "stationary", "--method",
+                 "value-iteration", "--tol", "1e-4", "--json")
+    assert r["tolerance"] == 1e-4 and r["bound"] <= 1e-4
+
+
+def test_episodic_lp_cross_check(capsys, small_model):
+    lp = run_json(capsys, "solve", "--exact", "--model", str(small_model), "--method", "lp",
+                  "--json")
+    bi = run_json(capsys, "solve", "--exact", "--model", str(small_model), "--json")
+    assert lp["method"] == "lp" and lp["policy_method"] == "backward-induction"
+    assert lp["value"] == pytest.approx(bi["value"], abs=1e-6)
+    assert lp["lp_vs_backward_induction"] < 1e-6 and lp["duality_gap"] < 1e-6
+
+
+def test_model_show_json_has_the_tables(capsys):
+    r = run_json(capsys, "model", "show", "--json")
+    model = load_model("yuan2021")
+    assert r["states"] == model.state_names and r["actions"] == list(model.actions)
+    for a, action in enumerate(model.actions):
+        np.testing.assert_array_equal(np.array(r["transitions"][action]), model.transitions[a])
+    assert set(r["choice"]["NR-Neg-No"]) == {"stop", "continue", "change"}
+    assert r["episode"] == {"max_rounds": 50, "max_triggers": 15, "choice_after": 2,
+                            "gamma": 0.95}
+    assert r["rewards"]["relevance"]["R2"]["difficult"] == {"NR": -2.0, "IR": 3.0, "RR": 10.0}
+
+
+def test_model_show_summary(capsys):
+    assert main(["model", "show"]) == 0
+    out = capsys.readouterr().out
+    assert "yuan2021" in out and "difficulty: holds" in out and "episodic" in out
+
+
+@pytest.mark.parametrize("argv", [[], ["solve"], ["model"], ["model", "show"],
+                                  ["model", "explicit"]])
+def test_help_is_complete(capsys, argv):
+    with pytest.raises(SystemExit) as info:
+        main(argv + ["--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    assert "usage: rtplan" in out
+    if argv == ["solve"]:
+        for option in ("--exact", "--model", "--reward", "--form", "--method", "--json", "--tol"):
+            assert option in out
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0 and capsys.readouterr().out.startswith("rtplan ")
+
+
+@pytest.mark.parametrize("argv", [["solve", "--bogus"], ["solve", "--form", "weekly"], [],
+                                  ["solve", "--tol", "-1"],
+                                  ["solve", "--form", "stationary", "--method",
+                                   "backward-induction"],
+                                  ["model", "explicit"]])
+def test_usage_errors_are_one_line_with_exit_2(capsys, argv):
+    try:                                 # argparse exits; rtplan's own checks return
+        code = main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith("rtplan") and "Traceback" not in err
+
+
+def test_python_dash_m_and_json_on_stdout_only():
+    proc = subprocess.run([sys.executable, "-m", "rtplan", "solve", "--exact", "--json"],
+                          capture_output=True, text=True, check=True)
+    assert json.loads(proc.stdout)["model"] == "yuan2021"
+    assert proc.stderr == ""

@@ -1,0 +1,115 @@
+"""rtplan's numbers against Storm (stormpy 2.0) on the same compiled MDPs.
+
+Storm's default engine iterates to a relative precision of 1e-6, so agreement is asserted to
+that precision; rtplan's own solvers agree with each other far more tightly (test_solvers)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from helpers import random_mdp, random_pwd_model, storm_mdp, storm_value
+from rtplan import compile_model, load_model
+from rtplan.evaluate import evaluate, stop_bounds
+from rtplan.mdp import MDP
+from rtplan.reach import reach_probability
+from rtplan.solve import backward_induction
+
+STORM = dict(rel=1e-6, abs=1e-9)
+
+
+def check_episodic(aug):
+    unrolled = aug.unroll()
+    storm = storm_mdp(unrolled)
+    bi = backward_induction(aug.mdp, aug.horizon)
+    bounds = stop_bounds(aug)
+    gamma = aug.mdp.gamma
+    assert storm_value(storm, 'Pmax=? [F "stopped"]') == pytest.approx(bounds.p_max, **STORM)
+    assert storm_value(storm, 'Pmin=? [F "stopped"]') == pytest.approx(bounds.p_min, **STORM)
+    assert storm_value(storm, f'R{{"r"}}max=? [Cdiscount={gamma!r}]') == \
+        pytest.approx(bi.values[0, aug.mdp.initial], **STORM)
+    # the chain of rtplan's optimal strategy, built as a one-choice-per-state MDP
+    chosen = np.empty(unrolled.n_states, dtype=np.int64)
+    live = aug.layers[:aug.horizon] & ~(aug.mdp.labels["stopped"] | aug.mdp.labels["ended"])
+    t_of, x_of = np.nonzero(live)
+    kernel_rows = bi.policy[t_of, x_of]
+    offset = kernel_rows - aug.mdp.row_start[x_of]            # which of the state's rows
+    chosen[:t_of.size] = unrolled.row_start[:t_of.size] + offset
+    chosen[t_of.size:] = unrolled.row_start[t_of.size:-1]
+    chain = storm_mdp(unrolled, chosen)
+    ev = evaluate(aug, bi.policy)
+    assert storm_value(chain, 'Pmax=? [F "stopped"]') == pytest.approx(ev.p_stop, **STORM)
+    # Storm's total reward refuses negative rewards; every path is absorbed within the
+    # horizon, so the step-bounded cumulative reward is the total
+    assert storm_value(chain, f'R{{"r"}}max=? [C<={aug.horizon}]') == \
+        pytest.approx(ev.value_undiscounted, **STORM)
+    assert storm_value(chain, f'R{{"r"}}max=? [Cdiscount={gamma!r}]') == \
+        pytest.approx(ev.value, **STORM)
+
+
+@pytest.mark.parametrize("reward", ["R1", "R2"])
+def test_bundled_model_against_storm(reward):
+    check_episodic(compile_model(load_model("yuan2021"), reward))
+
+
+def test_undiscounted_total_reward_against_storm():
+    model = load_model("yuan2021")
+    model = dataclasses.replace(model, episode=dataclasses.replace(model.episode, gamma=1.0))
+    aug = compile_model(model, "R2")
+    bi = backward_induction(aug.mdp, aug.horizon)
+    storm = storm_mdp(aug.unroll())
+    assert storm_value(storm, f'R{{"r"}}max=? [C<={aug.horizon}]') == \
+        pytest.approx(bi.values[0, aug.mdp.initial], **STORM)
+
+
+@settings(max_examples=10)
+@given(st.integers(0, 2**31 - 1), st.integers(1, 12), st.integers(1, 4), st.integers(1, 3))
+def test_random_pwd_models_against_storm(seed, rounds, triggers, choice_after):
+    check_episodic(compile_model(random_pwd_model(seed, rounds, triggers, choice_after), "R1"))
+
+
+@settings(max_examples=15)
+@given(st.integers(0, 2**31 - 1), st.integers(1, 5), st.integers(1, 3))
+def test_stationary_stop_probabilities_against_storm(seed, triggers, choice_after):
+    # some choice rows never stop, so P(stop) ever can be < 1 for some strategies
+    model = random_pwd_model(seed, 5, triggers, choice_after)
+    choice = np.array(model.choice)
+    rng = np.random.default_rng(seed)
+    no_stop = rng.random(model.n_states) < 0.5
+    choice[no_stop, 1] += choice[no_stop, 0]
+    choice[no_stop, 0] = 0.0
+    model = dataclasses.replace(model, choice=choice)
+    aug = compile_model(model, "R1", "stationary")
+    bounds = stop_bounds(aug)
+    storm = storm_mdp(aug.mdp)
+    assert storm_value(storm, 'Pmax=? [F "stopped"]') == pytest.approx(bounds.p_max, **STORM)
+    assert storm_value(storm, 'Pmin=? [F "stopped"]') == pytest.approx(bounds.p_min, **STORM)
+
+
+@settings(max_examples=20)
+@given(st.integers(0, 2**31 - 1), st.integers(3, 25), st.integers(1, 3))
+def test_graph_precomputation_and_reachability_against_storm(seed, n, m):
+    """Random MDPs with absorbing traps: P_min / P_max(F target) in every state."""
+    _, P, R, available = random_mdp(seed, n, m, 0.9, sparsity=0.7)
+    rng = np.random.default_rng(seed)
+    target = np.zeros(n, dtype=bool)
+    target[rng.integers(n)] = True
+    traps = (rng.random(n) < 0.2) & ~target
+    for s in np.flatnonzero(target | traps):        # absorbing
+        P[s] = 0.0
+        P[s, :, s] = 1.0
+    mdp = MDP.from_dense(P, R, 0.9, available=available,
+                         labels={"target": target, "stopped": target})
+    storm = storm_mdp(mdp, labels=("init", "target"))
+    import stormpy
+    from rtplan.graph import prob0a, prob0e, prob1a, prob1e
+    for maximise, query in ((True, 'Pmax=? [F "target"]'), (False, 'Pmin=? [F "target"]')):
+        ours, _ = reach_probability(mdp, target, maximise)
+        result = stormpy.model_checking(storm, stormpy.parse_properties(query)[0])
+        theirs = np.array([result.get_value(s) for s in range(n)])
+        np.testing.assert_allclose(ours, theirs, rtol=1e-6, atol=1e-8)
+        # the graph sets alone are exactly where Storm's probabilities are 0 and 1
+        zero, one = (prob0a, prob1e) if maximise else (prob0e, prob1a)
+        np.testing.assert_array_equal(zero(mdp, target), theirs < 1e-12)
+        np.testing.assert_array_equal(one(mdp, target), theirs > 1 - 1e-12)
