@@ -27,6 +27,7 @@ reports show them all); the label ``reachable`` says which ones the start state 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -158,7 +159,7 @@ def compile_model(model: PwdModel, reward_set: str | None = None,
     d_k_next = np.where(bad[None, :], k_of[d_state][:, None] + 1, 0)        # (rows, S)
     d_target = aug(nxt[None, :], d_k_next, m_of[d_state][:, None])
     d_prob = model.transitions[d_action, s_of[d_state]]                     # (rows, S)
-    d_reward = R[d_action][:, :]                                             # R(a, s')
+    d_reward = R[d_action]                                                   # R(a, s')
 
     # forced rows: every (s, K, m); entries stop, continue, change
     frc = state_id[k_of == K]
@@ -170,6 +171,12 @@ def compile_model(model: PwdModel, reward_set: str | None = None,
     f_prob = model.choice[f_s][:, [ChoiceOutcome.STOP, ChoiceOutcome.CONTINUE, ChoiceOutcome.CHANGE]]
     f_reward = np.stack([np.full(frc.size, model.stop_reward), R[A, f_s],
                          np.full(frc.size, R[A, model.reset])], axis=1)
+
+    # each row's entries in target order (what model checkers expect): sort within rows
+    for arrays in ((d_target, d_prob, d_reward), (f_target, f_prob, f_reward)):
+        by_target = np.argsort(arrays[0], axis=1)
+        for a in arrays:
+            a[...] = np.take_along_axis(a, by_target, axis=1)
 
     terminals = np.array([stopped] if ended is None else [stopped, ended])
     row_state = np.concatenate([d_state, frc, terminals])
@@ -188,9 +195,8 @@ def compile_model(model: PwdModel, reward_set: str | None = None,
 
     pwd = np.concatenate([s_of, np.full(n - n_aug, -1)])
     labels = _labels(model, pwd, np.concatenate([k_of, np.zeros(n - n_aug, int)]), stopped, ended, n)
-    names = tuple(f"{model.states[s].name} k={k}" + (f" m={m}" if form == "episodic" else "")
-                  for s, k, m in zip(s_of, k_of, m_of)) + \
-        (("stopped", "ended") if form == "episodic" else ("stopped",))
+    names = _StateNames(model, s_of, k_of, m_of if form == "episodic" else None,
+                        ("stopped", "ended") if form == "episodic" else ("stopped",))
     initial = aug(model.initial, 0, 1)
     mdp = MDP.from_rows(row_state[order], row_action[order], entry_row[entry_order],
                         entry_target[entry_order], entry_prob[entry_order],
@@ -199,7 +205,7 @@ def compile_model(model: PwdModel, reward_set: str | None = None,
                         action_names=(*model.actions, model.forced_action))
     layers = None
     if form == "episodic":
-        layers = _layers(mdp, ep.max_rounds)
+        layers = forward_layers(mdp, np.arange(n) == initial, ep.max_rounds)
         mdp.labels["reachable"] = layers.any(axis=0)
     else:
         from .graph import reachable
@@ -209,6 +215,30 @@ def compile_model(model: PwdModel, reward_set: str | None = None,
                         k=np.concatenate([k_of, np.zeros(n - n_aug, int)]),
                         m=np.concatenate([m_of, np.zeros(n - n_aug, int)]),
                         stopped=stopped, ended=ended, layers=layers)
+
+
+class _StateNames(Sequence):
+    """Names of the augmented states ("NR-Neu-No k=0 m=1"), made when asked for: most runs
+    never print one, and building them all is a measurable share of a compile."""
+
+    def __init__(self, model, pwd, k, m, terminals):
+        self._model, self._pwd, self._k, self._m, self._terminals = model, pwd, k, m, terminals
+
+    def __len__(self) -> int:
+        return self._pwd.size + len(self._terminals)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        i = int(i)
+        if i < 0:
+            i += len(self)
+        if not 0 <= i < len(self):
+            raise IndexError(i)
+        if i >= self._pwd.size:
+            return self._terminals[i - self._pwd.size]
+        name = f"{self._model.states[self._pwd[i]].name} k={self._k[i]}"
+        return name + (f" m={self._m[i]}" if self._m is not None else "")
 
 
 def _labels(model, pwd, k, stopped, ended, n) -> dict[str, np.ndarray]:
@@ -221,15 +251,27 @@ def _labels(model, pwd, k, stopped, ended, n) -> dict[str, np.ndarray]:
     return labels
 
 
-def _layers(mdp: MDP, horizon: int) -> np.ndarray:
-    """``layers[t]``: states reached from the initial state in exactly t rounds (a forward
-    sweep over the kernel's rows; numpy only, the fast path imports no graph library)."""
-    entry_src = mdp.row_state[mdp.entry_row]
-    layers = np.zeros((horizon + 1, mdp.n_states), dtype=bool)
-    layers[0, mdp.initial] = True
+def forward_layers(mdp: MDP, start: np.ndarray, horizon: int) -> np.ndarray:
+    """``layers[t]``: the states reached from the ``start`` states in exactly t rounds (a sweep
+    over the state graph; numpy only, the fast path imports no graph library)."""
+    n = mdp.n_states
+    targets, probs = mdp._padded_rows
+    rows, valid = mdp._padded_groups
+    # every state's successors once: sort its entries (n, rows x width) and drop repeats;
+    # padding and repeats point at the extra column n, which is never read
+    succ = np.where(valid[:, :, None] & (probs[rows] > 0), targets[rows], n).reshape(n, -1)
+    succ.sort(axis=1)
+    succ[:, 1:][succ[:, 1:] == succ[:, :-1]] = n
+    src = np.repeat(np.arange(n), succ.shape[1])
+    keep = succ.ravel() < n
+    src, dst = src[keep], succ.ravel()[keep]
+    layers = np.zeros((horizon + 1, n), dtype=bool)
+    layers[0] = start
     for t in range(horizon):
-        hit = layers[t][entry_src]
-        layers[t + 1, mdp.indices[hit]] = True
+        layers[t + 1, dst[layers[t][src]]] = True
+        if t > 0 and np.array_equal(layers[t + 1], layers[t]):
+            layers[t + 2:] = layers[t + 1]                  # a fixed point: it stays
+            break
     return layers
 
 

@@ -87,22 +87,20 @@ def _evaluate_episodic(aug: AugmentedMDP, rows: np.ndarray) -> Evaluation:
     mdp, T, gamma = aug.mdp, aug.horizon, aug.mdp.gamma
     measures = _row_measures(aug)
     live = ~(mdp.labels["stopped"] | mdp.labels["ended"])
+    targets, probs = mdp._padded_rows
     d = np.zeros(mdp.n_states)
     d[mdp.initial] = 1.0
     totals = dict.fromkeys(("disc", "undisc", "rounds", "rr", "bad"), 0.0)
-    step = None
     for t in range(T):
         chosen = rows[t] if rows.ndim == 2 else rows
-        if step is None or rows.ndim == 2:
-            step = mdp.select_rows(chosen)
-            entry_state = np.repeat(np.arange(mdp.n_states), np.diff(step.indptr))
         r = measures["reward"][chosen]
         totals["disc"] += gamma ** t * float(d @ r)
         totals["undisc"] += float(d @ r)
         totals["rounds"] += float(d[live].sum())
         totals["rr"] += float(d @ measures["rr"][chosen])
         totals["bad"] += float(d @ measures["bad"][chosen])
-        d = np.bincount(step.indices, weights=d[entry_state] * step.data, minlength=mdp.n_states)
+        d = np.bincount(targets[chosen].ravel(), weights=(d[:, None] * probs[chosen]).ravel(),
+                        minlength=mdp.n_states)
     rounds = totals["rounds"]
     return Evaluation(value=totals["disc"], value_undiscounted=totals["undisc"],
                       p_stop=float(d[aug.stopped]), expected_rounds=rounds,
@@ -173,8 +171,10 @@ def stop_bounds(aug: AugmentedMDP) -> StopBounds:
     if aug.form == "episodic":
         # one round's probability of entering `stopped`, summed without discount = P(F<=T stop)
         step = mdp.expect(target.astype(float)) * ~target[mdp.row_state]
-        hi = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0)
-        lo = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0, minimise=True)
+        reached = aug.layers[:aug.horizon]        # only the start's value is asked for
+        hi = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0, active=reached)
+        lo = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0, minimise=True,
+                                active=reached)
         return StopBounds(float(lo.values[0, mdp.initial]), float(hi.values[0, mdp.initial]),
                           "backward-induction (bounded reachability)")
     from .reach import reach_probability

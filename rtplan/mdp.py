@@ -13,13 +13,16 @@ which is what solvers read, while simulators read ``entry_reward``. The Bellman 
     (T v)(i) = max_{r in rows(i)} reward[r] + gamma * sum_j data[j] v[indices[j]].
 
 The arrays are plain numpy so that the command line need not import scipy; ``csr()`` gives a
-``scipy.sparse`` matrix for the solvers that factorise it.
+``scipy.sparse`` matrix for the solvers that factorise it. Expectations run on a padded copy of
+the rows (ELLPACK: every row widened to the widest with zero-probability entries), where a
+row's sum is one contiguous dot product.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Mapping
+from functools import cached_property
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -57,8 +60,8 @@ class MDP:
     gamma: float
     initial: int
     labels: Mapping[str, np.ndarray] = field(default_factory=dict)
-    state_names: tuple[str, ...] = ()
-    action_names: tuple[str, ...] = ()
+    state_names: Sequence[str] = ()
+    action_names: Sequence[str] = ()
 
     def __post_init__(self):
         n_rows = self.row_action.shape[0]
@@ -86,43 +89,80 @@ class MDP:
     def n_rows(self) -> int:
         return self.row_action.shape[0]
 
-    @property
+    @cached_property
     def row_state(self) -> np.ndarray:
         """The state that owns each row."""
         return np.repeat(np.arange(self.n_states), np.diff(self.row_start))
 
-    @property
+    @cached_property
     def entry_row(self) -> np.ndarray:
         """The row of each entry."""
         return np.repeat(np.arange(self.n_rows), np.diff(self.indptr))
 
-    @property
+    @cached_property
     def reward(self) -> np.ndarray:
         """Expected reward of each row."""
         return np.add.reduceat(self.data * self.entry_reward, self.indptr[:-1])
 
+    @cached_property
+    def _padded_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """(targets, probabilities), shape (n_rows, max row length); padding is probability 0
+        on state 0."""
+        lengths = np.diff(self.indptr)
+        position = np.arange(self.indices.size) - np.repeat(self.indptr[:-1], lengths)
+        targets = np.zeros((self.n_rows, int(lengths.max())), dtype=np.intp)
+        probs = np.zeros(targets.shape)
+        targets[self.entry_row, position] = self.indices
+        probs[self.entry_row, position] = self.data
+        return targets, probs
+
+    @cached_property
+    def _padded_groups(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, valid), shape (n_states, most rows of a state): the rows of each state."""
+        counts = np.diff(self.row_start)
+        position = np.arange(self.n_rows) - np.repeat(self.row_start[:-1], counts)
+        rows = np.zeros((self.n_states, int(counts.max())), dtype=np.intp)
+        valid = np.zeros(rows.shape, dtype=bool)
+        rows[self.row_state, position] = np.arange(self.n_rows)
+        valid[self.row_state, position] = True
+        return rows, valid
+
     # -- the operators the solvers share ------------------------------------------------------
     def expect(self, v: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
-        """``sum_j P(j | r) v[j]`` for every row r (or for ``rows``); v may carry extra
-        trailing axes."""
-        if rows is None:
-            return np.add.reduceat(self.data.reshape(-1, *([1] * (v.ndim - 1)))
-                                   * v[self.indices], self.indptr[:-1], axis=0)
-        sub = self.select_rows(rows)
-        return np.add.reduceat(sub.data.reshape(-1, *([1] * (v.ndim - 1))) * v[sub.indices],
-                               sub.indptr[:-1], axis=0)
+        """``sum_j P(j | r) v[j]`` for every row r (or for ``rows``); ``v`` of shape
+        (n_states,) or (c, n_states) gives shape (n_rows,) or (c, n_rows)."""
+        targets, probs = self._padded_rows
+        if rows is not None:
+            targets, probs = targets[rows], probs[rows]
+        if v.ndim == 1:
+            return np.einsum("ij,ij->i", probs, v[targets])
+        # column by column: einsum's two-operand fast path, several times quicker here
+        return np.stack([np.einsum("ij,ij->i", probs, column[targets]) for column in v])
 
     def q_values(self, v: np.ndarray, reward: np.ndarray | None = None) -> np.ndarray:
         """``reward[r] + gamma * E[v(next) | r]`` for every row."""
         return (self.reward if reward is None else reward) + self.gamma * self.expect(v)
 
-    def group_max(self, q: np.ndarray, minimise: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """Per state, the best row value and the first row that attains it."""
-        starts = self.row_start[:-1]
-        best = (np.minimum if minimise else np.maximum).reduceat(q, starts)
-        hit = q == best[self.row_state]
-        first = np.minimum.reduceat(np.where(hit, np.arange(self.n_rows), self.n_rows), starts)
-        return best, first
+    def group_max(self, q: np.ndarray, minimise: bool = False,
+                  states: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Per state, the best row value and the first row that attains it. ``q`` holds a
+        value per row (all rows), or, with ``states``, per row of those states in order."""
+        rows, valid = self._padded_groups
+        if states is None:
+            table = q[rows]
+        else:
+            rows, valid = rows[states], valid[states]
+            table = np.empty(rows.shape)
+            table[valid] = q
+        table[~valid] = np.inf if minimise else -np.inf
+        pick = table.argmin(axis=1) if minimise else table.argmax(axis=1)
+        line = np.arange(rows.shape[0])
+        return table[line, pick], rows[line, pick]
+
+    def rows_of(self, states: np.ndarray) -> np.ndarray:
+        """The rows of the given states, state by state."""
+        rows, valid = self._padded_groups
+        return rows[states][valid[states]]
 
     def bellman(self, v: np.ndarray, reward: np.ndarray | None = None,
                 minimise: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -175,9 +215,11 @@ class MDP:
         keep = entry_prob > 0
         entry_row, entry_target = entry_row[keep], entry_target[keep]
         entry_prob, entry_reward = entry_prob[keep], entry_reward[keep]
-        order = np.lexsort((entry_target, entry_row))
-        entry_row, entry_target = entry_row[order], entry_target[order]
-        entry_prob, entry_reward = entry_prob[order], entry_reward[order]
+        same_row = entry_row[1:] == entry_row[:-1]
+        if not np.all(~same_row | (entry_target[1:] > entry_target[:-1])):
+            order = np.lexsort((entry_target, entry_row))
+            entry_row, entry_target = entry_row[order], entry_target[order]
+            entry_prob, entry_reward = entry_prob[order], entry_reward[order]
         first = np.ones(entry_row.size, dtype=bool)
         first[1:] = (entry_row[1:] != entry_row[:-1]) | (entry_target[1:] != entry_target[:-1])
         if not first.all():

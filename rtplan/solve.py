@@ -57,16 +57,29 @@ class Solution:
 
 
 def backward_induction(mdp: MDP, horizon: int, reward: np.ndarray | None = None,
-                       gamma: float | None = None, minimise: bool = False) -> Solution:
+                       gamma: float | None = None, minimise: bool = False,
+                       active: np.ndarray | None = None) -> Solution:
     """Finite-horizon optimum with ``V_T = 0``; ``reward``/``gamma`` override the MDP's (to
-    compute e.g. a reachability probability with ``gamma=1``)."""
+    compute e.g. a reachability probability with ``gamma=1``).
+
+    ``active`` (shape (horizon, n_states), optional) limits round t to the states it marks;
+    it must be closed forward (the successors of a state active at t are active at t+1), as
+    the layers reachable from a set of start states are. Elsewhere values are 0 and the
+    policy is the state's first row: not an answer.
+    """
     reward = mdp.reward if reward is None else reward
     gamma = mdp.gamma if gamma is None else gamma
     values = np.zeros((horizon + 1, mdp.n_states))
-    policy = np.zeros((horizon, mdp.n_states), dtype=np.int64)
+    policy = np.tile(mdp.row_start[:-1], (horizon, 1))
     for t in range(horizon - 1, -1, -1):
-        q = reward + gamma * mdp.expect(values[t + 1])
-        values[t], policy[t] = mdp.group_max(q, minimise)
+        if active is None:
+            q = reward + gamma * mdp.expect(values[t + 1])
+            values[t], policy[t] = mdp.group_max(q, minimise)
+        else:
+            states = np.flatnonzero(active[t])
+            rows = mdp.rows_of(states)
+            q = reward[rows] + gamma * mdp.expect(values[t + 1], rows)
+            values[t, states], policy[t, states] = mdp.group_max(q, minimise, states)
     return Solution(values, policy, "backward-induction", gamma, 0.0, 0.0, 0.0, True, horizon)
 
 
