@@ -108,52 +108,31 @@ def _evaluate_episodic(aug: AugmentedMDP, rows: np.ndarray) -> Evaluation:
 
 
 def _evaluate_stationary(aug: AugmentedMDP, rows: np.ndarray) -> Evaluation:
+    """Linear solves on the strategy's Markov chain. The undiscounted totals are finite only
+    if the PwD stops almost surely; otherwise they are reported as inf (rounds, RR) or nan."""
     from scipy.sparse import identity
     from scipy.sparse.linalg import spsolve
+    from .graph import reachable
+    from .reach import absorption_probability
     mdp = aug.mdp
-    measures = _row_measures(aug)
     value = float(evaluate_rows(mdp, rows)[mdp.initial])
-    # the chain under the strategy, restricted to the states it reaches from the start
-    chain = mdp.csr(rows)
-    seen = np.zeros(mdp.n_states, dtype=bool)
-    seen[mdp.initial] = True
-    while True:
-        grown = seen | (chain.T @ seen.astype(float) > 0)
-        if np.array_equal(grown, seen):
-            break
-        seen = grown
-    transient = np.flatnonzero(seen & ~mdp.labels["stopped"])
-    a = (identity(transient.size, format="csc")
-         - chain[transient][:, transient].tocsc())
-    to_stop = chain[transient][:, [aug.stopped]].toarray().ravel()
-    # absorption probability: solve on the states that can reach `stopped` at all
-    from .graph import prob0a
-    sub = _chain_mdp_view(mdp, rows)
-    never = prob0a(sub, mdp.labels["stopped"])[transient]
-    p = np.zeros(transient.size)
-    ok = ~never
-    if ok.any():
-        p[ok] = spsolve(a[ok][:, ok].tocsc(), to_stop[ok])
+    chain = mdp.chain(rows)
+    p_stop = float(absorption_probability(chain, mdp.labels["stopped"])[mdp.initial])
+    if p_stop < 1.0 - 1e-12:
+        return Evaluation(value, float("nan"), p_stop, float("inf"), float("inf"), float("nan"))
+    # every state the chain reaches stops almost surely too: the expected totals solve
+    # (I - P_TT) y = f on the transient states T
+    transient = np.flatnonzero(reachable(chain) & ~mdp.labels["stopped"])
+    a = identity(transient.size, format="csc") - chain.csr()[transient][:, transient].tocsc()
+    measures = _row_measures(aug)
     start = int(np.searchsorted(transient, mdp.initial))
-    p_stop = float(np.atleast_1d(p)[start]) if mdp.initial in transient else 1.0
-    if p_stop < 1.0 - 1e-9:
-        inf = float("inf")
-        return Evaluation(value, float("nan"), p_stop, inf, inf, float("nan"))
-    totals = {}
-    for name in ("reward", "rr", "bad"):
-        totals[name] = float(np.atleast_1d(spsolve(a, measures[name][rows][transient]))[start])
-    rounds = float(np.atleast_1d(spsolve(a, np.ones(transient.size)))[start])
-    return Evaluation(value, totals["reward"], p_stop, rounds, totals["rr"],
-                      totals["bad"] / rounds if rounds else 0.0)
 
+    def total(per_row: np.ndarray) -> float:
+        return float(np.atleast_1d(spsolve(a, per_row[rows][transient]))[start])
 
-def _chain_mdp_view(mdp, rows):
-    """The Markov chain of a strategy as a one-row-per-state MDP (for the graph functions)."""
-    from .mdp import MDP
-    sub = mdp.select_rows(rows)
-    return MDP(row_start=np.arange(mdp.n_states + 1), row_action=np.zeros(mdp.n_states, int),
-               indptr=sub.indptr, indices=sub.indices, data=sub.data,
-               entry_reward=sub.entry_reward, gamma=mdp.gamma, initial=mdp.initial)
+    rounds = total(np.ones(mdp.n_rows))
+    return Evaluation(value, total(measures["reward"]), p_stop, rounds, total(measures["rr"]),
+                      total(measures["bad"]) / rounds)
 
 
 @dataclass(frozen=True)

@@ -179,6 +179,16 @@ class MDP:
         take = np.arange(indptr[-1]) + offsets
         return _Rows(indptr, self.indices[take], self.data[take], self.entry_reward[take])
 
+    def chain(self, rows: np.ndarray) -> "MDP":
+        """The Markov chain of a stationary strategy (one chosen row per state), as an MDP
+        with a single row in every state."""
+        sub = self.select_rows(rows)
+        return MDP(row_start=np.arange(self.n_states + 1), row_action=self.row_action[rows],
+                   indptr=sub.indptr, indices=sub.indices, data=sub.data,
+                   entry_reward=sub.entry_reward, gamma=self.gamma, initial=self.initial,
+                   labels=self.labels, state_names=self.state_names,
+                   action_names=self.action_names)
+
     def csr(self, rows: np.ndarray | None = None):
         """The row -> next-state matrix as a ``scipy.sparse.csr_array`` (imported here: the
         command line's fast path never needs scipy.sparse)."""

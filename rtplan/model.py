@@ -378,7 +378,7 @@ class _Reader:
         path = (self.path.parent / relative)
         n = len(states)
         try:
-            with path.open(newline="", encoding="utf-8") as handle:
+            with path.open(newline="", encoding="utf-8-sig") as handle:   # spreadsheets add a BOM
                 lines = list(csv.reader(handle))
         except (OSError, UnicodeDecodeError) as exc:
             self.fail("transitions.csv", f"cannot read {str(path)!r} "

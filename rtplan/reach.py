@@ -17,6 +17,23 @@ from .mdp import MDP
 from .solve import SolverError, _solve_cvxpy
 
 
+def absorption_probability(chain: MDP, target: np.ndarray) -> np.ndarray:
+    """P(F target) in every state of a Markov chain (an MDP with one row per state): 0 and 1
+    from the graph, the rest from ``(I - P_mm) x_m = P_m1`` on the remaining states m."""
+    if np.any(np.diff(chain.row_start) != 1):
+        raise ValueError("absorption_probability takes a Markov chain (one row per state)")
+    zero, one = prob0a(chain, target), prob1a(chain, target) | target
+    x = np.where(one, 1.0, 0.0)
+    maybe = np.flatnonzero(~(zero | one))
+    if maybe.size:
+        from scipy.sparse import identity
+        from scipy.sparse.linalg import spsolve
+        p = chain.csr()[maybe]
+        a = identity(maybe.size, format="csc") - p[:, maybe].tocsc()
+        x[maybe] = np.atleast_1d(spsolve(a, p @ x))
+    return x
+
+
 def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool) -> tuple[np.ndarray, str]:
     zero = prob0a(mdp, target) if maximise else prob0e(mdp, target)
     one = (prob1e if maximise else prob1a)(mdp, target) | target

@@ -87,3 +87,20 @@ def test_the_optimum_is_better_than_simple_strategies(model, optimum):
     for action in model.actions:
         fixed = evaluate(best.aug, strategy_rows(best.aug, [action] * model.n_states))
         assert fixed.value < best.evaluation.value
+
+
+@pytest.mark.parametrize("reward", ["R1", "R2"])
+def test_backward_induction_equals_the_unrolled_mdp(model, reward):
+    """On the bundled model itself: backward induction over the kernel = policy iteration and
+    value iteration over the explicit unrolled MDP (the LP is cross-checked on smaller
+    models: it takes minutes here)."""
+    from rtplan import compile_model
+    from rtplan.solve import backward_induction, policy_iteration, value_iteration
+    aug = compile_model(model, reward)
+    bi = backward_induction(aug.mdp, aug.horizon)
+    unrolled = aug.unroll()
+    t_of, x_of = np.nonzero(aug.layers[:aug.horizon]
+                            & ~(aug.mdp.labels["stopped"] | aug.mdp.labels["ended"]))
+    for sol in (policy_iteration(unrolled), value_iteration(unrolled, tol=1e-9)):
+        assert sol.converged
+        np.testing.assert_allclose(sol.values[:t_of.size], bi.values[t_of, x_of], atol=1e-6)

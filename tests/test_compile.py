@@ -221,3 +221,15 @@ def test_simulation_is_reproducible():
     a, b = simulate(aug, rows, 500, seed=9), simulate(aug, rows, 500, seed=9)
     np.testing.assert_array_equal(a.returns, b.returns)
     assert not np.array_equal(a.returns, simulate(aug, rows, 500, seed=10).returns)
+
+
+def test_stationary_strategy_that_never_stops_has_infinite_rounds():
+    import dataclasses
+    model = random_pwd_model(2, 5, 2, 2, gamma=0.9)
+    choice = np.array(model.choice)
+    choice[:, 1] += choice[:, 0]
+    choice[:, 0] = 0.0                          # the PwD never chooses to stop
+    aug = compile_model(dataclasses.replace(model, choice=choice), "R1", "stationary")
+    ev = evaluate(aug, strategy_rows(aug, np.zeros(model.n_states, dtype=int)))
+    assert ev.p_stop == 0.0 and ev.expected_rounds == float("inf")
+    assert np.isnan(ev.value_undiscounted) and np.isfinite(ev.value)

@@ -113,3 +113,30 @@ def test_graph_precomputation_and_reachability_against_storm(seed, n, m):
         zero, one = (prob0a, prob1e) if maximise else (prob0e, prob1a)
         np.testing.assert_array_equal(zero(mdp, target), theirs < 1e-12)
         np.testing.assert_array_equal(one(mdp, target), theirs > 1 - 1e-12)
+
+
+@settings(max_examples=15)
+@given(st.integers(0, 2**31 - 1), st.integers(1, 4), st.integers(1, 3), st.integers(0, 5))
+def test_stationary_evaluation_against_storm(seed, triggers, choice_after, action):
+    """Exact evaluation of a fixed strategy in the stationary form: P(stop ever), expected
+    discounted return, and (the PwD stopping almost surely) expected undiscounted return."""
+    from rtplan.evaluate import strategy_rows
+    model = random_pwd_model(seed, 5, triggers, choice_after, gamma=0.9)
+    aug = compile_model(model, "R1", "stationary")
+    rows = strategy_rows(aug, np.full(model.n_states, action))
+    ev = evaluate(aug, rows)
+    chain = storm_mdp(aug.mdp, rows)
+    assert storm_value(chain, 'Pmax=? [F "stopped"]') == pytest.approx(ev.p_stop, **STORM)
+    assert storm_value(chain, 'R{"r"}max=? [Cdiscount=0.9]') == pytest.approx(ev.value, **STORM)
+    if ev.p_stop == 1.0:
+        # Storm's total reward needs non-negative rewards: shift by c per round
+        shift = -min(0.0, float(aug.mdp.reward.min()))
+        shifted = aug.mdp.reward + shift * (aug.mdp.row_action != -1)
+        from rtplan.mdp import MDP
+        shifted_mdp = MDP(row_start=aug.mdp.row_start, row_action=aug.mdp.row_action,
+                          indptr=aug.mdp.indptr, indices=aug.mdp.indices, data=aug.mdp.data,
+                          entry_reward=shifted[aug.mdp.entry_row], gamma=0.9,
+                          initial=aug.mdp.initial, labels=aug.mdp.labels)
+        total = storm_value(storm_mdp(shifted_mdp, rows), 'R{"r"}max=? [F "stopped"]')
+        assert total - shift * ev.expected_rounds == pytest.approx(ev.value_undiscounted,
+                                                                   rel=1e-5, abs=1e-6)

@@ -100,10 +100,14 @@ def main(argv=None) -> int:
     rows = []
     t_rt, m_rt, (aug, value, bounds, ev) = best_of(args.repeat, lambda: rtplan_solve(model))
     rows.append(("rtplan compile+solve (BI, P_min/max, evaluation)", t_rt, m_rt, "1"))
+    from rtplan.solve import backward_induction
+    t_bi, m_bi, _ = best_of(args.repeat, lambda: backward_induction(aug.mdp, aug.horizon))
+    rows.append(("rtplan backward induction alone", t_bi, m_bi, f"{t_bi / t_rt:.2f}x"))
     t_st, m_st, storm = best_of(max(1, args.repeat // 3), lambda: storm_solve(aug))
     rows.append(("stormpy explicit build + 3 queries", t_st, m_st, f"{t_st / t_rt:.0f}x"))
     t_qe, m_qe, qe_value = best_of(max(1, args.repeat // 3), lambda: quantecon_solve(aug))
-    rows.append(("quantecon DiscreteDP + backward_induction", t_qe, m_qe, f"{t_qe / t_rt:.1f}x"))
+    rows.append(("quantecon DiscreteDP + backward_induction (BI only)", t_qe, m_qe,
+                 f"{t_qe / t_rt:.2f}x"))
     t_mt, m_mt, mt_value = best_of(1, lambda: pymdptoolbox_solve(aug))
     rows.append(("pymdptoolbox FiniteHorizon (dense)", t_mt, m_mt, f"{t_mt / t_rt:.0f}x"))
 

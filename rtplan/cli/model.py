@@ -78,8 +78,13 @@ def run_show(args: argparse.Namespace) -> int:
              f"reward sets: {', '.join(model.relevance_reward)} (default {model.default_reward}); "
              f"stop reward {model.stop_reward}", ""]
     names = model.state_names
-    lines.append(table(["state", "P(stop)", "P(continue)", "P(change)"],
-                       [[n, *row] for n, row in zip(names, model.choice)], "lrrr"))
+    if (model.choice == model.choice[0]).all():
+        stop, cont, change = model.choice[0]
+        lines.append(f"choice (every state): P(stop) {stop:g}, P(continue) {cont:g}, "
+                     f"P(change) {change:g}")
+    else:
+        lines.append(table(["state", "P(stop)", "P(continue)", "P(change)"],
+                           [[n, *row] for n, row in zip(names, model.choice)], "lrrr"))
     sizes = []
     for form in ("episodic", "stationary"):
         aug = compile_model(model, form=form)
