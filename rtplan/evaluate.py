@@ -67,6 +67,14 @@ def strategy_rows(aug: AugmentedMDP, actions) -> np.ndarray:
     return aug.mdp.policy_rows(per_state)
 
 
+def uniform_random(aug: AugmentedMDP) -> np.ndarray:
+    """Row weights of the random strategy: each learnable action with equal probability where
+    the robot decides (the forced choice, and absorbing self-loops, with probability 1)."""
+    mdp = aug.mdp
+    counts = np.diff(mdp.row_start)
+    return 1.0 / counts[mdp.row_state]
+
+
 def _row_measures(aug: AugmentedMDP) -> dict[str, np.ndarray]:
     """Per kernel row: expected reward, P(next is RR after a learnable action), P(next bad)."""
     mdp = aug.mdp
@@ -76,16 +84,25 @@ def _row_measures(aug: AugmentedMDP) -> dict[str, np.ndarray]:
     return {"reward": mdp.reward, "rr": rr, "bad": bad}
 
 
-def evaluate(aug: AugmentedMDP, rows: np.ndarray) -> Evaluation:
-    """Exact evaluation of the strategy ``rows`` from the start state."""
-    rows = np.asarray(rows)
-    return _evaluate_episodic(aug, rows) if aug.form == "episodic" \
-        else _evaluate_stationary(aug, rows)
+def evaluate(aug: AugmentedMDP, strategy: np.ndarray) -> Evaluation:
+    """Exact evaluation from the start state of a strategy given as chosen rows (shape
+    (n_states,) or, episodic, (horizon, n_states)), or as row weights (float, shape
+    (n_rows,): a stochastic stationary strategy such as :func:`uniform_random`)."""
+    strategy = np.asarray(strategy)
+    mdp, measures = aug.mdp, _row_measures(aug)
+    if strategy.dtype.kind == "f":
+        if strategy.shape != (mdp.n_rows,):
+            raise ValueError(f"row weights need shape ({mdp.n_rows},), not {strategy.shape}")
+        # the strategy's Markov chain: one row per state, measures mixed by the weights
+        measures = {name: np.bincount(mdp.row_state, weights=strategy * m,
+                                      minlength=mdp.n_states) for name, m in measures.items()}
+        mdp, strategy = mdp.mixture(strategy), np.arange(mdp.n_states)
+    run = _evaluate_episodic if aug.form == "episodic" else _evaluate_stationary
+    return run(aug, mdp, strategy, measures)
 
 
-def _evaluate_episodic(aug: AugmentedMDP, rows: np.ndarray) -> Evaluation:
-    mdp, T, gamma = aug.mdp, aug.horizon, aug.mdp.gamma
-    measures = _row_measures(aug)
+def _evaluate_episodic(aug: AugmentedMDP, mdp, rows: np.ndarray, measures) -> Evaluation:
+    T, gamma = aug.horizon, mdp.gamma
     live = ~(mdp.labels["stopped"] | mdp.labels["ended"])
     targets, probs = mdp._padded_rows
     d = np.zeros(mdp.n_states)
@@ -107,14 +124,13 @@ def _evaluate_episodic(aug: AugmentedMDP, rows: np.ndarray) -> Evaluation:
                       expected_rr=totals["rr"], bad_share=totals["bad"] / rounds if rounds else 0.0)
 
 
-def _evaluate_stationary(aug: AugmentedMDP, rows: np.ndarray) -> Evaluation:
+def _evaluate_stationary(aug: AugmentedMDP, mdp, rows: np.ndarray, measures) -> Evaluation:
     """Linear solves on the strategy's Markov chain. The undiscounted totals are finite only
     if the PwD stops almost surely; otherwise they are reported as inf (rounds, RR) or nan."""
     from scipy.sparse import identity
     from scipy.sparse.linalg import spsolve
     from .graph import reachable
     from .reach import absorption_probability
-    mdp = aug.mdp
     value = float(evaluate_rows(mdp, rows)[mdp.initial])
     chain = mdp.chain(rows)
     p_stop = float(absorption_probability(chain, mdp.labels["stopped"])[mdp.initial])
@@ -124,7 +140,6 @@ def _evaluate_stationary(aug: AugmentedMDP, rows: np.ndarray) -> Evaluation:
     # (I - P_TT) y = f on the transient states T
     transient = np.flatnonzero(reachable(chain) & ~mdp.labels["stopped"])
     a = identity(transient.size, format="csc") - chain.csr()[transient][:, transient].tocsc()
-    measures = _row_measures(aug)
     start = int(np.searchsorted(transient, mdp.initial))
 
     def total(per_row: np.ndarray) -> float:

@@ -189,6 +189,20 @@ class MDP:
                    labels=self.labels, state_names=self.state_names,
                    action_names=self.action_names)
 
+    def mixture(self, weights: np.ndarray) -> "MDP":
+        """The Markov chain of a stochastic stationary strategy that takes row r with
+        probability ``weights[r]`` (summing to 1 over each state's rows), as an MDP with a
+        single row in every state (rewards kept in expectation)."""
+        sums = np.add.reduceat(weights, self.row_start[:-1])
+        if np.any(weights < 0) or np.max(np.abs(sums - 1.0)) > 1e-9:
+            raise ValueError("row weights must be non-negative and sum to 1 in every state")
+        return MDP.from_rows(np.arange(self.n_states), np.zeros(self.n_states, dtype=int),
+                             self.row_state[self.entry_row], self.indices,
+                             self.data * weights[self.entry_row], self.entry_reward,
+                             self.n_states, gamma=self.gamma, initial=self.initial,
+                             labels=self.labels, state_names=self.state_names,
+                             action_names=self.action_names)
+
     def csr(self, rows: np.ndarray | None = None):
         """The row -> next-state matrix as a ``scipy.sparse.csr_array`` (imported here: the
         command line's fast path never needs scipy.sparse)."""

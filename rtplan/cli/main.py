@@ -17,7 +17,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import model, solve
+    from . import compare_ql, model, solve
     parser = _Parser(prog="rtplan", description=(
         "Exact planning and model checking for robot-assisted reminiscence therapy: a PwD "
         "model (models/*.toml) is compiled into an explicit MDP and solved exactly."),
@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     solve.add_parser(sub)
+    compare_ql.add_parser(sub)
     model.add_parser(sub)
     return parser
 

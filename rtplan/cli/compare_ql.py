@@ -1,0 +1,143 @@
+"""``rtplan compare-ql``: Q-learning (the paper's protocol) against the exact optimum."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..errors import ModelError
+from .common import add_model_option, add_reward_option, load
+
+VARIANTS = ("revised", "standard", "counter-aware")
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "compare-ql", help="Q-learning (the paper's protocol) against the exact optimum",
+        description=(
+            "Train the Q-learning variants with the paper's protocol (epochs x episodes, "
+            "epsilon 0.1, alpha 0.05) and evaluate, exactly on the episodic model, the "
+            "strategies they end with beside the exact optimum, the stationary optimum, the "
+            "random strategy, always-easy and a clinician's rule. With --out, also the "
+            "paper's Fig. 1 and Fig. 2, the exact value of the greedy strategy per epoch, and "
+            "the Table-2 sessions of pi*' (CSV and Markdown)."))
+    add_model_option(p)
+    add_reward_option(p)
+    p.add_argument("--variant", choices=(*VARIANTS, "all"), default="all",
+                   help="which learner(s): revised (the paper's Algorithm 1), standard (the "
+                        "forced step credited to no one), counter-aware (Q over (s, k)); "
+                        "default all")
+    p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--seeds", type=int, default=1, metavar="N",
+                   help="independent runs, seeds SEED..SEED+N-1 (default 1)")
+    p.add_argument("--epochs", type=int, default=1500, help="epochs (default 1500)")
+    p.add_argument("--episodes", type=int, default=30, help="episodes per epoch (default 30)")
+    p.add_argument("--threads", type=int, default=2, help="seeds run in parallel (default 2)")
+    p.add_argument("--out", metavar="DIR", help="folder for figures and tables")
+    p.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..compare import compare
+    from ..ql.protocol import ProtocolSettings
+    from ..report import dumps
+    model = load(args)
+    for name in ("seeds", "epochs", "episodes", "threads"):
+        if getattr(args, name) < 1:
+            raise ModelError(f"--{name}", str(getattr(args, name)), "must be at least 1")
+    last_n = min(600, args.epochs * args.episodes)
+    settings = ProtocolSettings(epochs=args.epochs, episodes=args.episodes, last_n=last_n,
+                                greedy_after=min(10, args.episodes))
+    out = Path(args.out) if args.out else None
+    if out is not None and out.exists() and not out.is_dir():
+        raise ModelError("--out", str(out), "is a file, not a folder")
+    if out is not None and not out.parent.is_dir():
+        raise ModelError("--out", str(out), "its parent folder does not exist")
+    variants = VARIANTS if args.variant == "all" else (args.variant,)
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    from ..progress import Progress
+    with Progress(len(variants) * len(seeds), "Q-learning runs",
+                  enabled=None if not args.quiet else False) as bar:
+        comparison = compare(model, args.reward, variants, seeds, settings,
+                             threads=args.threads, progress=bar)
+    files = write_outputs(comparison, out) if out is not None else []
+    report = build_report(comparison, files)
+    print(dumps(report) if args.json else render(report))
+    return 0
+
+
+def build_report(c, files: list[Path]) -> dict:
+    return {
+        "model": c.model.name, "source": c.model.source, "reward": c.reward_set,
+        "settings": vars(c.settings).copy(),
+        "seeds": [r.seed for r in next(iter(c.runs.values()))] if c.runs else [],
+        "rows": [r.as_dict() for r in c.rows],
+        "within_one_percent_epoch": {v: c.within_one_percent(v) for v in c.curves},
+        "exact_value_curve": {v: {"epochs": c.curve_epochs,
+                                  "mean": c.curves[v][:, :, 0].mean(axis=0)}
+                              for v in c.curves},
+        "distinct_greedy_strategies_last": {v: [r.distinct_last for r in runs]
+                                            for v, runs in c.runs.items()},
+        "outputs": [str(f) for f in files],
+    }
+
+
+def render(r: dict) -> str:
+    from ..report import table
+    head = (f"rtplan compare-ql: model {r['model']}, reward {r['reward']}, "
+            f"{r['settings']['epochs']} epochs x {r['settings']['episodes']} episodes, "
+            f"seeds {r['seeds']}; every number is an exact evaluation on the episodic model")
+
+    def cell(row, key, fmt):
+        text = format(row[key], fmt) if row[key] is not None else "-"
+        if row.get("sd") and key in row["sd"] and row.get("seeds", 1) > 1:
+            text += " ± " + format(row["sd"][key], fmt)
+        return text
+
+    rows = [[row["name"], cell(row, "value_undiscounted", ".2f"), cell(row, "value", ".3f"),
+             f"{row['gap_pct']:.2f}", cell(row, "p_stop", ".3f"),
+             cell(row, "expected_rounds", ".2f"), cell(row, "expected_rr", ".2f"),
+             cell(row, "bad_share", ".3f"),
+             cell(row, "differs", ".1f") if row["differs"] is not None else "-"]
+            for row in r["rows"]]
+    lines = [head, "", table(["strategy", "return", "value (disc.)", "gap %", "P(stop)",
+                              "rounds", "RR", "bad share", "differs"], rows, "lrrrrrrrr")]
+    lines.append("")
+    for v, epochs in r["within_one_percent_epoch"].items():
+        lines.append(f"{v}: the exact value of the greedy strategy first comes within 1 % of "
+                     f"its final value at epoch {epochs}; distinct greedy strategies in the "
+                     f"last {r['settings']['last_n']} sessions: "
+                     f"{r['distinct_greedy_strategies_last'][v]}")
+    if r["outputs"]:
+        lines += ["", "wrote " + ", ".join(r["outputs"])]
+    return "\n".join(lines)
+
+
+def write_outputs(c, out: Path) -> list[Path]:
+    from .. import figures
+    from ..report import write_atomic
+    out.mkdir(exist_ok=True)
+    files = []
+    for variant in c.runs:
+        files.append(figures.learning_figure(c, variant, out / f"fig1_learning_{variant}.png"))
+    panels = []
+    opt = c.optimum.strategy()
+    exact = {st.name: opt[st.name]["1" if st.bad and c.aug.choice_after > 1 else "0"]
+             for st in c.model.states}
+    for variant in c.runs:
+        learned = next(row.policy for row in c.rows if row.name == variant)
+        panels.append((f"{c.reward_set}, {variant}", exact, learned))
+    if panels:
+        files.append(figures.policy_figure(c.model, panels, out / "fig2_policy.png"))
+        files.append(figures.exact_curve_figure(c, out / "exact_value_curve.png"))
+    for variant, runs in c.runs.items():
+        rows = figures.trajectory_rows(c.model, runs[0].trajectories)
+        files.append(out / f"table2_{variant}.csv")
+        write_atomic(files[-1], figures.trajectory_csv(rows))
+        files.append(out / f"table2_{variant}.md")
+        write_atomic(files[-1], f"# Sessions of pi*' ({variant} QL, seed {runs[0].seed}, "
+                                f"reward {c.reward_set}): session 0\n\n"
+                     + figures.trajectory_markdown(rows))
+    return files

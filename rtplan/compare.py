@@ -1,0 +1,172 @@
+"""What ``rtplan compare-ql`` reports: learned and simple strategies, evaluated exactly.
+
+Every row is the exact evaluation, on the episodic model, of one strategy:
+
+* ``optimum``: backward induction (time-dependent);
+* ``stationary-optimum``: the optimal strategy of the stationary form, over (s, k);
+* one row per Q-learning variant: its final strategy pi*' (mean and sd over seeds);
+* ``random``, ``always-easy``, ``clinician-rule`` (comfort if Neg, repeat if confused, else
+  easy).
+
+``gap_pct`` is the shortfall in discounted value relative to the optimum, in percent;
+``differs`` counts the PwD states where the strategy's action (with the k the state is reached
+with) differs from the optimum's first-round action.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .compile import AugmentedMDP, compile_model
+from .evaluate import Evaluation, evaluate, strategy_rows, uniform_random
+from .exact import ExactResult, solve_exact
+from .model import PwdModel
+from .ql.protocol import ProtocolResult, ProtocolSettings, run_seeds
+
+METRICS = ("value", "value_undiscounted", "p_stop", "expected_rounds", "expected_rr",
+           "bad_share")
+
+
+def clinician_rule(model: PwdModel) -> np.ndarray:
+    """Comfort if the emotion is negative, repeat if confused, else an easy prompt."""
+    out = []
+    for s in model.states:
+        out.append("comfort" if s.emo == -1 else "repeat" if s.conf == 1 else "easy")
+    return np.array([model.actions.index(a) for a in out])
+
+
+@dataclass
+class Row:
+    name: str
+    metrics: dict[str, float]
+    gap_pct: float
+    differs: float | None
+    policy: dict[str, str] | None = None         # {state: action} while no choice is due
+    sd: dict[str, float] = field(default_factory=dict)
+    seeds: int | None = None
+
+    def as_dict(self) -> dict:
+        out = {"name": self.name, **self.metrics, "gap_pct": self.gap_pct,
+               "differs": self.differs}
+        if self.policy is not None:
+            out["policy"] = self.policy
+        if self.seeds is not None:
+            out["seeds"] = self.seeds
+            out["sd"] = self.sd
+        return out
+
+
+@dataclass
+class Comparison:
+    model: PwdModel
+    reward_set: str
+    aug: AugmentedMDP
+    optimum: ExactResult
+    rows: list[Row]
+    runs: dict[str, list[ProtocolResult]]
+    curves: dict[str, np.ndarray]   # variant -> (seeds, points, 2): exact discounted, undiscounted
+    curve_epochs: np.ndarray
+    settings: ProtocolSettings
+
+    def within_one_percent(self, variant: str) -> list[int | None]:
+        """Per seed: the first epoch at which the exact value of the greedy strategy comes
+        within 1 % of its final value."""
+        out = []
+        for curve in self.curves[variant][:, :, 0]:
+            final = curve[-1]
+            close = np.flatnonzero(np.abs(curve - final) <= 0.01 * abs(final))
+            out.append(int(self.curve_epochs[close[0]]) if close.size else None)
+        return out
+
+
+def _reached_k(model: PwdModel, state_index: int) -> int:
+    return 1 if model.states[state_index].bad else 0
+
+
+def _policy_table(model: PwdModel, actions: np.ndarray) -> dict[str, str]:
+    """{state: action} at the k each state is reached with; actions shape (S, K)."""
+    return {st.name: model.actions[actions[s, _reached_k(model, s) if actions.shape[1] > 1
+                                           else 0]]
+            for s, st in enumerate(model.states)}
+
+
+def _differs(model: PwdModel, policy: dict[str, str], optimum: dict[str, dict[str, str]]) -> int:
+    return sum(policy[st.name] != optimum[st.name][str(_reached_k(model, s))]
+               for s, st in enumerate(model.states))
+
+
+class _ValueCache:
+    """Exact values of stationary (S, K) strategies, computed once per distinct strategy."""
+
+    def __init__(self, aug: AugmentedMDP):
+        self.aug, self.seen = aug, {}
+
+    def __call__(self, actions: np.ndarray) -> Evaluation:
+        key = actions.tobytes()
+        if key not in self.seen:
+            self.seen[key] = evaluate(self.aug, strategy_rows(self.aug, actions))
+        return self.seen[key]
+
+
+def compare(model: PwdModel, reward_set: str | None = None,
+            variants: tuple[str, ...] = ("revised", "standard", "counter-aware"),
+            seeds: list[int] = (0,), settings: ProtocolSettings = ProtocolSettings(),
+            curve_every: int = 10, threads: int = 2, progress=None) -> Comparison:
+    reward_set = model.default_reward if reward_set is None else reward_set
+    aug = compile_model(model, reward_set)
+    optimum = solve_exact(model, reward_set)
+    best = optimum.value
+    opt_table = optimum.strategy()
+    rows: list[Row] = []
+
+    def add(name, source, policy=None, sd=None, n_seeds=None, differs=None):
+        metrics = {m: float(source[m] if isinstance(source, dict) else getattr(source, m))
+                   for m in METRICS}
+        gap = 100.0 * (best - metrics["value"]) / abs(best) if best else 0.0
+        if differs is None and policy is not None:
+            differs = _differs(model, policy, opt_table)
+        rows.append(Row(name, metrics, gap, differs, policy, sd or {}, n_seeds))
+
+    add("optimum", optimum.evaluation, differs=0)   # time-dependent: its table is `solve`'s
+    stationary = solve_exact(model, reward_set, "stationary")
+    K = aug.choice_after
+    stat_actions = np.array([[model.actions.index(stationary.action_at(s, k))
+                              for k in range(K)] for s in range(model.n_states)])
+    add("stationary-optimum", evaluate(aug, strategy_rows(aug, stat_actions)),
+        _policy_table(model, stat_actions))
+
+    cache = _ValueCache(aug)
+    runs, curves = {}, {}
+    curve_epochs = np.unique(np.concatenate([np.arange(0, settings.epochs, curve_every),
+                                             [settings.epochs - 1]]))
+    for variant in variants:
+        results = run_seeds(aug, variant, list(seeds), settings, threads, progress)
+        runs[variant] = results
+        per_seed = [{**cache(r.best.policy).as_dict(),
+                     "differs": _differs(model, _policy_table(model, r.best.policy), opt_table)}
+                    for r in results]
+        mean = {m: float(np.mean([p[m] for p in per_seed])) for m in (*METRICS, "differs")}
+        sd = {m: float(np.std([p[m] for p in per_seed], ddof=1)) if len(per_seed) > 1 else 0.0
+              for m in (*METRICS, "differs")}
+        # the pi*' found by most seeds stands for the variant in the policy column
+        keys = [r.best.policy.tobytes() for r in results]
+        common = results[max(range(len(keys)), key=keys.count)].best.policy
+        add(variant, mean, _policy_table(model, common), sd, len(results), mean["differs"])
+        curves[variant] = np.array([[(cache(r.greedy_policies[e]).value,
+                                      cache(r.greedy_policies[e]).value_undiscounted)
+                                     for e in curve_epochs] for r in results])
+
+    add("random", evaluate(aug, uniform_random(aug)))
+    always = np.zeros(model.n_states, dtype=int)
+    always[:] = model.actions.index("easy") if "easy" in model.actions else 0
+    add("always-easy" if "easy" in model.actions else f"always-{model.actions[0]}",
+        evaluate(aug, strategy_rows(aug, always)),
+        {st.name: model.actions[always[0]] for st in model.states})
+    if {"comfort", "repeat", "easy"} <= set(model.actions):
+        rule = clinician_rule(model)
+        add("clinician-rule", evaluate(aug, strategy_rows(aug, rule)),
+            {st.name: model.actions[a] for st, a in zip(model.states, rule)})
+    return Comparison(model, reward_set, aug, optimum, rows, runs, curves, curve_epochs,
+                      settings)

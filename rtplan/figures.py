@@ -1,0 +1,144 @@
+"""Figures (PNG, matplotlib imported here only) and the paper's Table-2 trajectories.
+
+Bands are 95 % confidence intervals of the mean over seeds (mean +- 1.96 sd / sqrt(n)); with
+one seed only the line is drawn. Beside every Monte Carlo curve stands the exact value of the
+same strategy, from exact evaluation.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .report import atomic_output
+
+ACTION_LABELS = {"choice": "offer choice"}
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _band(ax, x, runs, label, color, **kw):
+    runs = np.atleast_2d(runs)
+    mean = runs.mean(axis=0)
+    ax.plot(x, mean, color=color, label=label, lw=1.2, **kw)
+    if runs.shape[0] > 1:
+        half = 1.96 * runs.std(axis=0, ddof=1) / np.sqrt(runs.shape[0])
+        ax.fill_between(x, mean - half, mean + half, color=color, alpha=0.25, lw=0)
+
+
+def _save(fig, path: Path) -> Path:
+    with atomic_output(path) as temporary:
+        fig.savefig(temporary, dpi=120, bbox_inches="tight", format="png")
+    _plt().close(fig)
+    return path
+
+
+def learning_figure(comparison, variant: str, path: Path) -> Path:
+    """The paper's Fig. 1 for one variant: return per epoch (epsilon-greedy, greedy, random)
+    with the exact values beside them; Q-value sum; Q-value update."""
+    plt = _plt()
+    runs = comparison.runs[variant]
+    epochs = np.arange(runs[0].settings.epochs)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    ax = axes[0]
+    _band(ax, epochs, [r.train_returns[:, :, 0].mean(axis=1) for r in runs],
+          "epsilon-greedy QL", "tab:blue")
+    _band(ax, epochs, [r.greedy_returns[:, 0] for r in runs], "greedy QL", "tab:green")
+    _band(ax, epochs, [r.random_returns[:, 0] for r in runs], "random action", "black")
+    rows = {r.name: r for r in comparison.rows}
+    ax.plot(comparison.curve_epochs, comparison.curves[variant][:, :, 1].mean(axis=0),
+            color="tab:green", ls="--", lw=1, label="greedy QL, exact")
+    ax.axhline(rows["optimum"].metrics["value_undiscounted"], color="tab:red", ls=":",
+               label="optimum, exact")
+    ax.axhline(rows["random"].metrics["value_undiscounted"], color="gray", ls=":",
+               label="random, exact")
+    ax.set(xlabel="epoch", ylabel="average return per epoch (undiscounted)",
+           title=f"{variant} QL, reward {comparison.reward_set}")
+    ax.legend(fontsize=7)
+    _band(axes[1], epochs, [r.qsum for r in runs], "Q-value sum", "tab:purple")
+    axes[1].set(xlabel="epoch", ylabel="Q-value sum (epoch average)", title="Q-value sum")
+    _band(axes[2], epochs[1:], [r.qsum_change[1:] for r in runs], "relative change",
+          "tab:orange")
+    axes[2].set(xlabel="epoch", ylabel="|relative change| of the Q-value sum",
+                title="Q-value update", yscale="log")
+    return _save(fig, path)
+
+
+def policy_figure(model, panels: list[tuple[str, dict, dict]], path: Path,
+                  ql_label: str = "QL pi*'") -> Path:
+    """The paper's Fig. 2: per PwD state, the exact optimal action beside QL's pi*', one panel
+    per reward set. ``panels``: (reward set, exact {state: action}, QL {state: action})."""
+    plt = _plt()
+    names = model.state_names
+    fig, axes = plt.subplots(1, len(panels), figsize=(7 * len(panels), 4.5), squeeze=False)
+    for ax, (reward_set, exact, learned) in zip(axes[0], panels):
+        x = np.arange(len(names))
+        ex = [model.actions.index(exact[n]) for n in names]
+        ql = [model.actions.index(learned[n]) for n in names]
+        ax.scatter(x, ex, marker="s", s=90, facecolors="none", edgecolors="tab:red",
+                   label="exact optimum")
+        ax.scatter(x, ql, marker="o", s=25, color="tab:blue", label=ql_label)
+        ax.set_xticks(x, names, rotation=75, fontsize=7)
+        ax.set_yticks(range(model.n_actions), model.actions)
+        ax.set(title=f"reward {reward_set}", ylim=(-0.5, model.n_actions - 0.5))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    return _save(fig, path)
+
+
+def exact_curve_figure(comparison, path: Path) -> Path:
+    """Exact discounted value of each variant's greedy strategy, epoch by epoch."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    colors = {"revised": "tab:blue", "standard": "tab:orange", "counter-aware": "tab:green"}
+    for variant, curve in comparison.curves.items():
+        _band(ax, comparison.curve_epochs, curve[:, :, 0], variant, colors.get(variant, "k"))
+    opt = next(r for r in comparison.rows if r.name == "optimum")
+    ax.axhline(opt.metrics["value"], color="tab:red", ls=":", label="optimum")
+    ax.set(xlabel="epoch", ylabel="exact value of the greedy strategy (discounted)",
+           title=f"Exact value of QL's greedy strategy, reward {comparison.reward_set}")
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def trajectory_rows(model, trajectories: np.ndarray) -> list[dict]:
+    """The sessions of pi*' as rows: session, step, state (name and [rel, emo, conf]), k,
+    action (0-indexed as in the paper: 6 = offer choice) and the PwD's choice."""
+    choice = {0: "Stop", 1: "Continue", 2: "Change picture"}
+    names = (*model.actions, model.forced_action)
+    out = []
+    for i, traj in enumerate(trajectories):
+        for step, s, k, a, outcome in traj[traj[:, 0] >= 0]:
+            st = model.states[s]
+            out.append({"session": i, "step": int(step), "state": st.name,
+                        "index_form": st.index_form, "k": int(k), "action": int(a),
+                        "action_name": names[a],
+                        "choice": choice[outcome] if outcome >= 0 else ""})
+    return out
+
+
+def trajectory_csv(rows: list[dict]) -> str:
+    import csv
+    import io
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else ["session"])
+    writer.writeheader()
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def trajectory_markdown(rows: list[dict], session: int = 0) -> str:
+    lines = ["| Step | State [rel, emo, conf] | Action |", "|---:|---|---|"]
+    for r in rows:
+        if r["session"] == session:
+            action = f"{r['action']} ({r['action_name']})"
+            if r["choice"]:
+                action += f" ({r['choice']})"
+            lines.append(f"| {r['step']} | {r['state']} {r['index_form']} | {action} |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,6 @@
+"""Q-learning on the compiled model: the paper's revised Q-learning and two baselines.
+
+:mod:`rtplan.ql.arrays` derives, in one place, the plain arrays the compiled kernel
+(:mod:`rtplan.ql.kernel`, numba) samples from; :mod:`rtplan.ql.protocol` runs the paper's
+training and evaluation protocol and returns its measurements.
+"""

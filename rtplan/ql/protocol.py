@@ -1,0 +1,151 @@
+"""The paper's protocol (Yuan et al. 2021, Sections 3.3-3.4) around the compiled kernel.
+
+For one seed: ``epochs`` x ``episodes`` epsilon-greedy training sessions from NR-Neu-No. Each
+epoch records the mean return of its training sessions, of the random strategy (as many
+sessions), and of "greedy QL" (the greedy strategy after the 10th session of the epoch, run 40
+times), plus the Q-table sum averaged over the epoch and its relative change. The greedy
+strategy after each of the last 600 sessions is kept; the five most frequent are run 1000 times
+each, and the best is the final strategy pi*'. pi*' is then run 20 times and those sessions
+are kept (the paper's Table 2).
+
+"Return" is the undiscounted sum of a session's rewards; the discounted one is kept beside it.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..compile import AugmentedMDP
+from . import kernel
+from .arrays import SimArrays, sim_arrays
+
+
+@dataclass(frozen=True)
+class ProtocolSettings:
+    epochs: int = 1500
+    episodes: int = 30
+    alpha: float = 0.05
+    epsilon: float = 0.1
+    greedy_after: int = 10          # "the temporal policy suggested at the 10th episode"
+    greedy_runs: int = 40           # "... apply it to run 40 experiments"
+    last_n: int = 600               # "all the optimal policies suggested in the last 600 episodes"
+    top: int = 5                    # "the top five policies mostly suggested"
+    top_runs: int = 1000            # "... to run 1000 experiments"
+    trajectories: int = 20          # "we conduct 20 experiments with pi*'"
+    boot_ended: bool = False        # bootstrap when the triggers run out (default: terminal)
+
+    def validate(self) -> None:
+        for name in ("epochs", "episodes", "greedy_runs", "top", "top_runs"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1")
+        if not 1 <= self.greedy_after <= self.episodes:
+            raise ValueError("greedy_after must lie in 1..episodes")
+        if not 1 <= self.last_n <= self.epochs * self.episodes:
+            raise ValueError("last_n must lie in 1..epochs*episodes")
+        if not (0 < self.alpha <= 1 and 0 <= self.epsilon <= 1):
+            raise ValueError("alpha must lie in (0, 1] and epsilon in [0, 1]")
+
+
+@dataclass(frozen=True, eq=False)
+class Candidate:
+    policy: np.ndarray            # (S, K) action ids
+    count: int                    # how often it was greedy in the last sessions
+    mean_return: float
+    mean_discounted: float
+
+
+@dataclass(frozen=True, eq=False)
+class ProtocolResult:
+    """One seed's run. Arrays over epochs have length ``settings.epochs``; strategies are
+    (PwD state, k) arrays of learnable action ids."""
+
+    variant: str
+    seed: int
+    settings: ProtocolSettings
+    q: np.ndarray
+    train_returns: np.ndarray       # (epochs, episodes, 2): undiscounted, discounted
+    greedy_returns: np.ndarray      # (epochs, 2)
+    random_returns: np.ndarray      # (epochs, 2)
+    qsum: np.ndarray                # (epochs,)
+    greedy_policies: np.ndarray     # (epochs, S, K)
+    last_policies: np.ndarray       # (last_n, S, K)
+    candidates: list[Candidate]
+    best: Candidate                 # pi*'
+    trajectories: np.ndarray        # (n, horizon, 5), rows kernel.TRAJ_FIELDS, -1 padded
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def qsum_change(self) -> np.ndarray:
+        """Relative change of the epoch's Q-value sum (the paper's "Q-value update")."""
+        prev = self.qsum[:-1]
+        change = np.abs(np.diff(self.qsum)) / np.where(prev == 0, 1.0, np.abs(prev))
+        return np.concatenate([[np.nan], change])
+
+    @property
+    def distinct_last(self) -> int:
+        """How many different greedy strategies the last sessions produced."""
+        return len(np.unique(self.last_policies.reshape(len(self.last_policies), -1), axis=0))
+
+
+def env_tuple(sim: SimArrays) -> tuple:
+    return (sim.indptr, sim.indices, sim.keep, sim.alias, sim.entry_reward, sim.row_of,
+            sim.forced_row, sim.pwd, sim.k, sim.kind)
+
+
+def streams(seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Independent training and evaluation stream states for a seed."""
+    train, evaluation = np.random.SeedSequence(seed).spawn(2)
+    return (train.generate_state(1, dtype=np.uint64).copy(),
+            evaluation.generate_state(1, dtype=np.uint64).copy())
+
+
+def run_protocol(aug: AugmentedMDP, variant: str, seed: int,
+                 settings: ProtocolSettings = ProtocolSettings(),
+                 sim: SimArrays | None = None) -> ProtocolResult:
+    """The whole protocol for one seed and one variant ("revised", "standard",
+    "counter-aware")."""
+    settings.validate()
+    if variant not in kernel.VARIANTS:
+        raise ValueError(f"unknown variant {variant!r} (one of {', '.join(kernel.VARIANTS)})")
+    sim = sim_arrays(aug) if sim is None else sim
+    env = env_tuple(sim)
+    train_rng, eval_rng = streams(seed)
+    K, S = sim.choice_after, sim.n_pwd
+    q, train, greedy, random, qsum, greedy_policies, last = kernel.protocol(
+        env, sim.initial, sim.horizon, sim.gamma, K, sim.reset, S, kernel.VARIANTS[variant],
+        settings.alpha, settings.epsilon, settings.epochs, settings.episodes,
+        settings.greedy_after, settings.greedy_runs, settings.episodes, settings.last_n,
+        settings.boot_ended, train_rng, eval_rng)
+    flat = last.reshape(len(last), -1)
+    unique, counts = np.unique(flat, axis=0, return_counts=True)
+    order = np.lexsort((np.arange(len(counts)), -counts))[:settings.top]   # most frequent first
+    candidates = []
+    for i in order:
+        policy = unique[i].reshape(S, K)
+        g, gd, _ = kernel.run_policy(env, sim.initial, sim.horizon, sim.gamma, K, sim.reset,
+                                     policy, kernel.POLICY, settings.top_runs, eval_rng, 0)
+        candidates.append(Candidate(policy, int(counts[i]), float(g.mean()), float(gd.mean())))
+    best = max(candidates, key=lambda c: c.mean_return)
+    _, _, trajectories = kernel.run_policy(
+        env, sim.initial, sim.horizon, sim.gamma, K, sim.reset, best.policy, kernel.POLICY,
+        settings.trajectories, eval_rng, settings.trajectories)
+    return ProtocolResult(variant, seed, settings, q, train, greedy, random, qsum,
+                          greedy_policies, last, candidates, best, trajectories)
+
+
+def run_seeds(aug: AugmentedMDP, variant: str, seeds: list[int],
+              settings: ProtocolSettings = ProtocolSettings(), threads: int = 2,
+              progress=None) -> list[ProtocolResult]:
+    """The protocol for several seeds, in parallel threads (the kernel releases the GIL)."""
+    sim = sim_arrays(aug)
+    with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:
+        futures = [pool.submit(run_protocol, aug, variant, s, settings, sim) for s in seeds]
+        results = []
+        for f in futures:
+            results.append(f.result())
+            if progress is not None:
+                progress(1)
+    return results
