@@ -117,7 +117,7 @@ def compare(model: PwdModel, reward_set: str | None = None,
     reward_set = model.default_reward if reward_set is None else reward_set
     aug = compile_model(model, reward_set)
     optimum = solve_exact(model, reward_set)
-    best = optimum.value
+    best = optimum.evaluation.value      # every number in the table from one evaluation
     opt_table = optimum.strategy()
     rows: list[Row] = []
 

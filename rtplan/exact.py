@@ -53,6 +53,29 @@ class ExactResult:
         return {st.name: {str(k): self.action_at(s, k) for k in range(K)}
                 for s, st in enumerate(self.model.states)}
 
+    def margins(self, t: int = 0, m: int = 1) -> dict[str, dict[str, dict]]:
+        """Per PwD state and k: the best action, the runner-up and the decision margin
+        Q*(best) - Q*(runner-up) at round t (episodic form) and trigger m; a small margin
+        means a small error in the model (or in a learner's Q) can flip the choice."""
+        aug, K = self.aug, self.aug.choice_after
+        mdp = aug.mdp
+        v = self.solution.values
+        q = mdp.q_values(v[t + 1] if v.ndim == 2 else v)
+        names = mdp.action_names
+        out = {}
+        for s, st in enumerate(self.model.states):
+            per_k = {}
+            for k in range(K):
+                x = aug.state(s, k, m)
+                rows = np.arange(mdp.row_start[x], mdp.row_start[x + 1])
+                order = rows[np.argsort(-q[rows], kind="stable")]
+                best, second = order[0], order[1] if order.size > 1 else order[0]
+                per_k[str(k)] = {"best": names[mdp.row_action[best]],
+                                 "runner_up": names[mdp.row_action[second]],
+                                 "margin": float(q[best] - q[second])}
+            out[st.name] = per_k
+        return out
+
     def reachable(self) -> dict[str, list[int]]:
         """Per PwD state, the k < choice_after with which the session can be in it."""
         aug, K = self.aug, self.aug.choice_after

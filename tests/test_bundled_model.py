@@ -104,3 +104,18 @@ def test_backward_induction_equals_the_unrolled_mdp(model, reward):
     for sol in (policy_iteration(unrolled), value_iteration(unrolled, tol=1e-9)):
         assert sol.converged
         np.testing.assert_allclose(sol.values[:t_of.size], bi.values[t_of, x_of], atol=1e-6)
+
+
+def test_decision_margins(optimum):
+    res = optimum["R1"]
+    margins = res.margins()
+    strategy = res.strategy()
+    q = res.aug.mdp.q_values(res.solution.values[1])
+    for state, by_k in margins.items():
+        for k, entry in by_k.items():
+            assert entry["best"] == strategy[state][k]
+            assert entry["margin"] >= 0 and entry["runner_up"] != entry["best"]
+    # the margin is the gap between the two best rows of that state
+    x = res.aug.state(res.model.state_names.index("RR-Neu-No"), 0, 1)
+    rows = np.sort(q[res.aug.mdp.row_start[x]:res.aug.mdp.row_start[x + 1]])
+    assert margins["RR-Neu-No"]["0"]["margin"] == pytest.approx(rows[-1] - rows[-2])

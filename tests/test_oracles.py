@@ -138,5 +138,6 @@ def test_stationary_evaluation_against_storm(seed, triggers, choice_after, actio
                           entry_reward=shifted[aug.mdp.entry_row], gamma=0.9,
                           initial=aug.mdp.initial, labels=aug.mdp.labels)
         total = storm_value(storm_mdp(shifted_mdp, rows), 'R{"r"}max=? [F "stopped"]')
-        assert total - shift * ev.expected_rounds == pytest.approx(ev.value_undiscounted,
-                                                                   rel=1e-5, abs=1e-6)
+        # Storm's precision holds for the shifted total it computes, not for the difference
+        assert total - shift * ev.expected_rounds == pytest.approx(
+            ev.value_undiscounted, abs=2e-6 * max(1.0, abs(total)))

@@ -1,0 +1,101 @@
+"""`rtplan compare-ql`: every row an exact evaluation, none better than the optimum."""
+
+import json
+
+import pytest
+
+from rtplan.cli.main import main
+from rtplan.exact import solve_exact
+from rtplan import load_model
+
+SHORT = ["--epochs", "40", "--episodes", "30", "--quiet"]
+NAMES = ["optimum", "stationary-optimum", "revised", "standard", "counter-aware", "random",
+         "always-easy", "clinician-rule"]
+
+
+def run_json(capsys, *argv):
+    assert main(["compare-ql", *SHORT, "--json", *argv]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    import contextlib
+    import io
+    out = tmp_path_factory.mktemp("cq")
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer):
+        assert main(["compare-ql", *SHORT, "--json", "--seeds", "2", "--out", str(out)]) == 0
+    return json.loads(buffer.getvalue()), out
+
+
+def test_rows_and_fields(report):
+    r, _ = report
+    assert [row["name"] for row in r["rows"]] == NAMES
+    for row in r["rows"]:
+        for key in ("value", "value_undiscounted", "gap_pct", "p_stop", "expected_rounds",
+                    "expected_rr", "bad_share", "differs"):
+            assert key in row
+    by = {row["name"]: row for row in r["rows"]}
+    for name in ("stationary-optimum", "revised", "standard", "counter-aware", "always-easy",
+                 "clinician-rule"):
+        assert set(by[name]["policy"]) == set(load_model("yuan2021").state_names)
+    assert "policy" not in by["random"] and by["random"]["differs"] is None
+    assert by["revised"]["seeds"] == 2 and "value" in by["revised"]["sd"]
+
+
+def test_nothing_beats_the_optimum(report):
+    r, _ = report
+    exact = solve_exact(load_model("yuan2021"), "R1")
+    by = {row["name"]: row for row in r["rows"]}
+    assert by["optimum"]["value"] == pytest.approx(exact.value, abs=1e-9)
+    assert by["optimum"]["gap_pct"] == 0 and by["optimum"]["differs"] == 0
+    for row in r["rows"]:
+        assert row["value"] <= exact.value + 1e-9
+        assert row["gap_pct"] >= -1e-9
+        assert exact.bounds.p_min - 1e-9 <= row["p_stop"] <= exact.bounds.p_max + 1e-9
+    assert by["random"]["gap_pct"] > by["clinician-rule"]["gap_pct"] > 0
+
+
+def test_outputs_are_written(report):
+    r, out = report
+    names = {p.name for p in out.iterdir()}
+    for variant in ("revised", "standard", "counter-aware"):
+        assert f"fig1_learning_{variant}.png" in names
+        csv = (out / f"table2_{variant}.csv").read_text().splitlines()
+        assert csv[0] == "session,step,state,index_form,k,action,action_name,choice"
+        assert "| Step | State [rel, emo, conf] | Action |" in (out / f"table2_{variant}.md").read_text()
+    for png in ("fig2_policy.png", "exact_value_curve.png", "fig1_learning_revised.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not [n for n in names if n.startswith(".")]          # no temporary files left
+    assert sorted(r["outputs"]) == sorted(str(out / n) for n in names)
+
+
+def test_one_variant_and_reproducible(capsys):
+    a = run_json(capsys, "--variant", "revised", "--seed", "4")
+    b = run_json(capsys, "--variant", "revised", "--seed", "4")
+    assert [row["name"] for row in a["rows"]] == [n for n in NAMES
+                                                 if n not in ("standard", "counter-aware")]
+    assert a["rows"] == b["rows"]
+
+
+def test_table_output(capsys):
+    assert main(["compare-ql", *SHORT, "--variant", "standard"]) == 0
+    out = capsys.readouterr().out
+    assert "clinician-rule" in out and "gap %" in out and "within 1 %" in out
+
+
+@pytest.mark.parametrize("argv, needle", [(["--seeds", "0"], "--seeds"),
+                                          (["--epochs", "0"], "--epochs"),
+                                          (["--reward", "R7"], "--reward")])
+def test_bad_options(capsys, argv, needle):
+    assert main(["compare-ql", *SHORT, *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err
+
+
+def test_out_must_be_a_folder(tmp_path, capsys):
+    target = tmp_path / "file"
+    target.write_text("x")
+    assert main(["compare-ql", *SHORT, "--out", str(target)]) == 2
+    assert "is a file" in capsys.readouterr().err
