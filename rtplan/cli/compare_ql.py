@@ -33,6 +33,9 @@ def add_parser(sub) -> None:
     p.add_argument("--epochs", type=int, default=1500, help="epochs (default 1500)")
     p.add_argument("--episodes", type=int, default=30, help="episodes per epoch (default 30)")
     p.add_argument("--threads", type=int, default=2, help="seeds run in parallel (default 2)")
+    p.add_argument("--bootstrap-ended", action="store_true",
+                   help="bootstrap the target when the triggers run out, as at the round limit "
+                        "(default: it is terminal, like a stop)")
     p.add_argument("--out", metavar="DIR", help="folder for figures and tables")
     p.add_argument("--json", action="store_true", help="print JSON instead of the table")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -49,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
             raise ModelError(f"--{name}", str(getattr(args, name)), "must be at least 1")
     last_n = min(600, args.epochs * args.episodes)
     settings = ProtocolSettings(epochs=args.epochs, episodes=args.episodes, last_n=last_n,
-                                greedy_after=min(10, args.episodes))
+                                greedy_after=min(10, args.episodes),
+                                boot_ended=args.bootstrap_ended)
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
         raise ModelError("--out", str(out), "is a file, not a folder")
