@@ -64,7 +64,7 @@ def claims(c) -> list[tuple[str, str, bool, str]]:
     margins = sorted(((entry["margin"], state, k, entry["best"], entry["runner_up"])
                       for state, by_k in c.optimum.margins().items()
                       for k, entry in by_k.items()
-                      if int(k) in c.optimum.reachable()[state]))[:3]
+                      if int(k) == c.optimum.decision_k()[state]))[:3]
     margin_text = "; ".join(f"{s} (k={k}): {b} over {r} by {m:.3f}" for m, s, k, b, r in margins)
     out = [
         ("epsilon-greedy QL earns much more than the random strategy",
@@ -105,8 +105,7 @@ def fact_lines(c_by_reward) -> list[str]:
              "|---|---|---|---|---|"]
     for reward, state, action in POLICY_FACTS + POLICY_FACTS_UNCERTAIN:
         c = c_by_reward[reward]
-        k = "1" if c.model.states[c.model.state_names.index(state)].bad else "0"
-        exact = c.optimum.strategy()[state][k]
+        exact = c.optimum.strategy()[state][str(c.optimum.decision_k()[state])]
         ql = next(r for r in c.rows if r.name == "revised").policy[state]
         mark = "" if (reward, state, action) in POLICY_FACTS else " (uncertain in the paper)"
         lines.append(f"| {reward} | {state} | {action}{mark} | {exact}"
@@ -152,8 +151,8 @@ def main(argv=None) -> int:
             write_outputs(c, folder)
     panels = []
     for reward, c in by_reward.items():
-        k_of = {st.name: "1" if st.bad else "0" for st in model.states}
-        exact = {n: c.optimum.strategy()[n][k_of[n]] for n in model.state_names}
+        at_k = c.optimum.decision_k()
+        exact = {n: c.optimum.strategy()[n][str(at_k[n])] for n in model.state_names}
         learned = next(r for r in c.rows if r.name == "revised").policy
         panels.append((reward, exact, learned))
     policy_figure(model, panels, out / "fig2_policy_R1_R2.png", "revised QL pi*'")

@@ -9,8 +9,8 @@ Every row is the exact evaluation, on the episodic model, of one strategy:
   easy).
 
 ``gap_pct`` is the shortfall in discounted value relative to the optimum, in percent;
-``differs`` counts the PwD states where the strategy's action (with the k the state is reached
-with) differs from the optimum's first-round action.
+``differs`` counts the PwD states where the strategy's action (at the first k with which a
+session decides in the state) differs from the optimum's first-round action.
 """
 
 from __future__ import annotations
@@ -81,20 +81,14 @@ class Comparison:
         return out
 
 
-def _reached_k(model: PwdModel, state_index: int) -> int:
-    return 1 if model.states[state_index].bad else 0
+def _policy_table(model: PwdModel, actions: np.ndarray, at_k: dict[str, int]) -> dict[str, str]:
+    """{state: action} at the k each state is decided with; ``actions`` shape (S, K)."""
+    return {st.name: model.actions[actions[s, at_k[st.name]]] for s, st in enumerate(model.states)}
 
 
-def _policy_table(model: PwdModel, actions: np.ndarray) -> dict[str, str]:
-    """{state: action} at the k each state is reached with; actions shape (S, K)."""
-    return {st.name: model.actions[actions[s, _reached_k(model, s) if actions.shape[1] > 1
-                                           else 0]]
-            for s, st in enumerate(model.states)}
-
-
-def _differs(model: PwdModel, policy: dict[str, str], optimum: dict[str, dict[str, str]]) -> int:
-    return sum(policy[st.name] != optimum[st.name][str(_reached_k(model, s))]
-               for s, st in enumerate(model.states))
+def _differs(policy: dict[str, str], optimum: dict[str, dict[str, str]],
+             at_k: dict[str, int]) -> int:
+    return sum(policy[state] != optimum[state][str(at_k[state])] for state in policy)
 
 
 class _ValueCache:
@@ -119,6 +113,7 @@ def compare(model: PwdModel, reward_set: str | None = None,
     optimum = solve_exact(model, reward_set)
     best = optimum.evaluation.value      # every number in the table from one evaluation
     opt_table = optimum.strategy()
+    at_k = optimum.decision_k()
     rows: list[Row] = []
 
     def add(name, source, policy=None, sd=None, n_seeds=None, differs=None):
@@ -126,7 +121,7 @@ def compare(model: PwdModel, reward_set: str | None = None,
                    for m in METRICS}
         gap = 100.0 * (best - metrics["value"]) / abs(best) if best else 0.0
         if differs is None and policy is not None:
-            differs = _differs(model, policy, opt_table)
+            differs = _differs(policy, opt_table, at_k)
         rows.append(Row(name, metrics, gap, differs, policy, sd or {}, n_seeds))
 
     add("optimum", optimum.evaluation, differs=0)   # time-dependent: its table is `solve`'s
@@ -135,7 +130,7 @@ def compare(model: PwdModel, reward_set: str | None = None,
     stat_actions = np.array([[model.actions.index(stationary.action_at(s, k))
                               for k in range(K)] for s in range(model.n_states)])
     add("stationary-optimum", evaluate(aug, strategy_rows(aug, stat_actions)),
-        _policy_table(model, stat_actions))
+        _policy_table(model, stat_actions, at_k))
 
     cache = _ValueCache(aug)
     runs, curves = {}, {}
@@ -145,7 +140,8 @@ def compare(model: PwdModel, reward_set: str | None = None,
         results = run_seeds(aug, variant, list(seeds), settings, threads, progress)
         runs[variant] = results
         per_seed = [{**cache(r.best.policy).as_dict(),
-                     "differs": _differs(model, _policy_table(model, r.best.policy), opt_table)}
+                     "differs": _differs(_policy_table(model, r.best.policy, at_k), opt_table,
+                                         at_k)}
                     for r in results]
         mean = {m: float(np.mean([p[m] for p in per_seed])) for m in (*METRICS, "differs")}
         sd = {m: float(np.std([p[m] for p in per_seed], ddof=1)) if len(per_seed) > 1 else 0.0
@@ -153,7 +149,8 @@ def compare(model: PwdModel, reward_set: str | None = None,
         # the pi*' found by most seeds stands for the variant in the policy column
         keys = [r.best.policy.tobytes() for r in results]
         common = results[max(range(len(keys)), key=keys.count)].best.policy
-        add(variant, mean, _policy_table(model, common), sd, len(results), mean["differs"])
+        add(variant, mean, _policy_table(model, common, at_k), sd, len(results),
+            mean["differs"])
         curves[variant] = np.array([[(cache(r.greedy_policies[e]).value,
                                       cache(r.greedy_policies[e]).value_undiscounted)
                                      for e in curve_epochs] for r in results])

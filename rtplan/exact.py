@@ -86,6 +86,11 @@ class ExactResult:
                             if seen[(aug.pwd == s) & (aug.k == k)].any()]
         return out
 
+    def decision_k(self) -> dict[str, int]:
+        """Per PwD state, the first k with which a session decides there (0 where it never
+        does): where its action in a table stands for the state."""
+        return {state: ks[0] if ks else 0 for state, ks in self.reachable().items()}
+
     def changes(self) -> dict[str, dict[str, list[dict]]]:
         """Episodic form: per state and k (m = 1), the rounds at which the optimal action
         changes, ``[{"round": t, "action": a}, ...]``, and the triggers m where the first-round

@@ -119,3 +119,7 @@ def test_decision_margins(optimum):
     x = res.aug.state(res.model.state_names.index("RR-Neu-No"), 0, 1)
     rows = np.sort(q[res.aug.mdp.row_start[x]:res.aug.mdp.row_start[x + 1]])
     assert margins["RR-Neu-No"]["0"]["margin"] == pytest.approx(rows[-1] - rows[-2])
+
+
+def test_decision_k_of_the_bundled_model(model, optimum):
+    assert optimum["R1"].decision_k() == {st.name: 1 if st.bad else 0 for st in model.states}

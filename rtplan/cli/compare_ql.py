@@ -127,9 +127,8 @@ def write_outputs(c, out: Path) -> list[Path]:
     for variant in c.runs:
         files.append(figures.learning_figure(c, variant, out / f"fig1_learning_{variant}.png"))
     panels = []
-    opt = c.optimum.strategy()
-    exact = {st.name: opt[st.name]["1" if st.bad and c.aug.choice_after > 1 else "0"]
-             for st in c.model.states}
+    opt, at_k = c.optimum.strategy(), c.optimum.decision_k()
+    exact = {state: opt[state][str(at_k[state])] for state in opt}
     for variant in c.runs:
         learned = next(row.policy for row in c.rows if row.name == variant)
         panels.append((f"{c.reward_set}, {variant}", exact, learned))
