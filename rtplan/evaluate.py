@@ -3,7 +3,8 @@
 A strategy is given as the chosen kernel row of every augmented state: shape (n_states,) for a
 stationary strategy, (horizon, n_states) for a time-dependent one (a backward-induction
 policy). :func:`strategy_rows` turns a strategy over PwD states, or over (PwD state, k), into
-rows; the forced choice is taken wherever it is due.
+rows; the forced choice is taken wherever it is due. A stochastic stationary strategy is given
+as a weight per row (:func:`uniform_random`); it is evaluated through its Markov chain.
 
 Episodic form (distribution ``d_t`` of the augmented state after t rounds, ``d_0`` = start):
 

@@ -2,7 +2,9 @@
 
 It samples from the compiled kernel's own arrays (``indptr``, ``indices``, ``data``,
 ``entry_reward``), so it can only agree with exact evaluation if both read the dynamics
-correctly: the tests compare the two.
+correctly: the tests compare the two. It takes any strategy given as kernel rows, time-dependent
+ones included; the learners' compiled kernel (:mod:`rtplan.ql.kernel`) samples the same arrays
+for strategies over PwD states.
 """
 
 from __future__ import annotations
