@@ -54,6 +54,10 @@ class AugmentedMDP:
         ``stopped``/``ended``; m is 1 throughout in the stationary form).
     layers : ndarray of bool, shape (horizon + 1, n_states), or None
         ``layers[t]``: reachable from the start in exactly t rounds (episodic form).
+    decision_states, successor : ndarray
+        The states with k < choice_after, and ``successor[i, s']``: the augmented state after
+        a learnable action in ``decision_states[i]`` when the PwD moves to s' (the rows of
+        ``mdp`` are built from it; it is defined for every s', also where P(s'|s,a) = 0).
     """
 
     model: PwdModel
@@ -67,6 +71,8 @@ class AugmentedMDP:
     stopped: int
     ended: int | None
     layers: np.ndarray | None
+    decision_states: np.ndarray      # the states where the robot picks a learnable action
+    successor: np.ndarray            # (decision state, next PwD state s') -> augmented state
 
     @property
     def n_states(self) -> int:
@@ -151,13 +157,15 @@ def compile_model(model: PwdModel, reward_set: str | None = None,
     def aug(s, k, m):
         return ((m - 1) * (K + 1) + k) * S + s
 
-    # decision rows: every (s, k < K, m) and learnable action a; entries over s'
+    # decision states: every (s, k < K, m); successor[i, s'] is where the session goes when
+    # the next PwD state is s' (defined even where P(s'|s,a) = 0: sensitivities need it)
     dec = state_id[k_of < K]
+    k_next = np.where(bad[None, :], k_of[dec][:, None] + 1, 0)              # (dec, S)
+    successor = aug(np.arange(S)[None, :], k_next, m_of[dec][:, None])
+    # decision rows: each decision state and learnable action a; entries over s'
     d_state = np.repeat(dec, A)
     d_action = np.tile(np.arange(A), dec.size)
-    nxt = np.arange(S)
-    d_k_next = np.where(bad[None, :], k_of[d_state][:, None] + 1, 0)        # (rows, S)
-    d_target = aug(nxt[None, :], d_k_next, m_of[d_state][:, None])
+    d_target = np.repeat(successor, A, axis=0)
     d_prob = model.transitions[d_action, s_of[d_state]]                     # (rows, S)
     d_reward = R[d_action]                                                   # R(a, s')
 
@@ -214,7 +222,8 @@ def compile_model(model: PwdModel, reward_set: str | None = None,
                         horizon=ep.max_rounds if form == "episodic" else None, pwd=pwd,
                         k=np.concatenate([k_of, np.zeros(n - n_aug, int)]),
                         m=np.concatenate([m_of, np.zeros(n - n_aug, int)]),
-                        stopped=stopped, ended=ended, layers=layers)
+                        stopped=stopped, ended=ended, layers=layers,
+                        decision_states=dec, successor=successor)
 
 
 class _StateNames(Sequence):

@@ -102,27 +102,32 @@ def evaluate(aug: AugmentedMDP, strategy: np.ndarray) -> Evaluation:
     return run(aug, mdp, strategy, measures)
 
 
+def state_distributions(mdp, rows: np.ndarray, horizon: int) -> np.ndarray:
+    """``d[t]``: the distribution of the augmented state after t rounds from the start, under
+    the strategy ``rows`` (per state, or per round and state); shape (horizon + 1, n)."""
+    targets, probs = mdp._padded_rows
+    d = np.zeros((horizon + 1, mdp.n_states))
+    d[0, mdp.initial] = 1.0
+    for t in range(horizon):
+        chosen = rows[t] if rows.ndim == 2 else rows
+        d[t + 1] = np.bincount(targets[chosen].ravel(),
+                               weights=(d[t][:, None] * probs[chosen]).ravel(),
+                               minlength=mdp.n_states)
+    return d
+
+
 def _evaluate_episodic(aug: AugmentedMDP, mdp, rows: np.ndarray, measures) -> Evaluation:
     T, gamma = aug.horizon, mdp.gamma
     live = ~(mdp.labels["stopped"] | mdp.labels["ended"])
-    targets, probs = mdp._padded_rows
-    d = np.zeros(mdp.n_states)
-    d[mdp.initial] = 1.0
-    totals = dict.fromkeys(("disc", "undisc", "rounds", "rr", "bad"), 0.0)
-    for t in range(T):
-        chosen = rows[t] if rows.ndim == 2 else rows
-        r = measures["reward"][chosen]
-        totals["disc"] += gamma ** t * float(d @ r)
-        totals["undisc"] += float(d @ r)
-        totals["rounds"] += float(d[live].sum())
-        totals["rr"] += float(d @ measures["rr"][chosen])
-        totals["bad"] += float(d @ measures["bad"][chosen])
-        d = np.bincount(targets[chosen].ravel(), weights=(d[:, None] * probs[chosen]).ravel(),
-                        minlength=mdp.n_states)
-    rounds = totals["rounds"]
-    return Evaluation(value=totals["disc"], value_undiscounted=totals["undisc"],
-                      p_stop=float(d[aug.stopped]), expected_rounds=rounds,
-                      expected_rr=totals["rr"], bad_share=totals["bad"] / rounds if rounds else 0.0)
+    d = state_distributions(mdp, rows, T)
+    chosen = np.broadcast_to(rows, (T, mdp.n_states))
+    per_round = {name: np.einsum("tn,tn->t", d[:T], m[chosen]) for name, m in measures.items()}
+    rounds = float(d[:T, live].sum())
+    return Evaluation(value=float(per_round["reward"] @ gamma ** np.arange(T)),
+                      value_undiscounted=float(per_round["reward"].sum()),
+                      p_stop=float(d[T, aug.stopped]), expected_rounds=rounds,
+                      expected_rr=float(per_round["rr"].sum()),
+                      bad_share=float(per_round["bad"].sum()) / rounds if rounds else 0.0)
 
 
 def _evaluate_stationary(aug: AugmentedMDP, mdp, rows: np.ndarray, measures) -> Evaluation:

@@ -233,3 +233,20 @@ def test_stationary_strategy_that_never_stops_has_infinite_rounds():
     ev = evaluate(aug, strategy_rows(aug, np.zeros(model.n_states, dtype=int)))
     assert ev.p_stop == 0.0 and ev.expected_rounds == float("inf")
     assert np.isnan(ev.value_undiscounted) and np.isfinite(ev.value)
+
+
+@given(seeds, episodes, st.sampled_from(["episodic", "stationary"]))
+def test_successor_table_is_what_the_rows_use(seed, episode, form):
+    model = random_pwd_model(seed, *episode)
+    aug = compile_model(model, "R1", form)
+    mdp = aug.mdp
+    bad = model.masks()["bad"]
+    for i, x in enumerate(aug.decision_states):
+        for s2 in range(model.n_states):
+            y = aug.successor[i, s2]
+            assert aug.pwd[y] == s2
+            assert aug.k[y] == (aug.k[x] + 1 if bad[s2] else 0)
+            assert aug.m[y] == aug.m[x]
+        for r in range(mdp.row_start[x], mdp.row_start[x + 1]):
+            targets = mdp.indices[mdp.indptr[r]:mdp.indptr[r + 1]]
+            assert set(targets) <= set(aug.successor[i])

@@ -1,0 +1,126 @@
+"""Local sensitivity of the optimal value and of P(stop) to the transition probabilities.
+
+For the episodic form with optimal strategy pi (backward induction), occupancies d_t (the
+distribution of the augmented state after t rounds under pi), values V_t and the probability
+W_t of stopping in the remaining rounds under pi, the partial derivatives with respect to one
+entry P(s' | s, a) of the PwD model, all other entries held fixed, are
+
+    dV_0 / dP(s'|s,a) = sum_t gamma^t sum_x d_t(x) [pi_t(x) = a, pwd(x) = s]
+                                   (R(a, s') + gamma V_{t+1}(succ(x, s')))
+    dP(stop) / dP(s'|s,a) = sum_t sum_x d_t(x) [pi_t(x) = a, pwd(x) = s] W_{t+1}(succ(x, s'))
+
+where succ(x, s') is the augmented state the rules lead to. The first is the derivative of
+the *optimal* value wherever the optimal action is unique (envelope theorem); the second is
+that of P(stop) under the optimal strategy held fixed. A direction that keeps rows
+stochastic (mass moved from s1 to s2 in the row (s, a)) has derivative G[a, s, s2] - G[a, s, s1].
+A knob theta of a parametric family acts through all entries:
+dV/dtheta = sum G * dP/dtheta, with dP/dtheta from central differences of the family's tables.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+
+from ..compile import AugmentedMDP
+from ..evaluate import state_distributions
+from ..solve import Solution
+
+
+@dataclass(frozen=True, eq=False)
+class Gradients:
+    value: np.ndarray      # (n_actions, S, S): dV_0 / dP(s'|s,a)
+    p_stop: np.ndarray     # (n_actions, S, S): dP(stop) / dP(s'|s,a), strategy held fixed
+
+
+def stop_values(aug: AugmentedMDP, rows: np.ndarray) -> np.ndarray:
+    """``W[t]``: probability of stopping within the remaining rounds, under the strategy
+    ``rows`` (per round and state); shape (horizon + 1, n)."""
+    mdp, T = aug.mdp, aug.horizon
+    target = mdp.labels["stopped"]
+    step = mdp.expect(target.astype(float)) * ~target[mdp.row_state]
+    W = np.zeros((T + 1, mdp.n_states))
+    for t in range(T - 1, -1, -1):
+        W[t] = step[rows[t]] + mdp.expect(W[t + 1], rows[t])
+    return W
+
+
+def gradients(aug: AugmentedMDP, solution: Solution) -> Gradients:
+    """The partial derivatives at the model ``aug`` was compiled from; ``solution`` is its
+    backward-induction optimum."""
+    if aug.form != "episodic":
+        raise ValueError("gradients are computed on the episodic form")
+    mdp, T, gamma = aug.mdp, aug.horizon, aug.mdp.gamma
+    model = aug.model
+    A, S = model.n_actions, model.n_states
+    rows, V = solution.policy, solution.values
+    d = state_distributions(mdp, rows, T)
+    W = stop_values(aug, rows)
+    R = model.reward_table(aug.reward_set)[:A]
+    dec, succ = aug.decision_states, aug.successor
+    s_dec = aug.pwd[dec]
+    G = np.zeros((A, S, S))
+    Gs = np.zeros((A, S, S))
+    for t in range(T):
+        w = d[t, dec]
+        on = w > 0
+        if not on.any():
+            continue
+        a = mdp.row_action[rows[t, dec[on]]]
+        nxt = succ[on]
+        np.add.at(G, (a, s_dec[on]), (gamma ** t * w[on])[:, None]
+                  * (R[a] + gamma * V[t + 1][nxt]))
+        np.add.at(Gs, (a, s_dec[on]), w[on][:, None] * W[t + 1][nxt])
+    return Gradients(G, Gs)
+
+
+def knob_gradients(aug: AugmentedMDP, grads: Gradients, step: float = 1e-6) -> dict:
+    """dV/dtheta and dP(stop)/dtheta for every knob of a parametric model."""
+    from ..family import FAMILIES
+    model = aug.model
+    if model.family is None:
+        return {}
+    family = FAMILIES[model.family]
+    out = {}
+    for knob, value in model.knobs.items():
+        h = step * max(1.0, abs(value))
+        up = family.tables({**model.knobs, knob: value + h}, model.states, model.actions)
+        down = family.tables({**model.knobs, knob: value - h}, model.states, model.actions)
+        dP = (up - down) / (2 * h)
+        out[knob] = {"value": float((grads.value * dP).sum()),
+                     "p_stop": float((grads.p_stop * dP).sum())}
+    return out
+
+
+def with_knob(model, knob: str, value: float):
+    """The model with one knob changed (its tables recomputed by the family)."""
+    from ..family import FAMILIES
+    knobs = {**model.knobs, knob: value}
+    tables = FAMILIES[model.family].tables(knobs, model.states, model.actions)
+    tables.setflags(write=False)
+    return dataclasses.replace(model, transitions=tables, knobs=MappingProxyType(knobs))
+
+
+def top_directions(aug: AugmentedMDP, grads: Gradients, n: int = 20) -> list[dict]:
+    """The row-stochastic directions of largest effect on the value: in each row (s, a), mass
+    moved from the successor with the smallest derivative that has mass to spare to the one
+    with the largest. Ranked by |dV|; each with its dP(stop)."""
+    model = aug.model
+    P = model.transitions
+    out = []
+    for a, action in enumerate(model.actions):
+        for s, st in enumerate(model.states):
+            g = grads.value[a, s]
+            donors = np.flatnonzero(P[a, s] > 0)
+            lo = donors[np.argmin(g[donors])]
+            hi = int(np.argmax(g))
+            if lo == hi:
+                continue
+            out.append({"action": action, "state": st.name, "from": model.states[lo].name,
+                        "to": model.states[hi].name, "dvalue": float(g[hi] - g[lo]),
+                        "dp_stop": float(grads.p_stop[a, s, hi] - grads.p_stop[a, s, lo])})
+    out.sort(key=lambda r: -abs(r["dvalue"]))
+    return out[:n]
