@@ -1,0 +1,75 @@
+"""Robust dynamic programming: each row P(.|s, a) may move within an L1 ball of radius rho.
+
+The adversary picks, in every round and every augmented state separately (an (s,a)-
+rectangular set per round), the worst distribution q with ||q - p||_1 <= rho. For values z of
+the successors the inner problem
+
+    min_q q . z   s.t.  q in the simplex,  ||q - p||_1 <= rho
+
+is solved exactly by moving delta = min(rho / 2, 1 - p_min) of mass onto the successor of
+lowest z, taken from the successors of highest z first (Iyengar 2005; Nilim & El Ghaoui 2005).
+The choice model (stop / continue / change) is not perturbed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..compile import AugmentedMDP
+
+
+def worst_case(p: np.ndarray, z: np.ndarray, rho: float) -> tuple[np.ndarray, np.ndarray]:
+    """The minimiser q and the minimum q . z of the inner problem, for every row of the
+    leading axes of ``p`` and ``z`` (last axis: successors)."""
+    low = np.argmin(z, axis=-1)
+    p_low = np.take_along_axis(p, low[..., None], -1)[..., 0]
+    delta = np.minimum(rho / 2.0, 1.0 - p_low)
+    order = np.argsort(-z, axis=-1, kind="stable")             # highest value first
+    ps = np.take_along_axis(p, order, -1)
+    is_low = order == low[..., None]
+    ps_other = np.where(is_low, 0.0, ps)
+    before = np.cumsum(ps_other, axis=-1) - ps_other
+    removed = np.clip(delta[..., None] - before, 0.0, ps_other)
+    qs = ps - removed
+    q = np.empty_like(p)
+    np.put_along_axis(q, order, qs, -1)
+    np.put_along_axis(q, low[..., None],
+                      np.take_along_axis(q, low[..., None], -1) + delta[..., None], -1)
+    return q, (q * z).sum(axis=-1)
+
+
+def robust_backward_induction(aug: AugmentedMDP, rho: float,
+                              actions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Robust values ``V[t]`` (shape (horizon + 1, n)) and the robust-optimal learnable
+    action per round and decision state (shape (horizon, n_decision)); with ``actions`` (per
+    round and decision state) the worst case of that fixed strategy instead."""
+    if aug.form != "episodic":
+        raise ValueError("robust dynamic programming runs on the episodic form")
+    if rho < 0:
+        raise ValueError("the radius must be non-negative")
+    mdp, T, gamma = aug.mdp, aug.horizon, aug.mdp.gamma
+    model = aug.model
+    A = model.n_actions
+    R = model.reward_table(aug.reward_set)[:A]
+    dec, succ = aug.decision_states, aug.successor
+    P = model.transitions[:, aug.pwd[dec], :].transpose(1, 0, 2)      # (n_dec, A, S)
+    forced = np.flatnonzero(mdp.labels["forced"])
+    forced_rows = mdp.row_start[forced]
+    V = np.zeros((T + 1, mdp.n_states))
+    chosen = np.zeros((T, dec.size), dtype=np.int64)
+    for t in range(T - 1, -1, -1):
+        z = R[None, :, :] + gamma * V[t + 1][succ][:, None, :]          # (n_dec, A, S)
+        _, q = worst_case(P, z, rho)                                     # (n_dec, A)
+        if actions is None:
+            chosen[t] = np.argmax(q, axis=1)
+        else:
+            chosen[t] = actions[t]
+        V[t, dec] = q[np.arange(dec.size), chosen[t]]
+        V[t, forced] = mdp.reward[forced_rows] + gamma * mdp.expect(V[t + 1], forced_rows)
+    return V, chosen
+
+
+def nominal_actions(aug: AugmentedMDP, policy_rows: np.ndarray) -> np.ndarray:
+    """A backward-induction policy (rows per round and state) as the learnable action per
+    round and decision state."""
+    return aug.mdp.row_action[policy_rows[:, aug.decision_states]]
