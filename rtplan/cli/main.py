@@ -17,7 +17,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import compare_ql, model, solve
+    from . import compare_ql, model, sensitivity, solve
     parser = _Parser(prog="rtplan", description=(
         "Exact planning and model checking for robot-assisted reminiscence therapy: a PwD "
         "model (models/*.toml) is compiled into an explicit MDP and solved exactly."),
@@ -27,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     solve.add_parser(sub)
     compare_ql.add_parser(sub)
+    sensitivity.add_parser(sub)
     model.add_parser(sub)
     return parser
 

@@ -1,0 +1,297 @@
+"""The sensitivity report: every section computed exactly, then written as JSON, Markdown,
+self-contained HTML and PNG figures."""
+
+from __future__ import annotations
+
+import base64
+import html
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..exact import solve_exact
+from ..model import PwdModel
+from .gradient import gradients, knob_gradients, top_directions
+from .robust import nominal_actions, robust_backward_induction
+from .sampling import sample_models
+from .switching import direction_intervals, knob_intervals
+
+QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
+
+
+@dataclass
+class SensitivityReport:
+    data: dict                                   # what report.json holds
+    figures: dict[str, bytes] = field(default_factory=dict)   # file name -> PNG
+
+
+def build(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
+          concentration: float = 50.0, radii: tuple[float, ...] = (0.05, 0.1, 0.2),
+          seed: int = 0, switching: bool = True, directions: int = 5,
+          progress=None) -> SensitivityReport:
+    reward_set = model.default_reward if reward_set is None else reward_set
+    nominal = solve_exact(model, reward_set)
+    aug, sol = nominal.aug, nominal.solution
+    at_k = nominal.decision_k()
+    names = model.state_names
+    grads = gradients(aug, sol)
+    knobs = knob_gradients(aug, grads)
+    top = top_directions(aug, grads, 20)
+    data = {
+        "model": model.name, "source": model.source, "reward": reward_set,
+        "nominal": {"value": nominal.value, "p_stop": nominal.evaluation.p_stop,
+                    "strategy": {n: nominal.strategy()[n][str(at_k[n])] for n in names}},
+        "gradient": {"value": {a: grads.value[i] for i, a in enumerate(model.actions)},
+                     "p_stop": {a: grads.p_stop[i] for i, a in enumerate(model.actions)},
+                     "states": names},
+        "knob_gradient": knobs,
+        "top_directions": top,
+        "margins": nominal.margins(),
+        "decision_k": at_k,
+    }
+    if switching:
+        data["switching"] = {
+            "knobs": [iv.as_dict() for iv in knob_intervals(model, reward_set, at_k,
+                                                            progress=progress)]
+            if model.family else [],
+            "directions": [iv.as_dict() for iv in direction_intervals(
+                model, reward_set, at_k, top[:directions], progress=progress)],
+        }
+    if samples > 0:
+        s = sample_models(aug, sol, at_k, samples, concentration, seed, progress=progress)
+        data["samples"] = {
+            "n": samples, "concentration": concentration, "seed": seed,
+            "quantiles": list(QUANTILES),
+            "value": np.quantile(s.value, QUANTILES), "p_stop": np.quantile(s.p_stop, QUANTILES),
+            "regret": {"mean": float(s.regret.mean()),
+                       "quantiles": np.quantile(s.regret, QUANTILES)},
+            "stability": dict(zip(names, s.stability)),
+        }
+        sampled = s
+    else:
+        sampled = None
+    nominal_dec = nominal_actions(aug, sol.policy)
+    robust = []
+    for rho in radii:
+        worst = robust_backward_induction(aug, rho, nominal_dec)[0][0, aug.mdp.initial]
+        best = robust_backward_induction(aug, rho)[0][0, aug.mdp.initial]
+        robust.append({"radius": rho, "nominal_worst_case": float(worst),
+                       "robust_optimum": float(best)})
+    data["robust"] = robust
+    data["summary"] = summary(data, model)
+    report = SensitivityReport(data)
+    report.figures = _figures(data, model, sampled)
+    return report
+
+
+def summary(data: dict, model: PwdModel) -> str:
+    """What to measure first, written from the numbers."""
+    parts = []
+    top = data["top_directions"][:3]
+    if top:
+        items = "; ".join(f"after *{d['action']}* in {d['state']}, {d['from']} vs {d['to']} "
+                          f"(dV/dp = {d['dvalue']:.1f})" for d in top)
+        parts.append(f"The value of the optimal strategy depends most on these transition "
+                     f"probabilities: {items}. These rows are the first to estimate from "
+                     "clinical sessions.")
+    margins = sorted((e["margin"], s, k, e["best"], e["runner_up"])
+                     for s, by_k in data["margins"].items() for k, e in by_k.items()
+                     if int(k) == data["decision_k"][s])
+    if margins:
+        m, s, k, best, runner = margins[0]
+        parts.append(f"The closest decision is in {s}: {best} beats {runner} by only {m:.3f} "
+                     "in value, so a small error in the model there flips the strategy.")
+    if "samples" in data:
+        stab = data["samples"]["stability"]
+        weakest = sorted(stab, key=stab.get)[:3]
+        parts.append(
+            f"If each row were estimated from {data['samples']['concentration']:g} "
+            f"observations, the nominal strategy would lose on average "
+            f"{data['samples']['regret']['mean']:.2f} in value against the true optimum; its "
+            f"action stays optimal least often in {', '.join(weakest)} "
+            f"({', '.join(f'{stab[w]:.0%}' for w in weakest)} of the drawn models).")
+    if data.get("switching", {}).get("knobs"):
+        narrow = min(data["switching"]["knobs"],
+                     key=lambda iv: min(iv["nominal"] - iv["low"], iv["high"] - iv["nominal"]))
+        parts.append(f"Of the model's knobs, {narrow['name']} is the most fragile: the strategy "
+                     f"holds only for {narrow['low']:.3f} < {narrow['name']} < "
+                     f"{narrow['high']:.3f} (nominal {narrow['nominal']:g}).")
+    if data["robust"]:
+        r = data["robust"][-1]
+        parts.append(f"If every row may be off by {r['radius']:g} in L1 distance, the nominal "
+                     f"strategy is guaranteed {r['nominal_worst_case']:.2f} and the robust "
+                     f"strategy {r['robust_optimum']:.2f} (nominal value "
+                     f"{data['nominal']['value']:.2f}).")
+    return " ".join(parts)
+
+
+# -- figures --------------------------------------------------------------------------------
+
+def _png(fig) -> bytes:
+    import io
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
+    from ..figures import _plt
+    _plt().close(fig)
+    return buffer.getvalue()
+
+
+def _figures(data: dict, model: PwdModel, sampled) -> dict[str, bytes]:
+    from ..figures import _plt
+    plt = _plt()
+    out = {}
+    fig, axes = plt.subplots(2, 1, figsize=(9, 11))       # stacked: the labels are long
+    knobs = sorted(data["knob_gradient"].items(), key=lambda kv: -abs(kv[1]["value"]))[:20]
+    if knobs:
+        labels = [k for k, _ in knobs][::-1]
+        deltas = [0.1 * max(1.0, abs(model.knobs[k])) * v["value"] for k, v in knobs][::-1]
+        axes[0].barh(labels, deltas, color="tab:blue", label="+10 %")
+        axes[0].barh(labels, [-d for d in deltas], color="tab:orange", label="-10 %")
+        axes[0].set(title="Knobs: change of the optimal value (linearised, +-10 % of max(1,|knob|))",
+                    xlabel="change of V*")
+        axes[0].legend(fontsize=7)
+        axes[0].tick_params(axis="y", labelsize=7)
+    else:
+        axes[0].set_axis_off()
+    top = data["top_directions"][:20][::-1]
+    axes[1].barh([f"{d['action']} @ {d['state']}: {d['from']}->{d['to']}" for d in top],
+                 [0.05 * d["dvalue"] for d in top], color="tab:green")
+    axes[1].set(title="Transitions: change of V* when 0.05 mass moves", xlabel="change of V*")
+    axes[1].tick_params(axis="y", labelsize=6)
+    out["tornado.png"] = _png(fig)
+
+    if data.get("switching", {}).get("knobs") or data.get("switching", {}).get("directions"):
+        ivs = data["switching"]["knobs"] + data["switching"]["directions"]
+        fig, ax = plt.subplots(figsize=(9, 0.28 * len(ivs) + 1.5))
+        for i, iv in enumerate(ivs):
+            scale = max(1.0, abs(iv["nominal"]))
+            lo, hi = (iv["low"] - iv["nominal"]) / scale, (iv["high"] - iv["nominal"]) / scale
+            ax.plot([lo, hi], [i, i], color="tab:blue", lw=3)
+            for end, limit in ((lo, iv["low_is_limit"]), (hi, iv["high_is_limit"])):
+                ax.plot([end], [i], marker=">" if end > 0 else "<",
+                        color="gray" if limit else "tab:red", ms=5)
+        ax.axvline(0, color="k", lw=0.8)
+        ax.set_yticks(range(len(ivs)), [iv["name"] for iv in ivs], fontsize=6)
+        ax.set(xlabel="(switching point - nominal) / max(1, |nominal|); red: the strategy "
+                      "changes, gray: end of the searched range",
+               title="Where the optimal first-round strategy stays the same")
+        out["switching.png"] = _png(fig)
+
+    if sampled is not None:
+        fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+        for ax, values, title, line in (
+                (axes[0], sampled.value, "optimal value", data["nominal"]["value"]),
+                (axes[1], sampled.p_stop, "P(stop) under the optimum", data["nominal"]["p_stop"]),
+                (axes[2], sampled.regret, "regret of the nominal strategy", 0.0)):
+            ax.hist(values, bins=50, color="tab:blue", alpha=0.8)
+            ax.axvline(line, color="tab:red", ls="--", label="nominal")
+            ax.set(title=title)
+            ax.legend(fontsize=7)
+        fig.suptitle(f"{len(sampled.value)} models, rows ~ Dirichlet("
+                     f"{sampled.concentration:g} x nominal row)")
+        out["samples.png"] = _png(fig)
+    return out
+
+
+# -- writing ----------------------------------------------------------------------------------
+
+def _table(headers, rows) -> tuple[str, str]:
+    """(Markdown, HTML) of one table."""
+    md = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    md += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    h = ["<table><tr>" + "".join(f"<th>{html.escape(str(x))}</th>" for x in headers) + "</tr>"]
+    h += ["<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>"
+          for row in rows]
+    return "\n".join(md), "\n".join(h) + "</table>"
+
+
+def sections(data: dict) -> list[tuple[str, str, list, list]]:
+    """(title, text, headers, rows) for each section of the report."""
+    out = [("Nominal model", f"Optimal value {data['nominal']['value']:.4f}, P(stop) "
+            f"{data['nominal']['p_stop']:.4f} (reward {data['reward']}).", [], [])]
+    out.append(("Local sensitivity: transition probabilities",
+                "The 20 row-stochastic directions with the largest effect on the optimal value "
+                "(mass moved from one successor to another; derivative per unit of mass).",
+                ["action", "state", "from", "to", "dV/dp", "dP(stop)/dp"],
+                [[d["action"], d["state"], d["from"], d["to"], f"{d['dvalue']:.3f}",
+                  f"{d['dp_stop']:.4f}"] for d in data["top_directions"]]))
+    if data["knob_gradient"]:
+        ranked = sorted(data["knob_gradient"].items(), key=lambda kv: -abs(kv[1]["value"]))[:20]
+        out.append(("Local sensitivity: knobs", "The 20 knobs with the largest derivative.",
+                    ["knob", "dV/dknob", "dP(stop)/dknob"],
+                    [[k, f"{v['value']:.4f}", f"{v['p_stop']:.5f}"] for k, v in ranked]))
+    rows = []
+    for state, by_k in data["margins"].items():
+        for k, e in by_k.items():
+            rows.append([state, k, e["best"], e["runner_up"], f"{e['margin']:.4f}"])
+    out.append(("Decision margins", "Q*(best) - Q*(runner-up) in the first round (trigger 1).",
+                ["state", "k", "best", "runner-up", "margin"], rows))
+    if "switching" in data:
+        rows = [[iv["name"], f"{iv['low']:.4g}" + (" (end)" if iv["low_is_limit"] else ""),
+                 f"{iv['nominal']:.4g}",
+                 f"{iv['high']:.4g}" + (" (end)" if iv["high_is_limit"] else ""),
+                 "; ".join(f"{s}: {a}->{b}" for s, (a, b) in iv["below"].items()),
+                 "; ".join(f"{s}: {a}->{b}" for s, (a, b) in iv["above"].items())]
+                for iv in data["switching"]["knobs"] + data["switching"]["directions"]]
+        out.append(("Switching points", "The interval in which the optimal first-round "
+                    "strategy stays the nominal one, and what takes over beyond each end.",
+                    ["parameter", "low", "nominal", "high", "below low", "above high"], rows))
+    if "samples" in data:
+        s = data["samples"]
+        q = ", ".join(f"{x:g}" for x in s["quantiles"])
+        out.append(("Uncertainty", f"{s['n']} models with rows ~ Dirichlet({s['concentration']:g} "
+                    f"x nominal row); quantiles {q}. Mean regret of the nominal strategy "
+                    f"{s['regret']['mean']:.3f}.", ["quantity"] + [f"q{x:g}" for x in s["quantiles"]],
+                    [["optimal value"] + [f"{v:.3f}" for v in s["value"]],
+                     ["P(stop)"] + [f"{v:.4f}" for v in s["p_stop"]],
+                     ["regret"] + [f"{v:.3f}" for v in s["regret"]["quantiles"]]]))
+        out.append(("Stability", "Share of the drawn models in which the nominal action stays "
+                    "optimal.", ["state", "nominal action", "stays optimal"],
+                    [[n, data["nominal"]["strategy"][n], f"{v:.3f}"]
+                     for n, v in s["stability"].items()]))
+    out.append(("Robustness", "Every row may move within an L1 ball of the given radius; "
+                "exact robust dynamic programming.", ["radius", "nominal strategy, worst case",
+                                                     "robust optimum"],
+                [[f"{r['radius']:g}", f"{r['nominal_worst_case']:.4f}",
+                  f"{r['robust_optimum']:.4f}"] for r in data["robust"]]))
+    return out
+
+
+def write(report: SensitivityReport, folder: Path) -> list[Path]:
+    from ..report import atomic_output, dumps, write_atomic
+    folder.mkdir(exist_ok=True)
+    written = []
+    for name, png in report.figures.items():
+        with atomic_output(folder / name) as temporary:
+            temporary.write_bytes(png)
+        written.append(folder / name)
+    data = report.data
+    title = f"Sensitivity of model {data['model']} (reward {data['reward']})"
+    md = [f"# {title}", "", "## Summary", "", data["summary"], ""]
+    body = [f"<h1>{html.escape(title)}</h1>", "<h2>Summary</h2>",
+            f"<p>{html.escape(data['summary'])}</p>"]
+    figure_of = {"Local sensitivity: transition probabilities": "tornado.png",
+                 "Switching points": "switching.png", "Uncertainty": "samples.png"}
+    for heading, text, headers, rows in sections(data):
+        md += [f"## {heading}", "", text, ""]
+        body += [f"<h2>{html.escape(heading)}</h2>", f"<p>{html.escape(text)}</p>"]
+        png = figure_of.get(heading)
+        if png in report.figures:
+            md += [f"![{heading}]({png})", ""]
+            encoded = base64.b64encode(report.figures[png]).decode()
+            body.append(f'<img alt="{html.escape(heading)}" src="data:image/png;base64,{encoded}">')
+        if headers:
+            t_md, t_html = _table(headers, rows)
+            md += [t_md, ""]
+            body.append(t_html)
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:auto}"
+             "table{border-collapse:collapse;font-size:13px}"
+             "td,th{border:1px solid #ccc;padding:2px 6px}img{max-width:100%}")
+    page = (f'<!DOCTYPE html><html><head><meta charset="utf-8"><title>{html.escape(title)}'
+            f"</title><style>{style}</style></head><body>" + "\n".join(body) + "</body></html>")
+    for name, text in (("report.md", "\n".join(md)), ("report.html", page),
+                       ("report.json", dumps(data))):
+        write_atomic(folder / name, text)
+        written.append(folder / name)
+    return written
