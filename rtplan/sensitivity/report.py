@@ -42,9 +42,9 @@ def build(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
         "model": model.name, "source": model.source, "reward": reward_set,
         "nominal": {"value": nominal.value, "p_stop": nominal.evaluation.p_stop,
                     "strategy": {n: nominal.strategy()[n][str(at_k[n])] for n in names}},
+        "states": names,               # the order of the gradient tables' rows and columns
         "gradient": {"value": {a: grads.value[i] for i, a in enumerate(model.actions)},
-                     "p_stop": {a: grads.p_stop[i] for i, a in enumerate(model.actions)},
-                     "states": names},
+                     "p_stop": {a: grads.p_stop[i] for i, a in enumerate(model.actions)}},
         "knob_gradient": knobs,
         "top_directions": top,
         "margins": nominal.margins(),
@@ -225,7 +225,9 @@ def sections(data: dict) -> list[tuple[str, str, list, list]]:
     for state, by_k in data["margins"].items():
         for k, e in by_k.items():
             rows.append([state, k, e["best"], e["runner_up"], f"{e['margin']:.4f}"])
-    out.append(("Decision margins", "Q*(best) - Q*(runner-up) in the first round (trigger 1).",
+    out.append(("Decision margins", "Q*(best) - Q*(runner-up) in the first round (trigger 1). "
+                "Where the margin is small, a learner's noisy Q-values flip between the two "
+                "actions: why the paper saw its learned policy keep changing.",
                 ["state", "k", "best", "runner-up", "margin"], rows))
     if "switching" in data:
         rows = [[iv["name"], f"{iv['low']:.4g}" + (" (end)" if iv["low_is_limit"] else ""),
