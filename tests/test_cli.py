@@ -105,16 +105,20 @@ def test_model_show_summary(capsys):
 
 
 @pytest.mark.parametrize("argv", [[], ["solve"], ["model"], ["model", "show"],
-                                  ["model", "explicit"]])
+                                  ["model", "explicit"], ["compare-ql"], ["sensitivity"]])
 def test_help_is_complete(capsys, argv):
     with pytest.raises(SystemExit) as info:
         main(argv + ["--help"])
     assert info.value.code == 0
     out = capsys.readouterr().out
     assert "usage: rtplan" in out
-    if argv == ["solve"]:
-        for option in ("--exact", "--model", "--reward", "--form", "--method", "--json", "--tol"):
-            assert option in out
+    options = {"solve": ("--exact", "--model", "--reward", "--form", "--method", "--json",
+                         "--tol"),
+               "compare-ql": ("--variant", "--seeds", "--epochs", "--episodes", "--out",
+                              "--json", "--quiet"),
+               "sensitivity": ("--samples", "--concentration", "--radius", "--out", "--json")}
+    for option in options.get(argv[0] if argv else "", ()):
+        assert option in out
 
 
 def test_version(capsys):

@@ -52,6 +52,8 @@ def test_files_and_json(report):
     assert robust[0.0]["robust_optimum"] == pytest.approx(data["nominal"]["value"], abs=1e-9)
     assert robust[0.1]["nominal_worst_case"] <= robust[0.1]["robust_optimum"] + 1e-9
     assert robust[0.1]["robust_optimum"] < data["nominal"]["value"]
+    assert robust[0.0]["robust_strategy"] == data["nominal"]["strategy"]
+    assert set(robust[0.1]["robust_strategy"]) == set(model.state_names)
     assert data["summary"] and "first to estimate" in data["summary"]
 
 

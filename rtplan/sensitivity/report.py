@@ -72,12 +72,16 @@ def build(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
     else:
         sampled = None
     nominal_dec = nominal_actions(aug, sol.policy)
+    position = {int(x): i for i, x in enumerate(aug.decision_states)}
+    table = [position[aug.state(s, at_k[n], 1)] for s, n in enumerate(names)]
     robust = []
     for rho in radii:
         worst = robust_backward_induction(aug, rho, nominal_dec)[0][0, aug.mdp.initial]
-        best = robust_backward_induction(aug, rho)[0][0, aug.mdp.initial]
+        values, chosen = robust_backward_induction(aug, rho)
         robust.append({"radius": rho, "nominal_worst_case": float(worst),
-                       "robust_optimum": float(best)})
+                       "robust_optimum": float(values[0, aug.mdp.initial]),
+                       "robust_strategy": {n: model.actions[chosen[0, i]]
+                                           for n, i in zip(names, table)}})
     data["robust"] = robust
     data["summary"] = summary(data, model)
     report = SensitivityReport(data)
@@ -253,10 +257,15 @@ def sections(data: dict) -> list[tuple[str, str, list, list]]:
                     [[n, data["nominal"]["strategy"][n], f"{v:.3f}"]
                      for n, v in s["stability"].items()]))
     out.append(("Robustness", "Every row may move within an L1 ball of the given radius; "
-                "exact robust dynamic programming.", ["radius", "nominal strategy, worst case",
-                                                     "robust optimum"],
+                "exact robust dynamic programming. The robust strategy is its first-round "
+                "action where it differs from the nominal one.",
+                ["radius", "nominal strategy, worst case", "robust optimum",
+                 "robust strategy (changes)"],
                 [[f"{r['radius']:g}", f"{r['nominal_worst_case']:.4f}",
-                  f"{r['robust_optimum']:.4f}"] for r in data["robust"]]))
+                  f"{r['robust_optimum']:.4f}",
+                  "; ".join(f"{n}: {a}" for n, a in r["robust_strategy"].items()
+                            if a != data["nominal"]["strategy"][n]) or "as nominal"]
+                 for r in data["robust"]]))
     return out
 
 
