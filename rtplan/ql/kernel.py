@@ -4,6 +4,10 @@ The kernel sees only plain arrays (:class:`rtplan.ql.arrays.SimArrays`, passed a
 ``env``: CSR rows with their alias tables, rewards, and flags) and random-stream states; the
 Python side (:mod:`rtplan.ql.protocol`) builds them.
 
+Small helpers are inlined (``inline="always"``) and take single arrays, not the ``env`` tuple:
+a call that passes arrays costs reference counting, which dominated the learning step.
+Evaluation sessions run ``LANES`` at a time, so their memory-latency chains overlap.
+
 Random numbers come from splitmix64 streams held in one-element ``uint64`` arrays, so every
 run is reproducible from its seeds, training and evaluation draw from separate streams (an
 evaluation switched on or off never changes what is learned), and threads share no state.
@@ -38,7 +42,7 @@ _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def uniform(rng) -> float:
     """A uniform draw in [0, 1) from the splitmix64 stream ``rng`` (advanced in place)."""
     rng[0] += _GOLDEN
@@ -49,7 +53,7 @@ def uniform(rng) -> float:
     return (z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def alias_tables(indptr, data):
     """Walker's alias tables of every row (Vose's construction): entry j of a row of n entries
     is kept with probability ``keep[j]`` when a draw lands on it, else replaced by
@@ -87,7 +91,7 @@ def alias_tables(indptr, data):
     return keep, alias
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _sample(indptr, keep, alias, row, rng) -> int:
     """An entry of ``row``, drawn by its probabilities (alias method: one uniform, O(1))."""
     lo = indptr[row]
@@ -97,12 +101,12 @@ def _sample(indptr, keep, alias, row, rng) -> int:
     return j if v - i < keep[j] else alias[j]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _obs(x, pwd, kk, variant, K) -> int:
     return pwd[x] * K + kk[x] if variant == COUNTER else pwd[x]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _argmax(Q, q) -> int:
     best, arg = Q[q, 0], 0
     for a in range(1, Q.shape[1]):
@@ -111,10 +115,9 @@ def _argmax(Q, q) -> int:
     return arg
 
 
-@njit(cache=True, nogil=True)
-def _value(Q, x, env, variant, K, reset, boot_ended) -> float:
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _value(Q, x, forced_row, pwd, kk, kind, variant, K, reset, boot_ended) -> float:
     """max_a Q at x, or 0 where the target does not bootstrap."""
-    forced_row, pwd, kk, kind = env[6], env[7], env[8], env[9]
     if kind[x] == 2 and boot_ended:
         return Q[reset, _argmax(Q, reset)] if variant != COUNTER else \
             Q[reset * K, _argmax(Q, reset * K)]
@@ -126,7 +129,7 @@ def _value(Q, x, env, variant, K, reset, boot_ended) -> float:
     return Q[q, _argmax(Q, q)]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def session(env, initial, horizon, gamma, K, reset, Q, variant, alpha, epsilon, learn, mode,
             policy, boot_ended, rng, log, traj):
     """One session from ``initial``; returns (undiscounted return, discounted return).
@@ -156,7 +159,8 @@ def session(env, initial, horizon, gamma, K, reset, Q, variant, alpha, epsilon, 
             disc *= gamma
             updated_q, updated_a = -1, -1
             if learn and variant == REVISED and prev_q >= 0:
-                target = r + gamma * _value(Q, x2, env, variant, K, reset, boot_ended)
+                target = r + gamma * _value(Q, x2, forced_row, pwd, kk, kind, variant, K,
+                                            reset, boot_ended)
                 Q[prev_q, prev_a] += alpha * (target - Q[prev_q, prev_a])
                 updated_q, updated_a = prev_q, prev_a
             if log.shape[0] > 0:
@@ -202,7 +206,8 @@ def session(env, initial, horizon, gamma, K, reset, Q, variant, alpha, epsilon, 
                     target_reward += g * r2
                     g *= gamma
                     x2 = x3
-            target = target_reward + g * _value(Q, x2, env, variant, K, reset, boot_ended)
+            target = target_reward + g * _value(Q, x2, forced_row, pwd, kk, kind, variant, K,
+                                                reset, boot_ended)
             Q[q, a] += alpha * (target - Q[q, a])
             if log.shape[0] > 0:
                 log[action_round, 0], log[action_round, 1] = action_round, 0
@@ -212,7 +217,7 @@ def session(env, initial, horizon, gamma, K, reset, Q, variant, alpha, epsilon, 
     return G, Gd
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def greedy_policy(Q, variant, S, K):
     """The greedy strategy per (PwD state, k)."""
     out = np.zeros((S, K), dtype=np.int64)
@@ -222,24 +227,79 @@ def greedy_policy(Q, variant, S, K):
     return out
 
 
-@njit(cache=True, nogil=True)
+LANES = 8   # sessions advanced side by side: their memory-latency chains overlap
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _run_lanes(env, initial, horizon, gamma, policy, mode, n, rng, returns, discounted):
+    """``n`` sessions of a fixed strategy (POLICY) or of RANDOM, ``LANES`` at a time: each
+    round advances every open session by one step, so the CPU overlaps their lookups."""
+    indptr, indices, keep, alias, rew, row_of, forced_row, pwd, kk, kind = env
+    A = row_of.shape[1]
+    x = np.empty(LANES, dtype=np.int64)
+    t = np.zeros(LANES, dtype=np.int64)
+    G = np.zeros(LANES)
+    Gd = np.zeros(LANES)
+    disc = np.ones(LANES)
+    sid = np.full(LANES, -1, dtype=np.int64)
+    started = 0
+    for lane in range(LANES):
+        if started < n:
+            sid[lane], x[lane] = started, initial
+            started += 1
+    open_lanes = min(LANES, n)
+    while open_lanes > 0:
+        for lane in range(LANES):
+            if sid[lane] < 0:
+                continue
+            xl = x[lane]
+            if t[lane] >= horizon or kind[xl] != 0:
+                returns[sid[lane]], discounted[sid[lane]] = G[lane], Gd[lane]
+                if started < n:
+                    sid[lane], x[lane], t[lane] = started, initial, 0
+                    G[lane], Gd[lane], disc[lane] = 0.0, 0.0, 1.0
+                    started += 1
+                else:
+                    sid[lane] = -1
+                    open_lanes -= 1
+                continue
+            fr = forced_row[xl]
+            if fr >= 0:
+                row = fr
+            elif mode == POLICY:
+                row = row_of[xl, policy[pwd[xl], kk[xl]]]
+            else:
+                row = row_of[xl, min(int(uniform(rng) * A), A - 1)]
+            j = _sample(indptr, keep, alias, row, rng)
+            r = rew[j]
+            x[lane] = indices[j]
+            t[lane] += 1
+            G[lane] += r
+            Gd[lane] += disc[lane] * r
+            disc[lane] *= gamma
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def run_policy(env, initial, horizon, gamma, K, reset, policy, mode, n, rng, record):
     """``n`` sessions of a fixed strategy (or RANDOM); returns the undiscounted and discounted
-    returns, and the sessions' rows (``record`` of them) as (record, horizon, 5), -1 padded."""
+    returns, and the first ``record`` sessions' rows as (record, horizon, 5), -1 padded (the
+    recorded sessions run one after another, the rest side by side)."""
     Q = np.zeros((1, 1))
     returns = np.zeros(n)
     discounted = np.zeros(n)
     trajs = np.full((record, horizon, 5), -1, dtype=np.int64)
     no_log = np.zeros((0, 4), dtype=np.int64)
-    no_traj = np.zeros((0, 5), dtype=np.int64)
-    for i in range(n):
-        traj = trajs[i] if i < record else no_traj
+    for i in range(min(record, n)):
         returns[i], discounted[i] = session(env, initial, horizon, gamma, K, reset, Q, 0, 0.0,
-                                            0.0, False, mode, policy, False, rng, no_log, traj)
+                                            0.0, False, mode, policy, False, rng, no_log,
+                                            trajs[i])
+    if n > record:
+        _run_lanes(env, initial, horizon, gamma, policy, mode, n - record, rng,
+                   returns[record:], discounted[record:])
     return returns, discounted, trajs
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def protocol(env, initial, horizon, gamma, K, reset, S, variant, alpha, epsilon, epochs,
              episodes, greedy_after, greedy_runs, random_runs, last_n, boot_ended, train_rng,
              eval_rng):
