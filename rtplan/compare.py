@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .compile import AugmentedMDP, compile_model
+from .compile import AugmentedMDP
 from .evaluate import Evaluation, evaluate, strategy_rows, uniform_random
 from .exact import ExactResult, solve_exact
 from .model import PwdModel
@@ -109,8 +109,8 @@ def compare(model: PwdModel, reward_set: str | None = None,
             seeds: list[int] = (0,), settings: ProtocolSettings = ProtocolSettings(),
             curve_every: int = 10, threads: int = 2, progress=None) -> Comparison:
     reward_set = model.default_reward if reward_set is None else reward_set
-    aug = compile_model(model, reward_set)
     optimum = solve_exact(model, reward_set)
+    aug = optimum.aug
     best = optimum.evaluation.value      # every number in the table from one evaluation
     opt_table = optimum.strategy()
     at_k = optimum.decision_k()
@@ -151,16 +151,14 @@ def compare(model: PwdModel, reward_set: str | None = None,
         common = results[max(range(len(keys)), key=keys.count)].best.policy
         add(variant, mean, _policy_table(model, common, at_k), sd, len(results),
             mean["differs"])
-        curves[variant] = np.array([[(cache(r.greedy_policies[e]).value,
-                                      cache(r.greedy_policies[e]).value_undiscounted)
-                                     for e in curve_epochs] for r in results])
+        curves[variant] = np.array([[(ev.value, ev.value_undiscounted)
+                                     for ev in map(cache, r.greedy_policies[curve_epochs])]
+                                    for r in results])
 
     add("random", evaluate(aug, uniform_random(aug)))
-    always = np.zeros(model.n_states, dtype=int)
-    always[:] = model.actions.index("easy") if "easy" in model.actions else 0
-    add("always-easy" if "easy" in model.actions else f"always-{model.actions[0]}",
-        evaluate(aug, strategy_rows(aug, always)),
-        {st.name: model.actions[always[0]] for st in model.states})
+    simple = "easy" if "easy" in model.actions else model.actions[0]
+    add(f"always-{simple}", evaluate(aug, strategy_rows(aug, [simple] * model.n_states)),
+        {st.name: simple for st in model.states})
     if {"comfort", "repeat", "easy"} <= set(model.actions):
         rule = clinician_rule(model)
         add("clinician-rule", evaluate(aug, strategy_rows(aug, rule)),
