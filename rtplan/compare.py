@@ -3,7 +3,8 @@
 Every row is the exact evaluation, on the episodic model, of one strategy:
 
 * ``optimum``: backward induction (time-dependent);
-* ``stationary-optimum``: the optimal strategy of the stationary form, over (s, k);
+* ``stationary-optimum``: the optimal strategy of the stationary form, over (s, k) (only for
+  gamma < 1: the stationary form is the discounted infinite-horizon problem);
 * one row per Q-learning variant: its final strategy pi*' (mean and sd over seeds);
 * ``random``, ``always-easy``, ``clinician-rule`` (comfort if Neg, repeat if confused, else
   easy).
@@ -125,12 +126,13 @@ def compare(model: PwdModel, reward_set: str | None = None,
         rows.append(Row(name, metrics, gap, differs, policy, sd or {}, n_seeds))
 
     add("optimum", optimum.evaluation, differs=0)   # time-dependent: its table is `solve`'s
-    stationary = solve_exact(model, reward_set, "stationary")
-    K = aug.choice_after
-    stat_actions = np.array([[model.actions.index(stationary.action_at(s, k))
-                              for k in range(K)] for s in range(model.n_states)])
-    add("stationary-optimum", evaluate(aug, strategy_rows(aug, stat_actions)),
-        _policy_table(model, stat_actions, at_k))
+    if model.episode.gamma < 1:                      # the stationary form is discounted
+        stationary = solve_exact(model, reward_set, "stationary")
+        stat_actions = np.array([[model.actions.index(stationary.action_at(s, k))
+                                  for k in range(aug.choice_after)]
+                                 for s in range(model.n_states)])
+        add("stationary-optimum", evaluate(aug, strategy_rows(aug, stat_actions)),
+            _policy_table(model, stat_actions, at_k))
 
     cache = _ValueCache(aug)
     runs, curves = {}, {}

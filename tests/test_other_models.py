@@ -66,3 +66,21 @@ def test_a_model_with_other_actions(tmp_path, capsys):
     assert main(["model", "show", "--model", str(path)]) == 0
     out = capsys.readouterr().out
     assert "Section-2" not in out and "ask, wait" in out
+
+
+def test_an_undiscounted_model(tmp_path, capsys):
+    base = load_model(BUNDLED)
+    model = dataclasses.replace(base, episode=dataclasses.replace(base.episode, gamma=1.0,
+                                                                  max_rounds=15))
+    path = write_model(tmp_path, model)
+    solved = json_of(capsys, ["solve", "--exact", "--model", str(path), "--json"])
+    assert solved["value"] == pytest.approx(solved["value_undiscounted"])
+    compared = json_of(capsys, ["compare-ql", "--model", str(path), "--epochs", "10",
+                                "--quiet", "--json"])
+    assert "stationary-optimum" not in [r["name"] for r in compared["rows"]]
+    report = json_of(capsys, ["sensitivity", "--model", str(path), "--samples", "20",
+                              "--no-switching", "--quiet", "--json", "--out",
+                              str(tmp_path / "s")])
+    assert report["nominal"]["value"] == pytest.approx(solved["value"])
+    assert main(["solve", "--exact", "--model", str(path), "--form", "stationary"]) == 2
+    assert "gamma < 1" in capsys.readouterr().err
