@@ -157,7 +157,7 @@ def main(argv=None) -> int:
         panels.append((reward, exact, learned))
     policy_figure(model, panels, out / "fig2_policy_R1_R2.png", "revised QL pi*'")
 
-    md = [f"# Yuan et al. (2021), Section 4, reproduced with rtplan", "",
+    md = ["# Yuan et al. (2021), Section 4, reproduced with rtplan", "",
           f"Model `{model.name}` ({model.source}); {args.epochs} epochs x 30 episodes, seeds "
           f"{seeds}. Every table entry is an exact evaluation of the strategy on the episodic "
           "model; the curves in `R1/` and `R2/` are Monte Carlo with the exact values beside "

@@ -97,7 +97,7 @@ class ExactResult:
         action differs from m = 1 (``"triggers"``)."""
         if self.aug.form != "episodic":
             return {}
-        aug, K, T = self.aug, self.aug.choice_after, self.aug.horizon
+        aug, K = self.aug, self.aug.choice_after
         names = np.asarray(aug.mdp.action_names)
         acts = aug.mdp.row_action[self.solution.policy]           # (T, n)
         out = {}

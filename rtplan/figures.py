@@ -13,9 +13,6 @@ import numpy as np
 
 from .report import atomic_output
 
-ACTION_LABELS = {"choice": "offer choice"}
-
-
 def _plt():
     import matplotlib
     matplotlib.use("Agg")

@@ -39,7 +39,7 @@ class RTEnv:
     def step(self, action):
         sim = self.sim
         row = sim.forced_row[self.x] if action is None else sim.row_of[self.x, action]
-        lo, hi = self.mdp.indptr[row], self.mdp.indptr[row + 1]
+        hi = self.mdp.indptr[row + 1]
         u = self.before[row] + self.rng.random() * (self.cum[hi - 1] - self.before[row])
         j = min(int(np.searchsorted(self.cum, u, side="right")), hi - 1)
         self.x, self.t = int(sim.indices[j]), self.t + 1

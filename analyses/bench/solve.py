@@ -50,7 +50,6 @@ def rtplan_solve(model):
 
 
 def storm_solve(aug):
-    import stormpy
     from helpers import storm_mdp, storm_value
     unrolled = aug.unroll()
     storm = storm_mdp(unrolled)

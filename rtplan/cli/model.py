@@ -69,7 +69,7 @@ def run_show(args: argparse.Namespace) -> int:
     from ..compile import compile_model
     ep = model.episode
     lines = [f"model {model.name} ({model.source})", model.description,
-             f"transitions: " + (f"parametric family {model.family}, {len(model.knobs)} knobs"
+             "transitions: " + (f"parametric family {model.family}, {len(model.knobs)} knobs"
                                  if model.family else "explicit tables"),
              f"initial state {model.states[model.initial].name}; actions "
              f"{', '.join(model.actions)}; forced {model.forced_action} after "
