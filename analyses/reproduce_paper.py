@@ -141,7 +141,8 @@ def main(argv=None) -> int:
     settings = ProtocolSettings(epochs=args.epochs, last_n=min(600, args.epochs * 30))
     seeds = list(range(args.seeds))
     by_reward = {}
-    with Progress(2 * len(VARIANTS) * len(seeds), "reproducing",
+    # two reward sets; compare() ticks twice per run (the run, then its exact curve)
+    with Progress(2 * 2 * len(VARIANTS) * len(seeds), "reproducing",
                   enabled=False if args.quiet else None) as bar:
         for reward in ("R1", "R2"):
             c = compare(model, reward, VARIANTS, seeds, settings, progress=bar)

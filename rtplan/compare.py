@@ -105,10 +105,21 @@ class _ValueCache:
         return self.seen[key]
 
 
+def _curve(cache: _ValueCache, policies: np.ndarray, progress) -> list[tuple[float, float]]:
+    """(discounted, undiscounted) exact value of each strategy; one tick when done."""
+    values = [(ev.value, ev.value_undiscounted) for ev in map(cache, policies)]
+    if progress is not None:
+        progress(1)
+    return values
+
+
 def compare(model: PwdModel, reward_set: str | None = None,
             variants: tuple[str, ...] = ("revised", "standard", "counter-aware"),
             seeds: list[int] = (0,), settings: ProtocolSettings = ProtocolSettings(),
             curve_every: int = 10, threads: int = 2, progress=None) -> Comparison:
+    """Every row of the comparison table, each an exact evaluation. ``progress``, if given, is
+    called with 1 twice per Q-learning run: when the run ends and when its exact-value curve
+    (every ``curve_every``-th epoch's greedy strategy) is evaluated."""
     reward_set = model.default_reward if reward_set is None else reward_set
     optimum = solve_exact(model, reward_set)
     aug = optimum.aug
@@ -153,8 +164,7 @@ def compare(model: PwdModel, reward_set: str | None = None,
         common = results[max(range(len(keys)), key=keys.count)].best.policy
         add(variant, mean, _policy_table(model, common, at_k), sd, len(results),
             mean["differs"])
-        curves[variant] = np.array([[(ev.value, ev.value_undiscounted)
-                                     for ev in map(cache, r.greedy_policies[curve_epochs])]
+        curves[variant] = np.array([_curve(cache, r.greedy_policies[curve_epochs], progress)
                                     for r in results])
 
     add("random", evaluate(aug, uniform_random(aug)))

@@ -109,9 +109,10 @@ def state_distributions(mdp, rows: np.ndarray, horizon: int) -> np.ndarray:
     d = np.zeros((horizon + 1, mdp.n_states))
     d[0, mdp.initial] = 1.0
     for t in range(horizon):
-        chosen = rows[t] if rows.ndim == 2 else rows
+        held = np.flatnonzero(d[t])        # a session reaches few states in t rounds
+        chosen = (rows[t] if rows.ndim == 2 else rows)[held]
         d[t + 1] = np.bincount(targets[chosen].ravel(),
-                               weights=(d[t][:, None] * probs[chosen]).ravel(),
+                               weights=(d[t, held][:, None] * probs[chosen]).ravel(),
                                minlength=mdp.n_states)
     return d
 
@@ -120,8 +121,10 @@ def _evaluate_episodic(aug: AugmentedMDP, mdp, rows: np.ndarray, measures) -> Ev
     T, gamma = aug.horizon, mdp.gamma
     live = ~(mdp.labels["stopped"] | mdp.labels["ended"])
     d = state_distributions(mdp, rows, T)
-    chosen = np.broadcast_to(rows, (T, mdp.n_states))
-    per_round = {name: np.einsum("tn,tn->t", d[:T], m[chosen]) for name, m in measures.items()}
+    if rows.ndim == 1:
+        per_round = {name: d[:T] @ m[rows] for name, m in measures.items()}
+    else:
+        per_round = {name: np.einsum("tn,tn->t", d[:T], m[rows]) for name, m in measures.items()}
     rounds = float(d[:T, live].sum())
     return Evaluation(value=float(per_round["reward"] @ gamma ** np.arange(T)),
                       value_undiscounted=float(per_round["reward"].sum()),

@@ -99,3 +99,23 @@ def test_out_must_be_a_folder(tmp_path, capsys):
     target.write_text("x")
     assert main(["compare-ql", *SHORT, "--out", str(target)]) == 2
     assert "is a file" in capsys.readouterr().err
+
+
+def test_the_progress_bar_reaches_its_total(capsys, monkeypatch):
+    """The bar is drawn when stderr is a terminal; it ticks for each run and each exact curve,
+    and ends full."""
+    import io
+    import rtplan.progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    err = Tty()
+    monkeypatch.setattr(rtplan.progress.sys, "stderr", err)
+    argv = ["compare-ql", "--epochs", "20", "--episodes", "30", "--seeds", "2",
+            "--variant", "revised"]
+    assert main(argv) == 0
+    frames = err.getvalue().split("\r")
+    assert frames[-1].rstrip().split()[-2] == "4/4"
+    assert [f.split()[-2] for f in frames[1:]] == ["0/4", "1/4", "2/4", "3/4", "4/4"]

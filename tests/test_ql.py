@@ -12,7 +12,8 @@ from rtplan.evaluate import evaluate, strategy_rows
 from rtplan.exact import solve_exact
 from rtplan.ql import kernel
 from rtplan.ql.arrays import sim_arrays
-from rtplan.ql.protocol import ProtocolSettings, env_tuple, run_protocol, streams
+from rtplan.ql.protocol import (ProtocolSettings, env_tuple, play, q_rows, run_protocol,
+                                streams)
 
 SHORT = ProtocolSettings(epochs=60, episodes=30, last_n=300, top_runs=200)
 
@@ -36,41 +37,38 @@ def test_alias_tables_reproduce_every_row(bundled):
 
 
 def session_log(aug, variant, seed, epsilon=0.3):
-    """One learning session with its per-round log and trajectory."""
+    """One learning session from random Q values, with its per-round log."""
     sim = sim_arrays(aug)
     K = sim.choice_after
     q = np.random.default_rng(seed).normal(size=(sim.n_pwd * (K if variant == 2 else 1),
                                                  sim.n_actions))
     before = q.copy()
-    log = np.full((sim.horizon, 4), -1, dtype=np.int64)
-    traj = np.full((sim.horizon, 5), -1, dtype=np.int64)
+    log = np.full((sim.horizon, len(kernel.LOG_FIELDS)), -1, dtype=np.int64)
     rng, _ = streams(seed)
-    kernel.session(env_tuple(sim), sim.initial, sim.horizon, sim.gamma, K, sim.reset, q,
-                   variant, 0.5, epsilon, True, kernel.EPS_GREEDY, np.zeros((1, 1), np.int64),
-                   False, rng, log, traj)
-    rounds = int((traj[:, 0] >= 0).sum())
-    return sim, before, q, log[:rounds], traj[:rounds]
+    kernel.learn(env_tuple(sim), q_rows(sim, variant), variant, q, 0.5, epsilon, sim.initial,
+                 sim.horizon, sim.gamma, rng, np.zeros((1, 2)), np.zeros(1), log)
+    rounds = int((log[:, 0] >= 0).sum())
+    assert (log[:rounds, 0] == np.arange(rounds)).all()
+    return sim, before, q, log[:rounds]
 
 
 @pytest.mark.parametrize("seed", range(12))
 def test_revised_update_credits_the_previous_pair_exactly_when_the_choice_is_forced(seed):
     aug = compile_model(random_pwd_model(seed, 30, 4, 2), "R1")
-    sim, before, after, log, traj = session_log(aug, kernel.REVISED, seed)
+    sim, before, after, log = session_log(aug, kernel.REVISED, seed)
     forced_seen = 0
     last_pair = None
     touched = set()
-    for t in range(len(traj)):
-        step, s, k, a, outcome = traj[t]
+    for step, s, k, a, cq, ca in log:
         if a == sim.n_actions:                       # the forced choice
             forced_seen += 1
-            assert log[t, 1] == 1
             expected = last_pair if last_pair is not None else (-1, -1)
-            assert tuple(log[t, 2:]) == expected
+            assert (cq, ca) == expected
         else:
-            assert log[t, 1] == 0 and tuple(log[t, 2:]) == (s, a)
+            assert (cq, ca) == (s, a)
             last_pair = (s, a)
-        if log[t, 2] >= 0:
-            touched.add(tuple(log[t, 2:]))
+        if cq >= 0:
+            touched.add((cq, ca))
     changed = {tuple(ix) for ix in np.argwhere(after != before)}
     assert changed <= touched                        # nothing else moved
     if seed == 0:
@@ -81,15 +79,18 @@ def test_revised_update_credits_the_previous_pair_exactly_when_the_choice_is_for
 def test_standard_and_counter_aware_do_not_credit_the_forced_step(seed):
     aug = compile_model(random_pwd_model(seed, 30, 4, 2), "R1")
     for variant in (kernel.STANDARD, kernel.COUNTER):
-        sim, before, after, log, traj = session_log(aug, variant, seed)
+        sim, before, after, log = session_log(aug, variant, seed)
         K = sim.choice_after
-        for t in range(len(traj)):
-            step, s, k, a, outcome = traj[t]
+        touched = set()
+        for step, s, k, a, cq, ca in log:
             if a == sim.n_actions:
-                assert tuple(log[t, 2:]) == (-1, -1)
+                assert (cq, ca) == (-1, -1)
             else:
                 q = s * K + k if variant == kernel.COUNTER else s
-                assert tuple(log[t, 2:]) == (q, a)
+                assert (cq, ca) == (q, a)
+                touched.add((q, a))
+        changed = {tuple(ix) for ix in np.argwhere(after != before)}
+        assert changed <= touched
 
 
 def test_revised_update_arithmetic_on_a_scripted_session():
@@ -109,14 +110,13 @@ def test_revised_update_arithmetic_on_a_scripted_session():
     q = np.arange(sim.n_pwd * sim.n_actions, dtype=float).reshape(sim.n_pwd, sim.n_actions) / 10
     start = model.initial
     rng, _ = streams(1)
-    log = np.full((2, 4), -1, dtype=np.int64)
-    traj = np.full((2, 5), -1, dtype=np.int64)
+    log = np.full((2, len(kernel.LOG_FIELDS)), -1, dtype=np.int64)
+    returns = np.zeros((1, 2))
     q0 = q.copy()
-    kernel.session(env_tuple(sim), sim.initial, 2, 0.9, 1, sim.reset, q, kernel.REVISED, 1.0,
-                   0.0, True, kernel.EPS_GREEDY, np.zeros((1, 1), np.int64), False, rng, log,
-                   traj)
+    kernel.learn(env_tuple(sim), q_rows(sim, kernel.REVISED), kernel.REVISED, q, 1.0, 0.0,
+                 sim.initial, 2, 0.9, rng, returns, np.zeros(1), log)
     a0 = int(np.argmax(q0[start]))
-    assert traj[0, 3] == a0 and traj[1, 3] == sim.n_actions
+    assert log[0, 3] == a0 and log[1, 3] == sim.n_actions
     # round 0, ordinary: Q(s0, a0) = R(a0, bad) + gamma max Q(bad)
     first = R[a0, bad] + 0.9 * q0[bad].max()
     # round 1, forced (continue: stays in `bad`, truncated afterwards -> bootstrap):
@@ -126,6 +126,113 @@ def test_revised_update_arithmetic_on_a_scripted_session():
     assert q[start, a0] == pytest.approx(second)
     changed = np.argwhere(q != q0)
     assert [tuple(c) for c in changed] == [(start, a0)]
+    # the session's returns: both rewards, the second discounted once
+    r0, r1 = R[a0, bad], R[model.n_actions, bad]
+    np.testing.assert_allclose(returns[0], [r0 + r1, r0 + 0.9 * r1])
+
+
+@pytest.mark.parametrize("boot", [False, True])
+def test_a_session_that_runs_out_of_triggers_bootstraps_only_when_asked(boot):
+    """One action into a bad moment, then the forced choice, which always changes the trigger;
+    with one trigger that ends the session. The revised target of that last step is
+    r + gamma max Q(NR-Neu-No) with ``boot_ended``, r without."""
+    model = random_pwd_model(6, 5, 1, 1, gamma=0.9, sparsity=0.0)
+    bad = model.state_names.index("NR-Neg-No")
+    P = np.zeros_like(model.transitions)
+    P[:, :, bad] = 1.0
+    model = dataclasses.replace(model, transitions=P,
+                                choice=np.tile([0.0, 0.0, 1.0], (model.n_states, 1)))
+    aug = compile_model(model, "R1")
+    sim = sim_arrays(aug)
+    q = np.random.default_rng(0).normal(size=(sim.n_pwd, sim.n_actions))
+    q0 = q.copy()
+    log = np.full((sim.horizon, len(kernel.LOG_FIELDS)), -1, dtype=np.int64)
+    kernel.learn(env_tuple(sim), q_rows(sim, kernel.REVISED, boot), kernel.REVISED, q, 1.0,
+                 0.0, sim.initial, sim.horizon, 0.9, streams(0)[0], np.zeros((1, 2)),
+                 np.zeros(1), log)
+    assert (log[:, 0] >= 0).sum() == 2                # the session ended after the choice
+    start, a0 = model.initial, int(np.argmax(q0[model.initial]))
+    R = model.reward_table("R1")
+    after_first = q0.copy()                           # round 0: the ordinary update
+    after_first[start, a0] = R[a0, bad] + 0.9 * q0[bad].max()
+    r_end = R[model.n_actions, model.reset]
+    expected = r_end + (0.9 * after_first[model.reset].max() if boot else 0.0)
+    assert q[start, a0] == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("variant", [kernel.REVISED, kernel.STANDARD, kernel.COUNTER])
+@pytest.mark.parametrize("boot", [False, True])
+def test_q_rows_name_the_row_each_state_reads(variant, boot):
+    aug = compile_model(random_pwd_model(2, 6, 2, 2), "R1")
+    sim = sim_arrays(aug)
+    rows = q_rows(sim, variant, boot)
+    K = sim.choice_after
+    for x in range(sim.kind.size):
+        if sim.kind[x] == 1:
+            expected = -1
+        elif sim.kind[x] == 2:
+            expected = (sim.reset * (K if variant == kernel.COUNTER else 1)) if boot else -1
+        elif variant == kernel.COUNTER:
+            expected = -1 if sim.forced_row[x] >= 0 else sim.pwd[x] * K + sim.k[x]
+        else:
+            expected = sim.pwd[x]
+        assert rows[x] == expected, x
+    assert rows.max() < sim.n_pwd * (K if variant == kernel.COUNTER else 1)
+
+
+def test_the_protocol_learns_as_one_uninterrupted_run(bundled):
+    """The protocol runs its sessions in chunks, between measurements: the Q table, returns
+    and Q sums are those of all sessions run in one call on the same stream, and the kept
+    strategies are the greedy ones after each of the last sessions."""
+    settings = dataclasses.replace(SHORT, epochs=40, last_n=95)
+    result = run_protocol(bundled, "revised", 4, settings)
+    sim = sim_arrays(bundled)
+    n = settings.epochs * settings.episodes
+    q = np.zeros((sim.n_pwd, sim.n_actions))
+    returns, sums = np.zeros((n, 2)), np.zeros(n)
+    rng, _ = streams(4)
+    env, rows = env_tuple(sim), q_rows(sim, kernel.REVISED)
+    no_log = np.zeros((0, 6), dtype=np.int64)
+    last = []
+    for i in range(n):
+        kernel.learn(env, rows, kernel.REVISED, q, settings.alpha, settings.epsilon,
+                     sim.initial, sim.horizon, sim.gamma, rng, returns[i:i + 1],
+                     sums[i:i + 1], no_log)
+        if i >= n - settings.last_n:
+            last.append(q.argmax(axis=1))
+        if i % settings.episodes == settings.greedy_after - 1:
+            e = i // settings.episodes
+            np.testing.assert_array_equal(result.greedy_policies[e][:, 0], q.argmax(axis=1))
+    np.testing.assert_array_equal(result.q, q)
+    np.testing.assert_array_equal(result.train_returns.reshape(n, 2), returns)
+    np.testing.assert_allclose(result.qsum, sums.reshape(settings.epochs, -1).mean(axis=1),
+                               rtol=1e-14)
+    np.testing.assert_array_equal(result.last_policies[:, :, 0], np.array(last))
+    np.testing.assert_array_equal(result.last_policies[:, :, 0], result.last_policies[:, :, 1])
+
+
+@pytest.mark.parametrize("policy", ["best", None])
+def test_recording_sessions_does_not_change_them(bundled, policy):
+    sim = sim_arrays(bundled)
+    pol = run_protocol(bundled, "revised", 1, SHORT).best.policy if policy else None
+    plain, _ = play(sim, pol, 50, streams(3)[1])
+    recorded, traj = play(sim, pol, 50, streams(3)[1], record=11)
+    np.testing.assert_array_equal(plain, recorded)
+    assert traj.shape == (11, sim.horizon, 5)
+    for i in range(11):
+        rounds = traj[i][traj[i, :, 0] >= 0]
+        assert len(rounds) > 0
+        if pol is not None:
+            learnable = rounds[rounds[:, 3] < sim.n_actions]
+            assert (learnable[:, 3] == pol[learnable[:, 1], learnable[:, 2]]).all()
+
+
+def test_play_runs_any_number_of_sessions(bundled):
+    sim = sim_arrays(bundled)
+    for n in (0, 1, kernel.LANES - 1, kernel.LANES + 1):
+        returns, _ = play(sim, None, n, streams(0)[1])
+        assert returns.shape == (n, 2)
+        assert (returns[:, 0] != 0).all()            # every session ran and was recorded
 
 
 def tiny_model():
@@ -162,32 +269,26 @@ def test_every_variant_learns_the_known_optimum_of_a_tiny_model(variant):
 
 def test_revised_ql_is_close_to_the_exact_optimum_on_the_bundled_model(bundled):
     """Measured over seeds 0-7 (paper protocol, R1): pi*' of revised QL is 2.0 % below the
-    optimum in discounted value on average, 4.0 % at worst; asserted with margin at 6 %. Its
+    optimum in discounted value on average, 3.8 % at worst; asserted with margin at 6 %. Its
     Monte Carlo returns agree with its exact evaluation within their confidence interval."""
     result = run_protocol(bundled, "revised", seed=11)
     exact_opt = solve_exact(bundled.model, "R1").value
     ev = evaluate(bundled, strategy_rows(bundled, result.best.policy))
     gap = (exact_opt - ev.value) / abs(exact_opt)
     assert 0 <= gap < 0.06
-    sim = sim_arrays(bundled)
     _, eval_rng = streams(99)
-    g, gd, _ = kernel.run_policy(env_tuple(sim), sim.initial, sim.horizon, sim.gamma,
-                                 sim.choice_after, sim.reset, result.best.policy,
-                                 kernel.POLICY, 40_000, eval_rng, 0)
-    for sample, exact in ((g, ev.value_undiscounted), (gd, ev.value)):
+    returns, _ = play(sim_arrays(bundled), result.best.policy, 40_000, eval_rng)
+    for sample, exact in ((returns[:, 0], ev.value_undiscounted), (returns[:, 1], ev.value)):
         se = sample.std(ddof=1) / np.sqrt(sample.size)
         assert abs(sample.mean() - exact) < 4.5 * se
 
 
 def test_random_strategy_sessions_agree_with_exact_evaluation(bundled):
     from rtplan.evaluate import uniform_random
-    sim = sim_arrays(bundled)
     _, eval_rng = streams(5)
-    g, gd, _ = kernel.run_policy(env_tuple(sim), sim.initial, sim.horizon, sim.gamma,
-                                 sim.choice_after, sim.reset, np.zeros((1, 1), np.int64),
-                                 kernel.RANDOM, 40_000, eval_rng, 0)
+    returns, _ = play(sim_arrays(bundled), None, 40_000, eval_rng)
     ev = evaluate(bundled, uniform_random(bundled))
-    for sample, exact in ((g, ev.value_undiscounted), (gd, ev.value)):
+    for sample, exact in ((returns[:, 0], ev.value_undiscounted), (returns[:, 1], ev.value)):
         se = sample.std(ddof=1) / np.sqrt(sample.size)
         assert abs(sample.mean() - exact) < 4.5 * se
 

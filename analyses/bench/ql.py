@@ -38,7 +38,7 @@ class RTEnv:
 
     def step(self, action):
         sim = self.sim
-        row = sim.forced_row[self.x] if action is None else sim.row_of[self.x, action]
+        row = sim.forced_row[self.x] if action is None else sim.action_rows[self.x, action]
         hi = self.mdp.indptr[row + 1]
         u = self.before[row] + self.rng.random() * (self.cum[hi - 1] - self.before[row])
         j = min(int(np.searchsorted(self.cum, u, side="right")), hi - 1)
@@ -102,7 +102,10 @@ def main(argv=None) -> int:
     parser.add_argument("--python-epochs", type=int, default=10)
     args = parser.parse_args(argv)
     from rtplan import compile_model, load_model
-    from rtplan.ql.protocol import ProtocolSettings, run_protocol, run_seeds
+    from rtplan.ql import kernel
+    from rtplan.ql.arrays import sim_arrays
+    from rtplan.ql.protocol import (ProtocolSettings, env_tuple, play, q_rows, run_protocol,
+                                    run_seeds, streams)
     aug = compile_model(load_model("yuan2021"), "R1")
 
     start = time.perf_counter()
@@ -114,6 +117,21 @@ def main(argv=None) -> int:
         run_protocol(aug, "revised", seed)
         times.append(time.perf_counter() - start)
     one = min(times)
+    # where one seed's time goes: the 45,000 training sessions alone, then 100,000 sessions of
+    # its pi*' (the evaluations' kind of loop)
+    sim = sim_arrays(aug)
+    best = run_protocol(aug, "revised", 0, sim=sim).best.policy
+    q = np.zeros((sim.n_pwd, sim.n_actions))
+    rng = streams(0)[0]
+    start = time.perf_counter()
+    kernel.learn(env_tuple(sim), q_rows(sim, kernel.REVISED), kernel.REVISED, q, 0.05, 0.1,
+                 sim.initial, sim.horizon, sim.gamma, rng, np.zeros((45_000, 2)),
+                 np.zeros(45_000), np.zeros((0, 6), dtype=np.int64))
+    training = time.perf_counter() - start
+    start = time.perf_counter()
+    play(sim, best, 100_000, rng)
+    fixed = time.perf_counter() - start
+
     start = time.perf_counter()
     run_seeds(aug, "revised", list(range(args.seeds)), threads=2)
     many = time.perf_counter() - start
@@ -127,6 +145,8 @@ def main(argv=None) -> int:
 
     print(f"first call in this process (kernel from the on-disk cache, or compiled): {warm:.2f} s")
     print(f"rtplan, whole paper protocol, one seed (best of 3):     {one:.3f} s   (target 0.25 s)")
+    print(f"  of which 45,000 training sessions alone: {training:.3f} s; 100,000 sessions of "
+          f"pi*': {fixed:.3f} s")
     print(f"rtplan, {args.seeds} seeds in 2 threads:                       {many:.2f} s   "
           f"(target 5 s)")
     print(f"Gymnasium-style step loop, {args.python_epochs} epochs: {py_time:.2f} s for "

@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     variants = VARIANTS if args.variant == "all" else (args.variant,)
     seeds = list(range(args.seed, args.seed + args.seeds))
     from ..progress import Progress
-    with Progress(len(variants) * len(seeds), "Q-learning runs",
+    with Progress(2 * len(variants) * len(seeds), "Q-learning runs and exact curves",
                   enabled=None if not args.quiet else False) as bar:
         comparison = compare(model, args.reward, variants, seeds, settings,
                              threads=args.threads, progress=bar)

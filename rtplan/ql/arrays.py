@@ -13,6 +13,7 @@ import numpy as np
 from ..compile import AugmentedMDP
 
 LIVE, STOPPED, ENDED = 0, 1, 2
+IDX = np.int32          # the dtype of every index array
 
 
 @dataclass(frozen=True, eq=False)
@@ -23,10 +24,15 @@ class SimArrays:
     keep, alias : ndarray, shape (nnz,)
         Walker's alias tables of the rows (:func:`rtplan.ql.kernel.alias_tables`): sampling an
         entry costs one uniform draw whatever the row's length.
-    row_of : ndarray, shape (n_states, n_actions)
-        Row of learnable action a in state x (-1 where the choice is forced or x is absorbing).
+    action_rows : ndarray, shape (n_states, n_actions)
+        The row sampled when action a is taken in state x: the row of learnable action a, or,
+        where the choice is forced, the forced choice's row whatever a is; -1 where x is
+        absorbing.
     forced_row : ndarray, shape (n_states,)
         The row of the forced choice, or -1.
+    row_action : ndarray, shape (n_rows,)
+        The action of each row: a learnable action's id, or ``n_actions`` for the forced
+        choice.
     pwd, k : ndarray, shape (n_states,)
         PwD state index and bad-moment run (0 for absorbing states).
     kind : ndarray, shape (n_states,)
@@ -38,8 +44,9 @@ class SimArrays:
     keep: np.ndarray
     alias: np.ndarray
     entry_reward: np.ndarray
-    row_of: np.ndarray
+    action_rows: np.ndarray
     forced_row: np.ndarray
+    row_action: np.ndarray
     pwd: np.ndarray
     k: np.ndarray
     kind: np.ndarray
@@ -53,25 +60,32 @@ class SimArrays:
 
 
 def sim_arrays(aug: AugmentedMDP) -> SimArrays:
+    """The kernel's arrays of ``aug``. Indices are 32-bit: the session loops run about twice
+    as fast on them as on 64-bit ones (measured in ``analyses/bench/ql.py``)."""
     if aug.form != "episodic":
         raise ValueError("the learners run on the episodic form")
     from .kernel import alias_tables
     mdp, model = aug.mdp, aug.model
+    if mdp.indptr[-1] >= 2**31:
+        raise ValueError(f"the kernel has {mdp.indptr[-1]} entries: more than the simulator's "
+                         "32-bit indices hold")
     indptr = mdp.indptr.astype(np.int64)
     keep, alias = alias_tables(indptr, mdp.data.astype(np.float64))
     A = model.n_actions
-    row_of = np.full((mdp.n_states, A), -1, dtype=np.int64)
-    forced_row = np.full(mdp.n_states, -1, dtype=np.int64)
+    action_rows = np.full((mdp.n_states, A), -1, dtype=IDX)
+    forced_row = np.full(mdp.n_states, -1, dtype=IDX)
     rows = np.arange(mdp.n_rows)
     learnable = (mdp.row_action >= 0) & (mdp.row_action < A)
-    row_of[mdp.row_state[learnable], mdp.row_action[learnable]] = rows[learnable]
+    action_rows[mdp.row_state[learnable], mdp.row_action[learnable]] = rows[learnable]
     forced = mdp.row_action == A
     forced_row[mdp.row_state[forced]] = rows[forced]
-    kind = np.full(mdp.n_states, LIVE, dtype=np.int64)
+    action_rows[mdp.row_state[forced]] = rows[forced, None]
+    kind = np.full(mdp.n_states, LIVE, dtype=IDX)
     kind[aug.stopped], kind[aug.ended] = STOPPED, ENDED
     return SimArrays(
-        indptr=indptr, indices=mdp.indices.astype(np.int64), keep=keep, alias=alias,
-        entry_reward=mdp.entry_reward.astype(np.float64), row_of=row_of, forced_row=forced_row,
-        pwd=np.maximum(aug.pwd, 0).astype(np.int64), k=aug.k.astype(np.int64), kind=kind,
+        indptr=indptr.astype(IDX), indices=mdp.indices.astype(IDX), keep=keep,
+        alias=alias.astype(IDX), entry_reward=mdp.entry_reward.astype(np.float64),
+        action_rows=action_rows, forced_row=forced_row, row_action=mdp.row_action.astype(IDX),
+        pwd=np.maximum(aug.pwd, 0).astype(IDX), k=aug.k.astype(IDX), kind=kind,
         initial=int(mdp.initial), horizon=int(aug.horizon), gamma=float(mdp.gamma),
         n_pwd=model.n_states, n_actions=A, choice_after=aug.choice_after, reset=model.reset)

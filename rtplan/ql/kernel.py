@@ -1,12 +1,23 @@
-"""The compiled inner loops of the learners (numba): sessions, updates, the paper's protocol.
+"""The compiled inner loops of the learners (numba): training sessions, sessions of a fixed
+strategy, and the paper's protocol.
 
-The kernel sees only plain arrays (:class:`rtplan.ql.arrays.SimArrays`, passed as the tuple
-``env``: CSR rows with their alias tables, rewards, and flags) and random-stream states; the
-Python side (:mod:`rtplan.ql.protocol`) builds them.
+The kernel sees only plain arrays and random-stream states; the Python side
+(:mod:`rtplan.ql.protocol`) builds them. ``env`` is the tuple of
+:class:`rtplan.ql.arrays.SimArrays` arrays (:func:`rtplan.ql.protocol.env_tuple`)::
 
-Small helpers are inlined (``inline="always"``) and take single arrays, not the ``env`` tuple:
-a call that passes arrays costs reference counting, which dominated the learning step.
-Evaluation sessions run ``LANES`` at a time, so their memory-latency chains overlap.
+    indptr, indices, keep, alias, reward, action_rows, forced_row, row_action, pwd, k, kind
+
+``q_rows[x]`` names the Q row of state x: the row a decision at x reads, and the row whose
+maximum bootstraps a target that lands on x; -1 where that target is 0 (``stopped``, ``ended``
+unless bootstrapped, and, for COUNTER, a forced state reached at truncation).
+
+Why the loops look as they do: a training step is one chain of dependent loads (state ->
+Q row -> kernel row -> sampled entry -> next state), so it costs what its latency and its
+mispredicted branches cost. The alias draw is branch-free (a select), the variant's
+observation is a table lookup rather than a branch, and sessions run many to a call (a call
+that passes arrays costs reference counting). Sessions of a fixed strategy run ``LANES`` at a
+time over a per-state row table, so the CPU overlaps their chains; that loop runs about twice
+as fast on 32-bit index arrays as on 64-bit ones, hence ``arrays.IDX``.
 
 Random numbers come from splitmix64 streams held in one-element ``uint64`` arrays, so every
 run is reproducible from its seeds, training and evaluation draw from separate streams (an
@@ -22,9 +33,7 @@ STANDARD the same Q, but the forced step is credited to no one.
 COUNTER  Q over (PwD state, k < choice_after); a forced choice that follows an action is part
          of that action's transition (its reward discounted once more, the bootstrap after it).
 
-The target is 0 past ``stopped`` and past ``ended``; at truncation (the round limit) it
-bootstraps. ``boot_ended`` bootstraps at ``ended`` too, from NR-Neu-No, as if the session could
-go on with a new trigger.
+At truncation (the round limit) the target bootstraps.
 """
 
 from __future__ import annotations
@@ -34,8 +43,9 @@ from numba import njit
 
 REVISED, STANDARD, COUNTER = 0, 1, 2
 VARIANTS = {"revised": REVISED, "standard": STANDARD, "counter-aware": COUNTER}
-EPS_GREEDY, POLICY, RANDOM = 0, 1, 2      # how a session picks its actions
 TRAJ_FIELDS = ("step", "pwd", "k", "action", "outcome")   # outcome: 0 stop 1 continue 2 change
+LOG_FIELDS = ("step", "pwd", "k", "action", "q", "a")      # (q, a): the Q entry updated, or -1
+LANES = 8   # fixed-strategy sessions advanced side by side
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -92,129 +102,103 @@ def alias_tables(indptr, data):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _sample(indptr, keep, alias, row, rng) -> int:
+def _draw(indptr, keep, alias, row, rng) -> int:
     """An entry of ``row``, drawn by its probabilities (alias method: one uniform, O(1))."""
     lo = indptr[row]
     v = uniform(rng) * (indptr[row + 1] - lo)
     i = int(v)
     j = lo + i
-    return j if v - i < keep[j] else alias[j]
+    other = alias[j]
+    # a select, not a branch: whether the slot is kept is a coin flip the CPU cannot predict
+    return other + (j - other) * np.int64(v - i < keep[j])
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _obs(x, pwd, kk, variant, K) -> int:
-    return pwd[x] * K + kk[x] if variant == COUNTER else pwd[x]
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _argmax(Q, q) -> int:
-    best, arg = Q[q, 0], 0
+def _best(Q, q):
+    """(argmax, max) of row ``q`` of Q, the first of equal maxima."""
+    arg, best = 0, Q[q, 0]
     for a in range(1, Q.shape[1]):
-        if Q[q, a] > best:
-            best, arg = Q[q, a], a
-    return arg
+        v = Q[q, a]
+        if v > best:
+            arg, best = a, v
+    return arg, best
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _value(Q, x, forced_row, pwd, kk, kind, variant, K, reset, boot_ended) -> float:
-    """max_a Q at x, or 0 where the target does not bootstrap."""
-    if kind[x] == 2 and boot_ended:
-        return Q[reset, _argmax(Q, reset)] if variant != COUNTER else \
-            Q[reset * K, _argmax(Q, reset * K)]
-    if kind[x] != 0:
-        return 0.0
-    if variant == COUNTER and forced_row[x] >= 0:
-        return 0.0          # truncated just before a forced choice: no decision state to use
-    q = _obs(x, pwd, kk, variant, K)
-    return Q[q, _argmax(Q, q)]
+def _max(Q, q) -> float:
+    """max_a Q(q, a), 0 where ``q`` is -1."""
+    return _best(Q, q)[1] if q >= 0 else 0.0
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def session(env, initial, horizon, gamma, K, reset, Q, variant, alpha, epsilon, learn, mode,
-            policy, boot_ended, rng, log, traj):
-    """One session from ``initial``; returns (undiscounted return, discounted return).
+def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng, returns,
+          qsum, log):
+    """``len(returns)`` epsilon-greedy training sessions from ``initial``, updating Q in
+    place. ``returns[i]`` gets session i's (undiscounted, discounted) return and ``qsum[i]``
+    the sum of Q after it. ``log``, when it has rows, gets one row per round (LOG_FIELDS) of
+    the last session."""
+    indptr, indices, keep, alias, rew, action_rows, forced_row, _, pwd, kk, kind = env
+    A = Q.shape[1]
+    logging = log.shape[0] > 0
+    for i in range(returns.shape[0]):
+        x, t = initial, 0
+        G, Gd, disc = 0.0, 0.0, 1.0
+        prev_q, prev_a = -1, -1
+        while t < horizon and kind[x] == 0:
+            fr = forced_row[x]
+            if fr >= 0:
+                j = _draw(indptr, keep, alias, fr, rng)
+                x2, r = indices[j], rew[j]
+                cq, ca = -1, -1
+                if variant == REVISED and prev_q >= 0:
+                    target = r + gamma * _max(Q, q_rows[x2])
+                    Q[prev_q, prev_a] += alpha * (target - Q[prev_q, prev_a])
+                    cq, ca = prev_q, prev_a
+                if logging:
+                    log[t, 0], log[t, 1], log[t, 2], log[t, 3] = t, pwd[x], kk[x], A
+                    log[t, 4], log[t, 5] = cq, ca
+                t += 1
+                G += r
+                Gd += disc * r
+                disc *= gamma
+                x = x2
+                continue
 
-    ``mode`` EPS_GREEDY acts epsilon-greedily on Q (and updates it if ``learn``); POLICY follows
-    ``policy[pwd, k]``; RANDOM picks uniformly. ``log`` (rows: step, forced, q, a; one row per
-    round) records which Q entry each round updated (-1: none), when it has rows; ``traj``
-    (rows: TRAJ_FIELDS) records the session, when it has rows.
-    """
-    indptr, indices, keep, alias, rew, row_of, forced_row, pwd, kk, kind = env
-    A = row_of.shape[1]
-    x, t = initial, 0
-    G, Gd, disc = 0.0, 0.0, 1.0
-    prev_q, prev_a = -1, -1
-    while t < horizon and kind[x] == 0:
-        fr = forced_row[x]
-        if fr >= 0:
-            j = _sample(indptr, keep, alias, fr, rng)
+            q = q_rows[x]
+            if uniform(rng) < epsilon:
+                a = min(int(uniform(rng) * A), A - 1)
+            else:
+                a = _best(Q, q)[0]
+            j = _draw(indptr, keep, alias, action_rows[x, a], rng)
             x2, r = indices[j], rew[j]
-            if traj.shape[0] > 0:
-                outcome = 0 if kind[x2] == 1 else (2 if kind[x2] == 2 or kk[x2] == 0 else 1)
-                traj[t, 0], traj[t, 1], traj[t, 2], traj[t, 3], traj[t, 4] = \
-                    t, pwd[x], kk[x], A, outcome
+            if logging:
+                log[t, 0], log[t, 1], log[t, 2], log[t, 3] = t, pwd[x], kk[x], a
+                log[t, 4], log[t, 5] = q, a
             t += 1
             G += r
             Gd += disc * r
             disc *= gamma
-            updated_q, updated_a = -1, -1
-            if learn and variant == REVISED and prev_q >= 0:
-                target = r + gamma * _value(Q, x2, forced_row, pwd, kk, kind, variant, K,
-                                            reset, boot_ended)
-                Q[prev_q, prev_a] += alpha * (target - Q[prev_q, prev_a])
-                updated_q, updated_a = prev_q, prev_a
-            if log.shape[0] > 0:
-                log[t - 1, 0], log[t - 1, 1], log[t - 1, 2], log[t - 1, 3] = \
-                    t - 1, 1, updated_q, updated_a
-            x = x2
-            continue
-
-        q = _obs(x, pwd, kk, variant, K)
-        if mode == POLICY:
-            a = policy[pwd[x], kk[x]]
-        elif mode == RANDOM or (mode == EPS_GREEDY and uniform(rng) < epsilon):
-            a = min(int(uniform(rng) * A), A - 1)
-        else:
-            a = _argmax(Q, q)
-        j = _sample(indptr, keep, alias, row_of[x, a], rng)
-        x2, r = indices[j], rew[j]
-        if traj.shape[0] > 0:
-            traj[t, 0], traj[t, 1], traj[t, 2], traj[t, 3], traj[t, 4] = t, pwd[x], kk[x], a, -1
-        action_round = t
-        t += 1
-        G += r
-        Gd += disc * r
-        disc *= gamma
-        if learn:
             target_reward, g = r, gamma
             if variant == COUNTER:
                 # the forced choice belongs to this transition
                 while forced_row[x2] >= 0 and kind[x2] == 0 and t < horizon:
-                    j = _sample(indptr, keep, alias, forced_row[x2], rng)
-                    x3, r2 = indices[j], rew[j]
-                    if traj.shape[0] > 0:
-                        outcome = 0 if kind[x3] == 1 else (2 if kind[x3] == 2 or kk[x3] == 0
-                                                           else 1)
-                        traj[t, 0], traj[t, 1], traj[t, 2], traj[t, 3], traj[t, 4] = \
-                            t, pwd[x2], kk[x2], A, outcome
-                    if log.shape[0] > 0:
-                        log[t, 0], log[t, 1], log[t, 2], log[t, 3] = t, 1, -1, -1
+                    j = _draw(indptr, keep, alias, forced_row[x2], rng)
+                    r2 = rew[j]
+                    if logging:
+                        log[t, 0], log[t, 1], log[t, 2], log[t, 3] = t, pwd[x2], kk[x2], A
+                        log[t, 4], log[t, 5] = -1, -1
                     t += 1
                     G += r2
                     Gd += disc * r2
                     disc *= gamma
                     target_reward += g * r2
                     g *= gamma
-                    x2 = x3
-            target = target_reward + g * _value(Q, x2, forced_row, pwd, kk, kind, variant, K,
-                                                reset, boot_ended)
-            Q[q, a] += alpha * (target - Q[q, a])
-            if log.shape[0] > 0:
-                log[action_round, 0], log[action_round, 1] = action_round, 0
-                log[action_round, 2], log[action_round, 3] = q, a
-        prev_q, prev_a = q, a
-        x = x2
-    return G, Gd
+                    x2 = indices[j]
+            Q[q, a] += alpha * (target_reward + g * _max(Q, q_rows[x2]) - Q[q, a])
+            prev_q, prev_a = q, a
+            x = x2
+        returns[i, 0], returns[i, 1] = G, Gd
+        qsum[i] = Q.sum()
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -223,56 +207,74 @@ def greedy_policy(Q, variant, S, K):
     out = np.zeros((S, K), dtype=np.int64)
     for s in range(S):
         for k in range(K):
-            out[s, k] = _argmax(Q, s * K + k if variant == COUNTER else s)
+            out[s, k] = _best(Q, s * K + k if variant == COUNTER else s)[0]
     return out
 
 
-LANES = 8   # sessions advanced side by side: their memory-latency chains overlap
+@njit(cache=True, nogil=True, error_model="numpy")
+def policy_rows(env, policy):
+    """The kernel row a fixed strategy ``policy[pwd, k]`` samples in each state: the forced
+    choice's row where it is due, -1 where the session is over."""
+    action_rows, forced_row, pwd, kk, kind = env[5], env[6], env[8], env[9], env[10]
+    rows = np.full_like(forced_row, -1)
+    for x in range(kind.size):
+        if kind[x] == 0:
+            rows[x] = forced_row[x] if forced_row[x] >= 0 else \
+                action_rows[x, policy[pwd[x], kk[x]]]
+    return rows
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _run_lanes(env, initial, horizon, gamma, policy, mode, n, rng, returns, discounted):
-    """``n`` sessions of a fixed strategy (POLICY) or of RANDOM, ``LANES`` at a time: each
-    round advances every open session by one step, so the CPU overlaps their lookups."""
-    indptr, indices, keep, alias, rew, row_of, forced_row, pwd, kk, kind = env
-    A = row_of.shape[1]
-    x = np.empty(LANES, dtype=np.int64)
+def play(env, rows, initial, horizon, gamma, rng, returns, traj):
+    """``len(returns)`` sessions from ``initial`` of the strategy whose row in state x is
+    ``rows[x]`` (:func:`policy_rows`), or, if ``rows`` is None, of the uniformly random
+    strategy. ``returns[i]`` gets session i's (undiscounted, discounted) return; if ``traj``
+    is not None, ``traj[i]`` gets the rounds (TRAJ_FIELDS) of session i < len(traj).
+
+    The sessions run ``LANES`` at a time: each pass advances every open one by a round.
+    ``rows`` and ``traj`` being None is known when numba compiles, so the loop that neither
+    draws actions nor records carries no trace of either."""
+    indptr, indices, keep, alias, rew, action_rows, _, row_action, pwd, kk, kind = env
+    A = action_rows.shape[1]
+    n = returns.shape[0]
+    x = np.full(LANES, initial, dtype=np.int64)
     t = np.zeros(LANES, dtype=np.int64)
     G = np.zeros(LANES)
     Gd = np.zeros(LANES)
     disc = np.ones(LANES)
-    sid = np.full(LANES, -1, dtype=np.int64)
-    started = 0
-    for lane in range(LANES):
-        if started < n:
-            sid[lane], x[lane] = started, initial
-            started += 1
+    sid = np.arange(LANES)          # the session each lane runs; >= n: idle
+    started = LANES
     open_lanes = min(LANES, n)
     while open_lanes > 0:
         for lane in range(LANES):
-            if sid[lane] < 0:
+            s = sid[lane]
+            if s >= n:
                 continue
             xl = x[lane]
-            if t[lane] >= horizon or kind[xl] != 0:
-                returns[sid[lane]], discounted[sid[lane]] = G[lane], Gd[lane]
-                if started < n:
-                    sid[lane], x[lane], t[lane] = started, initial, 0
-                    G[lane], Gd[lane], disc[lane] = 0.0, 0.0, 1.0
-                    started += 1
-                else:
-                    sid[lane] = -1
-                    open_lanes -= 1
-                continue
-            fr = forced_row[xl]
-            if fr >= 0:
-                row = fr
-            elif mode == POLICY:
-                row = row_of[xl, policy[pwd[xl], kk[xl]]]
+            if rows is None:
+                row = action_rows[xl, min(int(uniform(rng) * A), A - 1)]
             else:
-                row = row_of[xl, min(int(uniform(rng) * A), A - 1)]
-            j = _sample(indptr, keep, alias, row, rng)
+                row = rows[xl]
+            if t[lane] >= horizon or row < 0:       # row -1: the session is over
+                returns[s, 0], returns[s, 1] = G[lane], Gd[lane]
+                sid[lane] = started
+                started += 1
+                if sid[lane] >= n:
+                    open_lanes -= 1
+                x[lane], t[lane], G[lane], Gd[lane], disc[lane] = initial, 0, 0.0, 0.0, 1.0
+                continue
+            j = _draw(indptr, keep, alias, row, rng)
             r = rew[j]
-            x[lane] = indices[j]
+            x2 = indices[j]
+            if traj is not None:
+                if s < traj.shape[0]:
+                    act, outcome, tl = row_action[row], -1, t[lane]
+                    if act == A:
+                        outcome = 0 if kind[x2] == 1 else (2 if kind[x2] == 2 or kk[x2] == 0
+                                                           else 1)
+                    traj[s, tl, 0], traj[s, tl, 1], traj[s, tl, 2] = tl, pwd[xl], kk[xl]
+                    traj[s, tl, 3], traj[s, tl, 4] = act, outcome
+            x[lane] = x2
             t[lane] += 1
             G[lane] += r
             Gd[lane] += disc[lane] * r
@@ -280,29 +282,8 @@ def _run_lanes(env, initial, horizon, gamma, policy, mode, n, rng, returns, disc
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def run_policy(env, initial, horizon, gamma, K, reset, policy, mode, n, rng, record):
-    """``n`` sessions of a fixed strategy (or RANDOM); returns the undiscounted and discounted
-    returns, and the first ``record`` sessions' rows as (record, horizon, 5), -1 padded (the
-    recorded sessions run one after another, the rest side by side)."""
-    Q = np.zeros((1, 1))
-    returns = np.zeros(n)
-    discounted = np.zeros(n)
-    trajs = np.full((record, horizon, 5), -1, dtype=np.int64)
-    no_log = np.zeros((0, 4), dtype=np.int64)
-    for i in range(min(record, n)):
-        returns[i], discounted[i] = session(env, initial, horizon, gamma, K, reset, Q, 0, 0.0,
-                                            0.0, False, mode, policy, False, rng, no_log,
-                                            trajs[i])
-    if n > record:
-        _run_lanes(env, initial, horizon, gamma, policy, mode, n - record, rng,
-                   returns[record:], discounted[record:])
-    return returns, discounted, trajs
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def protocol(env, initial, horizon, gamma, K, reset, S, variant, alpha, epsilon, epochs,
-             episodes, greedy_after, greedy_runs, random_runs, last_n, boot_ended, train_rng,
-             eval_rng):
+def protocol(env, q_rows, variant, S, K, initial, horizon, gamma, alpha, epsilon, epochs,
+             episodes, greedy_after, greedy_runs, random_runs, last_n, train_rng, eval_rng):
     """The paper's training protocol (Section 3.3) for one seed. Per epoch: ``episodes``
     epsilon-greedy training sessions; after the ``greedy_after``-th, the greedy strategy is run
     ``greedy_runs`` times; ``random_runs`` sessions of the random strategy; the Q-table sum
@@ -311,33 +292,38 @@ def protocol(env, initial, horizon, gamma, K, reset, S, variant, alpha, epsilon,
     A = env[5].shape[1]
     Q = np.zeros((S * K if variant == COUNTER else S, A))
     train = np.zeros((epochs, episodes, 2))
+    sums = np.zeros((epochs, episodes))
     greedy = np.zeros((epochs, 2))
     random = np.zeros((epochs, 2))
-    qsum = np.zeros(epochs)
     greedy_policies = np.zeros((epochs, S, K), dtype=np.int64)
     last = np.zeros((last_n, S, K), dtype=np.int64)
-    no_log = np.zeros((0, 4), dtype=np.int64)
-    no_traj = np.zeros((0, 5), dtype=np.int64)
-    no_policy = np.zeros((1, 1), dtype=np.int64)
-    total = epochs * episodes
+    no_log = np.zeros((0, 6), dtype=np.int64)
+    greedy_out = np.zeros((greedy_runs, 2))
+    random_out = np.zeros((random_runs, 2))
+    first_kept = epochs * episodes - last_n       # the first session whose policy is kept
     for e in range(epochs):
-        acc = 0.0
-        for i in range(episodes):
-            train[e, i, 0], train[e, i, 1] = session(
-                env, initial, horizon, gamma, K, reset, Q, variant, alpha, epsilon, True,
-                EPS_GREEDY, no_policy, boot_ended, train_rng, no_log, no_traj)
-            acc += Q.sum()
-            if i == greedy_after - 1:
+        # the epoch's sessions run in chunks that end where a measurement is due
+        i = 0
+        while i < episodes:
+            n = e * episodes + i                      # sessions finished so far
+            if n >= first_kept:
+                end = i + 1
+            else:
+                end = min(greedy_after if i < greedy_after else episodes, i + first_kept - n)
+            learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, train_rng,
+                  train[e, i:end], sums[e, i:end], no_log)
+            if end == greedy_after:
                 pol = greedy_policy(Q, variant, S, K)
                 greedy_policies[e] = pol
-                g = run_policy(env, initial, horizon, gamma, K, reset, pol, POLICY,
-                               greedy_runs, eval_rng, 0)
-                greedy[e, 0], greedy[e, 1] = g[0].mean(), g[1].mean()
-            n = e * episodes + i
-            if n >= total - last_n:
-                last[n - (total - last_n)] = greedy_policy(Q, variant, S, K)
-        rnd = run_policy(env, initial, horizon, gamma, K, reset, no_policy, RANDOM,
-                         random_runs, eval_rng, 0)
-        random[e, 0], random[e, 1] = rnd[0].mean(), rnd[1].mean()
-        qsum[e] = acc / episodes
+                play(env, policy_rows(env, pol), initial, horizon, gamma, eval_rng, greedy_out,
+                     None)
+                greedy[e, 0], greedy[e, 1] = greedy_out[:, 0].mean(), greedy_out[:, 1].mean()
+            if n + end - i > first_kept:              # the session just finished is kept
+                last[n + end - i - 1 - first_kept] = greedy_policy(Q, variant, S, K)
+            i = end
+        play(env, None, initial, horizon, gamma, eval_rng, random_out, None)
+        random[e, 0], random[e, 1] = random_out[:, 0].mean(), random_out[:, 1].mean()
+    qsum = np.zeros(epochs)
+    for e in range(epochs):
+        qsum[e] = sums[e].mean()
     return Q, train, greedy, random, qsum, greedy_policies, last

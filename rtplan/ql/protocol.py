@@ -20,7 +20,7 @@ import numpy as np
 
 from ..compile import AugmentedMDP
 from . import kernel
-from .arrays import SimArrays, sim_arrays
+from .arrays import ENDED, IDX, LIVE, SimArrays, sim_arrays
 
 
 @dataclass(frozen=True)
@@ -91,8 +91,28 @@ class ProtocolResult:
 
 
 def env_tuple(sim: SimArrays) -> tuple:
-    return (sim.indptr, sim.indices, sim.keep, sim.alias, sim.entry_reward, sim.row_of,
-            sim.forced_row, sim.pwd, sim.k, sim.kind)
+    """The arrays the kernel reads, in its order (:mod:`rtplan.ql.kernel`)."""
+    return (sim.indptr, sim.indices, sim.keep, sim.alias, sim.entry_reward, sim.action_rows,
+            sim.forced_row, sim.row_action, sim.pwd, sim.k, sim.kind)
+
+
+def q_rows(sim: SimArrays, variant: int, boot_ended: bool = False) -> np.ndarray:
+    """The Q row of every state for ``variant``: where a decision reads and a target that lands
+    there bootstraps; -1 where the target is 0.
+
+    Q is over PwD states (REVISED, STANDARD) or (PwD state, k) (COUNTER). The target is 0 past
+    ``stopped``; past ``ended`` too unless ``boot_ended``, which bootstraps from NR-Neu-No at
+    k = 0, as if the session went on with a new trigger. For COUNTER a forced state has no row:
+    a target lands there only at truncation, with no decision state to bootstrap from.
+    """
+    K = sim.choice_after
+    live = sim.kind == LIVE
+    rows = np.where(live, sim.pwd * K + sim.k if variant == kernel.COUNTER else sim.pwd, -1)
+    if variant == kernel.COUNTER:
+        rows[sim.forced_row >= 0] = -1
+    if boot_ended:
+        rows[sim.kind == ENDED] = sim.reset * K if variant == kernel.COUNTER else sim.reset
+    return rows.astype(IDX)
 
 
 def streams(seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -100,6 +120,21 @@ def streams(seed: int) -> tuple[np.ndarray, np.ndarray]:
     train, evaluation = np.random.SeedSequence(seed).spawn(2)
     return (train.generate_state(1, dtype=np.uint64).copy(),
             evaluation.generate_state(1, dtype=np.uint64).copy())
+
+
+def play(sim: SimArrays, policy: np.ndarray | None, n: int, rng: np.ndarray,
+         record: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` sessions of the strategy ``policy[pwd, k]`` (None: uniformly random) on the
+    evaluation stream ``rng``: their (undiscounted, discounted) returns, shape (n, 2), and the
+    first ``record`` sessions' rounds, shape (record, horizon, 5), rows kernel.TRAJ_FIELDS,
+    -1 padded."""
+    env = env_tuple(sim)
+    rows = None if policy is None else kernel.policy_rows(env, np.asarray(policy, np.int64))
+    returns = np.zeros((n, 2))
+    traj = np.full((min(record, n), sim.horizon, 5), -1, dtype=np.int64)
+    kernel.play(env, rows, sim.initial, sim.horizon, sim.gamma, rng, returns,
+                traj if record else None)
+    return returns, traj
 
 
 def run_protocol(aug: AugmentedMDP, variant: str, seed: int,
@@ -111,27 +146,26 @@ def run_protocol(aug: AugmentedMDP, variant: str, seed: int,
     if variant not in kernel.VARIANTS:
         raise ValueError(f"unknown variant {variant!r} (one of {', '.join(kernel.VARIANTS)})")
     sim = sim_arrays(aug) if sim is None else sim
-    env = env_tuple(sim)
+    v = kernel.VARIANTS[variant]
     train_rng, eval_rng = streams(seed)
     K, S = sim.choice_after, sim.n_pwd
     q, train, greedy, random, qsum, greedy_policies, last = kernel.protocol(
-        env, sim.initial, sim.horizon, sim.gamma, K, sim.reset, S, kernel.VARIANTS[variant],
-        settings.alpha, settings.epsilon, settings.epochs, settings.episodes,
-        settings.greedy_after, settings.greedy_runs, settings.episodes, settings.last_n,
-        settings.boot_ended, train_rng, eval_rng)
+        env_tuple(sim), q_rows(sim, v, settings.boot_ended), v, S, K, sim.initial,
+        sim.horizon, sim.gamma, settings.alpha, settings.epsilon, settings.epochs,
+        settings.episodes, settings.greedy_after, settings.greedy_runs, settings.episodes,
+        settings.last_n, train_rng, eval_rng)
     flat = last.reshape(len(last), -1)
     unique, counts = np.unique(flat, axis=0, return_counts=True)
     order = np.lexsort((np.arange(len(counts)), -counts))[:settings.top]   # most frequent first
     candidates = []
     for i in order:
         policy = unique[i].reshape(S, K)
-        g, gd, _ = kernel.run_policy(env, sim.initial, sim.horizon, sim.gamma, K, sim.reset,
-                                     policy, kernel.POLICY, settings.top_runs, eval_rng, 0)
-        candidates.append(Candidate(policy, int(counts[i]), float(g.mean()), float(gd.mean())))
+        returns, _ = play(sim, policy, settings.top_runs, eval_rng)
+        candidates.append(Candidate(policy, int(counts[i]), float(returns[:, 0].mean()),
+                                    float(returns[:, 1].mean())))
     best = max(candidates, key=lambda c: c.mean_return)
-    _, _, trajectories = kernel.run_policy(
-        env, sim.initial, sim.horizon, sim.gamma, K, sim.reset, best.policy, kernel.POLICY,
-        settings.trajectories, eval_rng, settings.trajectories)
+    _, trajectories = play(sim, best.policy, settings.trajectories, eval_rng,
+                           record=settings.trajectories)
     return ProtocolResult(variant, seed, settings, q, train, greedy, random, qsum,
                           greedy_policies, last, candidates, best, trajectories)
 
