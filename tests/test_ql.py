@@ -12,6 +12,7 @@ from rtplan.evaluate import evaluate, strategy_rows
 from rtplan.exact import solve_exact
 from rtplan.ql import kernel
 from rtplan.ql.arrays import sim_arrays
+from rtplan.ql.learner import QLearner
 from rtplan.ql.protocol import (ProtocolSettings, env_tuple, play, q_rows, run_protocol,
                                 streams)
 
@@ -180,35 +181,47 @@ def test_q_rows_name_the_row_each_state_reads(variant, boot):
     assert rows.max() < sim.n_pwd * (K if variant == kernel.COUNTER else 1)
 
 
-def test_the_protocol_learns_as_one_uninterrupted_run(bundled):
-    """The protocol runs its sessions in chunks, between measurements: the Q table, returns
-    and Q sums are those of all sessions run in one call on the same stream, and the kept
-    strategies are the greedy ones after each of the last sessions."""
-    settings = dataclasses.replace(SHORT, epochs=40, last_n=95)
-    result = run_protocol(bundled, "revised", 4, settings)
-    sim = sim_arrays(bundled)
-    n = settings.epochs * settings.episodes
-    q = np.zeros((sim.n_pwd, sim.n_actions))
-    returns, sums = np.zeros((n, 2)), np.zeros(n)
-    rng, _ = streams(4)
-    env, rows = env_tuple(sim), q_rows(sim, kernel.REVISED)
-    no_log = np.zeros((0, 6), dtype=np.int64)
-    last = []
-    for i in range(n):
-        kernel.learn(env, rows, kernel.REVISED, q, settings.alpha, settings.epsilon,
-                     sim.initial, sim.horizon, sim.gamma, rng, returns[i:i + 1],
-                     sums[i:i + 1], no_log)
-        if i >= n - settings.last_n:
-            last.append(q.argmax(axis=1))
-        if i % settings.episodes == settings.greedy_after - 1:
-            e = i // settings.episodes
-            np.testing.assert_array_equal(result.greedy_policies[e][:, 0], q.argmax(axis=1))
-    np.testing.assert_array_equal(result.q, q)
-    np.testing.assert_array_equal(result.train_returns.reshape(n, 2), returns)
-    np.testing.assert_allclose(result.qsum, sums.reshape(settings.epochs, -1).mean(axis=1),
-                               rtol=1e-14)
-    np.testing.assert_array_equal(result.last_policies[:, :, 0], np.array(last))
-    np.testing.assert_array_equal(result.last_policies[:, :, 0], result.last_policies[:, :, 1])
+@pytest.mark.parametrize("variant", ["revised", "counter-aware"])
+def test_the_protocol_is_the_paper_loop_written_with_a_qlearner(bundled, variant):
+    """The compiled protocol runs its sessions in chunks between measurements; written as the
+    literal loop over sessions with a QLearner, one session per call, it gives the same
+    numbers: the same kernel calls on the same streams in the same order."""
+    s = dataclasses.replace(SHORT, epochs=40, last_n=95, top_runs=50, boot_ended=True)
+    result = run_protocol(bundled, variant, 4, s)
+    learner = QLearner(bundled, variant, 4, s.alpha, s.epsilon, s.boot_ended)
+    E, N = s.epochs, s.episodes
+    train, sums = np.zeros((E, N, 2)), np.zeros((E, N))
+    greedy, random, policies, last = np.zeros((E, 2)), np.zeros((E, 2)), [], []
+    for e in range(E):
+        for i in range(N):
+            returns, qsum = learner.train(1)
+            train[e, i], sums[e, i] = returns[0], qsum[0]
+            if i == s.greedy_after - 1:
+                policies.append(learner.greedy_policy())
+                greedy[e] = learner.play(policies[-1], s.greedy_runs)[0].mean(axis=0)
+            if e * N + i >= E * N - s.last_n:
+                last.append(learner.greedy_policy())
+        random[e] = learner.play(None, N)[0].mean(axis=0)
+    assert learner.sessions == E * N
+    np.testing.assert_array_equal(result.q, learner.q)
+    np.testing.assert_array_equal(result.train_returns, train)
+    np.testing.assert_array_equal(result.greedy_policies, np.array(policies))
+    np.testing.assert_array_equal(result.last_policies, np.array(last))
+    np.testing.assert_allclose(result.qsum, sums.mean(axis=1), rtol=1e-13)
+    np.testing.assert_allclose(result.greedy_returns, greedy, rtol=1e-13)
+    np.testing.assert_allclose(result.random_returns, random, rtol=1e-13)
+    for c in result.candidates:
+        mean = learner.play(c.policy, s.top_runs)[0].mean(axis=0)
+        np.testing.assert_allclose([c.mean_return, c.mean_discounted], mean, rtol=1e-13)
+    _, trajectories = learner.play(result.best.policy, s.trajectories, s.trajectories)
+    np.testing.assert_array_equal(result.trajectories, trajectories)
+
+
+def test_qlearner_checks_its_settings(bundled):
+    with pytest.raises(ValueError, match="unknown variant"):
+        QLearner(bundled, "sarsa")
+    with pytest.raises(ValueError, match="alpha"):
+        QLearner(bundled, "revised", alpha=0.0)
 
 
 @pytest.mark.parametrize("policy", ["best", None])

@@ -102,10 +102,9 @@ def main(argv=None) -> int:
     parser.add_argument("--python-epochs", type=int, default=10)
     args = parser.parse_args(argv)
     from rtplan import compile_model, load_model
-    from rtplan.ql import kernel
     from rtplan.ql.arrays import sim_arrays
-    from rtplan.ql.protocol import (ProtocolSettings, env_tuple, play, q_rows, run_protocol,
-                                    run_seeds, streams)
+    from rtplan.ql.learner import QLearner
+    from rtplan.ql.protocol import ProtocolSettings, run_protocol, run_seeds
     aug = compile_model(load_model("yuan2021"), "R1")
 
     start = time.perf_counter()
@@ -121,15 +120,12 @@ def main(argv=None) -> int:
     # its pi*' (the evaluations' kind of loop)
     sim = sim_arrays(aug)
     best = run_protocol(aug, "revised", 0, sim=sim).best.policy
-    q = np.zeros((sim.n_pwd, sim.n_actions))
-    rng = streams(0)[0]
+    learner = QLearner(aug, "revised", 0, sim=sim)
     start = time.perf_counter()
-    kernel.learn(env_tuple(sim), q_rows(sim, kernel.REVISED), kernel.REVISED, q, 0.05, 0.1,
-                 sim.initial, sim.horizon, sim.gamma, rng, np.zeros((45_000, 2)),
-                 np.zeros(45_000), np.zeros((0, 6), dtype=np.int64))
+    learner.train(45_000)
     training = time.perf_counter() - start
     start = time.perf_counter()
-    play(sim, best, 100_000, rng)
+    learner.play(best, 100_000)
     fixed = time.perf_counter() - start
 
     start = time.perf_counter()

@@ -2,5 +2,6 @@
 
 :mod:`rtplan.ql.arrays` derives, in one place, the plain arrays the compiled kernel
 (:mod:`rtplan.ql.kernel`, numba) samples from; :mod:`rtplan.ql.protocol` runs the paper's
-training and evaluation protocol and returns its measurements.
+training and evaluation protocol and returns its measurements; :class:`rtplan.ql.learner.QLearner`
+offers the same pieces one call at a time, for other protocols.
 """

@@ -43,6 +43,8 @@ class ProtocolSettings:
                 raise ValueError(f"{name} must be at least 1")
         if not 1 <= self.greedy_after <= self.episodes:
             raise ValueError("greedy_after must lie in 1..episodes")
+        if self.trajectories < 0:
+            raise ValueError("trajectories must be at least 0")
         if not 1 <= self.last_n <= self.epochs * self.episodes:
             raise ValueError("last_n must lie in 1..epochs*episodes")
         if not (0 < self.alpha <= 1 and 0 <= self.epsilon <= 1):

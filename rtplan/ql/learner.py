@@ -1,0 +1,75 @@
+"""One Q-learner, step by step from Python: for protocols other than the paper's.
+
+:func:`rtplan.ql.protocol.run_protocol` runs the paper's protocol inside the compiled kernel;
+:class:`QLearner` exposes the same pieces (training sessions, the greedy strategy, sessions of a
+fixed strategy on the evaluation stream) so a protocol can be written as a Python loop with
+any measurement between the calls. Both call the same kernel functions in the same order, so
+the paper's protocol written with a QLearner gives the same numbers as ``run_protocol``
+(a test checks it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..compile import AugmentedMDP
+from . import kernel
+from .arrays import SimArrays, sim_arrays
+from .protocol import env_tuple, play, q_rows, streams
+
+
+class QLearner:
+    """Q-learning of ``variant`` ("revised", "standard", "counter-aware") on the episodic
+    model ``aug``, zero-initialised, epsilon-greedy, with the training and evaluation streams
+    of ``seed`` (:func:`rtplan.ql.protocol.streams`).
+
+    Attributes
+    ----------
+    q : ndarray, shape (n_pwd, n_actions), or (n_pwd * choice_after, n_actions) for
+        counter-aware (row s * choice_after + k)
+        The Q table, updated in place by :meth:`train`.
+    sessions : int
+        Training sessions run so far.
+    """
+
+    def __init__(self, aug: AugmentedMDP, variant: str = "revised", seed: int = 0,
+                 alpha: float = 0.05, epsilon: float = 0.1, boot_ended: bool = False,
+                 sim: SimArrays | None = None):
+        if variant not in kernel.VARIANTS:
+            raise ValueError(f"unknown variant {variant!r} (one of "
+                             f"{', '.join(kernel.VARIANTS)})")
+        if not (0 < alpha <= 1 and 0 <= epsilon <= 1):
+            raise ValueError("alpha must lie in (0, 1] and epsilon in [0, 1]")
+        self.sim = sim_arrays(aug) if sim is None else sim
+        self.variant, self.alpha, self.epsilon = variant, alpha, epsilon
+        self._code = kernel.VARIANTS[variant]
+        self._env = env_tuple(self.sim)
+        self._rows = q_rows(self.sim, self._code, boot_ended)
+        self._train_rng, self._eval_rng = streams(seed)
+        K = self.sim.choice_after
+        self.q = np.zeros((self.sim.n_pwd * (K if self._code == kernel.COUNTER else 1),
+                           self.sim.n_actions))
+        self.sessions = 0
+
+    def train(self, n: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """Run ``n`` training sessions; returns their (undiscounted, discounted) returns,
+        shape (n, 2), and the sum of Q after each, shape (n,)."""
+        sim = self.sim
+        returns, qsum = np.zeros((n, 2)), np.zeros(n)
+        kernel.learn(self._env, self._rows, self._code, self.q, self.alpha, self.epsilon,
+                     sim.initial, sim.horizon, sim.gamma, self._train_rng, returns, qsum,
+                     np.zeros((0, len(kernel.LOG_FIELDS)), dtype=np.int64))
+        self.sessions += n
+        return returns, qsum
+
+    def greedy_policy(self) -> np.ndarray:
+        """The greedy strategy, shape (n_pwd, choice_after): the action taken in PwD state s
+        with bad-moment run k (the first of equal Q values)."""
+        return kernel.greedy_policy(self.q, self._code, self.sim.n_pwd, self.sim.choice_after)
+
+    def play(self, policy: np.ndarray | None, n: int,
+             record: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """``n`` sessions of ``policy`` (shape (n_pwd, choice_after); None: uniformly random)
+        on the evaluation stream, so they never change what is learned; as
+        :func:`rtplan.ql.protocol.play`."""
+        return play(self.sim, policy, n, self._eval_rng, record)
