@@ -181,12 +181,18 @@ def test_q_rows_name_the_row_each_state_reads(variant, boot):
     assert rows.max() < sim.n_pwd * (K if variant == kernel.COUNTER else 1)
 
 
-@pytest.mark.parametrize("variant", ["revised", "counter-aware"])
-def test_the_protocol_is_the_paper_loop_written_with_a_qlearner(bundled, variant):
+@pytest.mark.parametrize("variant, changes", [
+    ("revised", dict(epochs=40, last_n=95, top_runs=50, boot_ended=True)),
+    ("counter-aware", dict(epochs=40, last_n=95, top_runs=50, boot_ended=True)),
+    ("standard", dict(epochs=3, episodes=1, greedy_after=1, last_n=3, top_runs=9)),
+    ("revised", dict(epochs=5, episodes=7, greedy_after=7, last_n=30, top_runs=9)),
+    ("revised", dict(epochs=4, episodes=5, greedy_after=2, last_n=1, top_runs=9, top=1)),
+])
+def test_the_protocol_is_the_paper_loop_written_with_a_qlearner(bundled, variant, changes):
     """The compiled protocol runs its sessions in chunks between measurements; written as the
     literal loop over sessions with a QLearner, one session per call, it gives the same
     numbers: the same kernel calls on the same streams in the same order."""
-    s = dataclasses.replace(SHORT, epochs=40, last_n=95, top_runs=50, boot_ended=True)
+    s = dataclasses.replace(SHORT, **changes)
     result = run_protocol(bundled, variant, 4, s)
     learner = QLearner(bundled, variant, 4, s.alpha, s.epsilon, s.boot_ended)
     E, N = s.epochs, s.episodes
