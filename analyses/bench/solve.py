@@ -18,6 +18,7 @@ Prints the times, the ratios and whether the values agree.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -82,8 +83,12 @@ def pymdptoolbox_solve(aug):
 
 
 def process_time(argv, repeat):
+    """Best and median wall time of a whole process. Byte-code caching is on, as on a user's
+    machine (pip writes the .pyc files at install), even where the shell turned it off."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
     def run():
-        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL)
+        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, env=env)
     run()
     return best_of(repeat, run)[:2]
 

@@ -130,6 +130,11 @@ def _max(Q, q) -> float:
     return _best(Q, q)[1] if q >= 0 else 0.0
 
 
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _log_round(log, t, pwd, k, action, q, a):
+    log[t, 0], log[t, 1], log[t, 2], log[t, 3], log[t, 4], log[t, 5] = t, pwd, k, action, q, a
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng, returns,
           qsum, log):
@@ -155,12 +160,9 @@ def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng,
                     Q[prev_q, prev_a] += alpha * (target - Q[prev_q, prev_a])
                     cq, ca = prev_q, prev_a
                 if logging:
-                    log[t, 0], log[t, 1], log[t, 2], log[t, 3] = t, pwd[x], kk[x], A
-                    log[t, 4], log[t, 5] = cq, ca
+                    _log_round(log, t, pwd[x], kk[x], A, cq, ca)
                 t += 1
-                G += r
-                Gd += disc * r
-                disc *= gamma
+                G, Gd, disc = G + r, Gd + disc * r, disc * gamma
                 x = x2
                 continue
 
@@ -172,12 +174,9 @@ def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng,
             j = _draw(indptr, keep, alias, action_rows[x, a], rng)
             x2, r = indices[j], rew[j]
             if logging:
-                log[t, 0], log[t, 1], log[t, 2], log[t, 3] = t, pwd[x], kk[x], a
-                log[t, 4], log[t, 5] = q, a
+                _log_round(log, t, pwd[x], kk[x], a, q, a)
             t += 1
-            G += r
-            Gd += disc * r
-            disc *= gamma
+            G, Gd, disc = G + r, Gd + disc * r, disc * gamma
             target_reward, g = r, gamma
             if variant == COUNTER:
                 # the forced choice belongs to this transition
@@ -185,12 +184,9 @@ def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng,
                     j = _draw(indptr, keep, alias, forced_row[x2], rng)
                     r2 = rew[j]
                     if logging:
-                        log[t, 0], log[t, 1], log[t, 2], log[t, 3] = t, pwd[x2], kk[x2], A
-                        log[t, 4], log[t, 5] = -1, -1
+                        _log_round(log, t, pwd[x2], kk[x2], A, -1, -1)
                     t += 1
-                    G += r2
-                    Gd += disc * r2
-                    disc *= gamma
+                    G, Gd, disc = G + r2, Gd + disc * r2, disc * gamma
                     target_reward += g * r2
                     g *= gamma
                     x2 = indices[j]
