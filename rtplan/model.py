@@ -23,7 +23,6 @@ naming the file, the entry and what is wrong.
 
 from __future__ import annotations
 
-import csv
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -375,6 +374,7 @@ class _Reader:
                                     states, index, actions), None, {}
 
     def transitions_csv(self, relative: str, states, index, actions) -> np.ndarray:
+        import csv          # here: most model files have no CSV, and start-up counts
         path = (self.path.parent / relative)
         n = len(states)
         try:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -57,6 +56,7 @@ def dumps(value) -> str:
 def atomic_output(path: Path):
     """A temporary path in ``path``'s folder, renamed to ``path`` when the block succeeds and
     removed when it fails: a failure never leaves a partly written file."""
+    import tempfile         # here: it imports shutil and random, which start-up need not pay
     path = Path(path)
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.",
                                          suffix=path.suffix)
