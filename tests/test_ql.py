@@ -246,6 +246,19 @@ def test_recording_sessions_does_not_change_them(bundled, policy):
             assert (learnable[:, 3] == pol[learnable[:, 1], learnable[:, 2]]).all()
 
 
+def test_play_checks_the_strategy(bundled):
+    sim = sim_arrays(bundled)
+    good = np.zeros((sim.n_pwd, sim.choice_after), dtype=int)
+    with pytest.raises(ValueError, match="shape"):
+        play(sim, good[:, :1], 5, streams(0)[1])
+    with pytest.raises(ValueError, match="integer"):
+        play(sim, good.astype(float), 5, streams(0)[1])
+    with pytest.raises(ValueError, match="0..5"):
+        play(sim, good + 6, 5, streams(0)[1])
+    with pytest.raises(ValueError, match="0..5"):
+        play(sim, good - 1, 5, streams(0)[1])
+
+
 def test_play_runs_any_number_of_sessions(bundled):
     sim = sim_arrays(bundled)
     for n in (0, 1, kernel.LANES - 1, kernel.LANES + 1):

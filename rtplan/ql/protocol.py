@@ -131,7 +131,15 @@ def play(sim: SimArrays, policy: np.ndarray | None, n: int, rng: np.ndarray,
     first ``record`` sessions' rounds, shape (record, horizon, 5), rows kernel.TRAJ_FIELDS,
     -1 padded."""
     env = env_tuple(sim)
-    rows = None if policy is None else kernel.policy_rows(env, np.asarray(policy, np.int64))
+    if policy is not None:
+        policy = np.asarray(policy)
+        shape = (sim.n_pwd, sim.choice_after)
+        if policy.shape != shape or policy.dtype.kind not in "iu":
+            raise ValueError(f"a strategy is an integer array of shape {shape} (PwD state, k), "
+                             f"not {policy.dtype} {policy.shape}")
+        if policy.size and not (0 <= policy.min() and policy.max() < sim.n_actions):
+            raise ValueError(f"a strategy's actions lie in 0..{sim.n_actions - 1}")
+    rows = None if policy is None else kernel.policy_rows(env, policy.astype(np.int64))
     returns = np.zeros((n, 2))
     traj = np.full((min(record, n), sim.horizon, 5), -1, dtype=np.int64)
     kernel.play(env, rows, sim.initial, sim.horizon, sim.gamma, rng, returns,
