@@ -124,8 +124,7 @@ class AugmentedMDP:
                                     [n_rows, n_rows + 1]])
         labels = {name: np.concatenate([mask[x_of], [mask[self.stopped], mask[self.ended]]])
                   for name, mask in kernel.labels.items() if name != "reachable"}
-        names = tuple(f"t={t} {kernel.state_names[x]}" for t, x in zip(t_of, x_of)) + \
-            ("stopped", "ended")
+        names = _RoundNames(kernel.state_names, t_of, x_of, ("stopped", "ended"))
         labels["init"] = np.zeros(n_live + 2, dtype=bool)
         labels["init"][id_at[0, kernel.initial]] = True
         return MDP.from_rows(
@@ -248,6 +247,28 @@ class _StateNames(Sequence):
             return self._terminals[i - self._pwd.size]
         name = f"{self._model.states[self._pwd[i]].name} k={self._k[i]}"
         return name + (f" m={self._m[i]}" if self._m is not None else "")
+
+
+class _RoundNames(Sequence):
+    """Names of the unrolled states ("t=3 NR-Neu-No k=0 m=1"), made when asked for."""
+
+    def __init__(self, kernel_names, t_of, x_of, terminals):
+        self._kernel, self._t, self._x, self._terminals = kernel_names, t_of, x_of, terminals
+
+    def __len__(self) -> int:
+        return self._t.size + len(self._terminals)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        i = int(i)
+        if i < 0:
+            i += len(self)
+        if not 0 <= i < len(self):
+            raise IndexError(i)
+        if i >= self._t.size:
+            return self._terminals[i - self._t.size]
+        return f"t={self._t[i]} {self._kernel[self._x[i]]}"
 
 
 def _labels(model, pwd, k, stopped, ended, n) -> dict[str, np.ndarray]:

@@ -232,18 +232,28 @@ class MDP:
     def from_rows(cls, row_state: np.ndarray, row_action: np.ndarray, entry_row: np.ndarray,
                   entry_target: np.ndarray, entry_prob: np.ndarray, entry_reward: np.ndarray,
                   n_states: int, **kwargs) -> "MDP":
-        """Build from rows sorted by state and entries listed by row. Zero entries are
+        """Build from rows sorted by state and their entries (in any order). Zero entries are
         dropped; entries of one row with the same target are merged into one (probabilities
         summed, rewards averaged by probability: every expectation is kept), and each row's
         entries are put in target order, as model checkers expect."""
         keep = entry_prob > 0
-        entry_row, entry_target = entry_row[keep], entry_target[keep]
-        entry_prob, entry_reward = entry_prob[keep], entry_reward[keep]
-        same_row = entry_row[1:] == entry_row[:-1]
-        if not np.all(~same_row | (entry_target[1:] > entry_target[:-1])):
-            order = np.lexsort((entry_target, entry_row))
-            entry_row, entry_target = entry_row[order], entry_target[order]
-            entry_prob, entry_reward = entry_prob[order], entry_reward[order]
+        if not keep.all():
+            entry_row, entry_target = entry_row[keep], entry_target[keep]
+            entry_prob, entry_reward = entry_prob[keep], entry_reward[keep]
+        # sort what is out of order (a full sort dominates a large build); equal neighbours
+        # are merged below
+        descending = (entry_row[1:] == entry_row[:-1]) & (entry_target[1:] < entry_target[:-1])
+        at = None
+        if np.any(entry_row[1:] < entry_row[:-1]):
+            at = np.arange(entry_row.size)                    # rows interleaved: sort all
+        elif descending.any():                                # sort within the rows that need it
+            at = np.flatnonzero(np.isin(entry_row, entry_row[1:][descending]))
+        if at is not None:
+            order = at[np.lexsort((entry_target[at], entry_row[at]))]
+            entry_row, entry_target = entry_row.copy(), entry_target.copy()
+            entry_prob, entry_reward = entry_prob.copy(), entry_reward.copy()
+            for a in (entry_row, entry_target, entry_prob, entry_reward):
+                a[at] = a[order]
         first = np.ones(entry_row.size, dtype=bool)
         first[1:] = (entry_row[1:] != entry_row[:-1]) | (entry_target[1:] != entry_target[:-1])
         if not first.all():
