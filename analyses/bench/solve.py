@@ -4,7 +4,8 @@ For the bundled model (or --model), on the same compiled arrays:
 
 * rtplan: compile + backward induction + P_min/P_max + exact evaluation;
 * stormpy: explicit build of the unrolled MDP + the same queries
-  (Pmax/Pmin F "stopped", R max Cdiscount), the way a Storm user gets these numbers;
+  (Pmax/Pmin F "stopped", R max Cdiscount), the way a Storm user gets these numbers; the
+  unrolling itself (rtplan's, the export Storm reads) is timed apart and not counted;
 * quantecon: DiscreteDP (state-action pairs, sparse) + backward_induction on the kernel;
 * pymdptoolbox: FiniteHorizon on the kernel (dense, missing actions padded with a copy);
 * the whole ``rtplan solve --exact --json`` process against a bare
@@ -50,9 +51,8 @@ def rtplan_solve(model):
     return aug, bi.values[0, aug.mdp.initial], bounds, ev
 
 
-def storm_solve(aug):
+def storm_solve(aug, unrolled):
     from helpers import storm_mdp, storm_value
-    unrolled = aug.unroll()
     storm = storm_mdp(unrolled)
     return (storm_value(storm, 'Pmax=? [F "stopped"]'), storm_value(storm, 'Pmin=? [F "stopped"]'),
             storm_value(storm, f'R{{"r"}}max=? [Cdiscount={aug.mdp.gamma!r}]'))
@@ -107,7 +107,10 @@ def main(argv=None) -> int:
     from rtplan.solve import backward_induction
     t_bi, m_bi, _ = best_of(args.repeat, lambda: backward_induction(aug.mdp, aug.horizon))
     rows.append(("rtplan backward induction alone", t_bi, m_bi, f"{t_bi / t_rt:.2f}x"))
-    t_st, m_st, storm = best_of(max(1, args.repeat // 3), lambda: storm_solve(aug))
+    t_un, m_un, unrolled = best_of(max(1, args.repeat // 3), aug.unroll)
+    rows.append(("rtplan unroll (the explicit MDP Storm reads)", t_un, m_un,
+                 f"{t_un / t_rt:.1f}x"))
+    t_st, m_st, storm = best_of(max(1, args.repeat // 3), lambda: storm_solve(aug, unrolled))
     rows.append(("stormpy explicit build + 3 queries", t_st, m_st, f"{t_st / t_rt:.0f}x"))
     t_qe, m_qe, qe_value = best_of(max(1, args.repeat // 3), lambda: quantecon_solve(aug))
     rows.append(("quantecon DiscreteDP + backward_induction (BI only)", t_qe, m_qe,
