@@ -225,15 +225,15 @@ def compile_model(model: PwdModel, reward_set: str | None = None,
                         decision_states=dec, successor=successor)
 
 
-class _StateNames(Sequence):
-    """Names of the augmented states ("NR-Neu-No k=0 m=1"), made when asked for: most runs
-    never print one, and building them all is a measurable share of a compile."""
+class _LazyNames(Sequence):
+    """State names made when asked for: most runs never print one, and building them all is a
+    measurable share of a compile. ``count`` named states, then the ``terminals``."""
 
-    def __init__(self, model, pwd, k, m, terminals):
-        self._model, self._pwd, self._k, self._m, self._terminals = model, pwd, k, m, terminals
+    def __init__(self, count: int, terminals: tuple[str, ...]):
+        self._count, self._terminals = count, terminals
 
     def __len__(self) -> int:
-        return self._pwd.size + len(self._terminals)
+        return self._count + len(self._terminals)
 
     def __getitem__(self, i):
         if isinstance(i, slice):
@@ -243,31 +243,32 @@ class _StateNames(Sequence):
             i += len(self)
         if not 0 <= i < len(self):
             raise IndexError(i)
-        if i >= self._pwd.size:
-            return self._terminals[i - self._pwd.size]
+        return self._terminals[i - self._count] if i >= self._count else self._name(i)
+
+    def _name(self, i: int) -> str:
+        raise NotImplementedError
+
+
+class _StateNames(_LazyNames):
+    """Names of the augmented states ("NR-Neu-No k=0 m=1")."""
+
+    def __init__(self, model, pwd, k, m, terminals):
+        super().__init__(pwd.size, terminals)
+        self._model, self._pwd, self._k, self._m = model, pwd, k, m
+
+    def _name(self, i: int) -> str:
         name = f"{self._model.states[self._pwd[i]].name} k={self._k[i]}"
         return name + (f" m={self._m[i]}" if self._m is not None else "")
 
 
-class _RoundNames(Sequence):
-    """Names of the unrolled states ("t=3 NR-Neu-No k=0 m=1"), made when asked for."""
+class _RoundNames(_LazyNames):
+    """Names of the unrolled states ("t=3 NR-Neu-No k=0 m=1")."""
 
     def __init__(self, kernel_names, t_of, x_of, terminals):
-        self._kernel, self._t, self._x, self._terminals = kernel_names, t_of, x_of, terminals
+        super().__init__(t_of.size, terminals)
+        self._kernel, self._t, self._x = kernel_names, t_of, x_of
 
-    def __len__(self) -> int:
-        return self._t.size + len(self._terminals)
-
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self[j] for j in range(*i.indices(len(self)))]
-        i = int(i)
-        if i < 0:
-            i += len(self)
-        if not 0 <= i < len(self):
-            raise IndexError(i)
-        if i >= self._t.size:
-            return self._terminals[i - self._t.size]
+    def _name(self, i: int) -> str:
         return f"t={self._t[i]} {self._kernel[self._x[i]]}"
 
 
