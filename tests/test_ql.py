@@ -326,7 +326,13 @@ def test_random_strategy_sessions_agree_with_exact_evaluation(bundled):
 
 
 def test_same_seed_same_numbers_and_evaluation_does_not_change_learning(bundled):
-    a = run_protocol(bundled, "revised", 7, SHORT)
+    """Same seed, same numbers: run again, and run with the evaluations pipelined beside the
+    training (threads=2) or after it, piece by piece (threads=1)."""
+    a = run_protocol(bundled, "revised", 7, SHORT, threads=2)
+    b = run_protocol(bundled, "revised", 7, SHORT, threads=1)
+    for field in ("q", "train_returns", "greedy_returns", "random_returns", "qsum",
+                  "last_policies", "trajectories"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
     b = run_protocol(bundled, "revised", 7, SHORT)
     for field in ("q", "train_returns", "greedy_returns", "random_returns", "qsum",
                   "last_policies", "trajectories"):

@@ -110,12 +110,15 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     run_protocol(aug, "revised", 0, ProtocolSettings(epochs=2, last_n=60))
     warm = time.perf_counter() - start
-    times = []
-    for seed in range(3):
-        start = time.perf_counter()
-        run_protocol(aug, "revised", seed)
-        times.append(time.perf_counter() - start)
-    one = min(times)
+    def best_of_3(threads):
+        times = []
+        for seed in range(3):
+            start = time.perf_counter()
+            run_protocol(aug, "revised", seed, threads=threads)
+            times.append(time.perf_counter() - start)
+        return min(times)
+    one = best_of_3(2)          # evaluations beside the training, on the second core
+    one_thread = best_of_3(1)
     # where one seed's time goes: the 45,000 training sessions alone, then 100,000 sessions of
     # its pi*' (the evaluations' kind of loop)
     sim = sim_arrays(aug)
@@ -140,14 +143,17 @@ def main(argv=None) -> int:
     full_py = per_step_py * py_steps * (1500 / args.python_epochs)
 
     print(f"first call in this process (kernel from the on-disk cache, or compiled): {warm:.2f} s")
-    print(f"rtplan, whole paper protocol, one seed (best of 3):     {one:.3f} s   (target 0.25 s)")
-    print(f"  of which 45,000 training sessions alone: {training:.3f} s; 100,000 sessions of "
+    print(f"rtplan, whole paper protocol, one seed (best of 3), 2 threads: {one:.3f} s   "
+          f"(target 0.25 s)")
+    print(f"  on one thread (evaluations after each piece of training):  {one_thread:.3f} s")
+    print(f"  45,000 training sessions alone: {training:.3f} s; 100,000 sessions of "
           f"pi*': {fixed:.3f} s")
     print(f"rtplan, {args.seeds} seeds in 2 threads:                       {many:.2f} s   "
           f"(target 5 s)")
     print(f"Gymnasium-style step loop, {args.python_epochs} epochs: {py_time:.2f} s for "
           f"{py_steps} steps ({per_step_py * 1e6:.2f} us/step); whole protocol ~{full_py:.0f} s")
-    print(f"ratio (step loop / rtplan, whole protocol): {full_py / one:.0f}x   (target 200x)")
+    print(f"ratio (step loop / rtplan, whole protocol): {full_py / one:.0f}x with 2 threads, "
+          f"{full_py / one_thread:.0f}x on one   (target 200x)")
     return 0
 
 

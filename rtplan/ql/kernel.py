@@ -1,5 +1,7 @@
-"""The compiled inner loops of the learners (numba): training sessions, sessions of a fixed
-strategy, and the paper's protocol.
+"""The compiled inner loops of the learners (numba): training sessions (``learn``), sessions
+of a fixed strategy (``play``), and the paper's protocol as its training epochs
+(``train_epochs``) and their evaluations (``evaluate_epochs``), which read separate streams
+and so can run side by side.
 
 The kernel sees only plain arrays and random-stream states; the Python side
 (:mod:`rtplan.ql.protocol`) builds them. ``env`` is the tuple of
@@ -278,26 +280,19 @@ def play(env, rows, initial, horizon, gamma, rng, returns, traj):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def protocol(env, q_rows, variant, S, K, initial, horizon, gamma, alpha, epsilon, epochs,
-             episodes, greedy_after, greedy_runs, random_runs, last_n, train_rng, eval_rng):
-    """The paper's training protocol (Section 3.3) for one seed. Per epoch: ``episodes``
-    epsilon-greedy training sessions; after the ``greedy_after``-th, the greedy strategy is run
-    ``greedy_runs`` times; ``random_runs`` sessions of the random strategy; the Q-table sum
-    averaged over the epoch. The greedy strategy after each of the last ``last_n`` training
-    sessions is kept."""
-    A = env[5].shape[1]
-    Q = np.zeros((S * K if variant == COUNTER else S, A))
-    train = np.zeros((epochs, episodes, 2))
-    sums = np.zeros((epochs, episodes))
-    greedy = np.zeros((epochs, 2))
-    random = np.zeros((epochs, 2))
-    greedy_policies = np.zeros((epochs, S, K), dtype=np.int64)
-    last = np.zeros((last_n, S, K), dtype=np.int64)
+def train_epochs(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma,
+                 greedy_after, first_kept, e0, rng, train, sums, greedy_policies, last):
+    """Epochs ``e0, e0 + 1, ...`` of the paper's training (Section 3.3), as many as ``train``
+    (shape (epochs, episodes, 2)) holds. Per epoch: ``episodes`` epsilon-greedy sessions, each
+    one's returns into ``train`` and the Q sum after it into ``sums``; the greedy strategy
+    after the ``greedy_after``-th into ``greedy_policies``. The greedy strategy after each
+    session from number ``first_kept`` on (counting from epoch 0) goes to
+    ``last[number - first_kept]``."""
+    S, K = greedy_policies.shape[1], greedy_policies.shape[2]
+    episodes = train.shape[1]
     no_log = np.zeros((0, 6), dtype=np.int64)
-    greedy_out = np.zeros((greedy_runs, 2))
-    random_out = np.zeros((random_runs, 2))
-    first_kept = epochs * episodes - last_n       # the first session whose policy is kept
-    for e in range(epochs):
+    for c in range(train.shape[0]):
+        e = e0 + c
         # the epoch's sessions run in chunks that end where a measurement is due
         i = 0
         while i < episodes:
@@ -306,20 +301,26 @@ def protocol(env, q_rows, variant, S, K, initial, horizon, gamma, alpha, epsilon
                 end = i + 1
             else:
                 end = min(greedy_after if i < greedy_after else episodes, i + first_kept - n)
-            learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, train_rng,
-                  train[e, i:end], sums[e, i:end], no_log)
+            learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng,
+                  train[c, i:end], sums[c, i:end], no_log)
             if end == greedy_after:
-                pol = greedy_policy(Q, variant, S, K)
-                greedy_policies[e] = pol
-                play(env, policy_rows(env, pol), initial, horizon, gamma, eval_rng, greedy_out,
-                     None)
-                greedy[e, 0], greedy[e, 1] = greedy_out[:, 0].mean(), greedy_out[:, 1].mean()
+                greedy_policies[c] = greedy_policy(Q, variant, S, K)
             if n + end - i > first_kept:              # the session just finished is kept
                 last[n + end - i - 1 - first_kept] = greedy_policy(Q, variant, S, K)
             i = end
-        play(env, None, initial, horizon, gamma, eval_rng, random_out, None)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def evaluate_epochs(env, greedy_policies, initial, horizon, gamma, greedy_runs, random_runs,
+                    rng, greedy, random):
+    """The paper's per-epoch evaluations, epoch by epoch: the epoch's greedy strategy run
+    ``greedy_runs`` times, then ``random_runs`` sessions of the random strategy; their mean
+    (undiscounted, discounted) returns into ``greedy`` and ``random``."""
+    greedy_out = np.zeros((greedy_runs, 2))
+    random_out = np.zeros((random_runs, 2))
+    for e in range(greedy_policies.shape[0]):
+        play(env, policy_rows(env, greedy_policies[e]), initial, horizon, gamma, rng,
+             greedy_out, None)
+        greedy[e, 0], greedy[e, 1] = greedy_out[:, 0].mean(), greedy_out[:, 1].mean()
+        play(env, None, initial, horizon, gamma, rng, random_out, None)
         random[e, 0], random[e, 1] = random_out[:, 0].mean(), random_out[:, 1].mean()
-    qsum = np.zeros(epochs)
-    for e in range(epochs):
-        qsum[e] = sums[e].mean()
-    return Q, train, greedy, random, qsum, greedy_policies, last

@@ -147,46 +147,85 @@ def play(sim: SimArrays, policy: np.ndarray | None, n: int, rng: np.ndarray,
     return returns, traj
 
 
+CHUNKS = 10   # the protocol's epochs run in this many pieces, to pipeline training and evaluation
+
+
 def run_protocol(aug: AugmentedMDP, variant: str, seed: int,
                  settings: ProtocolSettings = ProtocolSettings(),
-                 sim: SimArrays | None = None) -> ProtocolResult:
+                 sim: SimArrays | None = None, threads: int = 2) -> ProtocolResult:
     """The whole protocol for one seed and one variant ("revised", "standard",
-    "counter-aware")."""
+    "counter-aware").
+
+    Training and the per-epoch evaluations draw from separate streams, and the evaluations of
+    an epoch need only its greedy strategy: with ``threads`` >= 2 they run beside the training
+    of the next epochs, one piece behind. The numbers are the same either way."""
     settings.validate()
     if variant not in kernel.VARIANTS:
         raise ValueError(f"unknown variant {variant!r} (one of {', '.join(kernel.VARIANTS)})")
     sim = sim_arrays(aug) if sim is None else sim
     v = kernel.VARIANTS[variant]
+    s = settings
     train_rng, eval_rng = streams(seed)
-    K, S = sim.choice_after, sim.n_pwd
-    q, train, greedy, random, qsum, greedy_policies, last = kernel.protocol(
-        env_tuple(sim), q_rows(sim, v, settings.boot_ended), v, S, K, sim.initial,
-        sim.horizon, sim.gamma, settings.alpha, settings.epsilon, settings.epochs,
-        settings.episodes, settings.greedy_after, settings.greedy_runs, settings.episodes,
-        settings.last_n, train_rng, eval_rng)
+    K, S, E = sim.choice_after, sim.n_pwd, s.epochs
+    env, rows = env_tuple(sim), q_rows(sim, v, s.boot_ended)
+    q = np.zeros((S * K if v == kernel.COUNTER else S, sim.n_actions))
+    train, sums = np.zeros((E, s.episodes, 2)), np.zeros((E, s.episodes))
+    greedy_policies = np.zeros((E, S, K), dtype=np.int64)
+    last = np.zeros((s.last_n, S, K), dtype=np.int64)
+    greedy, random = np.zeros((E, 2)), np.zeros((E, 2))
+
+    def learn(e0, e1):
+        kernel.train_epochs(env, rows, v, q, s.alpha, s.epsilon, sim.initial, sim.horizon,
+                            sim.gamma, s.greedy_after, E * s.episodes - s.last_n, e0,
+                            train_rng, train[e0:e1], sums[e0:e1], greedy_policies[e0:e1], last)
+
+    def evaluate(e0, e1):
+        kernel.evaluate_epochs(env, greedy_policies[e0:e1], sim.initial, sim.horizon,
+                               sim.gamma, s.greedy_runs, s.episodes, eval_rng, greedy[e0:e1],
+                               random[e0:e1])
+
+    edges = np.unique(np.linspace(0, E, CHUNKS + 1).astype(int))
+    pieces = list(zip(edges[:-1], edges[1:]))
+    if threads < 2:
+        for e0, e1 in pieces:
+            learn(e0, e1)
+            evaluate(e0, e1)
+    else:
+        # one evaluating thread takes the pieces in order: the evaluation stream is read in
+        # the same order as above
+        with ThreadPoolExecutor(max_workers=1) as evaluator:
+            done = []
+            for e0, e1 in pieces:
+                learn(e0, e1)
+                done.append(evaluator.submit(evaluate, e0, e1))
+            for f in done:
+                f.result()
+
     flat = last.reshape(len(last), -1)
     unique, counts = np.unique(flat, axis=0, return_counts=True)
-    order = np.lexsort((np.arange(len(counts)), -counts))[:settings.top]   # most frequent first
+    order = np.lexsort((np.arange(len(counts)), -counts))[:s.top]   # most frequent first
     candidates = []
     for i in order:
         policy = unique[i].reshape(S, K)
-        returns, _ = play(sim, policy, settings.top_runs, eval_rng)
+        returns, _ = play(sim, policy, s.top_runs, eval_rng)
         candidates.append(Candidate(policy, int(counts[i]), float(returns[:, 0].mean()),
                                     float(returns[:, 1].mean())))
     best = max(candidates, key=lambda c: c.mean_return)
-    _, trajectories = play(sim, best.policy, settings.trajectories, eval_rng,
-                           record=settings.trajectories)
-    return ProtocolResult(variant, seed, settings, q, train, greedy, random, qsum,
+    _, trajectories = play(sim, best.policy, s.trajectories, eval_rng, record=s.trajectories)
+    return ProtocolResult(variant, seed, settings, q, train, greedy, random, sums.mean(axis=1),
                           greedy_policies, last, candidates, best, trajectories)
 
 
 def run_seeds(aug: AugmentedMDP, variant: str, seeds: list[int],
               settings: ProtocolSettings = ProtocolSettings(), threads: int = 2,
               progress=None) -> list[ProtocolResult]:
-    """The protocol for several seeds, in parallel threads (the kernel releases the GIL)."""
+    """The protocol for several seeds, in parallel threads (the kernel releases the GIL); with
+    fewer seeds than threads, each seed pipelines its training and evaluation."""
     sim = sim_arrays(aug)
+    inner = 2 if len(seeds) < threads else 1
     with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:
-        futures = [pool.submit(run_protocol, aug, variant, s, settings, sim) for s in seeds]
+        futures = [pool.submit(run_protocol, aug, variant, s, settings, sim, inner)
+                   for s in seeds]
         results = []
         for f in futures:
             results.append(f.result())
