@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -81,6 +82,24 @@ class AugmentedMDP:
     @property
     def choice_after(self) -> int:
         return self.model.episode.choice_after
+
+    @cached_property
+    def row_measures(self) -> dict[str, np.ndarray]:
+        """Per kernel row, what an exact evaluation sums: the expected reward ("reward"),
+        P(the next response is RR) after a learnable action ("rr"), and P(the next moment is
+        bad) ("bad"). Made once per model: curves evaluate thousands of strategies."""
+        mdp = self.mdp
+        learnable = (mdp.row_action >= 0) & (mdp.row_action < self.model.n_actions)
+        rr = mdp.expect(mdp.labels["relevant"].astype(float)) * learnable
+        bad = mdp.expect(mdp.labels["bad"].astype(float)) * (mdp.row_action != ABSORB)
+        return {"reward": mdp.reward, "rr": rr, "bad": bad}
+
+    @cached_property
+    def stop_step(self) -> np.ndarray:
+        """Per kernel row, the probability that this round enters ``stopped`` (0 in it):
+        summed over rounds without discount, the probability of stopping."""
+        stopped = self.mdp.labels["stopped"]
+        return self.mdp.expect(stopped.astype(float)) * ~stopped[self.mdp.row_state]
 
     def state(self, pwd: int, k: int, m: int = 1) -> int:
         """Index of the augmented state (PwD state index, k, m)."""

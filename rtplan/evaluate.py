@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .compile import ABSORB, AugmentedMDP
+from .compile import AugmentedMDP
 from .solve import backward_induction, evaluate_rows
 
 
@@ -76,21 +76,12 @@ def uniform_random(aug: AugmentedMDP) -> np.ndarray:
     return 1.0 / counts[mdp.row_state]
 
 
-def _row_measures(aug: AugmentedMDP) -> dict[str, np.ndarray]:
-    """Per kernel row: expected reward, P(next is RR after a learnable action), P(next bad)."""
-    mdp = aug.mdp
-    learnable = (mdp.row_action >= 0) & (mdp.row_action < aug.model.n_actions)
-    rr = mdp.expect(mdp.labels["relevant"].astype(float)) * learnable
-    bad = mdp.expect(mdp.labels["bad"].astype(float)) * (mdp.row_action != ABSORB)
-    return {"reward": mdp.reward, "rr": rr, "bad": bad}
-
-
 def evaluate(aug: AugmentedMDP, strategy: np.ndarray) -> Evaluation:
     """Exact evaluation from the start state of a strategy given as chosen rows (shape
     (n_states,) or, episodic, (horizon, n_states)), or as row weights (float, shape
     (n_rows,): a stochastic stationary strategy such as :func:`uniform_random`)."""
     strategy = np.asarray(strategy)
-    mdp, measures = aug.mdp, _row_measures(aug)
+    mdp, measures = aug.mdp, aug.row_measures
     if strategy.dtype.kind == "f":
         if strategy.shape != (mdp.n_rows,):
             raise ValueError(f"row weights need shape ({mdp.n_rows},), not {strategy.shape}")
@@ -172,9 +163,8 @@ def stop_bounds(aug: AugmentedMDP) -> StopBounds:
     mdp = aug.mdp
     target = mdp.labels["stopped"]
     if aug.form == "episodic":
-        # one round's probability of entering `stopped`, summed without discount = P(F<=T stop)
-        step = mdp.expect(target.astype(float)) * ~target[mdp.row_state]
-        reached = aug.layers[:aug.horizon]        # only the start's value is asked for
+        # P(F<=T stop): the rounds' probabilities of entering `stopped`, undiscounted
+        step, reached = aug.stop_step, aug.layers[:aug.horizon]   # only the start is asked for
         hi = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0, active=reached)
         lo = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0, minimise=True,
                                 active=reached)

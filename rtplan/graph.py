@@ -46,7 +46,7 @@ def _can_reach(mdp: MDP, goal: np.ndarray, blocked: np.ndarray | None = None) ->
     g.add_edges_from(zip(dst[keep].tolist(), src[keep].tolist()))
     g.add_edges_from((-1, int(s)) for s in np.flatnonzero(goal))
     out = np.zeros(mdp.n_states, dtype=bool)
-    out[[s for s in nx.descendants(g, -1)]] = True
+    out[list(nx.descendants(g, -1))] = True
     return out
 
 

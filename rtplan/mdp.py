@@ -129,15 +129,12 @@ class MDP:
 
     # -- the operators the solvers share ------------------------------------------------------
     def expect(self, v: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
-        """``sum_j P(j | r) v[j]`` for every row r (or for ``rows``); ``v`` of shape
-        (n_states,) or (c, n_states) gives shape (n_rows,) or (c, n_rows)."""
+        """``sum_j P(j | r) v[j]`` for every row r (or for ``rows``); ``v`` has shape
+        (n_states,)."""
         targets, probs = self._padded_rows
         if rows is not None:
             targets, probs = targets[rows], probs[rows]
-        if v.ndim == 1:
-            return np.einsum("ij,ij->i", probs, v[targets])
-        # column by column: einsum's two-operand fast path, several times quicker here
-        return np.stack([np.einsum("ij,ij->i", probs, column[targets]) for column in v])
+        return np.einsum("ij,ij->i", probs, v[targets])
 
     def q_values(self, v: np.ndarray, reward: np.ndarray | None = None) -> np.ndarray:
         """``reward[r] + gamma * E[v(next) | r]`` for every row."""

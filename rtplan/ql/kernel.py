@@ -65,6 +65,16 @@ def uniform(rng) -> float:
     return (z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _push(i, scaled, small, large, ns, nl):
+    """Slot i onto the stack of under-full (``small``) or full (``large``) slots."""
+    if scaled[i] < 1.0:
+        small[ns] = i
+        return ns + 1, nl
+    large[nl] = i
+    return ns, nl + 1
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def alias_tables(indptr, data):
     """Walker's alias tables of every row (Vose's construction): entry j of a row of n entries
@@ -80,12 +90,7 @@ def alias_tables(indptr, data):
         large = np.empty(n, dtype=np.int64)
         ns, nl = 0, 0
         for i in range(n):
-            if scaled[i] < 1.0:
-                small[ns] = i
-                ns += 1
-            else:
-                large[nl] = i
-                nl += 1
+            ns, nl = _push(i, scaled, small, large, ns, nl)
         while ns > 0 and nl > 0:
             ns -= 1
             nl -= 1
@@ -93,12 +98,7 @@ def alias_tables(indptr, data):
             keep[lo + s] = scaled[s]
             alias[lo + s] = lo + g
             scaled[g] = scaled[g] + scaled[s] - 1.0
-            if scaled[g] < 1.0:
-                small[ns] = g
-                ns += 1
-            else:
-                large[nl] = g
-                nl += 1
+            ns, nl = _push(g, scaled, small, large, ns, nl)
         # what is left holds (up to rounding) exactly its slot: keep it always
     return keep, alias
 

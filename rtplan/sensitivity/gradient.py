@@ -39,9 +39,7 @@ class Gradients:
 def stop_values(aug: AugmentedMDP, rows: np.ndarray) -> np.ndarray:
     """``W[t]``: probability of stopping within the remaining rounds, under the strategy
     ``rows`` (per round and state); shape (horizon + 1, n)."""
-    mdp, T = aug.mdp, aug.horizon
-    target = mdp.labels["stopped"]
-    step = mdp.expect(target.astype(float)) * ~target[mdp.row_state]
+    mdp, T, step = aug.mdp, aug.horizon, aug.stop_step
     W = np.zeros((T + 1, mdp.n_states))
     for t in range(T - 1, -1, -1):
         W[t] = step[rows[t]] + mdp.expect(W[t + 1], rows[t])
