@@ -105,16 +105,22 @@ class MDP:
         return np.add.reduceat(self.data * self.entry_reward, self.indptr[:-1])
 
     @cached_property
+    def _entry_position(self) -> np.ndarray:
+        """Each entry's place within its row."""
+        return np.arange(self.indices.size) - self.indptr[self.entry_row]
+
+    def padded(self, per_entry: np.ndarray) -> np.ndarray:
+        """A value per entry laid out as the padded rows, shape (n_rows, max row length);
+        padding is 0."""
+        out = np.zeros((self.n_rows, int(np.diff(self.indptr).max())), dtype=per_entry.dtype)
+        out[self.entry_row, self._entry_position] = per_entry
+        return out
+
+    @cached_property
     def _padded_rows(self) -> tuple[np.ndarray, np.ndarray]:
-        """(targets, probabilities), shape (n_rows, max row length); padding is probability 0
-        on state 0."""
-        lengths = np.diff(self.indptr)
-        position = np.arange(self.indices.size) - np.repeat(self.indptr[:-1], lengths)
-        targets = np.zeros((self.n_rows, int(lengths.max())), dtype=np.intp)
-        probs = np.zeros(targets.shape)
-        targets[self.entry_row, position] = self.indices
-        probs[self.entry_row, position] = self.data
-        return targets, probs
+        """(targets, probabilities) as :meth:`padded` rows: padding is probability 0 on
+        state 0."""
+        return self.padded(self.indices.astype(np.intp)), self.padded(self.data)
 
     @cached_property
     def _padded_groups(self) -> tuple[np.ndarray, np.ndarray]:

@@ -144,11 +144,7 @@ def sample_models(aug: AugmentedMDP, solution: Solution, at_k: dict[str, int], n
     rows = mdp.row_start[forced]
     width = int(np.diff(mdp.indptr)[rows].max())
     f_targets, f_probs = targets[rows, :width], probs[rows, :width]
-    rew = np.zeros(targets.shape)
-    lengths = np.diff(mdp.indptr)
-    rew[mdp.entry_row, np.arange(mdp.indices.size) - np.repeat(mdp.indptr[:-1], lengths)] = \
-        mdp.entry_reward
-    f_rewards = rew[rows, :width]
+    f_rewards = mdp.padded(mdp.entry_reward)[rows, :width]
     nominal = mdp.row_action[solution.policy[:, dec]]
     nominal_strategy = mdp.row_action[solution.policy[0, table_states]]
     # each batch draws from its own stream spawned from the seed (the same numbers whatever
