@@ -13,6 +13,7 @@ import numpy as np
 
 from .report import atomic_output
 
+
 def _plt():
     import matplotlib
     matplotlib.use("Agg")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from ..errors import ModelError
 
@@ -25,3 +26,13 @@ def load(args):
         raise ModelError("--reward", reward, "the model has no such reward set (it has "
                          + ", ".join(model.relevance_reward) + ")")
     return model
+
+
+def out_folder(value: str) -> Path:
+    """The ``--out`` folder: it may exist (as a folder) or not yet, but its parent must."""
+    out = Path(value)
+    if out.exists() and not out.is_dir():
+        raise ModelError("--out", str(out), "is a file, not a folder")
+    if not out.parent.is_dir():
+        raise ModelError("--out", str(out), "its parent folder does not exist")
+    return out

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from ..errors import ModelError
-from .common import add_model_option, add_reward_option, load
+from .common import add_model_option, add_reward_option, load, out_folder
 
 VARIANTS = ("revised", "standard", "counter-aware")
 
@@ -54,11 +54,7 @@ def run(args: argparse.Namespace) -> int:
     settings = ProtocolSettings(epochs=args.epochs, episodes=args.episodes, last_n=last_n,
                                 greedy_after=min(10, args.episodes),
                                 boot_ended=args.bootstrap_ended)
-    out = Path(args.out) if args.out else None
-    if out is not None and out.exists() and not out.is_dir():
-        raise ModelError("--out", str(out), "is a file, not a folder")
-    if out is not None and not out.parent.is_dir():
-        raise ModelError("--out", str(out), "its parent folder does not exist")
+    out = out_folder(args.out) if args.out else None
     variants = VARIANTS if args.variant == "all" else (args.variant,)
     seeds = list(range(args.seed, args.seed + args.seeds))
     from ..progress import Progress

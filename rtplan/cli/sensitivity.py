@@ -4,10 +4,9 @@ strategy is worth if they are."""
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from ..errors import ModelError
-from .common import add_model_option, add_reward_option, load
+from .common import add_model_option, add_reward_option, load, out_folder
 
 
 def add_parser(sub) -> None:
@@ -50,11 +49,7 @@ def run(args: argparse.Namespace) -> int:
         raise ModelError("--concentration", str(args.concentration), "must be positive")
     if any(not r >= 0 for r in args.radius):
         raise ModelError("--radius", " ".join(map(str, args.radius)), "radii must be >= 0")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ModelError("--out", str(out), "is a file, not a folder")
-    if not out.parent.is_dir():
-        raise ModelError("--out", str(out), "its parent folder does not exist")
+    out = out_folder(args.out)
     steps = args.samples + (0 if args.no_switching else len(model.knobs) + 5)
     with Progress(steps, "sensitivity", enabled=False if args.quiet else None) as bar:
         report = sensitivity.build(model, args.reward, args.samples, args.concentration,

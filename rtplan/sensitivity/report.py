@@ -38,10 +38,11 @@ def build(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
     grads = gradients(aug, sol)
     knobs = knob_gradients(aug, grads)
     top = top_directions(aug, grads, 20)
+    strategy = nominal.strategy()
     data = {
         "model": model.name, "source": model.source, "reward": reward_set,
         "nominal": {"value": nominal.value, "p_stop": nominal.evaluation.p_stop,
-                    "strategy": {n: nominal.strategy()[n][str(at_k[n])] for n in names}},
+                    "strategy": {n: strategy[n][str(at_k[n])] for n in names}},
         "states": names,               # the order of the gradient tables' rows and columns
         "gradient": {"value": {a: grads.value[i] for i, a in enumerate(model.actions)},
                      "p_stop": {a: grads.p_stop[i] for i, a in enumerate(model.actions)}},
@@ -58,8 +59,10 @@ def build(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
             "directions": [iv.as_dict() for iv in direction_intervals(
                 model, reward_set, at_k, top[:directions], progress=progress)],
         }
+    sampled = None
     if samples > 0:
-        s = sample_models(aug, sol, at_k, samples, concentration, seed, progress=progress)
+        s = sampled = sample_models(aug, sol, at_k, samples, concentration, seed,
+                                    progress=progress)
         data["samples"] = {
             "n": samples, "concentration": concentration, "seed": seed,
             "quantiles": list(QUANTILES),
@@ -68,9 +71,6 @@ def build(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
                        "quantiles": np.quantile(s.regret, QUANTILES)},
             "stability": dict(zip(names, s.stability)),
         }
-        sampled = s
-    else:
-        sampled = None
     nominal_dec = nominal_actions(aug, sol.policy)
     position = {int(x): i for i, x in enumerate(aug.decision_states)}
     table = [position[aug.state(s, at_k[n], 1)] for s, n in enumerate(names)]
