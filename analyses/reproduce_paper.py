@@ -19,11 +19,11 @@ import numpy as np
 from rtplan import load_model
 from rtplan.cli.compare_ql import write_outputs
 from rtplan.compare import compare
-from rtplan.figures import policy_figure
-from rtplan.paper import POLICY_FACTS, POLICY_FACTS_UNCERTAIN
-from rtplan.progress import Progress
+from rtplan.paper_figures import policy_figure
+from rtplan.model.paper import POLICY_FACTS, POLICY_FACTS_UNCERTAIN
+from rtplan.output.progress import Progress
 from rtplan.ql.protocol import ProtocolSettings
-from rtplan.report import write_atomic
+from rtplan.output.files import OutputFile
 
 VARIANTS = ("revised", "standard", "counter-aware")
 

@@ -20,11 +20,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .compile import AugmentedMDP
+from .compile import EpisodicModel
+from .errors import OptionError
 from .evaluate import Evaluation, evaluate, strategy_rows, uniform_random
 from .exact import ExactResult, solve_exact
 from .model import PwdModel
-from .ql.protocol import ProtocolResult, ProtocolSettings, run_seeds
+from .ql.protocol import ProtocolResult, ProtocolSettings, check_seed, check_variant, run_seeds
 
 METRICS = ("value", "value_undiscounted", "p_stop", "expected_rounds", "expected_rr",
            "bad_share")
@@ -40,6 +41,9 @@ def clinician_rule(model: PwdModel) -> np.ndarray:
 
 @dataclass
 class Row:
+    """One strategy's row of the table: its exact metrics (means over seeds for a learner),
+    its gap to the optimum, how many states' actions differ from the optimum's."""
+
     name: str
     metrics: dict[str, float]
     gap_pct: float
@@ -49,6 +53,7 @@ class Row:
     seeds: int | None = None
 
     def as_dict(self) -> dict:
+        """The row as ``compare-ql --json`` prints it."""
         out = {"name": self.name, **self.metrics, "gap_pct": self.gap_pct,
                "differs": self.differs}
         if self.policy is not None:
@@ -61,15 +66,19 @@ class Row:
 
 @dataclass
 class Comparison:
+    """Everything ``compare-ql`` reports: the rows, each learner's runs and exact-value curves,
+    and ``notes`` on rows left out (and why)."""
+
     model: PwdModel
     reward_set: str
-    aug: AugmentedMDP
+    aug: EpisodicModel
     optimum: ExactResult
     rows: list[Row]
     runs: dict[str, list[ProtocolResult]]
     curves: dict[str, np.ndarray]   # variant -> (seeds, points, 2): exact discounted, undiscounted
     curve_epochs: np.ndarray
     settings: ProtocolSettings
+    notes: list[str] = field(default_factory=list)
 
     def within_one_percent(self, variant: str) -> list[int | None]:
         """Per seed: the first epoch at which the exact value of the greedy strategy comes
@@ -89,13 +98,13 @@ def _policy_table(model: PwdModel, actions: np.ndarray, at_k: dict[str, int]) ->
 
 def _differs(policy: dict[str, str], optimum: dict[str, dict[str, str]],
              at_k: dict[str, int]) -> int:
-    return sum(policy[state] != optimum[state][str(at_k[state])] for state in policy)
+    return sum(policy[state] != optimum[state][at_k[state]] for state in policy)
 
 
 class _ValueCache:
     """Exact values of stationary (S, K) strategies, computed once per distinct strategy."""
 
-    def __init__(self, aug: AugmentedMDP):
+    def __init__(self, aug: EpisodicModel):
         self.aug, self.seen = aug, {}
 
     def __call__(self, actions: np.ndarray) -> Evaluation:
@@ -119,8 +128,21 @@ def compare(model: PwdModel, reward_set: str | None = None,
             curve_every: int = 10, threads: int = 2, progress=None) -> Comparison:
     """Every row of the comparison table, each an exact evaluation. ``progress``, if given, is
     called with 1 twice per Q-learning run: when the run ends and when its exact-value curve
-    (every ``curve_every``-th epoch's greedy strategy) is evaluated."""
-    reward_set = model.default_reward if reward_set is None else reward_set
+    (every ``curve_every``-th epoch's greedy strategy) is evaluated.
+
+    Raises
+    ------
+    ModelError
+        For settings out of their domain (before any work).
+    """
+    reward_set = model.reward_set(reward_set)
+    settings.validate()
+    for variant in variants:
+        check_variant(variant)
+    if not seeds:
+        raise OptionError("seeds", 0, "must be at least 1")
+    for seed in seeds:
+        check_seed(seed)
     optimum = solve_exact(model, reward_set)
     aug = optimum.aug
     best = optimum.evaluation.value      # every number in the table from one evaluation
@@ -134,10 +156,15 @@ def compare(model: PwdModel, reward_set: str | None = None,
         gap = 100.0 * (best - metrics["value"]) / abs(best) if best else 0.0
         if differs is None and policy is not None:
             differs = _differs(policy, opt_table, at_k)
-        rows.append(Row(name, metrics, gap, differs, policy, sd or {}, n_seeds))
+        rows.append(Row(name=name, metrics=metrics, gap_pct=gap, differs=differs, policy=policy,
+                        sd=sd or {}, seeds=n_seeds))
 
+    notes = []
     add("optimum", optimum.evaluation, differs=0)   # time-dependent: its table is `solve`'s
-    if model.episode.gamma < 1:                      # the stationary form is discounted
+    if model.episode.gamma >= 1:
+        notes.append("no stationary-optimum row: the stationary form is the discounted "
+                     "infinite-horizon problem, and this model has gamma = 1")
+    else:
         stationary = solve_exact(model, reward_set, "stationary")
         stat_actions = np.array([[model.actions.index(stationary.action_at(s, k))
                                   for k in range(aug.choice_after)]
@@ -175,5 +202,6 @@ def compare(model: PwdModel, reward_set: str | None = None,
         rule = clinician_rule(model)
         add("clinician-rule", evaluate(aug, strategy_rows(aug, rule)),
             {st.name: model.actions[a] for st, a in zip(model.states, rule)})
-    return Comparison(model, reward_set, aug, optimum, rows, runs, curves, curve_epochs,
-                      settings)
+    return Comparison(model=model, reward_set=reward_set, aug=aug, optimum=optimum, rows=rows,
+                      runs=runs, curves=curves, curve_epochs=curve_epochs, settings=settings,
+                      notes=notes)

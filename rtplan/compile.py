@@ -1,93 +1,106 @@
-"""Compile a PwD model into the augmented MDP (the semantics of rtplan; docs/semantics in README).
+"""Compile a PwD model into its augmented MDP: the semantics of rtplan, each rule written once.
 
 An augmented state is (s, k, m): PwD state s, the run k = 0..K of bad moments (K =
 ``choice_after``) and the memory trigger m = 1..M (M = ``max_triggers``), plus the absorbing
-``stopped`` and ``ended``. bad(s) <=> emotion Neg or confusion Yes. One round is one robot action:
+``stopped`` and ``ended``. Whether s is a bad moment is :func:`rtplan.model.space.is_bad`. One
+round is one robot action:
 
-* k < K: the robot picks a learnable action a; s' ~ P(.|s, a); k' = k+1 if bad(s') else 0; m' = m;
-  reward R(a, s') = emotion(s') + confusion(s') + relevance(a, s').
+* k < K: the robot picks a learnable action a; s' ~ P(.|s, a); k' = k+1 if bad(s') else 0;
+  m' = m; reward R(a, s') = emotion(s') + confusion(s') + relevance(a, s').
 * k = K: the choice is forced. stop -> ``stopped`` (reward ``stop_reward``); continue -> (s, 1, m)
   with reward R(choice, s); change -> (NR-Neu-No, 0, m+1) with reward R(choice, NR-Neu-No), or
   ``ended`` (same reward) when m = M.
 
-Forms
------
-``episodic``   the real objective: the per-round *kernel* above over every (s, k, m), applied for
-               ``max_rounds`` rounds, after which the session is truncated (``ended``, no
-               terminal reward). The kernel is the same at every round, so backward induction
-               runs on it layer by layer; ``layers[t]`` marks the states reachable at round t,
-               and :meth:`AugmentedMDP.unroll` gives the explicit time-indexed MDP of the
-               reachable states only (what exports and outside checkers read).
-``stationary`` states (s, k) and ``stopped``: no round or trigger limit (change -> (NR-Neu-No,
-               0)); infinite discounted horizon.
+Forms, each its own type
+------------------------
+:class:`EpisodicModel`    the real objective: the per-round *kernel* above over every (s, k, m),
+                          applied for ``max_rounds`` rounds, after which the session is truncated
+                          (``ended``, no terminal reward). The kernel is the same at every round,
+                          so backward induction runs on it layer by layer; ``layers[t]`` marks the
+                          states reachable at round t, and :meth:`EpisodicModel.unroll` gives the
+                          explicit time-indexed MDP of the reachable states only (what exports
+                          and outside checkers read).
+:class:`StationaryModel`  states (s, k) and ``stopped``: no round or trigger limit (change ->
+                          (NR-Neu-No, 0)); infinite discounted horizon.
 
-Both forms hold every (s, k[, m]) so that a strategy is defined in each PwD state and k (the
-reports show them all); the label ``reachable`` says which ones the start state can reach.
+Both hold every (s, k[, m]) so that a strategy is defined in each PwD state and k (the reports
+show them all); the label ``reachable`` says which ones the start state can reach.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from typing import ClassVar
 
 import numpy as np
 
+from .errors import ModelError
 from .mdp import MDP
+from .mdp.graph import closure, layers_from_edges
 from .model import ChoiceOutcome, PwdModel
 
 ABSORB = -1  # row_action of the self-loop of an absorbing state
 
 
 @dataclass(frozen=True, eq=False)
-class AugmentedMDP:
-    """A compiled model: the MDP plus the meaning of its states.
+class CompiledModel:
+    """What both forms share: the MDP whose rows a strategy chooses among, and the meaning of
+    its states.
 
     Attributes
     ----------
+    model : PwdModel
+    reward_set : str
     mdp : MDP
-        Episodic form: the per-round kernel. Stationary form: the MDP itself.
-    form : {"episodic", "stationary"}
-    horizon : int or None
-        Rounds of the episodic form.
+        The rows a strategy picks: in :class:`EpisodicModel` the per-round kernel (applied
+        ``horizon`` times), in :class:`StationaryModel` the MDP itself.
     pwd, k, m : ndarray of int, shape (n_states,)
         The PwD state index, bad-moment run and trigger of each augmented state (-1 and 0 for
-        ``stopped``/``ended``; m is 1 throughout in the stationary form).
-    layers : ndarray of bool, shape (horizon + 1, n_states), or None
-        ``layers[t]``: reachable from the start in exactly t rounds (episodic form).
-    decision_states, successor : ndarray
-        The states with k < choice_after, and ``successor[i, s']``: the augmented state after
-        a learnable action in ``decision_states[i]`` when the PwD moves to s' (the rows of
-        ``mdp`` are built from it; it is defined for every s', also where P(s'|s,a) = 0).
+        the absorbing states; m is 1 throughout in the stationary form).
+    stopped : int
+        The absorbing state the PwD's stop leads to.
+    decision_states : ndarray of int
+        The states with k < choice_after, where the robot picks a learnable action.
+    successor : ndarray of int, shape (n_decision, n_pwd)
+        ``successor[i, s']``: the augmented state after a learnable action in
+        ``decision_states[i]`` when the PwD moves to s' (the rows of ``mdp`` are built from it;
+        it is defined for every s', also where P(s'|s,a) = 0).
     """
+
+    form: ClassVar[str]
 
     model: PwdModel
     reward_set: str
-    form: str
     mdp: MDP
-    horizon: int | None
     pwd: np.ndarray
     k: np.ndarray
     m: np.ndarray
     stopped: int
-    ended: int | None
-    layers: np.ndarray | None
-    decision_states: np.ndarray      # the states where the robot picks a learnable action
-    successor: np.ndarray            # (decision state, next PwD state s') -> augmented state
+    decision_states: np.ndarray
+    successor: np.ndarray
 
     @property
     def n_states(self) -> int:
+        """Number of augmented states."""
         return self.mdp.n_states
 
     @property
     def choice_after(self) -> int:
+        """K: the bad moments in a row after which the choice is forced."""
         return self.model.episode.choice_after
 
     @cached_property
+    def terminal(self) -> np.ndarray:
+        """The absorbing states (bool, shape (n_states,)): a session there is over."""
+        return self.pwd < 0
+
+    @cached_property
     def row_measures(self) -> dict[str, np.ndarray]:
-        """Per kernel row, what an exact evaluation sums: the expected reward ("reward"),
-        P(the next response is RR) after a learnable action ("rr"), and P(the next moment is
-        bad) ("bad"). Made once per model: curves evaluate thousands of strategies."""
+        """Per row, what an exact evaluation sums: the expected reward ("reward"), P(the next
+        response is RR) after a learnable action ("rr"), and P(the next moment is bad) ("bad").
+        Made once per model: curves evaluate thousands of strategies."""
         mdp = self.mdp
         learnable = (mdp.row_action >= 0) & (mdp.row_action < self.model.n_actions)
         rr = mdp.expect(mdp.labels["relevant"].astype(float)) * learnable
@@ -96,26 +109,55 @@ class AugmentedMDP:
 
     @cached_property
     def stop_step(self) -> np.ndarray:
-        """Per kernel row, the probability that this round enters ``stopped`` (0 in it):
-        summed over rounds without discount, the probability of stopping."""
+        """Per row, the probability that this round enters ``stopped`` (0 in it): summed over
+        rounds without discount, the probability of stopping."""
         stopped = self.mdp.labels["stopped"]
         return self.mdp.expect(stopped.astype(float)) * ~stopped[self.mdp.row_state]
 
     def state(self, pwd: int, k: int, m: int = 1) -> int:
         """Index of the augmented state (PwD state index, k, m)."""
-        K, S = self.choice_after, self.model.n_states
-        return ((m - 1) * (K + 1) + k) * S + pwd
+        return augmented_index(pwd, k, m, self.model.n_states, self.choice_after)
+
+
+@dataclass(frozen=True, eq=False)
+class EpisodicModel(CompiledModel):
+    """The episodic form: the per-round kernel ``mdp`` over every (s, k, m), ``stopped`` and
+    ``ended``, applied for ``horizon`` rounds.
+
+    Attributes
+    ----------
+    horizon : int
+        Rounds in a session (``max_rounds``).
+    ended : int
+        The absorbing state of a session that ran out of triggers.
+    layers : ndarray of bool, shape (horizon + 1, n_states)
+        ``layers[t]``: reachable from the start in exactly t rounds.
+    """
+
+    form: ClassVar[str] = "episodic"
+
+    horizon: int
+    ended: int
+    layers: np.ndarray
+
+    @property
+    def kernel(self) -> MDP:
+        """The per-round kernel (``mdp``)."""
+        return self.mdp
+
+    @cached_property
+    def live(self) -> np.ndarray:
+        """``live[t, x]``: x is reachable in exactly t rounds and not absorbing, t < horizon:
+        the states of the unrolled MDP, round by round (bool, shape (horizon, n_states))."""
+        return self.layers[:self.horizon] & ~self.terminal
 
     def unroll(self) -> MDP:
         """The episodic form as one explicit MDP over the reachable (t, s, k, m), t < horizon,
         plus absorbing ``stopped`` and ``ended`` (entered on truncation too). Its discounted
-        values equal backward induction's; its states are listed round by round."""
-        if self.form != "episodic":
-            raise ValueError("only the episodic form is unrolled")
+        values equal backward induction's; its states are listed round by round (the order of
+        ``np.nonzero(live)``), then ``stopped``, ``ended``."""
         kernel, T = self.mdp, self.horizon
-        terminal = np.zeros(kernel.n_states, dtype=bool)
-        terminal[[self.stopped, self.ended]] = True
-        live = self.layers[:T] & ~terminal                       # (T, n)
+        live = self.live
         counts = live.sum(axis=1)
         offset = np.concatenate([[0], np.cumsum(counts)])
         n_live = int(offset[-1])
@@ -136,7 +178,8 @@ class AugmentedMDP:
         entry_t = np.repeat(row_t, np.diff(sub.indptr))
         targets = id_at[entry_t + 1, sub.indices]
 
-        row_state = np.concatenate([np.repeat(np.arange(n_live), rows_per), [stopped_id, ended_id]])
+        row_state = np.concatenate([np.repeat(np.arange(n_live), rows_per),
+                                    [stopped_id, ended_id]])
         row_action = np.concatenate([kernel.row_action[row_src], [ABSORB, ABSORB]])
         n_rows = row_src.size
         entry_row = np.concatenate([np.repeat(np.arange(n_rows), np.diff(sub.indptr)),
@@ -153,27 +196,68 @@ class AugmentedMDP:
             labels=labels, state_names=names, action_names=kernel.action_names)
 
 
+@dataclass(frozen=True, eq=False)
+class StationaryModel(CompiledModel):
+    """The stationary form: states (s, k) and ``stopped``, no round or trigger limit; the
+    infinite discounted horizon."""
+
+    form: ClassVar[str] = "stationary"
+
+
+def augmented_index(pwd, k, m, n_pwd: int, choice_after: int):
+    """Index of the augmented state (PwD state index, k, m) (scalars or arrays): the one
+    layout rule, trigger-major, then k, then the PwD state."""
+    return ((m - 1) * (choice_after + 1) + k) * n_pwd + pwd
+
+
+def compile_episodic(model: PwdModel, reward_set: str | None = None) -> EpisodicModel:
+    """The episodic form of ``model`` under a reward set (default: the model's)."""
+    parts = _compile(model, model.reward_set(reward_set), model.episode.max_triggers, True)
+    layers = parts.pop("layers")
+    return EpisodicModel(**parts, horizon=model.episode.max_rounds, layers=layers)
+
+
+def compile_stationary(model: PwdModel, reward_set: str | None = None) -> StationaryModel:
+    """The stationary form of ``model`` under a reward set (default: the model's)."""
+    parts = _compile(model, model.reward_set(reward_set), 1, False)
+    del parts["layers"], parts["ended"]
+    return StationaryModel(**parts)
+
+
+FORMS: dict[str, Callable[..., CompiledModel]] = {
+    "episodic": compile_episodic, "stationary": compile_stationary}
+
+
 def compile_model(model: PwdModel, reward_set: str | None = None,
-                  form: str = "episodic") -> AugmentedMDP:
-    """Compile ``model`` under a reward set (default: the model's) into the given form."""
-    if form not in ("episodic", "stationary"):
-        raise ValueError(f"form must be 'episodic' or 'stationary', not {form!r}")
-    reward_set = model.default_reward if reward_set is None else reward_set
+                  form: str = "episodic") -> CompiledModel:
+    """Compile ``model`` into the named form (a key of :data:`FORMS`).
+
+    Raises
+    ------
+    ModelError
+        For an unknown form or reward set.
+    """
+    if form not in FORMS:
+        raise ModelError("--form", form, f"is not a form (use {' or '.join(FORMS)})")
+    return FORMS[form](model, reward_set)
+
+
+def _compile(model: PwdModel, reward_set: str, M: int, episodic: bool) -> dict:
+    """The rows of the rules above for triggers 1..M, and the fields both forms share."""
     R = model.reward_table(reward_set)                          # (A+1, S), forced last
     ep = model.episode
     S, A, K = model.n_states, model.n_actions, ep.choice_after
-    M = ep.max_triggers if form == "episodic" else 1
     bad = model.masks()["bad"]
 
     n_aug = S * (K + 1) * M
     stopped = n_aug
-    ended = n_aug + 1 if form == "episodic" else None
-    n = n_aug + (2 if form == "episodic" else 1)
+    ended = n_aug + 1
+    n = n_aug + (2 if episodic else 1)
     state_id = np.arange(n_aug)
     s_of, k_of, m_of = state_id % S, (state_id // S) % (K + 1), state_id // (S * (K + 1)) + 1
 
     def aug(s, k, m):
-        return ((m - 1) * (K + 1) + k) * S + s
+        return augmented_index(s, k, m, S, K)
 
     # decision states: every (s, k < K, m); successor[i, s'] is where the session goes when
     # the next PwD state is s' (defined even where P(s'|s,a) = 0: sensitivities need it)
@@ -190,11 +274,13 @@ def compile_model(model: PwdModel, reward_set: str | None = None,
     # forced rows: every (s, K, m); entries stop, continue, change
     frc = state_id[k_of == K]
     f_s, f_m = s_of[frc], m_of[frc]
-    change_to = np.where(f_m == M, ended, aug(model.reset, 0, np.minimum(f_m + 1, M)))
-    if form == "stationary":
+    if episodic:        # a change past the last trigger ends the session
+        change_to = np.where(f_m == M, ended, aug(model.reset, 0, np.minimum(f_m + 1, M)))
+    else:
         change_to = np.full(frc.size, aug(model.reset, 0, 1))
     f_target = np.stack([np.full(frc.size, stopped), aug(f_s, 1, f_m), change_to], axis=1)
-    f_prob = model.choice[f_s][:, [ChoiceOutcome.STOP, ChoiceOutcome.CONTINUE, ChoiceOutcome.CHANGE]]
+    f_prob = model.choice[f_s][:, [ChoiceOutcome.STOP, ChoiceOutcome.CONTINUE,
+                                   ChoiceOutcome.CHANGE]]
     f_reward = np.stack([np.full(frc.size, model.stop_reward), R[A, f_s],
                          np.full(frc.size, R[A, model.reset])], axis=1)
 
@@ -204,7 +290,7 @@ def compile_model(model: PwdModel, reward_set: str | None = None,
         for a in arrays:
             a[...] = np.take_along_axis(a, by_target, axis=1)
 
-    terminals = np.array([stopped] if ended is None else [stopped, ended])
+    terminals = np.array([stopped, ended] if episodic else [stopped])
     row_state = np.concatenate([d_state, frc, terminals])
     row_action = np.concatenate([d_action, np.full(frc.size, A), np.full(terminals.size, ABSORB)])
     widths = [S] * d_state.size + [3] * frc.size + [1] * terminals.size
@@ -218,30 +304,40 @@ def compile_model(model: PwdModel, reward_set: str | None = None,
     new_row[order] = np.arange(order.size)
     entry_row = new_row[entry_row]
     entry_order = np.argsort(entry_row, kind="stable")
+    row_state, row_action = row_state[order], row_action[order]
+    entry_row, entry_target = entry_row[entry_order], entry_target[entry_order]
+    entry_prob, entry_reward = entry_prob[entry_order], entry_reward[entry_order]
 
-    pwd = np.concatenate([s_of, np.full(n - n_aug, -1)])
-    labels = _labels(model, pwd, np.concatenate([k_of, np.zeros(n - n_aug, int)]), stopped, ended, n)
-    names = _StateNames(model, s_of, k_of, m_of if form == "episodic" else None,
-                        ("stopped", "ended") if form == "episodic" else ("stopped",))
-    initial = aug(model.initial, 0, 1)
-    mdp = MDP.from_rows(row_state[order], row_action[order], entry_row[entry_order],
-                        entry_target[entry_order], entry_prob[entry_order],
-                        entry_reward[entry_order], n, gamma=ep.gamma, initial=int(initial),
-                        labels=labels, state_names=names,
+    pad = n - n_aug
+    pwd = np.concatenate([s_of, np.full(pad, -1)])
+    k = np.concatenate([k_of, np.zeros(pad, int)])
+    m = np.concatenate([m_of, np.zeros(pad, int)])
+    initial = int(aug(model.initial, 0, 1))
+    # what a session can reach, from the positive entries, before the MDP is built: its
+    # labels are complete when it is frozen
+    positive = entry_prob > 0
+    src, dst = row_state[entry_row[positive]], entry_target[positive]
+    start = np.arange(n) == initial
+    layers = layers_from_edges(n, src, dst, start, ep.max_rounds) if episodic else None
+    labels = _labels(model, pwd, k, stopped, ended if episodic else -1, n)
+    labels["reachable"] = layers.any(axis=0) if layers is not None else closure(n, src, dst, start)
+    names = _StateNames(model, s_of, k_of, m_of if episodic else None,
+                        ("stopped", "ended") if episodic else ("stopped",))
+    mdp = MDP.from_rows(row_state, row_action, entry_row, entry_target, entry_prob, entry_reward,
+                        n, gamma=ep.gamma, initial=initial, labels=labels, state_names=names,
                         action_names=(*model.actions, model.forced_action))
-    layers = None
-    if form == "episodic":
-        layers = forward_layers(mdp, np.arange(n) == initial, ep.max_rounds)
-        mdp.labels["reachable"] = layers.any(axis=0)
-    else:
-        from .graph import reachable
-        mdp.labels["reachable"] = reachable(mdp)
-    return AugmentedMDP(model=model, reward_set=reward_set, form=form, mdp=mdp,
-                        horizon=ep.max_rounds if form == "episodic" else None, pwd=pwd,
-                        k=np.concatenate([k_of, np.zeros(n - n_aug, int)]),
-                        m=np.concatenate([m_of, np.zeros(n - n_aug, int)]),
-                        stopped=stopped, ended=ended, layers=layers,
-                        decision_states=dec, successor=successor)
+    return {"model": model, "reward_set": reward_set, "mdp": mdp, "pwd": pwd, "k": k, "m": m,
+            "stopped": stopped, "ended": ended, "layers": layers, "decision_states": dec,
+            "successor": successor}
+
+
+def _labels(model: PwdModel, pwd, k, stopped: int, ended: int, n: int) -> dict[str, np.ndarray]:
+    labels = {name: np.where(pwd >= 0, mask[np.maximum(pwd, 0)], False)
+              for name, mask in model.masks().items()}
+    labels["stopped"] = np.arange(n) == stopped
+    labels["ended"] = np.arange(n) == ended
+    labels["forced"] = (pwd >= 0) & (k == model.episode.choice_after)
+    return labels
 
 
 class _LazyNames(Sequence):
@@ -289,40 +385,6 @@ class _RoundNames(_LazyNames):
 
     def _name(self, i: int) -> str:
         return f"t={self._t[i]} {self._kernel[self._x[i]]}"
-
-
-def _labels(model, pwd, k, stopped, ended, n) -> dict[str, np.ndarray]:
-    masks = model.masks()
-    labels = {name: np.where(pwd >= 0, mask[np.maximum(pwd, 0)], False)
-              for name, mask in masks.items()}
-    labels["stopped"] = np.arange(n) == stopped
-    labels["ended"] = np.arange(n) == (ended if ended is not None else -1)
-    labels["forced"] = (pwd >= 0) & (k == model.episode.choice_after)
-    return labels
-
-
-def forward_layers(mdp: MDP, start: np.ndarray, horizon: int) -> np.ndarray:
-    """``layers[t]``: the states reached from the ``start`` states in exactly t rounds (a sweep
-    over the state graph; numpy only, the fast path imports no graph library)."""
-    n = mdp.n_states
-    targets, probs = mdp._padded_rows
-    rows, valid = mdp._padded_groups
-    # every state's successors once: sort its entries (n, rows x width) and drop repeats;
-    # padding and repeats point at the extra column n, which is never read
-    succ = np.where(valid[:, :, None] & (probs[rows] > 0), targets[rows], n).reshape(n, -1)
-    succ.sort(axis=1)
-    succ[:, 1:][succ[:, 1:] == succ[:, :-1]] = n
-    src = np.repeat(np.arange(n), succ.shape[1])
-    keep = succ.ravel() < n
-    src, dst = src[keep], succ.ravel()[keep]
-    layers = np.zeros((horizon + 1, n), dtype=bool)
-    layers[0] = start
-    for t in range(horizon):
-        layers[t + 1, dst[layers[t][src]]] = True
-        if t > 0 and np.array_equal(layers[t + 1], layers[t]):
-            layers[t + 2:] = layers[t + 1]                  # a fixed point: it stays
-            break
-    return layers
 
 
 def _ranges(lengths: np.ndarray) -> np.ndarray:

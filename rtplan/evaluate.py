@@ -26,12 +26,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .compile import AugmentedMDP
-from .solve import backward_induction, evaluate_rows
+from .compile import CompiledModel, EpisodicModel
+from .mdp import MDP, backward_induction, evaluate_rows
 
 
 @dataclass(frozen=True)
 class Evaluation:
+    """The exact numbers of one strategy from the start (see the module docstring)."""
+
     value: float
     value_undiscounted: float
     p_stop: float
@@ -40,10 +42,11 @@ class Evaluation:
     bad_share: float
 
     def as_dict(self) -> dict:
+        """The numbers by name."""
         return asdict(self)
 
 
-def strategy_rows(aug: AugmentedMDP, actions) -> np.ndarray:
+def strategy_rows(aug: CompiledModel, actions) -> np.ndarray:
     """Kernel rows of a stationary strategy given per PwD state (shape (S,)) or per (PwD
     state, k) (shape (S, K)), as action ids or action names."""
     model = aug.model
@@ -68,7 +71,7 @@ def strategy_rows(aug: AugmentedMDP, actions) -> np.ndarray:
     return aug.mdp.policy_rows(per_state)
 
 
-def uniform_random(aug: AugmentedMDP) -> np.ndarray:
+def uniform_random(aug: CompiledModel) -> np.ndarray:
     """Row weights of the random strategy: each learnable action with equal probability where
     the robot decides (the forced choice, and absorbing self-loops, with probability 1)."""
     mdp = aug.mdp
@@ -76,7 +79,7 @@ def uniform_random(aug: AugmentedMDP) -> np.ndarray:
     return 1.0 / counts[mdp.row_state]
 
 
-def evaluate(aug: AugmentedMDP, strategy: np.ndarray) -> Evaluation:
+def evaluate(aug: CompiledModel, strategy: np.ndarray) -> Evaluation:
     """Exact evaluation from the start state of a strategy given as chosen rows (shape
     (n_states,) or, episodic, (horizon, n_states)), or as row weights (float, shape
     (n_rows,): a stochastic stationary strategy such as :func:`uniform_random`)."""
@@ -89,14 +92,15 @@ def evaluate(aug: AugmentedMDP, strategy: np.ndarray) -> Evaluation:
         measures = {name: np.bincount(mdp.row_state, weights=strategy * m,
                                       minlength=mdp.n_states) for name, m in measures.items()}
         mdp, strategy = mdp.mixture(strategy), np.arange(mdp.n_states)
-    run = _evaluate_episodic if aug.form == "episodic" else _evaluate_stationary
-    return run(aug, mdp, strategy, measures)
+    if isinstance(aug, EpisodicModel):
+        return _evaluate_episodic(aug, mdp, strategy, measures)
+    return _evaluate_stationary(aug, mdp, strategy, measures)
 
 
-def state_distributions(mdp, rows: np.ndarray, horizon: int) -> np.ndarray:
+def state_distributions(mdp: MDP, rows: np.ndarray, horizon: int) -> np.ndarray:
     """``d[t]``: the distribution of the augmented state after t rounds from the start, under
     the strategy ``rows`` (per state, or per round and state); shape (horizon + 1, n)."""
-    targets, probs = mdp._padded_rows
+    targets, probs = mdp.padded_rows
     d = np.zeros((horizon + 1, mdp.n_states))
     d[0, mdp.initial] = 1.0
     for t in range(horizon):
@@ -108,9 +112,9 @@ def state_distributions(mdp, rows: np.ndarray, horizon: int) -> np.ndarray:
     return d
 
 
-def _evaluate_episodic(aug: AugmentedMDP, mdp, rows: np.ndarray, measures) -> Evaluation:
+def _evaluate_episodic(aug: EpisodicModel, mdp: MDP, rows: np.ndarray, measures) -> Evaluation:
     T, gamma = aug.horizon, mdp.gamma
-    live = ~(mdp.labels["stopped"] | mdp.labels["ended"])
+    live = ~aug.terminal
     d = state_distributions(mdp, rows, T)
     if rows.ndim == 1:
         per_round = {name: d[:T] @ m[rows] for name, m in measures.items()}
@@ -124,18 +128,19 @@ def _evaluate_episodic(aug: AugmentedMDP, mdp, rows: np.ndarray, measures) -> Ev
                       bad_share=float(per_round["bad"].sum()) / rounds if rounds else 0.0)
 
 
-def _evaluate_stationary(aug: AugmentedMDP, mdp, rows: np.ndarray, measures) -> Evaluation:
+def _evaluate_stationary(aug: CompiledModel, mdp: MDP, rows: np.ndarray, measures) -> Evaluation:
     """Linear solves on the strategy's Markov chain. The undiscounted totals are finite only
     if the PwD stops almost surely; otherwise they are reported as inf (rounds, RR) or nan."""
     from scipy.sparse import identity
     from scipy.sparse.linalg import spsolve
-    from .graph import reachable
-    from .reach import absorption_probability
+    from .mdp import absorption_probability, reachable
     value = float(evaluate_rows(mdp, rows)[mdp.initial])
     chain = mdp.chain(rows)
     p_stop = float(absorption_probability(chain, mdp.labels["stopped"])[mdp.initial])
     if p_stop < 1.0 - 1e-12:
-        return Evaluation(value, float("nan"), p_stop, float("inf"), float("inf"), float("nan"))
+        return Evaluation(value=value, value_undiscounted=float("nan"), p_stop=p_stop,
+                          expected_rounds=float("inf"), expected_rr=float("inf"),
+                          bad_share=float("nan"))
     # every state the chain reaches stops almost surely too: the expected totals solve
     # (I - P_TT) y = f on the transient states T
     transient = np.flatnonzero(reachable(chain) & ~mdp.labels["stopped"])
@@ -146,31 +151,35 @@ def _evaluate_stationary(aug: AugmentedMDP, mdp, rows: np.ndarray, measures) -> 
         return float(np.atleast_1d(spsolve(a, per_row[rows][transient]))[start])
 
     rounds = total(np.ones(mdp.n_rows))
-    return Evaluation(value, total(measures["reward"]), p_stop, rounds, total(measures["rr"]),
-                      total(measures["bad"]) / rounds)
+    return Evaluation(value=value, value_undiscounted=total(measures["reward"]), p_stop=p_stop,
+                      expected_rounds=rounds, expected_rr=total(measures["rr"]),
+                      bad_share=total(measures["bad"]) / rounds)
 
 
 @dataclass(frozen=True)
 class StopBounds:
+    """P_min and P_max over all strategies of the PwD stopping, and how they were found."""
+
     p_min: float
     p_max: float
     method: str
 
 
-def stop_bounds(aug: AugmentedMDP) -> StopBounds:
+def stop_bounds(aug: CompiledModel) -> StopBounds:
     """P_min and P_max over all strategies of the PwD stopping (within the session in the
     episodic form; ever, in the stationary form)."""
     mdp = aug.mdp
     target = mdp.labels["stopped"]
-    if aug.form == "episodic":
+    if isinstance(aug, EpisodicModel):
         # P(F<=T stop): the rounds' probabilities of entering `stopped`, undiscounted
         step, reached = aug.stop_step, aug.layers[:aug.horizon]   # only the start is asked for
         hi = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0, active=reached)
         lo = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0, minimise=True,
                                 active=reached)
-        return StopBounds(float(lo.values[0, mdp.initial]), float(hi.values[0, mdp.initial]),
-                          "backward-induction (bounded reachability)")
-    from .reach import reach_probability
+        return StopBounds(p_min=float(lo.values[0, mdp.initial]),
+                          p_max=float(hi.values[0, mdp.initial]),
+                          method="backward-induction (bounded reachability)")
+    from .mdp import reach_probability
     lo, method = reach_probability(mdp, target, maximise=False)
     hi, _ = reach_probability(mdp, target, maximise=True)
-    return StopBounds(float(lo[mdp.initial]), float(hi[mdp.initial]), method)
+    return StopBounds(p_min=float(lo[mdp.initial]), p_max=float(hi[mdp.initial]), method=method)

@@ -10,19 +10,36 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compile import AugmentedMDP, compile_model
+from .compile import CompiledModel, EpisodicModel, compile_model
+from .errors import ModelError, OptionError, check_float
 from .evaluate import Evaluation, StopBounds, evaluate, stop_bounds
+from .mdp import (Solution, backward_induction, linear_program, policy_iteration,
+                  value_iteration)
 from .model import PwdModel
-from .solve import (Solution, backward_induction, linear_program, policy_iteration,
-                    value_iteration)
 
+# the methods of each form, its default first
 METHODS = {"episodic": ("backward-induction", "lp"),
            "stationary": ("policy-iteration", "value-iteration", "lp")}
 
 
 @dataclass(frozen=True, eq=False)
 class ExactResult:
-    aug: AugmentedMDP
+    """The optimum of one model, reward set and form, evaluated exactly.
+
+    Attributes
+    ----------
+    aug : CompiledModel
+    solution : Solution
+        The solver's answer (backward induction for the episodic form).
+    evaluation : Evaluation
+        Exact evaluation of its strategy.
+    bounds : StopBounds
+        P_min / P_max of stopping over all strategies.
+    cross_check : dict or None
+        The episodic LP's numbers beside the optimum (``method="lp"`` on the episodic form).
+    """
+
+    aug: CompiledModel
     solution: Solution
     evaluation: Evaluation
     bounds: StopBounds
@@ -40,20 +57,22 @@ class ExactResult:
         return float((v[0] if v.ndim == 2 else v)[self.aug.mdp.initial])
 
     def kernel_rows(self, t: int = 0) -> np.ndarray:
+        """The optimal row of every state in round t (the only one, stationary)."""
         p = self.solution.policy
         return p[t] if p.ndim == 2 else p
 
     def action_at(self, pwd: int, k: int, m: int = 1, t: int = 0) -> str:
+        """The optimal action's name in (PwD state index, k, m) at round t."""
         row = self.kernel_rows(t)[self.aug.state(pwd, k, m)]
         return self.aug.mdp.action_names[self.aug.mdp.row_action[row]]
 
-    def strategy(self) -> dict[str, dict[str, str]]:
-        """First-round action (m = 1) per PwD state name and k (as a string)."""
+    def strategy(self) -> dict[str, dict[int, str]]:
+        """First-round action (m = 1) per PwD state name and k."""
         K = self.aug.choice_after
-        return {st.name: {str(k): self.action_at(s, k) for k in range(K)}
+        return {st.name: {k: self.action_at(s, k) for k in range(K)}
                 for s, st in enumerate(self.model.states)}
 
-    def margins(self, t: int = 0, m: int = 1) -> dict[str, dict[str, dict]]:
+    def margins(self, t: int = 0, m: int = 1) -> dict[str, dict[int, dict]]:
         """Per PwD state and k: the best action, the runner-up and the decision margin
         Q*(best) - Q*(runner-up) at round t (episodic form) and trigger m; a small margin
         means a small error in the model (or in a learner's Q) can flip the choice."""
@@ -70,7 +89,7 @@ class ExactResult:
                 rows = np.arange(mdp.row_start[x], mdp.row_start[x + 1])
                 order = rows[np.argsort(-q[rows], kind="stable")]
                 best, second = order[0], order[1] if order.size > 1 else order[0]
-                per_k[str(k)] = {"best": names[mdp.row_action[best]],
+                per_k[k] = {"best": names[mdp.row_action[best]],
                                  "runner_up": names[mdp.row_action[second]],
                                  "margin": float(q[best] - q[second])}
             out[st.name] = per_k
@@ -91,13 +110,14 @@ class ExactResult:
         does): where its action in a table stands for the state."""
         return {state: ks[0] if ks else 0 for state, ks in self.reachable().items()}
 
-    def changes(self) -> dict[str, dict[str, list[dict]]]:
+    def changes(self) -> dict[str, dict[int, dict[str, list]]]:
         """Episodic form: per state and k (m = 1), the rounds at which the optimal action
         changes, ``[{"round": t, "action": a}, ...]``, and the triggers m where the first-round
         action differs from m = 1 (``"triggers"``)."""
-        if self.aug.form != "episodic":
+        aug = self.aug
+        if not isinstance(aug, EpisodicModel):
             return {}
-        aug, K = self.aug, self.aug.choice_after
+        K = aug.choice_after
         names = np.asarray(aug.mdp.action_names)
         acts = aug.mdp.row_action[self.solution.policy]           # (T, n)
         out = {}
@@ -108,7 +128,7 @@ class ExactResult:
                 switch = np.flatnonzero(seq[1:] != seq[:-1]) + 1
                 triggers = [m for m in range(2, self.model.episode.max_triggers + 1)
                             if acts[0, aug.state(s, k, m)] != seq[0]]
-                per_k[str(k)] = {"rounds": [{"round": int(t), "action": str(names[seq[t]])}
+                per_k[k] = {"rounds": [{"round": int(t), "action": str(names[seq[t]])}
                                             for t in switch],
                                  "triggers": triggers}
             out[st.name] = per_k
@@ -117,29 +137,58 @@ class ExactResult:
 
 def solve_exact(model: PwdModel, reward_set: str | None = None, form: str = "episodic",
                 method: str | None = None, tol: float = 1e-10) -> ExactResult:
-    """Compile and solve exactly; evaluate the optimal strategy; bound P(stop)."""
+    """Compile and solve exactly; evaluate the optimal strategy; bound P(stop).
+
+    Parameters
+    ----------
+    model : PwdModel
+    reward_set : str, optional
+        Default: the model's.
+    form : {"episodic", "stationary"}
+    method : str, optional
+        One of ``METHODS[form]`` (default its first). On the episodic form the strategy is
+        always backward induction's; ``lp`` adds the LP on the unrolled MDP as a cross-check.
+    tol : float
+        Value iteration's certified bound on ``||v - V*||_inf``.
+
+    Returns
+    -------
+    ExactResult
+
+    Raises
+    ------
+    ModelError
+        For an unknown form, method or reward set, a tolerance that is not a positive finite
+        number, or a method that needs gamma < 1 on an undiscounted model.
+    """
+    if form not in METHODS:
+        raise OptionError("form", form, f"is not a form (use {' or '.join(METHODS)})")
     method = METHODS[form][0] if method is None else method
     if method not in METHODS[form]:
-        raise ValueError(f"method {method!r} does not apply to the {form} form "
-                         f"(use one of {', '.join(METHODS[form])})")
+        raise OptionError("method", method, f"does not apply to the {form} form (use "
+                          f"{', '.join(METHODS[form])})")
+    check_float("tol", tol, 0.0, low_open=True)
+    if model.episode.gamma >= 1.0 and (form == "stationary" or method == "lp"):
+        needs = "the stationary form" if form == "stationary" else "the LP"
+        raise ModelError(model.source, "episode.gamma", f"{needs} needs gamma < 1")
     aug = compile_model(model, reward_set, form)
     cross = None
-    if form == "episodic":
+    if isinstance(aug, EpisodicModel):
         solution = backward_induction(aug.mdp, aug.horizon)
         if method == "lp":
             cross = _episodic_lp(aug, solution)
     else:
         solution = {"policy-iteration": policy_iteration, "lp": linear_program,
                     "value-iteration": lambda mdp: value_iteration(mdp, tol=tol)}[method](aug.mdp)
-    return ExactResult(aug, solution, evaluate(aug, solution.policy), stop_bounds(aug), cross)
+    return ExactResult(aug=aug, solution=solution, evaluation=evaluate(aug, solution.policy),
+                       bounds=stop_bounds(aug), cross_check=cross)
 
 
-def _episodic_lp(aug: AugmentedMDP, bi: Solution) -> dict:
+def _episodic_lp(aug: EpisodicModel, bi: Solution) -> dict:
     """The LP on the unrolled episodic MDP, compared state by state with backward induction."""
     unrolled = aug.unroll()
     lp = linear_program(unrolled)
-    t_of, x_of = np.nonzero(aug.layers[:aug.horizon]
-                            & ~(aug.mdp.labels["stopped"] | aug.mdp.labels["ended"]))
+    t_of, x_of = np.nonzero(aug.live)
     diff = float(np.max(np.abs(lp.values[:t_of.size] - bi.values[t_of, x_of])))
     return {"method": "lp", "value": float(lp.values[unrolled.initial]),
             "unrolled_states": unrolled.n_states, "max_abs_diff_vs_backward_induction": diff,

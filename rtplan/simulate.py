@@ -3,7 +3,7 @@
 It samples from the compiled kernel's own arrays (``indptr``, ``indices``, ``data``,
 ``entry_reward``), so it can only agree with exact evaluation if both read the dynamics
 correctly: the tests compare the two. It takes any strategy given as kernel rows, time-dependent
-ones included; the learners' compiled kernel (:mod:`rtplan.ql.kernel`) samples the same arrays
+ones included; the learners' compiled loops (:mod:`rtplan.ql.loops`) samples the same arrays
 for strategies over PwD states.
 """
 
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compile import AugmentedMDP
+from .compile import EpisodicModel
 
 
 @dataclass(frozen=True)
@@ -26,11 +26,24 @@ class Sessions:
     stopped: np.ndarray
 
 
-def simulate(aug: AugmentedMDP, rows: np.ndarray, n: int, seed: int) -> Sessions:
+def simulate(aug: EpisodicModel, rows: np.ndarray, n: int, seed: int) -> Sessions:
     """Run ``n`` sessions from the start with the strategy ``rows`` (per state, or per round
-    and state), all vectorised over sessions."""
-    if aug.form != "episodic":
-        raise ValueError("sessions are simulated on the episodic form")
+    and state), all vectorised over sessions.
+
+    Parameters
+    ----------
+    aug : EpisodicModel
+    rows : ndarray of int, shape (n_states,) or (horizon, n_states)
+        The kernel row taken in each state (and round).
+    n : int
+        Sessions.
+    seed : int
+        Seed of numpy's default generator.
+
+    Returns
+    -------
+    Sessions
+    """
     mdp, T = aug.mdp, aug.horizon
     rows = np.asarray(rows)
     rng = np.random.default_rng(seed)
@@ -39,7 +52,7 @@ def simulate(aug: AugmentedMDP, rows: np.ndarray, n: int, seed: int) -> Sessions
     x = np.full(n, mdp.initial)
     disc, undisc = np.zeros(n), np.zeros(n)
     rounds = np.zeros(n, dtype=np.int64)
-    terminal = mdp.labels["stopped"] | mdp.labels["ended"]
+    terminal = aug.terminal
     for t in range(T):
         alive = ~terminal[x]
         if not alive.any():
@@ -56,4 +69,5 @@ def simulate(aug: AugmentedMDP, rows: np.ndarray, n: int, seed: int) -> Sessions
         undisc[alive] += reward
         rounds[alive] += 1
         x[alive] = mdp.indices[j]
-    return Sessions(disc, undisc, rounds, x == aug.stopped)
+    return Sessions(returns=disc, returns_undiscounted=undisc, rounds=rounds,
+                    stopped=x == aug.stopped)

@@ -9,9 +9,9 @@ import pytest
 
 from helpers import BUNDLED
 from rtplan import load_model
-from rtplan.checks import SECTION2, section2
+from rtplan.model.checks import SECTION2, section2
 from rtplan.exact import solve_exact
-from rtplan.paper import POLICY_FACTS, POLICY_FACTS_UNCERTAIN
+from rtplan.model.paper import POLICY_FACTS, POLICY_FACTS_UNCERTAIN
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +59,7 @@ def reached_k(model, state):
 
 @pytest.mark.parametrize("reward, state, action", POLICY_FACTS)
 def test_exact_optimum_reproduces_the_paper(model, optimum, reward, state, action):
-    assert optimum[reward].strategy()[state][str(reached_k(model, state))] == action
+    assert optimum[reward].strategy()[state][reached_k(model, state)] == action
 
 
 def test_the_header_states_what_the_model_meets(model, optimum):
@@ -67,7 +67,7 @@ def test_the_header_states_what_the_model_meets(model, optimum):
     facts = {(r, s, a) for r, s, a in POLICY_FACTS + POLICY_FACTS_UNCERTAIN}
     assert {(r, s, a) for _, r, s, a in claims} == facts
     for verdict, reward, state, action in claims:
-        met = optimum[reward].strategy()[state][str(reached_k(model, state))] == action
+        met = optimum[reward].strategy()[state][reached_k(model, state)] == action
         assert met == (verdict == "meets"), (verdict, reward, state, action)
 
 
@@ -95,12 +95,11 @@ def test_backward_induction_equals_the_unrolled_mdp(model, reward):
     value iteration over the explicit unrolled MDP (the LP is cross-checked on smaller
     models: it takes minutes here)."""
     from rtplan import compile_model
-    from rtplan.solve import backward_induction, policy_iteration, value_iteration
+    from rtplan.mdp import backward_induction, policy_iteration, value_iteration
     aug = compile_model(model, reward)
     bi = backward_induction(aug.mdp, aug.horizon)
     unrolled = aug.unroll()
-    t_of, x_of = np.nonzero(aug.layers[:aug.horizon]
-                            & ~(aug.mdp.labels["stopped"] | aug.mdp.labels["ended"]))
+    t_of, x_of = np.nonzero(aug.live)
     for sol in (policy_iteration(unrolled), value_iteration(unrolled, tol=1e-9)):
         assert sol.converged
         np.testing.assert_allclose(sol.values[:t_of.size], bi.values[t_of, x_of], atol=1e-6)
@@ -118,7 +117,7 @@ def test_decision_margins(optimum):
     # the margin is the gap between the two best rows of that state
     x = res.aug.state(res.model.state_names.index("RR-Neu-No"), 0, 1)
     rows = np.sort(q[res.aug.mdp.row_start[x]:res.aug.mdp.row_start[x + 1]])
-    assert margins["RR-Neu-No"]["0"]["margin"] == pytest.approx(rows[-1] - rows[-2])
+    assert margins["RR-Neu-No"][0]["margin"] == pytest.approx(rows[-1] - rows[-2])
 
 
 def test_decision_k_of_the_bundled_model(model, optimum):

@@ -11,6 +11,7 @@ from helpers import BUNDLED
 from rtplan import load_model
 from rtplan.cli.main import main
 from rtplan.exact import solve_exact
+from rtplan.output.jsonout import jsonable
 from rtplan.model import to_explicit_toml
 
 
@@ -48,7 +49,7 @@ def test_solve_json_carries_the_answer(capsys, reward):
     assert all(set(by_k) == {"0", "1"} for by_k in r["policy"].values())
     exact = solve_exact(model, reward)
     assert r["value"] == exact.solution.values[0, exact.aug.mdp.initial]
-    assert r["policy"] == exact.strategy()
+    assert r["policy"] == jsonable(exact.strategy())
     assert all(a in model.actions for by_k in r["policy"].values() for a in by_k.values())
 
 

@@ -105,14 +105,14 @@ def test_the_progress_bar_reaches_its_total(capsys, monkeypatch):
     """The bar is drawn when stderr is a terminal; it ticks for each run and each exact curve,
     and ends full."""
     import io
-    import rtplan.progress
+    import rtplan.output.progress
 
     class Tty(io.StringIO):
         def isatty(self):
             return True
 
     err = Tty()
-    monkeypatch.setattr(rtplan.progress.sys, "stderr", err)
+    monkeypatch.setattr(rtplan.output.progress.sys, "stderr", err)
     argv = ["compare-ql", "--epochs", "20", "--episodes", "30", "--seeds", "2",
             "--variant", "revised"]
     assert main(argv) == 0

@@ -12,7 +12,7 @@ from rtplan import compile_model
 from rtplan.compile import ABSORB
 from rtplan.evaluate import evaluate, strategy_rows
 from rtplan.simulate import simulate
-from rtplan.solve import backward_induction, linear_program, policy_iteration, value_iteration
+from rtplan.mdp import backward_induction, linear_program, policy_iteration, value_iteration
 
 seeds = st.integers(0, 2**31 - 1)
 episodes = st.tuples(st.integers(1, 9), st.integers(1, 4), st.integers(1, 3))
@@ -59,7 +59,7 @@ def compiled_rows(aug, x):
         dist = {}
         for j in range(mdp.indptr[r], mdp.indptr[r + 1]):
             y = mdp.indices[j]
-            target = ("stopped" if y == aug.stopped else "ended" if y == aug.ended
+            target = ("stopped" if y == aug.stopped else "ended" if aug.terminal[y]
                       else ("pwd", aug.pwd[y], aug.k[y], aug.m[y]))
             assert target not in dist, "a row lists one target twice"
             dist[target] = (mdp.data[j], mdp.entry_reward[j])
@@ -77,7 +77,7 @@ def test_rows_follow_the_rules(seed, episode, form):
     M = triggers if form == "episodic" else 1
     assert aug.n_states == model.n_states * (K + 1) * M + (2 if form == "episodic" else 1)
     for x in range(aug.n_states):
-        if x in (aug.stopped, aug.ended):
+        if aug.terminal[x]:
             rows = compiled_rows(aug, x)
             name = "stopped" if x == aug.stopped else "ended"
             assert rows == {ABSORB: {name: (1.0, 0.0)}}
@@ -129,8 +129,7 @@ def test_backward_induction_equals_the_unrolled_mdp_solved_three_ways(seed, epis
     aug = compile_model(model, "R1")
     bi = backward_induction(aug.mdp, aug.horizon)
     unrolled = aug.unroll()
-    t_of, x_of = np.nonzero(aug.layers[:aug.horizon]
-                            & ~(aug.mdp.labels["stopped"] | aug.mdp.labels["ended"]))
+    t_of, x_of = np.nonzero(aug.live)
     want = bi.values[t_of, x_of]
     for sol in (policy_iteration(unrolled), value_iteration(unrolled, tol=1e-10),
                 linear_program(unrolled)):

@@ -242,7 +242,7 @@ def test_unreadable_files(tmp_path, capsys):
     refused(capsys, tmp_path / "broken.toml", "not valid TOML")
     folder = tmp_path / "folder.toml"
     folder.mkdir()
-    refused(capsys, folder, "cannot read")
+    refused(capsys, folder, "is a folder")
 
 
 def test_unknown_model_name_and_reward_set(capsys):
@@ -254,7 +254,7 @@ def test_unknown_model_name_and_reward_set(capsys):
 
 def test_explicit_output_is_never_half_written(tmp_path, capsys):
     code, _, err = run_cli(capsys, "model", "explicit", "-o", str(tmp_path / "no" / "x.toml"))
-    assert code == 2 and "folder does not exist" in err
+    assert code == 2 and "no' does not exist" in err
     broken = write(tmp_path, "[model]\n")
     target = tmp_path / "out.toml"
     code, _, err = run_cli(capsys, "model", "explicit", "--model", str(broken), "-o", str(target))

@@ -13,8 +13,8 @@ from helpers import random_mdp, random_pwd_model, storm_mdp, storm_value
 from rtplan import compile_model, load_model
 from rtplan.evaluate import evaluate, stop_bounds
 from rtplan.mdp import MDP
-from rtplan.reach import reach_probability
-from rtplan.solve import backward_induction
+from rtplan.mdp import reach_probability
+from rtplan.mdp import backward_induction
 
 STORM = dict(rel=1e-6, abs=1e-9)
 
@@ -31,7 +31,7 @@ def check_episodic(aug):
         pytest.approx(bi.values[0, aug.mdp.initial], **STORM)
     # the chain of rtplan's optimal strategy, built as a one-choice-per-state MDP
     chosen = np.empty(unrolled.n_states, dtype=np.int64)
-    live = aug.layers[:aug.horizon] & ~(aug.mdp.labels["stopped"] | aug.mdp.labels["ended"])
+    live = aug.live
     t_of, x_of = np.nonzero(live)
     kernel_rows = bi.policy[t_of, x_of]
     offset = kernel_rows - aug.mdp.row_start[x_of]            # which of the state's rows
@@ -103,7 +103,7 @@ def test_graph_precomputation_and_reachability_against_storm(seed, n, m):
                          labels={"target": target, "stopped": target})
     storm = storm_mdp(mdp, labels=("init", "target"))
     import stormpy
-    from rtplan.graph import prob0a, prob0e, prob1a, prob1e
+    from rtplan.mdp import prob0a, prob0e, prob1a, prob1e
     for maximise, query in ((True, 'Pmax=? [F "target"]'), (False, 'Pmin=? [F "target"]')):
         ours, _ = reach_probability(mdp, target, maximise)
         result = stormpy.model_checking(storm, stormpy.parse_properties(query)[0])

@@ -6,14 +6,16 @@ import dataclasses
 import numpy as np
 import pytest
 
+from rtplan.errors import ModelError
+
 from helpers import random_pwd_model
 from rtplan import compile_model, load_model
 from rtplan.evaluate import evaluate, strategy_rows
 from rtplan.exact import solve_exact
-from rtplan.ql import kernel
+from rtplan.ql import contract, loops
 from rtplan.ql.arrays import sim_arrays
 from rtplan.ql.learner import QLearner
-from rtplan.ql.protocol import (ProtocolSettings, env_tuple, play, q_rows, run_protocol,
+from rtplan.ql.protocol import (ProtocolSettings, play, q_rows, run_protocol,
                                 streams)
 
 SHORT = ProtocolSettings(epochs=60, episodes=30, last_n=300, top_runs=200)
@@ -44,9 +46,9 @@ def session_log(aug, variant, seed, epsilon=0.3):
     q = np.random.default_rng(seed).normal(size=(sim.n_pwd * (K if variant == 2 else 1),
                                                  sim.n_actions))
     before = q.copy()
-    log = np.full((sim.horizon, len(kernel.LOG_FIELDS)), -1, dtype=np.int64)
+    log = np.full((sim.horizon, len(contract.LOG_FIELDS)), -1, dtype=np.int64)
     rng, _ = streams(seed)
-    kernel.learn(env_tuple(sim), q_rows(sim, variant), variant, q, 0.5, epsilon, sim.initial,
+    loops.learn(sim.env, q_rows(sim, variant), variant, q, 0.5, epsilon, sim.initial,
                  sim.horizon, sim.gamma, rng, np.zeros((1, 2)), np.zeros(1), log)
     rounds = int((log[:, 0] >= 0).sum())
     assert (log[:rounds, 0] == np.arange(rounds)).all()
@@ -56,7 +58,7 @@ def session_log(aug, variant, seed, epsilon=0.3):
 @pytest.mark.parametrize("seed", range(12))
 def test_revised_update_credits_the_previous_pair_exactly_when_the_choice_is_forced(seed):
     aug = compile_model(random_pwd_model(seed, 30, 4, 2), "R1")
-    sim, before, after, log = session_log(aug, kernel.REVISED, seed)
+    sim, before, after, log = session_log(aug, contract.REVISED, seed)
     forced_seen = 0
     last_pair = None
     touched = set()
@@ -79,7 +81,7 @@ def test_revised_update_credits_the_previous_pair_exactly_when_the_choice_is_for
 @pytest.mark.parametrize("seed", range(6))
 def test_standard_and_counter_aware_do_not_credit_the_forced_step(seed):
     aug = compile_model(random_pwd_model(seed, 30, 4, 2), "R1")
-    for variant in (kernel.STANDARD, kernel.COUNTER):
+    for variant in (contract.STANDARD, contract.COUNTER):
         sim, before, after, log = session_log(aug, variant, seed)
         K = sim.choice_after
         touched = set()
@@ -87,7 +89,7 @@ def test_standard_and_counter_aware_do_not_credit_the_forced_step(seed):
             if a == sim.n_actions:
                 assert (cq, ca) == (-1, -1)
             else:
-                q = s * K + k if variant == kernel.COUNTER else s
+                q = s * K + k if variant == contract.COUNTER else s
                 assert (cq, ca) == (q, a)
                 touched.add((q, a))
         changed = {tuple(ix) for ix in np.argwhere(after != before)}
@@ -111,10 +113,10 @@ def test_revised_update_arithmetic_on_a_scripted_session():
     q = np.arange(sim.n_pwd * sim.n_actions, dtype=float).reshape(sim.n_pwd, sim.n_actions) / 10
     start = model.initial
     rng, _ = streams(1)
-    log = np.full((2, len(kernel.LOG_FIELDS)), -1, dtype=np.int64)
+    log = np.full((2, len(contract.LOG_FIELDS)), -1, dtype=np.int64)
     returns = np.zeros((1, 2))
     q0 = q.copy()
-    kernel.learn(env_tuple(sim), q_rows(sim, kernel.REVISED), kernel.REVISED, q, 1.0, 0.0,
+    loops.learn(sim.env, q_rows(sim, contract.REVISED), contract.REVISED, q, 1.0, 0.0,
                  sim.initial, 2, 0.9, rng, returns, np.zeros(1), log)
     a0 = int(np.argmax(q0[start]))
     assert log[0, 3] == a0 and log[1, 3] == sim.n_actions
@@ -147,8 +149,8 @@ def test_a_session_that_runs_out_of_triggers_bootstraps_only_when_asked(boot):
     sim = sim_arrays(aug)
     q = np.random.default_rng(0).normal(size=(sim.n_pwd, sim.n_actions))
     q0 = q.copy()
-    log = np.full((sim.horizon, len(kernel.LOG_FIELDS)), -1, dtype=np.int64)
-    kernel.learn(env_tuple(sim), q_rows(sim, kernel.REVISED, boot), kernel.REVISED, q, 1.0,
+    log = np.full((sim.horizon, len(contract.LOG_FIELDS)), -1, dtype=np.int64)
+    loops.learn(sim.env, q_rows(sim, contract.REVISED, boot), contract.REVISED, q, 1.0,
                  0.0, sim.initial, sim.horizon, 0.9, streams(0)[0], np.zeros((1, 2)),
                  np.zeros(1), log)
     assert (log[:, 0] >= 0).sum() == 2                # the session ended after the choice
@@ -161,7 +163,7 @@ def test_a_session_that_runs_out_of_triggers_bootstraps_only_when_asked(boot):
     assert q[start, a0] == pytest.approx(expected)
 
 
-@pytest.mark.parametrize("variant", [kernel.REVISED, kernel.STANDARD, kernel.COUNTER])
+@pytest.mark.parametrize("variant", [contract.REVISED, contract.STANDARD, contract.COUNTER])
 @pytest.mark.parametrize("boot", [False, True])
 def test_q_rows_name_the_row_each_state_reads(variant, boot):
     aug = compile_model(random_pwd_model(2, 6, 2, 2), "R1")
@@ -172,13 +174,13 @@ def test_q_rows_name_the_row_each_state_reads(variant, boot):
         if sim.kind[x] == 1:
             expected = -1
         elif sim.kind[x] == 2:
-            expected = (sim.reset * (K if variant == kernel.COUNTER else 1)) if boot else -1
-        elif variant == kernel.COUNTER:
+            expected = (sim.reset * (K if variant == contract.COUNTER else 1)) if boot else -1
+        elif variant == contract.COUNTER:
             expected = -1 if sim.forced_row[x] >= 0 else sim.pwd[x] * K + sim.k[x]
         else:
             expected = sim.pwd[x]
         assert rows[x] == expected, x
-    assert rows.max() < sim.n_pwd * (K if variant == kernel.COUNTER else 1)
+    assert rows.max() < sim.n_pwd * (K if variant == contract.COUNTER else 1)
 
 
 @pytest.mark.parametrize("variant, changes", [
@@ -224,9 +226,9 @@ def test_the_protocol_is_the_paper_loop_written_with_a_qlearner(bundled, variant
 
 
 def test_qlearner_checks_its_settings(bundled):
-    with pytest.raises(ValueError, match="unknown variant"):
+    with pytest.raises(ModelError, match="--variant: sarsa: is not a learner"):
         QLearner(bundled, "sarsa")
-    with pytest.raises(ValueError, match="alpha"):
+    with pytest.raises(ModelError, match="--alpha"):
         QLearner(bundled, "revised", alpha=0.0)
 
 
@@ -261,7 +263,7 @@ def test_play_checks_the_strategy(bundled):
 
 def test_play_runs_any_number_of_sessions(bundled):
     sim = sim_arrays(bundled)
-    for n in (0, 1, kernel.LANES - 1, kernel.LANES + 1):
+    for n in (0, 1, loops.LANES - 1, loops.LANES + 1):
         returns, _ = play(sim, None, n, streams(0)[1])
         assert returns.shape == (n, 2)
         assert (returns[:, 0] != 0).all()            # every session ran and was recorded
@@ -290,7 +292,7 @@ def test_every_variant_learns_the_known_optimum_of_a_tiny_model(variant):
     reached = optimum.reachable()
     for state, ks in reached.items():
         for k in ks:
-            assert optimum.strategy()[state][str(k)] == "easy"
+            assert optimum.strategy()[state][k] == "easy"
     # NR-Neu-No is visited about once a session: it needs a few hundred epochs to settle
     result = run_protocol(aug, variant, seed=3,
                           settings=dataclasses.replace(SHORT, epochs=300))
@@ -359,7 +361,7 @@ def test_trajectories_follow_the_rules(bundled):
 
 
 def test_settings_are_checked(bundled):
-    with pytest.raises(ValueError, match="greedy_after"):
+    with pytest.raises(ModelError, match="--greedy-after: 99: must be at most"):
         run_protocol(bundled, "revised", 0, dataclasses.replace(SHORT, greedy_after=99))
-    with pytest.raises(ValueError, match="unknown variant"):
+    with pytest.raises(ModelError, match="--variant: sarsa"):
         run_protocol(bundled, "sarsa", 0, SHORT)

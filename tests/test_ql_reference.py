@@ -8,9 +8,9 @@ import pytest
 from helpers import random_pwd_model
 from rtplan import compile_model
 from rtplan.evaluate import evaluate, strategy_rows, uniform_random
-from rtplan.ql import kernel
+from rtplan.ql import contract, loops
 from rtplan.ql.arrays import sim_arrays
-from rtplan.ql.protocol import env_tuple, play, q_rows, streams
+from rtplan.ql.protocol import play, q_rows, streams
 
 MASK = (1 << 64) - 1
 
@@ -43,7 +43,7 @@ def reference_session(sim, variant, Q, alpha, epsilon, stream, boot_ended):
     K, A, gamma = sim.choice_after, sim.n_actions, sim.gamma
 
     def row_of_q(x):
-        if variant == kernel.COUNTER:
+        if variant == contract.COUNTER:
             return int(sim.pwd[x]) * K + int(sim.k[x])
         return int(sim.pwd[x])
 
@@ -51,9 +51,9 @@ def reference_session(sim, variant, Q, alpha, epsilon, stream, boot_ended):
         if sim.kind[x] == 1:
             return 0.0
         if sim.kind[x] == 2:
-            return Q[sim.reset * (K if variant == kernel.COUNTER else 1)].max() \
+            return Q[sim.reset * (K if variant == contract.COUNTER else 1)].max() \
                 if boot_ended else 0.0
-        if variant == kernel.COUNTER and sim.forced_row[x] >= 0:
+        if variant == contract.COUNTER and sim.forced_row[x] >= 0:
             return 0.0
         return Q[row_of_q(x)].max()
 
@@ -63,7 +63,7 @@ def reference_session(sim, variant, Q, alpha, epsilon, stream, boot_ended):
         if sim.forced_row[x] >= 0:
             j = draw(sim, sim.forced_row[x], stream)
             x2, r = int(sim.indices[j]), sim.entry_reward[j]
-            if variant == kernel.REVISED and prev is not None:
+            if variant == contract.REVISED and prev is not None:
                 Q[prev] += alpha * (r + gamma * bootstrap(x2) - Q[prev])
             G, Gd, t, x = G + r, Gd + gamma ** t * r, t + 1, x2
             continue
@@ -76,7 +76,7 @@ def reference_session(sim, variant, Q, alpha, epsilon, stream, boot_ended):
         x2, r = int(sim.indices[j]), sim.entry_reward[j]
         G, Gd, t = G + r, Gd + gamma ** t * r, t + 1
         target, g = r, gamma
-        if variant == kernel.COUNTER:
+        if variant == contract.COUNTER:
             while sim.forced_row[x2] >= 0 and sim.kind[x2] == 0 and t < sim.horizon:
                 j = draw(sim, sim.forced_row[x2], stream)
                 r2 = sim.entry_reward[j]
@@ -90,20 +90,20 @@ def reference_session(sim, variant, Q, alpha, epsilon, stream, boot_ended):
 
 @pytest.mark.parametrize("seed, rounds, triggers, choice_after", [
     (0, 12, 2, 2), (1, 6, 1, 1), (2, 20, 3, 3), (3, 9, 1, 2)])
-@pytest.mark.parametrize("variant", [kernel.REVISED, kernel.STANDARD, kernel.COUNTER])
+@pytest.mark.parametrize("variant", [contract.REVISED, contract.STANDARD, contract.COUNTER])
 @pytest.mark.parametrize("boot", [False, True])
 def test_the_kernel_learns_as_the_rules_say(seed, rounds, triggers, choice_after, variant,
                                             boot):
     aug = compile_model(random_pwd_model(seed, rounds, triggers, choice_after), "R1")
     sim = sim_arrays(aug)
     K = sim.choice_after
-    shape = (sim.n_pwd * (K if variant == kernel.COUNTER else 1), sim.n_actions)
+    shape = (sim.n_pwd * (K if variant == contract.COUNTER else 1), sim.n_actions)
     q_kernel, q_reference = np.zeros(shape), np.zeros(shape)
     n = 60
     returns = np.zeros((n, 2))
     rng = streams(seed)[0]
     stream = Stream(rng)
-    kernel.learn(env_tuple(sim), q_rows(sim, variant, boot), variant, q_kernel, 0.3, 0.2,
+    loops.learn(sim.env, q_rows(sim, variant, boot), variant, q_kernel, 0.3, 0.2,
                  sim.initial, sim.horizon, sim.gamma, rng, returns, np.zeros(n),
                  np.zeros((0, 6), dtype=np.int64))
     expected = [reference_session(sim, variant, q_reference, 0.3, 0.2, stream, boot)
@@ -134,7 +134,7 @@ def test_sessions_of_a_fixed_strategy_agree_with_exact_evaluation(seed, rounds, 
             assert abs(sample.mean() - value) < 4.5 * se + 1e-12
 
 
-@pytest.mark.parametrize("variant", [kernel.REVISED, kernel.COUNTER])
+@pytest.mark.parametrize("variant", [contract.REVISED, contract.COUNTER])
 def test_these_models_do_run_out_of_triggers(variant):
     """So that the cases above exercise ``boot_ended``: with one trigger, bootstrapping at
     ``ended`` changes what is learned. (Not for STANDARD: only the forced choice leads to
@@ -143,9 +143,9 @@ def test_these_models_do_run_out_of_triggers(variant):
     sim = sim_arrays(aug)
     learned = []
     for boot in (False, True):
-        q = np.zeros((sim.n_pwd * (sim.choice_after if variant == kernel.COUNTER else 1),
+        q = np.zeros((sim.n_pwd * (sim.choice_after if variant == contract.COUNTER else 1),
                       sim.n_actions))
-        kernel.learn(env_tuple(sim), q_rows(sim, variant, boot), variant, q, 0.3, 0.2,
+        loops.learn(sim.env, q_rows(sim, variant, boot), variant, q, 0.3, 0.2,
                      sim.initial, sim.horizon, sim.gamma, streams(1)[0], np.zeros((60, 2)),
                      np.zeros(60), np.zeros((0, 6), dtype=np.int64))
         learned.append(q)

@@ -9,8 +9,9 @@ from hypothesis import given, settings, strategies as st
 from helpers import random_pwd_model
 from rtplan import compile_model, load_model
 from rtplan.evaluate import evaluate
-from rtplan.sensitivity.gradient import gradients, knob_gradients, top_directions, with_knob
-from rtplan.solve import backward_induction
+from rtplan.model.family import with_knobs
+from rtplan.sensitivity.gradient import gradients, knob_gradients, top_directions
+from rtplan.mdp import backward_induction
 
 
 def optimum(model, reward="R1"):
@@ -53,7 +54,7 @@ def test_knob_derivatives_against_finite_differences():
     assert set(grads) == set(model.knobs)
     for knob in ("rel_easy", "emo_comfort_bad", "conf_carry", "rel_cut_rr"):
         h = 1e-5
-        v = [optimum(with_knob(model, knob, model.knobs[knob] + d))[1].values[0, aug.mdp.initial]
+        v = [optimum(with_knobs(model, {knob: model.knobs[knob] + d}))[1].values[0, aug.mdp.initial]
              for d in (h, -h)]
         assert (v[0] - v[1]) / (2 * h) == pytest.approx(grads[knob]["value"], rel=1e-4,
                                                         abs=1e-6)
@@ -117,12 +118,12 @@ def test_switching_points_against_a_brute_force_grid():
     grid = np.linspace(iv.nominal - 2.0 * max(1, abs(iv.nominal)),
                        iv.nominal + 2.0 * max(1, abs(iv.nominal)), 41)
     for x in grid:
-        s = first_round_strategy(with_knob(model, knob, x), "R1", at_k)
+        s = first_round_strategy(with_knobs(model, {knob: x}), "R1", at_k)
         if iv.low + 2e-3 < x < iv.high - 2e-3:
             assert s == base, x                       # inside: the nominal strategy
     for edge, is_limit, side in ((iv.low, iv.low_is_limit, -1), (iv.high, iv.high_is_limit, 1)):
         if not is_limit:
-            beyond = first_round_strategy(with_knob(model, knob, edge + side * 2e-3), "R1", at_k)
+            beyond = first_round_strategy(with_knobs(model, {knob: edge + side * 2e-3}), "R1", at_k)
             assert beyond != base                     # just outside: another strategy
             assert (iv.below if side < 0 else iv.above)
     assert iv.low < iv.nominal < iv.high
@@ -149,7 +150,7 @@ def test_sampled_models_agree_with_the_generic_exact_path():
         assert samples.nominal_value[b] == pytest.approx(nominal_there, abs=1e-9)
         table = exact.strategy()
         assert [model.actions[a] for a in samples.strategy[b]] == \
-            [table[st.name][str(at_k[st.name])] for st in model.states]
+            [table[st.name][at_k[st.name]] for st in model.states]
         assert samples.regret[b] >= -1e-9
 
 

@@ -13,7 +13,7 @@ import pytest
 from rtplan import compile_model, load_model
 from rtplan.cli.main import main
 from rtplan.sensitivity.gradient import gradients
-from rtplan.solve import backward_induction
+from rtplan.mdp import backward_induction
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, strategies as st
 
 from helpers import random_mdp
-from rtplan.solve import (backward_induction, bellman_residual, linear_program,
+from rtplan.mdp import (backward_induction, bellman_residual, linear_program,
                           occupancy_program, policy_iteration, value_iteration)
 
 seeds = st.integers(0, 2**31 - 1)

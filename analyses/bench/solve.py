@@ -43,7 +43,7 @@ def best_of(repeat: int, fn):
 def rtplan_solve(model):
     from rtplan import compile_model
     from rtplan.evaluate import evaluate, stop_bounds
-    from rtplan.solve import backward_induction
+    from rtplan.mdp import backward_induction
     aug = compile_model(model)
     bi = backward_induction(aug.mdp, aug.horizon)
     bounds = stop_bounds(aug)
@@ -104,7 +104,7 @@ def main(argv=None) -> int:
     rows = []
     t_rt, m_rt, (aug, value, bounds, ev) = best_of(args.repeat, lambda: rtplan_solve(model))
     rows.append(("rtplan compile+solve (BI, P_min/max, evaluation)", t_rt, m_rt, "1"))
-    from rtplan.solve import backward_induction
+    from rtplan.mdp import backward_induction
     t_bi, m_bi, _ = best_of(args.repeat, lambda: backward_induction(aug.mdp, aug.horizon))
     rows.append(("rtplan backward induction alone", t_bi, m_bi, f"{t_bi / t_rt:.2f}x"))
     t_un, m_un, unrolled = best_of(max(1, args.repeat // 3), aug.unroll)

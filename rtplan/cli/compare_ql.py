@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-from ..errors import ModelError
-from .common import add_model_option, add_reward_option, load, out_folder
-
-VARIANTS = ("revised", "standard", "counter-aware")
+from ..ql.contract import VARIANTS
+from .common import add_model_option, add_output_options, add_reward_option, load, \
+    progress_enabled
 
 
 def add_parser(sub) -> None:
@@ -37,38 +35,59 @@ def add_parser(sub) -> None:
                    help="bootstrap the target when the triggers run out, as at the round limit "
                         "(default: it is terminal, like a stop)")
     p.add_argument("--out", metavar="DIR", help="folder for figures and tables")
-    p.add_argument("--json", action="store_true", help="print JSON instead of the table")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_output_options(p)
     p.set_defaults(run=run)
 
 
+def output_names(variants) -> list[str]:
+    """The files ``--out`` gets."""
+    return ([f"fig1_learning_{v}.png" for v in variants] + ["fig2_policy.png",
+            "exact_value_curve.png"] + [f"table2_{v}.{ext}" for v in variants
+                                        for ext in ("csv", "md")])
+
+
 def run(args: argparse.Namespace) -> int:
+    """Compare, write the outputs as one set, print the table or the JSON."""
     from ..compare import compare
+    from ..output.files import OutputFolder
+    from ..output.jsonout import dumps
+    from ..output.progress import Progress
     from ..ql.protocol import ProtocolSettings
-    from ..report import dumps
     model = load(args)
-    for name in ("seeds", "epochs", "episodes", "threads"):
-        if getattr(args, name) < 1:
-            raise ModelError(f"--{name}", str(getattr(args, name)), "must be at least 1")
-    last_n = min(600, args.epochs * args.episodes)
-    settings = ProtocolSettings(epochs=args.epochs, episodes=args.episodes, last_n=last_n,
+    variants = tuple(VARIANTS) if args.variant == "all" else (args.variant,)
+    settings = ProtocolSettings(epochs=args.epochs, episodes=args.episodes,
+                                last_n=min(600, args.epochs * args.episodes),
                                 greedy_after=min(10, args.episodes),
                                 boot_ended=args.bootstrap_ended)
-    out = out_folder(args.out) if args.out else None
-    variants = VARIANTS if args.variant == "all" else (args.variant,)
-    seeds = list(range(args.seed, args.seed + args.seeds))
-    from ..progress import Progress
+    settings.validate()
+    seeds = seed_range(args.seed, args.seeds)
+    out = OutputFolder(args.out, output_names(variants)) if args.out is not None else None
     with Progress(2 * len(variants) * len(seeds), "Q-learning runs and exact curves",
-                  enabled=None if not args.quiet else False) as bar:
+                  enabled=progress_enabled(args)) as bar:
         comparison = compare(model, args.reward, variants, seeds, settings,
                              threads=args.threads, progress=bar)
-    files = write_outputs(comparison, out) if out is not None else []
+    files = []
+    if out is not None:
+        with out:
+            write_outputs(comparison, out)
+            files = out.commit()
     report = build_report(comparison, files)
     print(dumps(report) if args.json else render(report))
     return 0
 
 
-def build_report(c, files: list[Path]) -> dict:
+def seed_range(first: int, count: int) -> list[int]:
+    """Seeds ``first .. first + count - 1``, checked (``--seed``, ``--seeds``)."""
+    from ..errors import check_int
+    from ..ql.protocol import check_seed
+    check_seed(first)
+    check_int("seeds", count, 1, 100_000)
+    check_seed(first + count - 1)
+    return list(range(first, first + count))
+
+
+def build_report(c, files) -> dict:
+    """What ``compare-ql --json`` prints."""
     return {
         "model": c.model.name, "source": c.model.source, "reward": c.reward_set,
         "settings": vars(c.settings).copy(),
@@ -81,11 +100,13 @@ def build_report(c, files: list[Path]) -> dict:
         "distinct_greedy_strategies_last": {v: [r.distinct_last for r in runs]
                                             for v, runs in c.runs.items()},
         "outputs": [str(f) for f in files],
+        "notes": c.notes,
     }
 
 
 def render(r: dict) -> str:
-    from ..report import table
+    """The report as a text table and a few lines."""
+    from ..output.tables import table
     head = (f"rtplan compare-ql: model {r['model']}, reward {r['reward']}, "
             f"{r['settings']['epochs']} epochs x {r['settings']['episodes']} episodes, "
             f"seeds {r['seeds']}; every number is an exact evaluation on the episodic model")
@@ -110,33 +131,28 @@ def render(r: dict) -> str:
                      f"its final value at epoch {epochs}; distinct greedy strategies in the "
                      f"last {r['settings']['last_n']} sessions: "
                      f"{r['distinct_greedy_strategies_last'][v]}")
+    lines += [f"note: {note}" for note in r["notes"]]
     if r["outputs"]:
         lines += ["", "wrote " + ", ".join(r["outputs"])]
     return "\n".join(lines)
 
 
-def write_outputs(c, out: Path) -> list[Path]:
-    from .. import figures
-    from ..report import write_atomic
-    out.mkdir(exist_ok=True)
-    files = []
+def write_outputs(c, out) -> None:
+    """Stage every figure and table of the comparison ``c`` in the OutputFolder ``out``."""
+    from .. import paper_figures as figures
     for variant in c.runs:
-        files.append(figures.learning_figure(c, variant, out / f"fig1_learning_{variant}.png"))
+        out.add(f"fig1_learning_{variant}.png", figures.learning_figure(c, variant))
     panels = []
     opt, at_k = c.optimum.strategy(), c.optimum.decision_k()
-    exact = {state: opt[state][str(at_k[state])] for state in opt}
+    exact = {state: opt[state][at_k[state]] for state in opt}
     for variant in c.runs:
         learned = next(row.policy for row in c.rows if row.name == variant)
         panels.append((f"{c.reward_set}, {variant}", exact, learned))
     if panels:
-        files.append(figures.policy_figure(c.model, panels, out / "fig2_policy.png"))
-        files.append(figures.exact_curve_figure(c, out / "exact_value_curve.png"))
+        out.add("fig2_policy.png", figures.policy_figure(c.model, panels))
+        out.add("exact_value_curve.png", figures.exact_curve_figure(c))
     for variant, runs in c.runs.items():
         rows = figures.trajectory_rows(c.model, runs[0].trajectories)
-        files.append(out / f"table2_{variant}.csv")
-        write_atomic(files[-1], figures.trajectory_csv(rows))
-        files.append(out / f"table2_{variant}.md")
-        write_atomic(files[-1], f"# Sessions of pi*' ({variant} QL, seed {runs[0].seed}, "
-                                f"reward {c.reward_set}): session 0\n\n"
-                     + figures.trajectory_markdown(rows))
-    return files
+        out.add(f"table2_{variant}.csv", figures.trajectory_csv(rows))
+        out.add(f"table2_{variant}.md", f"# Sessions of pi*' ({variant} QL, seed {runs[0].seed}, "
+                f"reward {c.reward_set}): session 0\n\n" + figures.trajectory_markdown(rows))

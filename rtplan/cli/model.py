@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
-
-from ..errors import ModelError
 from .common import add_model_option, load
 
 
@@ -61,12 +58,13 @@ def model_tables(model) -> dict:
 
 
 def run_show(args: argparse.Namespace) -> int:
-    from ..report import dumps, table
+    from ..output.jsonout import dumps
+    from ..output.tables import table
     model = load(args)
     if args.json:
         print(dumps(model_tables(model)))
         return 0
-    from ..compile import compile_model
+    from ..compile import compile_episodic, compile_stationary
     ep = model.episode
     lines = [f"model {model.name} ({model.source})", model.description,
              "transitions: " + (f"parametric family {model.family}, {len(model.knobs)} knobs"
@@ -85,15 +83,19 @@ def run_show(args: argparse.Namespace) -> int:
     else:
         lines.append(table(["state", "P(stop)", "P(continue)", "P(change)"],
                            [[n, *row] for n, row in zip(names, model.choice)], "lrrr"))
-    sizes = []
-    for form in ("episodic", "stationary"):
-        aug = compile_model(model, form=form)
-        sizes.append([form, aug.n_states, aug.mdp.n_rows, int(aug.mdp.labels["reachable"].sum()),
-                      int(aug.layers.sum()) if aug.layers is not None else ""])
-    lines += ["", table(["form", "states", "rows", "reachable", "(round, state) pairs"], sizes,
-                        "lrrrr")]
+    episodic, stationary = compile_episodic(model), compile_stationary(model)
+    sizes = [["episodic (per-round kernel)", episodic.n_states, episodic.mdp.n_rows,
+              int(episodic.mdp.labels["reachable"].sum()), int(episodic.live.sum()) + 2],
+             ["stationary", stationary.n_states, stationary.mdp.n_rows,
+              int(stationary.mdp.labels["reachable"].sum()), ""]]
+    lines += ["", table(["form", "states", "rows", "reachable", "unrolled states"], sizes,
+                        "lrrrr"),
+              "(states: every (s, k[, m]) and the absorbing ones; reachable: those a session "
+              "can reach; unrolled: the reachable (round, state) pairs before the round limit, "
+              "plus stopped and ended: the explicit MDP that `solve --method lp` and exports "
+              "solve)"]
     if set(("easy", "moderate", "difficult", "repeat", "explain", "comfort")) <= set(model.actions):
-        from ..checks import section2
+        from ..model.checks import section2
         lines += ["", "Section-2 statements of the paper, checked in every state:"]
         for name, fails in section2(model).items():
             lines.append(f"  {name}: " + ("holds" if not fails else
@@ -103,17 +105,11 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 def run_explicit(args: argparse.Namespace) -> int:
+    """Write the explicit form (the target checked before the model is read)."""
     from ..model import to_explicit_toml
-    from ..report import write_atomic
+    from ..output.files import OutputFile
+    out = OutputFile(args.output)
     model = load(args)
-    out = Path(args.output)
-    if not out.parent.is_dir():
-        raise ModelError("--output", str(out), "its folder does not exist")
-    if out.is_dir():
-        raise ModelError("--output", str(out), "is a folder, not a file")
-    try:
-        write_atomic(out, to_explicit_toml(model))
-    except OSError as exc:
-        raise ModelError("--output", str(out), f"cannot write ({exc.strerror or exc})") from None
-    print(f"wrote {out} (explicit form of {model.name})")
+    out.write(to_explicit_toml(model))
+    print(f"wrote {out.path} (explicit form of {model.name})")
     return 0

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import argparse
 
-from ..errors import ModelError
-from .common import add_model_option, add_reward_option, load, out_folder
+from .common import add_model_option, add_output_options, add_reward_option, load, \
+    progress_enabled
 
 
 def add_parser(sub) -> None:
@@ -32,39 +32,38 @@ def add_parser(sub) -> None:
     p.add_argument("--no-switching", action="store_true",
                    help="skip the switching points (the slowest section)")
     p.add_argument("--out", default="sensitivity_report", metavar="DIR",
-                   help="folder for the report (default sensitivity_report)")
-    p.add_argument("--json", action="store_true", help="print report.json instead of the table")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+                   help="folder for the report: report.md, report.html, report.json and the "
+                        "PNG figures (default ./sensitivity_report)")
+    add_output_options(p)
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..progress import Progress
-    from ..report import dumps
-    from ..sensitivity import report as sensitivity
+    """Analyse, write the report as one set, print the headline table or report.json."""
+    from ..output.files import OutputFolder
+    from ..output.jsonout import dumps
+    from ..output.progress import Progress
+    from ..sensitivity import render as report
+    from ..sensitivity.analysis import analyse, check_settings
     model = load(args)
-    if args.samples < 0:
-        raise ModelError("--samples", str(args.samples), "must be 0 or more")
-    if not args.concentration > 0:
-        raise ModelError("--concentration", str(args.concentration), "must be positive")
-    if any(not r >= 0 for r in args.radius):
-        raise ModelError("--radius", " ".join(map(str, args.radius)), "radii must be >= 0")
-    out = out_folder(args.out)
+    radii = tuple(args.radius)
+    check_settings(args.samples, args.concentration, radii, args.seed)
+    out = OutputFolder(args.out, report.FILES)
     steps = args.samples + (0 if args.no_switching else len(model.knobs) + 5)
-    with Progress(steps, "sensitivity", enabled=False if args.quiet else None) as bar:
-        report = sensitivity.build(model, args.reward, args.samples, args.concentration,
-                                   tuple(args.radius), args.seed, not args.no_switching,
-                                   progress=bar)
-    files = sensitivity.write(report, out)
-    if args.json:
-        print(dumps(report.data))
-        return 0
-    print(render(report.data, files))
+    with Progress(steps, "sensitivity", enabled=progress_enabled(args)) as bar:
+        result = analyse(model, args.reward, args.samples, args.concentration, radii,
+                         args.seed, not args.no_switching, progress=bar)
+    with out:
+        for name, content in report.files(result).items():
+            out.add(name, content)
+        files = out.commit()
+    print(dumps(result.data) if args.json else render(result.data, files))
     return 0
 
 
 def render(data: dict, files) -> str:
-    from ..report import table
+    """The headline table and the summary."""
+    from ..output.tables import table
     lines = [f"rtplan sensitivity: model {data['model']}, reward {data['reward']}; optimal value "
              f"{data['nominal']['value']:.4f}, P(stop) {data['nominal']['p_stop']:.4f}", ""]
     lines.append(table(["action", "state", "from", "to", "dV/dp", "dP(stop)/dp"],

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 
-from ..errors import ModelError
+from ..compile import EpisodicModel
+from ..exact import METHODS
 from .common import add_model_option, add_reward_option, load
 
-ALL_METHODS = ("backward-induction", "value-iteration", "policy-iteration", "lp")
+ALL_METHODS = tuple(dict.fromkeys(m for methods in METHODS.values() for m in methods))
 
 
 def add_parser(sub) -> None:
@@ -26,7 +27,7 @@ def add_parser(sub) -> None:
                    help="exact solvers (the only kind so far; accepted for clarity)")
     add_model_option(p)
     add_reward_option(p)
-    p.add_argument("--form", choices=("episodic", "stationary"), default="episodic",
+    p.add_argument("--form", choices=tuple(METHODS), default="episodic",
                    help="episodic: rounds and triggers limited, the paper's objective (default); "
                         "stationary: states (s, k), infinite discounted horizon")
     p.add_argument("--method", choices=ALL_METHODS, default=None,
@@ -38,26 +39,18 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..exact import METHODS, solve_exact
-    from ..report import dumps
+    """Solve, print the table or the JSON."""
+    from ..exact import solve_exact
+    from ..output.jsonout import dumps
     model = load(args)
-    method = args.method or METHODS[args.form][0]
-    if method not in METHODS[args.form]:
-        raise ModelError("--method", method, f"does not apply to the {args.form} form (use "
-                         f"{', '.join(METHODS[args.form])})")
-    if args.form == "stationary" and model.episode.gamma >= 1.0:
-        raise ModelError(model.source, "episode.gamma", "the stationary form needs gamma < 1")
-    if method == "lp" and model.episode.gamma >= 1.0:
-        raise ModelError(model.source, "episode.gamma", "the LP needs gamma < 1")
-    if not args.tol > 0:
-        raise ModelError("--tol", str(args.tol), "must be positive")
-    result = solve_exact(model, args.reward, args.form, method, args.tol)
+    result = solve_exact(model, args.reward, args.form, args.method, args.tol)
     report = build_report(result)
     print(dumps(report) if args.json else render(report))
     return 0
 
 
 def build_report(result) -> dict:
+    """What ``solve --exact --json`` prints."""
     aug, sol, ev, b = result.aug, result.solution, result.evaluation, result.bounds
     report = {
         "model": result.model.name, "source": result.model.source, "reward": aug.reward_set,
@@ -69,7 +62,7 @@ def build_report(result) -> dict:
                    "reachable": int(aug.mdp.labels["reachable"].sum())},
         "policy": result.strategy(), "reachable": result.reachable(),
     }
-    if aug.form == "episodic":
+    if isinstance(aug, EpisodicModel):
         report["horizon"] = aug.horizon
         report["changes"] = result.changes()
     if result.cross_check is not None:
@@ -83,14 +76,17 @@ def build_report(result) -> dict:
 
 
 def render(r: dict) -> str:
-    from ..report import table
+    """The report as text tables."""
+    from ..model import PwdState
+    from ..output.tables import number, table
     lines = [f"rtplan solve --exact: model {r['model']} ({r['source']}), reward {r['reward']}, "
              f"{r['form']} form" + (f", {r['horizon']} rounds" if "horizon" in r else ""),
              f"method {r['method']}, gamma {r['gamma']}, tolerance {r['tolerance']:g}, "
              f"residual {r['residual']:.3g}, bound {r['bound']:.3g}, "
              f"converged {'yes' if r['converged'] else 'NO'}"
-             + (f", duality gap {r['duality_gap']:.3g}, max |LP - backward induction| "
-                f"{r['lp_vs_backward_induction']:.3g}" if "duality_gap" in r else ""), ""]
+             + (f", duality gap {r['duality_gap']:.3g}" if "duality_gap" in r else "")
+             + (f", max |LP - backward induction| {r['lp_vs_backward_induction']:.3g}"
+                if "lp_vs_backward_induction" in r else ""), ""]
     lines.append(table(["quantity", "value"], [
         ["value at the start (discounted)", r["value"]],
         ["expected return, undiscounted", r["value_undiscounted"]],
@@ -103,22 +99,22 @@ def render(r: dict) -> str:
     ks = sorted(next(iter(r["policy"].values())))
     rows = []
     for state, by_k in r["policy"].items():
-        from ..space import PwdState
         st = PwdState.parse(state)
         cells = [state, st.index_form, "yes" if st.bad else ""]
-        cells += [by_k[k] + ("" if int(k) in r["reachable"][state] else " (unreached)")
+        cells += [by_k[k] + ("" if k in r["reachable"][state] else " (unreached)")
                   for k in ks]
         if "changes" in r:
             notes = []
             for k in ks:
                 ch = r["changes"][state][k]
-                if int(k) in r["reachable"][state]:
+                if k in r["reachable"][state]:
                     notes += [f"k={k}: {c['action']} from round {c['round']}" for c in ch["rounds"]]
                     if ch["triggers"]:
                         notes.append(f"k={k}: differs at trigger m={_ranges(ch['triggers'])}")
             cells.append("; ".join(notes))
         rows.append(cells)
-    lines += ["", "Optimal action per PwD state and bad-moment run k (first round, first trigger):"]
+    when = "first round, first trigger" if "horizon" in r else "every round: the stationary form"
+    lines += ["", f"Optimal action per PwD state and bad-moment run k ({when}):"]
     lines.append(table(["state", "[rel, emo, conf]", "bad"] + [f"k={k}" for k in ks]
                        + (["changes (reachable k)"] if "changes" in r else []), rows))
     return "\n".join(lines)

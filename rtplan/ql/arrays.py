@@ -1,6 +1,6 @@
-"""The simulator's view of a compiled episodic model: plain arrays for the numba kernel.
+"""The simulator's view of a compiled episodic model: plain arrays for the compiled loops.
 
-Everything the learners need is derived here from the :class:`~rtplan.compile.AugmentedMDP`
+Everything the learners need is derived here from the :class:`~rtplan.compile.EpisodicModel`
 (the same arrays the exact solvers read), so the dynamics exist once.
 """
 
@@ -10,19 +10,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..compile import AugmentedMDP
-
-LIVE, STOPPED, ENDED = 0, 1, 2
-IDX = np.int32          # the dtype of every index array
+from ..compile import EpisodicModel
+from .contract import ENDED, IDX, LIVE, STOPPED, Env
 
 
 @dataclass(frozen=True, eq=False)
 class SimArrays:
-    """Attributes
+    """The simulator's arrays of one compiled episodic model, and its sizes.
+
+    Attributes
     ----------
     indptr, indices, entry_reward : the kernel's CSR rows.
     keep, alias : ndarray, shape (nnz,)
-        Walker's alias tables of the rows (:func:`rtplan.ql.kernel.alias_tables`): sampling an
+        Walker's alias tables of the rows (:func:`rtplan.ql.loops.alias_tables`): sampling an
         entry costs one uniform draw whatever the row's length.
     action_rows : ndarray, shape (n_states, n_actions)
         The row sampled when action a is taken in state x: the row of learnable action a, or,
@@ -58,13 +58,19 @@ class SimArrays:
     choice_after: int
     reset: int
 
+    @property
+    def env(self) -> Env:
+        """The arrays the compiled loops read."""
+        return Env(indptr=self.indptr, indices=self.indices, keep=self.keep, alias=self.alias,
+                   reward=self.entry_reward, action_rows=self.action_rows,
+                   forced_row=self.forced_row, row_action=self.row_action, pwd=self.pwd,
+                   k=self.k, kind=self.kind)
 
-def sim_arrays(aug: AugmentedMDP) -> SimArrays:
+
+def sim_arrays(aug: EpisodicModel) -> SimArrays:
     """The kernel's arrays of ``aug``. Indices are 32-bit: the session loops run about twice
     as fast on them as on 64-bit ones (measured in ``analyses/bench/ql.py``)."""
-    if aug.form != "episodic":
-        raise ValueError("the learners run on the episodic form")
-    from .kernel import alias_tables
+    from .loops import alias_tables
     mdp, model = aug.mdp, aug.model
     if mdp.indptr[-1] >= 2**31:
         raise ValueError(f"the kernel has {mdp.indptr[-1]} entries: more than the simulator's "

@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compile import AugmentedMDP
-from . import kernel
+from ..compile import EpisodicModel
+from ..errors import check_float
+from . import loops
 from .arrays import SimArrays, sim_arrays
-from .protocol import env_tuple, play, q_rows, streams
+from .contract import COUNTER, N_LOG
+from .protocol import check_variant, play, q_rows, streams
 
 
 class QLearner:
@@ -32,22 +34,19 @@ class QLearner:
         Training sessions run so far.
     """
 
-    def __init__(self, aug: AugmentedMDP, variant: str = "revised", seed: int = 0,
+    def __init__(self, aug: EpisodicModel, variant: str = "revised", seed: int = 0,
                  alpha: float = 0.05, epsilon: float = 0.1, boot_ended: bool = False,
                  sim: SimArrays | None = None):
-        if variant not in kernel.VARIANTS:
-            raise ValueError(f"unknown variant {variant!r} (one of "
-                             f"{', '.join(kernel.VARIANTS)})")
-        if not (0 < alpha <= 1 and 0 <= epsilon <= 1):
-            raise ValueError("alpha must lie in (0, 1] and epsilon in [0, 1]")
+        self._code = check_variant(variant)
+        check_float("alpha", alpha, 0.0, 1.0, low_open=True)
+        check_float("epsilon", epsilon, 0.0, 1.0)
         self.sim = sim_arrays(aug) if sim is None else sim
         self.variant, self.alpha, self.epsilon = variant, alpha, epsilon
-        self._code = kernel.VARIANTS[variant]
-        self._env = env_tuple(self.sim)
+        self._env = self.sim.env
         self._rows = q_rows(self.sim, self._code, boot_ended)
         self._train_rng, self._eval_rng = streams(seed)
         K = self.sim.choice_after
-        self.q = np.zeros((self.sim.n_pwd * (K if self._code == kernel.COUNTER else 1),
+        self.q = np.zeros((self.sim.n_pwd * (K if self._code == COUNTER else 1),
                            self.sim.n_actions))
         self.sessions = 0
 
@@ -56,16 +55,16 @@ class QLearner:
         shape (n, 2), and the sum of Q after each, shape (n,)."""
         sim = self.sim
         returns, qsum = np.zeros((n, 2)), np.zeros(n)
-        kernel.learn(self._env, self._rows, self._code, self.q, self.alpha, self.epsilon,
+        loops.learn(self._env, self._rows, self._code, self.q, self.alpha, self.epsilon,
                      sim.initial, sim.horizon, sim.gamma, self._train_rng, returns, qsum,
-                     np.zeros((0, len(kernel.LOG_FIELDS)), dtype=np.int64))
+                     np.zeros((0, N_LOG), dtype=np.int64))
         self.sessions += n
         return returns, qsum
 
     def greedy_policy(self) -> np.ndarray:
         """The greedy strategy, shape (n_pwd, choice_after): the action taken in PwD state s
         with bad-moment run k (the first of equal Q values)."""
-        return kernel.greedy_policy(self.q, self._code, self.sim.n_pwd, self.sim.choice_after)
+        return loops.greedy_policy(self.q, self._code, self.sim.n_pwd, self.sim.choice_after)
 
     def play(self, policy: np.ndarray | None, n: int,
              record: int = 0) -> tuple[np.ndarray, np.ndarray]:

@@ -1,4 +1,4 @@
-"""The paper's protocol (Yuan et al. 2021, Sections 3.3-3.4) around the compiled kernel.
+"""The paper's protocol (Yuan et al. 2021, Sections 3.3-3.4) around the compiled loops.
 
 For one seed: ``epochs`` x ``episodes`` epsilon-greedy training sessions from NR-Neu-No. Each
 epoch records the mean return of its training sessions, of the random strategy (as many
@@ -18,13 +18,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..compile import AugmentedMDP
-from . import kernel
-from .arrays import ENDED, IDX, LIVE, SimArrays, sim_arrays
+from ..compile import EpisodicModel
+from ..errors import OptionError, check_float, check_int
+from . import loops
+from .arrays import SimArrays, sim_arrays
+from .contract import COUNTER, ENDED, IDX, LIVE, N_TRAJ, VARIANTS
+
+
+MAX_COUNT = 10**7        # any count setting; larger ones are typos, not studies
+MAX_SESSIONS = 10**8     # training sessions of one run (the paper's protocol has 45,000)
 
 
 @dataclass(frozen=True)
 class ProtocolSettings:
+    """The paper's protocol settings (Section 3.3); the defaults are the paper's."""
+
     epochs: int = 1500
     episodes: int = 30
     alpha: float = 0.05
@@ -38,21 +46,23 @@ class ProtocolSettings:
     boot_ended: bool = False        # bootstrap when the triggers run out (default: terminal)
 
     def validate(self) -> None:
+        """Raise :class:`~rtplan.errors.OptionError` for the first setting out of its domain."""
         for name in ("epochs", "episodes", "greedy_runs", "top", "top_runs"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be at least 1")
-        if not 1 <= self.greedy_after <= self.episodes:
-            raise ValueError("greedy_after must lie in 1..episodes")
-        if self.trajectories < 0:
-            raise ValueError("trajectories must be at least 0")
-        if not 1 <= self.last_n <= self.epochs * self.episodes:
-            raise ValueError("last_n must lie in 1..epochs*episodes")
-        if not (0 < self.alpha <= 1 and 0 <= self.epsilon <= 1):
-            raise ValueError("alpha must lie in (0, 1] and epsilon in [0, 1]")
+            check_int(name, getattr(self, name), 1, MAX_COUNT)
+        check_int("greedy_after", self.greedy_after, 1, self.episodes)
+        check_int("trajectories", self.trajectories, 0, MAX_COUNT)
+        check_int("last_n", self.last_n, 1, self.epochs * self.episodes)
+        check_float("alpha", self.alpha, 0.0, 1.0, low_open=True)
+        check_float("epsilon", self.epsilon, 0.0, 1.0)
+        if self.epochs * self.episodes > MAX_SESSIONS:
+            raise OptionError("epochs", self.epochs, f"x {self.episodes} episodes is more than "
+                              f"{MAX_SESSIONS:.0e} training sessions")
 
 
 @dataclass(frozen=True, eq=False)
 class Candidate:
+    """One of the strategies most often greedy at the end, and its Monte Carlo returns."""
+
     policy: np.ndarray            # (S, K) action ids
     count: int                    # how often it was greedy in the last sessions
     mean_return: float
@@ -76,7 +86,7 @@ class ProtocolResult:
     last_policies: np.ndarray       # (last_n, S, K)
     candidates: list[Candidate]
     best: Candidate                 # pi*'
-    trajectories: np.ndarray        # (n, horizon, 5), rows kernel.TRAJ_FIELDS, -1 padded
+    trajectories: np.ndarray        # (n, horizon, N_TRAJ), rows TRAJ_FIELDS, -1 padded
     extra: dict = field(default_factory=dict)
 
     @property
@@ -92,10 +102,11 @@ class ProtocolResult:
         return len(np.unique(self.last_policies.reshape(len(self.last_policies), -1), axis=0))
 
 
-def env_tuple(sim: SimArrays) -> tuple:
-    """The arrays the kernel reads, in its order (:mod:`rtplan.ql.kernel`)."""
-    return (sim.indptr, sim.indices, sim.keep, sim.alias, sim.entry_reward, sim.action_rows,
-            sim.forced_row, sim.row_action, sim.pwd, sim.k, sim.kind)
+def check_variant(variant: str) -> int:
+    """The loops' code of a learner's name (an :class:`~rtplan.errors.OptionError` if none)."""
+    if variant not in VARIANTS:
+        raise OptionError("variant", variant, f"is not a learner (one of {', '.join(VARIANTS)})")
+    return VARIANTS[variant]
 
 
 def q_rows(sim: SimArrays, variant: int, boot_ended: bool = False) -> np.ndarray:
@@ -109,16 +120,22 @@ def q_rows(sim: SimArrays, variant: int, boot_ended: bool = False) -> np.ndarray
     """
     K = sim.choice_after
     live = sim.kind == LIVE
-    rows = np.where(live, sim.pwd * K + sim.k if variant == kernel.COUNTER else sim.pwd, -1)
-    if variant == kernel.COUNTER:
+    rows = np.where(live, sim.pwd * K + sim.k if variant == COUNTER else sim.pwd, -1)
+    if variant == COUNTER:
         rows[sim.forced_row >= 0] = -1
     if boot_ended:
-        rows[sim.kind == ENDED] = sim.reset * K if variant == kernel.COUNTER else sim.reset
+        rows[sim.kind == ENDED] = sim.reset * K if variant == COUNTER else sim.reset
     return rows.astype(IDX)
+
+
+def check_seed(seed: int) -> int:
+    """A seed: a whole number from 0 to 2**63 - 1 (what numpy's SeedSequence takes)."""
+    return check_int("seed", seed, 0, 2**63 - 1)
 
 
 def streams(seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Independent training and evaluation stream states for a seed."""
+    check_seed(seed)
     train, evaluation = np.random.SeedSequence(seed).spawn(2)
     return (train.generate_state(1, dtype=np.uint64).copy(),
             evaluation.generate_state(1, dtype=np.uint64).copy())
@@ -128,9 +145,9 @@ def play(sim: SimArrays, policy: np.ndarray | None, n: int, rng: np.ndarray,
          record: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """``n`` sessions of the strategy ``policy[pwd, k]`` (None: uniformly random) on the
     evaluation stream ``rng``: their (undiscounted, discounted) returns, shape (n, 2), and the
-    first ``record`` sessions' rounds, shape (record, horizon, 5), rows kernel.TRAJ_FIELDS,
+    first ``record`` sessions' rounds, shape (record, horizon, N_TRAJ), rows TRAJ_FIELDS,
     -1 padded."""
-    env = env_tuple(sim)
+    env = sim.env
     if policy is not None:
         policy = np.asarray(policy)
         shape = (sim.n_pwd, sim.choice_after)
@@ -139,10 +156,10 @@ def play(sim: SimArrays, policy: np.ndarray | None, n: int, rng: np.ndarray,
                              f"not {policy.dtype} {policy.shape}")
         if policy.size and not (0 <= policy.min() and policy.max() < sim.n_actions):
             raise ValueError(f"a strategy's actions lie in 0..{sim.n_actions - 1}")
-    rows = None if policy is None else kernel.policy_rows(env, policy.astype(np.int64))
+    rows = None if policy is None else loops.policy_rows(env, policy.astype(np.int64))
     returns = np.zeros((n, 2))
-    traj = np.full((min(record, n), sim.horizon, 5), -1, dtype=np.int64)
-    kernel.play(env, rows, sim.initial, sim.horizon, sim.gamma, rng, returns,
+    traj = np.full((min(record, n), sim.horizon, N_TRAJ), -1, dtype=np.int64)
+    loops.play(env, rows, sim.initial, sim.horizon, sim.gamma, rng, returns,
                 traj if record else None)
     return returns, traj
 
@@ -150,7 +167,7 @@ def play(sim: SimArrays, policy: np.ndarray | None, n: int, rng: np.ndarray,
 CHUNKS = 10   # the protocol's epochs run in this many pieces, to pipeline training and evaluation
 
 
-def run_protocol(aug: AugmentedMDP, variant: str, seed: int,
+def run_protocol(aug: EpisodicModel, variant: str, seed: int,
                  settings: ProtocolSettings = ProtocolSettings(),
                  sim: SimArrays | None = None, threads: int = 2) -> ProtocolResult:
     """The whole protocol for one seed and one variant ("revised", "standard",
@@ -160,27 +177,26 @@ def run_protocol(aug: AugmentedMDP, variant: str, seed: int,
     an epoch need only its greedy strategy: with ``threads`` >= 2 they run beside the training
     of the next epochs, one piece behind. The numbers are the same either way."""
     settings.validate()
-    if variant not in kernel.VARIANTS:
-        raise ValueError(f"unknown variant {variant!r} (one of {', '.join(kernel.VARIANTS)})")
+    check_variant(variant)
     sim = sim_arrays(aug) if sim is None else sim
-    v = kernel.VARIANTS[variant]
+    v = VARIANTS[variant]
     s = settings
     train_rng, eval_rng = streams(seed)
     K, S, E = sim.choice_after, sim.n_pwd, s.epochs
-    env, rows = env_tuple(sim), q_rows(sim, v, s.boot_ended)
-    q = np.zeros((S * K if v == kernel.COUNTER else S, sim.n_actions))
+    env, rows = sim.env, q_rows(sim, v, s.boot_ended)
+    q = np.zeros((S * K if v == COUNTER else S, sim.n_actions))
     train, sums = np.zeros((E, s.episodes, 2)), np.zeros((E, s.episodes))
     greedy_policies = np.zeros((E, S, K), dtype=np.int64)
     last = np.zeros((s.last_n, S, K), dtype=np.int64)
     greedy, random = np.zeros((E, 2)), np.zeros((E, 2))
 
     def learn(e0, e1):
-        kernel.train_epochs(env, rows, v, q, s.alpha, s.epsilon, sim.initial, sim.horizon,
+        loops.train_epochs(env, rows, v, q, s.alpha, s.epsilon, sim.initial, sim.horizon,
                             sim.gamma, s.greedy_after, E * s.episodes - s.last_n, e0,
                             train_rng, train[e0:e1], sums[e0:e1], greedy_policies[e0:e1], last)
 
     def evaluate(e0, e1):
-        kernel.evaluate_epochs(env, greedy_policies[e0:e1], sim.initial, sim.horizon,
+        loops.evaluate_epochs(env, greedy_policies[e0:e1], sim.initial, sim.horizon,
                                sim.gamma, s.greedy_runs, s.episodes, eval_rng, greedy[e0:e1],
                                random[e0:e1])
 
@@ -208,19 +224,28 @@ def run_protocol(aug: AugmentedMDP, variant: str, seed: int,
     for i in order:
         policy = unique[i].reshape(S, K)
         returns, _ = play(sim, policy, s.top_runs, eval_rng)
-        candidates.append(Candidate(policy, int(counts[i]), float(returns[:, 0].mean()),
-                                    float(returns[:, 1].mean())))
+        candidates.append(Candidate(policy=policy, count=int(counts[i]),
+                                    mean_return=float(returns[:, 0].mean()),
+                                    mean_discounted=float(returns[:, 1].mean())))
     best = max(candidates, key=lambda c: c.mean_return)
     _, trajectories = play(sim, best.policy, s.trajectories, eval_rng, record=s.trajectories)
-    return ProtocolResult(variant, seed, settings, q, train, greedy, random, sums.mean(axis=1),
-                          greedy_policies, last, candidates, best, trajectories)
+    return ProtocolResult(variant=variant, seed=seed, settings=settings, q=q,
+                          train_returns=train, greedy_returns=greedy, random_returns=random,
+                          qsum=sums.mean(axis=1), greedy_policies=greedy_policies,
+                          last_policies=last, candidates=candidates, best=best,
+                          trajectories=trajectories)
 
 
-def run_seeds(aug: AugmentedMDP, variant: str, seeds: list[int],
+def run_seeds(aug: EpisodicModel, variant: str, seeds: list[int],
               settings: ProtocolSettings = ProtocolSettings(), threads: int = 2,
               progress=None) -> list[ProtocolResult]:
-    """The protocol for several seeds, in parallel threads (the kernel releases the GIL); with
+    """The protocol for several seeds, in parallel threads (the loops release the GIL); with
     fewer seeds than threads, each seed pipelines its training and evaluation."""
+    settings.validate()
+    check_variant(variant)
+    check_int("threads", threads, 1, 1024)
+    for seed in seeds:
+        check_seed(seed)
     sim = sim_arrays(aug)
     inner = 2 if len(seeds) < threads else 1
     with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:

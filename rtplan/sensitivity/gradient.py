@@ -19,24 +19,25 @@ dV/dtheta = sum G * dP/dtheta, with dP/dtheta from central differences of the fa
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
-from types import MappingProxyType
 
 import numpy as np
 
-from ..compile import AugmentedMDP
+from ..compile import EpisodicModel
 from ..evaluate import state_distributions
-from ..solve import Solution
+from ..mdp import Solution
+from ..model.family import FAMILIES
 
 
 @dataclass(frozen=True, eq=False)
 class Gradients:
+    """The partial derivatives of the module docstring, per (action, s, s')."""
+
     value: np.ndarray      # (n_actions, S, S): dV_0 / dP(s'|s,a)
     p_stop: np.ndarray     # (n_actions, S, S): dP(stop) / dP(s'|s,a), strategy held fixed
 
 
-def stop_values(aug: AugmentedMDP, rows: np.ndarray) -> np.ndarray:
+def stop_values(aug: EpisodicModel, rows: np.ndarray) -> np.ndarray:
     """``W[t]``: probability of stopping within the remaining rounds, under the strategy
     ``rows`` (per round and state); shape (horizon + 1, n)."""
     mdp, T, step = aug.mdp, aug.horizon, aug.stop_step
@@ -46,11 +47,9 @@ def stop_values(aug: AugmentedMDP, rows: np.ndarray) -> np.ndarray:
     return W
 
 
-def gradients(aug: AugmentedMDP, solution: Solution) -> Gradients:
+def gradients(aug: EpisodicModel, solution: Solution) -> Gradients:
     """The partial derivatives at the model ``aug`` was compiled from; ``solution`` is its
     backward-induction optimum."""
-    if aug.form != "episodic":
-        raise ValueError("gradients are computed on the episodic form")
     mdp, T, gamma = aug.mdp, aug.horizon, aug.mdp.gamma
     model = aug.model
     A, S = model.n_actions, model.n_states
@@ -72,12 +71,11 @@ def gradients(aug: AugmentedMDP, solution: Solution) -> Gradients:
         np.add.at(G, (a, s_dec[on]), (gamma ** t * w[on])[:, None]
                   * (R[a] + gamma * V[t + 1][nxt]))
         np.add.at(Gs, (a, s_dec[on]), w[on][:, None] * W[t + 1][nxt])
-    return Gradients(G, Gs)
+    return Gradients(value=G, p_stop=Gs)
 
 
-def knob_gradients(aug: AugmentedMDP, grads: Gradients, step: float = 1e-6) -> dict:
+def knob_gradients(aug: EpisodicModel, grads: Gradients, step: float = 1e-6) -> dict:
     """dV/dtheta and dP(stop)/dtheta for every knob of a parametric model."""
-    from ..family import FAMILIES
     model = aug.model
     if model.family is None:
         return {}
@@ -93,16 +91,7 @@ def knob_gradients(aug: AugmentedMDP, grads: Gradients, step: float = 1e-6) -> d
     return out
 
 
-def with_knob(model, knob: str, value: float):
-    """The model with one knob changed (its tables recomputed by the family)."""
-    from ..family import FAMILIES
-    knobs = {**model.knobs, knob: value}
-    tables = FAMILIES[model.family].tables(knobs, model.states, model.actions)
-    tables.setflags(write=False)
-    return dataclasses.replace(model, transitions=tables, knobs=MappingProxyType(knobs))
-
-
-def top_directions(aug: AugmentedMDP, grads: Gradients, n: int = 20) -> list[dict]:
+def top_directions(aug: EpisodicModel, grads: Gradients, n: int = 20) -> list[dict]:
     """The row-stochastic directions of largest effect on the value: in each row (s, a), mass
     moved from the successor with the smallest derivative that has mass to spare to the one
     with the largest. Ranked by |dV|; each with its dP(stop)."""

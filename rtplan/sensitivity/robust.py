@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compile import AugmentedMDP
+from ..compile import EpisodicModel
 
 
 def worst_case(p: np.ndarray, z: np.ndarray, rho: float) -> tuple[np.ndarray, np.ndarray]:
@@ -38,13 +38,11 @@ def worst_case(p: np.ndarray, z: np.ndarray, rho: float) -> tuple[np.ndarray, np
     return q, (q * z).sum(axis=-1)
 
 
-def robust_backward_induction(aug: AugmentedMDP, rho: float,
+def robust_backward_induction(aug: EpisodicModel, rho: float,
                               actions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Robust values ``V[t]`` (shape (horizon + 1, n)) and the robust-optimal learnable
     action per round and decision state (shape (horizon, n_decision)); with ``actions`` (per
     round and decision state) the worst case of that fixed strategy instead."""
-    if aug.form != "episodic":
-        raise ValueError("robust dynamic programming runs on the episodic form")
     if rho < 0:
         raise ValueError("the radius must be non-negative")
     mdp, T, gamma = aug.mdp, aug.horizon, aug.mdp.gamma
@@ -69,7 +67,7 @@ def robust_backward_induction(aug: AugmentedMDP, rho: float,
     return V, chosen
 
 
-def nominal_actions(aug: AugmentedMDP, policy_rows: np.ndarray) -> np.ndarray:
+def nominal_actions(aug: EpisodicModel, policy_rows: np.ndarray) -> np.ndarray:
     """A backward-induction policy (rows per round and state) as the learnable action per
     round and decision state."""
     return aug.mdp.row_action[policy_rows[:, aug.decision_states]]

@@ -21,8 +21,15 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from ..compile import AugmentedMDP, forward_layers
-from ..solve import Solution
+from ..errors import OptionError, check_float, check_int
+
+from ..compile import EpisodicModel
+from ..mdp import Solution, forward_layers
+
+
+MAX_SAMPLES = 10**7          # drawn models; each costs ~1 ms
+# beyond this a Dirichlet draw is the nominal row to double precision (and inf gives NaN)
+MAX_CONCENTRATION = 1e15
 
 
 # reassociation lets the 18-term dot products vectorise; no flag that assumes finite values
@@ -94,6 +101,8 @@ def _solve_batch(P, R, gamma, T, dec, s_dec, succ, f_states, f_targets, f_probs,
 
 @dataclass(frozen=True, eq=False)
 class Samples:
+    """The drawn models' answers (see the module docstring)."""
+
     concentration: float
     value: np.ndarray            # (n,) optimal value of each drawn model
     p_stop: np.ndarray           # (n,) P(stop) under each model's optimal strategy
@@ -103,6 +112,7 @@ class Samples:
 
     @property
     def regret(self) -> np.ndarray:
+        """V* of each drawn model minus the nominal strategy's value in it (>= 0)."""
         return self.value - self.nominal_value
 
     @property
@@ -116,18 +126,22 @@ def draw(P: np.ndarray, concentration: float, n: int, rng: np.random.Generator) 
     returned as (n, S, A, S'): the rows of one PwD state side by side."""
     alpha = concentration * P.transpose(1, 0, 2)
     gam = rng.standard_gamma(np.broadcast_to(alpha, (n, *alpha.shape)))
-    gam /= gam.sum(axis=-1, keepdims=True)
+    total = gam.sum(axis=-1, keepdims=True)
+    if not np.all(total > 0):
+        # every entry of a row drew 0: at this concentration the draws underflow
+        raise OptionError("concentration", concentration, "is too small: some rows' Dirichlet "
+                          "draws underflow to 0 (use a larger concentration)")
+    gam /= total
     return gam
 
 
-def sample_models(aug: AugmentedMDP, solution: Solution, at_k: dict[str, int], n: int,
+def sample_models(aug: EpisodicModel, solution: Solution, at_k: dict[str, int], n: int,
                   concentration: float, seed: int, batch: int = 500, progress=None) -> Samples:
     """Solve ``n`` models drawn around ``aug``'s (episodic form, backward-induction optimum
     ``solution``), reproducibly from ``seed``."""
-    if aug.form != "episodic":
-        raise ValueError("sampling runs on the episodic form")
-    if not concentration > 0:
-        raise ValueError("the concentration must be positive")
+    check_float("concentration", concentration, 0.0, MAX_CONCENTRATION, low_open=True)
+    check_int("samples", n, 0, MAX_SAMPLES)
+    check_int("seed", seed, 0, 2**63 - 1)
     mdp, model, T = aug.mdp, aug.model, aug.horizon
     A = model.n_actions
     R = model.reward_table(aug.reward_set)[:A]
@@ -140,7 +154,7 @@ def sample_models(aug: AugmentedMDP, solution: Solution, at_k: dict[str, int], n
     start[mdp.initial] = True
     active = forward_layers(mdp, start, T)[:T]
     forced = np.flatnonzero(mdp.labels["forced"])
-    targets, probs = mdp._padded_rows
+    targets, probs = mdp.padded_rows
     rows = mdp.row_start[forced]
     width = int(np.diff(mdp.indptr)[rows].max())
     f_targets, f_probs = targets[rows, :width], probs[rows, :width]
@@ -165,4 +179,6 @@ def sample_models(aug: AugmentedMDP, solution: Solution, at_k: dict[str, int], n
             if progress:
                 progress(len(drawn))
     value, p_stop, nominal_value, strategy = (np.concatenate(x) for x in zip(*parts))
-    return Samples(concentration, value, p_stop, nominal_value, strategy, nominal_strategy)
+    return Samples(concentration=concentration, value=value, p_stop=p_stop,
+                   nominal_value=nominal_value, strategy=strategy,
+                   nominal_strategy=nominal_strategy)

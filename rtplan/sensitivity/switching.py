@@ -14,13 +14,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..compile import compile_model
+from ..compile import compile_episodic
 from ..errors import ModelError
-from ..solve import backward_induction
+from ..mdp import backward_induction
+from ..model.family import with_knobs
 
 
 def first_round_strategy(model, reward_set: str, at_k: dict[str, int]) -> tuple[int, ...]:
-    aug = compile_model(model, reward_set)
+    """The optimal first-round action id of every PwD state at its ``at_k``, trigger 1."""
+    aug = compile_episodic(model, reward_set)
     sol = backward_induction(aug.mdp, aug.horizon)
     rows = sol.policy[0]
     return tuple(int(aug.mdp.row_action[rows[aug.state(s, at_k[st.name], 1)]])
@@ -29,6 +31,8 @@ def first_round_strategy(model, reward_set: str, at_k: dict[str, int]) -> tuple[
 
 @dataclass
 class Interval:
+    """Where the strategy stays the nominal one along one parameter."""
+
     name: str
     nominal: float
     low: float                    # the strategy is the nominal one on (low, high)
@@ -39,6 +43,7 @@ class Interval:
     above: dict[str, tuple[str, str]]
 
     def as_dict(self) -> dict:
+        """The fields by name."""
         return dataclasses.asdict(self)
 
 
@@ -77,19 +82,20 @@ def switching_interval(name: str, strategy_at, nominal: float, lower: float, upp
         changes = {} if s is None else {states[i]: (actions[base[i]], actions[s[i]])
                                         for i in range(len(base)) if s[i] != base[i]}
         found[side] = (0.5 * (inside + outside), s is None, changes)
-    return Interval(name, nominal, found[-1][0], found[1][0], found[-1][1], found[1][1],
-                    found[-1][2], found[1][2])
+    return Interval(name=name, nominal=nominal, low=found[-1][0], high=found[1][0],
+                    low_is_limit=found[-1][1], high_is_limit=found[1][1], below=found[-1][2],
+                    above=found[1][2])
 
 
 def knob_intervals(model, reward_set: str, at_k: dict[str, int], knobs=None,
                    span: float = 3.0, tol: float = 1e-3, progress=None) -> list[Interval]:
     """For each knob: the interval around its value, within value +- span * max(1, |value|)."""
-    from .gradient import with_knob
 
     def strategy_for(knob):
         def at(x):
             try:
-                return first_round_strategy(with_knob(model, knob, x), reward_set, at_k)
+                return first_round_strategy(with_knobs(model, {knob: x}), reward_set,
+                                            at_k)
             except (ValueError, ModelError):      # e.g. cut points out of order
                 return None
         return at

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .core import MDP
 from .graph import prob0a, prob0e, prob1a, prob1e
-from .mdp import MDP
-from .solve import SolverError, _solve_cvxpy
+from .lp import solve_with_clarabel
+from .solve import SolverError
 
 
 def absorption_probability(chain: MDP, target: np.ndarray) -> np.ndarray:
@@ -35,6 +36,19 @@ def absorption_probability(chain: MDP, target: np.ndarray) -> np.ndarray:
 
 
 def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool) -> tuple[np.ndarray, str]:
+    """P_max (``maximise``) or P_min of eventually reaching ``target``, in every state.
+
+    Parameters
+    ----------
+    mdp : MDP
+    target : ndarray of bool, shape (n_states,)
+    maximise : bool
+
+    Returns
+    -------
+    (ndarray, str)
+        The probabilities, and how they were found ("graph pre-computation", or with the LP).
+    """
     zero = prob0a(mdp, target) if maximise else prob0e(mdp, target)
     one = (prob1e if maximise else prob1a)(mdp, target) | target
     x = np.where(one, 1.0, 0.0)
@@ -57,7 +71,7 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool) -> tuple[np.
         problem = cp.Problem(cp.Minimize(cp.sum(v)), [(e - p_maybe) @ v >= known, v >= 0])
     else:
         problem = cp.Problem(cp.Maximize(cp.sum(v)), [(e - p_maybe) @ v <= known, v <= 1])
-    _solve_cvxpy(problem, "reachability LP")
+    solve_with_clarabel(problem, "reachability LP")
     if v.value is None:
         raise SolverError("reachability LP returned no values")
     x[idx] = np.clip(v.value, 0.0, 1.0)

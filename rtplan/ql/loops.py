@@ -3,11 +3,10 @@ of a fixed strategy (``play``), and the paper's protocol as its training epochs
 (``train_epochs``) and their evaluations (``evaluate_epochs``), which read separate streams
 and so can run side by side.
 
-The kernel sees only plain arrays and random-stream states; the Python side
-(:mod:`rtplan.ql.protocol`) builds them. ``env`` is the tuple of
-:class:`rtplan.ql.arrays.SimArrays` arrays (:func:`rtplan.ql.protocol.env_tuple`)::
-
-    indptr, indices, keep, alias, reward, action_rows, forced_row, row_action, pwd, k, kind
+The loops see only plain arrays and random-stream states; the Python side
+(:mod:`rtplan.ql.protocol`) builds them. ``env`` is a :class:`rtplan.ql.contract.Env`
+(:attr:`rtplan.ql.arrays.SimArrays.env`); the constants they share are in
+:mod:`rtplan.ql.contract`.
 
 ``q_rows[x]`` names the Q row of state x: the row a decision at x reads, and the row whose
 maximum bootstraps a target that lands on x; -1 where that target is 0 (``stopped``, ``ended``
@@ -43,10 +42,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-REVISED, STANDARD, COUNTER = 0, 1, 2
-VARIANTS = {"revised": REVISED, "standard": STANDARD, "counter-aware": COUNTER}
-TRAJ_FIELDS = ("step", "pwd", "k", "action", "outcome")   # outcome: 0 stop 1 continue 2 change
-LOG_FIELDS = ("step", "pwd", "k", "action", "q", "a")      # (q, a): the Q entry updated, or -1
+from .contract import (COUNTER, ENDED, LIVE, N_LOG, OUT_CHANGE, OUT_CONTINUE, OUT_STOP, REVISED,
+                       STOPPED)
+
 LANES = 8   # fixed-strategy sessions advanced side by side
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -142,16 +140,18 @@ def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng,
           qsum, log):
     """``len(returns)`` epsilon-greedy training sessions from ``initial``, updating Q in
     place. ``returns[i]`` gets session i's (undiscounted, discounted) return and ``qsum[i]``
-    the sum of Q after it. ``log``, when it has rows, gets one row per round (LOG_FIELDS) of
+    the sum of Q after it. ``log``, when it has rows, gets one row per round (contract.LOG_FIELDS) of
     the last session."""
-    indptr, indices, keep, alias, rew, action_rows, forced_row, _, pwd, kk, kind = env
+    indptr, indices, keep, alias, rew = env.indptr, env.indices, env.keep, env.alias, env.reward
+    action_rows, forced_row, pwd, kk, kind = env.action_rows, env.forced_row, env.pwd, env.k, \
+        env.kind
     A = Q.shape[1]
     logging = log.shape[0] > 0
     for i in range(returns.shape[0]):
         x, t = initial, 0
         G, Gd, disc = 0.0, 0.0, 1.0
         prev_q, prev_a = -1, -1
-        while t < horizon and kind[x] == 0:
+        while t < horizon and kind[x] == LIVE:
             fr = forced_row[x]
             if fr >= 0:
                 j = _draw(indptr, keep, alias, fr, rng)
@@ -182,7 +182,7 @@ def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng,
             target_reward, g = r, gamma
             if variant == COUNTER:
                 # the forced choice belongs to this transition
-                while forced_row[x2] >= 0 and kind[x2] == 0 and t < horizon:
+                while forced_row[x2] >= 0 and kind[x2] == LIVE and t < horizon:
                     j = _draw(indptr, keep, alias, forced_row[x2], rng)
                     r2 = rew[j]
                     if logging:
@@ -213,10 +213,11 @@ def greedy_policy(Q, variant, S, K):
 def policy_rows(env, policy):
     """The kernel row a fixed strategy ``policy[pwd, k]`` samples in each state: the forced
     choice's row where it is due, -1 where the session is over."""
-    action_rows, forced_row, pwd, kk, kind = env[5], env[6], env[8], env[9], env[10]
+    action_rows, forced_row, pwd, kk, kind = env.action_rows, env.forced_row, env.pwd, env.k, \
+        env.kind
     rows = np.full_like(forced_row, -1)
     for x in range(kind.size):
-        if kind[x] == 0:
+        if kind[x] == LIVE:
             rows[x] = forced_row[x] if forced_row[x] >= 0 else \
                 action_rows[x, policy[pwd[x], kk[x]]]
     return rows
@@ -227,12 +228,14 @@ def play(env, rows, initial, horizon, gamma, rng, returns, traj):
     """``len(returns)`` sessions from ``initial`` of the strategy whose row in state x is
     ``rows[x]`` (:func:`policy_rows`), or, if ``rows`` is None, of the uniformly random
     strategy. ``returns[i]`` gets session i's (undiscounted, discounted) return; if ``traj``
-    is not None, ``traj[i]`` gets the rounds (TRAJ_FIELDS) of session i < len(traj).
+    is not None, ``traj[i]`` gets the rounds (contract.TRAJ_FIELDS) of session i < len(traj).
 
     The sessions run ``LANES`` at a time: each pass advances every open one by a round.
     ``rows`` and ``traj`` being None is known when numba compiles, so the loop that neither
     draws actions nor records carries no trace of either."""
-    indptr, indices, keep, alias, rew, action_rows, _, row_action, pwd, kk, kind = env
+    indptr, indices, keep, alias, rew = env.indptr, env.indices, env.keep, env.alias, env.reward
+    action_rows, row_action, pwd, kk, kind = env.action_rows, env.row_action, env.pwd, env.k, \
+        env.kind
     A = action_rows.shape[1]
     n = returns.shape[0]
     x = np.full(LANES, initial, dtype=np.int64)
@@ -268,8 +271,8 @@ def play(env, rows, initial, horizon, gamma, rng, returns, traj):
                 if s < traj.shape[0]:
                     act, outcome, tl = row_action[row], -1, t[lane]
                     if act == A:
-                        outcome = 0 if kind[x2] == 1 else (2 if kind[x2] == 2 or kk[x2] == 0
-                                                           else 1)
+                        outcome = OUT_STOP if kind[x2] == STOPPED else (
+                            OUT_CHANGE if kind[x2] == ENDED or kk[x2] == 0 else OUT_CONTINUE)
                     traj[s, tl, 0], traj[s, tl, 1], traj[s, tl, 2] = tl, pwd[xl], kk[xl]
                     traj[s, tl, 3], traj[s, tl, 4] = act, outcome
             x[lane] = x2
@@ -290,7 +293,7 @@ def train_epochs(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamm
     ``last[number - first_kept]``."""
     S, K = greedy_policies.shape[1], greedy_policies.shape[2]
     episodes = train.shape[1]
-    no_log = np.zeros((0, 6), dtype=np.int64)
+    no_log = np.zeros((0, N_LOG), dtype=np.int64)
     for c in range(train.shape[0]):
         e = e0 + c
         # the epoch's sessions run in chunks that end where a measurement is due

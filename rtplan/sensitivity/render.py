@@ -1,149 +1,30 @@
-"""The sensitivity report: every section computed exactly, then written as JSON, Markdown,
-self-contained HTML and PNG figures."""
+"""The sensitivity report as files: figures (PNG), ``report.md`` (figures linked),
+``report.html`` (self-contained, figures embedded) and ``report.json``."""
 
 from __future__ import annotations
 
 import base64
 import html
-from dataclasses import dataclass, field
-from pathlib import Path
 
-import numpy as np
+from ..output.figures import png, pyplot
+from ..output.jsonout import dumps
+from .analysis import Sensitivity
 
-from ..exact import solve_exact
-from ..model import PwdModel
-from .gradient import gradients, knob_gradients, top_directions
-from .robust import nominal_actions, robust_backward_induction
-from .sampling import sample_models
-from .switching import direction_intervals, knob_intervals
-
-QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
-
-
-@dataclass
-class SensitivityReport:
-    data: dict                                   # what report.json holds
-    figures: dict[str, bytes] = field(default_factory=dict)   # file name -> PNG
-
-
-def build(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
-          concentration: float = 50.0, radii: tuple[float, ...] = (0.05, 0.1, 0.2),
-          seed: int = 0, switching: bool = True, directions: int = 5,
-          progress=None) -> SensitivityReport:
-    reward_set = model.default_reward if reward_set is None else reward_set
-    nominal = solve_exact(model, reward_set)
-    aug, sol = nominal.aug, nominal.solution
-    at_k = nominal.decision_k()
-    names = model.state_names
-    grads = gradients(aug, sol)
-    knobs = knob_gradients(aug, grads)
-    top = top_directions(aug, grads, 20)
-    strategy = nominal.strategy()
-    data = {
-        "model": model.name, "source": model.source, "reward": reward_set,
-        "nominal": {"value": nominal.value, "p_stop": nominal.evaluation.p_stop,
-                    "strategy": {n: strategy[n][str(at_k[n])] for n in names}},
-        "states": names,               # the order of the gradient tables' rows and columns
-        "gradient": {"value": {a: grads.value[i] for i, a in enumerate(model.actions)},
-                     "p_stop": {a: grads.p_stop[i] for i, a in enumerate(model.actions)}},
-        "knob_gradient": knobs,
-        "top_directions": top,
-        "margins": nominal.margins(),
-        "decision_k": at_k,
-    }
-    if switching:
-        data["switching"] = {
-            "knobs": [iv.as_dict() for iv in knob_intervals(model, reward_set, at_k,
-                                                            progress=progress)]
-            if model.family else [],
-            "directions": [iv.as_dict() for iv in direction_intervals(
-                model, reward_set, at_k, top[:directions], progress=progress)],
-        }
-    sampled = None
-    if samples > 0:
-        s = sampled = sample_models(aug, sol, at_k, samples, concentration, seed,
-                                    progress=progress)
-        data["samples"] = {
-            "n": samples, "concentration": concentration, "seed": seed,
-            "quantiles": list(QUANTILES),
-            "value": np.quantile(s.value, QUANTILES), "p_stop": np.quantile(s.p_stop, QUANTILES),
-            "regret": {"mean": float(s.regret.mean()),
-                       "quantiles": np.quantile(s.regret, QUANTILES)},
-            "stability": dict(zip(names, s.stability)),
-        }
-    nominal_dec = nominal_actions(aug, sol.policy)
-    position = {int(x): i for i, x in enumerate(aug.decision_states)}
-    table = [position[aug.state(s, at_k[n], 1)] for s, n in enumerate(names)]
-    robust = []
-    for rho in radii:
-        worst = robust_backward_induction(aug, rho, nominal_dec)[0][0, aug.mdp.initial]
-        values, chosen = robust_backward_induction(aug, rho)
-        robust.append({"radius": rho, "nominal_worst_case": float(worst),
-                       "robust_optimum": float(values[0, aug.mdp.initial]),
-                       "robust_strategy": {n: model.actions[chosen[0, i]]
-                                           for n, i in zip(names, table)}})
-    data["robust"] = robust
-    data["summary"] = summary(data, model)
-    report = SensitivityReport(data)
-    report.figures = _figures(data, model, sampled)
-    return report
-
-
-def summary(data: dict, model: PwdModel) -> str:
-    """What to measure first, written from the numbers."""
-    parts = []
-    top = data["top_directions"][:3]
-    if top:
-        items = "; ".join(f"after *{d['action']}* in {d['state']}, {d['from']} vs {d['to']} "
-                          f"(dV/dp = {d['dvalue']:.1f})" for d in top)
-        parts.append(f"The value of the optimal strategy depends most on these transition "
-                     f"probabilities: {items}. These rows are the first to estimate from "
-                     "clinical sessions.")
-    margins = sorted((e["margin"], s, k, e["best"], e["runner_up"])
-                     for s, by_k in data["margins"].items() for k, e in by_k.items()
-                     if int(k) == data["decision_k"][s])
-    if margins:
-        m, s, k, best, runner = margins[0]
-        parts.append(f"The closest decision is in {s}: {best} beats {runner} by only {m:.3f} "
-                     "in value, so a small error in the model there flips the strategy.")
-    if "samples" in data:
-        stab = data["samples"]["stability"]
-        weakest = sorted(stab, key=stab.get)[:3]
-        parts.append(
-            f"If each row were estimated from {data['samples']['concentration']:g} "
-            f"observations, the nominal strategy would lose on average "
-            f"{data['samples']['regret']['mean']:.2f} in value against the true optimum; its "
-            f"action stays optimal least often in {', '.join(weakest)} "
-            f"({', '.join(f'{stab[w]:.0%}' for w in weakest)} of the drawn models).")
-    if data.get("switching", {}).get("knobs"):
-        narrow = min(data["switching"]["knobs"],
-                     key=lambda iv: min(iv["nominal"] - iv["low"], iv["high"] - iv["nominal"]))
-        parts.append(f"Of the model's knobs, {narrow['name']} is the most fragile: the strategy "
-                     f"holds only for {narrow['low']:.3f} < {narrow['name']} < "
-                     f"{narrow['high']:.3f} (nominal {narrow['nominal']:g}).")
-    if data["robust"]:
-        r = data["robust"][-1]
-        parts.append(f"If every row may be off by {r['radius']:g} in L1 distance, the nominal "
-                     f"strategy is guaranteed {r['nominal_worst_case']:.2f} and the robust "
-                     f"strategy {r['robust_optimum']:.2f} (nominal value "
-                     f"{data['nominal']['value']:.2f}).")
-    return " ".join(parts)
+FIGURES = ("tornado.png", "switching.png", "samples.png")
+DOCUMENTS = ("report.md", "report.html", "report.json")
+FILES = FIGURES + DOCUMENTS
 
 
 # -- figures --------------------------------------------------------------------------------
 
 def _png(fig) -> bytes:
-    import io
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
-    from ..figures import _plt
-    _plt().close(fig)
-    return buffer.getvalue()
+    return png(fig, dpi=110)
 
 
-def _figures(data: dict, model: PwdModel, sampled) -> dict[str, bytes]:
-    from ..figures import _plt
-    plt = _plt()
+def figures(result: Sensitivity) -> dict[str, bytes]:
+    """The report's figures, by file name (those its sections have data for)."""
+    data, model, sampled = result.data, result.model, result.samples
+    plt = pyplot()
     out = {}
     fig, axes = plt.subplots(2, 1, figsize=(9, 11))       # stacked: the labels are long
     knobs = sorted(data["knob_gradient"].items(), key=lambda kv: -abs(kv[1]["value"]))[:20]
@@ -269,15 +150,11 @@ def sections(data: dict) -> list[tuple[str, str, list, list]]:
     return out
 
 
-def write(report: SensitivityReport, folder: Path) -> list[Path]:
-    from ..report import atomic_output, dumps, write_atomic
-    folder.mkdir(exist_ok=True)
-    written = []
-    for name, png in report.figures.items():
-        with atomic_output(folder / name) as temporary:
-            temporary.write_bytes(png)
-        written.append(folder / name)
-    data = report.data
+def files(result: Sensitivity) -> dict[str, bytes | str]:
+    """Every file of the report, by name (a subset of :data:`FILES`), figures first."""
+    pictures = figures(result)
+    out: dict[str, bytes | str] = dict(pictures)
+    data = result.data
     title = f"Sensitivity of model {data['model']} (reward {data['reward']})"
     md = [f"# {title}", "", "## Summary", "", data["summary"], ""]
     body = [f"<h1>{html.escape(title)}</h1>", "<h2>Summary</h2>",
@@ -287,10 +164,10 @@ def write(report: SensitivityReport, folder: Path) -> list[Path]:
     for heading, text, headers, rows in sections(data):
         md += [f"## {heading}", "", text, ""]
         body += [f"<h2>{html.escape(heading)}</h2>", f"<p>{html.escape(text)}</p>"]
-        png = figure_of.get(heading)
-        if png in report.figures:
-            md += [f"![{heading}]({png})", ""]
-            encoded = base64.b64encode(report.figures[png]).decode()
+        picture = figure_of.get(heading)
+        if picture in pictures:
+            md += [f"![{heading}]({picture})", ""]
+            encoded = base64.b64encode(pictures[picture]).decode()
             body.append(f'<img alt="{html.escape(heading)}" src="data:image/png;base64,{encoded}">')
         if headers:
             t_md, t_html = _table(headers, rows)
@@ -301,8 +178,5 @@ def write(report: SensitivityReport, folder: Path) -> list[Path]:
              "td,th{border:1px solid #ccc;padding:2px 6px}img{max-width:100%}")
     page = (f'<!DOCTYPE html><html><head><meta charset="utf-8"><title>{html.escape(title)}'
             f"</title><style>{style}</style></head><body>" + "\n".join(body) + "</body></html>")
-    for name, text in (("report.md", "\n".join(md)), ("report.html", page),
-                       ("report.json", dumps(data))):
-        write_atomic(folder / name, text)
-        written.append(folder / name)
-    return written
+    out.update({"report.md": "\n".join(md), "report.html": page, "report.json": dumps(data)})
+    return out

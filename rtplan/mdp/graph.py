@@ -8,31 +8,46 @@ For a target set B (e.g. ``stopped``), before any numerics:
 * ``prob1e``: states where P_max(reach B) = 1 (some strategy reaches B almost surely).
 
 The algorithms are those of Baier & Katoen, *Principles of Model Checking*, Alg. 45-47 and
-Sec. 10.6.1, on the graph of positive-probability transitions.
+Sec. 10.6.1, on the graph of positive-probability transitions. networkx is imported where it
+is used; :func:`forward_layers` needs numpy only (the command line's fast path).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .mdp import MDP
+from .core import MDP
 
 
 def _edges(mdp: MDP) -> tuple[np.ndarray, np.ndarray]:
     """Source and target of every positive-probability transition."""
-    return mdp.row_state[mdp.entry_row], mdp.indices
+    positive = mdp.data > 0
+    return mdp.row_state[mdp.entry_row][positive], mdp.indices[positive]
 
 
 def reachable(mdp: MDP) -> np.ndarray:
-    """States reachable from the initial state."""
-    import networkx as nx
-    src, dst = _edges(mdp)
-    g = nx.DiGraph()
-    g.add_nodes_from(range(mdp.n_states))
-    g.add_edges_from(zip(src.tolist(), dst.tolist()))
-    out = np.zeros(mdp.n_states, dtype=bool)
-    out[list(nx.descendants(g, mdp.initial) | {mdp.initial})] = True
-    return out
+    """States reachable from the initial state (bool, shape (n_states,))."""
+    start = np.zeros(mdp.n_states, dtype=bool)
+    start[mdp.initial] = True
+    return closure(mdp.n_states, *_edges(mdp), start)
+
+
+def closure(n: int, src: np.ndarray, dst: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """The nodes reachable from ``start`` (bool, shape (n,)) along the edges ``src -> dst``:
+    a breadth-first sweep over a CSR adjacency, numpy only."""
+    order = np.argsort(src, kind="stable")
+    targets = dst[order]
+    offsets = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=n))])
+    seen = start.copy()
+    frontier = np.flatnonzero(seen)
+    while frontier.size:
+        lengths = offsets[frontier + 1] - offsets[frontier]
+        firsts = np.repeat(offsets[frontier] - np.cumsum(lengths) + lengths, lengths)
+        nxt = targets[firsts + np.arange(int(lengths.sum()))]
+        nxt = np.unique(nxt[~seen[nxt]])
+        seen[nxt] = True
+        frontier = nxt
+    return seen
 
 
 def _can_reach(mdp: MDP, goal: np.ndarray, blocked: np.ndarray | None = None) -> np.ndarray:
@@ -100,3 +115,38 @@ def prob1e(mdp: MDP, target: np.ndarray) -> np.ndarray:
         if np.array_equal(r, u):
             return u
         u = r
+
+
+def forward_layers(mdp: MDP, start: np.ndarray, horizon: int) -> np.ndarray:
+    """``layers[t]``: the states reached from the ``start`` states in exactly t steps.
+
+    Parameters
+    ----------
+    mdp : MDP
+    start : ndarray of bool, shape (n_states,)
+    horizon : int
+
+    Returns
+    -------
+    ndarray of bool, shape (horizon + 1, n_states)
+    """
+    src, dst = _edges(mdp)
+    return layers_from_edges(mdp.n_states, src, dst, start, horizon)
+
+
+def layers_from_edges(n: int, src: np.ndarray, dst: np.ndarray, start: np.ndarray,
+                      horizon: int) -> np.ndarray:
+    """:func:`forward_layers` on the graph with edges ``src -> dst`` (repeats allowed) over
+    ``n`` nodes: a sweep per step, numpy only. Once a layer repeats the previous one it is a
+    fixed point, and the remaining layers are copies."""
+    # each edge once: a layer's sweep then costs one gather over distinct edges
+    edges = np.unique(src.astype(np.int64) * n + dst)
+    src, dst = edges // n, edges % n
+    layers = np.zeros((horizon + 1, n), dtype=bool)
+    layers[0] = start
+    for t in range(horizon):
+        layers[t + 1, dst[layers[t][src]]] = True
+        if t > 0 and np.array_equal(layers[t + 1], layers[t]):
+            layers[t + 2:] = layers[t + 1]
+            break
+    return layers

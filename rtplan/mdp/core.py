@@ -22,7 +22,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from types import MappingProxyType
 
 import numpy as np
 
@@ -64,6 +65,15 @@ class MDP:
     action_names: Sequence[str] = ()
 
     def __post_init__(self):
+        # labels are part of the frozen model: a read-only copy, so no caller can change them
+        frozen = {}
+        for name, mask in self.labels.items():
+            mask = np.array(mask, dtype=bool)
+            if mask.shape != (self.n_states,):
+                raise ValueError(f"label {name!r} needs one value per state")
+            mask.setflags(write=False)
+            frozen[name] = mask
+        object.__setattr__(self, "labels", MappingProxyType(frozen))
         n_rows = self.row_action.shape[0]
         if self.row_start[0] != 0 or self.row_start[-1] != n_rows or \
                 np.any(np.diff(self.row_start) < 1):
@@ -83,10 +93,12 @@ class MDP:
     # -- sizes and derived indices ------------------------------------------------------------
     @property
     def n_states(self) -> int:
+        """Number of states."""
         return self.row_start.shape[0] - 1
 
     @property
     def n_rows(self) -> int:
+        """Number of rows (state-action pairs)."""
         return self.row_action.shape[0]
 
     @cached_property
@@ -117,14 +129,15 @@ class MDP:
         return out
 
     @cached_property
-    def _padded_rows(self) -> tuple[np.ndarray, np.ndarray]:
+    def padded_rows(self) -> tuple[np.ndarray, np.ndarray]:
         """(targets, probabilities) as :meth:`padded` rows: padding is probability 0 on
         state 0."""
         return self.padded(self.indices.astype(np.intp)), self.padded(self.data)
 
     @cached_property
-    def _padded_groups(self) -> tuple[np.ndarray, np.ndarray]:
-        """(rows, valid), shape (n_states, most rows of a state): the rows of each state."""
+    def padded_groups(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, valid), shape (n_states, most rows of a state): the rows of each state,
+        padded with row 0 where ``valid`` is False."""
         counts = np.diff(self.row_start)
         position = np.arange(self.n_rows) - np.repeat(self.row_start[:-1], counts)
         rows = np.zeros((self.n_states, int(counts.max())), dtype=np.intp)
@@ -137,7 +150,7 @@ class MDP:
     def expect(self, v: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """``sum_j P(j | r) v[j]`` for every row r (or for ``rows``); ``v`` has shape
         (n_states,)."""
-        targets, probs = self._padded_rows
+        targets, probs = self.padded_rows
         if rows is not None:
             targets, probs = targets[rows], probs[rows]
         return np.einsum("ij,ij->i", probs, v[targets])
@@ -150,7 +163,7 @@ class MDP:
                   states: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Per state, the best row value and the first row that attains it. ``q`` holds a
         value per row (all rows), or, with ``states``, per row of those states in order."""
-        rows, valid = self._padded_groups
+        rows, valid = self.padded_groups
         if states is None:
             table = q[rows]
         else:
@@ -164,7 +177,7 @@ class MDP:
 
     def rows_of(self, states: np.ndarray) -> np.ndarray:
         """The rows of the given states, state by state."""
-        rows, valid = self._padded_groups
+        rows, valid = self.padded_groups
         return rows[states][valid[states]]
 
     def bellman(self, v: np.ndarray, reward: np.ndarray | None = None,
@@ -173,14 +186,14 @@ class MDP:
         return self.group_max(self.q_values(v, reward), minimise)
 
     # -- restricted views -----------------------------------------------------------------------
-    def select_rows(self, rows: np.ndarray) -> "_Rows":
+    def select_rows(self, rows: np.ndarray) -> "Rows":
         """The CSR slices of the given rows (e.g. one row per state: a policy)."""
         rows = np.asarray(rows)
         lengths = self.indptr[rows + 1] - self.indptr[rows]
         indptr = np.concatenate([[0], np.cumsum(lengths)])
         offsets = np.repeat(self.indptr[rows] - indptr[:-1], lengths)
         take = np.arange(indptr[-1]) + offsets
-        return _Rows(indptr, self.indices[take], self.data[take], self.entry_reward[take])
+        return Rows(indptr, self.indices[take], self.data[take], self.entry_reward[take])
 
     def chain(self, rows: np.ndarray) -> "MDP":
         """The Markov chain of a stationary strategy (one chosen row per state), as an MDP
@@ -288,7 +301,10 @@ class MDP:
 
 
 @dataclass(frozen=True)
-class _Rows:
+class Rows:
+    """Some rows of an MDP in CSR form (:meth:`MDP.select_rows`): row i of the selection has
+    the entries ``indptr[i] .. indptr[i+1]-1``."""
+
     indptr: np.ndarray
     indices: np.ndarray
     data: np.ndarray
@@ -296,4 +312,5 @@ class _Rows:
 
     @property
     def reward(self) -> np.ndarray:
+        """Expected reward of each selected row."""
         return np.add.reduceat(self.data * self.entry_reward, self.indptr[:-1])

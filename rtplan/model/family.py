@@ -1,7 +1,7 @@
 """Parametric families: named knobs -> transition tables ``P[a, s, s']``.
 
-``yuan2021`` reconstructs the PwD of Yuan et al. (2021), Section 2, whose tables were never
-published. Given the current PwD state s = (rel, emo, conf) and the robot's action a, the next
+``yuan2021`` reconstructs the PwD of Yuan et al. (2021), Section 2, whose tables (its
+"Appendix I") are not in the paper. Given the current PwD state s = (rel, emo, conf) and the robot's action a, the next
 state's three parts are drawn independently:
 
 * relevance, ordered NR < IR < RR, by an ordered logit with latent drive
@@ -22,9 +22,14 @@ them on the compiled tables, state by state.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
+from types import MappingProxyType
+
 import numpy as np
 
-from .space import PwdState
+from .data import PwdModel
+from .space import PwdState, factors
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
@@ -32,6 +37,9 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
 
 
 class Yuan2021:
+    """The ``yuan2021`` family: ``ACTIONS`` it defines, ``KNOBS`` (name -> meaning), and
+    :meth:`tables`."""
+
     ACTIONS = ("easy", "moderate", "difficult", "repeat", "explain", "comfort")
     KNOBS = {
         **{f"rel_{a}": f"drive of action {a} towards a relevant response" for a in ACTIONS},
@@ -55,7 +63,7 @@ class Yuan2021:
     }
 
     @classmethod
-    def tables(cls, knobs: dict[str, float], states: tuple[PwdState, ...],
+    def tables(cls, knobs: Mapping[str, float], states: tuple[PwdState, ...],
                actions: tuple[str, ...]) -> np.ndarray:
         """``P[a, s, s']`` in the given state and action order. Raises ``ValueError`` for
         knobs outside the family (unordered cuts)."""
@@ -63,10 +71,9 @@ class Yuan2021:
         for low, high in (("rel_cut_ir", "rel_cut_rr"), ("emo_cut_neu", "emo_cut_pos")):
             if not k[low] < k[high]:
                 raise ValueError(f"{low} ({k[low]}) must be below {high} ({k[high]})")
-        rel = np.array([s.rel for s in states], dtype=float)
-        emo = np.array([s.emo for s in states], dtype=float)
-        conf = np.array([s.conf for s in states], dtype=float)
-        bad = ((emo == -1) | (conf == 1)).astype(float)
+        f = factors(states)
+        rel, emo, conf = (x.astype(float) for x in f[:3])
+        bad = f.bad.astype(float)
         comfort = np.array([a == "comfort" for a in actions], dtype=float)[:, None]
         clarify = np.array([a in ("repeat", "explain") for a in actions], dtype=float)[:, None]
 
@@ -85,10 +92,7 @@ class Yuan2021:
         yes = _sigmoid(z_conf)
         p_conf = np.stack([1.0 - yes, yes], axis=-1)                    # (A, S, 2)
 
-        nxt_rel = rel.astype(int)
-        nxt_emo = emo.astype(int) + 1
-        nxt_conf = conf.astype(int)
-        return (p_rel[:, :, nxt_rel] * p_emo[:, :, nxt_emo] * p_conf[:, :, nxt_conf])
+        return p_rel[:, :, f.rel] * p_emo[:, :, f.emo + 1] * p_conf[:, :, f.conf]
 
 
 def _ordered(z: np.ndarray, cut_low: float, cut_high: float) -> np.ndarray:
@@ -100,3 +104,14 @@ def _ordered(z: np.ndarray, cut_low: float, cut_high: float) -> np.ndarray:
 
 
 FAMILIES = {"yuan2021": Yuan2021}
+
+
+def with_knobs(model: PwdModel, knobs: Mapping[str, float]) -> PwdModel:
+    """``model`` (of a parametric family) with some knobs changed and its tables recomputed by
+    the family. Raises ``ValueError`` where the knobs leave the family (unordered cuts)."""
+    if model.family is None:
+        raise ValueError(f"model {model.name!r} has no parametric family")
+    merged = {**model.knobs, **knobs}
+    tables = FAMILIES[model.family].tables(merged, model.states, model.actions)
+    tables.setflags(write=False)
+    return dataclasses.replace(model, transitions=tables, knobs=MappingProxyType(merged))

@@ -1,4 +1,5 @@
-"""Figures (PNG, matplotlib imported here only) and the paper's Table-2 trajectories.
+"""The paper's figures (Fig. 1, Fig. 2) and Table-2 sessions, drawn from a comparison
+(:mod:`rtplan.compare`); each figure is returned as PNG bytes (:mod:`rtplan.output.figures`).
 
 Bands are 95 % confidence intervals of the mean over seeds (mean +- 1.96 sd / sqrt(n)); with
 one seed only the line is drawn. Beside every Monte Carlo curve stands the exact value of the
@@ -7,18 +8,9 @@ same strategy, from exact evaluation.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
-from .report import atomic_output
-
-
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+from .output.figures import png, pyplot
 
 
 def _band(ax, x, runs, label, color, **kw):
@@ -30,17 +22,10 @@ def _band(ax, x, runs, label, color, **kw):
         ax.fill_between(x, mean - half, mean + half, color=color, alpha=0.25, lw=0)
 
 
-def _save(fig, path: Path) -> Path:
-    with atomic_output(path) as temporary:
-        fig.savefig(temporary, dpi=120, bbox_inches="tight", format="png")
-    _plt().close(fig)
-    return path
-
-
-def learning_figure(comparison, variant: str, path: Path) -> Path:
+def learning_figure(comparison, variant: str) -> bytes:
     """The paper's Fig. 1 for one variant: return per epoch (epsilon-greedy, greedy, random)
     with the exact values beside them; Q-value sum; Q-value update."""
-    plt = _plt()
+    plt = pyplot()
     runs = comparison.runs[variant]
     epochs = np.arange(runs[0].settings.epochs)
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
@@ -65,14 +50,14 @@ def learning_figure(comparison, variant: str, path: Path) -> Path:
           "tab:orange")
     axes[2].set(xlabel="epoch", ylabel="|relative change| of the Q-value sum",
                 title="Q-value update", yscale="log")
-    return _save(fig, path)
+    return png(fig)
 
 
-def policy_figure(model, panels: list[tuple[str, dict, dict]], path: Path,
-                  ql_label: str = "QL pi*'") -> Path:
+def policy_figure(model, panels: list[tuple[str, dict, dict]],
+                  ql_label: str = "QL pi*'") -> bytes:
     """The paper's Fig. 2: per PwD state, the exact optimal action beside QL's pi*', one panel
     per reward set. ``panels``: (reward set, exact {state: action}, QL {state: action})."""
-    plt = _plt()
+    plt = pyplot()
     names = model.state_names
     fig, axes = plt.subplots(1, len(panels), figsize=(7 * len(panels), 4.5), squeeze=False)
     for ax, (reward_set, exact, learned) in zip(axes[0], panels):
@@ -87,12 +72,12 @@ def policy_figure(model, panels: list[tuple[str, dict, dict]], path: Path,
         ax.set(title=f"reward {reward_set}", ylim=(-0.5, model.n_actions - 0.5))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")
-    return _save(fig, path)
+    return png(fig)
 
 
-def exact_curve_figure(comparison, path: Path) -> Path:
+def exact_curve_figure(comparison) -> bytes:
     """Exact discounted value of each variant's greedy strategy, epoch by epoch."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     colors = {"revised": "tab:blue", "standard": "tab:orange", "counter-aware": "tab:green"}
     for variant, curve in comparison.curves.items():
@@ -102,7 +87,7 @@ def exact_curve_figure(comparison, path: Path) -> Path:
     ax.set(xlabel="epoch", ylabel="exact value of the greedy strategy (discounted)",
            title=f"Exact value of QL's greedy strategy, reward {comparison.reward_set}")
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return png(fig)
 
 
 def trajectory_rows(model, trajectories: np.ndarray) -> list[dict]:
@@ -122,6 +107,7 @@ def trajectory_rows(model, trajectories: np.ndarray) -> list[dict]:
 
 
 def trajectory_csv(rows: list[dict]) -> str:
+    """The rows as CSV text, one column per key."""
     import csv
     import io
     buffer = io.StringIO()
@@ -132,6 +118,7 @@ def trajectory_csv(rows: list[dict]) -> str:
 
 
 def trajectory_markdown(rows: list[dict], session: int = 0) -> str:
+    """One session's rows as the paper's Table 2, in Markdown."""
     lines = ["| Step | State [rel, emo, conf] | Action |", "|---:|---|---|"]
     for r in rows:
         if r["session"] == session:

@@ -22,16 +22,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import PwdModel
+from .data import PwdModel
 from .space import PwdState
 
 PROMPTS = ("easy", "moderate", "difficult")
 
 
 def _marginals(model: PwdModel):
-    rel = np.array([s.rel for s in model.states])
-    emo = np.array([s.emo for s in model.states])
-    conf = np.array([s.conf for s in model.states])
+    rel, emo, conf = model.factors
     P = model.transitions
     return {
         "rr": P[:, :, rel == 2].sum(-1), "responds": P[:, :, rel > 0].sum(-1),
@@ -46,6 +44,7 @@ def _act(model: PwdModel, name: str) -> int:
 
 
 def difficulty(model: PwdModel) -> list[str]:
+    """Statement 1 (see the module docstring): the places where it fails."""
     m, out = _marginals(model), []
     e, mo, d = (_act(model, a) for a in PROMPTS)
     for s, st in enumerate(model.states):
@@ -58,6 +57,7 @@ def difficulty(model: PwdModel) -> list[str]:
 
 
 def bad_state(model: PwdModel) -> list[str]:
+    """Statement 2: the places where it fails."""
     m, out = _marginals(model), []
     index = {st: i for i, st in enumerate(model.states)}
     for s, st in enumerate(model.states):
@@ -75,6 +75,7 @@ def bad_state(model: PwdModel) -> list[str]:
 
 
 def clarify(model: PwdModel) -> list[str]:
+    """Statement 3: the places where it fails."""
     m, out = _marginals(model), []
     for s, st in enumerate(model.states):
         if st.conf != 1:
@@ -90,6 +91,7 @@ def clarify(model: PwdModel) -> list[str]:
 
 
 def comfort(model: PwdModel) -> list[str]:
+    """Statement 4: the places where it fails."""
     m, out = _marginals(model), []
     ci = _act(model, "comfort")
     for s, st in enumerate(model.states):

@@ -10,6 +10,8 @@ from __future__ import annotations
 import re
 from typing import NamedTuple
 
+import numpy as np
+
 RELEVANCE = ("NR", "IR", "RR")
 EMOTION = ("Neg", "Neu", "Pos")      # emo index -1, 0, 1
 CONFUSION = ("No", "Yes")
@@ -27,22 +29,24 @@ class PwdState(NamedTuple):
 
     @property
     def name(self) -> str:
+        """The state's name, e.g. ``NR-Neu-No``."""
         return f"{RELEVANCE[self.rel]}-{EMOTION[self.emo + 1]}-{CONFUSION[self.conf]}"
 
     @property
     def index_form(self) -> str:
+        """The paper's index form as text, e.g. ``[0, 0, 0]``."""
         return f"[{self.rel}, {self.emo}, {self.conf}]"
 
     @property
     def bad(self) -> bool:
-        """A "bad moment" (Section 2): negative emotion or confusion."""
-        return self.emo == -1 or self.conf == 1
+        """A "bad moment" (Section 2): see :func:`is_bad`."""
+        return bool(is_bad(self.emo, self.conf))
 
     @classmethod
     def parse(cls, value) -> "PwdState":
         """Read a state from its name (``"NR-Neu-No"``), its index form as text
         (``"[0, 0, 0]"``) or as a list ``[0, 0, 0]``. Raises ``ValueError`` otherwise."""
-        if isinstance(value, (list, tuple)) and len(value) == 3 \
+        if isinstance(value, list | tuple) and len(value) == 3 \
                 and all(isinstance(v, int) and not isinstance(v, bool) for v in value):
             rel, emo, conf = value
             if rel in (0, 1, 2) and emo in (-1, 0, 1) and conf in (0, 1):
@@ -59,3 +63,28 @@ class PwdState(NamedTuple):
 CANONICAL: tuple[PwdState, ...] = tuple(
     PwdState(rel, emo, conf) for rel in range(3) for emo in (-1, 0, 1) for conf in range(2))
 RESET = PwdState(0, 0, 0)  # NR-Neu-No: the initial state and the state after a change of trigger
+
+
+def is_bad(emo, conf):
+    """The paper's "bad moment" (Section 2): negative emotion or confusion. ``emo`` and ``conf``
+    are index-form values, scalars or arrays; the one place the rule is written."""
+    return (np.asarray(emo) == -1) | (np.asarray(conf) == 1)
+
+
+class Factors(NamedTuple):
+    """The index-form parts of a list of states, as int arrays of the list's length."""
+
+    rel: np.ndarray
+    emo: np.ndarray
+    conf: np.ndarray
+
+    @property
+    def bad(self) -> np.ndarray:
+        """Which states are bad moments (:func:`is_bad`)."""
+        return is_bad(self.emo, self.conf)
+
+
+def factors(states) -> Factors:
+    """The relevance, emotion and confusion arrays of ``states`` (a sequence of PwdState)."""
+    table = np.array([(s.rel, s.emo, s.conf) for s in states], dtype=int).reshape(-1, 3)
+    return Factors(table[:, 0], table[:, 1], table[:, 2])

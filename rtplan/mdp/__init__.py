@@ -1,0 +1,26 @@
+"""The engine: explicit MDPs and what is computed on them; it knows nothing of PwDs.
+
+* :mod:`.core`: :class:`MDP`, the state-action-pair structure (sparse rows, labels, rewards)
+  and the operators the solvers share;
+* :mod:`.solve`: backward induction, value iteration with certified bounds, policy
+  iteration, exact policy evaluation;
+* :mod:`.lp`: the primal LP and the dual occupancy LP (cvxpy + Clarabel);
+* :mod:`.graph`: graph pre-computation (prob0/prob1) and forward reachability layers;
+* :mod:`.reach`: P_min / P_max of reaching a target, absorption in Markov chains.
+
+Only numpy is imported here; scipy, networkx and cvxpy load where they are used.
+"""
+
+from .core import MDP, Rows
+from .graph import forward_layers, prob0a, prob0e, prob1a, prob1e, reachable
+from .lp import LP_TOLERANCE, Occupancy, linear_program, occupancy_program
+from .reach import absorption_probability, reach_probability
+from .solve import (Solution, SolverError, backward_induction, bellman_residual, evaluate_rows,
+                    policy_iteration, value_iteration)
+
+__all__ = [
+    "LP_TOLERANCE", "MDP", "Occupancy", "Rows", "Solution", "SolverError",
+    "absorption_probability", "backward_induction", "bellman_residual", "evaluate_rows",
+    "forward_layers", "linear_program", "occupancy_program", "policy_iteration", "prob0a",
+    "prob0e", "prob1a", "prob1e", "reach_probability", "reachable", "value_iteration",
+]

@@ -1,0 +1,51 @@
+"""Writing a model as an explicit-form model file (:func:`to_explicit_toml`)."""
+
+from __future__ import annotations
+
+from .data import CHOICE_OUTCOMES, CONFUSION_LABELS, EMOTION_LABELS, RELEVANCE_LABELS, PwdModel
+
+
+def to_explicit_toml(model: PwdModel) -> str:
+    """The model as an explicit-form model file: loads back to identical tables (floats are
+    written with ``repr``, which round-trips exactly)."""
+    q = _toml_string
+    lines = ["# Explicit form of model " + q(model.name) + ", written by `rtplan model explicit`",
+             f"# from {model.source}" + (f" (family {model.family})" if model.family else "") + ".",
+             "", "[model]", f"name = {q(model.name)}", f"description = {q(model.description)}",
+             "", "[space]",
+             "states = [" + ", ".join(q(s.name) for s in model.states) + "]",
+             f"initial = {q(model.states[model.initial].name)}",
+             "actions = [" + ", ".join(q(a) for a in model.actions) + "]",
+             f"forced_action = {q(model.forced_action)}", ""]
+    for a, action in enumerate(model.actions):
+        lines.append(f"[transitions.table.{action}]")
+        for s, state in enumerate(model.states):
+            lines.append(f"{q(state.name)} = [" + ", ".join(repr(float(p)) for p in
+                                                          model.transitions[a, s]) + "]")
+        lines.append("")
+    outcomes = CHOICE_OUTCOMES
+    lines.append("[choice.per_state]")
+    for s, state in enumerate(model.states):
+        lines.append(f"{q(state.name)} = {{" + ", ".join(
+            f"{o} = {float(model.choice[s, i])!r}" for i, o in enumerate(outcomes)) + "}")
+    lines += ["", "[rewards]",
+              "emotion = {" + ", ".join(f"{k} = {float(v)!r}" for k, v in
+                                        zip(EMOTION_LABELS, model.emotion_reward)) + "}",
+              "confusion = {" + ", ".join(f"{k} = {float(v)!r}" for k, v in
+                                          zip(CONFUSION_LABELS, model.confusion_reward)) + "}",
+              f"stop_reward = {model.stop_reward!r}", f"default = {q(model.default_reward)}", ""]
+    for set_name, table in model.relevance_reward.items():
+        lines.append(f"[rewards.relevance.{q(set_name)}]")
+        for action, row in zip((*model.actions, model.forced_action), table):
+            lines.append(f"{action} = {{" + ", ".join(
+                f"{k} = {float(v)!r}" for k, v in zip(RELEVANCE_LABELS, row)) + "}")
+        lines.append("")
+    ep = model.episode
+    lines += ["[episode]", f"max_rounds = {ep.max_rounds}", f"max_triggers = {ep.max_triggers}",
+              f"choice_after = {ep.choice_after}", f"gamma = {ep.gamma!r}", ""]
+    return "\n".join(lines)
+
+
+def _toml_string(text: str) -> str:
+    escaped = text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
+    return f'"{escaped}"'

@@ -1,0 +1,26 @@
+"""Figures: matplotlib is imported only when a figure is drawn (the command line's start-up never
+pays for it), always with the non-interactive Agg backend; a figure is rendered to PNG bytes so
+that it is written with the rest of its output set (:mod:`rtplan.output.files`)."""
+
+from __future__ import annotations
+
+import io
+from typing import Any
+
+
+def pyplot() -> Any:
+    """``matplotlib.pyplot`` on the Agg backend."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def png(fig: Any, dpi: int = 120) -> bytes:
+    """The figure as PNG bytes (tight bounding box); the figure is closed."""
+    buffer = io.BytesIO()
+    try:
+        fig.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight")
+    finally:
+        pyplot().close(fig)
+    return buffer.getvalue()

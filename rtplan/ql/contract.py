@@ -1,0 +1,66 @@
+"""What the compiled loops (:mod:`rtplan.ql.loops`) and the Python side agree on, in one place:
+the arrays they read (:class:`Env`), the state kinds, the variants' codes and the record
+layouts. numba reads these constants when it compiles.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..model import ChoiceOutcome
+
+IDX = np.int32          # the dtype of every index array the loops read
+
+# state kinds (Env.kind)
+LIVE, STOPPED, ENDED = 0, 1, 2
+
+# the learners (Env-independent): their codes in the loops, by name
+REVISED, STANDARD, COUNTER = 0, 1, 2
+VARIANTS = {"revised": REVISED, "standard": STANDARD, "counter-aware": COUNTER}
+
+# the PwD's answer to the choice in a recorded round (-1: no choice that round)
+OUT_STOP, OUT_CONTINUE, OUT_CHANGE = (int(o) for o in ChoiceOutcome)
+
+# one recorded round of a fixed-strategy session (outcome: OUT_*, or -1)
+TRAJ_FIELDS = ("step", "pwd", "k", "action", "outcome")
+# one logged training round; (q, a): the Q entry updated, or -1
+LOG_FIELDS = ("step", "pwd", "k", "action", "q", "a")
+N_TRAJ, N_LOG = len(TRAJ_FIELDS), len(LOG_FIELDS)
+
+
+class Env(NamedTuple):
+    """The arrays of one compiled episodic model that the loops sample (all from the same
+    :class:`~rtplan.compile.EpisodicModel`; see :class:`rtplan.ql.arrays.SimArrays`).
+
+    Attributes
+    ----------
+    indptr, indices : ndarray of IDX
+        The kernel's CSR rows.
+    keep, alias : ndarray
+        Walker's alias tables of the rows (float64, IDX).
+    reward : ndarray of float64
+        The reward of each entry.
+    action_rows : ndarray of IDX, shape (n_states, n_actions)
+        The row sampled when action a is taken in state x (the forced row where the choice
+        is due; -1 where x is absorbing).
+    forced_row : ndarray of IDX, shape (n_states,)
+        The row of the forced choice, or -1.
+    row_action : ndarray of IDX, shape (n_rows,)
+        Each row's action (``n_actions`` for the forced choice).
+    pwd, k, kind : ndarray of IDX, shape (n_states,)
+        PwD state index, bad-moment run and kind (LIVE, STOPPED, ENDED) of each state.
+    """
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    keep: np.ndarray
+    alias: np.ndarray
+    reward: np.ndarray
+    action_rows: np.ndarray
+    forced_row: np.ndarray
+    row_action: np.ndarray
+    pwd: np.ndarray
+    k: np.ndarray
+    kind: np.ndarray

@@ -1,0 +1,148 @@
+"""The sensitivity analysis: every section of the report computed exactly, as the data that
+``report.json`` holds (:func:`analyse`); :mod:`.render` turns it into Markdown, HTML and figures."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import OptionError, check_float, check_int
+from ..exact import solve_exact
+from ..model import PwdModel
+from .gradient import gradients, knob_gradients, top_directions
+from .robust import nominal_actions, robust_backward_induction
+from .sampling import MAX_CONCENTRATION, MAX_SAMPLES, Samples, sample_models
+from .switching import direction_intervals, knob_intervals
+
+QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
+
+
+@dataclass
+class Sensitivity:
+    """The analysis: ``data`` is what report.json holds; ``samples`` the drawn models'
+    answers (for the figures), if any were drawn."""
+
+    model: PwdModel
+    data: dict
+    samples: Samples | None
+
+
+def check_settings(samples: int, concentration: float, radii: tuple[float, ...],
+                   seed: int) -> None:
+    """Raise :class:`~rtplan.errors.OptionError` for the first setting out of its domain
+    (before any work)."""
+    check_int("samples", samples, 0, MAX_SAMPLES)
+    check_float("concentration", concentration, 0.0, MAX_CONCENTRATION, low_open=True)
+    if not radii:
+        raise OptionError("radius", "", "needs at least one radius")
+    for rho in radii:
+        # an L1 distance between two distributions is at most 2
+        check_float("radius", rho, 0.0, 2.0)
+    check_int("seed", seed, 0, 2**63 - 1)
+
+
+def analyse(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
+          concentration: float = 50.0, radii: tuple[float, ...] = (0.05, 0.1, 0.2),
+          seed: int = 0, switching: bool = True, directions: int = 5,
+          progress=None) -> Sensitivity:
+    """Every section of the report (see ``rtplan sensitivity --help``) for one model and
+    reward set; ``progress``, if given, is called as the switching points and the drawn
+    models are done."""
+    reward_set = model.reward_set(reward_set)
+    check_settings(samples, concentration, radii, seed)
+    nominal = solve_exact(model, reward_set)
+    aug, sol = nominal.aug, nominal.solution
+    at_k = nominal.decision_k()
+    names = model.state_names
+    grads = gradients(aug, sol)
+    knobs = knob_gradients(aug, grads)
+    top = top_directions(aug, grads, 20)
+    strategy = nominal.strategy()
+    data = {
+        "model": model.name, "source": model.source, "reward": reward_set,
+        "nominal": {"value": nominal.value, "p_stop": nominal.evaluation.p_stop,
+                    "strategy": {n: strategy[n][at_k[n]] for n in names}},
+        "states": names,               # the order of the gradient tables' rows and columns
+        "gradient": {"value": {a: grads.value[i] for i, a in enumerate(model.actions)},
+                     "p_stop": {a: grads.p_stop[i] for i, a in enumerate(model.actions)}},
+        "knob_gradient": knobs,
+        "top_directions": top,
+        "margins": nominal.margins(),
+        "decision_k": at_k,
+    }
+    if switching:
+        data["switching"] = {
+            "knobs": [iv.as_dict() for iv in knob_intervals(model, reward_set, at_k,
+                                                            progress=progress)]
+            if model.family else [],
+            "directions": [iv.as_dict() for iv in direction_intervals(
+                model, reward_set, at_k, top[:directions], progress=progress)],
+        }
+    sampled = None
+    if samples > 0:
+        s = sampled = sample_models(aug, sol, at_k, samples, concentration, seed,
+                                    progress=progress)
+        data["samples"] = {
+            "n": samples, "concentration": concentration, "seed": seed,
+            "quantiles": list(QUANTILES),
+            "value": np.quantile(s.value, QUANTILES), "p_stop": np.quantile(s.p_stop, QUANTILES),
+            "regret": {"mean": float(s.regret.mean()),
+                       "quantiles": np.quantile(s.regret, QUANTILES)},
+            "stability": dict(zip(names, s.stability)),
+        }
+    nominal_dec = nominal_actions(aug, sol.policy)
+    position = {int(x): i for i, x in enumerate(aug.decision_states)}
+    table = [position[aug.state(s, at_k[n], 1)] for s, n in enumerate(names)]
+    robust = []
+    for rho in radii:
+        worst = robust_backward_induction(aug, rho, nominal_dec)[0][0, aug.mdp.initial]
+        values, chosen = robust_backward_induction(aug, rho)
+        robust.append({"radius": rho, "nominal_worst_case": float(worst),
+                       "robust_optimum": float(values[0, aug.mdp.initial]),
+                       "robust_strategy": {n: model.actions[chosen[0, i]]
+                                           for n, i in zip(names, table)}})
+    data["robust"] = robust
+    data["summary"] = summary(data, model)
+    return Sensitivity(model=model, data=data, samples=sampled)
+
+
+def summary(data: dict, model: PwdModel) -> str:
+    """What to measure first, written from the numbers."""
+    parts = []
+    top = data["top_directions"][:3]
+    if top:
+        items = "; ".join(f"after *{d['action']}* in {d['state']}, {d['from']} vs {d['to']} "
+                          f"(dV/dp = {d['dvalue']:.1f})" for d in top)
+        parts.append(f"The value of the optimal strategy depends most on these transition "
+                     f"probabilities: {items}. These rows are the first to estimate from "
+                     "clinical sessions.")
+    margins = sorted((e["margin"], s, k, e["best"], e["runner_up"])
+                     for s, by_k in data["margins"].items() for k, e in by_k.items()
+                     if k == data["decision_k"][s])
+    if margins:
+        m, s, k, best, runner = margins[0]
+        parts.append(f"The closest decision is in {s}: {best} beats {runner} by only {m:.3f} "
+                     "in value, so a small error in the model there flips the strategy.")
+    if "samples" in data:
+        stab = data["samples"]["stability"]
+        weakest = sorted(stab, key=stab.get)[:3]
+        parts.append(
+            f"If each row were estimated from {data['samples']['concentration']:g} "
+            f"observations, the nominal strategy would lose on average "
+            f"{data['samples']['regret']['mean']:.2f} in value against the true optimum; its "
+            f"action stays optimal least often in {', '.join(weakest)} "
+            f"({', '.join(f'{stab[w]:.0%}' for w in weakest)} of the drawn models).")
+    if data.get("switching", {}).get("knobs"):
+        narrow = min(data["switching"]["knobs"],
+                     key=lambda iv: min(iv["nominal"] - iv["low"], iv["high"] - iv["nominal"]))
+        parts.append(f"Of the model's knobs, {narrow['name']} is the most fragile: the strategy "
+                     f"holds only for {narrow['low']:.3f} < {narrow['name']} < "
+                     f"{narrow['high']:.3f} (nominal {narrow['nominal']:g}).")
+    if data["robust"]:
+        r = data["robust"][-1]
+        parts.append(f"If every row may be off by {r['radius']:g} in L1 distance, the nominal "
+                     f"strategy is guaranteed {r['nominal_worst_case']:.2f} and the robust "
+                     f"strategy {r['robust_optimum']:.2f} (nominal value "
+                     f"{data['nominal']['value']:.2f}).")
+    return " ".join(parts)
