@@ -18,10 +18,10 @@ from types import MappingProxyType
 import numpy as np
 
 from rtplan import compile_model, load_model
+from rtplan.mdp import backward_induction
 from rtplan.model.checks import section2
 from rtplan.model.family import Yuan2021
 from rtplan.model.paper import POLICY_FACTS, POLICY_FACTS_UNCERTAIN
-from rtplan.mdp import backward_induction
 
 
 def fact_margins(model, facts=POLICY_FACTS) -> list[float]:

@@ -17,15 +17,15 @@ from pathlib import Path
 import numpy as np
 
 from rtplan import load_model
-from rtplan.cli.compare_ql import write_outputs
 from rtplan.compare import compare
-from rtplan.paper_figures import policy_figure
 from rtplan.model.paper import POLICY_FACTS, POLICY_FACTS_UNCERTAIN
+from rtplan.output.files import OutputFolder
 from rtplan.output.progress import Progress
+from rtplan.paper_figures import output_files, output_names, policy_figure
+from rtplan.ql.contract import VARIANTS as LEARNERS
 from rtplan.ql.protocol import ProtocolSettings
-from rtplan.output.files import OutputFile
 
-VARIANTS = ("revised", "standard", "counter-aware")
+VARIANTS = tuple(LEARNERS)
 
 
 def moving_average(x: np.ndarray, width: int = 20) -> np.ndarray:
@@ -72,7 +72,8 @@ def claims(c) -> list[tuple[str, str, bool, str]]:
          f"random {rows['random'].metrics['value_undiscounted']:.1f}, pi*' "
          f"{rows['revised'].metrics['value_undiscounted']:.1f})", eps > rnd,
          "the random strategy keeps provoking bad moments (exact share of bad moments "
-         f"{rows['random'].metrics['bad_share']:.2f} vs {rows['revised'].metrics['bad_share']:.2f}) "
+         f"{rows['random'].metrics['bad_share']:.2f} vs "
+         f"{rows['revised'].metrics['bad_share']:.2f}) "
          f"and so the choice, and the PwD stops with probability "
          f"{rows['random'].metrics['p_stop']:.2f} vs {rows['revised'].metrics['p_stop']:.2f}"),
         ("greedy QL earns more than epsilon-greedy QL",
@@ -105,11 +106,12 @@ def fact_lines(c_by_reward) -> list[str]:
              "|---|---|---|---|---|"]
     for reward, state, action in POLICY_FACTS + POLICY_FACTS_UNCERTAIN:
         c = c_by_reward[reward]
-        exact = c.optimum.strategy()[state][str(c.optimum.decision_k()[state])]
+        exact = c.optimum.strategy()[state][c.optimum.decision_k()[state]]
         ql = next(r for r in c.rows if r.name == "revised").policy[state]
         mark = "" if (reward, state, action) in POLICY_FACTS else " (uncertain in the paper)"
         lines.append(f"| {reward} | {state} | {action}{mark} | {exact}"
-                     f"{' ✓' if exact == action else ' ✗'} | {ql}{' ✓' if ql == action else ' ✗'} |")
+                     f"{' ✓' if exact == action else ' ✗'} | "
+                     f"{ql}{' ✓' if ql == action else ' ✗'} |")
     return lines
 
 
@@ -118,7 +120,9 @@ def rows_table(c) -> list[str]:
              "| differs |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in c.rows:
         m = r.metrics
-        sd = (lambda k: f" ± {r.sd[k]:.2f}" if r.seeds and r.seeds > 1 else "")
+
+        def sd(key, r=r):
+            return f" ± {r.sd[key]:.2f}" if r.seeds and r.seeds > 1 else ""
         differs = "-" if r.differs is None else f"{r.differs:.1f}"
         lines.append(f"| {r.name} | {m['value_undiscounted']:.2f}{sd('value_undiscounted')} | "
                      f"{m['value']:.3f}{sd('value')} | {r.gap_pct:.2f} | {m['p_stop']:.3f} | "
@@ -138,6 +142,9 @@ def main(argv=None) -> int:
     model = load_model(args.model)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    top = OutputFolder(out, ("summary.md", "fig2_policy_R1_R2.png"))
+    folders = {reward: OutputFolder(out / reward, output_names(VARIANTS))
+               for reward in ("R1", "R2")}
     settings = ProtocolSettings(epochs=args.epochs, last_n=min(600, args.epochs * 30))
     seeds = list(range(args.seeds))
     by_reward = {}
@@ -147,16 +154,17 @@ def main(argv=None) -> int:
         for reward in ("R1", "R2"):
             c = compare(model, reward, VARIANTS, seeds, settings, progress=bar)
             by_reward[reward] = c
-            folder = out / reward
-            folder.mkdir(exist_ok=True)
-            write_outputs(c, folder)
+            with folders[reward] as folder:
+                for name, content in output_files(c).items():
+                    folder.add(name, content)
+                folder.commit()
     panels = []
     for reward, c in by_reward.items():
         at_k = c.optimum.decision_k()
-        exact = {n: c.optimum.strategy()[n][str(at_k[n])] for n in model.state_names}
+        exact = {n: c.optimum.strategy()[n][at_k[n]] for n in model.state_names}
         learned = next(r for r in c.rows if r.name == "revised").policy
         panels.append((reward, exact, learned))
-    policy_figure(model, panels, out / "fig2_policy_R1_R2.png", "revised QL pi*'")
+    figure = policy_figure(model, panels, "revised QL pi*'")
 
     md = ["# Yuan et al. (2021), Section 4, reproduced with rtplan", "",
           f"Model `{model.name}` ({model.source}); {args.epochs} epochs x 30 episodes, seeds "
@@ -165,15 +173,18 @@ def main(argv=None) -> int:
           "them. `fig2_policy_R1_R2.png` is the paper's Fig. 2 (revised QL's pi*' beside the "
           "exact optimum).", "", CONVERGENCE_RULE, ""]
     for reward, c in by_reward.items():
-        md += [f"## Reward {reward}", "", *rows_table(c), "", "| the paper says | here | holds | why |",
-               "|---|---|---|---|"]
+        md += [f"## Reward {reward}", "", *rows_table(c), "",
+               "| the paper says | here | holds | why |", "|---|---|---|---|"]
         for claim, ours, holds, why in claims(c):
             md.append(f"| {claim} | {ours} | {'yes' if holds else 'no'} | {why} |")
         md.append("")
     md += ["## The strategy the paper reports", "", *fact_lines(by_reward), "",
            "The exact optimum is time-dependent; shown is its first-round action at the "
            "bad-moment run each state is reached with. QL's pi*' is over PwD states only.", ""]
-    write_atomic(out / "summary.md", "\n".join(md))
+    with top:
+        top.add("summary.md", "\n".join(md))
+        top.add("fig2_policy_R1_R2.png", figure)
+        top.commit()
     print(f"wrote {out}/summary.md, {out}/fig2_policy_R1_R2.png, {out}/R1/, {out}/R2/")
     return 0
 

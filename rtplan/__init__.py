@@ -8,8 +8,14 @@ Data flows one way: a model file is loaded and validated into a :class:`PwdModel
 
 __version__ = "0.2.0"
 
-from .compile import (CompiledModel, EpisodicModel, StationaryModel, compile_episodic,
-                      compile_model, compile_stationary)
+from .compile import (
+                      CompiledModel,
+                      EpisodicModel,
+                      StationaryModel,
+                      compile_episodic,
+                      compile_model,
+                      compile_stationary,
+)
 from .errors import ModelError, OptionError
 from .model import PwdModel, load_model
 

@@ -16,17 +16,20 @@ session decides in the state) differs from the optimum's first-round action.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from .compile import EpisodicModel
+from .compile import EpisodicModel, compile_episodic
 from .errors import OptionError
 from .evaluate import Evaluation, evaluate, strategy_rows, uniform_random
-from .exact import ExactResult, solve_exact
+from .exact import ExactResult, solve_compiled, solve_exact
 from .model import PwdModel
 from .ql.protocol import ProtocolResult, ProtocolSettings, check_seed, check_variant, run_seeds
 
+DEFAULT_SETTINGS = ProtocolSettings()     # the paper's
 METRICS = ("value", "value_undiscounted", "p_stop", "expected_rounds", "expected_rr",
            "bad_share")
 
@@ -54,7 +57,7 @@ class Row:
 
     def as_dict(self) -> dict:
         """The row as ``compare-ql --json`` prints it."""
-        out = {"name": self.name, **self.metrics, "gap_pct": self.gap_pct,
+        out: dict[str, Any] = {"name": self.name, **self.metrics, "gap_pct": self.gap_pct,
                "differs": self.differs}
         if self.policy is not None:
             out["policy"] = self.policy
@@ -96,7 +99,7 @@ def _policy_table(model: PwdModel, actions: np.ndarray, at_k: dict[str, int]) ->
     return {st.name: model.actions[actions[s, at_k[st.name]]] for s, st in enumerate(model.states)}
 
 
-def _differs(policy: dict[str, str], optimum: dict[str, dict[str, str]],
+def _differs(policy: dict[str, str], optimum: dict[str, dict[int, str]],
              at_k: dict[str, int]) -> int:
     return sum(policy[state] != optimum[state][at_k[state]] for state in policy)
 
@@ -105,7 +108,8 @@ class _ValueCache:
     """Exact values of stationary (S, K) strategies, computed once per distinct strategy."""
 
     def __init__(self, aug: EpisodicModel):
-        self.aug, self.seen = aug, {}
+        self.aug = aug
+        self.seen: dict[bytes, Evaluation] = {}
 
     def __call__(self, actions: np.ndarray) -> Evaluation:
         key = actions.tobytes()
@@ -124,7 +128,7 @@ def _curve(cache: _ValueCache, policies: np.ndarray, progress) -> list[tuple[flo
 
 def compare(model: PwdModel, reward_set: str | None = None,
             variants: tuple[str, ...] = ("revised", "standard", "counter-aware"),
-            seeds: list[int] = (0,), settings: ProtocolSettings = ProtocolSettings(),
+            seeds: Sequence[int] = (0,), settings: ProtocolSettings = DEFAULT_SETTINGS,
             curve_every: int = 10, threads: int = 2, progress=None) -> Comparison:
     """Every row of the comparison table, each an exact evaluation. ``progress``, if given, is
     called with 1 twice per Q-learning run: when the run ends and when its exact-value curve
@@ -143,8 +147,8 @@ def compare(model: PwdModel, reward_set: str | None = None,
         raise OptionError("seeds", 0, "must be at least 1")
     for seed in seeds:
         check_seed(seed)
-    optimum = solve_exact(model, reward_set)
-    aug = optimum.aug
+    aug = compile_episodic(model, reward_set)
+    optimum = solve_compiled(aug)
     best = optimum.evaluation.value      # every number in the table from one evaluation
     opt_table = optimum.strategy()
     at_k = optimum.decision_k()
@@ -188,7 +192,7 @@ def compare(model: PwdModel, reward_set: str | None = None,
               for m in (*METRICS, "differs")}
         # the pi*' found by most seeds stands for the variant in the policy column
         keys = [r.best.policy.tobytes() for r in results]
-        common = results[max(range(len(keys)), key=keys.count)].best.policy
+        common = results[max(range(len(keys)), key=lambda i: keys.count(keys[i]))].best.policy
         add(variant, mean, _policy_table(model, common, at_k), sd, len(results),
             mean["differs"])
         curves[variant] = np.array([_curve(cache, r.greedy_policies[curve_epochs], progress)
@@ -201,7 +205,7 @@ def compare(model: PwdModel, reward_set: str | None = None,
     if {"comfort", "repeat", "easy"} <= set(model.actions):
         rule = clinician_rule(model)
         add("clinician-rule", evaluate(aug, strategy_rows(aug, rule)),
-            {st.name: model.actions[a] for st, a in zip(model.states, rule)})
+            {st.name: model.actions[a] for st, a in zip(model.states, rule, strict=True)})
     return Comparison(model=model, reward_set=reward_set, aug=aug, optimum=optimum, rows=rows,
                       runs=runs, curves=curves, curve_epochs=curve_epochs, settings=settings,
                       notes=notes)

@@ -320,7 +320,8 @@ def _compile(model: PwdModel, reward_set: str, M: int, episodic: bool) -> dict:
     start = np.arange(n) == initial
     layers = layers_from_edges(n, src, dst, start, ep.max_rounds) if episodic else None
     labels = _labels(model, pwd, k, stopped, ended if episodic else -1, n)
-    labels["reachable"] = layers.any(axis=0) if layers is not None else closure(n, src, dst, start)
+    labels["reachable"] = np.asarray(layers.any(axis=0) if layers is not None
+                                     else closure(n, src, dst, start))
     names = _StateNames(model, s_of, k_of, m_of if episodic else None,
                         ("stopped", "ended") if episodic else ("stopped",))
     mdp = MDP.from_rows(row_state, row_action, entry_row, entry_target, entry_prob, entry_reward,

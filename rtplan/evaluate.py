@@ -133,6 +133,7 @@ def _evaluate_stationary(aug: CompiledModel, mdp: MDP, rows: np.ndarray, measure
     if the PwD stops almost surely; otherwise they are reported as inf (rounds, RR) or nan."""
     from scipy.sparse import identity
     from scipy.sparse.linalg import spsolve
+
     from .mdp import absorption_probability, reachable
     value = float(evaluate_rows(mdp, rows)[mdp.initial])
     chain = mdp.chain(rows)
@@ -180,6 +181,7 @@ def stop_bounds(aug: CompiledModel) -> StopBounds:
                           p_max=float(hi.values[0, mdp.initial]),
                           method="backward-induction (bounded reachability)")
     from .mdp import reach_probability
-    lo, method = reach_probability(mdp, target, maximise=False)
-    hi, _ = reach_probability(mdp, target, maximise=True)
-    return StopBounds(p_min=float(lo[mdp.initial]), p_max=float(hi[mdp.initial]), method=method)
+    p_min, method = reach_probability(mdp, target, maximise=False)
+    p_max, _ = reach_probability(mdp, target, maximise=True)
+    return StopBounds(p_min=float(p_min[mdp.initial]), p_max=float(p_max[mdp.initial]),
+                      method=method)

@@ -7,14 +7,14 @@ probability of stopping over all strategies, and read the strategy per PwD state
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from .compile import CompiledModel, EpisodicModel, compile_model
 from .errors import ModelError, OptionError, check_float
 from .evaluate import Evaluation, StopBounds, evaluate, stop_bounds
-from .mdp import (Solution, backward_induction, linear_program, policy_iteration,
-                  value_iteration)
+from .mdp import Solution, backward_induction, linear_program, policy_iteration, value_iteration
 from .model import PwdModel
 
 # the methods of each form, its default first
@@ -110,7 +110,7 @@ class ExactResult:
         does): where its action in a table stands for the state."""
         return {state: ks[0] if ks else 0 for state, ks in self.reachable().items()}
 
-    def changes(self) -> dict[str, dict[int, dict[str, list]]]:
+    def changes(self) -> dict[str, dict[int, dict[str, Any]]]:
         """Episodic form: per state and k (m = 1), the rounds at which the optimal action
         changes, ``[{"round": t, "action": a}, ...]``, and the triggers m where the first-round
         action differs from m = 1 (``"triggers"``)."""
@@ -163,15 +163,28 @@ def solve_exact(model: PwdModel, reward_set: str | None = None, form: str = "epi
     """
     if form not in METHODS:
         raise OptionError("form", form, f"is not a form (use {' or '.join(METHODS)})")
+    check_method(model, form, method)
+    check_float("tol", tol, 0.0, low_open=True)
+    return solve_compiled(compile_model(model, reward_set, form), method, tol)
+
+
+def check_method(model: PwdModel, form: str, method: str | None) -> str:
+    """The method to use on ``form`` (the default if None), checked to apply to it and to the
+    model's discount."""
     method = METHODS[form][0] if method is None else method
     if method not in METHODS[form]:
         raise OptionError("method", method, f"does not apply to the {form} form (use "
                           f"{', '.join(METHODS[form])})")
-    check_float("tol", tol, 0.0, low_open=True)
     if model.episode.gamma >= 1.0 and (form == "stationary" or method == "lp"):
         needs = "the stationary form" if form == "stationary" else "the LP"
         raise ModelError(model.source, "episode.gamma", f"{needs} needs gamma < 1")
-    aug = compile_model(model, reward_set, form)
+    return method
+
+
+def solve_compiled(aug: CompiledModel, method: str | None = None,
+                   tol: float = 1e-10) -> ExactResult:
+    """:func:`solve_exact` on a model already compiled (its form is its type)."""
+    method = check_method(aug.model, aug.form, method)
     cross = None
     if isinstance(aug, EpisodicModel):
         solution = backward_induction(aug.mdp, aug.horizon)

@@ -60,7 +60,7 @@ def policy_figure(model, panels: list[tuple[str, dict, dict]],
     plt = pyplot()
     names = model.state_names
     fig, axes = plt.subplots(1, len(panels), figsize=(7 * len(panels), 4.5), squeeze=False)
-    for ax, (reward_set, exact, learned) in zip(axes[0], panels):
+    for ax, (reward_set, exact, learned) in zip(axes[0], panels, strict=True):
         x = np.arange(len(names))
         ex = [model.actions.index(exact[n]) for n in names]
         ql = [model.actions.index(learned[n]) for n in names]
@@ -127,3 +127,32 @@ def trajectory_markdown(rows: list[dict], session: int = 0) -> str:
                 action += f" ({r['choice']})"
             lines.append(f"| {r['step']} | {r['state']} {r['index_form']} | {action} |")
     return "\n".join(lines) + "\n"
+
+
+def output_names(variants) -> list[str]:
+    """The files of a comparison of these learners (:func:`output_files`)."""
+    return ([f"fig1_learning_{v}.png" for v in variants]
+            + ["fig2_policy.png", "exact_value_curve.png"]
+            + [f"table2_{v}.{ext}" for v in variants for ext in ("csv", "md")])
+
+
+def output_files(c) -> dict[str, bytes | str]:
+    """The figures and tables of the comparison ``c``, by file name: Fig. 1 per learner,
+    Fig. 2, the exact-value curves, and Table 2 (CSV and Markdown) per learner."""
+    out: dict[str, bytes | str] = {}
+    for variant in c.runs:
+        out[f"fig1_learning_{variant}.png"] = learning_figure(c, variant)
+    opt, at_k = c.optimum.strategy(), c.optimum.decision_k()
+    exact = {state: opt[state][at_k[state]] for state in opt}
+    panels = [(f"{c.reward_set}, {variant}", exact,
+               next(row.policy for row in c.rows if row.name == variant)) for variant in c.runs]
+    if panels:
+        out["fig2_policy.png"] = policy_figure(c.model, panels)
+        out["exact_value_curve.png"] = exact_curve_figure(c)
+    for variant, runs in c.runs.items():
+        rows = trajectory_rows(c.model, runs[0].trajectories)
+        out[f"table2_{variant}.csv"] = trajectory_csv(rows)
+        out[f"table2_{variant}.md"] = (f"# Sessions of pi*' ({variant} QL, seed {runs[0].seed}, "
+                                       f"reward {c.reward_set}): session 0\n\n"
+                                       + trajectory_markdown(rows))
+    return out

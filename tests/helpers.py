@@ -68,7 +68,8 @@ def storm_mdp(mdp: MDP, rows: np.ndarray | None = None, labels=("init", "stopped
     """The MDP built explicitly through stormpy's API (row groups = states), with a reward
     model "r" per choice; with ``rows`` only those choices (one per state: the chain of a
     strategy)."""
-    from stormpy import datastructures as ds, models as sm
+    from stormpy import datastructures as ds
+    from stormpy import models as sm
     if rows is not None:
         sub = mdp.select_rows(rows)
         row_start = np.arange(mdp.n_states + 1)

@@ -6,11 +6,11 @@ import re
 
 import numpy as np
 import pytest
-
 from helpers import BUNDLED
+
 from rtplan import load_model
-from rtplan.model.checks import SECTION2, section2
 from rtplan.exact import solve_exact
+from rtplan.model.checks import SECTION2, section2
 from rtplan.model.paper import POLICY_FACTS, POLICY_FACTS_UNCERTAIN
 
 

@@ -6,13 +6,13 @@ import sys
 
 import numpy as np
 import pytest
-
 from helpers import BUNDLED
+
 from rtplan import load_model
 from rtplan.cli.main import main
 from rtplan.exact import solve_exact
-from rtplan.output.jsonout import jsonable
 from rtplan.model import to_explicit_toml
+from rtplan.output.jsonout import jsonable
 
 
 def run_json(capsys, *argv):

@@ -4,9 +4,9 @@ import json
 
 import pytest
 
+from rtplan import load_model
 from rtplan.cli.main import main
 from rtplan.exact import solve_exact
-from rtplan import load_model
 
 SHORT = ["--epochs", "40", "--episodes", "30", "--quiet"]
 NAMES = ["optimum", "stationary-optimum", "revised", "standard", "counter-aware", "random",
@@ -64,7 +64,8 @@ def test_outputs_are_written(report):
         assert f"fig1_learning_{variant}.png" in names
         csv = (out / f"table2_{variant}.csv").read_text().splitlines()
         assert csv[0] == "session,step,state,index_form,k,action,action_name,choice"
-        assert "| Step | State [rel, emo, conf] | Action |" in (out / f"table2_{variant}.md").read_text()
+        table = (out / f"table2_{variant}.md").read_text()
+        assert "| Step | State [rel, emo, conf] | Action |" in table
     for png in ("fig2_policy.png", "exact_value_curve.png", "fig1_learning_revised.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not [n for n in names if n.startswith(".")]          # no temporary files left
@@ -105,6 +106,7 @@ def test_the_progress_bar_reaches_its_total(capsys, monkeypatch):
     """The bar is drawn when stderr is a terminal; it ticks for each run and each exact curve,
     and ends full."""
     import io
+
     import rtplan.output.progress
 
     class Tty(io.StringIO):

@@ -5,14 +5,15 @@ from collections import defaultdict
 import networkx as nx
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
-
 from helpers import random_pwd_model
+from hypothesis import given
+from hypothesis import strategies as st
+
 from rtplan import compile_model
 from rtplan.compile import ABSORB
 from rtplan.evaluate import evaluate, strategy_rows
-from rtplan.simulate import simulate
 from rtplan.mdp import backward_induction, linear_program, policy_iteration, value_iteration
+from rtplan.simulate import simulate
 
 seeds = st.integers(0, 2**31 - 1)
 episodes = st.tuples(st.integers(1, 9), st.integers(1, 4), st.integers(1, 3))

@@ -2,7 +2,8 @@
 merged with every expectation kept, rows in target order; against a plain-dict reference."""
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rtplan.mdp import MDP
 

@@ -6,8 +6,8 @@ import sys
 
 import numpy as np
 import pytest
-
 from helpers import BUNDLED
+
 from rtplan import ModelError, load_model
 from rtplan.cli.main import main
 from rtplan.model import to_explicit_toml

@@ -7,14 +7,13 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-
 from helpers import random_mdp, random_pwd_model, storm_mdp, storm_value
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from rtplan import compile_model, load_model
 from rtplan.evaluate import evaluate, stop_bounds
-from rtplan.mdp import MDP
-from rtplan.mdp import reach_probability
-from rtplan.mdp import backward_induction
+from rtplan.mdp import MDP, backward_induction, reach_probability
 
 STORM = dict(rel=1e-6, abs=1e-9)
 
@@ -103,6 +102,7 @@ def test_graph_precomputation_and_reachability_against_storm(seed, n, m):
                          labels={"target": target, "stopped": target})
     storm = storm_mdp(mdp, labels=("init", "target"))
     import stormpy
+
     from rtplan.mdp import prob0a, prob0e, prob1a, prob1e
     for maximise, query in ((True, 'Pmax=? [F "target"]'), (False, 'Pmin=? [F "target"]')):
         ours, _ = reach_probability(mdp, target, maximise)

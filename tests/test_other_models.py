@@ -6,8 +6,8 @@ from types import MappingProxyType
 
 import numpy as np
 import pytest
-
 from helpers import BUNDLED, random_pwd_model
+
 from rtplan import load_model
 from rtplan.cli.main import main
 from rtplan.model import EpisodeSettings, to_explicit_toml

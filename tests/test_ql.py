@@ -5,18 +5,16 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from rtplan.errors import ModelError
-
 from helpers import random_pwd_model
+
 from rtplan import compile_model, load_model
+from rtplan.errors import ModelError
 from rtplan.evaluate import evaluate, strategy_rows
 from rtplan.exact import solve_exact
 from rtplan.ql import contract, loops
 from rtplan.ql.arrays import sim_arrays
 from rtplan.ql.learner import QLearner
-from rtplan.ql.protocol import (ProtocolSettings, play, q_rows, run_protocol,
-                                streams)
+from rtplan.ql.protocol import ProtocolSettings, play, q_rows, run_protocol, streams
 
 SHORT = ProtocolSettings(epochs=60, episodes=30, last_n=300, top_runs=200)
 
@@ -62,7 +60,7 @@ def test_revised_update_credits_the_previous_pair_exactly_when_the_choice_is_for
     forced_seen = 0
     last_pair = None
     touched = set()
-    for step, s, k, a, cq, ca in log:
+    for _step, s, _k, a, cq, ca in log:
         if a == sim.n_actions:                       # the forced choice
             forced_seen += 1
             expected = last_pair if last_pair is not None else (-1, -1)
@@ -85,7 +83,7 @@ def test_standard_and_counter_aware_do_not_credit_the_forced_step(seed):
         sim, before, after, log = session_log(aug, variant, seed)
         K = sim.choice_after
         touched = set()
-        for step, s, k, a, cq, ca in log:
+        for _step, s, k, a, cq, ca in log:
             if a == sim.n_actions:
                 assert (cq, ca) == (-1, -1)
             else:
@@ -353,7 +351,7 @@ def test_trajectories_follow_the_rules(bundled):
     for traj in result.trajectories:
         rows = traj[traj[:, 0] >= 0]
         assert (rows[:, 0] == np.arange(len(rows))).all()
-        for prev, row in zip(rows, rows[1:]):
+        for _prev, row in zip(rows, rows[1:]):
             if row[3] == A:                          # a choice is offered only after K bad
                 assert row[2] == bundled.choice_after
         for row in rows:

@@ -4,8 +4,8 @@ rounding in the Q sums)."""
 
 import numpy as np
 import pytest
-
 from helpers import random_pwd_model
+
 from rtplan import compile_model
 from rtplan.evaluate import evaluate, strategy_rows, uniform_random
 from rtplan.ql import contract, loops

@@ -4,14 +4,15 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-
 from helpers import random_pwd_model
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from rtplan import compile_model, load_model
 from rtplan.evaluate import evaluate
+from rtplan.mdp import backward_induction
 from rtplan.model.family import with_knobs
 from rtplan.sensitivity.gradient import gradients, knob_gradients, top_directions
-from rtplan.mdp import backward_induction
 
 
 def optimum(model, reward="R1"):
@@ -73,6 +74,7 @@ def test_top_directions_are_ranked_and_feasible():
 
 def test_worst_case_against_cvxpy_on_random_rows():
     import cvxpy as cp
+
     from rtplan.sensitivity.robust import worst_case
     rng = np.random.default_rng(0)
     for _ in range(30):

@@ -12,8 +12,8 @@ import pytest
 
 from rtplan import compile_model, load_model
 from rtplan.cli.main import main
-from rtplan.sensitivity.gradient import gradients
 from rtplan.mdp import backward_induction
+from rtplan.sensitivity.gradient import gradients
 
 
 @pytest.fixture(scope="module")

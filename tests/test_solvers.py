@@ -2,11 +2,18 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
-
 from helpers import random_mdp
-from rtplan.mdp import (backward_induction, bellman_residual, linear_program,
-                          occupancy_program, policy_iteration, value_iteration)
+from hypothesis import given
+from hypothesis import strategies as st
+
+from rtplan.mdp import (
+    backward_induction,
+    bellman_residual,
+    linear_program,
+    occupancy_program,
+    policy_iteration,
+    value_iteration,
+)
 
 seeds = st.integers(0, 2**31 - 1)
 sizes = st.integers(2, 25)
@@ -69,6 +76,7 @@ def test_policy_iteration_matches_quantecon(seed, n, m, gamma):
 @given(seeds, sizes, actions, gammas)
 def test_policy_iteration_matches_pymdptoolbox(seed, n, m, gamma):
     import mdptoolbox.mdp
+
     from rtplan.mdp import MDP
     _, P, R, _ = random_mdp(seed, n, m, gamma)
     mdp = MDP.from_dense(P, R, gamma)          # pymdptoolbox needs every action everywhere
@@ -80,7 +88,9 @@ def test_policy_iteration_matches_pymdptoolbox(seed, n, m, gamma):
 @given(seeds, sizes, actions, st.integers(1, 30), st.sampled_from([0.9, 1.0]))
 def test_backward_induction_matches_pymdptoolbox_and_quantecon(seed, n, m, horizon, gamma):
     import mdptoolbox.mdp
-    from quantecon.markov import DiscreteDP, backward_induction as qe_bi
+    from quantecon.markov import DiscreteDP
+    from quantecon.markov import backward_induction as qe_bi
+
     from rtplan.mdp import MDP
     _, P, R, _ = random_mdp(seed, n, m, gamma if gamma < 1 else 0.9, single_action_share=0.0)
     mdp = MDP.from_dense(P, R, gamma)

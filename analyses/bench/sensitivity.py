@@ -52,7 +52,8 @@ def main(argv=None) -> int:
     print(f"batched: {args.samples} models in {batched:.2f} s "
           f"({batched / args.samples * 1e3:.2f} ms each; target 10,000 in <= 10 s)")
     print(f"generic exact path: {generic * 1e3:.1f} ms per model "
-          f"(~{generic * args.samples:.0f} s for {args.samples}); ratio {generic * args.samples / batched:.0f}x")
+          f"(~{generic * args.samples:.0f} s for {args.samples}); "
+          f"ratio {generic * args.samples / batched:.0f}x")
     print(f"largest difference on the {args.generic} shared models: {worst:.2e}")
     return 0 if worst < 1e-8 else 1
 

@@ -138,7 +138,8 @@ def main(argv=None) -> int:
     for name, (theirs, ours) in checks.items():
         agree = abs(theirs - ours) <= 1e-6 * max(1.0, abs(ours))
         ok &= agree
-        print(f"{name:20s} theirs {theirs:.10f}  rtplan {ours:.10f}  {'agree' if agree else 'DIFFER'}")
+        verdict = "agree" if agree else "DIFFER"
+        print(f"{name:20s} theirs {theirs:.10f}  rtplan {ours:.10f}  {verdict}")
     print(f"\ntargets: compile+solve >= 30x faster than stormpy: {t_st / t_rt:.0f}x "
           f"({'met' if t_st / t_rt >= 30 else 'NOT met'}); whole process <= 1.5x the floor: "
           f"{cli[0] / floor[0]:.2f}x ({'met' if cli[0] / floor[0] <= 1.5 else 'NOT met'})")

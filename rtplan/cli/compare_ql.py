@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..ql.contract import VARIANTS
-from .common import add_model_option, add_output_options, add_reward_option, load, \
-    progress_enabled
+from .common import add_model_option, add_output_options, add_reward_option, load, progress_enabled
 
 
 def add_parser(sub) -> None:
@@ -39,19 +38,13 @@ def add_parser(sub) -> None:
     p.set_defaults(run=run)
 
 
-def output_names(variants) -> list[str]:
-    """The files ``--out`` gets."""
-    return ([f"fig1_learning_{v}.png" for v in variants] + ["fig2_policy.png",
-            "exact_value_curve.png"] + [f"table2_{v}.{ext}" for v in variants
-                                        for ext in ("csv", "md")])
-
-
 def run(args: argparse.Namespace) -> int:
     """Compare, write the outputs as one set, print the table or the JSON."""
     from ..compare import compare
     from ..output.files import OutputFolder
     from ..output.jsonout import dumps
     from ..output.progress import Progress
+    from ..paper_figures import output_files, output_names
     from ..ql.protocol import ProtocolSettings
     model = load(args)
     variants = tuple(VARIANTS) if args.variant == "all" else (args.variant,)
@@ -69,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
     files = []
     if out is not None:
         with out:
-            write_outputs(comparison, out)
+            for name, content in output_files(comparison).items():
+                out.add(name, content)
             files = out.commit()
     report = build_report(comparison, files)
     print(dumps(report) if args.json else render(report))
@@ -135,24 +129,3 @@ def render(r: dict) -> str:
     if r["outputs"]:
         lines += ["", "wrote " + ", ".join(r["outputs"])]
     return "\n".join(lines)
-
-
-def write_outputs(c, out) -> None:
-    """Stage every figure and table of the comparison ``c`` in the OutputFolder ``out``."""
-    from .. import paper_figures as figures
-    for variant in c.runs:
-        out.add(f"fig1_learning_{variant}.png", figures.learning_figure(c, variant))
-    panels = []
-    opt, at_k = c.optimum.strategy(), c.optimum.decision_k()
-    exact = {state: opt[state][at_k[state]] for state in opt}
-    for variant in c.runs:
-        learned = next(row.policy for row in c.rows if row.name == variant)
-        panels.append((f"{c.reward_set}, {variant}", exact, learned))
-    if panels:
-        out.add("fig2_policy.png", figures.policy_figure(c.model, panels))
-        out.add("exact_value_curve.png", figures.exact_curve_figure(c))
-    for variant, runs in c.runs.items():
-        rows = figures.trajectory_rows(c.model, runs[0].trajectories)
-        out.add(f"table2_{variant}.csv", figures.trajectory_csv(rows))
-        out.add(f"table2_{variant}.md", f"# Sessions of pi*' ({variant} QL, seed {runs[0].seed}, "
-                f"reward {c.reward_set}): session 0\n\n" + figures.trajectory_markdown(rows))

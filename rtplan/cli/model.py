@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+
 from .common import add_model_option, load
 
 
@@ -41,15 +42,15 @@ def model_tables(model) -> dict:
         "forced_action": model.forced_action,
         "transitions": {a: model.transitions[i] for i, a in enumerate(model.actions)},
         "choice": {n: {"stop": row[0], "continue": row[1], "change": row[2]}
-                   for n, row in zip(names, model.choice)},
+                   for n, row in zip(names, model.choice, strict=True)},
         "rewards": {
-            "emotion": dict(zip(("Neg", "Neu", "Pos"), model.emotion_reward)),
-            "confusion": dict(zip(("No", "Yes"), model.confusion_reward)),
+            "emotion": dict(zip(("Neg", "Neu", "Pos"), model.emotion_reward, strict=True)),
+            "confusion": dict(zip(("No", "Yes"), model.confusion_reward, strict=True)),
             "stop_reward": model.stop_reward, "default": model.default_reward,
-            "relevance": {rs: {a: dict(zip(("NR", "IR", "RR"), row))
-                               for a, row in zip(everyone, table)}
+            "relevance": {rs: {a: dict(zip(("NR", "IR", "RR"), row, strict=True))
+                               for a, row in zip(everyone, table, strict=True)}
                           for rs, table in model.relevance_reward.items()},
-            "table": {rs: {a: row for a, row in zip(everyone, model.reward_table(rs))}
+            "table": {rs: {a: row for a, row in zip(everyone, model.reward_table(rs), strict=True)}
                       for rs in model.relevance_reward},
         },
         "episode": vars(model.episode).copy(),
@@ -82,7 +83,7 @@ def run_show(args: argparse.Namespace) -> int:
                      f"P(change) {change:g}")
     else:
         lines.append(table(["state", "P(stop)", "P(continue)", "P(change)"],
-                           [[n, *row] for n, row in zip(names, model.choice)], "lrrr"))
+                           [[n, *row] for n, row in zip(names, model.choice, strict=True)], "lrrr"))
     episodic, stationary = compile_episodic(model), compile_stationary(model)
     sizes = [["episodic (per-round kernel)", episodic.n_states, episodic.mdp.n_rows,
               int(episodic.mdp.labels["reachable"].sum()), int(episodic.live.sum()) + 2],

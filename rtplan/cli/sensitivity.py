@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_model_option, add_output_options, add_reward_option, load, \
-    progress_enabled
+from .common import add_model_option, add_output_options, add_reward_option, load, progress_enabled
 
 
 def add_parser(sub) -> None:
@@ -73,7 +72,8 @@ def render(data: dict, files) -> str:
     if "samples" in data:
         s = data["samples"]
         lines += ["", f"over {s['n']} models (C = {s['concentration']:g}): optimal value "
-                  f"median {s['value'][2]:.3f} (90 % in [{s['value'][0]:.3f}, {s['value'][4]:.3f}]),"
+                  f"median {s['value'][2]:.3f} "
+                  f"(90 % in [{s['value'][0]:.3f}, {s['value'][4]:.3f}]),"
                   f" mean regret of the nominal strategy {s['regret']['mean']:.3f}"]
     lines += ["", data["summary"], "", "wrote " + ", ".join(str(f) for f in files)]
     return "\n".join(lines)

@@ -78,7 +78,7 @@ def build_report(result) -> dict:
 def render(r: dict) -> str:
     """The report as text tables."""
     from ..model import PwdState
-    from ..output.tables import number, table
+    from ..output.tables import table
     lines = [f"rtplan solve --exact: model {r['model']} ({r['source']}), reward {r['reward']}, "
              f"{r['form']} form" + (f", {r['horizon']} rounds" if "horizon" in r else ""),
              f"method {r['method']}, gamma {r['gamma']}, tolerance {r['tolerance']:g}, "

@@ -15,8 +15,15 @@ from .core import MDP, Rows
 from .graph import forward_layers, prob0a, prob0e, prob1a, prob1e, reachable
 from .lp import LP_TOLERANCE, Occupancy, linear_program, occupancy_program
 from .reach import absorption_probability, reach_probability
-from .solve import (Solution, SolverError, backward_induction, bellman_residual, evaluate_rows,
-                    policy_iteration, value_iteration)
+from .solve import (
+                    Solution,
+                    SolverError,
+                    backward_induction,
+                    bellman_residual,
+                    evaluate_rows,
+                    policy_iteration,
+                    value_iteration,
+)
 
 __all__ = [
     "LP_TOLERANCE", "MDP", "Occupancy", "Rows", "Solution", "SolverError",

@@ -20,9 +20,9 @@ row's sum is one contiguous dot product.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from collections.abc import Mapping, Sequence
 from types import MappingProxyType
 
 import numpy as np
@@ -186,7 +186,7 @@ class MDP:
         return self.group_max(self.q_values(v, reward), minimise)
 
     # -- restricted views -----------------------------------------------------------------------
-    def select_rows(self, rows: np.ndarray) -> "Rows":
+    def select_rows(self, rows: np.ndarray) -> Rows:
         """The CSR slices of the given rows (e.g. one row per state: a policy)."""
         rows = np.asarray(rows)
         lengths = self.indptr[rows + 1] - self.indptr[rows]
@@ -195,7 +195,7 @@ class MDP:
         take = np.arange(indptr[-1]) + offsets
         return Rows(indptr, self.indices[take], self.data[take], self.entry_reward[take])
 
-    def chain(self, rows: np.ndarray) -> "MDP":
+    def chain(self, rows: np.ndarray) -> MDP:
         """The Markov chain of a stationary strategy (one chosen row per state), as an MDP
         with a single row in every state."""
         sub = self.select_rows(rows)
@@ -205,7 +205,7 @@ class MDP:
                    labels=self.labels, state_names=self.state_names,
                    action_names=self.action_names)
 
-    def mixture(self, weights: np.ndarray) -> "MDP":
+    def mixture(self, weights: np.ndarray) -> MDP:
         """The Markov chain of a stochastic stationary strategy that takes row r with
         probability ``weights[r]`` (summing to 1 over each state's rows), as an MDP with a
         single row in every state (rewards kept in expectation)."""
@@ -247,7 +247,7 @@ class MDP:
     @classmethod
     def from_rows(cls, row_state: np.ndarray, row_action: np.ndarray, entry_row: np.ndarray,
                   entry_target: np.ndarray, entry_prob: np.ndarray, entry_reward: np.ndarray,
-                  n_states: int, **kwargs) -> "MDP":
+                  n_states: int, **kwargs) -> MDP:
         """Build from rows sorted by state and their entries (in any order). Zero entries are
         dropped; entries of one row with the same target are merged into one (probabilities
         summed, rewards averaged by probability: every expectation is kept), and each row's
@@ -286,7 +286,7 @@ class MDP:
 
     @classmethod
     def from_dense(cls, P: np.ndarray, R: np.ndarray, gamma: float, initial: int = 0,
-                   available: np.ndarray | None = None, **kwargs) -> "MDP":
+                   available: np.ndarray | None = None, **kwargs) -> MDP:
         """From dense ``P[s, a, s']`` and ``R[s, a]`` (QuantEcon's layout); ``available[s, a]``
         marks the actions a state has (all, by default)."""
         n, m, _ = P.shape

@@ -58,7 +58,7 @@ def _can_reach(mdp: MDP, goal: np.ndarray, blocked: np.ndarray | None = None) ->
     keep = np.ones(src.size, dtype=bool) if blocked is None else ~blocked[src]
     g = nx.DiGraph()
     g.add_nodes_from(range(-1, mdp.n_states))            # -1: one source for all goal states
-    g.add_edges_from(zip(dst[keep].tolist(), src[keep].tolist()))
+    g.add_edges_from(zip(dst[keep].tolist(), src[keep].tolist(), strict=True))
     g.add_edges_from((-1, int(s)) for s in np.flatnonzero(goal))
     out = np.zeros(mdp.n_states, dtype=bool)
     out[list(nx.descendants(g, -1))] = True

@@ -165,7 +165,7 @@ def value_iteration(mdp: MDP, tol: float = 1e-10, max_iter: int = 100_000,
     c = mdp.gamma / (1.0 - mdp.gamma)
     v = np.zeros(mdp.n_states) if v0 is None else np.asarray(v0, dtype=float).copy()
     bound, it = np.inf, 0
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007 (the count is reported)
         tv, _ = mdp.bellman(v)
         d = tv - v
         lo, hi = float(d.min()), float(d.max())
@@ -223,7 +223,7 @@ def policy_iteration(mdp: MDP, max_iter: int = 10_000) -> Solution:
     rows = mdp.row_start[:-1].copy()
     improve = np.ones(mdp.n_states, dtype=bool)
     it = 0
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007 (the count is reported)
         v = evaluate_rows(mdp, rows)
         q = mdp.q_values(v)
         best, greedy = mdp.group_max(q)

@@ -20,8 +20,6 @@ when it holds in every state. They apply to any model that has the six actions o
 
 from __future__ import annotations
 
-import numpy as np
-
 from .data import PwdModel
 from .space import PwdState
 
@@ -50,7 +48,7 @@ def difficulty(model: PwdModel) -> list[str]:
     for s, st in enumerate(model.states):
         for key, sign in (("rr", -1), ("pos", -1), ("confused", +1)):
             seq = [m[key][e, s], m[key][mo, s], m[key][d, s]]
-            if not all(sign * (b - a) > 0 for a, b in zip(seq, seq[1:])):
+            if not all(sign * (b - a) > 0 for a, b in zip(seq, seq[1:], strict=False)):
                 out.append(f"{st.name}: P({key}) easy/moderate/difficult = "
                            + "/".join(f"{x:.4f}" for x in seq))
     return out

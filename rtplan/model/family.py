@@ -1,8 +1,8 @@
 """Parametric families: named knobs -> transition tables ``P[a, s, s']``.
 
 ``yuan2021`` reconstructs the PwD of Yuan et al. (2021), Section 2, whose tables (its
-"Appendix I") are not in the paper. Given the current PwD state s = (rel, emo, conf) and the robot's action a, the next
-state's three parts are drawn independently:
+"Appendix I") are not in the paper. Given the current PwD state s = (rel, emo, conf) and the
+robot's action a, the next state's three parts are drawn independently:
 
 * relevance, ordered NR < IR < RR, by an ordered logit with latent drive
   ``z_rel = rel_<a> + rel_carry*(rel-1) - rel_negative*[emo=Neg] - rel_confused*[conf=Yes]

@@ -29,8 +29,14 @@ from types import MappingProxyType
 import numpy as np
 
 from ..errors import ModelError
-from .data import (CHOICE_OUTCOMES, CONFUSION_LABELS, EMOTION_LABELS, RELEVANCE_LABELS,
-                   EpisodeSettings, PwdModel)
+from .data import (
+    CHOICE_OUTCOMES,
+    CONFUSION_LABELS,
+    EMOTION_LABELS,
+    RELEVANCE_LABELS,
+    EpisodeSettings,
+    PwdModel,
+)
 from .fields import Fields, kind
 from .space import CANONICAL, PwdState
 from .transitions import read_transitions

@@ -43,7 +43,7 @@ class PwdState(NamedTuple):
         return bool(is_bad(self.emo, self.conf))
 
     @classmethod
-    def parse(cls, value) -> "PwdState":
+    def parse(cls, value) -> PwdState:
         """Read a state from its name (``"NR-Neu-No"``), its index form as text
         (``"[0, 0, 0]"``) or as a list ``[0, 0, 0]``. Raises ``ValueError`` otherwise."""
         if isinstance(value, list | tuple) and len(value) == 3 \

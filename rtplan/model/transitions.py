@@ -83,7 +83,7 @@ def _table(f: Fields, section: dict, states, actions) -> np.ndarray:
 
 
 def _csv(f: Fields, relative: str, states, actions) -> np.ndarray:
-    import csv          # here: most model files have no CSV, and start-up counts
+    import csv  # here: most model files have no CSV, and start-up counts
     from pathlib import Path
     path = Path(f.path).parent / relative
     try:

@@ -29,16 +29,14 @@ def to_explicit_toml(model: PwdModel) -> str:
         lines.append(f"{q(state.name)} = {{" + ", ".join(
             f"{o} = {float(model.choice[s, i])!r}" for i, o in enumerate(outcomes)) + "}")
     lines += ["", "[rewards]",
-              "emotion = {" + ", ".join(f"{k} = {float(v)!r}" for k, v in
-                                        zip(EMOTION_LABELS, model.emotion_reward)) + "}",
-              "confusion = {" + ", ".join(f"{k} = {float(v)!r}" for k, v in
-                                          zip(CONFUSION_LABELS, model.confusion_reward)) + "}",
+              f"emotion = {_inline(EMOTION_LABELS, model.emotion_reward)}",
+              f"confusion = {_inline(CONFUSION_LABELS, model.confusion_reward)}",
               f"stop_reward = {model.stop_reward!r}", f"default = {q(model.default_reward)}", ""]
     for set_name, table in model.relevance_reward.items():
         lines.append(f"[rewards.relevance.{q(set_name)}]")
-        for action, row in zip((*model.actions, model.forced_action), table):
+        for action, row in zip((*model.actions, model.forced_action), table, strict=True):
             lines.append(f"{action} = {{" + ", ".join(
-                f"{k} = {float(v)!r}" for k, v in zip(RELEVANCE_LABELS, row)) + "}")
+                f"{k} = {float(v)!r}" for k, v in zip(RELEVANCE_LABELS, row, strict=True)) + "}")
         lines.append("")
     ep = model.episode
     lines += ["[episode]", f"max_rounds = {ep.max_rounds}", f"max_triggers = {ep.max_triggers}",
@@ -49,3 +47,8 @@ def to_explicit_toml(model: PwdModel) -> str:
 def _toml_string(text: str) -> str:
     escaped = text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
     return f'"{escaped}"'
+
+
+def _inline(labels, values) -> str:
+    """``{label = value, ...}`` with each float written so that it reads back exactly."""
+    return "{" + ", ".join(f"{k} = {float(v)!r}" for k, v in zip(labels, values, strict=True)) + "}"

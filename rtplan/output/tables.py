@@ -13,7 +13,7 @@ def table(headers: list[str], rows: list[list], align: str | None = None) -> str
 
     def line(r):
         return "  ".join(c.rjust(w) if a == "r" else c.ljust(w)
-                         for c, w, a in zip(r, widths, align)).rstrip()
+                         for c, w, a in zip(r, widths, align, strict=True)).rstrip()
 
     return "\n".join([line(cells[0]), line(["-" * w for w in widths])]
                      + [line(r) for r in cells[1:]])

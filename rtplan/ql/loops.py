@@ -42,8 +42,17 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .contract import (COUNTER, ENDED, LIVE, N_LOG, OUT_CHANGE, OUT_CONTINUE, OUT_STOP, REVISED,
-                       STOPPED)
+from .contract import (
+    COUNTER,
+    ENDED,
+    LIVE,
+    N_LOG,
+    OUT_CHANGE,
+    OUT_CONTINUE,
+    OUT_STOP,
+    REVISED,
+    STOPPED,
+)
 
 LANES = 8   # fixed-strategy sessions advanced side by side
 
@@ -140,8 +149,8 @@ def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng,
           qsum, log):
     """``len(returns)`` epsilon-greedy training sessions from ``initial``, updating Q in
     place. ``returns[i]`` gets session i's (undiscounted, discounted) return and ``qsum[i]``
-    the sum of Q after it. ``log``, when it has rows, gets one row per round (contract.LOG_FIELDS) of
-    the last session."""
+    the sum of Q after it. ``log``, when it has rows, gets one row per round
+    (contract.LOG_FIELDS) of the last session."""
     indptr, indices, keep, alias, rew = env.indptr, env.indices, env.keep, env.alias, env.reward
     action_rows, forced_row, pwd, kk, kind = env.action_rows, env.forced_row, env.pwd, env.k, \
         env.kind

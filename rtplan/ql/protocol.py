@@ -24,7 +24,6 @@ from . import loops
 from .arrays import SimArrays, sim_arrays
 from .contract import COUNTER, ENDED, IDX, LIVE, N_TRAJ, VARIANTS
 
-
 MAX_COUNT = 10**7        # any count setting; larger ones are typos, not studies
 MAX_SESSIONS = 10**8     # training sessions of one run (the paper's protocol has 45,000)
 
@@ -201,7 +200,7 @@ def run_protocol(aug: EpisodicModel, variant: str, seed: int,
                                random[e0:e1])
 
     edges = np.unique(np.linspace(0, E, CHUNKS + 1).astype(int))
-    pieces = list(zip(edges[:-1], edges[1:]))
+    pieces = list(zip(edges[:-1], edges[1:], strict=False))
     if threads < 2:
         for e0, e1 in pieces:
             learn(e0, e1)

@@ -7,8 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..compile import compile_episodic
 from ..errors import OptionError, check_float, check_int
-from ..exact import solve_exact
+from ..exact import solve_compiled
 from ..model import PwdModel
 from .gradient import gradients, knob_gradients, top_directions
 from .robust import nominal_actions, robust_backward_induction
@@ -51,8 +52,9 @@ def analyse(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
     models are done."""
     reward_set = model.reward_set(reward_set)
     check_settings(samples, concentration, radii, seed)
-    nominal = solve_exact(model, reward_set)
-    aug, sol = nominal.aug, nominal.solution
+    aug = compile_episodic(model, reward_set)
+    nominal = solve_compiled(aug)
+    sol = nominal.solution
     at_k = nominal.decision_k()
     names = model.state_names
     grads = gradients(aug, sol)
@@ -89,7 +91,7 @@ def analyse(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
             "value": np.quantile(s.value, QUANTILES), "p_stop": np.quantile(s.p_stop, QUANTILES),
             "regret": {"mean": float(s.regret.mean()),
                        "quantiles": np.quantile(s.regret, QUANTILES)},
-            "stability": dict(zip(names, s.stability)),
+            "stability": dict(zip(names, s.stability, strict=True)),
         }
     nominal_dec = nominal_actions(aug, sol.policy)
     position = {int(x): i for i, x in enumerate(aug.decision_states)}
@@ -101,7 +103,7 @@ def analyse(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
         robust.append({"radius": rho, "nominal_worst_case": float(worst),
                        "robust_optimum": float(values[0, aug.mdp.initial]),
                        "robust_strategy": {n: model.actions[chosen[0, i]]
-                                           for n, i in zip(names, table)}})
+                                           for n, i in zip(names, table, strict=True)}})
     data["robust"] = robust
     data["summary"] = summary(data, model)
     return Sensitivity(model=model, data=data, samples=sampled)

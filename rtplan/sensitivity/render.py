@@ -33,7 +33,8 @@ def figures(result: Sensitivity) -> dict[str, bytes]:
         deltas = [0.1 * max(1.0, abs(model.knobs[k])) * v["value"] for k, v in knobs][::-1]
         axes[0].barh(labels, deltas, color="tab:blue", label="+10 %")
         axes[0].barh(labels, [-d for d in deltas], color="tab:orange", label="-10 %")
-        axes[0].set(title="Knobs: change of the optimal value (linearised, +-10 % of max(1,|knob|))",
+        axes[0].set(title="Knobs: change of the optimal value "
+                          "(linearised, +-10 % of max(1,|knob|))",
                     xlabel="change of V*")
         axes[0].legend(fontsize=7)
         axes[0].tick_params(axis="y", labelsize=7)
@@ -93,8 +94,9 @@ def _table(headers, rows) -> tuple[str, str]:
 
 def sections(data: dict) -> list[tuple[str, str, list, list]]:
     """(title, text, headers, rows) for each section of the report."""
-    out = [("Nominal model", f"Optimal value {data['nominal']['value']:.4f}, P(stop) "
-            f"{data['nominal']['p_stop']:.4f} (reward {data['reward']}).", [], [])]
+    out: list[tuple[str, str, list, list]] = [
+        ("Nominal model", f"Optimal value {data['nominal']['value']:.4f}, P(stop) "
+         f"{data['nominal']['p_stop']:.4f} (reward {data['reward']}).", [], [])]
     out.append(("Local sensitivity: transition probabilities",
                 "The 20 row-stochastic directions with the largest effect on the optimal value "
                 "(mass moved from one successor to another; derivative per unit of mass).",
@@ -127,9 +129,10 @@ def sections(data: dict) -> list[tuple[str, str, list, list]]:
     if "samples" in data:
         s = data["samples"]
         q = ", ".join(f"{x:g}" for x in s["quantiles"])
-        out.append(("Uncertainty", f"{s['n']} models with rows ~ Dirichlet({s['concentration']:g} "
-                    f"x nominal row); quantiles {q}. Mean regret of the nominal strategy "
-                    f"{s['regret']['mean']:.3f}.", ["quantity"] + [f"q{x:g}" for x in s["quantiles"]],
+        out.append(("Uncertainty", f"{s['n']} models with rows ~ "
+                    f"Dirichlet({s['concentration']:g} x nominal row); quantiles {q}. Mean "
+                    f"regret of the nominal strategy {s['regret']['mean']:.3f}.",
+                    ["quantity"] + [f"q{x:g}" for x in s["quantiles"]],
                     [["optimal value"] + [f"{v:.3f}" for v in s["value"]],
                      ["P(stop)"] + [f"{v:.4f}" for v in s["p_stop"]],
                      ["regret"] + [f"{v:.3f}" for v in s["regret"]["quantiles"]]]))

@@ -21,11 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from ..errors import OptionError, check_float, check_int
-
 from ..compile import EpisodicModel
+from ..errors import OptionError, check_float, check_int
 from ..mdp import Solution, forward_layers
-
 
 MAX_SAMPLES = 10**7          # drawn models; each costs ~1 ms
 # beyond this a Dirichlet draw is the nominal row to double precision (and inf gives NaN)
@@ -169,7 +167,7 @@ def sample_models(aug: EpisodicModel, solution: Solution, at_k: dict[str, int], 
     parts = []
     with ThreadPoolExecutor(max_workers=1) as pool:
         drawing = [pool.submit(draw, model.transitions, concentration, size, rng)
-                   for size, rng in zip(sizes, rngs)]
+                   for size, rng in zip(sizes, rngs, strict=True)]
         for future in drawing:
             drawn = future.result()
             parts.append(_solve_batch(
@@ -178,7 +176,7 @@ def sample_models(aug: EpisodicModel, solution: Solution, at_k: dict[str, int], 
                 active[:, forced], nominal, index_of[table_states], mdp.initial))
             if progress:
                 progress(len(drawn))
-    value, p_stop, nominal_value, strategy = (np.concatenate(x) for x in zip(*parts))
+    value, p_stop, nominal_value, strategy = (np.concatenate(x) for x in zip(*parts, strict=True))
     return Samples(concentration=concentration, value=value, p_stop=p_stop,
                    nominal_value=nominal_value, strategy=strategy,
                    nominal_strategy=nominal_strategy)

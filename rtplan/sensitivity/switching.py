@@ -52,7 +52,7 @@ def switching_interval(name: str, strategy_at, nominal: float, lower: float, upp
     """Search both sides of ``nominal`` within [lower, upper]; ``strategy_at(x)`` returns the
     strategy (a tuple of action ids), or None where x is not a valid model."""
     base = strategy_at(nominal)
-    found = {}
+    found: dict[int, tuple[float, bool, dict]] = {}
     for side, limit in ((-1, lower), (1, upper)):
         inside, outside = nominal, None
         step = max(tol, 0.02 * max(abs(limit - nominal), tol))
