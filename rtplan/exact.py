@@ -47,6 +47,7 @@ class ExactResult:
 
     @property
     def model(self) -> PwdModel:
+        """The model solved."""
         return self.aug.model
 
     @property

@@ -1,5 +1,7 @@
+import importlib.util
 import os
 
+import pytest
 from hypothesis import HealthCheck, settings
 
 # property tests: enough cases to find faults, few enough for a suite of a few minutes
@@ -16,3 +18,12 @@ def pytest_sessionfinish(session, exitstatus):
         reporter.write_line(f"CI: {len(reporter.stats['skipped'])} test(s) skipped; "
                             "no test may be skipped in CI", red=True)
         session.exitstatus = 1
+
+
+def pytest_runtest_setup(item):
+    """A test marked ``oracle("stormpy", ...)`` compares with those libraries; without one it
+    is skipped with the reason (and in CI a skip fails the run)."""
+    for marker in item.iter_markers("oracle"):
+        for module in marker.args:
+            if importlib.util.find_spec(module) is None:
+                pytest.skip(f"oracle {module} is not installed (pip install '.[test]')")

@@ -53,12 +53,36 @@ def test_solve_json_carries_the_answer(capsys, reward):
     assert all(a in model.actions for by_k in r["policy"].values() for a in by_k.values())
 
 
-def test_solve_table_names_every_state(capsys):
+def test_solve_table_shows_the_numbers_and_every_state(capsys):
     assert main(["solve", "--exact"]) == 0
     out = capsys.readouterr().out
-    for name in load_model("yuan2021").state_names:
-        assert name in out
-    assert "P(stop), optimal strategy" in out and "value at the start" in out
+    exact = solve_exact(load_model("yuan2021"), "R1")
+    shown = {line[:31].strip(): float(line[31:]) for line in out.splitlines()
+             if line[:31].strip() in QUANTITIES}
+    assert set(shown) == set(QUANTITIES)
+    want = {"value at the start (discounted)": exact.value,
+            "expected return, undiscounted": exact.evaluation.value_undiscounted,
+            "P(stop), optimal strategy": exact.evaluation.p_stop,
+            "P(stop), min over strategies": exact.bounds.p_min,
+            "P(stop), max over strategies": exact.bounds.p_max,
+            "expected rounds": exact.evaluation.expected_rounds,
+            "expected relevant responses": exact.evaluation.expected_rr,
+            "share of bad moments": exact.evaluation.bad_share}
+    for name, value in want.items():
+        assert shown[name] == pytest.approx(value, rel=1e-5)      # printed to 6 digits
+    strategy = exact.strategy()
+    rows = {line.split()[0]: line for line in out.splitlines()
+            if line.split() and line.split()[0] in strategy}
+    assert set(rows) == set(strategy)
+    for state, by_k in strategy.items():
+        cells = rows[state].split()
+        assert [c for c in cells if c in by_k.values()][:2] == [by_k[0], by_k[1]]
+
+
+QUANTITIES = ("value at the start (discounted)", "expected return, undiscounted",
+              "P(stop), optimal strategy", "P(stop), min over strategies",
+              "P(stop), max over strategies", "expected rounds", "expected relevant responses",
+              "share of bad moments")
 
 
 def test_stationary_methods_agree(capsys):
@@ -100,9 +124,24 @@ def test_model_show_json_has_the_tables(capsys):
 
 
 def test_model_show_summary(capsys):
+    from rtplan import compile_episodic, compile_stationary
     assert main(["model", "show"]) == 0
     out = capsys.readouterr().out
-    assert "yuan2021" in out and "difficulty: holds" in out and "episodic" in out
+    model = load_model("yuan2021")
+    assert out.startswith(f"model yuan2021 ({model.source})")
+    for name in ("difficulty", "bad_state", "clarify", "comfort"):
+        assert f"  {name}: holds" in out
+    assert "choice (every state): P(stop) 0.3, P(continue) 0.4, P(change) 0.3" in out
+    episodic, stationary = compile_episodic(model), compile_stationary(model)
+    sizes = {line.split("  ")[0].strip(): line.split()[-4:] for line in out.splitlines()
+             if line.startswith(("episodic", "stationary"))}
+    assert sizes["episodic (per-round kernel)"] == [
+        str(episodic.n_states), str(episodic.mdp.n_rows),
+        str(int(episodic.mdp.labels["reachable"].sum())), str(int(episodic.live.sum()) + 2)]
+    assert sizes["stationary"][-3:] == [str(stationary.n_states), str(stationary.mdp.n_rows),
+                                        str(int(stationary.mdp.labels["reachable"].sum()))]
+    # the unrolled count is the size of the explicit MDP the LP and the exports solve
+    assert int(sizes["episodic (per-round kernel)"][-1]) == episodic.unroll().n_states
 
 
 @pytest.mark.parametrize("argv", [[], ["solve"], ["model"], ["model", "show"],

@@ -15,6 +15,7 @@ from rtplan import compile_model, load_model
 from rtplan.evaluate import evaluate, stop_bounds
 from rtplan.mdp import MDP, backward_induction, reach_probability
 
+pytestmark = pytest.mark.oracle("stormpy")
 STORM = dict(rel=1e-6, abs=1e-9)
 
 

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 from helpers import random_pwd_model
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from rtplan import compile_model, load_model
@@ -29,6 +29,7 @@ def moved(model, a, s, s_from, s_to, eps):
 
 @settings(max_examples=12)
 @given(st.integers(0, 2**31 - 1), st.integers(0, 5), st.integers(0, 17), st.integers(0, 17))
+@example(seed=1162, a=3, s=14, s_to=7)      # P(s_to) < eps: the backward step is cut short
 def test_value_and_stop_derivatives_against_finite_differences(seed, a, s, s_to):
     model = random_pwd_model(seed, 8, 3, 2, sparsity=0.0)
     aug, sol = optimum(model)
@@ -36,14 +37,17 @@ def test_value_and_stop_derivatives_against_finite_differences(seed, a, s, s_to)
     s_from = int(np.argmax(model.transitions[a, s]))
     if s_from == s_to:
         return
-    eps = 1e-6
-    up, down = moved(model, a, s, s_from, s_to, eps), moved(model, a, s, s_from, s_to, -eps)
+    # a difference quotient over [-back, +ahead] in the moved mass; the backward step stops
+    # where P(s_to) would turn negative (a refused model), so the quotient is one-sided there
+    ahead = 1e-6
+    back = min(ahead, float(model.transitions[a, s, s_to]))
+    up, down = moved(model, a, s, s_from, s_to, ahead), moved(model, a, s, s_from, s_to, -back)
     v = [optimum(m)[1].values[0, aug.mdp.initial] for m in (up, down)]
-    fd = (v[0] - v[1]) / (2 * eps)
+    fd = (v[0] - v[1]) / (ahead + back)
     assert fd == pytest.approx(g.value[a, s, s_to] - g.value[a, s, s_from], rel=1e-4, abs=1e-6)
     # P(stop) with the strategy held fixed
     p = [evaluate(compile_model(m, "R1"), sol.policy).p_stop for m in (up, down)]
-    fd_stop = (p[0] - p[1]) / (2 * eps)
+    fd_stop = (p[0] - p[1]) / (ahead + back)
     assert fd_stop == pytest.approx(g.p_stop[a, s, s_to] - g.p_stop[a, s, s_from],
                                     rel=1e-4, abs=1e-7)
 
@@ -72,6 +76,7 @@ def test_top_directions_are_ranked_and_feasible():
         assert model.transitions[a, s, model.state_names.index(d["from"])] > 0
 
 
+@pytest.mark.oracle("cvxpy")
 def test_worst_case_against_cvxpy_on_random_rows():
     import cvxpy as cp
 

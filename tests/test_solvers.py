@@ -50,6 +50,7 @@ def test_value_iteration_says_when_it_has_not_converged():
     assert np.max(np.abs(vi.values - exact)) <= vi.bound + 1e-12
 
 
+@pytest.mark.oracle("mdptoolbox")
 def test_value_iteration_bound_is_honest_where_pymdptoolbox_is_not():
     """pymdptoolbox's ValueIteration stops on a span test without the correction (its
     issue #39); rtplan returns the corrected midpoint and its certified bound."""
@@ -63,6 +64,7 @@ def test_value_iteration_bound_is_honest_where_pymdptoolbox_is_not():
     assert np.max(np.abs(np.array(theirs.V) - exact)) > 1e-3  # the known fault, measured
 
 
+@pytest.mark.oracle("quantecon")
 @given(seeds, sizes, actions, gammas)
 def test_policy_iteration_matches_quantecon(seed, n, m, gamma):
     from quantecon.markov import DiscreteDP
@@ -73,6 +75,7 @@ def test_policy_iteration_matches_quantecon(seed, n, m, gamma):
     np.testing.assert_allclose(policy_iteration(mdp).values, theirs.v, atol=1e-8)
 
 
+@pytest.mark.oracle("mdptoolbox")
 @given(seeds, sizes, actions, gammas)
 def test_policy_iteration_matches_pymdptoolbox(seed, n, m, gamma):
     import mdptoolbox.mdp
@@ -85,6 +88,7 @@ def test_policy_iteration_matches_pymdptoolbox(seed, n, m, gamma):
     np.testing.assert_allclose(policy_iteration(mdp).values, theirs.V, atol=1e-8)
 
 
+@pytest.mark.oracle("mdptoolbox", "quantecon")
 @given(seeds, sizes, actions, st.integers(1, 30), st.sampled_from([0.9, 1.0]))
 def test_backward_induction_matches_pymdptoolbox_and_quantecon(seed, n, m, horizon, gamma):
     import mdptoolbox.mdp

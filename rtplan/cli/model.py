@@ -8,6 +8,7 @@ from .common import add_model_option, load
 
 
 def add_parser(sub) -> None:
+    """Add the subcommand to the subparsers ``sub``."""
     p = sub.add_parser("model", help="inspect a model, or freeze it to the explicit form",
                        description="Inspect or convert a PwD model file.")
     msub = p.add_subparsers(dest="model_command", metavar="SUBCOMMAND",
@@ -33,6 +34,7 @@ def add_parser(sub) -> None:
 
 
 def model_tables(model) -> dict:
+    """Every table of the model, as ``model show --json`` prints it."""
     names = model.state_names
     everyone = (*model.actions, model.forced_action)
     return {
@@ -59,6 +61,7 @@ def model_tables(model) -> dict:
 
 
 def run_show(args: argparse.Namespace) -> int:
+    """Print the summary, or the tables as JSON."""
     from ..output.jsonout import dumps
     from ..output.tables import table
     model = load(args)

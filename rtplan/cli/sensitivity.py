@@ -9,6 +9,7 @@ from .common import add_model_option, add_output_options, add_reward_option, loa
 
 
 def add_parser(sub) -> None:
+    """Add the subcommand to the subparsers ``sub``."""
     p = sub.add_parser(
         "sensitivity", help="sensitivity of the optimum to the transition probabilities",
         description=(

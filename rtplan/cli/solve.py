@@ -12,6 +12,7 @@ ALL_METHODS = tuple(dict.fromkeys(m for methods in METHODS.values() for m in met
 
 
 def add_parser(sub) -> None:
+    """Add the subcommand to the subparsers ``sub``."""
     p = sub.add_parser(
         "solve", help="solve a model exactly: optimal strategy, value, P(stop)",
         description=(

@@ -8,6 +8,9 @@ import time
 
 
 class Progress:
+    """A bar of ``total`` steps labelled ``label``; call it with the steps done. ``enabled``
+    None means: when the stream is a terminal."""
+
     def __init__(self, total: int, label: str, enabled: bool | None = None, stream=None):
         self.stream = sys.stderr if stream is None else stream
         self.enabled = (self.stream.isatty() if enabled is None else enabled) and total > 0
@@ -32,6 +35,7 @@ class Progress:
         self.stream.flush()
 
     def close(self) -> None:
+        """End the bar's line."""
         if self.enabled:
             self.stream.write("\n")
             self.stream.flush()
