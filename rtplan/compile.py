@@ -210,8 +210,62 @@ def augmented_index(pwd, k, m, n_pwd: int, choice_after: int):
     return ((m - 1) * (choice_after + 1) + k) * n_pwd + pwd
 
 
+# bytes a compile and an exact solve hold per kernel entry (the CSR arrays, their padded copy
+# and the build's temporaries) and per (round, state) of the episodic form (layers, values and
+# policies of the optimum and of the two P(stop) bounds, the state distributions)
+BYTES_PER_ENTRY = 120
+BYTES_PER_ROUND_STATE = 60
+
+
+def memory_needed(model: PwdModel, episodic: bool = True) -> tuple[int, str]:
+    """Bytes that compiling and solving the form will hold (an estimate from the sizes), and
+    the model entry that drives it."""
+    ep = model.episode
+    S, A, K = model.n_states, model.n_actions, ep.choice_after
+    M = ep.max_triggers if episodic else 1
+    entries = S * M * (K * A * S + 3)
+    per_entry = entries * BYTES_PER_ENTRY
+    per_round = (ep.max_rounds + 1) * (S * (K + 1) * M + 2) * BYTES_PER_ROUND_STATE \
+        if episodic else 0
+    entry = "episode.max_rounds" if per_round > per_entry else "episode.max_triggers"
+    return per_entry + per_round, entry
+
+
+def available_memory() -> int:
+    """Bytes of memory this machine can give (MemAvailable, else the physical memory)."""
+    try:
+        with open("/proc/meminfo") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    import os
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 2**63 - 1
+
+
+def check_memory(model: PwdModel, episodic: bool = True) -> None:
+    """Refuse, before any work, a model whose compile and solve would not fit in memory."""
+    need, entry = memory_needed(model, episodic)
+    have = available_memory()
+    if need > have:
+        raise ModelError(model.source, entry, f"the {'episodic' if episodic else 'stationary'} "
+                         f"form needs about {need / 2**30:.1f} GiB of memory to compile and "
+                         f"solve; this machine has {have / 2**30:.1f} GiB available")
+
+
 def compile_episodic(model: PwdModel, reward_set: str | None = None) -> EpisodicModel:
-    """The episodic form of ``model`` under a reward set (default: the model's)."""
+    """The episodic form of ``model`` under a reward set (default: the model's).
+
+    Raises
+    ------
+    ModelError
+        For an unknown reward set, or sizes that would not fit in memory.
+    """
+    check_memory(model, episodic=True)
     parts = _compile(model, model.reward_set(reward_set), model.episode.max_triggers, True)
     layers = parts.pop("layers")
     return EpisodicModel(**parts, horizon=model.episode.max_rounds, layers=layers)
@@ -219,6 +273,7 @@ def compile_episodic(model: PwdModel, reward_set: str | None = None) -> Episodic
 
 def compile_stationary(model: PwdModel, reward_set: str | None = None) -> StationaryModel:
     """The stationary form of ``model`` under a reward set (default: the model's)."""
+    check_memory(model, episodic=False)
     parts = _compile(model, model.reward_set(reward_set), 1, False)
     del parts["layers"], parts["ended"]
     return StationaryModel(**parts)

@@ -166,7 +166,7 @@ class StopBounds:
     method: str
 
 
-def stop_bounds(aug: CompiledModel) -> StopBounds:
+def stop_bounds(aug: CompiledModel, progress=None) -> StopBounds:
     """P_min and P_max over all strategies of the PwD stopping (within the session in the
     episodic form; ever, in the stationary form)."""
     mdp = aug.mdp
@@ -174,9 +174,10 @@ def stop_bounds(aug: CompiledModel) -> StopBounds:
     if isinstance(aug, EpisodicModel):
         # P(F<=T stop): the rounds' probabilities of entering `stopped`, undiscounted
         step, reached = aug.stop_step, aug.layers[:aug.horizon]   # only the start is asked for
-        hi = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0, active=reached)
+        hi = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0, active=reached,
+                                progress=progress)
         lo = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0, minimise=True,
-                                active=reached)
+                                active=reached, progress=progress)
         return StopBounds(p_min=float(lo.values[0, mdp.initial]),
                           p_max=float(hi.values[0, mdp.initial]),
                           method="backward-induction (bounded reachability)")

@@ -137,7 +137,7 @@ class ExactResult:
 
 
 def solve_exact(model: PwdModel, reward_set: str | None = None, form: str = "episodic",
-                method: str | None = None, tol: float = 1e-10) -> ExactResult:
+                method: str | None = None, tol: float = 1e-10, progress=None) -> ExactResult:
     """Compile and solve exactly; evaluate the optimal strategy; bound P(stop).
 
     Parameters
@@ -166,7 +166,7 @@ def solve_exact(model: PwdModel, reward_set: str | None = None, form: str = "epi
         raise OptionError("form", form, f"is not a form (use {' or '.join(METHODS)})")
     check_method(model, form, method)
     check_float("tol", tol, 0.0, low_open=True)
-    return solve_compiled(compile_model(model, reward_set, form), method, tol)
+    return solve_compiled(compile_model(model, reward_set, form), method, tol, progress)
 
 
 def check_method(model: PwdModel, form: str, method: str | None) -> str:
@@ -182,20 +182,22 @@ def check_method(model: PwdModel, form: str, method: str | None) -> str:
     return method
 
 
-def solve_compiled(aug: CompiledModel, method: str | None = None,
-                   tol: float = 1e-10) -> ExactResult:
-    """:func:`solve_exact` on a model already compiled (its form is its type)."""
+def solve_compiled(aug: CompiledModel, method: str | None = None, tol: float = 1e-10,
+                   progress=None) -> ExactResult:
+    """:func:`solve_exact` on a model already compiled (its form is its type). ``progress``,
+    if given, is called with 1 per backward-induction round (3 x horizon in all: the optimum
+    and the two P(stop) bounds)."""
     method = check_method(aug.model, aug.form, method)
     cross = None
     if isinstance(aug, EpisodicModel):
-        solution = backward_induction(aug.mdp, aug.horizon)
+        solution = backward_induction(aug.mdp, aug.horizon, progress=progress)
         if method == "lp":
             cross = _episodic_lp(aug, solution)
     else:
         solution = {"policy-iteration": policy_iteration, "lp": linear_program,
                     "value-iteration": lambda mdp: value_iteration(mdp, tol=tol)}[method](aug.mdp)
     return ExactResult(aug=aug, solution=solution, evaluation=evaluate(aug, solution.policy),
-                       bounds=stop_bounds(aug), cross_check=cross)
+                       bounds=stop_bounds(aug, progress), cross_check=cross)
 
 
 def _episodic_lp(aug: EpisodicModel, bi: Solution) -> dict:

@@ -118,6 +118,9 @@ def test_the_progress_bar_reaches_its_total(capsys, monkeypatch):
     argv = ["compare-ql", "--epochs", "20", "--episodes", "30", "--seeds", "2",
             "--variant", "revised"]
     assert main(argv) == 0
-    frames = err.getvalue().split("\r")
-    assert frames[-1].rstrip().split()[-2] == "4/4"
-    assert [f.split()[-2] for f in frames[1:]] == ["0/4", "1/4", "2/4", "3/4", "4/4"]
+    import re
+    frames = [re.search(r"\] (\d+)/(\d+) ", f) for f in err.getvalue().split("\r")[1:]]
+    done = [int(f[1]) for f in frames]
+    assert all(int(f[2]) == 4 for f in frames)
+    # drawn at most ten times a second: some ticks may share a frame, never go back
+    assert done[0] == 0 and done[-1] == 4 and done == sorted(done)

@@ -58,6 +58,12 @@ def run(args: argparse.Namespace) -> int:
     out = OutputFolder(args.out, output_names(variants)) if args.out is not None else None
     with Progress(2 * len(variants) * len(seeds), "Q-learning runs and exact curves",
                   enabled=progress_enabled(args)) as bar:
+        from .. import jit
+        from ..ql import loops
+        note = jit.first_call_note((loops.train_epochs, loops.evaluate_epochs, loops.play),
+                                   "the Q-learning loops")
+        if note:
+            bar.note(note)
         comparison = compare(model, args.reward, variants, seeds, settings,
                              threads=args.threads, progress=bar)
     files = []

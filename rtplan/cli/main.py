@@ -7,6 +7,7 @@ import argparse
 import os
 import signal
 import sys
+from typing import NoReturn
 
 from .. import __version__
 from ..errors import ModelError
@@ -25,6 +26,20 @@ class Terminated(BaseException):
 
 def _terminate(signum, frame):
     raise Terminated()
+
+
+def _interrupted(exc: BaseException) -> NoReturn:
+    """One line, exit 130 (SIGINT) or 143 (SIGTERM). Every output was discarded on the way
+    here (rtplan.output.files); worker threads may still be in compiled loops, which only a
+    hard exit does not wait for."""
+    code = 130 if isinstance(exc, KeyboardInterrupt) else 143
+    try:
+        sys.stdout.flush()
+    except OSError:
+        pass
+    print("\nrtplan: interrupted" if sys.stderr.isatty() else "rtplan: interrupted",
+          file=sys.stderr, flush=True)
+    os._exit(code)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -46,25 +61,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``rtplan`` with ``argv`` (default: the process's); returns the exit code."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
+        args = build_parser().parse_args(argv)
         return args.run(args)
     except ModelError as exc:
         print(f"rtplan: error: {exc}", file=sys.stderr)
         return 2
-    except BrokenPipeError:          # `rtplan ... | head`
-        sys.stderr.close()           # nothing more can be said; keep Python's exit quiet
+    except BrokenPipeError:          # `rtplan ... | head`: the reader has all it wanted
+        # Python flushes stdout again at exit; point it at /dev/null so that it stays quiet
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except (KeyboardInterrupt, Terminated) as exc:
-        # every output was discarded on the way here (rtplan.output.files); worker threads
-        # may still be in compiled loops, which only a hard exit does not wait for
-        code = 130 if isinstance(exc, KeyboardInterrupt) else 143
-        sys.stdout.flush()
-        print("\nrtplan: interrupted" if sys.stderr.isatty() else "rtplan: interrupted",
-              file=sys.stderr, flush=True)
-        os._exit(code)
+        _interrupted(exc)
+    except SystemError as exc:
+        # an interrupt that lands while a compiled (numba) function returns surfaces as
+        # "returned a result with an exception set", the interrupt as its context
+        cause = exc.__cause__ or exc.__context__
+        if isinstance(cause, KeyboardInterrupt | Terminated):
+            _interrupted(cause)
+        raise
     finally:
         signal.signal(signal.SIGTERM, previous)
 

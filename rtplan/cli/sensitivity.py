@@ -51,6 +51,12 @@ def run(args: argparse.Namespace) -> int:
     out = OutputFolder(args.out, report.FILES)
     steps = args.samples + (0 if args.no_switching else len(model.knobs) + 5)
     with Progress(steps, "sensitivity", enabled=progress_enabled(args)) as bar:
+        if args.samples:
+            from .. import jit
+            from ..sensitivity.sampling import solve_batch
+            note = jit.first_call_note((solve_batch,), "the batched solver of the drawn models")
+            if note:
+                bar.note(note)
         result = analyse(model, args.reward, args.samples, args.concentration, radii,
                          args.seed, not args.no_switching, progress=bar)
     with out:

@@ -6,7 +6,7 @@ import argparse
 
 from ..compile import EpisodicModel
 from ..exact import METHODS
-from .common import add_model_option, add_reward_option, load
+from .common import add_model_option, add_output_options, add_reward_option, load, progress_enabled
 
 ALL_METHODS = tuple(dict.fromkeys(m for methods in METHODS.values() for m in methods))
 
@@ -35,7 +35,7 @@ def add_parser(sub) -> None:
                    help="solver (default: backward-induction, or policy-iteration for stationary)")
     p.add_argument("--tol", type=float, default=1e-10,
                    help="value iteration: certified bound on ||V - V*||_inf (default 1e-10)")
-    p.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    add_output_options(p)
     p.set_defaults(run=run)
 
 
@@ -43,8 +43,12 @@ def run(args: argparse.Namespace) -> int:
     """Solve, print the table or the JSON."""
     from ..exact import solve_exact
     from ..output.jsonout import dumps
+    from ..output.progress import Progress
     model = load(args)
-    result = solve_exact(model, args.reward, args.form, args.method, args.tol)
+    rounds = 3 * model.episode.max_rounds if args.form == "episodic" else 0
+    with Progress(rounds, "solving (rounds of backward induction)",
+                  enabled=progress_enabled(args)) as bar:
+        result = solve_exact(model, args.reward, args.form, args.method, args.tol, bar)
     report = build_report(result)
     print(dumps(report) if args.json else render(report))
     return 0
@@ -68,8 +72,9 @@ def build_report(result) -> dict:
         report["changes"] = result.changes()
     if result.cross_check is not None:
         lp = result.cross_check
-        report.update(method="lp", value=lp["value"], residual=lp["residual"],
-                      bound=lp["bound"], duality_gap=lp["duality_gap"],
+        report.update(method="lp", value=lp["value"], tolerance=lp["tolerance"],
+                      residual=lp["residual"], bound=lp["bound"], converged=lp["converged"],
+                      duality_gap=lp["duality_gap"], solver_tolerance=lp["solver_tolerance"],
                       iterations=lp["iterations"], policy_method="backward-induction",
                       lp_vs_backward_induction=lp["max_abs_diff_vs_backward_induction"],
                       states={**report["states"], "unrolled": lp["unrolled_states"]})

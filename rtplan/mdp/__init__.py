@@ -13,7 +13,7 @@ Only numpy is imported here; scipy, networkx and cvxpy load where they are used.
 
 from .core import MDP, Rows
 from .graph import forward_layers, prob0a, prob0e, prob1a, prob1e, reachable
-from .lp import LP_TOLERANCE, Occupancy, linear_program, occupancy_program
+from .lp import LP_TOLERANCE, LP_VALUE_TOLERANCE, Occupancy, linear_program, occupancy_program
 from .reach import absorption_probability, reach_probability
 from .solve import (
                     Solution,
@@ -26,7 +26,7 @@ from .solve import (
 )
 
 __all__ = [
-    "LP_TOLERANCE", "MDP", "Occupancy", "Rows", "Solution", "SolverError",
+    "LP_TOLERANCE", "LP_VALUE_TOLERANCE", "MDP", "Occupancy", "Rows", "Solution", "SolverError",
     "absorption_probability", "backward_induction", "bellman_residual", "evaluate_rows",
     "forward_layers", "linear_program", "occupancy_program", "policy_iteration", "prob0a",
     "prob0e", "prob1a", "prob1e", "reach_probability", "reachable", "value_iteration",

@@ -20,6 +20,10 @@ from .core import MDP
 from .solve import Solution, SolverError, require_discount
 
 LP_TOLERANCE = 1e-10   # Clarabel's gap and feasibility tolerances (its defaults are 1e-8)
+# what a value from the LP is asked to meet: ||v - V*||_inf <= this, proven by the bound
+# residual / (1 - gamma); an interior-point answer is accurate to about the square root of
+# the solver's tolerances, so the LP is a cross-check, not the exact method
+LP_VALUE_TOLERANCE = 1e-6
 
 
 def constraint_matrix(mdp: MDP):
@@ -55,8 +59,10 @@ def linear_program(mdp: MDP) -> Solution:
     Returns
     -------
     Solution
-        The LP's values, their greedy rows, the Bellman residual of the values, the bound
-        ``residual / (1 - gamma)`` and, in ``extra``, the solver and the duality gap.
+        The LP's values and their greedy rows; ``residual`` is the Bellman residual the values
+        achieve, ``bound = residual / (1 - gamma)`` (it holds for any values), ``tolerance``
+        is :data:`LP_VALUE_TOLERANCE` and ``converged`` says whether the bound meets it. In
+        ``extra``: the solver, its tolerances and the duality gap it achieved.
     """
     require_discount(mdp, "the LP")
     import cvxpy as cp
@@ -70,11 +76,13 @@ def linear_program(mdp: MDP) -> Solution:
     gap = abs(float(values.sum()) - float(mdp.reward @ y))
     tv, rows = mdp.bellman(values)
     residual = float(np.max(np.abs(tv - values)))
+    bound = residual / (1.0 - mdp.gamma)
     return Solution(values=values, policy=rows, method="lp", gamma=mdp.gamma,
-                    tolerance=LP_TOLERANCE, residual=residual,
-                    bound=residual / (1.0 - mdp.gamma), converged=True,
+                    tolerance=LP_VALUE_TOLERANCE, residual=residual, bound=bound,
+                    converged=bound <= LP_VALUE_TOLERANCE,
                     iterations=int(problem.solver_stats.num_iters or 0),
-                    extra={"solver": "clarabel", "duality_gap": gap})
+                    extra={"solver": "clarabel", "solver_tolerance": LP_TOLERANCE,
+                           "duality_gap": gap})
 
 
 @dataclass(frozen=True, eq=False)

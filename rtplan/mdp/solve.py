@@ -15,6 +15,7 @@ Every infinite-horizon result reports ``residual = ||T v - v||_inf`` and ``bound
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -47,7 +48,9 @@ class Solution:
     bound : float
         A proven bound on ``||v - V*||_inf``.
     converged : bool
-        Whether the stopping rule was met (``bound <= tolerance`` where there is one).
+        Whether the method's stopping rule was met: for value iteration and the LP,
+        ``bound <= tolerance``; for policy iteration, no state can improve; backward induction
+        always (it is exact up to rounding, ``tolerance`` 0).
     iterations : int
         Iterations (rounds, for backward induction).
     extra : dict
@@ -75,7 +78,8 @@ class Solution:
 
 def backward_induction(mdp: MDP, horizon: int, reward: np.ndarray | None = None,
                        gamma: float | None = None, minimise: bool = False,
-                       active: np.ndarray | None = None) -> Solution:
+                       active: np.ndarray | None = None,
+                       progress: Callable[[float], None] | None = None) -> Solution:
     """Finite-horizon optimum with terminal value 0.
 
     ``V_T = 0`` and ``V_t(i) = max_{r in rows(i)} reward[r] + gamma * sum_j P(j|r) V_{t+1}(j)``
@@ -99,6 +103,8 @@ def backward_induction(mdp: MDP, horizon: int, reward: np.ndarray | None = None,
         state active at t are active at t+1), as the layers reachable from a set of start
         states are. Elsewhere values are 0 and the policy is the state's first row: not an
         answer.
+    progress : callable, optional
+        Called with 1 after each round.
 
     Returns
     -------
@@ -118,6 +124,8 @@ def backward_induction(mdp: MDP, horizon: int, reward: np.ndarray | None = None,
             rows = mdp.rows_of(states)
             q = reward[rows] + gamma * mdp.expect(values[t + 1], rows)
             values[t, states], policy[t, states] = mdp.group_max(q, minimise, states)
+        if progress is not None:
+            progress(1)
     return Solution(values=values, policy=policy, method="backward-induction", gamma=gamma,
                     tolerance=0.0, residual=0.0, bound=0.0, converged=True,
                     iterations=horizon)

@@ -13,13 +13,13 @@ are kept (the paper's Table 2).
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..compile import EpisodicModel
 from ..errors import OptionError, check_float, check_int
+from ..threads import worker_pool
 from . import loops
 from .arrays import SimArrays, sim_arrays
 from .contract import COUNTER, ENDED, IDX, LIVE, N_TRAJ, VARIANTS
@@ -208,7 +208,7 @@ def run_protocol(aug: EpisodicModel, variant: str, seed: int,
     else:
         # one evaluating thread takes the pieces in order: the evaluation stream is read in
         # the same order as above
-        with ThreadPoolExecutor(max_workers=1) as evaluator:
+        with worker_pool(1) as evaluator:
             done = []
             for e0, e1 in pieces:
                 learn(e0, e1)
@@ -247,7 +247,7 @@ def run_seeds(aug: EpisodicModel, variant: str, seeds: list[int],
         check_seed(seed)
     sim = sim_arrays(aug)
     inner = 2 if len(seeds) < threads else 1
-    with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:
+    with worker_pool(threads) as pool:
         futures = [pool.submit(run_protocol, aug, variant, s, settings, sim, inner)
                    for s in seeds]
         results = []

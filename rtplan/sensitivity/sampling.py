@@ -24,6 +24,7 @@ from numba import njit, prange
 from ..compile import EpisodicModel
 from ..errors import OptionError, check_float, check_int
 from ..mdp import Solution, forward_layers
+from ..threads import worker_pool
 
 MAX_SAMPLES = 10**7          # drawn models; each costs ~1 ms
 # beyond this a Dirichlet draw is the nominal row to double precision (and inf gives NaN)
@@ -33,8 +34,13 @@ MAX_CONCENTRATION = 1e15
 # reassociation lets the 18-term dot products vectorise; no flag that assumes finite values
 @njit(parallel=True, cache=True, fastmath={"reassoc", "contract", "nsz", "arcp"},
       error_model="numpy")
-def _solve_batch(P, R, gamma, T, dec, s_dec, succ, f_states, f_targets, f_probs, f_rewards,
+def solve_batch(P, R, gamma, T, dec, s_dec, succ, f_states, f_targets, f_probs, f_rewards,
                  stopped, n, active_dec, active_f, nominal, table_idx, initial):
+    """One backward sweep per drawn model of ``P`` (shape (B, S, A, S')), in parallel over
+    models: the optimal value, P(stop) under the optimum and the nominal strategy's value
+    from ``initial``, and the optimal first-round action of the states ``table_idx`` (indices
+    into the decision states). The arguments are the kernel's structure, laid out by
+    :func:`sample_models`."""
     B, A, S = P.shape[0], R.shape[0], R.shape[1]        # P: (B, S, A, S'), rows of s together
     value = np.empty(B)
     p_stop = np.empty(B)
@@ -161,16 +167,20 @@ def sample_models(aug: EpisodicModel, solution: Solution, at_k: dict[str, int], 
     nominal_strategy = mdp.row_action[solution.policy[0, table_states]]
     # each batch draws from its own stream spawned from the seed (the same numbers whatever
     # the threads); the next batch is drawn while this one is solved
-    from concurrent.futures import ThreadPoolExecutor
     sizes = [min(batch, n - lo) for lo in range(0, n, batch)]
     rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(len(sizes))]
     parts = []
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        drawing = [pool.submit(draw, model.transitions, concentration, size, rng)
-                   for size, rng in zip(sizes, rngs, strict=True)]
-        for future in drawing:
-            drawn = future.result()
-            parts.append(_solve_batch(
+    with worker_pool(1) as pool:
+        def submit(i: int):
+            return pool.submit(draw, model.transitions, concentration, sizes[i], rngs[i])
+
+        # one batch drawn ahead, no more: a batch holds batch x S x A x S floats
+        pending = [submit(0)] if sizes else []
+        for i in range(len(sizes)):
+            drawn = pending.pop().result()
+            if i + 1 < len(sizes):
+                pending.append(submit(i + 1))
+            parts.append(solve_batch(
                 drawn, R, mdp.gamma, T, dec, aug.pwd[dec], aug.successor, forced, f_targets,
                 f_probs, f_rewards, aug.stopped, mdp.n_states, active[:, dec],
                 active[:, forced], nominal, index_of[table_states], mdp.initial))
