@@ -37,8 +37,7 @@ def _interrupted(exc: BaseException) -> NoReturn:
         sys.stdout.flush()
     except OSError:
         pass
-    print("\nrtplan: interrupted" if sys.stderr.isatty() else "rtplan: interrupted",
-          file=sys.stderr, flush=True)
+    print("rtplan: interrupted", file=sys.stderr, flush=True)
     os._exit(code)
 
 
@@ -75,10 +74,13 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyboardInterrupt, Terminated) as exc:
         _interrupted(exc)
     except SystemError as exc:
-        # an interrupt that lands while a compiled (numba) function returns surfaces as
-        # "returned a result with an exception set", the interrupt as its context
-        cause = exc.__cause__ or exc.__context__
-        if isinstance(cause, KeyboardInterrupt | Terminated):
+        # an interrupt that lands while numba's compiled code calls back into Python surfaces
+        # as "returned a result with an exception set", one or more times over, the
+        # interrupt at the root of the chain
+        cause: BaseException | None = exc
+        while cause is not None and not isinstance(cause, KeyboardInterrupt | Terminated):
+            cause = cause.__cause__ or cause.__context__
+        if cause is not None:
             _interrupted(cause)
         raise
     finally:

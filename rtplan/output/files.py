@@ -132,12 +132,18 @@ class OutputFile:
         if not shown.strip():
             raise OptionError(option, shown, "is empty")
         self.path = Path(path)
+        self.option = option
         self.target = _file_target(self.path, option, shown)
         _probe(self.target.parent, option, shown)
 
     def write(self, data: str | bytes) -> Path:
-        """Write the whole file at once (text as UTF-8); returns the path the user gave."""
-        _write_file(self.target, _bytes(data))
+        """Write the whole file at once (text as UTF-8); returns the path the user gave.
+        A failure (a full disk) leaves the previous file and is an OptionError."""
+        try:
+            _write_file(self.target, _bytes(data))
+        except OSError as exc:
+            raise OptionError(self.option, str(self.path),
+                              f"cannot be written ({exc.strerror or exc})") from None
         return self.path
 
 
@@ -216,9 +222,13 @@ class OutputFolder:
         """Stage one file of the set (text as UTF-8); returns where it will be."""
         if name not in self.names:
             raise ValueError(f"{name!r} is not one of the files declared for {self.path}")
-        staged = self._stage() / name
-        staged.write_bytes(_bytes(data))
-        os.chmod(staged, _new_file_mode())
+        try:
+            staged = self._stage() / name
+            staged.write_bytes(_bytes(data))
+            os.chmod(staged, _new_file_mode())
+        except OSError as exc:
+            raise OptionError(self.option, str(self.path),
+                              f"cannot write {name} ({exc.strerror or exc})") from None
         if name not in self._added:
             self._added.append(name)
         return self.path / name
@@ -226,6 +236,13 @@ class OutputFolder:
     def commit(self) -> list[Path]:
         """Move the staged files in, as one step that interrupts wait for; returns their paths
         as the user named them, in the order they were added."""
+        try:
+            return self._commit()
+        except OSError as exc:
+            raise OptionError(self.option, str(self.path),
+                              f"cannot move the files in ({exc.strerror or exc})") from None
+
+    def _commit(self) -> list[Path]:
         staging = self._stage()
         with held_signals():
             if not self.exists:
