@@ -95,7 +95,7 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypat
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(os, "replace", no_rename)     # the last step of the write fails
-    with pytest.raises(OSError):
+    with pytest.raises(ModelError, match="cannot be written .No space left on device."):
         out.write("new")
     assert target.read_text() == "previous" and leftovers(tmp_path) == []
 
