@@ -65,7 +65,7 @@ class Fields:
             self.fail(entry, f"must be a number, not {kind(value)}")
         if not math.isfinite(value):
             self.fail(entry, f"must be finite, not {value}")
-        return float(value)
+        return float(value) + 0.0       # -0.0 is 0: the same number, without the sign
 
     def required_number(self, table: dict, key: str, entry: str) -> float:
         """:meth:`number` of ``table[key]``, which must be present."""

@@ -1,0 +1,124 @@
+"""Every subcommand driven with random option values and randomly damaged small models: the
+answer is exit 0 or exit 2, never a traceback, and exit 2 says one line on stderr."""
+
+import functools
+import os
+import random
+import re
+
+from helpers import random_pwd_model
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rtplan.cli.main import main
+from rtplan.model import to_explicit_toml
+
+# values a user might type, good and bad
+INTS = ["0", "1", "2", "-1", "3", "1e9", "x", "", "999999999999", "2.5"]
+FLOATS = ["0", "1e-10", "0.5", "-1", "inf", "nan", "1e-300", "1e300", "abc", "2.5", "1"]
+NUMBERS = ["0", "-3", "1e308", "nan", "inf", '"x"', "true", "[1]", "0.5", "-0.0", "1e-320"]
+
+
+@functools.cache
+def model_text() -> str:
+    return to_explicit_toml(random_pwd_model(3, max_rounds=4, max_triggers=2))
+
+
+def damaged(text: str, seed: int) -> str:
+    """The model text with one random fault: a number replaced, a line dropped or doubled,
+    a key renamed, a section cut."""
+    rng = random.Random(seed)
+    lines = text.splitlines()
+    kind = rng.randrange(5)
+    i = rng.randrange(len(lines))
+    if kind == 0:
+        numbers = [m for m in re.finditer(r"-?\d+\.?\d*(e-?\d+)?", text)]
+        m = rng.choice(numbers)
+        return text[:m.start()] + rng.choice(NUMBERS) + text[m.end():]
+    if kind == 1:
+        del lines[i]
+    elif kind == 2:
+        lines.insert(i, lines[i])
+    elif kind == 3:
+        lines[i] = lines[i].replace("=", "_x =", 1)
+    else:
+        lines = lines[:i]
+    return "\n".join(lines) + "\n"
+
+
+def check(capsys, argv):
+    try:
+        code = main(argv)
+    except SystemExit as exc:          # argparse's own usage errors
+        code = exc.code
+    out, err = capsys.readouterr()
+    assert code in (0, 2), (argv, err)
+    assert "Traceback" not in err
+    if code == 2:
+        assert err.count("\n") == 1 and err.startswith("rtplan"), (argv, err)
+
+
+def options(pairs):
+    """A strategy of argument lists: each option present or not, with a random value."""
+    return st.lists(st.sampled_from(pairs), max_size=4, unique_by=lambda p: p[0]).flatmap(
+        lambda chosen: st.tuples(*[st.sampled_from(values) for _, values in chosen]).map(
+            lambda vals, chosen=chosen: [x for (flag, _), v in zip(chosen, vals, strict=True)
+                                         for x in ((flag, v) if v is not None else (flag,))]))
+
+
+# FUZZ_EXAMPLES=300 for a longer search by hand
+FUZZ = settings(max_examples=int(os.environ.get("FUZZ_EXAMPLES", "30")), deadline=None,
+                suppress_health_check=list(HealthCheck))
+
+
+@FUZZ
+@given(st.integers(0, 10**6), options([("--reward", ["R1", "R2", "R9", ""]),
+                                      ("--form", ["episodic", "stationary", "weekly"]),
+                                      ("--method", ["lp", "value-iteration", "policy-iteration",
+                                                    "backward-induction", "magic"]),
+                                      ("--tol", FLOATS), ("--json", [None])]),
+       st.booleans())
+def test_solve(capsys, tmp_path_factory, seed, argv, damage):
+    path = tmp_path_factory.mktemp("m") / "m.toml"
+    path.write_text(damaged(model_text(), seed) if damage else model_text())
+    check(capsys, ["solve", "--exact", "--model", str(path), "--quiet", *argv])
+
+
+@FUZZ
+@given(st.integers(0, 10**6), options([("--seed", INTS), ("--seeds", ["1", "2", "0", "-2"]),
+                                      ("--epochs", ["1", "3", "0", "-5", "1e9", "99999999"]),
+                                      ("--episodes", ["1", "2", "0", "10000000000"]),
+                                      ("--threads", ["1", "2", "0"]),
+                                      ("--variant", ["revised", "all", "sarsa"]),
+                                      ("--reward", ["R2", "R9"])]),
+       st.booleans())
+def test_compare_ql(capsys, tmp_path_factory, seed, argv, damage):
+    path = tmp_path_factory.mktemp("m") / "m.toml"
+    path.write_text(damaged(model_text(), seed) if damage else model_text())
+    # a short protocol unless the options say otherwise
+    base = ["compare-ql", "--model", str(path), "--quiet", "--epochs", "3", "--episodes", "2"]
+    check(capsys, base + argv)
+
+
+@FUZZ
+@given(st.integers(0, 10**6), options([("--samples", ["0", "3", "-1", "1e12", "10"]),
+                                      ("--concentration", FLOATS),
+                                      ("--radius", FLOATS), ("--seed", INTS),
+                                      ("--reward", ["R1", "R9"])]),
+       st.booleans())
+def test_sensitivity(capsys, tmp_path_factory, seed, argv, damage):
+    folder = tmp_path_factory.mktemp("s")
+    path = folder / "m.toml"
+    path.write_text(damaged(model_text(), seed) if damage else model_text())
+    check(capsys, ["sensitivity", "--model", str(path), "--quiet", "--samples", "5",
+                   "--no-switching", "--out", str(folder / "out"), *argv])
+
+
+@FUZZ
+@given(st.integers(0, 10**6), st.sampled_from(["show", "explicit"]), st.booleans())
+def test_model(capsys, tmp_path_factory, seed, which, damage):
+    folder = tmp_path_factory.mktemp("e")
+    path = folder / "m.toml"
+    path.write_text(damaged(model_text(), seed) if damage else model_text())
+    extra = ["-o", str(folder / "x.toml")] if which == "explicit" else []
+    check(capsys, ["model", which, "--model", str(path), *extra])
