@@ -1,9 +1,10 @@
 """The paper's figures (Fig. 1, Fig. 2) and Table-2 sessions, drawn from a comparison
 (:mod:`rtplan.compare`); each figure is returned as PNG bytes (:mod:`rtplan.output.figures`).
 
-Bands are 95 % confidence intervals of the mean over seeds (mean +- 1.96 sd / sqrt(n)); with
-one seed only the line is drawn. Beside every Monte Carlo curve stands the exact value of the
-same strategy, from exact evaluation.
+Bands are 95 % confidence intervals of the mean over seeds (mean +- 1.96 sd / sqrt(n)); on a
+log axis, of the geometric mean (the same on log values). With one seed only the line is
+drawn. Beside every Monte Carlo curve stands the exact value of the same strategy, from exact
+evaluation, drawn on top of it in a darker shade.
 """
 
 from __future__ import annotations
@@ -13,13 +14,20 @@ import numpy as np
 from .output.figures import png, pyplot
 
 
-def _band(ax, x, runs, label, color, **kw):
-    runs = np.atleast_2d(runs)
+def _band(ax, x, runs, label, color, log: bool = False, **kw):
+    runs = np.atleast_2d(np.asarray(runs, dtype=float))
+    if log:            # a band of the geometric mean: never below zero on the log axis
+        runs = np.log(np.maximum(runs, np.finfo(float).tiny))
     mean = runs.mean(axis=0)
-    ax.plot(x, mean, color=color, label=label, lw=1.2, **kw)
+    lo = hi = mean
     if runs.shape[0] > 1:
         half = 1.96 * runs.std(axis=0, ddof=1) / np.sqrt(runs.shape[0])
-        ax.fill_between(x, mean - half, mean + half, color=color, alpha=0.25, lw=0)
+        lo, hi = mean - half, mean + half
+    if log:
+        mean, lo, hi = np.exp(mean), np.exp(lo), np.exp(hi)
+    ax.plot(x, mean, color=color, label=label, lw=1.0, **kw)
+    if runs.shape[0] > 1:
+        ax.fill_between(x, lo, hi, color=color, alpha=0.25, lw=0)
 
 
 def learning_figure(comparison, variant: str) -> bytes:
@@ -28,26 +36,29 @@ def learning_figure(comparison, variant: str) -> bytes:
     plt = pyplot()
     runs = comparison.runs[variant]
     epochs = np.arange(runs[0].settings.epochs)
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), layout="constrained")
     ax = axes[0]
     _band(ax, epochs, [r.train_returns[:, :, 0].mean(axis=1) for r in runs],
-          "epsilon-greedy QL", "tab:blue")
-    _band(ax, epochs, [r.greedy_returns[:, 0] for r in runs], "greedy QL", "tab:green")
-    _band(ax, epochs, [r.random_returns[:, 0] for r in runs], "random action", "black")
+          "epsilon-greedy QL (MC)", "#9ecae1")
+    _band(ax, epochs, [r.greedy_returns[:, 0] for r in runs], "greedy QL (MC)", "#a1d99b")
+    _band(ax, epochs, [r.random_returns[:, 0] for r in runs], "random action (MC)", "#bdbdbd")
     rows = {r.name: r for r in comparison.rows}
+    # the exact values on top, dark and thick: the MC curves scatter around them
     ax.plot(comparison.curve_epochs, comparison.curves[variant][:, :, 1].mean(axis=0),
-            color="tab:green", ls="--", lw=1, label="greedy QL, exact")
-    ax.axhline(rows["optimum"].metrics["value_undiscounted"], color="tab:red", ls=":",
-               label="optimum, exact")
-    ax.axhline(rows["random"].metrics["value_undiscounted"], color="gray", ls=":",
-               label="random, exact")
+            color="#00441b", lw=2.2, label="greedy QL, exact", zorder=5)
+    ax.axhline(rows["optimum"].metrics["value_undiscounted"], color="tab:red", ls="--",
+               lw=1.6, label="optimum, exact", zorder=6)
+    ax.axhline(rows["random"].metrics["value_undiscounted"], color="black", ls=":", lw=1.6,
+               label="random, exact", zorder=6)
     ax.set(xlabel="epoch", ylabel="average return per epoch (undiscounted)",
            title=f"{variant} QL, reward {comparison.reward_set}")
-    ax.legend(fontsize=7)
+    # below the axes, where it covers no data
+    ax.legend(fontsize=8, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.16),
+              frameon=False)
     _band(axes[1], epochs, [r.qsum for r in runs], "Q-value sum", "tab:purple")
     axes[1].set(xlabel="epoch", ylabel="Q-value sum (epoch average)", title="Q-value sum")
     _band(axes[2], epochs[1:], [r.qsum_change[1:] for r in runs], "relative change",
-          "tab:orange")
+          "tab:orange", log=True)
     axes[2].set(xlabel="epoch", ylabel="|relative change| of the Q-value sum",
                 title="Q-value update", yscale="log")
     return png(fig)
@@ -59,7 +70,8 @@ def policy_figure(model, panels: list[tuple[str, dict, dict]],
     per reward set. ``panels``: (reward set, exact {state: action}, QL {state: action})."""
     plt = pyplot()
     names = model.state_names
-    fig, axes = plt.subplots(1, len(panels), figsize=(7 * len(panels), 4.5), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(7 * len(panels), 4.8), squeeze=False,
+                             layout="constrained")
     for ax, (reward_set, exact, learned) in zip(axes[0], panels, strict=True):
         x = np.arange(len(names))
         ex = [model.actions.index(exact[n]) for n in names]
@@ -69,9 +81,12 @@ def policy_figure(model, panels: list[tuple[str, dict, dict]],
         ax.scatter(x, ql, marker="o", s=25, color="tab:blue", label=ql_label)
         ax.set_xticks(x, names, rotation=75, fontsize=7)
         ax.set_yticks(range(model.n_actions), model.actions)
-        ax.set(title=f"reward {reward_set}", ylim=(-0.5, model.n_actions - 0.5))
+        ax.set_ylim(-0.5, model.n_actions - 0.5)
+        ax.set_title(f"reward {reward_set}")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
+    # one legend for all panels, below them: inside a panel it would hide points
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="outside lower center", ncol=2,
+               fontsize=9, frameon=False)
     return png(fig)
 
 

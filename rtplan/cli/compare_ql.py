@@ -107,7 +107,7 @@ def build_report(c, files) -> dict:
 
 def render(r: dict) -> str:
     """The report as a text table and a few lines."""
-    from ..output.tables import table
+    from ..output.tables import number, table
     head = (f"rtplan compare-ql: model {r['model']}, reward {r['reward']}, "
             f"{r['settings']['epochs']} epochs x {r['settings']['episodes']} episodes, "
             f"seeds {r['seeds']}; every number is an exact evaluation on the episodic model")
@@ -119,7 +119,7 @@ def render(r: dict) -> str:
         return text
 
     rows = [[row["name"], cell(row, "value_undiscounted", ".2f"), cell(row, "value", ".3f"),
-             f"{row['gap_pct']:.2f}", cell(row, "p_stop", ".3f"),
+             number(row['gap_pct'], ".2f"), cell(row, "p_stop", ".3f"),
              cell(row, "expected_rounds", ".2f"), cell(row, "expected_rr", ".2f"),
              cell(row, "bad_share", ".3f"),
              cell(row, "differs", ".1f") if row["differs"] is not None else "-"]

@@ -69,12 +69,12 @@ def run(args: argparse.Namespace) -> int:
 
 def render(data: dict, files) -> str:
     """The headline table and the summary."""
-    from ..output.tables import table
+    from ..output.tables import number, table
     lines = [f"rtplan sensitivity: model {data['model']}, reward {data['reward']}; optimal value "
              f"{data['nominal']['value']:.4f}, P(stop) {data['nominal']['p_stop']:.4f}", ""]
     lines.append(table(["action", "state", "from", "to", "dV/dp", "dP(stop)/dp"],
-                       [[d["action"], d["state"], d["from"], d["to"], f"{d['dvalue']:.3f}",
-                         f"{d['dp_stop']:.4f}"] for d in data["top_directions"][:10]],
+                       [[d["action"], d["state"], d["from"], d["to"], number(d['dvalue'], ".3f"),
+                         number(d['dp_stop'], ".4f")] for d in data["top_directions"][:10]],
                        "llllrr"))
     if "samples" in data:
         s = data["samples"]

@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import base64
 import html
+import re
 
 from ..output.figures import png, pyplot
 from ..output.jsonout import dumps
+from ..output.tables import number
 from .analysis import Sensitivity
 
 FIGURES = ("tornado.png", "switching.png", "samples.png")
@@ -21,61 +23,102 @@ def _png(fig) -> bytes:
     return png(fig, dpi=110)
 
 
+KNOB_STEP = 0.1        # the tornado's knob bars: a change of 10 % of max(1, |knob|)
+MASS_STEP = 0.05       # ... and its transition bars: this much probability mass moved
+
+
+def _tornado(plt, data: dict, model) -> bytes:
+    """The linearised change of V* for each knob moved by +-KNOB_STEP x max(1, |knob|), and
+    for MASS_STEP of probability mass moved in the top transition directions: ranked by the
+    bar drawn (not by the raw derivative, whose scale differs from knob to knob)."""
+    knobs = [(k, KNOB_STEP * max(1.0, abs(model.knobs[k])) * g["value"])
+             for k, g in data["knob_gradient"].items()]
+    knobs = sorted(knobs, key=lambda kv: -abs(kv[1]))[:20][::-1]
+    top = sorted(data["top_directions"][:20], key=lambda d: abs(d["dvalue"]))
+    rows = (len(knobs) + len(top)) or 1
+    ratios = [max(len(knobs), 1), max(len(top), 1)]
+    fig, axes = plt.subplots(2, 1, figsize=(10, 0.32 * rows + 3), layout="constrained",
+                             height_ratios=ratios)
+    if knobs:
+        labels = [k for k, _ in knobs]
+        deltas = [d for _, d in knobs]
+        axes[0].barh(labels, deltas, color="tab:blue", label=f"+{KNOB_STEP:.0%}")
+        axes[0].barh(labels, [-d for d in deltas], color="tab:orange",
+                     label=f"-{KNOB_STEP:.0%}")
+        axes[0].axvline(0, color="k", lw=0.8)
+        axes[0].set_title(f"Knobs: change of V* when a knob moves by {KNOB_STEP:.0%} of "
+                          "max(1, |knob|) (linearised)", fontsize=11)
+        axes[0].set_xlabel("change of the optimal value V*")
+        axes[0].legend(fontsize=9, loc="lower right")
+        axes[0].tick_params(axis="y", labelsize=9)
+    else:
+        axes[0].set_axis_off()
+    axes[1].barh([f"{d['action']} @ {d['state']}: {d['from']} -> {d['to']}" for d in top],
+                 [MASS_STEP * d["dvalue"] for d in top], color="tab:green")
+    axes[1].axvline(0, color="k", lw=0.8)
+    axes[1].set_title(f"Transitions: change of V* when {MASS_STEP:g} of probability mass "
+                      "moves (after the action, in the state)", fontsize=11)
+    axes[1].set_xlabel("change of the optimal value V*")
+    axes[1].tick_params(axis="y", labelsize=8)
+    return _png(fig)
+
+
+def _switching(plt, switching: dict) -> bytes:
+    """Two panels, each on its own scale: the knobs' intervals relative to max(1, |nominal|),
+    and the transition directions' intervals in moved probability mass."""
+    panels = [(switching.get("knobs", []), True), (switching.get("directions", []), False)]
+    panels = [(ivs, relative) for ivs, relative in panels if ivs]
+    fig, axes = plt.subplots(len(panels), 1, squeeze=False, layout="constrained",
+                             figsize=(10, 0.3 * sum(len(ivs) for ivs, _ in panels)
+                                      + 2.2 * len(panels)),
+                             height_ratios=[len(ivs) + 2 for ivs, _ in panels])
+    for ax, (ivs, relative) in zip(axes[:, 0], panels, strict=True):
+        for i, iv in enumerate(ivs):
+            scale = max(1.0, abs(iv["nominal"])) if relative else 1.0
+            lo = (iv["low"] - iv["nominal"]) / scale
+            hi = (iv["high"] - iv["nominal"]) / scale
+            ax.plot([lo, hi], [i, i], color="tab:blue", lw=4, solid_capstyle="butt")
+            for end, limit, marker in ((lo, iv["low_is_limit"], "<"),
+                                       (hi, iv["high_is_limit"], ">")):
+                ax.plot([end], [i], marker=marker, color="gray" if limit else "tab:red", ms=7)
+        ax.axvline(0, color="k", lw=0.8)
+        ax.set_yticks(range(len(ivs)), [iv["name"] for iv in ivs], fontsize=8)
+        ax.set_ylim(-0.8, len(ivs) - 0.2)
+        if relative:
+            ax.set_title("Knobs: the interval in which the optimal first-round strategy stays",
+                         fontsize=11)
+            ax.set_xlabel("(switching point - nominal) / max(1, |nominal|)")
+        else:
+            ax.set_title("Transition directions: the mass that may move before the strategy "
+                         "changes", fontsize=11)
+            ax.set_xlabel("probability mass moved (from -> to)")
+    fig.suptitle("Where the optimal first-round strategy stays the same (red end: it changes "
+                 "there; gray end: the searched range ends)", fontsize=10)
+    return _png(fig)
+
+
 def figures(result: Sensitivity) -> dict[str, bytes]:
     """The report's figures, by file name (those its sections have data for)."""
     data, model, sampled = result.data, result.model, result.samples
     plt = pyplot()
     out = {}
-    fig, axes = plt.subplots(2, 1, figsize=(9, 11))       # stacked: the labels are long
-    knobs = sorted(data["knob_gradient"].items(), key=lambda kv: -abs(kv[1]["value"]))[:20]
-    if knobs:
-        labels = [k for k, _ in knobs][::-1]
-        deltas = [0.1 * max(1.0, abs(model.knobs[k])) * v["value"] for k, v in knobs][::-1]
-        axes[0].barh(labels, deltas, color="tab:blue", label="+10 %")
-        axes[0].barh(labels, [-d for d in deltas], color="tab:orange", label="-10 %")
-        axes[0].set(title="Knobs: change of the optimal value "
-                          "(linearised, +-10 % of max(1,|knob|))",
-                    xlabel="change of V*")
-        axes[0].legend(fontsize=7)
-        axes[0].tick_params(axis="y", labelsize=7)
-    else:
-        axes[0].set_axis_off()
-    top = data["top_directions"][:20][::-1]
-    axes[1].barh([f"{d['action']} @ {d['state']}: {d['from']}->{d['to']}" for d in top],
-                 [0.05 * d["dvalue"] for d in top], color="tab:green")
-    axes[1].set(title="Transitions: change of V* when 0.05 mass moves", xlabel="change of V*")
-    axes[1].tick_params(axis="y", labelsize=6)
-    out["tornado.png"] = _png(fig)
-
-    if data.get("switching", {}).get("knobs") or data.get("switching", {}).get("directions"):
-        ivs = data["switching"]["knobs"] + data["switching"]["directions"]
-        fig, ax = plt.subplots(figsize=(9, 0.28 * len(ivs) + 1.5))
-        for i, iv in enumerate(ivs):
-            scale = max(1.0, abs(iv["nominal"]))
-            lo, hi = (iv["low"] - iv["nominal"]) / scale, (iv["high"] - iv["nominal"]) / scale
-            ax.plot([lo, hi], [i, i], color="tab:blue", lw=3)
-            for end, limit in ((lo, iv["low_is_limit"]), (hi, iv["high_is_limit"])):
-                ax.plot([end], [i], marker=">" if end > 0 else "<",
-                        color="gray" if limit else "tab:red", ms=5)
-        ax.axvline(0, color="k", lw=0.8)
-        ax.set_yticks(range(len(ivs)), [iv["name"] for iv in ivs], fontsize=6)
-        ax.set(xlabel="(switching point - nominal) / max(1, |nominal|); red: the strategy "
-                      "changes, gray: end of the searched range",
-               title="Where the optimal first-round strategy stays the same")
-        out["switching.png"] = _png(fig)
+    out["tornado.png"] = _tornado(plt, data, model)
+    switching = data.get("switching", {})
+    if switching.get("knobs") or switching.get("directions"):
+        out["switching.png"] = _switching(plt, switching)
 
     if sampled is not None:
-        fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+        fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), layout="constrained")
         for ax, values, title, line in (
                 (axes[0], sampled.value, "optimal value", data["nominal"]["value"]),
                 (axes[1], sampled.p_stop, "P(stop) under the optimum", data["nominal"]["p_stop"]),
                 (axes[2], sampled.regret, "regret of the nominal strategy", 0.0)):
             ax.hist(values, bins=50, color="tab:blue", alpha=0.8)
             ax.axvline(line, color="tab:red", ls="--", label="nominal")
-            ax.set(title=title)
-            ax.legend(fontsize=7)
+            ax.set(title=title, ylabel="models")
+            ax.legend(fontsize=8)
         fig.suptitle(f"{len(sampled.value)} models, rows ~ Dirichlet("
-                     f"{sampled.concentration:g} x nominal row)")
+                     f"{sampled.concentration:g} x nominal row)", fontsize=12)
         out["samples.png"] = _png(fig)
     return out
 
@@ -101,25 +144,26 @@ def sections(data: dict) -> list[tuple[str, str, list, list]]:
                 "The 20 row-stochastic directions with the largest effect on the optimal value "
                 "(mass moved from one successor to another; derivative per unit of mass).",
                 ["action", "state", "from", "to", "dV/dp", "dP(stop)/dp"],
-                [[d["action"], d["state"], d["from"], d["to"], f"{d['dvalue']:.3f}",
-                  f"{d['dp_stop']:.4f}"] for d in data["top_directions"]]))
+                [[d["action"], d["state"], d["from"], d["to"], number(d['dvalue'], ".3f"),
+                  number(d['dp_stop'], ".4f")] for d in data["top_directions"]]))
     if data["knob_gradient"]:
         ranked = sorted(data["knob_gradient"].items(), key=lambda kv: -abs(kv[1]["value"]))[:20]
         out.append(("Local sensitivity: knobs", "The 20 knobs with the largest derivative.",
                     ["knob", "dV/dknob", "dP(stop)/dknob"],
-                    [[k, f"{v['value']:.4f}", f"{v['p_stop']:.5f}"] for k, v in ranked]))
+                    [[k, number(v["value"], ".4f"), number(v["p_stop"], ".5f")]
+                     for k, v in ranked]))
     rows = []
     for state, by_k in data["margins"].items():
         for k, e in by_k.items():
-            rows.append([state, k, e["best"], e["runner_up"], f"{e['margin']:.4f}"])
+            rows.append([state, k, e["best"], e["runner_up"], number(e['margin'], ".4f")])
     out.append(("Decision margins", "Q*(best) - Q*(runner-up) in the first round (trigger 1). "
                 "Where the margin is small, a learner's noisy Q-values flip between the two "
                 "actions: why the paper saw its learned policy keep changing.",
                 ["state", "k", "best", "runner-up", "margin"], rows))
     if "switching" in data:
-        rows = [[iv["name"], f"{iv['low']:.4g}" + (" (end)" if iv["low_is_limit"] else ""),
-                 f"{iv['nominal']:.4g}",
-                 f"{iv['high']:.4g}" + (" (end)" if iv["high_is_limit"] else ""),
+        rows = [[iv["name"], number(iv['low'], ".4g") + (" (end)" if iv["low_is_limit"] else ""),
+                 number(iv['nominal'], ".4g"),
+                 number(iv['high'], ".4g") + (" (end)" if iv["high_is_limit"] else ""),
                  "; ".join(f"{s}: {a}->{b}" for s, (a, b) in iv["below"].items()),
                  "; ".join(f"{s}: {a}->{b}" for s, (a, b) in iv["above"].items())]
                 for iv in data["switching"]["knobs"] + data["switching"]["directions"]]
@@ -133,24 +177,29 @@ def sections(data: dict) -> list[tuple[str, str, list, list]]:
                     f"Dirichlet({s['concentration']:g} x nominal row); quantiles {q}. Mean "
                     f"regret of the nominal strategy {s['regret']['mean']:.3f}.",
                     ["quantity"] + [f"q{x:g}" for x in s["quantiles"]],
-                    [["optimal value"] + [f"{v:.3f}" for v in s["value"]],
-                     ["P(stop)"] + [f"{v:.4f}" for v in s["p_stop"]],
-                     ["regret"] + [f"{v:.3f}" for v in s["regret"]["quantiles"]]]))
+                    [["optimal value"] + [number(v, ".3f") for v in s["value"]],
+                     ["P(stop)"] + [number(v, ".4f") for v in s["p_stop"]],
+                     ["regret"] + [number(v, ".3f") for v in s["regret"]["quantiles"]]]))
         out.append(("Stability", "Share of the drawn models in which the nominal action stays "
                     "optimal.", ["state", "nominal action", "stays optimal"],
-                    [[n, data["nominal"]["strategy"][n], f"{v:.3f}"]
+                    [[n, data["nominal"]["strategy"][n], number(v, ".3f")]
                      for n, v in s["stability"].items()]))
     out.append(("Robustness", "Every row may move within an L1 ball of the given radius; "
                 "exact robust dynamic programming. The robust strategy is its first-round "
                 "action where it differs from the nominal one.",
                 ["radius", "nominal strategy, worst case", "robust optimum",
                  "robust strategy (changes)"],
-                [[f"{r['radius']:g}", f"{r['nominal_worst_case']:.4f}",
-                  f"{r['robust_optimum']:.4f}",
+                [[f"{r['radius']:g}", number(r['nominal_worst_case'], ".4f"),
+                  number(r['robust_optimum'], ".4f"),
                   "; ".join(f"{n}: {a}" for n, a in r["robust_strategy"].items()
                             if a != data["nominal"]["strategy"][n]) or "as nominal"]
                  for r in data["robust"]]))
     return out
+
+
+def inline_html(markdown: str) -> str:
+    """One paragraph of the report's Markdown as HTML: escaped, ``*emphasis*`` as <em>."""
+    return re.sub(r"\*([^*\n]+)\*", r"<em>\1</em>", html.escape(markdown, quote=False))
 
 
 def files(result: Sensitivity) -> dict[str, bytes | str]:
@@ -161,12 +210,12 @@ def files(result: Sensitivity) -> dict[str, bytes | str]:
     title = f"Sensitivity of model {data['model']} (reward {data['reward']})"
     md = [f"# {title}", "", "## Summary", "", data["summary"], ""]
     body = [f"<h1>{html.escape(title)}</h1>", "<h2>Summary</h2>",
-            f"<p>{html.escape(data['summary'])}</p>"]
+            f"<p>{inline_html(data['summary'])}</p>"]
     figure_of = {"Local sensitivity: transition probabilities": "tornado.png",
                  "Switching points": "switching.png", "Uncertainty": "samples.png"}
     for heading, text, headers, rows in sections(data):
         md += [f"## {heading}", "", text, ""]
-        body += [f"<h2>{html.escape(heading)}</h2>", f"<p>{html.escape(text)}</p>"]
+        body += [f"<h2>{html.escape(heading)}</h2>", f"<p>{inline_html(text)}</p>"]
         picture = figure_of.get(heading)
         if picture in pictures:
             md += [f"![{heading}]({picture})", ""]
