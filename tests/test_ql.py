@@ -29,12 +29,12 @@ def test_alias_tables_reproduce_every_row(bundled):
     mdp = bundled.mdp
     rebuilt = np.zeros(mdp.indices.size)
     n = np.repeat(np.diff(mdp.indptr), np.diff(mdp.indptr)).astype(float)
-    np.add.at(rebuilt, np.arange(rebuilt.size), sim.keep / n)
-    np.add.at(rebuilt, sim.alias, (1.0 - sim.keep) / n)
+    np.add.at(rebuilt, np.arange(rebuilt.size), sim.env.keep / n)
+    np.add.at(rebuilt, sim.env.alias, (1.0 - sim.env.keep) / n)
     np.testing.assert_allclose(rebuilt, mdp.data, atol=1e-12)
     # aliases stay inside their row
     row = mdp.entry_row
-    assert (row[sim.alias] == row).all()
+    assert (row[sim.env.alias] == row).all()
 
 
 def session_log(aug, variant, seed, epsilon=0.3):
@@ -168,15 +168,15 @@ def test_q_rows_name_the_row_each_state_reads(variant, boot):
     sim = sim_arrays(aug)
     rows = q_rows(sim, variant, boot)
     K = sim.choice_after
-    for x in range(sim.kind.size):
-        if sim.kind[x] == 1:
+    for x in range(sim.env.kind.size):
+        if sim.env.kind[x] == 1:
             expected = -1
-        elif sim.kind[x] == 2:
+        elif sim.env.kind[x] == 2:
             expected = (sim.reset * (K if variant == contract.COUNTER else 1)) if boot else -1
         elif variant == contract.COUNTER:
-            expected = -1 if sim.forced_row[x] >= 0 else sim.pwd[x] * K + sim.k[x]
+            expected = -1 if sim.env.forced_row[x] >= 0 else sim.env.pwd[x] * K + sim.env.k[x]
         else:
-            expected = sim.pwd[x]
+            expected = sim.env.pwd[x]
         assert rows[x] == expected, x
     assert rows.max() < sim.n_pwd * (K if variant == contract.COUNTER else 1)
 

@@ -31,10 +31,10 @@ class Stream:
 
 
 def draw(sim, row, stream):
-    lo, hi = int(sim.indptr[row]), int(sim.indptr[row + 1])
+    lo, hi = int(sim.env.indptr[row]), int(sim.env.indptr[row + 1])
     v = stream.uniform() * (hi - lo)
     j = lo + int(v)
-    return j if v - int(v) < sim.keep[j] else int(sim.alias[j])
+    return j if v - int(v) < sim.env.keep[j] else int(sim.env.alias[j])
 
 
 def reference_session(sim, variant, Q, alpha, epsilon, stream, boot_ended):
@@ -44,25 +44,25 @@ def reference_session(sim, variant, Q, alpha, epsilon, stream, boot_ended):
 
     def row_of_q(x):
         if variant == contract.COUNTER:
-            return int(sim.pwd[x]) * K + int(sim.k[x])
-        return int(sim.pwd[x])
+            return int(sim.env.pwd[x]) * K + int(sim.env.k[x])
+        return int(sim.env.pwd[x])
 
     def bootstrap(x):
-        if sim.kind[x] == 1:
+        if sim.env.kind[x] == 1:
             return 0.0
-        if sim.kind[x] == 2:
+        if sim.env.kind[x] == 2:
             return Q[sim.reset * (K if variant == contract.COUNTER else 1)].max() \
                 if boot_ended else 0.0
-        if variant == contract.COUNTER and sim.forced_row[x] >= 0:
+        if variant == contract.COUNTER and sim.env.forced_row[x] >= 0:
             return 0.0
         return Q[row_of_q(x)].max()
 
     x, t, G, Gd = sim.initial, 0, 0.0, 0.0
     prev = None
-    while t < sim.horizon and sim.kind[x] == 0:
-        if sim.forced_row[x] >= 0:
-            j = draw(sim, sim.forced_row[x], stream)
-            x2, r = int(sim.indices[j]), sim.entry_reward[j]
+    while t < sim.horizon and sim.env.kind[x] == 0:
+        if sim.env.forced_row[x] >= 0:
+            j = draw(sim, sim.env.forced_row[x], stream)
+            x2, r = int(sim.env.indices[j]), sim.env.reward[j]
             if variant == contract.REVISED and prev is not None:
                 Q[prev] += alpha * (r + gamma * bootstrap(x2) - Q[prev])
             G, Gd, t, x = G + r, Gd + gamma ** t * r, t + 1, x2
@@ -72,17 +72,17 @@ def reference_session(sim, variant, Q, alpha, epsilon, stream, boot_ended):
             a = min(int(stream.uniform() * A), A - 1)
         else:
             a = int(np.argmax(Q[q]))
-        j = draw(sim, sim.action_rows[x, a], stream)
-        x2, r = int(sim.indices[j]), sim.entry_reward[j]
+        j = draw(sim, sim.env.action_rows[x, a], stream)
+        x2, r = int(sim.env.indices[j]), sim.env.reward[j]
         G, Gd, t = G + r, Gd + gamma ** t * r, t + 1
         target, g = r, gamma
         if variant == contract.COUNTER:
-            while sim.forced_row[x2] >= 0 and sim.kind[x2] == 0 and t < sim.horizon:
-                j = draw(sim, sim.forced_row[x2], stream)
-                r2 = sim.entry_reward[j]
+            while sim.env.forced_row[x2] >= 0 and sim.env.kind[x2] == 0 and t < sim.horizon:
+                j = draw(sim, sim.env.forced_row[x2], stream)
+                r2 = sim.env.reward[j]
                 G, Gd, t = G + r2, Gd + gamma ** t * r2, t + 1
                 target, g = target + g * r2, g * gamma
-                x2 = int(sim.indices[j])
+                x2 = int(sim.env.indices[j])
         Q[q, a] += alpha * (target + g * bootstrap(x2) - Q[q, a])
         prev, x = (q, a), x2
     return G, Gd

@@ -34,19 +34,19 @@ class RTEnv:
 
     def reset(self):
         self.x, self.t = self.sim.initial, 0
-        return self.sim.pwd[self.x], {"forced": self.sim.forced_row[self.x] >= 0}
+        return self.sim.env.pwd[self.x], {"forced": self.sim.env.forced_row[self.x] >= 0}
 
     def step(self, action):
         sim = self.sim
-        row = sim.forced_row[self.x] if action is None else sim.action_rows[self.x, action]
+        row = sim.env.forced_row[self.x] if action is None else sim.env.action_rows[self.x, action]
         hi = self.mdp.indptr[row + 1]
         u = self.before[row] + self.rng.random() * (self.cum[hi - 1] - self.before[row])
         j = min(int(np.searchsorted(self.cum, u, side="right")), hi - 1)
-        self.x, self.t = int(sim.indices[j]), self.t + 1
-        terminated = sim.kind[self.x] != 0
+        self.x, self.t = int(sim.env.indices[j]), self.t + 1
+        terminated = sim.env.kind[self.x] != 0
         truncated = not terminated and self.t >= sim.horizon
-        return (sim.pwd[self.x], float(sim.entry_reward[j]), terminated, truncated,
-                {"forced": sim.forced_row[self.x] >= 0})
+        return (sim.env.pwd[self.x], float(sim.env.reward[j]), terminated, truncated,
+                {"forced": sim.env.forced_row[self.x] >= 0})
 
 
 def python_protocol(aug, epochs, seed):

@@ -100,16 +100,23 @@ def _write_file(target: Path, data: bytes, like: Path | None = None) -> None:
 
 
 def _copy_mode(fd: int, candidates: list[Path]) -> None:
+    _give_mode(lambda mode: os.fchmod(fd, mode), lambda uid, gid: os.fchown(fd, uid, gid),
+               candidates)
+
+
+def _give_mode(set_mode, set_owner, candidates: list[Path]) -> None:
+    """The mode (and, for root, the owner) of the first of ``candidates`` that exists; the
+    umask's mode if none does."""
     for candidate in candidates:
         try:
             info = candidate.stat()
         except OSError:
             continue
-        os.fchmod(fd, stat.S_IMODE(info.st_mode))
+        set_mode(stat.S_IMODE(info.st_mode))
         if os.geteuid() == 0:
-            os.fchown(fd, info.st_uid, info.st_gid)
+            set_owner(info.st_uid, info.st_gid)
         return
-    os.fchmod(fd, _new_file_mode())
+    set_mode(_new_file_mode())
 
 
 def _bytes(data: str | bytes) -> bytes:
@@ -275,10 +282,5 @@ class OutputFolder:
 
 def _copy_mode_path(staged: Path, destination: Path) -> None:
     """Give the staged file the mode and owner of the file it replaces, if there is one."""
-    try:
-        info = destination.stat()
-    except OSError:
-        return
-    os.chmod(staged, stat.S_IMODE(info.st_mode))
-    if os.geteuid() == 0:
-        os.chown(staged, info.st_uid, info.st_gid)
+    _give_mode(lambda mode: os.chmod(staged, mode),
+               lambda uid, gid: os.chown(staged, uid, gid), [destination])

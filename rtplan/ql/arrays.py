@@ -16,40 +16,14 @@ from .contract import ENDED, IDX, LIVE, STOPPED, Env
 
 @dataclass(frozen=True, eq=False)
 class SimArrays:
-    """The simulator's arrays of one compiled episodic model, and its sizes.
-
-    Attributes
-    ----------
-    indptr, indices, entry_reward : the kernel's CSR rows.
-    keep, alias : ndarray, shape (nnz,)
-        Walker's alias tables of the rows (:func:`rtplan.ql.loops.alias_tables`): sampling an
-        entry costs one uniform draw whatever the row's length.
-    action_rows : ndarray, shape (n_states, n_actions)
-        The row sampled when action a is taken in state x: the row of learnable action a, or,
-        where the choice is forced, the forced choice's row whatever a is; -1 where x is
-        absorbing.
-    forced_row : ndarray, shape (n_states,)
-        The row of the forced choice, or -1.
-    row_action : ndarray, shape (n_rows,)
-        The action of each row: a learnable action's id, or ``n_actions`` for the forced
-        choice.
-    pwd, k : ndarray, shape (n_states,)
-        PwD state index and bad-moment run (0 for absorbing states).
-    kind : ndarray, shape (n_states,)
-        LIVE, STOPPED or ENDED.
+    """The simulator's view of one compiled episodic model: the arrays the loops sample
+    (``env``, a :class:`~rtplan.ql.contract.Env`: the kernel's CSR rows, Walker's alias tables
+    of the rows (:func:`rtplan.ql.loops.alias_tables`, one uniform draw per sample whatever the
+    row's length), the row each action takes in each state, and each state's PwD state, k and
+    kind), and the sizes the Python side needs.
     """
 
-    indptr: np.ndarray
-    indices: np.ndarray
-    keep: np.ndarray
-    alias: np.ndarray
-    entry_reward: np.ndarray
-    action_rows: np.ndarray
-    forced_row: np.ndarray
-    row_action: np.ndarray
-    pwd: np.ndarray
-    k: np.ndarray
-    kind: np.ndarray
+    env: Env
     initial: int
     horizon: int
     gamma: float
@@ -57,14 +31,6 @@ class SimArrays:
     n_actions: int
     choice_after: int
     reset: int
-
-    @property
-    def env(self) -> Env:
-        """The arrays the compiled loops read."""
-        return Env(indptr=self.indptr, indices=self.indices, keep=self.keep, alias=self.alias,
-                   reward=self.entry_reward, action_rows=self.action_rows,
-                   forced_row=self.forced_row, row_action=self.row_action, pwd=self.pwd,
-                   k=self.k, kind=self.kind)
 
 
 def sim_arrays(aug: EpisodicModel) -> SimArrays:
@@ -89,9 +55,10 @@ def sim_arrays(aug: EpisodicModel) -> SimArrays:
     kind = np.full(mdp.n_states, LIVE, dtype=IDX)
     kind[aug.stopped], kind[aug.ended] = STOPPED, ENDED
     return SimArrays(
-        indptr=indptr.astype(IDX), indices=mdp.indices.astype(IDX), keep=keep,
-        alias=alias.astype(IDX), entry_reward=mdp.entry_reward.astype(np.float64),
-        action_rows=action_rows, forced_row=forced_row, row_action=mdp.row_action.astype(IDX),
-        pwd=np.maximum(aug.pwd, 0).astype(IDX), k=aug.k.astype(IDX), kind=kind,
+        env=Env(indptr=indptr.astype(IDX), indices=mdp.indices.astype(IDX), keep=keep,
+                alias=alias.astype(IDX), reward=mdp.entry_reward.astype(np.float64),
+                action_rows=action_rows, forced_row=forced_row,
+                row_action=mdp.row_action.astype(IDX), pwd=np.maximum(aug.pwd, 0).astype(IDX),
+                k=aug.k.astype(IDX), kind=kind),
         initial=int(mdp.initial), horizon=int(aug.horizon), gamma=float(mdp.gamma),
         n_pwd=model.n_states, n_actions=A, choice_after=aug.choice_after, reset=model.reset)

@@ -118,12 +118,12 @@ def q_rows(sim: SimArrays, variant: int, boot_ended: bool = False) -> np.ndarray
     a target lands there only at truncation, with no decision state to bootstrap from.
     """
     K = sim.choice_after
-    live = sim.kind == LIVE
-    rows = np.where(live, sim.pwd * K + sim.k if variant == COUNTER else sim.pwd, -1)
+    live = sim.env.kind == LIVE
+    rows = np.where(live, sim.env.pwd * K + sim.env.k if variant == COUNTER else sim.env.pwd, -1)
     if variant == COUNTER:
-        rows[sim.forced_row >= 0] = -1
+        rows[sim.env.forced_row >= 0] = -1
     if boot_ended:
-        rows[sim.kind == ENDED] = sim.reset * K if variant == COUNTER else sim.reset
+        rows[sim.env.kind == ENDED] = sim.reset * K if variant == COUNTER else sim.reset
     return rows.astype(IDX)
 
 
