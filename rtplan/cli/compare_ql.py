@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
             for name, content in output_files(comparison).items():
                 out.add(name, content)
             files = out.commit()
-    report = build_report(comparison, files)
+    report = result_data(comparison, files)
     print(dumps(report) if args.json else render(report))
     return 0
 
@@ -87,7 +87,7 @@ def seed_range(first: int, count: int) -> list[int]:
     return list(range(first, first + count))
 
 
-def build_report(c, files) -> dict:
+def result_data(c, files) -> dict:
     """What ``compare-ql --json`` prints."""
     return {
         "model": c.model.name, "source": c.model.source, "reward": c.reward_set,

@@ -49,12 +49,12 @@ def run(args: argparse.Namespace) -> int:
     with Progress(rounds, "solving (rounds of backward induction)",
                   enabled=progress_enabled(args)) as bar:
         result = solve_exact(model, args.reward, args.form, args.method, args.tol, bar)
-    report = build_report(result)
+    report = result_data(result)
     print(dumps(report) if args.json else render(report))
     return 0
 
 
-def build_report(result) -> dict:
+def result_data(result) -> dict:
     """What ``solve --exact --json`` prints."""
     aug, sol, ev, b = result.aug, result.solution, result.evaluation, result.bounds
     report = {

@@ -148,21 +148,45 @@ class MDP:
 
     # -- the operators the solvers share ------------------------------------------------------
     def expect(self, v: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
-        """``sum_j P(j | r) v[j]`` for every row r (or for ``rows``); ``v`` has shape
-        (n_states,)."""
+        """Expected next value of each row: ``(P v)[r] = sum_j P(j | r) v[j]``.
+
+        Parameters
+        ----------
+        v : ndarray, shape (n_states,)
+        rows : ndarray of int, optional
+            Only these rows (default: all).
+
+        Returns
+        -------
+        ndarray, shape (n_rows,) or (len(rows),)
+        """
         targets, probs = self.padded_rows
         if rows is not None:
             targets, probs = targets[rows], probs[rows]
         return np.einsum("ij,ij->i", probs, v[targets])
 
     def q_values(self, v: np.ndarray, reward: np.ndarray | None = None) -> np.ndarray:
-        """``reward[r] + gamma * E[v(next) | r]`` for every row."""
+        """``Q(r) = reward[r] + gamma * (P v)[r]`` for every row r (``reward``: per row,
+        default the MDP's)."""
         return (self.reward if reward is None else reward) + self.gamma * self.expect(v)
 
     def group_max(self, q: np.ndarray, minimise: bool = False,
                   states: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Per state, the best row value and the first row that attains it. ``q`` holds a
-        value per row (all rows), or, with ``states``, per row of those states in order."""
+        """Per state, the best row value and the first row that attains it.
+
+        Parameters
+        ----------
+        q : ndarray
+            A value per row (all rows), or, with ``states``, per row of those states in order.
+        minimise : bool
+            Smallest instead of largest.
+        states : ndarray of int, optional
+
+        Returns
+        -------
+        (ndarray, ndarray)
+            The best value and the row attaining it (the first, on ties), per state.
+        """
         rows, valid = self.padded_groups
         if states is None:
             table = q[rows]
@@ -182,7 +206,14 @@ class MDP:
 
     def bellman(self, v: np.ndarray, reward: np.ndarray | None = None,
                 minimise: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """One application of the Bellman optimality operator: ``(T v, greedy rows)``."""
+        """One application of the Bellman optimality operator,
+        ``(T v)(i) = max_{r in rows(i)} reward[r] + gamma (P v)[r]`` (min with ``minimise``).
+
+        Returns
+        -------
+        (ndarray, ndarray)
+            ``T v`` and the greedy row of each state.
+        """
         return self.group_max(self.q_values(v, reward), minimise)
 
     # -- restricted views -----------------------------------------------------------------------
@@ -231,7 +262,22 @@ class MDP:
                                 shape=(len(rows), self.n_states))
 
     def policy_rows(self, actions_by_state: np.ndarray) -> np.ndarray:
-        """Row index of the given action in each state (``-1`` in a state: its first row)."""
+        """The row of the given action in each state.
+
+        Parameters
+        ----------
+        actions_by_state : ndarray of int, shape (n_states,)
+            An action id per state; ``-1``: the state's first row.
+
+        Returns
+        -------
+        ndarray of int, shape (n_states,)
+
+        Raises
+        ------
+        ValueError
+            If a state has no row of its action.
+        """
         actions_by_state = np.asarray(actions_by_state)
         rows = self.row_start[:-1].copy()
         match = self.row_action == actions_by_state[self.row_state]
