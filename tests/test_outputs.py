@@ -214,3 +214,38 @@ def test_the_stationary_lp_prints_its_table(capsys):
     head = out.splitlines()[1]
     assert head.startswith("method lp, gamma 0.95, tolerance 1e-06") and "converged yes" in head
     assert "every round: the stationary form" in out
+
+
+# -- limits checked up front -------------------------------------------------------------------
+
+@pytest.mark.parametrize("argv, needle", [
+    (["compare-ql", "--seed", "-1"], "--seed: -1: must be at least 0"),
+    (["compare-ql", "--epochs", "99999999"], "--epochs: 99999999: must be at most"),
+    (["compare-ql", "--episodes", "100000", "--epochs", "5000"], "training sessions"),
+    (["sensitivity", "--seed", "-1"], "--seed: -1"),
+    (["sensitivity", "--concentration", "inf"], "--concentration: inf: must be a finite"),
+    (["sensitivity", "--concentration", "1e-300", "--samples", "5", "--no-switching"],
+     "--concentration: 1e-300: is too small"),
+    (["sensitivity", "--samples", "1000000000000"], "--samples"),
+    (["sensitivity", "--radius", "2.5"], "--radius: 2.5: must be at most 2"),
+    (["solve", "--exact", "--form", "stationary", "--method", "value-iteration", "--tol",
+      "inf"], "--tol: inf: must be a finite number"),
+])
+def test_options_out_of_their_domain(tmp_path, capsys, argv, needle):
+    if argv[0] == "sensitivity":
+        argv = [*argv, "--out", str(tmp_path / "out")]
+    start = time.monotonic()
+    one_line_error(capsys, *argv, needle=needle)
+    assert time.monotonic() - start < 10          # refused before the work, not after
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("edit, entry", [("max_rounds = 50", "max_rounds = 1000000000"),
+                                         ("max_triggers = 15", "max_triggers = 100000000")])
+def test_a_model_too_large_for_memory_is_refused_with_the_estimate(tmp_path, capsys, edit,
+                                                                   entry):
+    path = tmp_path / "big.toml"
+    path.write_text(BUNDLED.read_text().replace(edit, entry))
+    err = one_line_error(capsys, "solve", "--exact", "--model", str(path),
+                         needle="GiB of memory")
+    assert f"episode.{entry.split()[0]}" in err
