@@ -156,6 +156,11 @@ class EpisodicModel(CompiledModel):
         plus absorbing ``stopped`` and ``ended`` (entered on truncation too). Its discounted
         values equal backward induction's; its states are listed round by round (the order of
         ``np.nonzero(live)``), then ``stopped``, ``ended``."""
+        return self.unroll_with_rows()[0]
+
+    def unroll_with_rows(self) -> tuple[MDP, np.ndarray]:
+        """:meth:`unroll`, and the kernel row each of its rows copies (so that any per-row
+        measure of the kernel carries over)."""
         kernel, T = self.mdp, self.horizon
         live = self.live
         counts = live.sum(axis=1)
@@ -189,11 +194,14 @@ class EpisodicModel(CompiledModel):
         names = _RoundNames(kernel.state_names, t_of, x_of, ("stopped", "ended"))
         labels["init"] = np.zeros(n_live + 2, dtype=bool)
         labels["init"][id_at[0, kernel.initial]] = True
-        return MDP.from_rows(
+        unrolled = MDP.from_rows(
             row_state, row_action, entry_row, np.concatenate([targets, [stopped_id, ended_id]]),
             np.concatenate([sub.data, [1.0, 1.0]]), np.concatenate([sub.entry_reward, [0.0, 0.0]]),
             n_live + 2, gamma=kernel.gamma, initial=int(id_at[0, kernel.initial]),
             labels=labels, state_names=names, action_names=kernel.action_names)
+        # rows keep their order (grouped by state already); the terminals' self-loops last
+        kernel_row = np.concatenate([row_src, kernel.row_start[[self.stopped, self.ended]]])
+        return unrolled, kernel_row
 
 
 @dataclass(frozen=True, eq=False)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from helpers import random_mdp
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from rtplan.mdp import (
@@ -107,6 +107,7 @@ def test_backward_induction_matches_pymdptoolbox_and_quantecon(seed, n, m, horiz
 
 
 @given(seeds, sizes, actions, gammas)
+@example(seed=108, n=2, m=4, gamma=0.99)   # a state visited with occupancy ~1e-7 of 100
 def test_occupancy_lp_is_the_dual(seed, n, m, gamma):
     mdp, *_ = random_mdp(seed, n, m, gamma)
     v = policy_iteration(mdp).values
@@ -116,9 +117,10 @@ def test_occupancy_lp_is_the_dual(seed, n, m, gamma):
     # occupancy flows: x >= 0 and total discounted mass 1 / (1 - gamma)
     assert occ.x.min() >= 0
     assert occ.x.sum() == pytest.approx(1 / (1 - gamma), rel=1e-6)
-    # in states it visits, the occupancy policy is optimal
+    # in states it visits, the occupancy policy is optimal; an interior-point answer pins the
+    # duals only where the flow stands clear of its tolerance (here: 1e-6 of the total)
     visited = np.zeros(mdp.n_states, dtype=bool)
-    np.logical_or.at(visited, mdp.row_state, occ.x > 1e-7)
+    np.logical_or.at(visited, mdp.row_state, occ.x > 1e-6 * occ.x.sum())
     q = mdp.q_values(v)
     np.testing.assert_allclose(q[occ.policy][visited], v[visited], atol=1e-5)
     # and the flow duals are V* there

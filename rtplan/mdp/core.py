@@ -50,6 +50,9 @@ class MDP:
     labels : mapping str -> bool ndarray, shape (n_states,)
         Atomic propositions, as a model checker's labelling.
     state_names, action_names : tuple of str
+    row_tolerance : float
+        How far a row's probabilities may sum from 1 (nothing is renormalised); a model read
+        from a file that rounds its numbers (Storm writes 10 digits) needs more than 1e-9.
     """
 
     row_start: np.ndarray
@@ -63,6 +66,7 @@ class MDP:
     labels: Mapping[str, np.ndarray] = field(default_factory=dict)
     state_names: Sequence[str] = ()
     action_names: Sequence[str] = ()
+    row_tolerance: float = 1e-9
 
     def __post_init__(self):
         # labels are part of the frozen model: a read-only copy, so no caller can change them
@@ -87,7 +91,7 @@ class MDP:
         if not 0.0 < self.gamma <= 1.0:
             raise ValueError(f"gamma must lie in (0, 1], not {self.gamma}")
         sums = np.add.reduceat(self.data, self.indptr[:-1])
-        if np.any(self.data < 0) or np.max(np.abs(sums - 1.0), initial=0.0) > 1e-9:
+        if np.any(self.data < 0) or np.max(np.abs(sums - 1.0), initial=0.0) > self.row_tolerance:
             raise ValueError("every row must be a probability distribution")
 
     # -- sizes and derived indices ------------------------------------------------------------
@@ -234,7 +238,7 @@ class MDP:
                    indptr=sub.indptr, indices=sub.indices, data=sub.data,
                    entry_reward=sub.entry_reward, gamma=self.gamma, initial=self.initial,
                    labels=self.labels, state_names=self.state_names,
-                   action_names=self.action_names)
+                   action_names=self.action_names, row_tolerance=self.row_tolerance)
 
     def mixture(self, weights: np.ndarray) -> MDP:
         """The Markov chain of a stochastic stationary strategy that takes row r with
@@ -248,7 +252,7 @@ class MDP:
                              self.data * weights[self.entry_row], self.entry_reward,
                              self.n_states, gamma=self.gamma, initial=self.initial,
                              labels=self.labels, state_names=self.state_names,
-                             action_names=self.action_names)
+                             action_names=self.action_names, row_tolerance=self.row_tolerance)
 
     def csr(self, rows: np.ndarray | None = None):
         """The row -> next-state matrix as a ``scipy.sparse.csr_array`` (imported here: the

@@ -21,7 +21,6 @@ naming the file, the entry and what is wrong.
 
 from __future__ import annotations
 
-import stat
 import tomllib
 from pathlib import Path
 from types import MappingProxyType
@@ -29,6 +28,7 @@ from types import MappingProxyType
 import numpy as np
 
 from ..errors import ModelError
+from ..textfile import read_text
 from .data import (
     CHOICE_OUTCOMES,
     CONFUSION_LABELS,
@@ -42,7 +42,6 @@ from .space import CANONICAL, PwdState
 from .transitions import read_transitions
 
 BUNDLED = Path(__file__).resolve().parent / "bundled"
-MAX_FILE_BYTES = 64 * 2**20     # a model file is a few kB; anything this large is not one
 
 
 def bundled_models() -> dict[str, Path]:
@@ -74,25 +73,6 @@ def resolve_model(spec: str | Path) -> Path:
         return found[text]
     raise ModelError("--model", "", f"{text!r} is neither a file nor a bundled model "
                      f"(bundled: {', '.join(found) or 'none'})")
-
-
-def read_text(path: Path) -> str:
-    """The text of a model file, refusing what is not a regular file of sensible size (a
-    folder, a device, a FIFO would hang or fill memory)."""
-    try:
-        info = path.stat()
-        if stat.S_ISDIR(info.st_mode):
-            raise ModelError(path, "", "is a folder, not a model file")
-        if not stat.S_ISREG(info.st_mode):
-            raise ModelError(path, "", "is not a regular file (a device, FIFO or socket)")
-        if info.st_size > MAX_FILE_BYTES:
-            raise ModelError(path, "", f"is {info.st_size} bytes; a model file is at most "
-                             f"{MAX_FILE_BYTES} bytes")
-        # utf-8-sig: a BOM that an editor added is accepted, as in the CSV reader
-        return path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ModelError(path, "", f"cannot read the file ({exc.__class__.__name__}: "
-                         f"{getattr(exc, 'strerror', None) or exc})") from None
 
 
 def load_model(spec: str | Path = "yuan2021") -> PwdModel:

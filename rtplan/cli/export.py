@@ -1,0 +1,62 @@
+"""``rtplan export``: a compiled model (or a DRN file) as DRN or JSON, for Storm, PRISM's
+explicit tools or any other checker."""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import add_model_option
+
+FORMATS = ("drn", "json")
+
+
+def add_parser(sub) -> None:
+    """Add the subcommand to the subparsers ``sub``."""
+    p = sub.add_parser(
+        "export", help="write a model as DRN (Storm) or JSON",
+        description=(
+            "Write the explicit model: the episodic form unrolled (the reachable (round, "
+            "state) pairs, stopped, ended) or the stationary form, with its labels, its "
+            "choice labels and its reward structures (each reward set, or the one --reward "
+            "names, and rounds, rr, bad). --from-drn converts a DRN file instead."))
+    add_model_option(p)
+    p.add_argument("--reward", metavar="SET", default=None,
+                   help="export only this reward set (with rounds, rr, bad); default: every "
+                        "set")
+    p.add_argument("--form", choices=("episodic", "stationary"), default="episodic",
+                   help="which form (default episodic)")
+    p.add_argument("--from-drn", metavar="FILE", default=None,
+                   help="convert this DRN file (an MDP or DTMC) instead of a PwD model")
+    p.add_argument("--format", choices=FORMATS, default="drn", help="drn (default) or json")
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="file to write")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Check the target, build or read the model, write it."""
+    from .. import __version__
+    from ..output.files import OutputFile
+    out = OutputFile(args.output)
+    model = _source(args)
+    if args.format == "drn":
+        from ..mdp.io.drn import write_drn
+        text = write_drn(model, header=f"written by rtplan {__version__} from {model.source}")
+    else:
+        from ..mdp.io.jsonio import to_json
+        from ..output.jsonout import dumps
+        text = dumps(to_json(model))
+    out.write(text)
+    mdp = model.mdp
+    print(f"wrote {out.path}: {model.kind.upper()} with {mdp.n_states} states, {mdp.n_rows} "
+          f"choices, reward structures {', '.join(repr(n) for n in model.rewards) or 'none'}")
+    return 0
+
+
+def _source(args):
+    if args.from_drn is not None:
+        from ..mdp.io.drn import load_drn
+        return load_drn(args.from_drn)
+    from ..export import explicit_model
+    from .common import load
+    model = load(args)
+    return explicit_model(model, args.form, args.reward)

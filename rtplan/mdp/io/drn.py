@@ -1,0 +1,315 @@
+"""Storm's explicit DRN format: :func:`write_drn` and :func:`read_drn`.
+
+A DRN file is a header of ``@`` sections, then the model, one state after another::
+
+    @type: MDP                      (or DTMC)
+    @value_type: double             (optional; numbers may also be rationals, 1/3)
+    @parameters
+                                    (empty: rtplan reads no parametric models)
+    @reward_models
+    R1 rounds                       (names on one line; an unnamed structure is an empty name)
+    @nr_states
+    2
+    @nr_choices
+    3
+    @model
+    state 0 [0, 1] init             (state id, its reward per structure, its labels)
+    //[x=0]                         (comments: ignored)
+        action go [5, 0]            (a choice: its label, its reward per structure)
+            1 : 0.25                (target : probability)
+            0 : 3/4
+
+Reading is strict: a CTMC, a Markov automaton, a parametric model, a missing or unknown
+section, a malformed line, a state or target out of range, a count that does not match, a
+probability outside [0, 1] or a choice whose probabilities do not sum to 1 (within
+:data:`ROW_TOLERANCE`: Storm writes 10 significant digits) is a
+:class:`~rtplan.errors.ModelError` naming the file and the line. Nothing is renormalised.
+
+Writing uses Python's shortest round-trip form of every float, so a file rtplan writes reads
+back to identical arrays; numbers read from a file are written back as they were read.
+"""
+
+from __future__ import annotations
+
+import re
+from fractions import Fraction
+from pathlib import Path
+from typing import NoReturn
+
+import numpy as np
+
+from ...errors import ModelError
+from ..core import MDP
+from ..explicit import NO_LABEL, ExplicitModel, RewardStructure
+
+ROW_TOLERANCE = 1e-6        # Storm's own default precision; its files round to 10 digits
+HEADER = ("type", "value_type", "parameters", "placeholders", "reward_models", "nr_states",
+          "nr_choices", "model")
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+# -- writing -------------------------------------------------------------------------------------
+
+def _number(x: float) -> str:
+    value = float(x)
+    return repr(value + 0.0) if value != int(value) or abs(value) >= 1e16 else str(int(value))
+
+
+def write_drn(model: ExplicitModel, header: str = "") -> str:
+    """The model as DRN text. Labels are the MDP's, with ``init`` on the initial state;
+    label and reward-structure names must be words (letters, digits, ``_``)."""
+    mdp = model.mdp
+    for name in list(model.rewards) + list(mdp.labels):
+        if name and not _NAME.match(name):
+            raise ValueError(f"{name!r} cannot be written in DRN (a name is a word)")
+    labels = dict(mdp.labels)
+    init = np.zeros(mdp.n_states, dtype=bool)
+    init[mdp.initial] = True
+    labels["init"] = init
+    names = sorted(labels)
+    marks = np.array([labels[n] for n in names]).T if names else np.zeros((mdp.n_states, 0))
+    structures = list(model.rewards.values())
+    state_rewards = np.array([s.state if s.state is not None else np.zeros(mdp.n_states)
+                              for s in structures]).T.reshape(mdp.n_states, len(structures))
+    choice_rewards = np.array([s.choice if s.choice is not None else np.zeros(mdp.n_rows)
+                               for s in structures]).T.reshape(mdp.n_rows, len(structures))
+    out = [f"// {line}" for line in header.splitlines()]
+    out += [f"@type: {model.kind.upper()}", "@value_type: double", "@parameters", "",
+            "@reward_models", "".join(f"{name} " for name in model.rewards),
+            "@nr_states", str(mdp.n_states),
+            "@nr_choices", str(mdp.n_rows), "@model"]
+    has_rewards = bool(structures)
+    for s in range(mdp.n_states):
+        line = f"state {s}"
+        if has_rewards:
+            line += " [" + ", ".join(map(_number, state_rewards[s])) + "]"
+        held = [names[i] for i in np.flatnonzero(marks[s])]
+        out.append(" ".join([line, *held]))
+        for r in range(mdp.row_start[s], mdp.row_start[s + 1]):
+            line = f"\taction {model.choice_label(r)}"
+            if has_rewards:
+                line += " [" + ", ".join(map(_number, choice_rewards[r])) + "]"
+            out.append(line)
+            for j in range(mdp.indptr[r], mdp.indptr[r + 1]):
+                out.append(f"\t\t{mdp.indices[j]} : {_number(mdp.data[j])}")
+    return "\n".join(out) + "\n"
+
+
+# -- reading -------------------------------------------------------------------------------------
+
+class _Lines:
+    """The file's lines with their numbers, comments and blank lines skipped (a blank line
+    matters only as the empty list of @parameters or @reward_models, read by position)."""
+
+    def __init__(self, text: str, source: str):
+        self.source = source
+        self.lines = [(i + 1, line.rstrip("\r\n")) for i, line in enumerate(text.splitlines())]
+        self.at = 0
+
+    def fail(self, number: int, fault: str) -> NoReturn:
+        raise ModelError(self.source, f"line {number}", fault)
+
+    def next(self, keep_blank: bool = False) -> tuple[int, str] | None:
+        while self.at < len(self.lines):
+            number, line = self.lines[self.at]
+            self.at += 1
+            if line.lstrip().startswith("//"):
+                continue
+            if line.strip() or keep_blank:
+                return number, line
+        return None
+
+
+def _probability(text: str, number: int, lines: _Lines) -> float:
+    try:
+        value = float(Fraction(text.strip()))
+    except (ValueError, ZeroDivisionError):
+        lines.fail(number, f"{text.strip()!r} is not a probability (a number or a fraction)")
+    # a merged entry may exceed 1 by rounding (1.0000000000000002): not by more
+    if not 0.0 <= value <= 1.0 + ROW_TOLERANCE:
+        lines.fail(number, f"probability {value!r} is not in [0, 1]")
+    return value
+
+
+def _rewards(text: str | None, count: int, number: int, lines: _Lines) -> list[float]:
+    if text is None:
+        if count:
+            lines.fail(number, f"needs [{count} rewards], one per reward structure")
+        return []
+    parts = [p for p in text.split(",")] if text.strip() else []
+    if len(parts) != count:
+        lines.fail(number, f"has {len(parts)} rewards, the file declares {count} reward "
+                   "structures")
+    out = []
+    for p in parts:
+        try:
+            value = float(Fraction(p.strip()))
+        except (ValueError, ZeroDivisionError):
+            lines.fail(number, f"reward {p.strip()!r} is not a number")
+        if not np.isfinite(value):
+            lines.fail(number, f"reward {p.strip()!r} is not finite")
+        out.append(value)
+    return out
+
+
+_STATE = re.compile(r"^state\s+(\d+)\s*(?:\[([^\]]*)\])?\s*(.*)$")
+_ACTION = re.compile(r"^action\s+(\S+)\s*(?:\[([^\]]*)\])?\s*$")
+_ENTRY = re.compile(r"^(\d+)\s*:\s*(\S+)\s*$")
+
+
+def read_drn(text: str, source: str | Path = "<drn>") -> ExplicitModel:
+    """Parse DRN text (see the module docstring) into an :class:`ExplicitModel`.
+
+    Raises
+    ------
+    ModelError
+        At the first fault, naming ``source`` and the line.
+    """
+    source = str(source)
+    lines = _Lines(text, source)
+    header: dict[str, tuple[str, int]] = {}      # section -> (its value, its line)
+    first = lines.next()
+    while first is not None and first[1].startswith("@") and "model" not in header:
+        number, line = first
+        key, _, rest = line[1:].partition(":")
+        key = key.strip()
+        if key not in HEADER:
+            lines.fail(number, f"unknown section @{key}")
+        if key in ("type", "value_type"):
+            header[key] = (rest.strip(), number)
+        elif key in ("parameters", "placeholders", "reward_models"):
+            nxt = lines.next(keep_blank=True)
+            value = "" if nxt is None or nxt[1].startswith("@") else nxt[1]
+            if nxt is not None and nxt[1].startswith("@"):
+                lines.at -= 1
+            header[key] = (value, number)
+        elif key in ("nr_states", "nr_choices"):
+            nxt = lines.next()
+            if nxt is None or not nxt[1].strip().isdigit():
+                lines.fail(number, f"@{key} needs a count on the next line")
+            header[key] = (nxt[1].strip(), number)
+        else:
+            header["model"] = ("", number)
+            break
+        first = lines.next()
+    for key in ("type", "nr_states", "nr_choices", "model"):
+        if key not in header:
+            lines.fail(first[0] if first else len(lines.lines), f"the header has no @{key}")
+    kind, type_line = header["type"]
+    if kind.upper() not in ("MDP", "DTMC"):
+        lines.fail(type_line, f"@type {kind} is not read by rtplan (an MDP or a DTMC is)")
+    value_type = header.get("value_type", ("double", 0))
+    if value_type[0].lower() not in ("double", "rational", ""):
+        lines.fail(value_type[1], f"@value_type {value_type[0]} (parametric?) is not read by "
+                   "rtplan (double or rational is)")
+    for key in ("parameters", "placeholders"):
+        if key in header and header[key][0].strip():
+            lines.fail(header[key][1], f"@{key} {header[key][0].strip()}: a parametric "
+                       "model, which rtplan does not read")
+    # as Storm writes it: every name followed by one space (so an unnamed one is just a space)
+    written = header.get("reward_models", ("", 0))[0]
+    names_line = written[:-1] if written.endswith(" ") else written
+    reward_names = names_line.split(" ") if written else []
+    if len(set(reward_names)) != len(reward_names):
+        lines.fail(header["reward_models"][1], "a reward structure is named twice")
+    n_states, states_line = int(header["nr_states"][0]), header["nr_states"][1]
+    n_choices, choices_line = int(header["nr_choices"][0]), header["nr_choices"][1]
+    n_rewards = len(reward_names)
+
+    state_rewards = np.zeros((n_states, n_rewards))
+    labels: dict[str, np.ndarray] = {}
+    row_state: list[int] = []
+    row_action: list[int] = []
+    row_rewards: list[list[float]] = []
+    entry_row: list[int] = []
+    entry_target: list[int] = []
+    entry_prob: list[float] = []
+    action_ids: dict[str, int] = {}
+    state, row, row_line = -1, -1, 0
+    sums: list[float] = []
+    state_line, state_rows = 0, 0
+
+    def close_row():
+        if row >= 0:
+            if not sums or abs(sum(sums) - 1.0) > ROW_TOLERANCE:
+                lines.fail(row_line, f"the choice's probabilities sum to {sum(sums)!r}, not 1 "
+                           f"(tolerance {ROW_TOLERANCE:g}; rtplan does not renormalise)")
+
+    while (item := lines.next()) is not None:
+        number, raw = item
+        line = raw.strip()
+        if m := _STATE.match(line):
+            close_row()
+            row, sums = -1, []
+            if state >= 0 and state_rows == 0:
+                lines.fail(state_line, f"state {state} has no choice")
+            if int(m[1]) != state + 1:
+                lines.fail(number, f"state {m[1]} out of order (expected state {state + 1}: "
+                           "states are listed 0, 1, 2, ...)")
+            state, state_line, state_rows = int(m[1]), number, 0
+            if state >= n_states:
+                lines.fail(number, f"state {state} is beyond @nr_states {n_states}")
+            state_rewards[state] = _rewards(m[2], n_rewards, number, lines)
+            for name in m[3].split():
+                labels.setdefault(name, np.zeros(n_states, dtype=bool))[state] = True
+        elif m := _ACTION.match(line):
+            close_row()
+            if state < 0:
+                lines.fail(number, "an action before the first state")
+            label = m[1]
+            if label == NO_LABEL:
+                action = -1
+            else:
+                action = action_ids.setdefault(label, len(action_ids))
+            row, row_line, sums = len(row_state), number, []
+            state_rows += 1
+            row_state.append(state)
+            row_action.append(action)
+            row_rewards.append(_rewards(m[2], n_rewards, number, lines))
+        elif m := _ENTRY.match(line):
+            if row < 0:
+                lines.fail(number, "a transition outside a choice")
+            target = int(m[1])
+            if target >= n_states:
+                lines.fail(number, f"target {target} is beyond @nr_states {n_states}")
+            p = _probability(m[2], number, lines)
+            sums.append(p)
+            entry_row.append(row)
+            entry_target.append(target)
+            entry_prob.append(p)
+        else:
+            lines.fail(number, f"cannot read {line[:60]!r} (expected 'state', 'action' or "
+                       "'target : probability')")
+    close_row()
+    if state + 1 != n_states:
+        lines.fail(states_line, f"@nr_states says {n_states}, the model lists {state + 1}")
+    if state >= 0 and state_rows == 0:
+        lines.fail(state_line, f"state {state} has no choice")
+    if len(row_state) != n_choices:
+        lines.fail(choices_line, f"@nr_choices says {n_choices}, the model lists "
+                   f"{len(row_state)}")
+    if "init" not in labels or labels["init"].sum() != 1:
+        lines.fail(header["model"][1], "exactly one state must carry the label init")
+    kind = kind.lower()
+    rows = np.array(row_state, dtype=np.int64)
+    if kind == "dtmc" and np.any(np.bincount(rows, minlength=n_states) != 1):
+        lines.fail(type_line, "a DTMC needs exactly one choice per state")
+    initial = int(np.flatnonzero(labels.pop("init"))[0])
+    mdp = MDP.from_rows(rows, np.array(row_action, dtype=np.int64),
+                        np.array(entry_row, dtype=np.int64),
+                        np.array(entry_target, dtype=np.int64), np.array(entry_prob),
+                        np.zeros(len(entry_prob)), n_states, gamma=1.0, initial=initial,
+                        labels=labels, action_names=tuple(action_ids),
+                        row_tolerance=ROW_TOLERANCE)
+    choice_rewards = np.array(row_rewards).reshape(len(row_state), n_rewards)
+    rewards = {name: RewardStructure(
+        state=state_rewards[:, i] if np.any(state_rewards[:, i]) else None,
+        choice=choice_rewards[:, i] if np.any(choice_rewards[:, i]) else None)
+        for i, name in enumerate(reward_names)}
+    return ExplicitModel(mdp=mdp, rewards=rewards, kind=kind, source=source)
+
+
+def load_drn(path: str | Path) -> ExplicitModel:
+    """Read a DRN file (a regular file: a FIFO or device is refused)."""
+    from ...textfile import read_text
+    return read_drn(read_text(Path(path)), path)

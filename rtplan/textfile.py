@@ -1,0 +1,31 @@
+"""Reading a text file a user names (a model file, a DRN file): a regular file of sensible size,
+or a one-line :class:`~rtplan.errors.ModelError` (a folder, a device, a FIFO would hang or fill
+memory)."""
+
+from __future__ import annotations
+
+import stat
+from pathlib import Path
+
+from .errors import ModelError
+
+MAX_FILE_BYTES = 1 << 30     # 1 GiB: a model of 10^6 states as DRN is a few hundred MB
+
+
+def read_text(path: Path) -> str:
+    """The file's text (UTF-8; a byte-order mark is accepted), refusing what is not a regular
+    file of at most :data:`MAX_FILE_BYTES`."""
+    try:
+        info = path.stat()
+        if stat.S_ISDIR(info.st_mode):
+            raise ModelError(path, "", "is a folder, not a file")
+        if not stat.S_ISREG(info.st_mode):
+            raise ModelError(path, "", "is not a regular file (a device, FIFO or socket)")
+        if info.st_size > MAX_FILE_BYTES:
+            raise ModelError(path, "", f"is {info.st_size} bytes; rtplan reads files of at "
+                             f"most {MAX_FILE_BYTES} bytes")
+        # utf-8-sig: a BOM that an editor added is accepted, as in the CSV reader
+        return path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ModelError(path, "", f"cannot read the file ({exc.__class__.__name__}: "
+                         f"{getattr(exc, 'strerror', None) or exc})") from None

@@ -1,0 +1,175 @@
+"""DRN, Storm's explicit format: rtplan's exports read by Storm give rtplan's numbers, files
+Storm writes read back and write out unchanged, and malformed files are one-line errors that
+name the line."""
+
+import numpy as np
+import pytest
+from helpers import BUNDLED, random_pwd_model
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rtplan import ModelError, compile_episodic, load_model
+from rtplan.cli.main import main
+from rtplan.evaluate import stop_bounds
+from rtplan.export import explicit_model
+from rtplan.mdp import backward_induction
+from rtplan.mdp.io.drn import load_drn, read_drn, write_drn
+
+STORM = dict(rel=1e-6, abs=1e-9)
+
+
+def storm_values(path, queries):
+    import stormpy
+    model = stormpy.build_model_from_drn(str(path))
+    out = []
+    for q in queries:
+        result = stormpy.model_checking(model, stormpy.parse_properties(q)[0])
+        out.append(result.get_value(model.initial_states[0]))
+    return out
+
+
+def check_against_storm(model, tmp_path):
+    aug = compile_episodic(model)
+    explicit = explicit_model(model)
+    path = tmp_path / "m.drn"
+    path.write_text(write_drn(explicit))
+    gamma = model.episode.gamma
+    pmax, pmin, value, rounds = storm_values(path, [
+        'Pmax=? [F "stopped"]', 'Pmin=? [F "stopped"]',
+        f'R{{"{aug.reward_set}"}}max=? [Cdiscount={gamma!r}]', 'R{"rounds"}max=? [C]'])
+    bounds = stop_bounds(aug)
+    assert pmax == pytest.approx(bounds.p_max, **STORM)
+    assert pmin == pytest.approx(bounds.p_min, **STORM)
+    bi = backward_induction(aug.mdp, aug.horizon)
+    assert value == pytest.approx(bi.values[0, aug.mdp.initial], **STORM)
+    # the unrolled MDP is acyclic in time: its total reward is a backward induction too
+    unrolled = explicit.mdp
+    most = backward_induction(unrolled, aug.horizon + 1,
+                              reward=explicit.rewards["rounds"].per_row(unrolled), gamma=1.0)
+    assert rounds == pytest.approx(most.values[0, unrolled.initial], **STORM)
+
+
+@pytest.mark.oracle("stormpy")
+def test_storm_reads_the_bundled_export_and_gets_rtplans_numbers(tmp_path):
+    check_against_storm(load_model(BUNDLED), tmp_path)
+
+
+@pytest.mark.oracle("stormpy")
+@settings(max_examples=6)
+@given(st.integers(0, 10**6), st.sampled_from([(3, 1, 1), (6, 2, 2), (8, 3, 2)]))
+def test_storm_reads_random_exports_and_gets_rtplans_numbers(tmp_path_factory, seed, episode):
+    rounds, triggers, choice_after = episode
+    model = random_pwd_model(seed, rounds, triggers, choice_after)
+    check_against_storm(model, tmp_path_factory.mktemp("drn"))
+
+
+def test_an_rtplan_export_reads_back_to_the_same_arrays():
+    explicit = explicit_model(random_pwd_model(11, 6, 2, 2))
+    back = read_drn(write_drn(explicit))
+    a, b = explicit.mdp, back.mdp
+    for name in ("row_start", "indptr", "indices", "data"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert [explicit.choice_label(r) for r in range(a.n_rows)] == \
+        [back.choice_label(r) for r in range(b.n_rows)]
+    assert a.initial == b.initial
+    # "init" is the initial state, which the reader keeps as such
+    assert {n: np.flatnonzero(m).tolist() for n, m in a.labels.items()
+            if m.any() and n != "init"} == \
+        {n: np.flatnonzero(m).tolist() for n, m in b.labels.items()}
+    assert list(explicit.rewards) == list(back.rewards)
+    for name, structure in explicit.rewards.items():
+        np.testing.assert_array_equal(structure.per_row(a), back.rewards[name].per_row(b))
+
+
+PRISM = """mdp
+module m
+  s : [0..3] init 0;
+  [go]   s=0 -> 1/3:(s'=1) + 2/3:(s'=2);
+  [stay] s=0 -> 1/7:(s'=0) + 6/7:(s'=3);
+  [go]   s=1 -> 0.5:(s'=2) + 0.5:(s'=3);
+  []     s>=2 -> true;
+endmodule
+rewards "steps" s<2 : 1; [go] true : 5; endrewards
+rewards "cost" [stay] true : 0.25; s=1 : 2; endrewards
+label "done" = s=2;
+label "lost" = s=3;
+"""
+
+
+@pytest.mark.oracle("stormpy")
+def test_a_file_storm_writes_round_trips_through_rtplan(tmp_path, capsys):
+    import stormpy
+    source = tmp_path / "m.prism"
+    source.write_text(PRISM)
+    options = stormpy.BuilderOptions(build_full=True)
+    options.set_build_choice_labels()
+    built = stormpy.build_model(stormpy.parse_prism_program(str(source)), options=options)
+    storm_file = tmp_path / "storm.drn"
+    stormpy.io.export_to_drn(built, str(storm_file))
+    ours = tmp_path / "ours.drn"
+    assert main(["export", "--from-drn", str(storm_file), "-o", str(ours)]) == 0
+    capsys.readouterr()
+
+    def body(path):
+        return [line for line in path.read_text().splitlines() if not line.startswith("//")]
+    assert body(ours) == body(storm_file)            # every number as Storm wrote it
+    queries = ['Pmax=? [F "done"]', 'Pmin=? [F "lost"]', 'R{"steps"}max=? [F "done" | "lost"]',
+               'R{"cost"}min=? [C<=3]']
+    assert storm_values(ours, queries) == pytest.approx(storm_values(storm_file, queries),
+                                                        rel=1e-12)
+    model = load_drn(storm_file)
+    assert model.kind == "mdp" and model.mdp.n_states == built.nr_states
+    assert model.mdp.n_rows == built.nr_choices
+    steps = model.rewards["steps"]
+    assert steps.state is not None and steps.choice is not None     # both kinds kept apart
+
+
+def test_rationals_and_a_dtmc():
+    text = ("@type: DTMC\n@parameters\n\n@reward_models\n\n@nr_states\n2\n@nr_choices\n2\n"
+            "@model\nstate 0 init\n\taction 0\n\t\t1 : 1/3\n\t\t0 : 2/3\n"
+            "state 1 done\n\taction 0\n\t\t1 : 1\n")
+    model = read_drn(text)
+    assert model.kind == "dtmc" and model.rewards == {}
+    np.testing.assert_allclose(model.mdp.data[:2], [2 / 3, 1 / 3], rtol=0, atol=0)
+    assert model.mdp.labels["done"].tolist() == [False, True]
+
+
+GOOD = ("@type: MDP\n@parameters\n\n@reward_models\nr \n@nr_states\n2\n@nr_choices\n3\n"
+        "@model\nstate 0 [0] init\n\taction a [1]\n\t\t0 : 0.5\n\t\t1 : 0.5\n"
+        "\taction b [2]\n\t\t1 : 1\nstate 1 [0]\n\taction a [0]\n\t\t1 : 1\n")
+
+
+@pytest.mark.parametrize("old, new, needle", [
+    ("@type: MDP", "@type: CTMC", "line 1: @type CTMC is not read"),
+    ("@parameters\n\n", "@parameters\np q\n", "line 2: @parameters p q: a parametric"),
+    ("@nr_states\n2\n", "", "the header has no @nr_states"),
+    ("state 1 [0]", "state 2 [0]", "line 17: state 2 out of order"),
+    ("\t\t1 : 1\nstate 1", "\t\t5 : 1\nstate 1", "line 16: target 5 is beyond"),
+    ("0 : 0.5\n", "0 : 1.5\n", "line 13: probability 1.5 is not in [0, 1]"),
+    ("1 : 0.5\n", "1 : 0.4\n", "line 12: the choice's probabilities sum to 0.9"),
+    ("@model", "@modle", "line 10: unknown section @modle"),
+    ("\t\t1 : 1\nstate 1", "\t\t1 = 1\nstate 1", "line 16: cannot read"),
+    ("action a [1]", "action a [1, 2]", "line 12: has 2 rewards"),
+    ("[0] init", "[0]", "exactly one state must carry the label init"),
+    ("@nr_choices\n3", "@nr_choices\n4", "line 8: @nr_choices says 4"),
+    ("0 : 0.5\n", "0 : x\n", "line 13: 'x' is not a probability"),
+    ("action a [1]", "action a [nan]", "line 12: reward 'nan' is not a number"),
+])
+def test_malformed_files_name_the_line(tmp_path, capsys, old, new, needle):
+    assert old in GOOD
+    path = tmp_path / "bad.drn"
+    path.write_text(GOOD.replace(old, new, 1))
+    with pytest.raises(ModelError) as info:
+        load_drn(path)
+    assert needle in str(info.value) and str(path) in str(info.value)
+    code = main(["export", "--from-drn", str(path), "-o", str(tmp_path / "out.drn")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and needle in err
+    assert not (tmp_path / "out.drn").exists()
+
+
+def test_the_good_file_reads():
+    model = read_drn(GOOD)
+    assert model.mdp.n_states == 2 and model.mdp.n_rows == 3
+    assert [model.choice_label(r) for r in range(3)] == ["a", "b", "a"]
+    np.testing.assert_array_equal(model.rewards["r"].per_row(model.mdp), [1, 2, 0])
