@@ -27,7 +27,10 @@ def explicit_model(model: PwdModel, form: str = "episodic",
     """The explicit model of ``model`` in ``form``, with every reward structure (see the
     module docstring), or with ``reward_set`` as the only reward set; transitions and labels
     do not depend on the rewards."""
-    sets = list(model.relevance_reward) if reward_set is None else [model.reward_set(reward_set)]
+    # the chosen (or the model's default) set first: it is the nameless R=?'s
+    first = model.reward_set(reward_set)
+    sets = [first] if reward_set is not None else \
+        [first, *(name for name in model.relevance_reward if name != first)]
     base = compile_model(model, sets[0], form)
     mdp, rows = _explicit(base)
     rewards = {}
@@ -40,7 +43,7 @@ def explicit_model(model: PwdModel, form: str = "episodic",
     rewards["rr"] = RewardStructure(choice=measures["rr"][rows])
     rewards["bad"] = RewardStructure(choice=measures["bad"][rows])
     return ExplicitModel(mdp=mdp, rewards=rewards, kind="mdp",
-                         source=f"{model.source} ({form} form)")
+                         source=f"{model.source} ({form} form)", default=sets[0])
 
 
 def _explicit(aug: CompiledModel):

@@ -53,12 +53,15 @@ class ExplicitModel:
         A DTMC has one choice in every state.
     source : str
         Where the model came from (a file, or how it was made).
+    default : str or None
+        The structure a nameless ``R=? [...]`` uses; None: the only one, or the unnamed one.
     """
 
     mdp: MDP
     rewards: Mapping[str, RewardStructure] = field(default_factory=dict)
     kind: str = "mdp"
     source: str = ""
+    default: str | None = None
 
     def __post_init__(self):
         if self.kind not in ("mdp", "dtmc"):
@@ -73,10 +76,14 @@ class ExplicitModel:
         object.__setattr__(self, "rewards", MappingProxyType(dict(self.rewards)))
 
     def default_reward(self) -> str | None:
-        """The structure ``R=? [...]`` uses without a name: the only one (Storm refuses a
-        nameless query where there are several, the unnamed one among them); None if the
-        model has not exactly one."""
-        return next(iter(self.rewards)) if len(self.rewards) == 1 else None
+        """The structure ``R=? [...]`` uses without a name: ``default`` if set, else the only
+        one, else the unnamed one (Storm itself refuses a nameless query where there are
+        several); None if none of these exists."""
+        if self.default is not None:
+            return self.default
+        if len(self.rewards) == 1:
+            return next(iter(self.rewards))
+        return "" if "" in self.rewards else None
 
     def choice_label(self, row: int) -> str:
         """The label of a row (:data:`NO_LABEL` where it has none)."""

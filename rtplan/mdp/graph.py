@@ -150,3 +150,39 @@ def layers_from_edges(n: int, src: np.ndarray, dst: np.ndarray, start: np.ndarra
             layers[t + 2:] = layers[t + 1]
             break
     return layers
+
+
+def absorbing(mdp: MDP) -> np.ndarray:
+    """States whose every row is a self-loop of probability 1 (bool, shape (n_states,))."""
+    loop = np.zeros(mdp.n_rows, dtype=bool)
+    single = np.diff(mdp.indptr) == 1
+    loop[single] = mdp.indices[mdp.indptr[:-1][single]] == mdp.row_state[single]
+    return np.logical_and.reduceat(loop, mdp.row_start[:-1])
+
+
+def depth(mdp: MDP) -> int | None:
+    """The most steps any path takes before it is caught in an absorbing state, if the graph
+    has no other cycle (then every unbounded property is a bounded one with this bound);
+    None if it has one. Kahn's peeling, a layer of sinks at a time, numpy only."""
+    src, dst = _edges(mdp)
+    sink = absorbing(mdp)
+    keep = ~(sink[src] & (src == dst))
+    edges = np.unique(src[keep].astype(np.int64) * mdp.n_states + dst[keep])
+    src, dst = edges // mdp.n_states, edges % mdp.n_states
+    out_degree = np.bincount(src, minlength=mdp.n_states)
+    order = np.argsort(dst, kind="stable")                 # edges by target, to find sources
+    by_dst, into = src[order], np.concatenate([[0], np.cumsum(np.bincount(
+        dst, minlength=mdp.n_states))])
+    done = np.zeros(mdp.n_states, dtype=bool)
+    layer = np.flatnonzero(out_degree == 0)
+    steps = -1
+    while layer.size:
+        steps += 1
+        done[layer] = True
+        lengths = into[layer + 1] - into[layer]
+        starts = np.repeat(into[layer] - np.cumsum(lengths) + lengths, lengths)
+        preds = by_dst[starts + np.arange(int(lengths.sum()))]
+        np.subtract.at(out_degree, preds, 1)
+        candidates = np.unique(preds)
+        layer = candidates[(out_degree[candidates] == 0) & ~done[candidates]]
+    return steps if done.all() else None

@@ -1,0 +1,53 @@
+"""Model checking a PwD model: its explicit model (:mod:`rtplan.export`) and the strategies a
+user can name, as rows of that model, for :func:`rtplan.mdp.props.check.check`.
+
+Strategies (``--policy``):
+
+* ``optimal``: the exact optimum of the reward set (time-dependent in the episodic form);
+* ``random``: every learnable action with equal probability (a randomised strategy);
+* ``clinician-rule``: comfort if the emotion is negative, repeat if confused, else easy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .compile import CompiledModel, EpisodicModel
+from .errors import OptionError
+from .evaluate import strategy_rows
+from .mdp import backward_induction, policy_iteration
+from .mdp.explicit import ExplicitModel
+
+STRATEGIES = ("optimal", "random", "clinician-rule")
+
+
+def strategy_on_explicit(aug: CompiledModel, explicit: ExplicitModel,
+                         name: str) -> np.ndarray:
+    """The named strategy as rows (or row weights, for ``random``) of ``explicit``, the
+    explicit model of ``aug`` (:func:`rtplan.export.explicit_model`, same form)."""
+    if name not in STRATEGIES:
+        raise OptionError("policy", name, f"is not a strategy (one of {', '.join(STRATEGIES)})")
+    mdp = explicit.mdp
+    if name == "random":
+        return 1.0 / np.diff(mdp.row_start)[mdp.row_state]
+    if name == "optimal":
+        if isinstance(aug, EpisodicModel):
+            kernel_policy = backward_induction(aug.mdp, aug.horizon).policy
+        else:
+            kernel_policy = policy_iteration(aug.mdp).policy
+    else:
+        from .compare import clinician_rule
+        if not {"comfort", "repeat", "easy"} <= set(aug.model.actions):
+            raise OptionError("policy", name, "needs the actions comfort, repeat and easy")
+        kernel_policy = strategy_rows(aug, clinician_rule(aug.model))
+    if not isinstance(aug, EpisodicModel):
+        return np.asarray(kernel_policy)
+    # the unrolled states are the live (round, state) pairs in order, then stopped, ended;
+    # each copies its kernel state's rows in order
+    t_of, x_of = np.nonzero(aug.live)
+    rounds = kernel_policy if kernel_policy.ndim == 2 else np.tile(kernel_policy,
+                                                                  (aug.horizon, 1))
+    offset = rounds[t_of, x_of] - aug.mdp.row_start[x_of]
+    rows = mdp.row_start[:-1].copy()
+    rows[:t_of.size] += offset
+    return rows

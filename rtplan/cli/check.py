@@ -1,0 +1,98 @@
+"""``rtplan check``: PRISM-style properties, checked exactly on a PwD model or a DRN file."""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import add_model_option, add_reward_option
+
+
+def add_parser(sub) -> None:
+    """Add the subcommand to the subparsers ``sub``."""
+    p = sub.add_parser(
+        "check", help="check PRISM-style properties exactly",
+        description=(
+            "Check properties in the PRISM notation (P=? [F \"stopped\"], Pmax=? [F<=10 "
+            "\"bad\"], R{\"R1\"}max=? [C<=50], Rmax=? [Cdiscount=0.95], P<=0.3 [F "
+            "\"stopped\"], ...) on a PwD model (the episodic form by default: a step is a "
+            "round, F means within the session) or on an MDP or DTMC from a DRN file. Reward "
+            "structures: the model's reward sets, rounds, rr, bad; labels: stopped, ended, "
+            "bad, confused, negative, relevant, forced."))
+    p.add_argument("properties", nargs="*", metavar="PROPERTY",
+                   help="properties, several separated by ';'")
+    p.add_argument("--file", metavar="FILE", help="read properties from a file (one a line, "
+                   "or ';'-separated; // starts a comment)")
+    add_model_option(p)
+    add_reward_option(p)
+    p.add_argument("--form", choices=("episodic", "stationary"), default="episodic",
+                   help="which form of a PwD model (default episodic)")
+    p.add_argument("--drn", metavar="FILE", help="check an MDP or DTMC from a DRN file")
+    p.add_argument("--policy", metavar="STRATEGY", default=None,
+                   help="check P=?/R=? under optimal, random or clinician-rule (PwD models)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Parse every property first (a fault is one line), then check them in turn."""
+    from ..errors import OptionError
+    from ..mdp.props.check import check, validate
+    from ..mdp.props.parse import parse_property, split_properties
+    from ..output.jsonout import dumps
+    texts = [t for text in args.properties for t, _ in split_properties(text)]
+    if args.file:
+        from pathlib import Path
+
+        from ..textfile import read_text
+        texts += [t for t, _ in split_properties(read_text(Path(args.file)))]
+    if not texts:
+        raise OptionError("properties", "", "give at least one property (or --file)")
+    queries = [parse_property(t) for t in texts]
+    model, strategy = _model(args)
+    for q in queries:                   # every fault before any work
+        validate(model, q, strategy)
+    results = [check(model, q, strategy) for q in queries]
+    data = {"model": model.source, "states": model.mdp.n_states, "choices": model.mdp.n_rows,
+            "policy": args.policy,
+            "results": [{"property": r.query.text, "value": r.value, "holds": r.holds,
+                         "method": r.method, "residual": r.residual, "bound": r.bound}
+                        for r in results]}
+    print(dumps(data) if args.json else render(data))
+    return 0
+
+
+def _model(args):
+    if args.drn:
+        from ..errors import OptionError
+        from ..mdp.io.drn import load_drn
+        if args.policy is not None:
+            raise OptionError("policy", args.policy, "applies to PwD models, not to --drn")
+        return load_drn(args.drn), None
+    from ..checking import strategy_on_explicit
+    from ..compile import compile_model
+    from ..export import explicit_model
+    from .common import load
+    model = load(args)
+    explicit = explicit_model(model, args.form, None)
+    if args.reward is not None:
+        import dataclasses
+        explicit = dataclasses.replace(explicit, default=model.reward_set(args.reward))
+    strategy = None
+    if args.policy is not None:
+        aug = compile_model(model, args.reward, args.form)
+        strategy = strategy_on_explicit(aug, explicit, args.policy)
+    return explicit, strategy
+
+
+def render(data: dict) -> str:
+    """The results as a table."""
+    from ..output.tables import number, table
+    rows = []
+    for r in data["results"]:
+        value = ("true" if r["holds"] else "false") if r["holds"] is not None else \
+            (number(r["value"], ".10g") if r["value"] is not None else "inf")
+        rows.append([r["property"], value, r["method"], number(r["bound"], ".2g")])
+    head = (f"rtplan check: {data['model']}, {data['states']} states, {data['choices']} "
+            f"choices" + (f", under the {data['policy']} strategy" if data["policy"] else ""))
+    return "\n".join([head, "", table(["property", "value", "method", "bound"], rows,
+                                      "lrlr")])

@@ -1,0 +1,361 @@
+"""Checking a parsed property (:mod:`.parse`) on an explicit model, exactly.
+
+The methods, and why each answer is exact:
+
+* **bounded** ``F<=k``, ``U<=k``, ``G<=k``, ``X``, ``C<=k``: backward induction over k steps,
+  ``x_k = [target]``, ``x_t = [target] + [maybe] opt_r P_r x_{t+1}``; exact up to rounding. Its
+  time-dependent strategy (``policy[t, state]``, the row to take with t steps done) comes with
+  it.
+* **unbounded, on a model whose only cycles are absorbing states** (the unrolled episodic
+  form, any layered model): the same backward induction over the model's depth (the most
+  steps a path takes before it is absorbed), which every unbounded path formula then equals.
+* **unbounded reachability on any other MDP**: graph pre-computation (prob0/prob1), the LP of
+  :func:`rtplan.mdp.reach_probability` for a candidate strategy, then that strategy evaluated
+  exactly (a sparse LU solve on its Markov chain) and improved by Howard's rule until no
+  state can do better. The final value is attained by the strategy, and it is a fixpoint of
+  the Bellman operator on the states left undecided by the graph; there the fixpoint is unique
+  (Baier & Katoen, Thm. 10.100 and Sec. 10.6.1), so it is the optimum. ``residual`` is the
+  fixpoint's ``||T v - v||_inf``.
+* **discounted** ``Cdiscount=g``: policy iteration with exact solves.
+* **reward until a target** ``R [F φ]``: infinite where φ may be missed with positive
+  probability (for ``max``: under some strategy; ``min``: under every one; from the graph),
+  as Storm reports it; elsewhere backward induction on acyclic models, a linear solve on a
+  DTMC or under a strategy. On other cyclic MDPs it is refused (not yet supported).
+
+A model with several choices in a state needs ``Pmax``/``Pmin`` (or a strategy) for ``P=?``,
+as in Storm; on a DTMC ``P=?`` is the probability.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NoReturn
+
+import numpy as np
+
+from ...errors import ModelError
+from ..core import MDP
+from ..explicit import ExplicitModel
+from ..graph import depth, prob0a, prob0e, prob1a, prob1e
+from .ast import (
+    And,
+    Const,
+    Cumulative,
+    Discounted,
+    Globally,
+    Label,
+    Next,
+    Not,
+    Or,
+    Query,
+    ReachReward,
+    State,
+    Until,
+)
+
+CERTIFY = 1e-12          # a fixpoint to this residual (times the values' scale) is accepted
+
+
+@dataclass(frozen=True, eq=False)
+class CheckResult:
+    """One property's answer.
+
+    Attributes
+    ----------
+    query : Query
+    value : float
+        At the initial state (a probability or an expected reward; may be inf).
+    holds : bool or None
+        For a bound (``P<=0.3 [...]``): whether the initial state satisfies it.
+    values : ndarray
+        In every state.
+    method : str
+    residual, bound : float
+        The fixpoint residual of an iterative-and-certified answer, and the bound on its
+        error (0 for backward induction and linear solves: exact up to rounding).
+    policy : ndarray or None
+        The strategy that attains the value: rows per state, or per (step, state) for
+        bounded properties (``policy[t]``: with t steps done). None for a DTMC or under a
+        given strategy.
+    """
+
+    query: Query
+    value: float
+    holds: bool | None
+    values: np.ndarray
+    method: str
+    residual: float
+    bound: float
+    policy: np.ndarray | None
+
+
+def _fail(query: Query, column: int, fault: str) -> NoReturn:
+    raise ModelError("property", f"column {column}", f"{query.text!r}: {fault}")
+
+
+def states(model: ExplicitModel, formula: State, query: Query) -> np.ndarray:
+    """The states that satisfy a state formula."""
+    n = model.mdp.n_states
+    if isinstance(formula, Const):
+        return np.full(n, formula.value)
+    if isinstance(formula, Label):
+        if formula.name == "init":
+            out = np.zeros(n, dtype=bool)
+            out[model.mdp.initial] = True
+            return out
+        if formula.name not in model.mdp.labels:
+            names = sorted({*model.mdp.labels, "init"})
+            _fail(query, formula.column, f"no label {formula.name!r} (the model has "
+                  f"{', '.join(names)})")
+        return np.asarray(model.mdp.labels[formula.name])
+    if isinstance(formula, Not):
+        return ~states(model, formula.operand, query)
+    if isinstance(formula, And):
+        return states(model, formula.left, query) & states(model, formula.right, query)
+    if isinstance(formula, Or):
+        return states(model, formula.left, query) | states(model, formula.right, query)
+    raise TypeError(formula)                    # pragma: no cover
+
+
+def validate(model: ExplicitModel, query: Query, strategy: np.ndarray | None = None) -> None:
+    """Every fault :func:`check` would find in ``query`` on ``model``, found now, without
+    computing: unknown labels and reward structures, a missing min/max."""
+    def walk(formula):
+        if isinstance(formula, Label):
+            states(model, formula, query)
+        for child in ("operand", "left", "right", "target"):
+            if hasattr(formula, child):
+                walk(getattr(formula, child))
+    walk(query.path)
+    if query.kind == "R":
+        _structure(model, query)
+    mdp = model.mdp
+    if strategy is None and query.direction is None and np.any(np.diff(mdp.row_start) > 1):
+        _fail(query, query.column, "the model has choices: write Pmax=?/Pmin=? (Rmax/Rmin), "
+              "or check it under a strategy")
+
+
+def check(model: ExplicitModel, query: Query, strategy: np.ndarray | None = None) -> CheckResult:
+    """The answer to ``query`` on ``model``, optimising over all strategies (``Pmax``,
+    ``Rmin``, ...) or under ``strategy``: a row per state (int, shape (n_states,)), or a
+    weight per row (float, shape (n_rows,), summing to 1 in each state: a randomised one)."""
+    validate(model, query, strategy)
+    mdp, mix = _under(model.mdp, strategy)
+    choices = bool(np.any(np.diff(mdp.row_start) > 1))
+    maximise = query.direction != "min"
+    if query.kind == "P":
+        values, policy, method, residual = _probability(model, mdp, query, maximise)
+    else:
+        values, policy, method, residual = _reward(model, mdp, mix, query, maximise)
+    value = float(values[mdp.initial])
+    holds = None
+    if query.comparison is not None and query.threshold is not None:
+        holds = {"<": value < query.threshold, "<=": value <= query.threshold,
+                 ">": value > query.threshold, ">=": value >= query.threshold}[query.comparison]
+    return CheckResult(query=query, value=value, holds=holds, values=values, method=method,
+                       residual=residual, bound=residual,
+                       policy=None if not choices else policy)
+
+
+# -- probabilities -----------------------------------------------------------------------------
+
+def _probability(model, mdp: MDP, query: Query, maximise: bool):
+    path = query.path
+    if isinstance(path, Globally):
+        # G φ = not F not φ: its optimum is one minus the opposite optimum of F not φ
+        reach = Until(Const(True), Not(path.operand), path.bound)
+        values, policy, method, residual = _until(model, mdp, reach, query, not maximise)
+        return 1.0 - values, policy, method, residual
+    if isinstance(path, Next):
+        target = states(model, path.operand, query).astype(float)
+        values, rows = mdp.group_max(mdp.expect(target), minimise=not maximise)
+        return values, rows, "one step (exact)", 0.0
+    if not isinstance(path, Until):                 # pragma: no cover - the grammar's
+        raise TypeError(path)
+    return _until(model, mdp, path, query, maximise)
+
+
+def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool):
+    target = states(model, path.right, query)
+    avoid = ~states(model, path.left, query) & ~target
+    bound = path.bound
+    if bound is None:
+        steps = depth(mdp)
+        if steps is not None:
+            bound = steps
+    if bound is not None:
+        values, policy = _bounded_reach(mdp, target, avoid, bound, maximise)
+        method = ("backward induction" if path.bound is not None else
+                  f"backward induction over the model's depth ({bound} steps; its only "
+                  "cycles are absorbing states)")
+        return values, policy, method, 0.0
+    return _unbounded_reach(mdp, target, avoid, maximise)
+
+
+def _bounded_reach(mdp: MDP, target, avoid, k: int, maximise: bool):
+    x = target.astype(float)
+    maybe = ~(target | avoid)
+    policy = np.tile(mdp.row_start[:-1], (k, 1))
+    values = np.zeros((k + 1, mdp.n_states))
+    values[k] = x
+    for t in range(k - 1, -1, -1):
+        best, rows = mdp.group_max(mdp.expect(values[t + 1]), minimise=not maximise)
+        values[t] = np.where(target, 1.0, np.where(maybe, best, 0.0))
+        policy[t] = rows
+    return values[0], policy
+
+
+def _absorbing_at(mdp: MDP, stop: np.ndarray) -> MDP:
+    """The MDP with the ``stop`` states made absorbing (one self-loop each)."""
+    keep = ~stop[mdp.row_state]
+    rows = np.flatnonzero(keep)
+    sub = mdp.select_rows(rows)
+    stops = np.flatnonzero(stop)
+    row_state = np.concatenate([mdp.row_state[rows], stops])
+    order = np.argsort(row_state, kind="stable")
+    entry_row = np.concatenate([np.repeat(np.arange(rows.size), np.diff(sub.indptr)),
+                                rows.size + np.arange(stops.size)])
+    new_of = np.empty(order.size, dtype=np.int64)
+    new_of[order] = np.arange(order.size)
+    return MDP.from_rows(row_state[order],
+                         np.concatenate([mdp.row_action[rows], np.full(stops.size, -1)])[order],
+                         new_of[entry_row], np.concatenate([sub.indices, stops]),
+                         np.concatenate([sub.data, np.ones(stops.size)]),
+                         np.zeros(entry_row.size), mdp.n_states, gamma=1.0,
+                         initial=mdp.initial, row_tolerance=mdp.row_tolerance)
+
+
+def _unbounded_reach(mdp: MDP, target, avoid, maximise: bool):
+    from ..reach import absorption_probability, reach_probability
+    reduced = _absorbing_at(mdp, target | avoid)
+    values, _ = reach_probability(reduced, target, maximise)
+    zero = prob0a(reduced, target) if maximise else prob0e(reduced, target)
+    one = (prob1e if maximise else prob1a)(reduced, target) | target
+    maybe = ~(zero | one)
+    _, rows = reduced.group_max(reduced.expect(values), minimise=not maximise)
+    method = "graph pre-computation"
+    residual = 0.0
+    if maybe.any():
+        method = "graph pre-computation + LP, strategy evaluated exactly and improved"
+        for _ in range(1000):
+            v = absorption_probability(reduced.chain(rows), target)
+            v = np.where(one, 1.0, np.where(zero, 0.0, v))
+            best, greedy = reduced.group_max(reduced.expect(v), minimise=not maximise)
+            better = (best > v + CERTIFY) if maximise else (best < v - CERTIFY)
+            better &= maybe
+            if not better.any():
+                residual = float(np.max(np.abs(best - v)[maybe], initial=0.0))
+                break
+            rows = np.where(better, greedy, rows)
+        values = v
+    # rows of the reduced MDP point at the original's rows in the states that keep theirs
+    return values, _original_rows(mdp, reduced, rows), method, residual
+
+
+def _original_rows(mdp: MDP, reduced: MDP, rows: np.ndarray) -> np.ndarray:
+    """Per state, the original row with the reduced row's action (the state's first row
+    where the reduced one is a made-up self-loop)."""
+    actions = reduced.row_action[rows]
+    out = mdp.row_start[:-1].copy()
+    for state in np.flatnonzero(actions >= 0):
+        own = np.arange(mdp.row_start[state], mdp.row_start[state + 1])
+        hit = own[mdp.row_action[own] == actions[state]]
+        if hit.size:
+            out[state] = hit[0]
+    return out
+
+
+# -- rewards -----------------------------------------------------------------------------------
+
+def _under(mdp: MDP, strategy):
+    """The MDP a strategy leaves (its Markov chain; the MDP itself without one), and how a
+    per-row measure of the original becomes one of it."""
+    if strategy is None:
+        return mdp, lambda per_row: per_row
+    strategy = np.asarray(strategy)
+    if strategy.dtype.kind == "f":
+        return mdp.mixture(strategy), lambda per_row: np.bincount(
+            mdp.row_state, weights=strategy * per_row, minlength=mdp.n_states)
+    return mdp.chain(strategy), lambda per_row: per_row[strategy]
+
+
+def _structure(model: ExplicitModel, query: Query) -> str:
+    """The reward structure a query names, or the default one."""
+    name = query.reward if query.reward is not None else model.default_reward()
+    if name is None:
+        _fail(query, query.column, "name the reward structure (R{\"name\"}): the model has "
+              f"{', '.join(repr(n) for n in model.rewards) or 'none'}")
+    if name not in model.rewards:
+        _fail(query, query.column, f"no reward structure {name!r} (the model has "
+              f"{', '.join(repr(n) for n in model.rewards) or 'none'})")
+    return name
+
+
+def _reward(model: ExplicitModel, mdp: MDP, mix, query: Query, maximise: bool):
+    reward = mix(model.rewards[_structure(model, query)].per_row(model.mdp))
+    objective = query.path
+    if isinstance(objective, Cumulative):
+        from ..solve import backward_induction
+        sol = backward_induction(mdp, objective.bound, reward=reward, gamma=1.0,
+                                 minimise=not maximise)
+        return sol.values[0], sol.policy, "backward induction", 0.0
+    if isinstance(objective, Discounted):
+        return _discounted(mdp, reward, objective.gamma, maximise)
+    if not isinstance(objective, ReachReward):       # pragma: no cover - the grammar's
+        raise TypeError(objective)
+    return _reach_reward(model, mdp, reward, objective, query, maximise)
+
+
+def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool):
+    from ..solve import policy_iteration
+    sign = 1.0 if maximise else -1.0
+    scaled = MDP(row_start=mdp.row_start, row_action=mdp.row_action, indptr=mdp.indptr,
+                 indices=mdp.indices, data=mdp.data, entry_reward=sign * reward[mdp.entry_row],
+                 gamma=gamma, initial=mdp.initial, row_tolerance=mdp.row_tolerance)
+    sol = policy_iteration(scaled)
+    return sign * sol.values, sol.policy, "policy iteration (exact solves)", sol.residual
+
+
+def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
+                  maximise: bool):
+    target = states(model, objective.target, query)
+    reduced = _absorbing_at(mdp, target)
+    # infinite where the target may be missed: under some strategy (max) or all (min)
+    sure = (prob1a if maximise else prob1e)(reduced, target) | target
+    reward = np.where(target[mdp.row_state], 0.0, reward)
+    steps = depth(reduced)
+    if steps is None and np.any(np.diff(mdp.row_start) > 1):
+        _fail(query, query.column, "a reward until a target on a cyclic MDP is not supported "
+              "yet (it is on DTMCs, under a strategy, and on models whose only cycles are "
+              "absorbing)")
+    values = np.zeros(mdp.n_states)
+    if steps is not None:
+        policy = np.tile(mdp.row_start[:-1], (max(steps, 1), 1))
+        finite_rows = sure[mdp.row_state] & _stays(mdp, sure)
+        for t in range(steps - 1, -1, -1):
+            # a row that may leave the sure states leads to an infinite reward: never chosen
+            q = np.where(finite_rows, reward + mdp.expect(values),
+                         -np.inf if maximise else np.inf)
+            best, rows = mdp.group_max(q, minimise=not maximise)
+            values = np.where(target, 0.0, np.where(sure, best, 0.0))
+            policy[t] = rows
+        method = "backward induction over the model's depth"
+    else:                                         # a DTMC (one row per state)
+        from scipy.sparse import identity
+        from scipy.sparse.linalg import spsolve
+        rest = np.flatnonzero(sure & ~target)
+        if rest.size:
+            p = mdp.csr()[rest][:, rest].tocsc()
+            values[rest] = np.atleast_1d(spsolve(identity(rest.size, format="csc") - p,
+                                                 reward[rest]))
+        policy = mdp.row_start[:-1].copy()
+        method = "linear solve"
+    values = np.where(sure, values, np.inf)
+    return values, policy, method, 0.0
+
+
+def _stays(mdp: MDP, inside: np.ndarray) -> np.ndarray:
+    """Rows all of whose successors are ``inside``."""
+    leaves = np.zeros(mdp.n_rows, dtype=bool)
+    np.logical_or.at(leaves, mdp.entry_row, ~inside[mdp.indices])
+    return ~leaves

@@ -1,0 +1,221 @@
+"""The property language: a PRISM-compatible subset, parsed by a real grammar (lark, LALR).
+
+Supported (as in PRISM and Storm)::
+
+    P=? [F "stopped"]     Pmax=? [F<=10 "bad"]     Pmin=? [G !"confused"]
+    P=? ["relevant" U<=5 "stopped"]    P=? [X "bad"]    P<=0.3 [F "stopped"]
+    R{"R1"}max=? [C<=50]    R=? [C<=5]    Rmax=? [Cdiscount=0.95]    R{"rounds"}=? [F "ended"]
+
+State formulas: labels in double quotes, ``true``, ``false``, ``!``, ``&``, ``|`` and
+parentheses (``!`` binds tightest, then ``&``, then ``|``). Several properties are separated
+by ``;``. Not supported: nested probabilistic operators, LTL beyond one temporal operator,
+``S``/``I``/``C`` without a bound, ``filter``, multi-objective queries, time bounds other than
+``<=``/``<`` (an integer), and named properties. A property that does not parse is a
+:class:`~rtplan.errors.ModelError` naming the property and the column.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+from ...errors import ModelError
+from .ast import (
+    And,
+    Const,
+    Cumulative,
+    Discounted,
+    Globally,
+    Label,
+    Next,
+    Not,
+    Or,
+    Query,
+    ReachReward,
+    Until,
+)
+
+GRAMMAR = r"""
+?start: query
+
+query: "P" MINMAX? comparison "[" path "]"                    -> p_query
+     | "R" reward_name? MINMAX? comparison "[" objective "]"  -> r_query
+
+MINMAX: "max" | "min"
+reward_name: "{" ESCAPED_STRING "}"
+comparison: "=?"                                              -> query_value
+          | CMP NUMBER                                        -> bound
+CMP: "<=" | ">=" | "<" | ">"
+
+path: "F" time? state                                         -> eventually
+    | "G" time? state                                         -> globally
+    | "X" state                                               -> next
+    | state "U" time? state                                   -> until
+time: TIME_CMP INT
+TIME_CMP: "<=" | "<"
+
+objective: "C" "<=" INT                                       -> cumulative
+         | "Cdiscount" "=" NUMBER                             -> discounted
+         | "F" state                                          -> reach_reward
+
+?state: or_
+?or_: and_ ("|" and_)*
+?and_: not_ ("&" not_)*
+?not_: "!" not_                                               -> negation
+     | atom
+?atom: ESCAPED_STRING                                         -> label
+     | "true"                                                 -> true
+     | "false"                                                -> false
+     | "(" state ")"
+
+%import common.ESCAPED_STRING
+%import common.INT
+%import common.SIGNED_NUMBER -> NUMBER
+%import common.WS
+%ignore WS
+"""
+
+
+@cache
+def _parser():
+    try:
+        from lark import Lark
+    except ImportError:                 # pragma: no cover - a core dependency
+        raise ModelError("rtplan", "", "the property parser needs lark: pip install lark") \
+            from None
+    return Lark(GRAMMAR, parser="lalr", propagate_positions=True, maybe_placeholders=False)
+
+
+def split_properties(text: str) -> list[tuple[str, int]]:
+    """Properties separated by ``;`` (or new lines in a file; ``//`` starts a comment), each
+    with the column it starts at in ``text``."""
+    out, start = [], 0
+    for part in text.replace("\n", ";").split(";"):
+        body = part.split("//")[0]
+        if body.strip():
+            out.append((body.strip(), start + len(body) - len(body.lstrip()) + 1))
+        start += len(part) + 1
+    return out
+
+
+def parse_property(text: str) -> Query:
+    """One property as a :class:`~rtplan.mdp.props.ast.Query`."""
+    from lark import Transformer, v_args
+    from lark.exceptions import LarkError, UnexpectedCharacters, UnexpectedInput
+
+    class Build(Transformer):
+        @v_args(meta=True)
+        def p_query(self, meta, items):
+            direction = str(items.pop(0)) if len(items) == 3 else None
+            (comparison, threshold), path = items
+            return Query(text=text, kind="P", direction=direction, comparison=comparison,
+                         threshold=threshold, path=path, column=meta.column)
+
+        @v_args(meta=True)
+        def r_query(self, meta, items):
+            reward = items.pop(0) if isinstance(items[0], RewardName) else None
+            direction = str(items.pop(0)) if len(items) == 3 else None
+            (comparison, threshold), objective = items
+            return Query(text=text, kind="R", direction=direction, comparison=comparison,
+                         threshold=threshold, path=objective, reward=str(reward)
+                         if reward is not None else None, column=meta.column)
+
+        def reward_name(self, items):
+            return RewardName(_unquote(items[0]))
+
+        def query_value(self, items):
+            return None, None
+
+        def bound(self, items):
+            return str(items[0]), float(items[1])
+
+        def time(self, items):
+            op, value = items
+            return int(value) - (1 if str(op) == "<" else 0)
+
+        def eventually(self, items):
+            return Until(Const(True), items[-1], items[0] if len(items) == 2 else None)
+
+        def globally(self, items):
+            return Globally(items[-1], items[0] if len(items) == 2 else None)
+
+        def next(self, items):
+            return Next(items[0])
+
+        def until(self, items):
+            left, *middle, right = items
+            return Until(left, right, middle[0] if middle else None)
+
+        def cumulative(self, items):
+            return Cumulative(int(items[0]))
+
+        def discounted(self, items):
+            return Discounted(float(items[0]))
+
+        def reach_reward(self, items):
+            return ReachReward(items[0])
+
+        @v_args(meta=True)
+        def label(self, meta, items):
+            return Label(_unquote(items[0]), meta.column)
+
+        def true(self, items):
+            return Const(True)
+
+        def false(self, items):
+            return Const(False)
+
+        def negation(self, items):
+            return Not(items[0])
+
+        def or_(self, items):
+            out = items[0]
+            for item in items[1:]:
+                out = Or(out, item)
+            return out
+
+        def and_(self, items):
+            out = items[0]
+            for item in items[1:]:
+                out = And(out, item)
+            return out
+
+    try:
+        tree = _parser().parse(text)
+    except UnexpectedCharacters as exc:
+        where = exc.pos_in_stream or 0
+        raise ModelError("property", f"column {exc.column}",
+                         f"{text!r}: unexpected {text[where:where + 1]!r}") from None
+    except UnexpectedInput as exc:
+        token = getattr(exc, "token", None)
+        at_end = token is None or token.type == "$END"
+        column = len(text) + 1 if at_end else getattr(exc, "column", 1)
+        what = "end of the property" if at_end else repr(str(token))
+        raise ModelError("property", f"column {column}", f"{text!r}: unexpected {what}") \
+            from None
+    except LarkError as exc:               # pragma: no cover - any other grammar fault
+        raise ModelError("property", "", f"{text!r}: {exc}") from None
+    query = Build().transform(tree)
+    _check(query)
+    return query
+
+
+class RewardName(str):
+    """A reward structure's name as parsed (told apart from the other items of a query)."""
+
+
+def _unquote(token) -> str:
+    return str(token)[1:-1].replace('\\"', '"')
+
+
+def _check(q: Query) -> None:
+    """What the grammar cannot say: probability bounds in [0, 1], a discount in (0, 1)."""
+    if q.kind == "P" and q.threshold is not None and not 0.0 <= q.threshold <= 1.0:
+        raise ModelError("property", f"column {q.column}",
+                         f"{q.text!r}: a probability bound must lie in [0, 1]")
+    if isinstance(q.path, Discounted) and not 0.0 < q.path.gamma < 1.0:
+        raise ModelError("property", f"column {q.column}",
+                         f"{q.text!r}: the discount must lie in (0, 1)")
+    bound = getattr(q.path, "bound", None)
+    if bound is not None and bound < 0:
+        raise ModelError("property", f"column {q.column}",
+                         f"{q.text!r}: a time bound must be at least 0")

@@ -1,0 +1,185 @@
+"""Property checking: the grammar (what parses, and where a fault is), and every property form
+against Storm on the same models: the bundled episodic model, random PwD models, random cyclic
+MDPs and DTMCs."""
+
+import numpy as np
+import pytest
+from helpers import BUNDLED, random_mdp, random_pwd_model
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rtplan import ModelError, compile_episodic, load_model
+from rtplan.cli.main import main
+from rtplan.compare import clinician_rule
+from rtplan.evaluate import evaluate, strategy_rows, uniform_random
+from rtplan.exact import solve_exact
+from rtplan.export import explicit_model
+from rtplan.mdp import MDP
+from rtplan.mdp.explicit import ExplicitModel, RewardStructure
+from rtplan.mdp.io.drn import write_drn
+from rtplan.mdp.props.ast import Label, Not, Until
+from rtplan.mdp.props.check import check
+from rtplan.mdp.props.parse import parse_property, split_properties
+
+STORM = dict(rel=1e-6, abs=1e-8)      # Storm's default engine iterates to 1e-6 (relative)
+
+
+def storm_values(model: ExplicitModel, queries, tmp_path):
+    import stormpy
+    path = tmp_path / "m.drn"
+    path.write_text(write_drn(model))
+    built = stormpy.build_model_from_drn(str(path))
+    out = []
+    for q in queries:
+        result = stormpy.model_checking(built, stormpy.parse_properties(q)[0])
+        out.append(result.get_value(built.initial_states[0]))
+    return out
+
+
+def agree(model, queries, tmp_path):
+    theirs = storm_values(model, queries, tmp_path)
+    for q, value in zip(queries, theirs):
+        ours = check(model, parse_property(q)).value
+        assert ours == pytest.approx(value, **STORM), q
+
+
+# -- the grammar -----------------------------------------------------------------------------
+
+def test_the_forms_parse():
+    q = parse_property('Pmin=? ["relevant" U<=5 !"stopped"]')
+    assert (q.kind, q.direction, q.comparison) == ("P", "min", None)
+    assert q.path == Until(Label("relevant", 9), Not(Label("stopped", 26)), 5)
+    assert parse_property('P=? [F<3 "x"]').path.bound == 2           # < k is <= k-1
+    r = parse_property('R{"R1"}max>=4.5 [C<=50]')
+    assert (r.kind, r.reward, r.direction, r.comparison, r.threshold) == \
+        ("R", "R1", "max", ">=", 4.5)
+    assert parse_property("Rmin=? [Cdiscount=0.9]").path.gamma == 0.9
+    assert split_properties('P=? [F "a"]; Pmax=? [G "b"]\n// note\nR=? [C<=2]') == [
+        ('P=? [F "a"]', 1), ('Pmax=? [G "b"]', 14), ("R=? [C<=2]", 37)]
+
+
+@pytest.mark.parametrize("text, column, fault", [
+    ('P=? [F stopped]', 8, "unexpected 's'"),
+    ('Pmax=? [F "x"', 14, "unexpected end of the property"),
+    ('Q=? [F "x"]', 1, "unexpected 'Q'"),
+    ('P<=1.5 [F "x"]', 1, "a probability bound must lie in [0, 1]"),
+    ('P=? [F "a" "b"]', 12, """unexpected '"b"'"""),
+    ('Rmax=? [Cdiscount=1.5]', 1, "the discount must lie in (0, 1)"),
+    ('P=? [F ("a" | "b"]', 18, "unexpected ']'"),
+    ('Pmax=? [F<=x "a"]', 12, "unexpected 'x'"),
+])
+def test_malformed_properties_name_the_column(text, column, fault):
+    with pytest.raises(ModelError) as info:
+        parse_property(text)
+    assert str(info.value) == f"property: column {column}: {text!r}: {fault}"
+
+
+# -- against Storm -------------------------------------------------------------------------------
+
+PWD_QUERIES = ['Pmax=? [F "stopped"]', 'Pmin=? [F "stopped"]', 'Pmax=? [F<=10 "bad"]',
+               'Pmin=? [G !"confused"]', 'Pmax=? ["relevant" U<=5 "stopped"]',
+               'Pmin=? ["relevant" U "stopped"]', 'Pmax=? [X "bad"]', 'Pmax=? [F "ended"]',
+               'R{"rounds"}max=? [F "stopped" | "ended"]',
+               'R{"rounds"}min=? [F "stopped" | "ended"]', 'R{"bad"}max=? [C<=7]']
+
+
+@pytest.mark.oracle("stormpy")
+def test_the_bundled_model_against_storm(tmp_path):
+    model = load_model(BUNDLED)
+    explicit = explicit_model(model)
+    gamma = model.episode.gamma
+    agree(explicit, PWD_QUERIES + ['R{"R1"}max=? [C<=50]', 'R{"R2"}min=? [C<=50]',
+                                   f'R{{"R1"}}max=? [Cdiscount={gamma}]'], tmp_path)
+    # and what `solve --exact` says, from the same checker
+    exact = solve_exact(model, "R1")
+    assert check(explicit, parse_property('Pmax=? [F "stopped"]')).value == \
+        pytest.approx(exact.bounds.p_max, abs=1e-12)
+
+
+@pytest.mark.oracle("stormpy")
+@settings(max_examples=5)
+@given(st.integers(0, 10**6), st.sampled_from([(4, 2, 1), (6, 2, 2), (5, 3, 3)]))
+def test_random_pwd_models_against_storm(tmp_path_factory, seed, episode):
+    model = random_pwd_model(seed, *episode)
+    agree(explicit_model(model), PWD_QUERIES, tmp_path_factory.mktemp("c"))
+
+
+def random_explicit(seed: int, n: int, m: int, dtmc: bool = False) -> ExplicitModel:
+    """A random cyclic MDP (or DTMC) with labels goal/safe and two reward structures."""
+    mdp, *_ = random_mdp(seed, n, m, 0.9)
+    rng = np.random.default_rng(seed)
+    if dtmc:
+        mdp = mdp.chain(mdp.row_start[:-1])
+    labels = {"goal": rng.random(n) < 0.25, "safe": rng.random(n) < 0.7}
+    labels["goal"][rng.integers(n)] = True
+    mdp = MDP(row_start=mdp.row_start, row_action=mdp.row_action, indptr=mdp.indptr,
+              indices=mdp.indices, data=mdp.data, entry_reward=mdp.entry_reward, gamma=1.0,
+              initial=int(rng.integers(n)), labels=labels, action_names=("a", "b", "c", "d"))
+    rewards = {"r": RewardStructure(choice=np.round(rng.random(mdp.n_rows) * 3, 3)),
+               "s": RewardStructure(state=np.round(rng.random(n), 3))}
+    return ExplicitModel(mdp=mdp, rewards=rewards, kind="dtmc" if dtmc else "mdp")
+
+
+CYCLIC_QUERIES = ['Pmax=? [F "goal"]', 'Pmin=? [F "goal"]', 'Pmax=? ["safe" U "goal"]',
+                  'Pmin=? ["safe" U<=4 "goal"]', 'Pmax=? [G "safe"]', 'Pmin=? [X "goal"]',
+                  'R{"r"}max=? [C<=6]', 'R{"s"}min=? [C<=6]', 'R{"r"}max=? [Cdiscount=0.9]',
+                  'R{"s"}min=? [Cdiscount=0.8]']
+
+
+@pytest.mark.oracle("stormpy")
+@settings(max_examples=12)
+@given(st.integers(0, 10**6), st.integers(2, 12), st.integers(1, 4))
+def test_random_cyclic_mdps_against_storm(tmp_path_factory, seed, n, m):
+    agree(random_explicit(seed, n, m), CYCLIC_QUERIES, tmp_path_factory.mktemp("c"))
+
+
+@pytest.mark.oracle("stormpy")
+@settings(max_examples=8)
+@given(st.integers(0, 10**6), st.integers(2, 12))
+def test_random_dtmcs_against_storm(tmp_path_factory, seed, n):
+    queries = [q.replace("max", "").replace("min", "") for q in CYCLIC_QUERIES]
+    queries += ['R{"r"}=? [F "goal"]', 'R{"s"}=? [F "goal" | !"safe"]']
+    agree(random_explicit(seed, n, 3, dtmc=True), queries, tmp_path_factory.mktemp("c"))
+
+
+def test_a_bound_answers_true_or_false():
+    explicit = explicit_model(load_model(BUNDLED))
+    p_min = check(explicit, parse_property('Pmin=? [F "stopped"]')).value
+    assert check(explicit, parse_property(f'Pmin<={p_min + 1e-9} [F "stopped"]')).holds is True
+    assert check(explicit, parse_property(f'Pmin<{p_min - 1e-9} [F "stopped"]')).holds is False
+
+
+def test_strategies_give_the_evaluations_numbers(capsys):
+    model = load_model(BUNDLED)
+    aug = compile_episodic(model, "R1")
+    want = {"optimal": solve_exact(model, "R1").evaluation,
+            "random": evaluate(aug, uniform_random(aug)),
+            "clinician-rule": evaluate(aug, strategy_rows(aug, clinician_rule(model)))}
+    for name, ev in want.items():
+        assert main(["check", "--policy", name, "--json", 'P=? [F "stopped"]',
+                     'R{"rounds"}=? [F "stopped" | "ended"]', 'R{"R1"}=? [Cdiscount=0.95]']) == 0
+        import json
+        values = [r["value"] for r in json.loads(capsys.readouterr().out)["results"]]
+        assert values == pytest.approx([ev.p_stop, ev.expected_rounds, ev.value], abs=1e-9)
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (['P=? [F "stopped"]'], "column 1: 'P=? [F \"stopped\"]': the model has choices"),
+    (['Pmax=? [F "stoped"]'], "column 11: 'Pmax=? [F \"stoped\"]': no label 'stoped'"),
+    (['R{"R9"}max=? [C<=5]'], "no reward structure 'R9'"),
+    (['Pmax=? [F "stopped"]', 'Pmax=? [F &]'], "column 11"),
+    ([], "--properties"),
+    (["--policy", "greedy", 'P=? [F "stopped"]'], "--policy: greedy: is not a strategy"),
+])
+def test_check_errors_are_one_line(capsys, argv, needle):
+    assert main(["check", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err, err
+
+
+def test_properties_from_a_file(tmp_path, capsys):
+    props = tmp_path / "props.txt"
+    props.write_text('// the bounds of stopping\nPmax=? [F "stopped"]\nPmin=? [F "stopped"]\n')
+    assert main(["check", "--file", str(props)]) == 0
+    out = capsys.readouterr().out
+    assert "0.9506671687" in out and "0.3405151389" in out
