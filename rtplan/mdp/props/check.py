@@ -117,6 +117,15 @@ def states(model: ExplicitModel, formula: State, query: Query) -> np.ndarray:
     raise TypeError(formula)                    # pragma: no cover
 
 
+def direction(query: Query) -> str | None:
+    """``max``/``min`` as written, or as a bound implies it (as in PRISM and Storm: a bound
+    from above must hold under every strategy, so it is checked on the maximum, and a bound
+    from below on the minimum)."""
+    if query.direction is not None or query.comparison is None:
+        return query.direction
+    return "max" if query.comparison in ("<", "<=") else "min"
+
+
 def validate(model: ExplicitModel, query: Query, strategy: np.ndarray | None = None) -> None:
     """Every fault :func:`check` would find in ``query`` on ``model``, found now, without
     computing: unknown labels and reward structures, a missing min/max."""
@@ -130,7 +139,7 @@ def validate(model: ExplicitModel, query: Query, strategy: np.ndarray | None = N
     if query.kind == "R":
         _structure(model, query)
     mdp = model.mdp
-    if strategy is None and query.direction is None and np.any(np.diff(mdp.row_start) > 1):
+    if strategy is None and direction(query) is None and np.any(np.diff(mdp.row_start) > 1):
         _fail(query, query.column, "the model has choices: write Pmax=?/Pmin=? (Rmax/Rmin), "
               "or check it under a strategy")
 
@@ -142,7 +151,7 @@ def check(model: ExplicitModel, query: Query, strategy: np.ndarray | None = None
     validate(model, query, strategy)
     mdp, mix = _under(model.mdp, strategy)
     choices = bool(np.any(np.diff(mdp.row_start) > 1))
-    maximise = query.direction != "min"
+    maximise = direction(query) != "min"
     if query.kind == "P":
         values, policy, method, residual = _probability(model, mdp, query, maximise)
     else:
