@@ -122,3 +122,34 @@ def test_model(capsys, tmp_path_factory, seed, which, damage):
     path.write_text(damaged(model_text(), seed) if damage else model_text())
     extra = ["-o", str(folder / "x.toml")] if which == "explicit" else []
     check(capsys, ["model", which, "--model", str(path), *extra])
+
+
+PIECES = ['P', 'Pmax', 'Pmin', 'R', 'R{"R1"}', 'Rmax', 'R{"rounds"}min', '=?', '<=0.3', '>2',
+          '[', ']', 'F', 'G', 'X', 'U', '<=3', '<', '"stopped"', '"bad"', '"nope"', '!', '&',
+          '|', '(', ')', 'true', 'C<=4', 'Cdiscount=0.9', 'Cdiscount=2', ';', '"']
+
+
+@FUZZ
+@given(st.integers(0, 10**6), st.lists(st.sampled_from(PIECES), min_size=1, max_size=9),
+       st.sampled_from([[], ["--policy", "random"], ["--policy", "x"], ["--form", "stationary"],
+                        ["--reward", "R2"]]), st.booleans())
+def test_check(capsys, tmp_path_factory, seed, pieces, extra, damage):
+    path = tmp_path_factory.mktemp("m") / "m.toml"
+    path.write_text(damaged(model_text(), seed) if damage else model_text())
+    check(capsys, ["check", "--model", str(path), *extra, " ".join(pieces)])
+
+
+@FUZZ
+@given(st.integers(0, 10**6), st.sampled_from(["drn", "json"]),
+       st.sampled_from(["episodic", "stationary"]), st.booleans(), st.booleans())
+def test_export(capsys, tmp_path_factory, seed, fmt, form, damage, round_trip):
+    folder = tmp_path_factory.mktemp("x")
+    path = folder / "m.toml"
+    path.write_text(damaged(model_text(), seed) if damage else model_text())
+    check(capsys, ["export", "--model", str(path), "--format", fmt, "--form", form,
+                   "-o", str(folder / "out")])
+    if round_trip and (folder / "out").exists() and fmt == "drn":
+        text = (folder / "out").read_text()
+        (folder / "back.drn").write_text(damaged(text, seed) if damage else text)
+        check(capsys, ["export", "--from-drn", str(folder / "back.drn"), "-o",
+                       str(folder / "again")])
