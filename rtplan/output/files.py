@@ -156,12 +156,29 @@ class OutputFile:
 
 @contextmanager
 def held_signals() -> Iterator[None]:
-    """SIGINT and SIGTERM wait until the block is done (then they are delivered)."""
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
+    """SIGINT and SIGTERM wait until the block is done, then take effect as they would have.
+
+    Python runs its signal handlers in the main thread whichever thread the signal reached,
+    so the handlers are swapped for ones that only note the signal (outside the main thread
+    the block runs unprotected: rtplan writes its outputs from the main thread)."""
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    noted: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, frame: noted.append(signum))
+                for sig in _HELD}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    for signum in noted[:1]:
+        handler = previous[signal.Signals(signum)]
+        if callable(handler):
+            handler(signum, None)
+        elif handler == signal.SIG_DFL:
+            signal.raise_signal(signum)
 
 
 class OutputFolder:
