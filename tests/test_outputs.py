@@ -171,8 +171,9 @@ def test_a_bare_name_is_the_bundled_model_unless_a_model_file_has_it(tmp_path, c
                                                                       monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "yuan2021").mkdir()                  # a folder does not hide the bundled model
+    from rtplan.model import bundled_models
     code, out, _ = run(capsys, "solve", "--exact")
-    assert code == 0 and str(BUNDLED.resolve()) in out
+    assert code == 0 and f"({bundled_models()['yuan2021']})" in out
     one_line_error(capsys, "solve", "--exact", "--model", "", needle="--model: is empty")
     one_line_error(capsys, "solve", "--exact", "--model", "./yuan2021", needle="is a folder")
     (tmp_path / "yuan2021").rmdir()
