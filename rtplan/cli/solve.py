@@ -35,6 +35,10 @@ def add_parser(sub) -> None:
                    help="solver (default: backward-induction, or policy-iteration for stationary)")
     p.add_argument("--tol", type=float, default=1e-10,
                    help="value iteration: certified bound on ||V - V*||_inf (default 1e-10)")
+    p.add_argument("--constraint", metavar="PROPERTY", default=None,
+                   help="the best strategy subject to a bound, e.g. 'P<=0.3 [F \"stopped\"]' "
+                        "or 'R{\"bad\"}<=8 [C<=50]' (episodic form; the answer may mix two "
+                        "strategies)")
     add_output_options(p)
     p.set_defaults(run=run)
 
@@ -45,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
     from ..output.jsonout import dumps
     from ..output.progress import Progress
     model = load(args)
+    if args.constraint is not None:
+        return run_constrained(args, model)
     rounds = 3 * model.episode.max_rounds if args.form == "episodic" else 0
     with Progress(rounds, "solving (rounds of backward induction)",
                   enabled=progress_enabled(args)) as bar:
@@ -130,3 +136,58 @@ def _ranges(values: list[int]) -> str:
     if values == list(range(values[0], values[-1] + 1)) and len(values) > 2:
         return f"{values[0]}..{values[-1]}"
     return ",".join(map(str, values))
+
+
+def run_constrained(args: argparse.Namespace, model) -> int:
+    """``--constraint``: the constrained optimum, a strategy or a mixture of two."""
+    from ..constrain import constrained_optimum
+    from ..errors import OptionError
+    from ..output.jsonout import dumps
+    if args.form != "episodic":
+        raise OptionError("form", args.form, "--constraint applies to the episodic form")
+    found = constrained_optimum(model, args.reward, args.constraint)
+    aug, result = found.aug, found.result
+    at_k = {st.name: 0 for st in model.states}
+    for s, st in enumerate(model.states):
+        ks = [k for k in range(aug.choice_after)
+              if aug.mdp.labels["reachable"][aug.state(s, k)]]
+        at_k[st.name] = ks[0] if ks else 0
+    names = aug.mdp.action_names
+    strategies = [{"weight": w, "value": st.reward, "constrained": st.cost,
+                   "policy": {name: names[aug.mdp.row_action[st.rows[0, aug.state(s, at_k[name])]]]
+                              for s, name in enumerate(model.state_names)}}
+                  for st, w in zip(result.strategies, result.weights, strict=True)]
+    data = {"model": model.name, "source": model.source, "reward": aug.reward_set,
+            "constraint": args.constraint, "feasible": result.feasible, "value": result.value,
+            "constrained": result.cost, "min_constrained": result.min_cost,
+            "multiplier": result.multiplier, "method": result.method,
+            "backward_inductions": result.steps, "strategies": strategies}
+    print(dumps(data) if args.json else render_constrained(data))
+    return 0
+
+
+def render_constrained(d: dict) -> str:
+    """The constrained optimum as text."""
+    from ..output.tables import number, table
+    lines = [f"rtplan solve --exact --constraint {d['constraint']}: model {d['model']}, "
+             f"reward {d['reward']}, episodic form; {d['method']}"]
+    if not d["feasible"]:
+        lines.append(f"infeasible: no strategy meets the bound; the least attainable is "
+                     f"{number(d['min_constrained'], '.10g')} (its value "
+                     f"{number(d['value'], '.6g')})")
+        return "\n".join(lines)
+    lines.append(f"value {number(d['value'], '.10g')} (discounted), constrained quantity "
+                 f"{number(d['constrained'], '.10g')} (least attainable "
+                 f"{number(d['min_constrained'], '.10g')})")
+    if len(d["strategies"]) == 2:
+        lines.append("a randomised strategy: at the start of a session, follow A with "
+                     "probability w and B otherwise; each is time-dependent")
+    heads = ["state"] + [f"{'AB'[i]} (w {number(s['weight'], '.4f')})"
+                         for i, s in enumerate(d["strategies"])]
+    rows = [[name] + [s["policy"][name] for s in d["strategies"]]
+            for name in d["strategies"][0]["policy"]]
+    rows += [["value"] + [number(s["value"], ".6g") for s in d["strategies"]],
+             ["constrained"] + [number(s["constrained"], ".6g") for s in d["strategies"]]]
+    lines += ["", "first-round action per PwD state (at the k it is reached with):",
+              table(heads, rows)]
+    return "\n".join(lines)

@@ -1,0 +1,82 @@
+"""``solve --exact --constraint``: the best strategy of a PwD model (episodic form) whose
+expected cost stays within a bound, exactly (:mod:`rtplan.mdp.constrained`).
+
+A constraint is a property with a bound from above:
+
+* ``P<=b [F φ]`` where φ holds only in absorbing states (``"stopped"``, ``"ended"``, or
+  both): the probability that the session ends that way;
+* ``R{"x"}<=b [C<=k]`` with k at least the session length: the expected total of a reward
+  structure over the session (``bad``: bad moments, ``rounds``, ``rr``, or a reward set).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NoReturn
+
+import numpy as np
+
+from .compile import ABSORB, EpisodicModel, compile_episodic
+from .errors import ModelError
+from .mdp.constrained import ConstrainedResult, lagrangian
+from .mdp.props.ast import Const, Cumulative, Query, Until
+from .model import PwdModel
+
+
+@dataclass(frozen=True, eq=False)
+class Constrained:
+    """The constrained optimum of a model under one constraint."""
+
+    aug: EpisodicModel
+    constraint: Query
+    result: ConstrainedResult
+
+
+def constraint_cost(aug: EpisodicModel, query: Query) -> np.ndarray:
+    """The per-round cost (per kernel row) whose sum over the session is the constrained
+    quantity; raises ModelError for a constraint of another form."""
+    def refuse(fault: str) -> NoReturn:
+        raise ModelError("--constraint", f"column {query.column}", f"{query.text!r}: {fault}")
+
+    if query.comparison not in ("<", "<=") or query.threshold is None:
+        refuse("a constraint is a bound from above (P<=b [...] or R{...}<=b [...])")
+    mdp = aug.mdp
+    if query.kind == "P":
+        path = query.path
+        if not isinstance(path, Until) or path.left != Const(True) or path.bound is not None:
+            refuse("a probability constraint is P<=b [F φ]")
+        from .mdp.explicit import ExplicitModel
+        from .mdp.props.check import states
+        target = states(ExplicitModel(mdp=mdp), path.right, query)
+        if not np.all(aug.terminal[target]):
+            refuse("φ must hold only in absorbing states (stopped, ended); to bound how "
+                   "often something happens, use R{\"bad\"}<=b [C<=T]")
+        return mdp.expect(target.astype(float)) * ~target[mdp.row_state]
+    objective = query.path
+    if not isinstance(objective, Cumulative) or objective.bound < aug.horizon:
+        refuse(f"a reward constraint is R{{\"x\"}}<=b [C<=k] with k >= {aug.horizon} "
+               "(the whole session)")
+    name = query.reward or aug.reward_set
+    measures = aug.row_measures
+    if name == "rounds":
+        return (mdp.row_action != ABSORB).astype(float)
+    if name in ("rr", "bad"):
+        return measures[name]
+    if name in aug.model.relevance_reward:
+        return compile_episodic(aug.model, name).mdp.reward
+    refuse(f"no reward structure {name!r} (rounds, rr, bad, "
+           f"{', '.join(aug.model.relevance_reward)})")
+
+
+def constrained_optimum(model: PwdModel, reward_set: str | None, text: str) -> Constrained:
+    """The best strategy for ``reward_set`` subject to the constraint ``text``."""
+    from .mdp.props.parse import parse_property
+    try:
+        query = parse_property(text)
+    except ModelError as exc:
+        raise ModelError("--constraint", exc.entry, exc.fault) from None
+    aug = compile_episodic(model, reward_set)
+    cost = constraint_cost(aug, query)
+    assert query.threshold is not None
+    result = lagrangian(aug.mdp, aug.horizon, aug.mdp.reward, cost, query.threshold)
+    return Constrained(aug=aug, constraint=query, result=result)

@@ -1,0 +1,197 @@
+"""Finite-horizon planning under one constraint: maximise the discounted reward subject to an
+undiscounted cost budget, ``max_pi V_R(pi)  s.t.  V_C(pi) <= budget``.
+
+Two exact methods that must agree:
+
+* :func:`lagrangian`: for a multiplier ``lam >= 0`` the scalarised problem
+  ``max_pi V_R(pi) - lam V_C(pi)`` is an ordinary finite-horizon MDP (backward induction, the
+  round-t reward ``gamma^t r - lam c``). Its optimal value ``g(lam)`` is convex and piecewise
+  linear in ``lam``; each piece is a deterministic strategy, each breakpoint the meeting of two.
+  The breakpoint where the cost crosses the budget is found exactly by intersecting the lines
+  of the strategies at the ends of a bracket (the Eisner-Severo search: every step either
+  finds a new strategy or proves the two adjacent). The optimum mixes the two strategies of
+  that breakpoint: follow A with probability ``w`` and B otherwise (chosen once, at the
+  start), ``w = (V_C(B) - budget) / (V_C(B) - V_C(A))``; by LP duality nothing does better.
+* :func:`occupancy_lp`: the same problem as an LP over the occupancy measures of the MDP
+  unrolled in time (cvxpy + Clarabel), a cross-check.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .core import MDP
+
+TIE = 1e-12        # relative: two strategies whose lines meet within this are the same line
+
+
+@dataclass(frozen=True, eq=False)
+class Strategy:
+    """A deterministic time-dependent strategy (``rows[t, state]``) and its exact values."""
+
+    rows: np.ndarray
+    reward: float          # V_R from the initial state (discounted)
+    cost: float            # V_C from the initial state (undiscounted)
+
+
+@dataclass(frozen=True, eq=False)
+class ConstrainedResult:
+    """The constrained optimum.
+
+    Attributes
+    ----------
+    feasible : bool
+        Whether some strategy meets the budget.
+    value, cost : float
+        The optimum's reward and cost (for an infeasible budget: those of the strategy of
+        least cost).
+    strategies : tuple of Strategy
+        One (deterministic, the budget not binding or met exactly) or two (mixed).
+    weights : tuple of float
+        The probability of following each strategy, chosen once at the start.
+    multiplier : float
+        The Lagrange multiplier at the optimum (0 when the budget does not bind).
+    min_cost : float
+        The least cost any strategy attains (P_min, for a probability).
+    method : str
+    steps : int
+        Backward inductions done.
+    """
+
+    feasible: bool
+    value: float
+    cost: float
+    strategies: tuple[Strategy, ...]
+    weights: tuple[float, ...]
+    multiplier: float
+    min_cost: float
+    method: str
+    steps: int
+
+
+def _best(mdp: MDP, horizon: int, reward, cost, gamma: float, lam: float | None) -> np.ndarray:
+    """The optimal rows of ``max V_R - lam V_C``, ties to the lower cost; with ``lam`` None
+    the cheapest strategy, ties to the higher reward (both lexicographic orders)."""
+    values = np.zeros(mdp.n_states)       # of the primary objective
+    other = np.zeros(mdp.n_states)        # of the tie-breaking one
+    rows = np.tile(mdp.row_start[:-1], (horizon, 1))
+    for t in range(horizon - 1, -1, -1):
+        gain = gamma ** t * reward
+        if lam is None:
+            q, tie = -cost + mdp.expect(values), gain + mdp.expect(other)
+        else:
+            q, tie = gain - lam * cost + mdp.expect(values), -cost + mdp.expect(other)
+        best, _ = mdp.group_max(q)
+        scale = TIE * max(1.0, float(np.max(np.abs(best))))
+        near = q >= best[mdp.row_state] - scale
+        _, pick = mdp.group_max(np.where(near, tie, -np.inf))
+        rows[t] = pick
+        values, other = q[pick], tie[pick]
+    return rows
+
+
+def evaluate_strategy(mdp: MDP, rows: np.ndarray, reward, cost, gamma: float) -> Strategy:
+    """Exact values of a time-dependent strategy from the initial state."""
+    horizon = rows.shape[0]
+    v = np.zeros(mdp.n_states)
+    c = np.zeros(mdp.n_states)
+    for t in range(horizon - 1, -1, -1):
+        r = rows[t]
+        v = gamma ** t * reward[r] + mdp.expect(v, r)
+        c = cost[r] + mdp.expect(c, r)
+    return Strategy(rows=rows, reward=float(v[mdp.initial]), cost=float(c[mdp.initial]))
+
+
+def lagrangian(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray, budget: float,
+               gamma: float | None = None, max_steps: int = 200) -> ConstrainedResult:
+    """``max V_R s.t. V_C <= budget`` by the Lagrangian search of the module docstring.
+
+    Parameters
+    ----------
+    mdp : MDP
+        Its rows are applied in every round (a per-round kernel, or any MDP).
+    horizon : int
+    reward, cost : ndarray, shape (n_rows,)
+        Per row: the reward (discounted by ``gamma`` per round) and the cost (undiscounted).
+    budget : float
+    gamma : float, optional
+        Default ``mdp.gamma``.
+    max_steps : int
+        At most this many backward inductions (each finds a new strategy or closes the
+        bracket; the number of strategies on the front is finite).
+    """
+    gamma = mdp.gamma if gamma is None else gamma
+
+    def solve(lam: float | None) -> Strategy:
+        return evaluate_strategy(mdp, _best(mdp, horizon, reward, cost, gamma, lam),
+                                 reward, cost, gamma)
+
+    free = solve(0.0)                          # the unconstrained optimum (cheapest of ties)
+    cheap = solve(None)                        # the cheapest strategy (best of ties)
+    steps, low_cost = 2, cheap.cost
+    if free.cost <= budget:
+        return ConstrainedResult(feasible=True, value=free.reward, cost=free.cost,
+                                 strategies=(free,), weights=(1.0,), multiplier=0.0,
+                                 min_cost=low_cost, method="lagrangian", steps=steps)
+    if low_cost > budget:
+        return ConstrainedResult(feasible=False, value=cheap.reward, cost=cheap.cost,
+                                 strategies=(cheap,), weights=(1.0,), multiplier=float("inf"),
+                                 min_cost=low_cost, method="lagrangian", steps=steps)
+    a, b = cheap, free                          # a meets the budget, b does not
+    lam = float("inf")
+    while steps < max_steps and b.cost - a.cost > 0:
+        # where the lines V_R - lam V_C of a and b meet
+        lam = (b.reward - a.reward) / (b.cost - a.cost)
+        mid = solve(lam)
+        steps += 1
+        line = a.reward - lam * a.cost
+        if mid.reward - lam * mid.cost <= line + TIE * max(1.0, abs(line)):
+            break                               # a and b are adjacent: lam is the breakpoint
+        if mid.cost <= budget:
+            a = mid
+        else:
+            b = mid
+    if a.cost == budget or b.cost == a.cost:
+        return ConstrainedResult(feasible=True, value=a.reward, cost=a.cost, strategies=(a,),
+                                 weights=(1.0,), multiplier=float(lam), min_cost=low_cost,
+                                 method="lagrangian", steps=steps)
+    w = (b.cost - budget) / (b.cost - a.cost)
+    return ConstrainedResult(feasible=True, value=w * a.reward + (1 - w) * b.reward,
+                             cost=w * a.cost + (1 - w) * b.cost, strategies=(a, b),
+                             weights=(float(w), float(1 - w)), multiplier=float(lam),
+                             min_cost=low_cost, method="lagrangian (mixture of the two "
+                             "strategies at the breakpoint)", steps=steps)
+
+
+def occupancy_lp(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray, budget: float,
+                 gamma: float | None = None) -> tuple[float, float] | None:
+    """The same problem as an LP over occupancies ``x[t, row] >= 0`` of the MDP in time:
+    ``max sum_t gamma^t reward . x_t`` s.t. the flow of round t+1 is what round t sends and
+    ``sum_t cost . x_t <= budget``; returns (value, cost), or None if infeasible. Variables:
+    horizon x rows, so it is a cross-check for small models."""
+    import cvxpy as cp
+    from scipy import sparse
+
+    from .lp import solve_with_clarabel
+    gamma = mdp.gamma if gamma is None else gamma
+    n, m = mdp.n_states, mdp.n_rows
+    x = cp.Variable((horizon, m), nonneg=True)
+    own = sparse.csr_array((np.ones(m), (mdp.row_state, np.arange(m))), shape=(n, m))
+    into = mdp.csr().T.tocsr()                      # (n, m): what each row sends to a state
+    start = np.zeros(n)
+    start[mdp.initial] = 1.0
+    flows = [own @ x[0] == start]
+    flows += [own @ x[t + 1] == into @ x[t] for t in range(horizon - 1)]
+    weights = gamma ** np.arange(horizon)
+    objective = cp.sum(cp.multiply(weights[:, None] * reward[None, :], x))
+    spent = cp.sum(x @ cost)
+    problem = cp.Problem(cp.Maximize(objective), [*flows, spent <= budget])
+    try:
+        solve_with_clarabel(problem, "constrained occupancy LP")
+    except Exception:
+        if problem.status in ("infeasible", "infeasible_inaccurate"):
+            return None
+        raise
+    return float(objective.value), float(spent.value)

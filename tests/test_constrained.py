@@ -1,0 +1,81 @@
+"""Constrained planning: the Lagrangian search against the occupancy LP on random models and
+against Storm's multi-objective query on the bundled model; infeasible bounds; the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+from helpers import BUNDLED, random_pwd_model
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rtplan import compile_episodic, load_model
+from rtplan.cli.main import main
+from rtplan.evaluate import stop_bounds
+from rtplan.export import explicit_model
+from rtplan.mdp.constrained import evaluate_strategy, lagrangian, occupancy_lp
+from rtplan.mdp.io.drn import write_drn
+
+
+@settings(max_examples=8)
+@given(st.integers(0, 10**6), st.floats(0.05, 0.95), st.sampled_from([0.9, 1.0]))
+def test_lagrangian_equals_the_occupancy_lp(seed, share, gamma):
+    model = random_pwd_model(seed, max_rounds=5, max_triggers=2, choice_after=2)
+    aug = compile_episodic(model, "R1")
+    mdp, T = aug.mdp, aug.horizon
+    cost = aug.stop_step
+    free = lagrangian(mdp, T, mdp.reward, cost, np.inf, gamma=gamma)
+    low = stop_bounds(aug).p_min
+    budget = low + share * (free.cost - low)          # between the cheapest and the free optimum
+    ours = lagrangian(mdp, T, mdp.reward, cost, budget, gamma=gamma)
+    lp = occupancy_lp(mdp, T, mdp.reward, cost, budget, gamma=gamma)
+    assert ours.feasible and lp is not None
+    assert ours.value == pytest.approx(lp[0], abs=1e-6)
+    assert ours.min_cost == pytest.approx(low, abs=1e-12)
+    # the answer, re-evaluated exactly, meets the budget and has the value it claims
+    again = [evaluate_strategy(mdp, s.rows, mdp.reward, cost, gamma) for s in ours.strategies]
+    assert sum(w * s.cost for w, s in zip(ours.weights, again)) <= budget + 1e-12
+    assert sum(w * s.reward for w, s in zip(ours.weights, again)) == \
+        pytest.approx(ours.value, abs=1e-12)
+    assert ours.value <= free.value + 1e-12
+
+
+def test_an_infeasible_bound_says_so_with_the_least_attainable():
+    aug = compile_episodic(load_model(BUNDLED), "R1")
+    low = stop_bounds(aug).p_min
+    result = lagrangian(aug.mdp, aug.horizon, aug.mdp.reward, aug.stop_step, low - 1e-3)
+    assert not result.feasible and result.min_cost == pytest.approx(low, abs=1e-12)
+
+
+@pytest.mark.oracle("stormpy")
+def test_against_storms_multi_objective_query(tmp_path):
+    import stormpy
+    model = load_model(BUNDLED)
+    aug = compile_episodic(model, "R1")
+    path = tmp_path / "m.drn"
+    path.write_text(write_drn(explicit_model(model, reward_set="R1")))
+    built = stormpy.build_model_from_drn(str(path))
+    for budget in (0.345, 0.36):
+        q = f'multi(R{{"R1"}}max=? [C<={aug.horizon}], P<={budget} [F "stopped"])'
+        result = stormpy.model_checking(built, stormpy.parse_properties(q)[0])
+        theirs = result.get_value(built.initial_states[0])
+        ours = lagrangian(aug.mdp, aug.horizon, aug.mdp.reward, aug.stop_step, budget,
+                          gamma=1.0)
+        assert ours.value == pytest.approx(theirs, rel=1e-6)
+
+
+def test_the_cli(capsys):
+    assert main(["solve", "--exact", "--constraint", 'P<=0.36 [F "stopped"]', "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["feasible"] and r["constrained"] == pytest.approx(0.36, abs=1e-12)
+    assert sum(s["weight"] for s in r["strategies"]) == pytest.approx(1.0)
+    assert len(r["strategies"]) == 2 and r["value"] < 41.6143057385   # below the free optimum
+    assert main(["solve", "--exact", "--constraint", 'P<=0.2 [F "stopped"]', "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert not r["feasible"] and r["min_constrained"] == pytest.approx(0.3405151389, abs=1e-9)
+    for bad, needle in [('P<=0.3 [F "bad"]', "absorbing states"),
+                        ('P>=0.3 [F "stopped"]', "bound from above"),
+                        ('R{"bad"}<=3 [C<=10]', "k >= 50"), ('P<=0.3 [F "x', "column")]:
+        assert main(["solve", "--exact", "--constraint", bad]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and needle in err, err
