@@ -32,13 +32,15 @@ class Constrained:
     result: ConstrainedResult
 
 
-def constraint_cost(aug: EpisodicModel, query: Query) -> np.ndarray:
-    """The per-round cost (per kernel row) whose sum over the session is the constrained
-    quantity; raises ModelError for a constraint of another form."""
+def constraint_cost(aug: EpisodicModel, query: Query, option: str = "constraint",
+                    bounded: bool = True) -> np.ndarray:
+    """The per-round cost (per kernel row) whose sum over the session is the quantity the
+    query measures (with ``bounded``: a bound from above on it); raises ModelError, naming
+    ``option``, for a query of another form."""
     def refuse(fault: str) -> NoReturn:
-        raise ModelError("--constraint", f"column {query.column}", f"{query.text!r}: {fault}")
+        raise ModelError(f"--{option}", f"column {query.column}", f"{query.text!r}: {fault}")
 
-    if query.comparison not in ("<", "<=") or query.threshold is None:
+    if bounded and (query.comparison not in ("<", "<=") or query.threshold is None):
         refuse("a constraint is a bound from above (P<=b [...] or R{...}<=b [...])")
     mdp = aug.mdp
     if query.kind == "P":

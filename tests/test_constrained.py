@@ -79,3 +79,38 @@ def test_the_cli(capsys):
         assert main(["solve", "--exact", "--constraint", bad]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and needle in err, err
+
+
+@settings(max_examples=6)
+@given(st.integers(0, 10**6))
+def test_the_front_is_concave_and_equals_the_lp_between_its_vertices(seed):
+    from rtplan.mdp.constrained import pareto_front
+    model = random_pwd_model(seed, max_rounds=5, max_triggers=2, choice_after=2)
+    aug = compile_episodic(model, "R1")
+    mdp, T = aug.mdp, aug.horizon
+    vertices = pareto_front(mdp, T, mdp.reward, aug.stop_step)
+    x = np.array([v.cost for v in vertices])
+    y = np.array([v.reward for v in vertices])
+    assert np.all(np.diff(x) > 0) and np.all(np.diff(y) >= -1e-12)
+    slopes = np.diff(y) / np.diff(x)
+    assert np.all(np.diff(slopes) <= 1e-9 * np.maximum(1, np.abs(slopes[1:])))   # concave
+    rng = np.random.default_rng(seed)
+    for budget in rng.uniform(x[0], x[-1], size=3):
+        lp = occupancy_lp(mdp, T, mdp.reward, aug.stop_step, budget)
+        assert np.interp(budget, x, y) == pytest.approx(lp[0], abs=1e-6)
+
+
+def test_the_pareto_command(tmp_path, capsys):
+    out = tmp_path / "front"
+    assert main(["pareto", "--out", str(out), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert sorted(p.name for p in out.iterdir()) == ["pareto.csv", "pareto.json", "pareto.png"]
+    x = [v["x"] for v in d["vertices"]]
+    y = [v["y"] for v in d["vertices"]]
+    assert x == sorted(x) and x[0] == pytest.approx(0.3405151389, abs=1e-9)
+    assert (x[-1], y[-1]) == pytest.approx((0.3824840414, 41.6143057384), abs=1e-9)
+    # every marked strategy lies on or below the front
+    for name, m in d["markers"].items():
+        if x[0] <= m["x"] <= x[-1]:
+            assert m["y"] <= np.interp(m["x"], x, y) + 1e-9, name
+    assert len((out / "pareto.csv").read_text().splitlines()) == len(x) + 1

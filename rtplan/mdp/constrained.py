@@ -165,6 +165,39 @@ def lagrangian(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray, bud
                              "strategies at the breakpoint)", steps=steps)
 
 
+def pareto_front(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray,
+                 gamma: float | None = None, max_steps: int = 1000) -> list[Strategy]:
+    """The vertices of the front of (cost, value) over all strategies, from the cheapest
+    strategy to the unconstrained optimum, cost increasing: the deterministic strategies whose
+    mixtures make the upper concave envelope (the front's edges). Found by the breakpoint
+    search of :func:`lagrangian` run on every edge until no strategy lies above it."""
+    gamma = mdp.gamma if gamma is None else gamma
+
+    def solve(lam: float | None) -> Strategy:
+        return evaluate_strategy(mdp, _best(mdp, horizon, reward, cost, gamma, lam),
+                                 reward, cost, gamma)
+
+    cheap, free = solve(None), solve(0.0)
+    if free.cost <= cheap.cost:
+        return [free]
+    vertices, todo, steps = [cheap, free], [(0, 1)], 2
+    # edges to split, as pairs of positions in `vertices` (kept in cost order at the end)
+    while todo and steps < max_steps:
+        i, j = todo.pop()
+        a, b = vertices[i], vertices[j]
+        lam = (b.reward - a.reward) / (b.cost - a.cost)
+        mid = solve(lam)
+        steps += 1
+        line = a.reward - lam * a.cost
+        if mid.reward - lam * mid.cost <= line + TIE * max(1.0, abs(line)) \
+                or not a.cost < mid.cost < b.cost:
+            continue                            # a and b are adjacent on the front
+        vertices.append(mid)
+        k = len(vertices) - 1
+        todo += [(i, k), (k, j)]
+    return sorted(vertices, key=lambda v: v.cost)
+
+
 def occupancy_lp(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray, budget: float,
                  gamma: float | None = None) -> tuple[float, float] | None:
     """The same problem as an LP over occupancies ``x[t, row] >= 0`` of the MDP in time:

@@ -1,0 +1,65 @@
+"""``rtplan pareto``: the exact front between a session quantity and the optimal value."""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import add_model_option, add_reward_option
+
+
+def add_parser(sub) -> None:
+    """Add the subcommand to the subparsers ``sub``."""
+    p = sub.add_parser(
+        "pareto", help="the exact front between P(stop) (or a session total) and the value",
+        description=(
+            "The exact Pareto front between --x (P [F \"stopped\"], or a session total such as "
+            "R{\"bad\"} [C<=50]) and the optimal value of the reward set, on the episodic "
+            "form: its vertices are deterministic strategies, its edges their mixtures. The "
+            "unconstrained optimum, the clinician rule, always-easy (and revised QL's pi*' "
+            "with --with-ql) are marked. Writes DIR/pareto.png, pareto.csv, pareto.json."))
+    add_model_option(p)
+    add_reward_option(p)
+    p.add_argument("--x", default='P [F "stopped"]', metavar="PROPERTY",
+                   help="the quantity on the x axis (default: P [F \"stopped\"])")
+    p.add_argument("--y", default="value", choices=("value",),
+                   help="the y axis: the optimal value of the reward set")
+    p.add_argument("--with-ql", action="store_true", help="mark revised QL's pi*' (seed --seed)")
+    p.add_argument("--seed", type=int, default=0, help="the QL seed (default 0)")
+    p.add_argument("--out", default="pareto", metavar="DIR",
+                   help="folder for the figure, CSV and JSON (default ./pareto)")
+    p.add_argument("--json", action="store_true", help="print pareto.json")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Check the folder, compute the front, write it, print it."""
+    from .. import pareto
+    from ..output.files import OutputFolder
+    from ..output.jsonout import dumps
+    from ..output.tables import number, table
+    from ..ql.protocol import check_seed
+    from .common import load
+    check_seed(args.seed)
+    out = OutputFolder(args.out, pareto.FILES)
+    model = load(args)
+    found = pareto.front(model, args.reward, args.x, args.with_ql, args.seed)
+    with out:
+        for name, content in pareto.files(found).items():
+            out.add(name, content)
+        written = out.commit()
+    d = pareto.data(found)
+    if args.json:
+        print(dumps(d))
+        return 0
+    vertices = list(enumerate(d["vertices"]))
+    if len(vertices) > 12:              # the ends and every n-th between; the CSV has all
+        step = -(-len(vertices) // 10)
+        vertices = vertices[:-1:step] + vertices[-1:]
+    rows = [[i, number(v["x"], ".6g"), number(v["y"], ".6g")] for i, v in vertices]
+    rows += [[name, number(m["x"], ".6g"), number(m["y"], ".6g")]
+             for name, m in d["markers"].items()]
+    print("\n".join([f"rtplan pareto: model {d['model']}, x = {d['x']}, y = {d['y']}; "
+                     f"{len(d['vertices'])} vertices", "",
+                     table(["vertex / strategy", "x", "y"], rows, "lrr"), "",
+                     "wrote " + ", ".join(map(str, written))]))
+    return 0

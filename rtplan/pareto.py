@@ -1,0 +1,128 @@
+"""``rtplan pareto``: the exact front between a session quantity (x: P(stop), a session total)
+and the optimal value (y), with known strategies marked on it.
+
+Its vertices are deterministic (time-dependent) strategies, found by
+:func:`rtplan.mdp.constrained.pareto_front`; its edges are their mixtures. Every point is an
+exact evaluation.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .compile import EpisodicModel, compile_episodic
+from .constrain import constraint_cost
+from .errors import ModelError
+from .evaluate import strategy_rows
+from .mdp.constrained import Strategy, evaluate_strategy, pareto_front
+from .mdp.props.ast import Query
+from .model import PwdModel
+
+FILES = ("pareto.png", "pareto.csv", "pareto.json")
+
+
+@dataclass(frozen=True, eq=False)
+class Front:
+    """The front's vertices (cost ascending) and the marked strategies' (x, y)."""
+
+    aug: EpisodicModel
+    x: Query
+    vertices: list[Strategy]
+    markers: dict[str, tuple[float, float]] = field(default_factory=dict)
+
+
+def parse_x(text: str) -> Query:
+    """The x objective: a property without its ``=?`` (``P [F "stopped"]``) or with it."""
+    from .mdp.props.parse import parse_property
+    written = re.sub(r'^\s*(P|R(\{"[^"]*"\})?)\s*\[', r"\1=? [", text, count=1)
+    try:
+        return parse_property(written)
+    except ModelError as exc:
+        raise ModelError("--x", exc.entry, exc.fault) from None
+
+
+def front(model: PwdModel, reward_set: str | None, x_text: str, with_ql: bool = False,
+          seed: int = 0) -> Front:
+    """The front of ``model``'s episodic form for ``reward_set``, with the clinician rule,
+    always-easy (and revised QL's pi*' with ``with_ql``) marked."""
+    query = parse_x(x_text)
+    aug = compile_episodic(model, reward_set)
+    cost = constraint_cost(aug, query, option="x", bounded=False)
+    mdp = aug.mdp
+    vertices = pareto_front(mdp, aug.horizon, mdp.reward, cost)
+    markers = {"unconstrained optimum": (vertices[-1].cost, vertices[-1].reward)}
+
+    def mark(name: str, per_state) -> None:
+        rows = np.tile(strategy_rows(aug, per_state), (aug.horizon, 1))
+        s = evaluate_strategy(mdp, rows, mdp.reward, cost, mdp.gamma)
+        markers[name] = (s.cost, s.reward)
+
+    if {"comfort", "repeat", "easy"} <= set(model.actions):
+        from .compare import clinician_rule
+        mark("clinician rule", clinician_rule(model))
+    simple = "easy" if "easy" in model.actions else model.actions[0]
+    mark(f"always {simple}", [simple] * model.n_states)
+    if with_ql:
+        from .ql.protocol import run_protocol
+        mark("revised QL pi*'", run_protocol(aug, "revised", seed).best.policy)
+    return Front(aug=aug, x=query, vertices=vertices, markers=markers)
+
+
+def data(f: Front) -> dict:
+    """What pareto.json holds: the vertices (x, y and the first-round action per state at
+    trigger 1, k 0) and the markers."""
+    aug = f.aug
+    names = aug.mdp.action_names
+
+    def first_round(v: Strategy) -> dict[str, str]:
+        return {st.name: names[aug.mdp.row_action[v.rows[0, aug.state(s, 0)]]]
+                for s, st in enumerate(aug.model.states)}
+
+    return {"model": aug.model.name, "reward": aug.reward_set, "x": f.x.text,
+            "y": f"value ({aug.reward_set}, discounted)",
+            "vertices": [{"x": v.cost, "y": v.reward, "first_round": first_round(v)}
+                         for v in f.vertices],
+            "markers": {name: {"x": x, "y": y} for name, (x, y) in f.markers.items()}}
+
+
+def files(f: Front) -> dict[str, bytes | str]:
+    """The front as a figure, a CSV of its vertices and JSON."""
+    from .output.jsonout import dumps
+    d = data(f)
+    csv = ["vertex,x,y"] + [f"{i},{v['x']!r},{v['y']!r}" for i, v in enumerate(d["vertices"])]
+    return {"pareto.png": figure(f), "pareto.csv": "\n".join(csv) + "\n",
+            "pareto.json": dumps(d)}
+
+
+def figure(f: Front) -> bytes:
+    """The front (vertices joined by their mixtures) with the marked strategies: the whole
+    picture, and the front close up."""
+    from .output.figures import png, pyplot
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.2), layout="constrained")
+    xs = np.array([v.cost for v in f.vertices])
+    ys = np.array([v.reward for v in f.vertices])
+    styles = {"unconstrained optimum": ("*", "tab:red", 14), "clinician rule": ("s", "black", 8),
+              "always easy": ("^", "tab:orange", 9), "revised QL pi*'": ("D", "tab:green", 8)}
+    for ax, zoom in zip(axes, (False, True), strict=True):
+        ax.plot(xs, ys, "-", color="tab:blue", lw=2, label="front (mixtures of neighbours)")
+        ax.plot(xs, ys, "o", color="tab:blue", ms=3, label="vertices (deterministic strategies)")
+        for name, (x, y) in f.markers.items():
+            marker, color, size = styles.get(name, ("x", "gray", 8))
+            ax.plot([x], [y], marker, color=color, ms=size, ls="none", label=name, zorder=5)
+        if zoom:
+            pad_x = 0.08 * max(xs.max() - xs.min(), 1e-9)
+            pad_y = 0.08 * max(ys.max() - ys.min(), 1e-9)
+            ax.set_xlim(xs.min() - pad_x, xs.max() + pad_x)
+            ax.set_ylim(ys.min() - pad_y, ys.max() + pad_y)
+        ax.set_title("the front, close up" if zoom else "the front and known strategies")
+        ax.set_xlabel(f"{f.x.text.replace('=?', '')}  (within the session)")
+        ax.set_ylabel(f"value, reward {f.aug.reward_set} (discounted)")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"Exact front: {f.aug.model.name}, {len(f.vertices)} vertices")
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=3,
+               fontsize=9, frameon=False)
+    return png(fig)
