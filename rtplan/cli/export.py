@@ -7,7 +7,7 @@ import argparse
 
 from .common import add_model_option
 
-FORMATS = ("drn", "json")
+FORMATS = ("drn", "prism", "json")
 
 
 def add_parser(sub) -> None:
@@ -27,7 +27,9 @@ def add_parser(sub) -> None:
                    help="which form (default episodic)")
     p.add_argument("--from-drn", metavar="FILE", default=None,
                    help="convert this DRN file (an MDP or DTMC) instead of a PwD model")
-    p.add_argument("--format", choices=FORMATS, default="drn", help="drn (default) or json")
+    p.add_argument("--format", choices=FORMATS, default="drn",
+                   help="drn (default), prism (a PRISM-language program of the episodic form, "
+                        "which PRISM and Storm build) or json")
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="file to write")
     p.set_defaults(run=run)
 
@@ -35,8 +37,19 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     """Check the target, build or read the model, write it."""
     from .. import __version__
+    from ..errors import OptionError
     from ..output.files import OutputFile
     out = OutputFile(args.output)
+    if args.format == "prism":
+        if args.from_drn is not None or args.form != "episodic":
+            raise OptionError("format", "prism", "writes a PwD model's episodic form (not "
+                              "--from-drn, not --form stationary)")
+        from ..prism import to_prism
+        from .common import load
+        model = load(args)
+        out.write(to_prism(model))
+        print(f"wrote {out.path}: the episodic form of {model.name} as a PRISM MDP program")
+        return 0
     model = _source(args)
     if args.format == "drn":
         from ..mdp.io.drn import write_drn

@@ -1,0 +1,57 @@
+"""The PRISM program of a PwD model: Storm builds it and gets rtplan's numbers."""
+
+import pytest
+from helpers import BUNDLED, random_pwd_model
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rtplan import load_model
+from rtplan.cli.main import main
+from rtplan.export import explicit_model
+from rtplan.mdp.props.check import check
+from rtplan.mdp.props.parse import parse_property
+from rtplan.prism import to_prism
+
+QUERIES = ['Pmax=? [F "stopped"]', 'Pmin=? [F "stopped"]', 'Pmax=? [F<=4 "bad"]',
+           'Pmin=? [G !"confused"]', 'Pmax=? [F "ended"]', 'R{"bad"}min=? [C<=50]',
+           'R{"rounds"}max=? [F "stopped" | "ended"]', 'R{"rr"}max=? [C<=3]']
+
+
+def agree(model, tmp_path):
+    import stormpy
+    path = tmp_path / "m.prism"
+    path.write_text(to_prism(model))
+    program = stormpy.parse_prism_program(str(path))
+    options = stormpy.BuilderOptions(build_full=True)
+    built = stormpy.build_model(program, options=options)
+    explicit = explicit_model(model)
+    gamma = model.episode.gamma
+    queries = QUERIES + [f'R{{"{n}"}}max=? [Cdiscount={gamma!r}]' for n in model.relevance_reward]
+    for q in queries:
+        result = stormpy.model_checking(built, stormpy.parse_properties(q, program)[0])
+        theirs = result.get_value(built.initial_states[0])
+        assert check(explicit, parse_property(q)).value == pytest.approx(theirs, rel=1e-6,
+                                                                        abs=1e-9), q
+
+
+@pytest.mark.oracle("stormpy")
+def test_storm_builds_the_bundled_program_and_gets_rtplans_numbers(tmp_path):
+    agree(load_model(BUNDLED), tmp_path)
+
+
+@pytest.mark.oracle("stormpy")
+@settings(max_examples=5)
+@given(st.integers(0, 10**6), st.sampled_from([(3, 1, 1), (5, 2, 2), (6, 3, 3)]))
+def test_random_models(tmp_path_factory, seed, episode):
+    agree(random_pwd_model(seed, *episode), tmp_path_factory.mktemp("p"))
+
+
+def test_the_export_command(tmp_path, capsys):
+    out = tmp_path / "m.prism"
+    assert main(["export", "--format", "prism", "-o", str(out)]) == 0
+    text = out.read_text()
+    # a command per PwD state for each action; the choice twice (the last trigger apart)
+    assert text.count("[easy] e=0 & t<ROUNDS") == 18
+    assert text.count("[choice] e=0 & t<ROUNDS") == 36
+    assert main(["export", "--format", "prism", "--form", "stationary", "-o", str(out)]) == 2
+    assert "--format: prism" in capsys.readouterr().err
