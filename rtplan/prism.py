@@ -2,14 +2,14 @@
 
 The program keeps the model's structure readable: variables ``t`` (rounds done), ``s`` (the
 PwD state, by index; the header lists the names), ``k`` (bad moments in a row), ``m`` (the
-memory trigger) and ``e`` (0 in session, 1 stopped, 2 ended); one command per learnable action
-and PwD state, one per state for the forced choice. Its semantics is rtplan's
-(:mod:`rtplan.compile`): the action of the last round ends the session (``e'=2``) unless the PwD stops; a change of trigger
-at the last one ends it too. Every number is written so that it reads back exactly. Reward
-structures: each reward set (the expected reward of each action in each state), ``rounds``,
-``rr`` and ``bad`` (:mod:`rtplan.export`); labels: ``stopped``, ``ended``, ``bad``,
-``confused``, ``negative``, ``relevant``, ``forced``. Building it in Storm and checking a
-property gives rtplan's numbers (``tests/test_prism.py``).
+memory trigger) and ``e`` (0 in session, 1 stopped, 2 ended); one command per learnable
+action and PwD state, and per state for the forced choice. Its semantics is rtplan's
+(:mod:`rtplan.compile`): the action of the last round ends the session (``e'=2``) unless the
+PwD stops; a change of trigger at the last one ends it too. Every number is written so that
+it reads back exactly. Reward structures: each reward set (the expected reward of each action
+in each state), ``rounds``, ``rr`` and ``bad`` (:mod:`rtplan.export`); labels: ``stopped``,
+``ended``, ``bad``, ``confused``, ``negative``, ``relevant``, ``forced``. Building it in
+Storm and checking a property gives rtplan's numbers (``tests/test_prism.py``).
 """
 
 from __future__ import annotations
