@@ -1,5 +1,7 @@
 """The PRISM program of a PwD model: Storm builds it and gets rtplan's numbers."""
 
+import shutil
+
 import pytest
 from helpers import BUNDLED, random_pwd_model
 from hypothesis import given, settings
@@ -55,3 +57,25 @@ def test_the_export_command(tmp_path, capsys):
     assert text.count("[choice] e=0 & t<ROUNDS") == 36
     assert main(["export", "--format", "prism", "--form", "stationary", "-o", str(out)]) == 2
     assert "--format: prism" in capsys.readouterr().err
+
+
+def test_the_dot_picture(tmp_path, capsys):
+    import re
+    out = tmp_path / "chain.dot"
+    assert main(["export", "--format", "dot", "--form", "stationary", "--prune", "0.04",
+                 "-o", str(out)]) == 0
+    text = out.read_text()
+    probabilities = [float(p) for p in re.findall(r'label="\w+ ([0-9.]+)"', text)]
+    assert probabilities and min(probabilities) >= 0.04
+    assert 'label="NR-Neu-No\\nk=0"' in text                       # the start is drawn
+    assert re.search(r'label="[A-Z][A-Z]-Neg-\w+\\nk=\d", shape=box, style=filled, '
+                     r'fillcolor="#f4b6b6"', text)                  # bad moments shaded
+    assert 'label="stopped"' in text
+
+
+@pytest.mark.skipif(shutil.which("dot") is None, reason="needs Graphviz's dot (CI installs it)")
+def test_the_picture_renders(tmp_path, capsys):
+    picture = tmp_path / "chain.svg"
+    assert main(["export", "--format", "dot", "-o", str(picture)]) == 0     # Graphviz's dot
+    assert picture.read_bytes().lstrip().startswith((b"<?xml", b"<svg"))
+    capsys.readouterr()

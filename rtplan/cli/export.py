@@ -7,7 +7,7 @@ import argparse
 
 from .common import add_model_option
 
-FORMATS = ("drn", "prism", "json")
+FORMATS = ("drn", "prism", "json", "dot")
 
 
 def add_parser(sub) -> None:
@@ -29,7 +29,14 @@ def add_parser(sub) -> None:
                    help="convert this DRN file (an MDP or DTMC) instead of a PwD model")
     p.add_argument("--format", choices=FORMATS, default="drn",
                    help="drn (default), prism (a PRISM-language program of the episodic form, "
-                        "which PRISM and Storm build) or json")
+                        "which PRISM and Storm build), json, or dot (the chain a strategy "
+                        "induces; -o x.svg or x.png renders it with Graphviz)")
+    p.add_argument("--policy", default="optimal", choices=("optimal", "clinician-rule"),
+                   help="dot: the strategy whose chain is drawn (default optimal)")
+    p.add_argument("--prune", type=float, default=0.05, metavar="P",
+                   help="dot: leave out edges of probability below P (default 0.05)")
+    p.add_argument("--rounds", type=int, default=3, metavar="N",
+                   help="dot, episodic form: the first N rounds (default 3)")
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="file to write")
     p.set_defaults(run=run)
 
@@ -40,6 +47,8 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import OptionError
     from ..output.files import OutputFile
     out = OutputFile(args.output)
+    if args.format == "dot":
+        return _dot(args, out)
     if args.format == "prism":
         if args.from_drn is not None or args.form != "episodic":
             raise OptionError("format", "prism", "writes a PwD model's episodic form (not "
@@ -73,3 +82,31 @@ def _source(args):
     from .common import load
     model = load(args)
     return explicit_model(model, args.form, args.reward)
+
+
+def _dot(args, out) -> int:
+    from ..compile import EpisodicModel, compile_model
+    from ..dot import chain_dot, render
+    from ..errors import check_float, check_int
+    from ..evaluate import strategy_rows
+    from ..mdp import backward_induction, policy_iteration
+    from .common import load
+    check_float("prune", args.prune, 0.0, 1.0)
+    check_int("rounds", args.rounds, 1, 50)
+    if args.from_drn is not None:
+        from ..errors import OptionError
+        raise OptionError("format", "dot", "draws a PwD model's chain (not --from-drn)")
+    model = load(args)
+    aug = compile_model(model, args.reward, args.form)
+    if args.policy == "clinician-rule":
+        from ..compare import clinician_rule
+        rows = strategy_rows(aug, clinician_rule(model))
+    elif isinstance(aug, EpisodicModel):
+        rows = backward_induction(aug.mdp, aug.horizon).policy
+    else:
+        rows = policy_iteration(aug.mdp).policy
+    text = chain_dot(aug, rows, args.prune, args.rounds)
+    suffix = out.path.suffix.lower().lstrip(".")
+    out.write(render(text, suffix) if suffix in ("svg", "png") else text)
+    print(f"wrote {out.path}: the chain of the {args.policy} strategy ({aug.form} form)")
+    return 0
