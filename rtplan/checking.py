@@ -5,7 +5,8 @@ Strategies (``--policy``):
 
 * ``optimal``: the exact optimum of the reward set (time-dependent in the episodic form);
 * ``random``: every learnable action with equal probability (a randomised strategy);
-* ``clinician-rule``: comfort if the emotion is negative, repeat if confused, else easy.
+* ``clinician-rule``: comfort if the emotion is negative, repeat if confused, else easy;
+* a strategy file (:mod:`rtplan.strategy_file`).
 """
 
 from __future__ import annotations
@@ -26,7 +27,12 @@ def strategy_on_explicit(aug: CompiledModel, explicit: ExplicitModel,
     """The named strategy as rows (or row weights, for ``random``) of ``explicit``, the
     explicit model of ``aug`` (:func:`rtplan.export.explicit_model`, same form)."""
     if name not in STRATEGIES:
-        raise OptionError("policy", name, f"is not a strategy (one of {', '.join(STRATEGIES)})")
+        from pathlib import Path
+        if not Path(name).exists():
+            raise OptionError("policy", name, "is neither a strategy (one of "
+                              f"{', '.join(STRATEGIES)}) nor a strategy file")
+        from .strategy_file import read_strategy
+        return rows_on_explicit(aug, explicit, read_strategy(name, aug))
     mdp = explicit.mdp
     if name == "random":
         return 1.0 / np.diff(mdp.row_start)[mdp.row_state]
@@ -40,8 +46,15 @@ def strategy_on_explicit(aug: CompiledModel, explicit: ExplicitModel,
         if not {"comfort", "repeat", "easy"} <= set(aug.model.actions):
             raise OptionError("policy", name, "needs the actions comfort, repeat and easy")
         kernel_policy = strategy_rows(aug, clinician_rule(aug.model))
+    return rows_on_explicit(aug, explicit, np.asarray(kernel_policy))
+
+
+def rows_on_explicit(aug: CompiledModel, explicit: ExplicitModel,
+                     kernel_policy: np.ndarray) -> np.ndarray:
+    """Kernel rows (per state, or per round and state) as rows of the explicit model."""
+    mdp = explicit.mdp
     if not isinstance(aug, EpisodicModel):
-        return np.asarray(kernel_policy)
+        return kernel_policy
     # the unrolled states are the live (round, state) pairs in order, then stopped, ended;
     # each copies its kernel state's rows in order
     t_of, x_of = np.nonzero(aug.live)

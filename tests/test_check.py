@@ -169,7 +169,7 @@ def test_strategies_give_the_evaluations_numbers(capsys):
     (['R{"R9"}max=? [C<=5]'], "no reward structure 'R9'"),
     (['Pmax=? [F "stopped"]', 'Pmax=? [F &]'], "column 11"),
     ([], "--properties"),
-    (["--policy", "greedy", 'P=? [F "stopped"]'], "--policy: greedy: is not a strategy"),
+    (["--policy", "greedy", 'P=? [F "stopped"]'], "--policy: greedy: is neither a strategy"),
 ])
 def test_check_errors_are_one_line(capsys, argv, needle):
     assert main(["check", *argv]) == 2
@@ -183,3 +183,49 @@ def test_properties_from_a_file(tmp_path, capsys):
     assert main(["check", "--file", str(props)]) == 0
     out = capsys.readouterr().out
     assert "0.9506671687" in out and "0.3405151389" in out
+
+
+def test_a_strategy_file_round_trips_through_solve_and_check(tmp_path, capsys):
+    import json
+    model = load_model(BUNDLED)
+    for form in ("episodic", "stationary"):
+        path = tmp_path / f"{form}.json"
+        assert main(["solve", "--exact", "--form", form, "--policy-out", str(path),
+                     "--quiet"]) == 0
+        capsys.readouterr()
+        assert main(["check", "--policy", str(path), "--json", 'P=? [F "stopped"]',
+                     'R{"R1"}=? [Cdiscount=0.95]']) == 0
+        values = [r["value"] for r in json.loads(capsys.readouterr().out)["results"]]
+        aug = compile_episodic(model, "R1")
+        if form == "episodic":
+            ev = solve_exact(model, "R1").evaluation
+        else:
+            stationary = solve_exact(model, "R1", "stationary")
+            table = np.array([[model.actions.index(stationary.action_at(s, k)) for k in (0, 1)]
+                              for s in range(model.n_states)])
+            ev = evaluate(aug, strategy_rows(aug, table))
+        assert values == pytest.approx([ev.p_stop, ev.value], abs=1e-9)
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (lambda d: d["policy"]["NR-Neu-No"].update({"0": "fly"}), "policy.NR-Neu-No.0: 'fly' is not"),
+    (lambda d: d["policy"].pop("RR-Pos-Yes"), "policy.RR-Pos-Yes: missing"),
+    (lambda d: d["policy"].update({"XX-Neu-No": {}}), "policy.XX-Neu-No: is not a PwD state"),
+    (lambda d: d.update({"kind": "weekly"}), "kind: must be"),
+    (lambda d: d.update({"format": "other"}), "format: is not an rtplan strategy file"),
+])
+def test_malformed_strategy_files(tmp_path, capsys, edit, needle):
+    import json
+    path = tmp_path / "s.json"
+    assert main(["solve", "--exact", "--form", "stationary", "--policy-out", str(path),
+                 "--quiet"]) == 0
+    capsys.readouterr()
+    data = json.loads(path.read_text())
+    edit(data)
+    path.write_text(json.dumps(data))
+    assert main(["check", "--policy", str(path), 'P=? [F "stopped"]']) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err, err
+    path.write_text("{not json")
+    assert main(["check", "--policy", str(path), 'P=? [F "stopped"]']) == 2
+    assert "line 1, column 2: not valid JSON" in capsys.readouterr().err

@@ -28,7 +28,8 @@ def add_parser(sub) -> None:
                    help="which form of a PwD model (default episodic)")
     p.add_argument("--drn", metavar="FILE", help="check an MDP or DTMC from a DRN file")
     p.add_argument("--policy", metavar="STRATEGY", default=None,
-                   help="check P=?/R=? under optimal, random or clinician-rule (PwD models)")
+                   help="check P=?/R=? under optimal, random, clinician-rule or a strategy "
+                        "file from solve --exact --policy-out (PwD models)")
     p.add_argument("--json", action="store_true", help="print JSON instead of the table")
     p.set_defaults(run=run)
 

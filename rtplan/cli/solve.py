@@ -35,6 +35,9 @@ def add_parser(sub) -> None:
                    help="solver (default: backward-induction, or policy-iteration for stationary)")
     p.add_argument("--tol", type=float, default=1e-10,
                    help="value iteration: certified bound on ||V - V*||_inf (default 1e-10)")
+    p.add_argument("--policy-out", metavar="FILE", default=None,
+                   help="write the optimal strategy as JSON (time-dependent for the episodic "
+                        "form), for check --policy FILE")
     p.add_argument("--constraint", metavar="PROPERTY", default=None,
                    help="the best strategy subject to a bound, e.g. 'P<=0.3 [F \"stopped\"]' "
                         "or 'R{\"bad\"}<=8 [C<=50]' (episodic form; the answer may mix two "
@@ -46,8 +49,10 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     """Solve, print the table or the JSON."""
     from ..exact import solve_exact
+    from ..output.files import OutputFile
     from ..output.jsonout import dumps
     from ..output.progress import Progress
+    policy_out = OutputFile(args.policy_out, "policy_out") if args.policy_out else None
     model = load(args)
     if args.constraint is not None:
         return run_constrained(args, model)
@@ -56,6 +61,9 @@ def run(args: argparse.Namespace) -> int:
                   enabled=progress_enabled(args)) as bar:
         result = solve_exact(model, args.reward, args.form, args.method, args.tol, bar)
     report = result_data(result)
+    if policy_out is not None:
+        from ..strategy_file import strategy_data
+        policy_out.write(dumps(strategy_data(result.aug, result.solution.policy)))
     print(dumps(report) if args.json else render(report))
     return 0
 
