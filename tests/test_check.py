@@ -111,7 +111,8 @@ def random_explicit(seed: int, n: int, m: int, dtmc: bool = False) -> ExplicitMo
     if dtmc:
         mdp = mdp.chain(mdp.row_start[:-1])
     labels = {"goal": rng.random(n) < 0.25, "safe": rng.random(n) < 0.7}
-    labels["goal"][rng.integers(n)] = True
+    labels["goal"][rng.integers(n)] = True     # a label no state holds cannot be written in
+    labels["safe"][rng.integers(n)] = True     # DRN (Storm would not know it)
     mdp = MDP(row_start=mdp.row_start, row_action=mdp.row_action, indptr=mdp.indptr,
               indices=mdp.indices, data=mdp.data, entry_reward=mdp.entry_reward, gamma=1.0,
               initial=int(rng.integers(n)), labels=labels, action_names=("a", "b", "c", "d"))
