@@ -64,3 +64,20 @@ def rows_on_explicit(aug: CompiledModel, explicit: ExplicitModel,
     rows = mdp.row_start[:-1].copy()
     rows[:t_of.size] += offset
     return rows
+
+
+def kernel_policy(aug: CompiledModel, explicit: ExplicitModel, policy: np.ndarray) -> np.ndarray:
+    """A strategy of the explicit model (rows per state, or per step and state as bounded
+    properties give it) as kernel rows: per state (stationary form) or per round and state
+    (episodic form; a kernel state no session reaches in a round keeps its first row)."""
+    if not isinstance(aug, EpisodicModel):
+        return policy[0] if policy.ndim == 2 else policy
+    mdp = explicit.mdp
+    t_of, x_of = np.nonzero(aug.live)
+    live = np.arange(t_of.size)
+    # an unrolled state is met at its own round only: the step the strategy has done then
+    chosen = policy[np.minimum(t_of, policy.shape[0] - 1), live] if policy.ndim == 2 \
+        else policy[live]
+    rows = np.tile(aug.mdp.row_start[:-1], (aug.horizon, 1))
+    rows[t_of, x_of] = aug.mdp.row_start[x_of] + (chosen - mdp.row_start[live])
+    return rows

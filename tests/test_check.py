@@ -230,3 +230,22 @@ def test_malformed_strategy_files(tmp_path, capsys, edit, needle):
     path.write_text("{not json")
     assert main(["check", "--policy", str(path), 'P=? [F "stopped"]']) == 2
     assert "line 1, column 2: not valid JSON" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("form, prop", [
+    ("episodic", 'Pmax=? [F<=10 "bad"]'), ("episodic", 'Pmin=? [F "stopped"]'),
+    ("episodic", 'Pmax=? ["relevant" U<=6 "stopped"]'), ("episodic", 'R{"bad"}min=? [C<=50]'),
+    ("episodic", 'R{"R2"}max=? [Cdiscount=0.95]'), ("stationary", 'Pmax=? [F "stopped"]'),
+    ("stationary", 'R{"R1"}max=? [Cdiscount=0.9]'),
+])
+def test_the_strategy_check_writes_attains_the_value(tmp_path, capsys, form, prop):
+    """Step-bounded properties included: their optimal strategy is time-dependent (Storm gives
+    none for them, its issue #23)."""
+    import json
+    path = tmp_path / "s.json"
+    assert main(["check", "--form", form, "--json", "--policy-out", str(path), prop]) == 0
+    best = json.loads(capsys.readouterr().out)["results"][0]["value"]
+    plain = prop.replace("max=?", "=?").replace("min=?", "=?")
+    assert main(["check", "--form", form, "--json", "--policy", str(path), plain]) == 0
+    again = json.loads(capsys.readouterr().out)["results"][0]["value"]
+    assert again == pytest.approx(best, abs=1e-9)

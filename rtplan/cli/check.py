@@ -30,6 +30,10 @@ def add_parser(sub) -> None:
     p.add_argument("--policy", metavar="STRATEGY", default=None,
                    help="check P=?/R=? under optimal, random, clinician-rule or a strategy "
                         "file from solve --exact --policy-out (PwD models)")
+    p.add_argument("--policy-out", metavar="FILE", default=None,
+                   help="write the strategy that attains the (last) min/max property, as "
+                        "solve --policy-out does (PwD models; time-dependent where the "
+                        "property is step-bounded or the form episodic)")
     p.add_argument("--json", action="store_true", help="print JSON instead of the table")
     p.set_defaults(run=run)
 
@@ -49,10 +53,17 @@ def run(args: argparse.Namespace) -> int:
     if not texts:
         raise OptionError("properties", "", "give at least one property (or --file)")
     queries = [parse_property(t) for t in texts]
+    from ..output.files import OutputFile
+    policy_out = OutputFile(args.policy_out, "policy_out") if args.policy_out else None
+    if policy_out is not None and (args.drn or args.policy):
+        raise OptionError("policy_out", args.policy_out, "writes the optimal strategy of a PwD "
+                          "model (not with --drn or --policy)")
     model, strategy = _model(args)
     for q in queries:                   # every fault before any work
         validate(model, q, strategy)
     results = [check(model, q, strategy) for q in queries]
+    if policy_out is not None:
+        _write_policy(args, model, results[-1], policy_out)
     data = {"model": model.source, "states": model.mdp.n_states, "choices": model.mdp.n_rows,
             "policy": args.policy,
             "results": [{"property": r.query.text, "value": r.value, "holds": r.holds,
@@ -83,6 +94,20 @@ def _model(args):
         aug = compile_model(model, args.reward, args.form)
         strategy = strategy_on_explicit(aug, explicit, args.policy)
     return explicit, strategy
+
+
+def _write_policy(args, explicit, result, out) -> None:
+    from ..checking import kernel_policy
+    from ..compile import compile_model
+    from ..errors import OptionError
+    from ..output.jsonout import dumps
+    from ..strategy_file import strategy_data
+    from .common import load
+    if result.policy is None:
+        raise OptionError("policy_out", args.policy_out, f"{result.query.text!r} has no "
+                          "strategy to write (no min/max over strategies)")
+    aug = compile_model(load(args), args.reward, args.form)
+    out.write(dumps(strategy_data(aug, kernel_policy(aug, explicit, result.policy))))
 
 
 def render(data: dict) -> str:
