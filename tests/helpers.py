@@ -101,3 +101,14 @@ def storm_value(model, query: str, state: int | None = None) -> float:
     prop = stormpy.parse_properties(query)[0]
     result = stormpy.model_checking(model, prop)
     return result.get_value(model.initial_states[0] if state is None else state)
+
+
+def storm_drn_values(path, queries) -> list[float]:
+    """Storm's value at the initial state of each query, on the DRN file ``path``."""
+    import stormpy
+    model = stormpy.build_model_from_drn(str(path))
+    out = []
+    for q in queries:
+        result = stormpy.model_checking(model, stormpy.parse_properties(q)[0])
+        out.append(result.get_value(model.initial_states[0]))
+    return out

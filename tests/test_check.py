@@ -4,7 +4,7 @@ MDPs and DTMCs."""
 
 import numpy as np
 import pytest
-from helpers import BUNDLED, random_mdp, random_pwd_model
+from helpers import BUNDLED, random_mdp, random_pwd_model, storm_drn_values
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -25,15 +25,9 @@ STORM = dict(rel=1e-6, abs=1e-8)      # Storm's default engine iterates to 1e-6 
 
 
 def storm_values(model: ExplicitModel, queries, tmp_path):
-    import stormpy
     path = tmp_path / "m.drn"
     path.write_text(write_drn(model))
-    built = stormpy.build_model_from_drn(str(path))
-    out = []
-    for q in queries:
-        result = stormpy.model_checking(built, stormpy.parse_properties(q)[0])
-        out.append(result.get_value(built.initial_states[0]))
-    return out
+    return storm_drn_values(path, queries)
 
 
 def agree(model, queries, tmp_path):

@@ -4,7 +4,7 @@ name the line."""
 
 import numpy as np
 import pytest
-from helpers import BUNDLED, random_pwd_model
+from helpers import BUNDLED, random_pwd_model, storm_drn_values
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -19,13 +19,7 @@ STORM = dict(rel=1e-6, abs=1e-9)
 
 
 def storm_values(path, queries):
-    import stormpy
-    model = stormpy.build_model_from_drn(str(path))
-    out = []
-    for q in queries:
-        result = stormpy.model_checking(model, stormpy.parse_properties(q)[0])
-        out.append(result.get_value(model.initial_states[0]))
-    return out
+    return storm_drn_values(path, queries)
 
 
 def check_against_storm(model, tmp_path):
