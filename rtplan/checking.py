@@ -26,27 +26,11 @@ def strategy_on_explicit(aug: CompiledModel, explicit: ExplicitModel,
                          name: str) -> np.ndarray:
     """The named strategy as rows (or row weights, for ``random``) of ``explicit``, the
     explicit model of ``aug`` (:func:`rtplan.export.explicit_model`, same form)."""
-    if name not in STRATEGIES:
-        from pathlib import Path
-        if not Path(name).exists():
-            raise OptionError("policy", name, "is neither a strategy (one of "
-                              f"{', '.join(STRATEGIES)}) nor a strategy file")
-        from .strategy_file import read_strategy
-        return rows_on_explicit(aug, explicit, read_strategy(name, aug))
-    mdp = explicit.mdp
-    if name == "random":
+    kernel = kernel_strategy(aug, name)
+    if kernel.dtype.kind == "f":
+        mdp = explicit.mdp
         return 1.0 / np.diff(mdp.row_start)[mdp.row_state]
-    if name == "optimal":
-        if isinstance(aug, EpisodicModel):
-            kernel_policy = backward_induction(aug.mdp, aug.horizon).policy
-        else:
-            kernel_policy = policy_iteration(aug.mdp).policy
-    else:
-        from .compare import clinician_rule
-        if not {"comfort", "repeat", "easy"} <= set(aug.model.actions):
-            raise OptionError("policy", name, "needs the actions comfort, repeat and easy")
-        kernel_policy = strategy_rows(aug, clinician_rule(aug.model))
-    return rows_on_explicit(aug, explicit, np.asarray(kernel_policy))
+    return rows_on_explicit(aug, explicit, kernel)
 
 
 def rows_on_explicit(aug: CompiledModel, explicit: ExplicitModel,
@@ -81,3 +65,26 @@ def kernel_policy(aug: CompiledModel, explicit: ExplicitModel, policy: np.ndarra
     rows = np.tile(aug.mdp.row_start[:-1], (aug.horizon, 1))
     rows[t_of, x_of] = aug.mdp.row_start[x_of] + (chosen - mdp.row_start[live])
     return rows
+
+
+def kernel_strategy(aug: CompiledModel, name: str) -> np.ndarray:
+    """The named strategy (or a strategy file) as kernel rows (per state, or per round and
+    state), or row weights for ``random``."""
+    if name not in STRATEGIES:
+        from pathlib import Path
+        if not Path(name).exists():
+            raise OptionError("policy", name, "is neither a strategy (one of "
+                              f"{', '.join(STRATEGIES)}) nor a strategy file")
+        from .strategy_file import read_strategy
+        return read_strategy(name, aug)
+    if name == "random":
+        from .evaluate import uniform_random
+        return uniform_random(aug)
+    if name == "optimal":
+        if isinstance(aug, EpisodicModel):
+            return backward_induction(aug.mdp, aug.horizon).policy
+        return policy_iteration(aug.mdp).policy
+    from .compare import clinician_rule
+    if not {"comfort", "repeat", "easy"} <= set(aug.model.actions):
+        raise OptionError("policy", name, "needs the actions comfort, repeat and easy")
+    return strategy_rows(aug, clinician_rule(aug.model))

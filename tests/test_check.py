@@ -243,3 +243,32 @@ def test_the_strategy_check_writes_attains_the_value(tmp_path, capsys, form, pro
     assert main(["check", "--form", form, "--json", "--policy", str(path), plain]) == 0
     again = json.loads(capsys.readouterr().out)["results"][0]["value"]
     assert again == pytest.approx(best, abs=1e-9)
+
+
+KERNEL_QUERIES = PWD_QUERIES + ['Pmin=? [G<=2 "relevant"]', 'R{"R1"}max=? [Cdiscount=0.9]',
+                                'R{"R2"}min=? [C<=3]', 'R{"rr"}max=? [F "stopped"]',
+                                'R{"rr"}min=? [F "ended" | "bad"]', 'Pmin<=0.5 [F "stopped"]']
+
+
+@settings(max_examples=10)
+@given(st.integers(0, 10**6), st.sampled_from([(3, 1, 1), (6, 2, 2), (8, 3, 1), (5, 2, 3)]),
+       st.sampled_from([None, "optimal", "random", "clinician-rule"]))
+def test_the_kernel_checker_is_the_unrolled_one(seed, episode, strategy):
+    """What `rtplan check` computes on the round kernel equals the check of the unrolled MDP
+    (which Storm reads and agrees with), for every property form and under strategies."""
+    from rtplan.checking import kernel_strategy, strategy_on_explicit
+    from rtplan.episodic_check import check_kernel, kernel_model
+    model = random_pwd_model(seed, *episode)
+    explicit, kernel = explicit_model(model), kernel_model(model)
+    on_explicit = on_kernel = None
+    queries = KERNEL_QUERIES
+    if strategy is not None:
+        on_explicit = strategy_on_explicit(kernel.aug, explicit, strategy)
+        on_kernel = kernel_strategy(kernel.aug, strategy)
+        queries = [q.replace("max=?", "=?").replace("min=?", "=?") for q in queries
+                   if "<=0.5" not in q]
+    for q in queries:
+        a = check(explicit, parse_property(q), on_explicit)
+        b = check_kernel(kernel, parse_property(q), on_kernel)
+        assert b.value == pytest.approx(a.value, rel=1e-12, abs=1e-12), q
+        assert a.holds == b.holds

@@ -3,8 +3,9 @@ the answers agree.
 
     python analyses/bench/check.py [--repeat 3]
 
-* a property on the bundled episodic model in process: rtplan (the explicit model built, then
-  checked) against Storm (its DRN read of rtplan's export, then the same property);
+* a property on the bundled episodic model in process: rtplan (compiled and checked on the
+  round kernel, as `rtplan check` does; and the unrolled explicit model built, then checked)
+  against Storm (its DRN read of rtplan's export, then the same property);
 * the constrained optimum (`multi(R{"R1"}max=? [C<=50], P<=0.36 [F "stopped"])`, Storm's model
   already built) against rtplan's Lagrangian search;
 * the Pareto front (`multi(R{"R1"}max=? [C<=50], Pmin=? [F "stopped"])`) against rtplan's front;
@@ -58,9 +59,16 @@ def main(argv=None) -> int:
         result = stormpy.model_checking(built, stormpy.parse_properties(query)[0])
         return result.get_value(built.initial_states[0])
 
-    t_ours, v_ours = best(ours_query, args.repeat)
+    from rtplan.episodic_check import check_kernel, kernel_model
+
+    def kernel_query():
+        return check_kernel(kernel_model(model, "R1"), parse_property(query)).value
+
     t_storm, v_storm = best(storm_query, args.repeat)
-    rows.append(("a property (build + check)", t_ours, t_storm, v_ours, v_storm))
+    t_kernel, v_kernel = best(kernel_query, args.repeat)
+    rows.append(("a property, round kernel (build+check)", t_kernel, t_storm, v_kernel, v_storm))
+    t_ours, v_ours = best(ours_query, args.repeat)
+    rows.append(("a property, unrolled (build + check)", t_ours, t_storm, v_ours, v_storm))
 
     aug = compile_episodic(model, "R1")
     built = stormpy.build_model_from_drn(str(drn))

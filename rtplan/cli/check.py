@@ -40,6 +40,7 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Parse every property first (a fault is one line), then check them in turn."""
+    from ..episodic_check import KernelModel, check_kernel
     from ..errors import OptionError
     from ..mdp.props.check import check, validate
     from ..mdp.props.parse import parse_property, split_properties
@@ -59,12 +60,17 @@ def run(args: argparse.Namespace) -> int:
         raise OptionError("policy_out", args.policy_out, "writes the optimal strategy of a PwD "
                           "model (not with --drn or --policy)")
     model, strategy = _model(args)
+    kernel = isinstance(model, KernelModel)
+    explicit = model.explicit() if kernel else model
     for q in queries:                   # every fault before any work
-        validate(model, q, strategy)
-    results = [check(model, q, strategy) for q in queries]
+        validate(explicit, q, strategy)
+    results = [check_kernel(model, q, strategy) if kernel else check(model, q, strategy)
+               for q in queries]
     if policy_out is not None:
         _write_policy(args, model, results[-1], policy_out)
-    data = {"model": model.source, "states": model.mdp.n_states, "choices": model.mdp.n_rows,
+    size = model.aug.live.sum() + 2 if kernel else explicit.mdp.n_states
+    data = {"model": explicit.source + (" (episodic form)" if kernel else ""),
+            "states": int(size), "choices": explicit.mdp.n_rows if not kernel else None,
             "policy": args.policy,
             "results": [{"property": r.query.text, "value": r.value, "holds": r.holds,
                          "method": r.method, "residual": r.residual, "bound": r.bound}
@@ -74,21 +80,28 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _model(args):
+    """The model to check (a KernelModel for a PwD model's episodic form, else an
+    ExplicitModel) and the strategy to check under, if any."""
     if args.drn:
         from ..errors import OptionError
         from ..mdp.io.drn import load_drn
         if args.policy is not None:
             raise OptionError("policy", args.policy, "applies to PwD models, not to --drn")
         return load_drn(args.drn), None
-    from ..checking import strategy_on_explicit
+    from ..checking import kernel_strategy, strategy_on_explicit
     from ..compile import compile_model
-    from ..export import explicit_model
     from .common import load
     model = load(args)
+    if args.form == "episodic":
+        from ..episodic_check import kernel_model
+        checked = kernel_model(model, args.reward)
+        strategy = kernel_strategy(checked.aug, args.policy) if args.policy else None
+        return checked, strategy
+    import dataclasses
+
+    from ..export import explicit_model
     explicit = explicit_model(model, args.form, None)
-    if args.reward is not None:
-        import dataclasses
-        explicit = dataclasses.replace(explicit, default=model.reward_set(args.reward))
+    explicit = dataclasses.replace(explicit, default=model.reward_set(args.reward))
     strategy = None
     if args.policy is not None:
         aug = compile_model(model, args.reward, args.form)
@@ -96,9 +109,10 @@ def _model(args):
     return explicit, strategy
 
 
-def _write_policy(args, explicit, result, out) -> None:
+def _write_policy(args, model, result, out) -> None:
     from ..checking import kernel_policy
     from ..compile import compile_model
+    from ..episodic_check import KernelModel
     from ..errors import OptionError
     from ..output.jsonout import dumps
     from ..strategy_file import strategy_data
@@ -106,8 +120,11 @@ def _write_policy(args, explicit, result, out) -> None:
     if result.policy is None:
         raise OptionError("policy_out", args.policy_out, f"{result.query.text!r} has no "
                           "strategy to write (no min/max over strategies)")
+    if isinstance(model, KernelModel):          # its policy is per round of the kernel
+        out.write(dumps(strategy_data(model.aug, result.policy)))
+        return
     aug = compile_model(load(args), args.reward, args.form)
-    out.write(dumps(strategy_data(aug, kernel_policy(aug, explicit, result.policy))))
+    out.write(dumps(strategy_data(aug, kernel_policy(aug, model, result.policy))))
 
 
 def render(data: dict) -> str:
@@ -118,7 +135,9 @@ def render(data: dict) -> str:
         value = ("true" if r["holds"] else "false") if r["holds"] is not None else \
             (number(r["value"], ".10g") if r["value"] is not None else "inf")
         rows.append([r["property"], value, r["method"], number(r["bound"], ".2g")])
-    head = (f"rtplan check: {data['model']}, {data['states']} states, {data['choices']} "
-            f"choices" + (f", under the {data['policy']} strategy" if data["policy"] else ""))
+    size = f"{data['states']} states" + (f", {data['choices']} choices" if data["choices"]
+                                         else " unrolled, checked on the round kernel")
+    head = (f"rtplan check: {data['model']}, {size}"
+            + (f", under the {data['policy']} strategy" if data["policy"] else ""))
     return "\n".join([head, "", table(["property", "value", "method", "bound"], rows,
                                       "lrlr")])

@@ -82,7 +82,9 @@ def _parser():
     except ImportError:                 # pragma: no cover - a core dependency
         raise ModelError("rtplan", "", "the property parser needs lark: pip install lark") \
             from None
-    return Lark(GRAMMAR, parser="lalr", propagate_positions=True, maybe_placeholders=False)
+    # cache=True keeps the built parser in a temporary file: a process then starts ~40 ms sooner
+    return Lark(GRAMMAR, parser="lalr", propagate_positions=True, maybe_placeholders=False,
+                cache=True)
 
 
 def split_properties(text: str) -> list[tuple[str, int]]:
