@@ -9,11 +9,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rtplan import ModelError, compile_episodic, load_model
+from rtplan.checking.explicit import explicit_model
 from rtplan.cli.main import main
 from rtplan.compare import clinician_rule
 from rtplan.evaluate import evaluate, strategy_rows, uniform_random
 from rtplan.exact import solve_exact
-from rtplan.export import explicit_model
 from rtplan.mdp import MDP
 from rtplan.mdp.explicit import ExplicitModel, RewardStructure
 from rtplan.mdp.io.drn import write_drn
@@ -256,8 +256,8 @@ KERNEL_QUERIES = PWD_QUERIES + ['Pmin=? [G<=2 "relevant"]', 'R{"R1"}max=? [Cdisc
 def test_the_kernel_checker_is_the_unrolled_one(seed, episode, strategy):
     """What `rtplan check` computes on the round kernel equals the check of the unrolled MDP
     (which Storm reads and agrees with), for every property form and under strategies."""
-    from rtplan.checking import kernel_strategy, strategy_on_explicit
-    from rtplan.episodic_check import check_kernel, kernel_model
+    from rtplan.checking.kernel import check_kernel, kernel_model
+    from rtplan.checking.strategies import kernel_strategy, strategy_on_explicit
     model = random_pwd_model(seed, *episode)
     explicit, kernel = explicit_model(model), kernel_model(model)
     on_explicit = on_kernel = None

@@ -10,9 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rtplan import compile_episodic, load_model
+from rtplan.checking.explicit import explicit_model
 from rtplan.cli.main import main
 from rtplan.evaluate import stop_bounds
-from rtplan.export import explicit_model
 from rtplan.mdp.constrained import evaluate_strategy, lagrangian, occupancy_lp
 from rtplan.mdp.io.drn import write_drn
 

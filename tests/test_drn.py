@@ -9,9 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rtplan import ModelError, compile_episodic, load_model
+from rtplan.checking.explicit import explicit_model
 from rtplan.cli.main import main
 from rtplan.evaluate import stop_bounds
-from rtplan.export import explicit_model
 from rtplan.mdp import backward_induction
 from rtplan.mdp.io.drn import load_drn, read_drn, write_drn
 

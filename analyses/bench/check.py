@@ -38,7 +38,7 @@ def main(argv=None) -> int:
     import stormpy
 
     from rtplan import compile_episodic, load_model
-    from rtplan.export import explicit_model
+    from rtplan.checking.explicit import explicit_model
     from rtplan.mdp.constrained import lagrangian, pareto_front
     from rtplan.mdp.io.drn import write_drn
     from rtplan.mdp.props.check import check
@@ -59,7 +59,7 @@ def main(argv=None) -> int:
         result = stormpy.model_checking(built, stormpy.parse_properties(query)[0])
         return result.get_value(built.initial_states[0])
 
-    from rtplan.episodic_check import check_kernel, kernel_model
+    from rtplan.checking.kernel import check_kernel, kernel_model
 
     def kernel_query():
         return check_kernel(kernel_model(model, "R1"), parse_property(query)).value

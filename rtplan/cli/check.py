@@ -40,7 +40,7 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Parse every property first (a fault is one line), then check them in turn."""
-    from ..episodic_check import KernelModel, check_kernel
+    from ..checking.kernel import KernelModel, check_kernel
     from ..errors import OptionError
     from ..mdp.props.check import check, validate
     from ..mdp.props.parse import parse_property, split_properties
@@ -88,18 +88,18 @@ def _model(args):
         if args.policy is not None:
             raise OptionError("policy", args.policy, "applies to PwD models, not to --drn")
         return load_drn(args.drn), None
-    from ..checking import kernel_strategy, strategy_on_explicit
+    from ..checking.strategies import kernel_strategy, strategy_on_explicit
     from ..compile import compile_model
     from .common import load
     model = load(args)
     if args.form == "episodic":
-        from ..episodic_check import kernel_model
+        from ..checking.kernel import kernel_model
         checked = kernel_model(model, args.reward)
         strategy = kernel_strategy(checked.aug, args.policy) if args.policy else None
         return checked, strategy
     import dataclasses
 
-    from ..export import explicit_model
+    from ..checking.explicit import explicit_model
     explicit = explicit_model(model, args.form, None)
     explicit = dataclasses.replace(explicit, default=model.reward_set(args.reward))
     strategy = None
@@ -110,12 +110,12 @@ def _model(args):
 
 
 def _write_policy(args, model, result, out) -> None:
-    from ..checking import kernel_policy
+    from ..checking.kernel import KernelModel
+    from ..checking.strategies import kernel_policy
+    from ..checking.strategy_file import strategy_data
     from ..compile import compile_model
-    from ..episodic_check import KernelModel
     from ..errors import OptionError
     from ..output.jsonout import dumps
-    from ..strategy_file import strategy_data
     from .common import load
     if result.policy is None:
         raise OptionError("policy_out", args.policy_out, f"{result.query.text!r} has no "

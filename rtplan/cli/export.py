@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         if args.from_drn is not None or args.form != "episodic":
             raise OptionError("format", "prism", "writes a PwD model's episodic form (not "
                               "--from-drn, not --form stationary)")
-        from ..prism import to_prism
+        from ..checking.prism import to_prism
         from .common import load
         model = load(args)
         out.write(to_prism(model))
@@ -78,15 +78,15 @@ def _source(args):
     if args.from_drn is not None:
         from ..mdp.io.drn import load_drn
         return load_drn(args.from_drn)
-    from ..export import explicit_model
+    from ..checking.explicit import explicit_model
     from .common import load
     model = load(args)
     return explicit_model(model, args.form, args.reward)
 
 
 def _dot(args, out) -> int:
+    from ..checking.dot import chain_dot, render
     from ..compile import EpisodicModel, compile_model
-    from ..dot import chain_dot, render
     from ..errors import check_float, check_int
     from ..evaluate import strategy_rows
     from ..mdp import backward_induction, policy_iteration

@@ -33,7 +33,7 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Check the folder, compute the front, write it, print it."""
-    from .. import pareto
+    from ..checking import pareto
     from ..output.files import OutputFolder
     from ..output.jsonout import dumps
     from ..output.tables import number, table

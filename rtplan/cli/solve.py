@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         result = solve_exact(model, args.reward, args.form, args.method, args.tol, bar)
     report = result_data(result)
     if policy_out is not None:
-        from ..strategy_file import strategy_data
+        from ..checking.strategy_file import strategy_data
         policy_out.write(dumps(strategy_data(result.aug, result.solution.policy)))
     print(dumps(report) if args.json else render(report))
     return 0
@@ -148,7 +148,7 @@ def _ranges(values: list[int]) -> str:
 
 def run_constrained(args: argparse.Namespace, model) -> int:
     """``--constraint``: the constrained optimum, a strategy or a mixture of two."""
-    from ..constrain import constrained_optimum
+    from ..checking.constrain import constrained_optimum
     from ..errors import OptionError
     from ..output.jsonout import dumps
     if args.form != "episodic":

@@ -13,13 +13,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .compile import EpisodicModel, compile_episodic
+from ..compile import EpisodicModel, compile_episodic
+from ..errors import ModelError
+from ..evaluate import strategy_rows
+from ..mdp.constrained import Strategy, evaluate_strategy, pareto_front
+from ..mdp.props.ast import Query
+from ..model import PwdModel
 from .constrain import constraint_cost
-from .errors import ModelError
-from .evaluate import strategy_rows
-from .mdp.constrained import Strategy, evaluate_strategy, pareto_front
-from .mdp.props.ast import Query
-from .model import PwdModel
 
 FILES = ("pareto.png", "pareto.csv", "pareto.json")
 
@@ -36,7 +36,7 @@ class Front:
 
 def parse_x(text: str) -> Query:
     """The x objective: a property without its ``=?`` (``P [F "stopped"]``) or with it."""
-    from .mdp.props.parse import parse_property
+    from ..mdp.props.parse import parse_property
     written = re.sub(r'^\s*(P|R(\{"[^"]*"\})?)\s*\[', r"\1=? [", text, count=1)
     try:
         return parse_property(written)
@@ -61,12 +61,12 @@ def front(model: PwdModel, reward_set: str | None, x_text: str, with_ql: bool = 
         markers[name] = (s.cost, s.reward)
 
     if {"comfort", "repeat", "easy"} <= set(model.actions):
-        from .compare import clinician_rule
+        from ..compare import clinician_rule
         mark("clinician rule", clinician_rule(model))
     simple = "easy" if "easy" in model.actions else model.actions[0]
     mark(f"always {simple}", [simple] * model.n_states)
     if with_ql:
-        from .ql.protocol import run_protocol
+        from ..ql.protocol import run_protocol
         mark("revised QL pi*'", run_protocol(aug, "revised", seed).best.policy)
     return Front(aug=aug, x=query, vertices=vertices, markers=markers)
 
@@ -90,7 +90,7 @@ def data(f: Front) -> dict:
 
 def files(f: Front) -> dict[str, bytes | str]:
     """The front as a figure, a CSV of its vertices and JSON."""
-    from .output.jsonout import dumps
+    from ..output.jsonout import dumps
     d = data(f)
     csv = ["vertex,x,y"] + [f"{i},{v['x']!r},{v['y']!r}" for i, v in enumerate(d["vertices"])]
     return {"pareto.png": figure(f), "pareto.csv": "\n".join(csv) + "\n",
@@ -100,7 +100,7 @@ def files(f: Front) -> dict[str, bytes | str]:
 def figure(f: Front) -> bytes:
     """The front (vertices joined by their mixtures) with the marked strategies: the whole
     picture, and the front close up."""
-    from .output.figures import png, pyplot
+    from ..output.figures import png, pyplot
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(13, 5.2), layout="constrained")
     xs = np.array([v.cost for v in f.vertices])

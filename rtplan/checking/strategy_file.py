@@ -25,8 +25,8 @@ from typing import NoReturn
 
 import numpy as np
 
-from .compile import CompiledModel, EpisodicModel
-from .errors import ModelError
+from ..compile import CompiledModel, EpisodicModel
+from ..errors import ModelError
 
 FORMAT, VERSION = "rtplan-strategy", 1
 
@@ -57,8 +57,8 @@ def strategy_data(aug: CompiledModel, rows: np.ndarray) -> dict:
 def read_strategy(path: str | Path, aug: CompiledModel) -> np.ndarray:
     """The strategy in the file as kernel rows of ``aug`` (per state, or per round and state
     for a time-dependent one on the episodic form)."""
-    from .evaluate import strategy_rows
-    from .textfile import read_text
+    from ..evaluate import strategy_rows
+    from ..textfile import read_text
     source = str(path)
 
     def fail(entry: str, fault: str) -> NoReturn:

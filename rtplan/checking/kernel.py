@@ -1,6 +1,6 @@
 """Properties on the episodic form checked on its per-round kernel, without unrolling it.
 
-The unrolled MDP (what :mod:`rtplan.export` writes and Storm checks) has a state for each
+The unrolled MDP (what :mod:`rtplan.checking.explicit` writes and Storm checks) has a state for each
 (round t, kernel state x) a session reaches, and sends every round-T successor to ``ended``.
 Backward induction over the rounds of the kernel computes the same values at once for every
 (t, x), reached or not, at the cost of the kernel's rows per round instead of the unrolled
@@ -24,9 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compile import ABSORB, EpisodicModel, compile_episodic
-from .mdp.explicit import ExplicitModel, RewardStructure
-from .mdp.props.ast import (
+from ..compile import ABSORB, EpisodicModel, compile_episodic
+from ..mdp.explicit import ExplicitModel, RewardStructure
+from ..mdp.props.ast import (
     Const,
     Cumulative,
     Discounted,
@@ -37,7 +37,7 @@ from .mdp.props.ast import (
     ReachReward,
     Until,
 )
-from .mdp.props.check import CheckResult, direction, states, validate
+from ..mdp.props.check import CheckResult, direction, states, validate
 
 
 @dataclass(frozen=True, eq=False)

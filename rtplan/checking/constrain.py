@@ -16,11 +16,11 @@ from typing import NoReturn
 
 import numpy as np
 
-from .compile import ABSORB, EpisodicModel, compile_episodic
-from .errors import ModelError
-from .mdp.constrained import ConstrainedResult, lagrangian
-from .mdp.props.ast import Const, Cumulative, Query, Until
-from .model import PwdModel
+from ..compile import ABSORB, EpisodicModel, compile_episodic
+from ..errors import ModelError
+from ..mdp.constrained import ConstrainedResult, lagrangian
+from ..mdp.props.ast import Const, Cumulative, Query, Until
+from ..model import PwdModel
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,8 +47,8 @@ def constraint_cost(aug: EpisodicModel, query: Query, option: str = "constraint"
         path = query.path
         if not isinstance(path, Until) or path.left != Const(True) or path.bound is not None:
             refuse("a probability constraint is P<=b [F φ]")
-        from .mdp.explicit import ExplicitModel
-        from .mdp.props.check import states
+        from ..mdp.explicit import ExplicitModel
+        from ..mdp.props.check import states
         target = states(ExplicitModel(mdp=mdp), path.right, query)
         if not np.all(aug.terminal[target]):
             refuse("φ must hold only in absorbing states (stopped, ended); to bound how "
@@ -72,7 +72,7 @@ def constraint_cost(aug: EpisodicModel, query: Query, option: str = "constraint"
 
 def constrained_optimum(model: PwdModel, reward_set: str | None, text: str) -> Constrained:
     """The best strategy for ``reward_set`` subject to the constraint ``text``."""
-    from .mdp.props.parse import parse_property
+    from ..mdp.props.parse import parse_property
     try:
         query = parse_property(text)
     except ModelError as exc:

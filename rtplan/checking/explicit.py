@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compile import ABSORB, CompiledModel, EpisodicModel, compile_model
-from .mdp.explicit import ExplicitModel, RewardStructure
-from .model import PwdModel
+from ..compile import ABSORB, CompiledModel, EpisodicModel, compile_model
+from ..mdp.explicit import ExplicitModel, RewardStructure
+from ..model import PwdModel
 
 MEASURES = ("rounds", "rr", "bad")
 

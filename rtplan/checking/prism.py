@@ -7,8 +7,8 @@ action and PwD state, and per state for the forced choice. Its semantics is rtpl
 (:mod:`rtplan.compile`): the action of the last round ends the session (``e'=2``) unless the
 PwD stops; a change of trigger at the last one ends it too. Every number is written so that
 it reads back exactly. Reward structures: each reward set (the expected reward of each action
-in each state), ``rounds``, ``rr`` and ``bad`` (:mod:`rtplan.export`); labels: ``stopped``,
-``ended``, ``bad``, ``confused``, ``negative``, ``relevant``, ``forced``. Building it in
+in each state), ``rounds``, ``rr`` and ``bad`` (:mod:`rtplan.checking.explicit`); labels:
+``stopped``, ``ended``, ``bad``, ``confused``, ``negative``, ``relevant``, ``forced``. Building it in
 Storm and checking a property gives rtplan's numbers (``tests/test_prism.py``).
 """
 
@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compile import compile_episodic
-from .model import ChoiceOutcome, PwdModel
+from ..compile import compile_episodic
+from ..model import ChoiceOutcome, PwdModel
 
 
 def _num(x: float) -> str:
@@ -83,7 +83,8 @@ def to_prism(model: PwdModel) -> str:
 
 def _rewards(model: PwdModel) -> list[str]:
     """The reward structures: per action and PwD state, the expected one-step reward (the
-    compiled kernel's row of that action at k and trigger 1), as in :mod:`rtplan.export`."""
+    compiled kernel's row of that action at k and trigger 1), as in
+    :mod:`rtplan.checking.explicit`."""
     out = []
     K = model.episode.choice_after
     sets = list(model.relevance_reward)
