@@ -8,8 +8,8 @@ action and PwD state, and per state for the forced choice. Its semantics is rtpl
 PwD stops; a change of trigger at the last one ends it too. Every number is written so that
 it reads back exactly. Reward structures: each reward set (the expected reward of each action
 in each state), ``rounds``, ``rr`` and ``bad`` (:mod:`rtplan.checking.explicit`); labels:
-``stopped``, ``ended``, ``bad``, ``confused``, ``negative``, ``relevant``, ``forced``. Building it in
-Storm and checking a property gives rtplan's numbers (``tests/test_prism.py``).
+``stopped``, ``ended``, ``bad``, ``confused``, ``negative``, ``relevant``, ``forced``.
+Building it in Storm and checking a property gives rtplan's numbers (``tests/test_prism.py``).
 """
 
 from __future__ import annotations
