@@ -110,15 +110,17 @@ def random_explicit(seed: int, n: int, m: int, dtmc: bool = False) -> ExplicitMo
     mdp = MDP(row_start=mdp.row_start, row_action=mdp.row_action, indptr=mdp.indptr,
               indices=mdp.indices, data=mdp.data, entry_reward=mdp.entry_reward, gamma=1.0,
               initial=int(rng.integers(n)), labels=labels, action_names=("a", "b", "c", "d"))
-    rewards = {"r": RewardStructure(choice=np.round(rng.random(mdp.n_rows) * 3, 3)),
-               "s": RewardStructure(state=np.round(rng.random(n), 3))}
+    # above 0: Rmin until a target on a cyclic MDP needs it (and Storm's answer is then sure)
+    rewards = {"r": RewardStructure(choice=np.round(rng.random(mdp.n_rows) * 3, 3) + 0.01),
+               "s": RewardStructure(state=np.round(rng.random(n), 3) + 0.01)}
     return ExplicitModel(mdp=mdp, rewards=rewards, kind="dtmc" if dtmc else "mdp")
 
 
 CYCLIC_QUERIES = ['Pmax=? [F "goal"]', 'Pmin=? [F "goal"]', 'Pmax=? ["safe" U "goal"]',
                   'Pmin=? ["safe" U<=4 "goal"]', 'Pmax=? [G "safe"]', 'Pmin=? [X "goal"]',
                   'R{"r"}max=? [C<=6]', 'R{"s"}min=? [C<=6]', 'R{"r"}max=? [Cdiscount=0.9]',
-                  'R{"s"}min=? [Cdiscount=0.8]']
+                  'R{"s"}min=? [Cdiscount=0.8]', 'R{"r"}max=? [F "goal"]', 'R{"r"}min=? [F "goal"]',
+                  'R{"s"}min=? [F "goal" | !"safe"]', 'R{"s"}max=? [F "goal" | !"safe"]']
 
 
 @pytest.mark.oracle("stormpy")

@@ -20,7 +20,8 @@ The methods, and why each answer is exact:
 * **reward until a target** ``R [F φ]``: infinite where φ may be missed with positive
   probability (for ``max``: under some strategy; ``min``: under every one; from the graph),
   as Storm reports it; elsewhere backward induction on acyclic models, a linear solve on a
-  DTMC or under a strategy. On other cyclic MDPs it is refused (not yet supported).
+  DTMC or under a strategy, and policy iteration with exact solves on other MDPs (``Rmin``
+  there needs rewards above 0 outside the target; see :func:`_reach_reward_cyclic`).
 
 A model with several choices in a state needs ``Pmax``/``Pmin`` (or a strategy) for ``P=?``,
 as in Storm; on a DTMC ``P=?`` is the probability.
@@ -334,9 +335,7 @@ def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
     reward = np.where(target[mdp.row_state], 0.0, reward)
     steps = depth(reduced)
     if steps is None and np.any(np.diff(mdp.row_start) > 1):
-        _fail(query, query.column, "a reward until a target on a cyclic MDP is not supported "
-              "yet (it is on DTMCs, under a strategy, and on models whose only cycles are "
-              "absorbing)")
+        return _reach_reward_cyclic(mdp, reward, target, sure, query, maximise)
     values = np.zeros(mdp.n_states)
     if steps is not None:
         policy = np.tile(mdp.row_start[:-1], (max(steps, 1), 1))
@@ -361,6 +360,61 @@ def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
         method = "linear solve"
     values = np.where(sure, values, np.inf)
     return values, policy, method, 0.0
+
+
+def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise: bool):
+    """``R [F φ]`` on a cyclic MDP: policy iteration with exact solves over the rows that keep
+    φ sure. For max, every strategy there reaches φ almost surely (prob1A), so the fixpoint
+    is unique. For min, the iteration starts from a strategy that reaches φ almost surely
+    (an attractor of φ inside prob1E) and, with every reward outside φ positive, Howard's
+    rule keeps it so (a strategy that avoided φ would cost infinitely much); a zero or
+    negative reward there could hide a cycle worth less than reaching φ, and is refused."""
+    from scipy.sparse import identity
+    from scipy.sparse.linalg import spsolve
+    rest = np.flatnonzero(sure & ~target)
+    allowed = sure[mdp.row_state] & _stays(mdp, sure) & ~target[mdp.row_state]
+    if not maximise and np.any(reward[allowed] <= 0):
+        _fail(query, query.column, "Rmin until a target on a cyclic MDP needs rewards above 0 "
+              "outside the target (a cycle of reward 0 or less could beat reaching it)")
+    rows = _attractor(mdp, target, allowed)
+    values = np.zeros(mdp.n_states)
+    residual = 0.0
+    scale = 1e-12
+    for _ in range(10_000):
+        if rest.size:
+            p = mdp.csr(rows)[rest][:, rest].tocsc()
+            values[rest] = np.atleast_1d(spsolve(identity(rest.size, format="csc") - p,
+                                                 reward[rows][rest]))
+        q = np.where(allowed, reward + mdp.expect(values), -np.inf if maximise else np.inf)
+        best, greedy = mdp.group_max(q, minimise=not maximise)
+        tol = scale * max(1.0, float(np.max(np.abs(values), initial=0.0)))
+        better = (best > values + tol) if maximise else (best < values - tol)
+        better &= sure & ~target
+        if not better.any():
+            residual = float(np.max(np.abs(best - values)[rest], initial=0.0))
+            break
+        rows = np.where(better, greedy, rows)
+    values = np.where(sure, values, np.inf)
+    return values, rows, "policy iteration (exact solves) over the rows that keep φ sure", \
+        residual
+
+
+def _attractor(mdp: MDP, target: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+    """Per state, a row that moves towards ``target`` with positive probability while
+    staying where it is sure (``allowed``), layer by layer; the first row elsewhere."""
+    rows = mdp.row_start[:-1].copy()
+    reached = target.copy()
+    while True:
+        hits = np.zeros(mdp.n_rows, dtype=bool)
+        np.logical_or.at(hits, mdp.entry_row, reached[mdp.indices] & (mdp.data > 0))
+        candidate = hits & allowed & ~reached[mdp.row_state]
+        if not candidate.any():
+            return rows
+        first = np.minimum.reduceat(np.where(candidate, np.arange(mdp.n_rows), mdp.n_rows),
+                                    mdp.row_start[:-1])
+        new = first < mdp.n_rows
+        rows[new] = first[new]
+        reached |= new
 
 
 def _stays(mdp: MDP, inside: np.ndarray) -> np.ndarray:
