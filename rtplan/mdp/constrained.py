@@ -71,25 +71,39 @@ class ConstrainedResult:
     steps: int
 
 
-def _best(mdp: MDP, horizon: int, reward, cost, gamma: float, lam: float | None) -> np.ndarray:
-    """The optimal rows of ``max V_R - lam V_C``, ties to the lower cost; with ``lam`` None
-    the cheapest strategy, ties to the higher reward (both lexicographic orders)."""
-    values = np.zeros(mdp.n_states)       # of the primary objective
-    other = np.zeros(mdp.n_states)        # of the tie-breaking one
+def _best(mdp: MDP, horizon: int, reward, cost, gamma: float, lam: float | None,
+          active: np.ndarray) -> Strategy:
+    """The optimal strategy of ``max V_R - lam V_C``, ties to the lower cost; with ``lam``
+    None the cheapest strategy, ties to the higher reward (both lexicographic orders). Its
+    two values come out of the same backward pass: the scalarised Q is ``Q_R - lam Q_C``.
+    Round t visits only the states ``active[t]`` (what the start reaches then: closed
+    forward, so nothing outside is ever read)."""
+    v_r = np.zeros(mdp.n_states)
+    v_c = np.zeros(mdp.n_states)
     rows = np.tile(mdp.row_start[:-1], (horizon, 1))
     for t in range(horizon - 1, -1, -1):
-        gain = gamma ** t * reward
-        if lam is None:
-            q, tie = -cost + mdp.expect(values), gain + mdp.expect(other)
-        else:
-            q, tie = gain - lam * cost + mdp.expect(values), -cost + mdp.expect(other)
-        best, _ = mdp.group_max(q)
-        scale = TIE * max(1.0, float(np.max(np.abs(best))))
-        near = q >= best[mdp.row_state] - scale
-        _, pick = mdp.group_max(np.where(near, tie, -np.inf))
-        rows[t] = pick
-        values, other = q[pick], tie[pick]
-    return rows
+        states = np.flatnonzero(active[t])
+        own = mdp.rows_of(states)
+        q_r = gamma ** t * reward[own] + mdp.expect(v_r, own)
+        q_c = cost[own] + mdp.expect(v_c, own)
+        q, tie = (-q_c, q_r) if lam is None else (q_r - lam * q_c, -q_c)
+        best, _ = mdp.group_max(q, states=states)
+        scale = TIE * max(1.0, float(np.max(np.abs(best), initial=0.0)))
+        near = q >= np.repeat(best, np.diff(mdp.row_start)[states]) - scale
+        _, pick = mdp.group_max(np.where(near, tie, -np.inf), states=states)
+        rows[t, states] = pick
+        position = np.searchsorted(own, pick)
+        v_r, v_c = np.zeros(mdp.n_states), np.zeros(mdp.n_states)
+        v_r[states], v_c[states] = q_r[position], q_c[position]
+    return Strategy(rows=rows, reward=float(v_r[mdp.initial]), cost=float(v_c[mdp.initial]))
+
+
+def _reached(mdp: MDP, horizon: int) -> np.ndarray:
+    """``reached[t]``: the states the start reaches in exactly t rounds, t < horizon."""
+    from .graph import forward_layers
+    start = np.zeros(mdp.n_states, dtype=bool)
+    start[mdp.initial] = True
+    return forward_layers(mdp, start, horizon)[:horizon]
 
 
 def evaluate_strategy(mdp: MDP, rows: np.ndarray, reward, cost, gamma: float) -> Strategy:
@@ -124,9 +138,10 @@ def lagrangian(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray, bud
     """
     gamma = mdp.gamma if gamma is None else gamma
 
+    active = _reached(mdp, horizon)
+
     def solve(lam: float | None) -> Strategy:
-        return evaluate_strategy(mdp, _best(mdp, horizon, reward, cost, gamma, lam),
-                                 reward, cost, gamma)
+        return _best(mdp, horizon, reward, cost, gamma, lam, active)
 
     free = solve(0.0)                          # the unconstrained optimum (cheapest of ties)
     cheap = solve(None)                        # the cheapest strategy (best of ties)
@@ -173,9 +188,10 @@ def pareto_front(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray,
     search of :func:`lagrangian` run on every edge until no strategy lies above it."""
     gamma = mdp.gamma if gamma is None else gamma
 
+    active = _reached(mdp, horizon)
+
     def solve(lam: float | None) -> Strategy:
-        return evaluate_strategy(mdp, _best(mdp, horizon, reward, cost, gamma, lam),
-                                 reward, cost, gamma)
+        return _best(mdp, horizon, reward, cost, gamma, lam, active)
 
     cheap, free = solve(None), solve(0.0)
     if free.cost <= cheap.cost:
