@@ -37,7 +37,7 @@ from ..mdp.props.ast import (
     ReachReward,
     Until,
 )
-from ..mdp.props.check import CheckResult, direction, states, validate
+from ..mdp.props.check import CheckResult, direction, holds, states, validate
 
 
 @dataclass(frozen=True, eq=False)
@@ -164,14 +164,11 @@ def check_kernel(model: KernelModel, query: Query, strategy: np.ndarray | None =
 
 
 def _result(query, value, method, policy, rows, strategy) -> CheckResult:
-    holds = None
-    if query.comparison is not None and query.threshold is not None:
-        holds = {"<": value < query.threshold, "<=": value <= query.threshold,
-                 ">": value > query.threshold, ">=": value >= query.threshold}[query.comparison]
     if rows is not None:
         policy = policy.copy()
         policy[0] = rows
-    return CheckResult(query=query, value=value, holds=holds, values=np.array([value]),
+    return CheckResult(query=query, value=value, holds=holds(query, value),
+                       values=np.array([value]),
                        method=method, residual=0.0, bound=0.0,
                        policy=None if strategy is not None else policy)
 

@@ -127,6 +127,14 @@ def direction(query: Query) -> str | None:
     return "max" if query.comparison in ("<", "<=") else "min"
 
 
+def holds(query: Query, value: float) -> bool | None:
+    """For a bound (``P<=0.3 [...]``), whether ``value`` meets it; None for ``=?``."""
+    if query.comparison is None or query.threshold is None:
+        return None
+    return {"<": value < query.threshold, "<=": value <= query.threshold,
+            ">": value > query.threshold, ">=": value >= query.threshold}[query.comparison]
+
+
 def validate(model: ExplicitModel, query: Query, strategy: np.ndarray | None = None) -> None:
     """Every fault :func:`check` would find in ``query`` on ``model``, found now, without
     computing: unknown labels and reward structures, a missing min/max."""
@@ -158,11 +166,8 @@ def check(model: ExplicitModel, query: Query, strategy: np.ndarray | None = None
     else:
         values, policy, method, residual = _reward(model, mdp, mix, query, maximise)
     value = float(values[mdp.initial])
-    holds = None
-    if query.comparison is not None and query.threshold is not None:
-        holds = {"<": value < query.threshold, "<=": value <= query.threshold,
-                 ">": value > query.threshold, ">=": value >= query.threshold}[query.comparison]
-    return CheckResult(query=query, value=value, holds=holds, values=values, method=method,
+    return CheckResult(query=query, value=value, holds=holds(query, value), values=values,
+                       method=method,
                        residual=residual, bound=residual,
                        policy=None if not choices else policy)
 
