@@ -9,6 +9,8 @@ the answers agree.
 * the constrained optimum (`multi(R{"R1"}max=? [C<=50], P<=0.36 [F "stopped"])`, Storm's model
   already built) against rtplan's Lagrangian search;
 * the Pareto front (`multi(R{"R1"}max=? [C<=50], Pmin=? [F "stopped"])`) against rtplan's front;
+* an imported random cyclic MDP (``--states``, two choices of three successors each; 1 % goal
+  states, 1 % absorbing traps): ``Pmax=? [F "goal"]``, parsing excluded on both sides;
 * the whole `rtplan check` process against a bare `python -c "import numpy, scipy"`.
 """
 
@@ -31,9 +33,32 @@ def best(fn, repeat: int) -> tuple[float, object]:
     return min(times), out
 
 
+def random_mdp(n: int, seed: int = 0):
+    """A random MDP: two choices per state, three successors each, 1 % goal states and 1 %
+    absorbing traps (so that the graph pre-computation leaves work for the numerics)."""
+    import numpy as np
+
+    from rtplan.mdp import MDP
+    from rtplan.mdp.explicit import ExplicitModel
+    rng = np.random.default_rng(seed)
+    m, k = 2, 3
+    trap = rng.random(n) < 0.01
+    trap[0] = False
+    row_state = np.repeat(np.arange(n), m)
+    targets = rng.integers(0, n, (n * m, k))
+    targets[trap[row_state]] = row_state[trap[row_state], None]     # traps loop on themselves
+    probs = rng.dirichlet(np.ones(k), n * m)
+    mdp = MDP.from_rows(row_state, np.tile(np.arange(m), n), np.repeat(np.arange(n * m), k),
+                        targets.ravel(), probs.ravel(), np.zeros(n * m * k), n, gamma=1.0,
+                        initial=0, labels={"goal": (rng.random(n) < 0.01) & ~trap},
+                        action_names=("a", "b"))
+    return ExplicitModel(mdp=mdp)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--states", type=int, default=20_000)
     args = parser.parse_args(argv)
     import stormpy
 
@@ -89,6 +114,16 @@ def main(argv=None) -> int:
         'multi(R{"R1"}max=? [C<=50], Pmin=? [F "stopped"])'), 1)
     rows.append((f"Pareto front ({len(front)} vertices)", t_ours, t_storm, None, None))
 
+    big = random_mdp(args.states)
+    big_drn = folder / "big.drn"
+    big_drn.write_text(write_drn(big))
+    built_big = stormpy.build_model_from_drn(str(big_drn))
+    reach = 'Pmax=? [F "goal"]'
+    t_ours, v_ours = best(lambda: check(big, parse_property(reach)).value, 1)
+    t_storm, v_storm = best(lambda: stormpy.model_checking(
+        built_big, stormpy.parse_properties(reach)[0]).get_value(built_big.initial_states[0]), 1)
+    rows.append((f"imported MDP, {args.states} states", t_ours, t_storm, v_ours, v_storm))
+
     def process(cmd):
         return best(lambda: subprocess.run(cmd, capture_output=True, check=True), args.repeat)[0]
     floor = process([sys.executable, "-c", "import numpy, scipy"])
@@ -104,7 +139,7 @@ def main(argv=None) -> int:
     print(f"\nprocess: rtplan check {whole:.3f} s, python -c 'import numpy, scipy' {floor:.3f} s: "
           f"{whole / floor:.2f}x (target <= 1.6x)")
     print("targets: a property >= 30x Storm's build + check; constrained and Pareto >= 100x "
-          "Storm's multi-objective queries")
+          "Storm's multi-objective queries; an imported MDP no slower than 2x Storm")
     print("values agree" if ok else "VALUES DIFFER")
     return 0 if ok else 1
 

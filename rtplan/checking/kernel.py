@@ -26,6 +26,7 @@ import numpy as np
 
 from ..compile import ABSORB, EpisodicModel, compile_episodic
 from ..mdp.explicit import ExplicitModel, RewardStructure
+from ..mdp.graph import rows_into
 from ..mdp.props.ast import (
     Const,
     Cumulative,
@@ -136,9 +137,7 @@ def check_kernel(model: KernelModel, query: Query, strategy: np.ndarray | None =
     v = np.zeros(mdp.n_states)
     reward = np.where(target[mdp.row_state], 0.0, reward)
     for t in range(T - 1, -1, -1):
-        leaves = np.zeros(mdp.n_rows, dtype=bool)
-        np.logical_or.at(leaves, mdp.entry_row, ~sure[mdp.indices] & (mdp.data > 0))
-        keeps = ~leaves
+        keeps = ~rows_into(mdp, ~sure)
         if strategy is None:
             any_keep = np.logical_or.reduceat(keeps, mdp.row_start[:-1])
             all_keep = np.logical_and.reduceat(keeps, mdp.row_start[:-1])

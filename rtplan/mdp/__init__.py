@@ -8,11 +8,11 @@
 * :mod:`.graph`: graph pre-computation (prob0/prob1) and forward reachability layers;
 * :mod:`.reach`: P_min / P_max of reaching a target, absorption in Markov chains.
 
-Only numpy is imported here; scipy, networkx and cvxpy load where they are used.
+Only numpy is imported here; scipy and cvxpy load where they are used.
 """
 
 from .core import MDP, Rows
-from .graph import forward_layers, prob0a, prob0e, prob1a, prob1e, reachable
+from .graph import forward_layers, prob0a, prob0e, prob1a, prob1e, reachable, rows_into
 from .lp import LP_TOLERANCE, LP_VALUE_TOLERANCE, Occupancy, linear_program, occupancy_program
 from .reach import absorption_probability, reach_probability
 from .solve import (
@@ -29,5 +29,5 @@ __all__ = [
     "LP_TOLERANCE", "LP_VALUE_TOLERANCE", "MDP", "Occupancy", "Rows", "Solution", "SolverError",
     "absorption_probability", "backward_induction", "bellman_residual", "evaluate_rows",
     "forward_layers", "linear_program", "occupancy_program", "policy_iteration", "prob0a",
-    "prob0e", "prob1a", "prob1e", "reach_probability", "reachable", "value_iteration",
+    "prob0e", "prob1a", "prob1e", "reach_probability", "reachable", "rows_into", "value_iteration",
 ]

@@ -1,4 +1,4 @@
-"""Graph pre-computation on an MDP's transition graph, as model checkers do it (networkx).
+"""Graph pre-computation on an MDP's transition graph, as model checkers do it (numpy only).
 
 For a target set B (e.g. ``stopped``), before any numerics:
 
@@ -8,8 +8,8 @@ For a target set B (e.g. ``stopped``), before any numerics:
 * ``prob1e``: states where P_max(reach B) = 1 (some strategy reaches B almost surely).
 
 The algorithms are those of Baier & Katoen, *Principles of Model Checking*, Alg. 45-47 and
-Sec. 10.6.1, on the graph of positive-probability transitions. networkx is imported where it
-is used; :func:`forward_layers` needs numpy only (the command line's fast path).
+Sec. 10.6.1, on the graph of positive-probability transitions, as passes over the entries and
+breadth-first searches over CSR adjacency lists.
 """
 
 from __future__ import annotations
@@ -44,25 +44,27 @@ def closure(n: int, src: np.ndarray, dst: np.ndarray, start: np.ndarray) -> np.n
         lengths = offsets[frontier + 1] - offsets[frontier]
         firsts = np.repeat(offsets[frontier] - np.cumsum(lengths) + lengths, lengths)
         nxt = targets[firsts + np.arange(int(lengths.sum()))]
-        nxt = np.unique(nxt[~seen[nxt]])
-        seen[nxt] = True
-        frontier = nxt
+        fresh = np.zeros(n, dtype=bool)      # marking, not np.unique: no sort, no hash
+        fresh[nxt] = True
+        frontier = np.flatnonzero(fresh & ~seen)
+        seen[frontier] = True
     return seen
+
+
+def rows_into(mdp: MDP, states: np.ndarray) -> np.ndarray:
+    """The rows with a positive-probability entry into ``states`` (bool, shape (n_rows,)):
+    one pass over the entries."""
+    hit = states[mdp.indices] & (mdp.data > 0)
+    return np.bincount(mdp.entry_row, weights=hit, minlength=mdp.n_rows) > 0
 
 
 def _can_reach(mdp: MDP, goal: np.ndarray, blocked: np.ndarray | None = None) -> np.ndarray:
     """States with a path (under some choice of rows) into ``goal`` that passes through no
-    ``blocked`` state before it gets there; the goal states themselves included."""
-    import networkx as nx
+    ``blocked`` state before it gets there; the goal states themselves included: a search
+    backwards along the edges."""
     src, dst = _edges(mdp)
-    keep = np.ones(src.size, dtype=bool) if blocked is None else ~blocked[src]
-    g = nx.DiGraph()
-    g.add_nodes_from(range(-1, mdp.n_states))            # -1: one source for all goal states
-    g.add_edges_from(zip(dst[keep].tolist(), src[keep].tolist(), strict=True))
-    g.add_edges_from((-1, int(s)) for s in np.flatnonzero(goal))
-    out = np.zeros(mdp.n_states, dtype=bool)
-    out[list(nx.descendants(g, -1))] = True
-    return out
+    keep = slice(None) if blocked is None else ~blocked[src]
+    return closure(mdp.n_states, dst[keep], src[keep], goal)
 
 
 def prob0a(mdp: MDP, target: np.ndarray) -> np.ndarray:
@@ -76,9 +78,7 @@ def prob0e(mdp: MDP, target: np.ndarray) -> np.ndarray:
     inside = ~target.copy()
     row_state = mdp.row_state
     while True:
-        leaves = np.zeros(mdp.n_rows, dtype=bool)
-        np.logical_or.at(leaves, mdp.entry_row, ~inside[mdp.indices])
-        row_ok = ~leaves & inside[row_state]
+        row_ok = ~rows_into(mdp, ~inside) & inside[row_state]
         has_row = np.zeros(mdp.n_states, dtype=bool)
         has_row[row_state[row_ok]] = True
         new = inside & has_row
@@ -99,13 +99,10 @@ def prob1e(mdp: MDP, target: np.ndarray) -> np.ndarray:
     row_state = mdp.row_state
     while True:
         # rows whose every successor stays in u
-        leaves = np.zeros(mdp.n_rows, dtype=bool)
-        np.logical_or.at(leaves, mdp.entry_row, ~u[mdp.indices])
-        rows = np.flatnonzero(~leaves & u[row_state])
+        rows = np.flatnonzero(~rows_into(mdp, ~u) & u[row_state])
         r = target & u
         while True:
-            hits = np.zeros(mdp.n_rows, dtype=bool)
-            np.logical_or.at(hits, mdp.entry_row, r[mdp.indices])
+            hits = rows_into(mdp, r)
             good = np.zeros(mdp.n_states, dtype=bool)
             good[row_state[rows[hits[rows]]]] = True
             new_r = r | (good & u)
@@ -167,13 +164,13 @@ def depth(mdp: MDP) -> int | None:
     src, dst = _edges(mdp)
     sink = absorbing(mdp)
     keep = ~(sink[src] & (src == dst))
-    edges = np.unique(src[keep].astype(np.int64) * mdp.n_states + dst[keep])
-    src, dst = edges // mdp.n_states, edges % mdp.n_states
-    out_degree = np.bincount(src, minlength=mdp.n_states)
+    src, dst = src[keep], dst[keep]
+    n = mdp.n_states
+    # edges counted with their multiplicity on both sides, so no deduplication is needed
+    out_degree = np.bincount(src, minlength=n)
     order = np.argsort(dst, kind="stable")                 # edges by target, to find sources
-    by_dst, into = src[order], np.concatenate([[0], np.cumsum(np.bincount(
-        dst, minlength=mdp.n_states))])
-    done = np.zeros(mdp.n_states, dtype=bool)
+    by_dst, into = src[order], np.concatenate([[0], np.cumsum(np.bincount(dst, minlength=n))])
+    done = np.zeros(n, dtype=bool)
     layer = np.flatnonzero(out_degree == 0)
     steps = -1
     while layer.size:
@@ -182,7 +179,8 @@ def depth(mdp: MDP) -> int | None:
         lengths = into[layer + 1] - into[layer]
         starts = np.repeat(into[layer] - np.cumsum(lengths) + lengths, lengths)
         preds = by_dst[starts + np.arange(int(lengths.sum()))]
-        np.subtract.at(out_degree, preds, 1)
-        candidates = np.unique(preds)
-        layer = candidates[(out_degree[candidates] == 0) & ~done[candidates]]
+        out_degree -= np.bincount(preds, minlength=n)
+        touched = np.zeros(n, dtype=bool)
+        touched[preds] = True
+        layer = np.flatnonzero(touched & (out_degree == 0) & ~done)
     return steps if done.all() else None

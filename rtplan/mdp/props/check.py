@@ -9,12 +9,12 @@ The methods, and why each answer is exact:
 * **unbounded, on a model whose only cycles are absorbing states** (the unrolled episodic
   form, any layered model): the same backward induction over the model's depth (the most
   steps a path takes before it is absorbed), which every unbounded path formula then equals.
-* **unbounded reachability on any other MDP**: graph pre-computation (prob0/prob1), the LP of
-  :func:`rtplan.mdp.reach_probability` for a candidate strategy, then that strategy evaluated
-  exactly (a sparse LU solve on its Markov chain) and improved by Howard's rule until no
-  state can do better. The final value is attained by the strategy, and it is a fixpoint of
-  the Bellman operator on the states left undecided by the graph; there the fixpoint is unique
-  (Baier & Katoen, Thm. 10.100 and Sec. 10.6.1), so it is the optimum. ``residual`` is the
+* **unbounded reachability on any other MDP**: graph pre-computation (prob0/prob1), value
+  iteration for a candidate strategy, then that strategy evaluated exactly (a sparse LU solve
+  on its Markov chain) and improved by Howard's rule until no state can do better. The final
+  value is attained by the strategy, and it is a fixpoint of the Bellman operator on the
+  states left undecided by the graph; there the fixpoint is unique (Baier & Katoen,
+  Thm. 10.100 and Sec. 10.6.1), so it is the optimum. ``residual`` is the
   fixpoint's ``||T v - v||_inf``.
 * **discounted** ``Cdiscount=g``: policy iteration with exact solves.
 * **reward until a target** ``R [F φ]``: infinite where φ may be missed with positive
@@ -37,7 +37,7 @@ import numpy as np
 from ...errors import ModelError
 from ..core import MDP
 from ..explicit import ExplicitModel
-from ..graph import depth, prob0a, prob0e, prob1a, prob1e
+from ..graph import depth, prob0a, prob0e, prob1a, prob1e, rows_into
 from .ast import (
     And,
     Const,
@@ -240,18 +240,35 @@ def _absorbing_at(mdp: MDP, stop: np.ndarray) -> MDP:
                          initial=mdp.initial, row_tolerance=mdp.row_tolerance)
 
 
+def _iterate(mdp: MDP, zero, one, maximise: bool, sweeps: int = 10_000) -> np.ndarray:
+    """Value iteration of reachability from below, the graph's 0/1 states fixed: a candidate
+    only (its strategy is then evaluated exactly and improved, which makes the answer exact
+    whatever the candidate's accuracy)."""
+    x = np.where(one, 1.0, 0.0)
+    for _ in range(sweeps):
+        best, _ = mdp.group_max(mdp.expect(x), minimise=not maximise)
+        new = np.where(one, 1.0, np.where(zero, 0.0, best))
+        if np.max(np.abs(new - x), initial=0.0) <= CERTIFY:
+            return new
+        x = new
+    return x
+
+
 def _unbounded_reach(mdp: MDP, target, avoid, maximise: bool):
-    from ..reach import absorption_probability, reach_probability
+    from ..reach import absorption_probability
     reduced = _absorbing_at(mdp, target | avoid)
-    values, _ = reach_probability(reduced, target, maximise)
     zero = prob0a(reduced, target) if maximise else prob0e(reduced, target)
     one = (prob1e if maximise else prob1a)(reduced, target) | target
     maybe = ~(zero | one)
+    values = np.where(one, 1.0, 0.0)
+    if maybe.any():
+        values = _iterate(reduced, zero, one, maximise)
     _, rows = reduced.group_max(reduced.expect(values), minimise=not maximise)
     method = "graph pre-computation"
     residual = 0.0
     if maybe.any():
-        method = "graph pre-computation + LP, strategy evaluated exactly and improved"
+        method = ("graph pre-computation + value iteration; its strategy evaluated exactly "
+                  "and improved to a certified fixpoint")
         for _ in range(1000):
             v = absorption_probability(reduced.chain(rows), target)
             v = np.where(one, 1.0, np.where(zero, 0.0, v))
@@ -271,13 +288,10 @@ def _original_rows(mdp: MDP, reduced: MDP, rows: np.ndarray) -> np.ndarray:
     """Per state, the original row with the reduced row's action (the state's first row
     where the reduced one is a made-up self-loop)."""
     actions = reduced.row_action[rows]
-    out = mdp.row_start[:-1].copy()
-    for state in np.flatnonzero(actions >= 0):
-        own = np.arange(mdp.row_start[state], mdp.row_start[state + 1])
-        hit = own[mdp.row_action[own] == actions[state]]
-        if hit.size:
-            out[state] = hit[0]
-    return out
+    match = (mdp.row_action == actions[mdp.row_state]) & (actions[mdp.row_state] >= 0)
+    first = np.minimum.reduceat(np.where(match, np.arange(mdp.n_rows), mdp.n_rows),
+                                mdp.row_start[:-1])
+    return np.where(first < mdp.n_rows, first, mdp.row_start[:-1])
 
 
 # -- rewards -----------------------------------------------------------------------------------
@@ -410,8 +424,7 @@ def _attractor(mdp: MDP, target: np.ndarray, allowed: np.ndarray) -> np.ndarray:
     rows = mdp.row_start[:-1].copy()
     reached = target.copy()
     while True:
-        hits = np.zeros(mdp.n_rows, dtype=bool)
-        np.logical_or.at(hits, mdp.entry_row, reached[mdp.indices] & (mdp.data > 0))
+        hits = rows_into(mdp, reached)
         candidate = hits & allowed & ~reached[mdp.row_state]
         if not candidate.any():
             return rows
@@ -424,6 +437,4 @@ def _attractor(mdp: MDP, target: np.ndarray, allowed: np.ndarray) -> np.ndarray:
 
 def _stays(mdp: MDP, inside: np.ndarray) -> np.ndarray:
     """Rows all of whose successors are ``inside``."""
-    leaves = np.zeros(mdp.n_rows, dtype=bool)
-    np.logical_or.at(leaves, mdp.entry_row, ~inside[mdp.indices])
-    return ~leaves
+    return ~rows_into(mdp, ~inside)
