@@ -119,9 +119,10 @@ def main(argv=None) -> int:
     big_drn.write_text(write_drn(big))
     built_big = stormpy.build_model_from_drn(str(big_drn))
     reach = 'Pmax=? [F "goal"]'
-    t_ours, v_ours = best(lambda: check(big, parse_property(reach)).value, 1)
+    t_ours, v_ours = best(lambda: check(big, parse_property(reach)).value, args.repeat)
     t_storm, v_storm = best(lambda: stormpy.model_checking(
-        built_big, stormpy.parse_properties(reach)[0]).get_value(built_big.initial_states[0]), 1)
+        built_big, stormpy.parse_properties(reach)[0]).get_value(built_big.initial_states[0]),
+        args.repeat)
     rows.append((f"imported MDP, {args.states} states", t_ours, t_storm, v_ours, v_storm))
 
     def process(cmd):
