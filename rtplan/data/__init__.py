@@ -1,0 +1,1 @@
+"""Data in: session logs (:mod:`.log`), checked against a model's rules."""
