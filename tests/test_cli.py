@@ -145,7 +145,8 @@ def test_model_show_summary(capsys):
 
 
 @pytest.mark.parametrize("argv", [[], ["solve"], ["model"], ["model", "show"],
-                                  ["model", "explicit"], ["compare-ql"], ["sensitivity"]])
+                                  ["model", "explicit"], ["compare-ql"], ["sensitivity"],
+                                  ["check"], ["pareto"], ["export"]])
 def test_help_is_complete(capsys, argv):
     with pytest.raises(SystemExit) as info:
         main(argv + ["--help"])
@@ -153,10 +154,13 @@ def test_help_is_complete(capsys, argv):
     out = capsys.readouterr().out
     assert "usage: rtplan" in out
     options = {"solve": ("--exact", "--model", "--reward", "--form", "--method", "--json",
-                         "--tol"),
+                         "--tol", "--constraint", "--policy-out", "--quiet"),
                "compare-ql": ("--variant", "--seeds", "--epochs", "--episodes", "--out",
                               "--json", "--quiet"),
-               "sensitivity": ("--samples", "--concentration", "--radius", "--out", "--json")}
+               "sensitivity": ("--samples", "--concentration", "--radius", "--out", "--json"),
+               "check": ("--file", "--drn", "--policy", "--policy-out", "--form", "--json"),
+               "pareto": ("--x", "--with-ql", "--out", "--json"),
+               "export": ("--format", "--from-drn", "--policy", "--prune", "--rounds")}
     for option in options.get(argv[0] if argv else "", ()):
         assert option in out
 

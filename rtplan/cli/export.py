@@ -13,7 +13,7 @@ FORMATS = ("drn", "prism", "json", "dot")
 def add_parser(sub) -> None:
     """Add the subcommand to the subparsers ``sub``."""
     p = sub.add_parser(
-        "export", help="write a model as DRN (Storm) or JSON",
+        "export", help="write a model as DRN (Storm), PRISM, JSON, or a chain as DOT",
         description=(
             "Write the explicit model: the episodic form unrolled (the reachable (round, "
             "state) pairs, stopped, ended) or the stationary form, with its labels, its "
