@@ -82,9 +82,31 @@ def _parser():
     except ImportError:                 # pragma: no cover - a core dependency
         raise ModelError("rtplan", "", "the property parser needs lark: pip install lark") \
             from None
-    # cache=True keeps the built parser in a temporary file: a process then starts ~40 ms sooner
+    # the built parser is cached (a process then starts ~40 ms sooner) in the user's own cache
+    # folder, not in the shared temporary one: lark's cache is a pickle, which must not be
+    # readable from a place another user can write to
     return Lark(GRAMMAR, parser="lalr", propagate_positions=True, maybe_placeholders=False,
-                cache=True)
+                cache=_cache_file() or False)
+
+
+def _cache_file() -> str | None:
+    """Where lark keeps the built parser: ``$XDG_CACHE_HOME/rtplan`` (default
+    ``~/.cache/rtplan``), made private; None (no cache) if that cannot be had."""
+    import hashlib
+    import os
+    from pathlib import Path
+
+    from lark import __version__ as lark_version
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    folder = Path(base) / "rtplan"
+    try:
+        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+        if folder.stat().st_uid != os.geteuid():
+            return None
+    except OSError:
+        return None
+    digest = hashlib.sha256((GRAMMAR + lark_version).encode()).hexdigest()[:16]
+    return str(folder / f"properties-{digest}.lark")
 
 
 def split_properties(text: str) -> list[tuple[str, int]]:
