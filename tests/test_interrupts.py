@@ -103,7 +103,7 @@ def test_while_the_figures_are_written(previous):
 def test_while_models_are_drawn(tmp_path, sig):
     out = tmp_path / "fresh"
     code, err = interrupt(["sensitivity", "--samples", "20000", "--no-switching",
-                           "--out", str(out)], r"sensitivity \[#*\.*\] [1-9]\d*/", sig)
+                           "--out", str(out)], r"sensitivity \[#*\.*\] [1-9]\d*%", sig)
     assert_interrupted(code, err, sig)
     assert not out.exists()                          # a first run leaves nothing
     assert [p.name for p in tmp_path.iterdir()] == []

@@ -44,13 +44,13 @@ def run(args: argparse.Namespace) -> int:
     from ..output.jsonout import dumps
     from ..output.progress import Progress
     from ..sensitivity import render as report
-    from ..sensitivity.analysis import analyse, check_settings
+    from ..sensitivity.analysis import analyse, check_settings, progress_total
     model = load(args)
     radii = tuple(args.radius)
     check_settings(args.samples, args.concentration, radii, args.seed)
     out = OutputFolder(args.out, report.FILES)
-    steps = args.samples + (0 if args.no_switching else len(model.knobs) + 5)
-    with Progress(steps, "sensitivity", enabled=progress_enabled(args)) as bar:
+    work = progress_total(model, args.samples, not args.no_switching)
+    with Progress(work, "sensitivity", enabled=progress_enabled(args), counts=False) as bar:
         if args.samples:
             from .. import jit
             from ..sensitivity.sampling import solve_batch

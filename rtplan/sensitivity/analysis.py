@@ -43,13 +43,26 @@ def check_settings(samples: int, concentration: float, radii: tuple[float, ...],
     check_int("seed", seed, 0, 2**63 - 1)
 
 
+# what the progress counts, in the time of one drawn model: a switching interval costs ~20
+# exact re-solves, ~800 drawn models' worth (measured on the bundled model, ~0.4 s vs 0.5 ms)
+SWITCHING_COST = 800.0
+
+
+def progress_total(model: PwdModel, samples: int, switching: bool, directions: int = 5
+                   ) -> float:
+    """The work :func:`analyse` reports to its ``progress``, in its units."""
+    intervals = (len(model.knobs) + directions) if switching else 0
+    return samples + SWITCHING_COST * intervals
+
+
 def analyse(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
           concentration: float = 50.0, radii: tuple[float, ...] = (0.05, 0.1, 0.2),
           seed: int = 0, switching: bool = True, directions: int = 5,
           progress=None) -> Sensitivity:
     """Every section of the report (see ``rtplan sensitivity --help``) for one model and
     reward set; ``progress``, if given, is called as the switching points and the drawn
-    models are done."""
+    models are done, with the work done in the units of :func:`progress_total` (time, so
+    that a bar moves at the pace of the work)."""
     reward_set = model.reward_set(reward_set)
     check_settings(samples, concentration, radii, seed)
     aug = compile_episodic(model, reward_set)
@@ -73,13 +86,17 @@ def analyse(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
         "margins": nominal.margins(),
         "decision_k": at_k,
     }
+    def per_interval(n: int) -> None:
+        if progress is not None:
+            progress(n * SWITCHING_COST)
+
     if switching:
         data["switching"] = {
             "knobs": [iv.as_dict() for iv in knob_intervals(model, reward_set, at_k,
-                                                            progress=progress)]
+                                                            progress=per_interval)]
             if model.family else [],
             "directions": [iv.as_dict() for iv in direction_intervals(
-                model, reward_set, at_k, top[:directions], progress=progress)],
+                model, reward_set, at_k, top[:directions], progress=per_interval)],
         }
     sampled = None
     if samples > 0:
