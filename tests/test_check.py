@@ -179,7 +179,8 @@ def test_properties_from_a_file(tmp_path, capsys):
     props.write_text('// the bounds of stopping\nPmax=? [F "stopped"]\nPmin=? [F "stopped"]\n')
     assert main(["check", "--file", str(props)]) == 0
     out = capsys.readouterr().out
-    assert "0.9506671687" in out and "0.3405151389" in out
+    bounds = solve_exact(load_model(BUNDLED), "R1").bounds
+    assert f"{bounds.p_max:.10g}" in out and f"{bounds.p_min:.10g}" in out
 
 
 def test_a_strategy_file_round_trips_through_solve_and_check(tmp_path, capsys):

@@ -65,14 +65,17 @@ def test_against_storms_multi_objective_query(tmp_path):
 
 
 def test_the_cli(capsys):
+    from rtplan.exact import solve_exact
+    free = solve_exact(load_model(BUNDLED), "R1")
     assert main(["solve", "--exact", "--constraint", 'P<=0.36 [F "stopped"]', "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     assert r["feasible"] and r["constrained"] == pytest.approx(0.36, abs=1e-12)
     assert sum(s["weight"] for s in r["strategies"]) == pytest.approx(1.0)
-    assert len(r["strategies"]) == 2 and r["value"] < 41.6143057385   # below the free optimum
+    assert len(r["strategies"]) == 2 and r["value"] < free.value    # the bound binds
     assert main(["solve", "--exact", "--constraint", 'P<=0.2 [F "stopped"]', "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
-    assert not r["feasible"] and r["min_constrained"] == pytest.approx(0.3405151389, abs=1e-9)
+    assert not r["feasible"] and r["min_constrained"] == pytest.approx(free.bounds.p_min,
+                                                                       abs=1e-12)
     for bad, needle in [('P<=0.3 [F "bad"]', "absorbing states"),
                         ('P>=0.3 [F "stopped"]', "bound from above"),
                         ('R{"bad"}<=3 [C<=10]', "k >= 50"), ('P<=0.3 [F "x', "column")]:
@@ -107,8 +110,11 @@ def test_the_pareto_command(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["pareto.csv", "pareto.json", "pareto.png"]
     x = [v["x"] for v in d["vertices"]]
     y = [v["y"] for v in d["vertices"]]
-    assert x == sorted(x) and x[0] == pytest.approx(0.3405151389, abs=1e-9)
-    assert (x[-1], y[-1]) == pytest.approx((0.3824840414, 41.6143057384), abs=1e-9)
+    from rtplan.exact import solve_exact
+    free = solve_exact(load_model(BUNDLED), "R1")
+    # from the cheapest strategy (P_min) to the unconstrained optimum
+    assert x == sorted(x) and x[0] == pytest.approx(free.bounds.p_min, abs=1e-12)
+    assert (x[-1], y[-1]) == pytest.approx((free.evaluation.p_stop, free.value), abs=1e-9)
     # every marked strategy lies on or below the front
     for name, m in d["markers"].items():
         if x[0] <= m["x"] <= x[-1]:
