@@ -120,3 +120,31 @@ def test_the_pareto_command(tmp_path, capsys):
         if x[0] <= m["x"] <= x[-1]:
             assert m["y"] <= np.interp(m["x"], x, y) + 1e-9, name
     assert len((out / "pareto.csv").read_text().splitlines()) == len(x) + 1
+
+
+@pytest.mark.oracle("stormpy")
+@settings(max_examples=4)
+@given(st.integers(0, 10**6))
+def test_storms_pareto_points_lie_on_or_below_the_exact_front(tmp_path_factory, seed):
+    """Storm's Pareto query approximates the front from below (achievable points); none of
+    its points may beat the exact front, and its ends are the front's ends."""
+    import stormpy
+
+    from rtplan.mdp.constrained import pareto_front
+    model = random_pwd_model(seed, max_rounds=4, max_triggers=2, choice_after=2)
+    aug = compile_episodic(model, "R1")
+    path = tmp_path_factory.mktemp("p") / "m.drn"
+    path.write_text(write_drn(explicit_model(model, reward_set="R1")))
+    built = stormpy.build_model_from_drn(str(path))
+    query = f'multi(R{{"R1"}}max=? [C<={aug.horizon}], Pmin=? [F "stopped"])'
+    result = stormpy.model_checking(built, stormpy.parse_properties(query)[0])
+    theirs = np.array(result.get_under_approximation().vertices)       # (reward, P(stop))
+    front = pareto_front(aug.mdp, aug.horizon, aug.mdp.reward, aug.stop_step, gamma=1.0)
+    x = np.array([v.cost for v in front])
+    y = np.array([v.reward for v in front])
+    inside = (theirs[:, 1] >= x[0] - 1e-9) & (theirs[:, 1] <= x[-1] + 1e-9)
+    assert inside.any()
+    assert np.all(theirs[inside, 0] <= np.interp(theirs[inside, 1], x, y) + 1e-6)
+    # the ends agree to Storm's precision: its best reward and its least P(stop)
+    assert theirs[:, 0].max() == pytest.approx(y[-1], rel=1e-4, abs=1e-6)
+    assert theirs[:, 1].min() == pytest.approx(x[0], rel=1e-3, abs=1e-6)
