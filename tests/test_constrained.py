@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 from helpers import BUNDLED, random_pwd_model
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from rtplan import compile_episodic, load_model
@@ -125,9 +125,12 @@ def test_the_pareto_command(tmp_path, capsys):
 @pytest.mark.oracle("stormpy")
 @settings(max_examples=4)
 @given(st.integers(0, 10**6))
-def test_storms_pareto_points_lie_on_or_below_the_exact_front(tmp_path_factory, seed):
-    """Storm's Pareto query approximates the front from below (achievable points); none of
-    its points may beat the exact front, and its ends are the front's ends."""
+@example(415095)            # Storm's Pareto ends miss its own single-objective optimum here
+def test_storms_pareto_bounds_sandwich_the_exact_front(tmp_path_factory, seed):
+    """Storm's Pareto query brackets the front: its under-approximation (achievable points)
+    may not beat the exact front, and the exact vertices must lie inside its
+    over-approximation. The front's ends are single-objective optima, checked against
+    Storm's single-objective queries (its Pareto ends are only within its precision)."""
     import stormpy
 
     from rtplan.mdp.constrained import pareto_front
@@ -136,15 +139,23 @@ def test_storms_pareto_points_lie_on_or_below_the_exact_front(tmp_path_factory, 
     path = tmp_path_factory.mktemp("p") / "m.drn"
     path.write_text(write_drn(explicit_model(model, reward_set="R1")))
     built = stormpy.build_model_from_drn(str(path))
-    query = f'multi(R{{"R1"}}max=? [C<={aug.horizon}], Pmin=? [F "stopped"])'
-    result = stormpy.model_checking(built, stormpy.parse_properties(query)[0])
-    theirs = np.array(result.get_under_approximation().vertices)       # (reward, P(stop))
+    initial = built.initial_states[0]
+
+    def storm(query):
+        return stormpy.model_checking(built, stormpy.parse_properties(query)[0])
+
+    reward, stop = f'R{{"R1"}}max=? [C<={aug.horizon}]', 'Pmin=? [F "stopped"]'
+    result = storm(f"multi({reward}, {stop})")
     front = pareto_front(aug.mdp, aug.horizon, aug.mdp.reward, aug.stop_step, gamma=1.0)
     x = np.array([v.cost for v in front])
     y = np.array([v.reward for v in front])
-    inside = (theirs[:, 1] >= x[0] - 1e-9) & (theirs[:, 1] <= x[-1] + 1e-9)
+    assert y[-1] == pytest.approx(storm(reward).get_value(initial), rel=1e-9, abs=1e-12)
+    assert x[0] == pytest.approx(storm(stop).get_value(initial), rel=1e-9, abs=1e-12)
+
+    under = np.array(result.get_under_approximation().vertices)        # (reward, P(stop))
+    inside = (under[:, 1] >= x[0] - 1e-9) & (under[:, 1] <= x[-1] + 1e-9)
     assert inside.any()
-    assert np.all(theirs[inside, 0] <= np.interp(theirs[inside, 1], x, y) + 1e-6)
-    # the ends agree to Storm's precision: its best reward and its least P(stop)
-    assert theirs[:, 0].max() == pytest.approx(y[-1], rel=1e-4, abs=1e-6)
-    assert theirs[:, 1].min() == pytest.approx(x[0], rel=1e-3, abs=1e-6)
+    assert np.all(under[inside, 0] <= np.interp(under[inside, 1], x, y) + 1e-9)
+    ours = np.column_stack([y, x])
+    for halfspace in result.get_over_approximation().halfspaces:
+        assert np.all(ours @ np.array(halfspace.normal_vector) <= halfspace.offset + 1e-9)
