@@ -39,6 +39,7 @@ import numpy as np
 from .errors import ModelError
 from .mdp import MDP
 from .mdp.graph import closure, layers_from_edges
+from .mdp.memory import available_memory
 from .model import ChoiceOutcome, PwdModel
 
 ABSORB = -1  # row_action of the self-loop of an absorbing state
@@ -237,22 +238,6 @@ def memory_needed(model: PwdModel, episodic: bool = True) -> tuple[int, str]:
         if episodic else 0
     entry = "episode.max_rounds" if per_round > per_entry else "episode.max_triggers"
     return per_entry + per_round, entry
-
-
-def available_memory() -> int:
-    """Bytes of memory this machine can give (MemAvailable, else the physical memory)."""
-    try:
-        with open("/proc/meminfo") as handle:
-            for line in handle:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    import os
-    try:
-        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return 2**63 - 1
 
 
 def check_memory(model: PwdModel, episodic: bool = True) -> None:

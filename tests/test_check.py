@@ -139,6 +139,53 @@ def test_random_dtmcs_against_storm(tmp_path_factory, seed, n):
     agree(random_explicit(seed, n, 3, dtmc=True), queries, tmp_path_factory.mktemp("c"))
 
 
+def random_acyclic(seed: int, n: int, m: int) -> ExplicitModel:
+    """A random MDP whose only cycles are absorbing states (the last two), each with
+    self-loops of their own rewards: a bound past the depth must still count them."""
+    rng = np.random.default_rng(seed)
+    P = np.zeros((n, m, n))
+    for s in range(n - 2):
+        P[s] = rng.random((m, n)) * (rng.random((m, n)) < 0.6) * (np.arange(n) > s)
+        P[s, :, s + 1] += 0.1
+        P[s] /= P[s].sum(axis=1, keepdims=True)
+    P[n - 2:, :, :] = 0
+    P[n - 2, :, n - 2] = P[n - 1, :, n - 1] = 1
+    available = rng.random((n, m)) < 0.7
+    available[:, 0] = True
+    base = MDP.from_dense(P, np.zeros((n, m)), 1.0, available=available)
+    labels = {"goal": np.arange(n) == n - 1, "safe": rng.random(n) < 0.8}
+    labels["safe"][0] = True
+    mdp = MDP(row_start=base.row_start, row_action=base.row_action, indptr=base.indptr,
+              indices=base.indices, data=base.data, entry_reward=base.entry_reward, gamma=1.0,
+              initial=0, labels=labels, action_names=tuple("abcd"[:m]))
+    rewards = {"r": RewardStructure(choice=np.round(rng.random(mdp.n_rows) * 3, 3))}
+    return ExplicitModel(mdp=mdp, rewards=rewards, kind="mdp")
+
+
+@pytest.mark.oracle("stormpy")
+@settings(max_examples=8)
+@given(st.integers(0, 10**6), st.integers(3, 10), st.integers(1, 3))
+def test_bounds_past_the_depth_against_storm(tmp_path_factory, seed, n, m):
+    """A bound of at least n steps is cut to the model's depth (exactly: the self-loop
+    rewards after it are added in closed form); Storm iterates every step."""
+    model = random_acyclic(seed, n, m)
+    k = n + 3
+    queries = [f'Pmax=? [F<={k} "goal"]', f'Pmin=? ["safe" U<={k} "goal"]',
+               f'R{{"r"}}max=? [C<={k}]', f'R{{"r"}}min=? [C<={k}]']
+    agree(model, queries, tmp_path_factory.mktemp("d"))
+    assert "depth" in check(model, parse_property(queries[2])).method
+    huge = check(model, parse_property('Pmax=? [F<=1000000000000 "goal"]')).value
+    assert huge == check(model, parse_property(queries[0])).value
+
+
+def test_a_bound_too_long_for_memory_is_refused(capsys):
+    """On a cyclic model no shorter bound is equivalent; its step-by-step strategy would not
+    fit, so the property is refused before any work, naming its column."""
+    assert main(["check", "--form", "stationary", 'Pmax=? [F<=99999999999 "stopped"]']) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "column 1" in err and "GiB" in err
+
+
 def test_a_bound_answers_true_or_false():
     explicit = explicit_model(load_model(BUNDLED))
     p_min = check(explicit, parse_property('Pmin=? [F "stopped"]')).value

@@ -37,7 +37,8 @@ import numpy as np
 from ...errors import ModelError
 from ..core import MDP
 from ..explicit import ExplicitModel
-from ..graph import depth, prob0a, prob0e, prob1a, prob1e, rows_into
+from ..graph import absorbing, depth, prob0a, prob0e, prob1a, prob1e, rows_into
+from ..memory import available_memory
 from .ast import (
     And,
     Const,
@@ -198,26 +199,45 @@ def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool):
         steps = depth(mdp)
         if steps is not None:
             bound = steps
+    elif bound >= mdp.n_states:
+        # a path longer than the depth (always < n_states) sits in an absorbing state, so
+        # a bound beyond the depth says no more than the depth itself
+        steps = depth(mdp)
+        if steps is not None:
+            bound = steps
     if bound is not None:
+        _steps_fit(mdp, bound, query)
         values, policy = _bounded_reach(mdp, target, avoid, bound, maximise)
-        method = ("backward induction" if path.bound is not None else
-                  f"backward induction over the model's depth ({bound} steps; its only "
-                  "cycles are absorbing states)")
+        method = "backward induction"
+        if path.bound is None:
+            method += (f" over the model's depth ({bound} steps; its only cycles are "
+                       "absorbing states)")
+        elif bound < path.bound:
+            method += (f" over the model's depth ({bound} steps, which the bound exceeds; "
+                       "its only cycles are absorbing states)")
         return values, policy, method, 0.0
     return _unbounded_reach(mdp, target, avoid, maximise)
 
 
+def _steps_fit(mdp: MDP, steps: int, query: Query) -> None:
+    """Refuse a step bound whose step-by-step values and strategy would not fit in memory."""
+    need = 2 * 8 * (steps + 1) * mdp.n_states
+    have = available_memory()
+    if need > have:
+        _fail(query, query.column, f"a bound of {steps} steps needs about "
+              f"{need / 2**30:.1f} GiB for a strategy that depends on the step, on "
+              f"{mdp.n_states} states; this machine has {have / 2**30:.1f} GiB available")
+
+
 def _bounded_reach(mdp: MDP, target, avoid, k: int, maximise: bool):
-    x = target.astype(float)
+    values = target.astype(float)
     maybe = ~(target | avoid)
     policy = np.tile(mdp.row_start[:-1], (k, 1))
-    values = np.zeros((k + 1, mdp.n_states))
-    values[k] = x
     for t in range(k - 1, -1, -1):
-        best, rows = mdp.group_max(mdp.expect(values[t + 1]), minimise=not maximise)
-        values[t] = np.where(target, 1.0, np.where(maybe, best, 0.0))
+        best, rows = mdp.group_max(mdp.expect(values), minimise=not maximise)
+        values = np.where(target, 1.0, np.where(maybe, best, 0.0))
         policy[t] = rows
-    return values[0], policy
+    return values, policy
 
 
 def _absorbing_at(mdp: MDP, stop: np.ndarray) -> MDP:
@@ -324,15 +344,35 @@ def _reward(model: ExplicitModel, mdp: MDP, mix, query: Query, maximise: bool):
     reward = mix(model.rewards[_structure(model, query)].per_row(model.mdp))
     objective = query.path
     if isinstance(objective, Cumulative):
-        from ..solve import backward_induction
-        sol = backward_induction(mdp, objective.bound, reward=reward, gamma=1.0,
-                                 minimise=not maximise)
-        return sol.values[0], sol.policy, "backward induction", 0.0
+        return _cumulative(mdp, reward, objective.bound, query, maximise)
     if isinstance(objective, Discounted):
         return _discounted(mdp, reward, objective.gamma, maximise)
     if not isinstance(objective, ReachReward):       # pragma: no cover - the grammar's
         raise TypeError(objective)
     return _reach_reward(model, mdp, reward, objective, query, maximise)
+
+
+def _cumulative(mdp: MDP, reward: np.ndarray, bound: int, query: Query, maximise: bool):
+    """``R [C<=k]`` by backward induction. When k reaches past the depth d (which is below
+    n_states), every path is absorbed by step d and then earns its absorbing state's best
+    self-loop reward g per step, so d steps from the terminal value (k - d) g are exact."""
+    steps = depth(mdp) if bound >= mdp.n_states else None
+    terminal = np.zeros(mdp.n_states)
+    method = "backward induction"
+    if steps is not None:
+        sink = absorbing(mdp)
+        g, _ = mdp.group_max(reward, minimise=not maximise)
+        terminal = np.where(sink, (bound - steps) * g, 0.0)
+        method += (f" over the model's depth ({steps} steps, which the bound exceeds; then "
+                   "each absorbing state's own reward per step)")
+    else:
+        steps = bound
+    _steps_fit(mdp, steps, query)
+    values = terminal
+    policy = np.tile(mdp.row_start[:-1], (steps, 1))
+    for t in range(steps - 1, -1, -1):
+        values, policy[t] = mdp.group_max(reward + mdp.expect(values), minimise=not maximise)
+    return values, policy, method, 0.0
 
 
 def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool):
