@@ -162,6 +162,19 @@ def test_malformed_files_name_the_line(tmp_path, capsys, old, new, needle):
     assert not (tmp_path / "out.drn").exists()
 
 
+def test_an_empty_file_is_named_as_such():
+    with pytest.raises(ModelError, match="line 1: the file is empty"):
+        read_drn("", "empty.drn")
+
+
+def test_a_drn_file_given_as_a_model_file_points_at_drn(tmp_path, capsys):
+    path = tmp_path / "m.drn"
+    path.write_text(GOOD)
+    assert main(["check", "--model", str(path), 'P=? [F "x"]']) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not valid TOML" in err and "check --drn" in err
+
+
 def test_the_good_file_reads():
     model = read_drn(GOOD)
     assert model.mdp.n_states == 2 and model.mdp.n_rows == 3

@@ -93,10 +93,13 @@ def load_model(spec: str | Path = "yuan2021") -> PwdModel:
         At the first fault, naming the file, the entry and what is wrong.
     """
     path = resolve_model(spec)
+    text = read_text(path)
     try:
-        data = tomllib.loads(read_text(path))
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ModelError(path, "", f"not valid TOML ({exc})") from None
+        hint = ("; it looks like a DRN file, which `rtplan check --drn` reads"
+                if text.lstrip().startswith(("@type", "// ")) and "@model" in text else "")
+        raise ModelError(path, "", f"not valid TOML ({exc}){hint}") from None
     return read_model(Fields(path), data)
 
 

@@ -192,6 +192,8 @@ def read_drn(text: str, source: str | Path = "<drn>") -> ExplicitModel:
             header["model"] = ("", number)
             break
         first = lines.next()
+    if not lines.lines:
+        lines.fail(1, "the file is empty (a DRN file starts with its header, @type: MDP)")
     for key in ("type", "nr_states", "nr_choices", "model"):
         if key not in header:
             lines.fail(first[0] if first else len(lines.lines), f"the header has no @{key}")
