@@ -14,6 +14,8 @@ from rtplan.cli.main import main
 from rtplan.evaluate import stop_bounds
 from rtplan.mdp import backward_induction
 from rtplan.mdp.io.drn import load_drn, read_drn, write_drn
+from rtplan.mdp.props.check import check
+from rtplan.mdp.props.parse import parse_property
 
 STORM = dict(rel=1e-6, abs=1e-9)
 
@@ -148,6 +150,10 @@ GOOD = ("@type: MDP\n@parameters\n\n@reward_models\nr \n@nr_states\n2\n@nr_choic
     ("@nr_choices\n3", "@nr_choices\n4", "line 8: @nr_choices says 4"),
     ("0 : 0.5\n", "0 : x\n", "line 13: 'x' is not a probability"),
     ("action a [1]", "action a [nan]", "line 12: reward 'nan' is not a number"),
+    ("0 : 0.5\n", "0 : 1e999\n", "line 13: probability inf is not in [0, 1]"),
+    ("action a [1]", "action a [1e999]", "line 12: reward '1e999' is not finite"),
+    ("action a [1]", "action a [1_0]", "line 12: reward '1_0' is not a number"),
+    ("0 : 0.5\n", "0 : 1/0\n", "line 13: '1/0' is not a probability"),
 ])
 def test_malformed_files_name_the_line(tmp_path, capsys, old, new, needle):
     assert old in GOOD
@@ -160,6 +166,39 @@ def test_malformed_files_name_the_line(tmp_path, capsys, old, new, needle):
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and needle in err
     assert not (tmp_path / "out.drn").exists()
+
+
+@settings(max_examples=200)
+@given(st.decimals(allow_nan=False, allow_infinity=False, places=None).map(str)
+       | st.builds(lambda a, b: f"{a}/{b}", st.integers(-10**30, 10**30), st.integers(1, 10**30)))
+def test_numbers_read_as_their_nearest_float(text):
+    """A reward written as a decimal or a fraction reads as the float nearest its exact
+    value (as Fraction rounds it), whatever its digits."""
+    from fractions import Fraction
+    exact = Fraction(text)
+    if abs(exact) > 1e300:
+        return
+    drn = ("@type: DTMC\n@parameters\n\n@reward_models\nr\n@nr_states\n1\n@nr_choices\n1\n"
+           f"@model\nstate 0 init\n\taction 0 [{text}]\n\t\t0 : 1\n")
+    model = read_drn(drn)
+    assert model.rewards["r"].per_row(model.mdp)[0] == float(exact)
+
+
+NO_BRACKETS = ("@type: DTMC\n@parameters\n\n@reward_models\nr\n@nr_states\n2\n@nr_choices\n2\n"
+               "@model\nstate 0 init\n\taction 0 [2.5]\n\t\t1 : 1\nstate 1 [1]\n\taction 0\n"
+               "\t\t1 : 1\n")
+
+
+@pytest.mark.oracle("stormpy")
+def test_lines_without_reward_brackets_earn_nothing_as_in_storm(tmp_path):
+    """Other tools leave out the brackets of a line with no reward; Storm reads them as 0."""
+    path = tmp_path / "m.drn"
+    path.write_text(NO_BRACKETS)
+    model = load_drn(path)
+    np.testing.assert_array_equal(model.rewards["r"].per_row(model.mdp), [2.5, 1.0])
+    for query in ('R{"r"}=? [C<=3]', 'R{"r"}=? [C<=1]', 'R{"r"}=? [Cdiscount=0.5]'):
+        ours = check(model, parse_property(query)).value
+        assert ours == pytest.approx(storm_drn_values(path, [query])[0], rel=1e-6), query
 
 
 def test_an_empty_file_is_named_as_such():

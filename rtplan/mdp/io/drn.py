@@ -13,7 +13,8 @@ A DRN file is a header of ``@`` sections, then the model, one state after anothe
     @nr_choices
     3
     @model
-    state 0 [0, 1] init             (state id, its reward per structure, its labels)
+    state 0 [0, 1] init             (state id, its reward per structure, its labels;
+                                     without the brackets its rewards are 0, as in Storm)
     //[x=0]                         (comments: ignored)
         action go [5, 0]            (a choice: its label, its reward per structure)
             1 : 0.25                (target : probability)
@@ -120,10 +121,29 @@ class _Lines:
         return None
 
 
+_DECIMAL = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_FRACTION = re.compile(r"[+-]?\d+/\d+")
+
+
+def _read_number(text: str) -> float | None:
+    """A decimal (``0.25``, ``1e-3``) or a fraction of integers (``1/3``), rounded to the
+    nearest float (float() of a decimal is correctly rounded, as a Fraction's conversion
+    is); None for anything else, ``nan``, ``inf`` and ``1/0`` included."""
+    if _DECIMAL.fullmatch(text):
+        return float(text)
+    if _FRACTION.fullmatch(text):
+        numerator, denominator = text.split("/")
+        if int(denominator) != 0:
+            try:
+                return float(Fraction(int(numerator), int(denominator)))
+            except OverflowError:                  # beyond any float: not finite
+                return float("inf")
+    return None
+
+
 def _probability(text: str, number: int, lines: _Lines) -> float:
-    try:
-        value = float(Fraction(text.strip()))
-    except (ValueError, ZeroDivisionError):
+    value = _read_number(text.strip())
+    if value is None:
         lines.fail(number, f"{text.strip()!r} is not a probability (a number or a fraction)")
     # a merged entry may exceed 1 by rounding (1.0000000000000002): not by more
     if not 0.0 <= value <= 1.0 + ROW_TOLERANCE:
@@ -132,19 +152,16 @@ def _probability(text: str, number: int, lines: _Lines) -> float:
 
 
 def _rewards(text: str | None, count: int, number: int, lines: _Lines) -> list[float]:
-    if text is None:
-        if count:
-            lines.fail(number, f"needs [{count} rewards], one per reward structure")
-        return []
+    if text is None:                # as in Storm: no brackets, no reward on this line
+        return [0.0] * count
     parts = [p for p in text.split(",")] if text.strip() else []
     if len(parts) != count:
         lines.fail(number, f"has {len(parts)} rewards, the file declares {count} reward "
                    "structures")
     out = []
     for p in parts:
-        try:
-            value = float(Fraction(p.strip()))
-        except (ValueError, ZeroDivisionError):
+        value = _read_number(p.strip())
+        if value is None:
             lines.fail(number, f"reward {p.strip()!r} is not a number")
         if not np.isfinite(value):
             lines.fail(number, f"reward {p.strip()!r} is not finite")

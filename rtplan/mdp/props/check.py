@@ -210,13 +210,17 @@ def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool):
         values, policy = _bounded_reach(mdp, target, avoid, bound, maximise)
         method = "backward induction"
         if path.bound is None:
-            method += (f" over the model's depth ({bound} steps; its only cycles are "
+            method += (f" over the model's depth ({_steps(bound)}; its only cycles are "
                        "absorbing states)")
         elif bound < path.bound:
-            method += (f" over the model's depth ({bound} steps, which the bound exceeds; "
+            method += (f" over the model's depth ({_steps(bound)}, which the bound exceeds; "
                        "its only cycles are absorbing states)")
         return values, policy, method, 0.0
     return _unbounded_reach(mdp, target, avoid, maximise)
+
+
+def _steps(k: int) -> str:
+    return f"{k} step" if k == 1 else f"{k} steps"
 
 
 def _steps_fit(mdp: MDP, steps: int, query: Query) -> None:
@@ -363,7 +367,7 @@ def _cumulative(mdp: MDP, reward: np.ndarray, bound: int, query: Query, maximise
         sink = absorbing(mdp)
         g, _ = mdp.group_max(reward, minimise=not maximise)
         terminal = np.where(sink, (bound - steps) * g, 0.0)
-        method += (f" over the model's depth ({steps} steps, which the bound exceeds; then "
+        method += (f" over the model's depth ({_steps(steps)}, which the bound exceeds; then "
                    "each absorbing state's own reward per step)")
     else:
         steps = bound
