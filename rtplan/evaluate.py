@@ -182,7 +182,7 @@ def stop_bounds(aug: CompiledModel, progress=None) -> StopBounds:
                           p_max=float(hi.values[0, mdp.initial]),
                           method="backward-induction (bounded reachability)")
     from .mdp import reach_probability
-    p_min, method = reach_probability(mdp, target, maximise=False)
-    p_max, _ = reach_probability(mdp, target, maximise=True)
-    return StopBounds(p_min=float(p_min[mdp.initial]), p_max=float(p_max[mdp.initial]),
-                      method=method)
+    low = reach_probability(mdp, target, maximise=False)
+    high = reach_probability(mdp, target, maximise=True)
+    return StopBounds(p_min=float(low.values[mdp.initial]),
+                      p_max=float(high.values[mdp.initial]), method=low.method)

@@ -106,7 +106,7 @@ def test_graph_precomputation_and_reachability_against_storm(seed, n, m):
 
     from rtplan.mdp import prob0a, prob0e, prob1a, prob1e
     for maximise, query in ((True, 'Pmax=? [F "target"]'), (False, 'Pmin=? [F "target"]')):
-        ours, _ = reach_probability(mdp, target, maximise)
+        ours = reach_probability(mdp, target, maximise).values
         result = stormpy.model_checking(storm, stormpy.parse_properties(query)[0])
         theirs = np.array([result.get_value(s) for s in range(n)])
         np.testing.assert_allclose(ours, theirs, rtol=1e-6, atol=1e-8)

@@ -1,21 +1,25 @@
 """Unbounded reachability probabilities, P_min / P_max(F target), as a model checker computes
-them: graph pre-computation first (:mod:`rtplan.graph`), then an LP on the remaining states.
+them: graph pre-computation first (:mod:`rtplan.mdp.graph`), then, on the states it leaves
+undecided, a strategy from value iteration, evaluated exactly and improved until no state can
+do better.
 
 After removing the states with probability 0 (prob0a for max, prob0e for min) and 1, the
-fixpoint on the rest is unique, and
-
-* P_max is the least x with ``x_s >= P_r x`` for every row r of s: ``min sum(x)``;
-* P_min is the greatest x with ``x_s <= P_r x`` for every row r of s: ``max sum(x)``.
+fixpoint on the rest is unique, so a strategy whose exact values no single-state change
+improves (to :data:`CERTIFY`) attains the optimum, whatever the accuracy of the candidate.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
 from .core import MDP
 from .graph import prob0a, prob0e, prob1a, prob1e
-from .lp import solve_with_clarabel
 from .solve import SolverError
+
+CERTIFY = 1e-12          # a fixpoint to this residual (times the values' scale) is accepted
+IMPROVEMENTS = 1000      # policy-improvement rounds before giving up (each is a sparse solve)
 
 
 def absorption_probability(chain: MDP, target: np.ndarray) -> np.ndarray:
@@ -35,7 +39,39 @@ def absorption_probability(chain: MDP, target: np.ndarray) -> np.ndarray:
     return x
 
 
-def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool) -> tuple[np.ndarray, str]:
+@dataclass(frozen=True)
+class Reachability:
+    """P_max or P_min(F target) in every state, and a strategy that attains it.
+
+    Attributes
+    ----------
+    values : ndarray, shape (n_states,)
+    rows : ndarray of int, shape (n_states,)
+        The attaining strategy: a row per state.
+    method : str
+    residual : float
+        max |Bellman(values) - values| on the undecided states (0 when the graph decides all).
+    """
+
+    values: np.ndarray
+    rows: np.ndarray
+    method: str
+    residual: float
+
+
+def _iterate(mdp: MDP, zero, one, maximise: bool, sweeps: int = 10_000) -> np.ndarray:
+    """Value iteration from below, the graph's 0/1 states fixed: a candidate only."""
+    x = np.where(one, 1.0, 0.0)
+    for _ in range(sweeps):
+        best, _ = mdp.group_max(mdp.expect(x), minimise=not maximise)
+        new = np.where(one, 1.0, np.where(zero, 0.0, best))
+        if np.max(np.abs(new - x), initial=0.0) <= CERTIFY:
+            return new
+        x = new
+    return x
+
+
+def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool) -> Reachability:
     """P_max (``maximise``) or P_min of eventually reaching ``target``, in every state.
 
     Parameters
@@ -44,35 +80,32 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool) -> tuple[np.
     target : ndarray of bool, shape (n_states,)
     maximise : bool
 
-    Returns
-    -------
-    (ndarray, str)
-        The probabilities, and how they were found ("graph pre-computation", or with the LP).
+    Raises
+    ------
+    SolverError
+        If policy improvement does not settle within :data:`IMPROVEMENTS` rounds.
     """
     zero = prob0a(mdp, target) if maximise else prob0e(mdp, target)
     one = (prob1e if maximise else prob1a)(mdp, target) | target
-    x = np.where(one, 1.0, 0.0)
     maybe = ~(zero | one)
     if not maybe.any():
-        return x, "graph pre-computation"
-    import cvxpy as cp
-    from scipy import sparse
-    idx = np.flatnonzero(maybe)
-    pos = np.full(mdp.n_states, -1)
-    pos[idx] = np.arange(idx.size)
-    rows = np.flatnonzero(maybe[mdp.row_state])
-    p = mdp.csr(rows)
-    known = p @ x                                       # mass into fixed states (0 or 1)
-    p_maybe = p[:, idx]
-    e = sparse.csr_array((np.ones(rows.size), (np.arange(rows.size), pos[mdp.row_state[rows]])),
-                         shape=(rows.size, idx.size))
-    v = cp.Variable(idx.size)
-    if maximise:
-        problem = cp.Problem(cp.Minimize(cp.sum(v)), [(e - p_maybe) @ v >= known, v >= 0])
-    else:
-        problem = cp.Problem(cp.Maximize(cp.sum(v)), [(e - p_maybe) @ v <= known, v <= 1])
-    solve_with_clarabel(problem, "reachability LP")
-    if v.value is None:
-        raise SolverError("reachability LP returned no values")
-    x[idx] = np.clip(v.value, 0.0, 1.0)
-    return x, "graph pre-computation + LP (clarabel)"
+        values = np.where(one, 1.0, 0.0)
+        _, rows = mdp.group_max(mdp.expect(values), minimise=not maximise)
+        return Reachability(values=values, rows=rows, method="graph pre-computation",
+                            residual=0.0)
+    _, rows = mdp.group_max(mdp.expect(_iterate(mdp, zero, one, maximise)),
+                            minimise=not maximise)
+    for _ in range(IMPROVEMENTS):
+        v = absorption_probability(mdp.chain(rows), target)
+        v = np.where(one, 1.0, np.where(zero, 0.0, v))
+        best, greedy = mdp.group_max(mdp.expect(v), minimise=not maximise)
+        better = maybe & ((best > v + CERTIFY) if maximise else (best < v - CERTIFY))
+        if not better.any():
+            return Reachability(
+                values=v, rows=rows,
+                method=("graph pre-computation + value iteration; its strategy evaluated "
+                        "exactly and improved to a certified fixpoint"),
+                residual=float(np.max(np.abs(best - v)[maybe], initial=0.0)))
+        rows = np.where(better, greedy, rows)
+    raise SolverError(f"reachability: policy improvement did not settle in {IMPROVEMENTS} "
+                      "rounds")

@@ -37,8 +37,9 @@ import numpy as np
 from ...errors import ModelError
 from ..core import MDP
 from ..explicit import ExplicitModel
-from ..graph import absorbing, depth, prob0a, prob0e, prob1a, prob1e, rows_into
+from ..graph import absorbing, depth, prob1a, prob1e, rows_into
 from ..memory import available_memory
+from ..reach import reach_probability
 from .ast import (
     And,
     Const,
@@ -54,8 +55,6 @@ from .ast import (
     State,
     Until,
 )
-
-CERTIFY = 1e-12          # a fixpoint to this residual (times the values' scale) is accepted
 
 
 @dataclass(frozen=True, eq=False)
@@ -264,48 +263,11 @@ def _absorbing_at(mdp: MDP, stop: np.ndarray) -> MDP:
                          initial=mdp.initial, row_tolerance=mdp.row_tolerance)
 
 
-def _iterate(mdp: MDP, zero, one, maximise: bool, sweeps: int = 10_000) -> np.ndarray:
-    """Value iteration of reachability from below, the graph's 0/1 states fixed: a candidate
-    only (its strategy is then evaluated exactly and improved, which makes the answer exact
-    whatever the candidate's accuracy)."""
-    x = np.where(one, 1.0, 0.0)
-    for _ in range(sweeps):
-        best, _ = mdp.group_max(mdp.expect(x), minimise=not maximise)
-        new = np.where(one, 1.0, np.where(zero, 0.0, best))
-        if np.max(np.abs(new - x), initial=0.0) <= CERTIFY:
-            return new
-        x = new
-    return x
-
-
 def _unbounded_reach(mdp: MDP, target, avoid, maximise: bool):
-    from ..reach import absorption_probability
     reduced = _absorbing_at(mdp, target | avoid)
-    zero = prob0a(reduced, target) if maximise else prob0e(reduced, target)
-    one = (prob1e if maximise else prob1a)(reduced, target) | target
-    maybe = ~(zero | one)
-    values = np.where(one, 1.0, 0.0)
-    if maybe.any():
-        values = _iterate(reduced, zero, one, maximise)
-    _, rows = reduced.group_max(reduced.expect(values), minimise=not maximise)
-    method = "graph pre-computation"
-    residual = 0.0
-    if maybe.any():
-        method = ("graph pre-computation + value iteration; its strategy evaluated exactly "
-                  "and improved to a certified fixpoint")
-        for _ in range(1000):
-            v = absorption_probability(reduced.chain(rows), target)
-            v = np.where(one, 1.0, np.where(zero, 0.0, v))
-            best, greedy = reduced.group_max(reduced.expect(v), minimise=not maximise)
-            better = (best > v + CERTIFY) if maximise else (best < v - CERTIFY)
-            better &= maybe
-            if not better.any():
-                residual = float(np.max(np.abs(best - v)[maybe], initial=0.0))
-                break
-            rows = np.where(better, greedy, rows)
-        values = v
+    found = reach_probability(reduced, target, maximise)
     # rows of the reduced MDP point at the original's rows in the states that keep theirs
-    return values, _original_rows(mdp, reduced, rows), method, residual
+    return found.values, _original_rows(mdp, reduced, found.rows), found.method, found.residual
 
 
 def _original_rows(mdp: MDP, reduced: MDP, rows: np.ndarray) -> np.ndarray:
