@@ -5,7 +5,7 @@ name the line."""
 import numpy as np
 import pytest
 from helpers import BUNDLED, random_pwd_model, storm_drn_values
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rtplan import ModelError, compile_episodic, load_model
@@ -176,8 +176,7 @@ def test_numbers_read_as_their_nearest_float(text):
     value (as Fraction rounds it), whatever its digits."""
     from fractions import Fraction
     exact = Fraction(text)
-    if abs(exact) > 1e300:
-        return
+    assume(abs(exact) <= 1e300)                     # beyond that, it is refused (not finite)
     drn = ("@type: DTMC\n@parameters\n\n@reward_models\nr\n@nr_states\n1\n@nr_choices\n1\n"
            f"@model\nstate 0 init\n\taction 0 [{text}]\n\t\t0 : 1\n")
     model = read_drn(drn)

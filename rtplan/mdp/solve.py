@@ -79,8 +79,9 @@ class Solution:
 def backward_induction(mdp: MDP, horizon: int, reward: np.ndarray | None = None,
                        gamma: float | None = None, minimise: bool = False,
                        active: np.ndarray | None = None,
-                       progress: Callable[[float], None] | None = None) -> Solution:
-    """Finite-horizon optimum with terminal value 0.
+                       progress: Callable[[float], None] | None = None,
+                       terminal: np.ndarray | None = None) -> Solution:
+    """Finite-horizon optimum with terminal value 0 (or ``terminal``).
 
     ``V_T = 0`` and ``V_t(i) = max_{r in rows(i)} reward[r] + gamma * sum_j P(j|r) V_{t+1}(j)``
     (min with ``minimise``), for t = T-1 .. 0; exact up to rounding.
@@ -105,6 +106,8 @@ def backward_induction(mdp: MDP, horizon: int, reward: np.ndarray | None = None,
         answer.
     progress : callable, optional
         Called with 1 after each round.
+    terminal : ndarray, shape (n_states,), optional
+        ``V_T`` instead of 0 (e.g. what is earned after the horizon, in closed form).
 
     Returns
     -------
@@ -114,6 +117,8 @@ def backward_induction(mdp: MDP, horizon: int, reward: np.ndarray | None = None,
     reward = mdp.reward if reward is None else reward
     gamma = mdp.gamma if gamma is None else gamma
     values = np.zeros((horizon + 1, mdp.n_states))
+    if terminal is not None:
+        values[horizon] = terminal
     policy = np.tile(mdp.row_start[:-1], (horizon, 1))
     for t in range(horizon - 1, -1, -1):
         if active is None:

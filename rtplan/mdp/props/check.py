@@ -40,6 +40,7 @@ from ..explicit import ExplicitModel
 from ..graph import absorbing, depth, prob1a, prob1e, rows_into
 from ..memory import available_memory
 from ..reach import reach_probability
+from ..solve import backward_induction, policy_iteration
 from .ast import (
     And,
     Const,
@@ -334,15 +335,12 @@ def _cumulative(mdp: MDP, reward: np.ndarray, bound: int, query: Query, maximise
     else:
         steps = bound
     _steps_fit(mdp, steps, query)
-    values = terminal
-    policy = np.tile(mdp.row_start[:-1], (steps, 1))
-    for t in range(steps - 1, -1, -1):
-        values, policy[t] = mdp.group_max(reward + mdp.expect(values), minimise=not maximise)
-    return values, policy, method, 0.0
+    sol = backward_induction(mdp, steps, reward=reward, gamma=1.0, minimise=not maximise,
+                             terminal=terminal)
+    return sol.values[0], sol.policy, method, 0.0
 
 
 def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool):
-    from ..solve import policy_iteration
     sign = 1.0 if maximise else -1.0
     scaled = MDP(row_start=mdp.row_start, row_action=mdp.row_action, indptr=mdp.indptr,
                  indices=mdp.indices, data=mdp.data, entry_reward=sign * reward[mdp.entry_row],
