@@ -45,14 +45,15 @@ def parse_x(text: str) -> Query:
 
 
 def front(model: PwdModel, reward_set: str | None, x_text: str, with_ql: bool = False,
-          seed: int = 0) -> Front:
+          seed: int = 0, progress=None) -> Front:
     """The front of ``model``'s episodic form for ``reward_set``, with the clinician rule,
-    always-easy (and revised QL's pi*' with ``with_ql``) marked."""
+    always-easy (and revised QL's pi*' with ``with_ql``) marked; ``progress`` as
+    :func:`rtplan.mdp.constrained.pareto_front` takes it."""
     query = parse_x(x_text)
     aug = compile_episodic(model, reward_set)
     cost = constraint_cost(aug, query, option="x", bounded=False)
     mdp = aug.mdp
-    vertices = pareto_front(mdp, aug.horizon, mdp.reward, cost)
+    vertices = pareto_front(mdp, aug.horizon, mdp.reward, cost, progress=progress)
     markers = {"unconstrained optimum": (vertices[-1].cost, vertices[-1].reward)}
 
     def mark(name: str, per_state) -> None:

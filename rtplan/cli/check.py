@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_model_option, add_reward_option
+from .common import add_model_option, add_output_options, add_reward_option
 
 
 def add_parser(sub) -> None:
@@ -34,7 +34,7 @@ def add_parser(sub) -> None:
                    help="write the strategy that attains the (last) min/max property, as "
                         "solve --policy-out does (PwD models; time-dependent where the "
                         "property is step-bounded or the form episodic)")
-    p.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    add_output_options(p)
     p.set_defaults(run=run)
 
 
@@ -64,8 +64,14 @@ def run(args: argparse.Namespace) -> int:
     explicit = model.explicit() if kernel else model
     for q in queries:                   # every fault before any work
         validate(explicit, q, strategy)
-    results = [check_kernel(model, q, strategy) if kernel else check(model, q, strategy)
-               for q in queries]
+    from ..output.progress import Progress
+    from .common import progress_enabled
+    results = []
+    with Progress(len(queries), "checking", enabled=progress_enabled(args)) as bar:
+        for q in queries:
+            results.append(check_kernel(model, q, strategy) if kernel
+                           else check(model, q, strategy))
+            bar(1)
     if policy_out is not None:
         _write_policy(args, model, results[-1], policy_out)
     size = model.aug.live.sum() + 2 if kernel else explicit.mdp.n_states

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_model_option, add_reward_option
+from .common import add_model_option, add_output_options, add_reward_option
 
 
 def add_parser(sub) -> None:
@@ -27,7 +27,7 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="the QL seed (default 0)")
     p.add_argument("--out", default="pareto", metavar="DIR",
                    help="folder for the figure, CSV and JSON (default ./pareto)")
-    p.add_argument("--json", action="store_true", help="print pareto.json")
+    add_output_options(p)
     p.set_defaults(run=run)
 
 
@@ -36,13 +36,16 @@ def run(args: argparse.Namespace) -> int:
     from ..checking import pareto
     from ..output.files import OutputFolder
     from ..output.jsonout import dumps
+    from ..output.progress import Progress
     from ..output.tables import number, table
     from ..ql.protocol import check_seed
-    from .common import load
+    from .common import load, progress_enabled
     check_seed(args.seed)
     out = OutputFolder(args.out, pareto.FILES)
     model = load(args)
-    found = pareto.front(model, args.reward, args.x, args.with_ql, args.seed)
+    # two solves for the ends, one for the first edge; each split adds two edges
+    with Progress(3, "pareto: strategies tried", enabled=progress_enabled(args)) as bar:
+        found = pareto.front(model, args.reward, args.x, args.with_ql, args.seed, bar)
     with out:
         for name, content in pareto.files(found).items():
             out.add(name, content)

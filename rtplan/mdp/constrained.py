@@ -181,17 +181,23 @@ def lagrangian(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray, bud
 
 
 def pareto_front(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray,
-                 gamma: float | None = None, max_steps: int = 1000) -> list[Strategy]:
+                 gamma: float | None = None, max_steps: int = 1000,
+                 progress=None) -> list[Strategy]:
     """The vertices of the front of (cost, value) over all strategies, from the cheapest
     strategy to the unconstrained optimum, cost increasing: the deterministic strategies whose
     mixtures make the upper concave envelope (the front's edges). Found by the breakpoint
-    search of :func:`lagrangian` run on every edge until no strategy lies above it."""
+    search of :func:`lagrangian` run on every edge until no strategy lies above it.
+    ``progress``, if given, has ``__call__(1)`` per backward induction and ``grow(n)`` when
+    a split adds edges to try (as :class:`rtplan.output.progress.Progress`)."""
     gamma = mdp.gamma if gamma is None else gamma
 
     active = _reached(mdp, horizon)
 
     def solve(lam: float | None) -> Strategy:
-        return _best(mdp, horizon, reward, cost, gamma, lam, active)
+        found = _best(mdp, horizon, reward, cost, gamma, lam, active)
+        if progress is not None:
+            progress(1)
+        return found
 
     cheap, free = solve(None), solve(0.0)
     if free.cost <= cheap.cost:
@@ -211,6 +217,8 @@ def pareto_front(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray,
         vertices.append(mid)
         k = len(vertices) - 1
         todo += [(i, k), (k, j)]
+        if progress is not None:
+            progress.grow(2)
     return sorted(vertices, key=lambda v: v.cost)
 
 

@@ -46,6 +46,13 @@ class Progress:
             self.done = min(self.total, self.done + n)
             self._draw(force=self.done >= self.total)
 
+    def grow(self, n: float) -> None:
+        """Add ``n`` units to the total: for work that finds more of itself as it goes (each
+        edge of a Pareto front split makes two more to try)."""
+        with self._lock:
+            self.total += n
+            self._draw()
+
     def note(self, text: str) -> None:
         """A line of its own above the bar (e.g. what is slow the first time)."""
         if self.enabled:
