@@ -84,6 +84,19 @@ def test_the_cli(capsys):
         assert err.count("\n") == 1 and needle in err, err
 
 
+def test_a_bound_that_does_not_bind_gives_the_optimum_state_by_state(capsys):
+    """The printed strategy is what the strategy does in each state the first time a session
+    can be there: with a bound above the optimum's P(stop), the unconstrained optimum's table
+    (solve --exact), in every state, not only at the start."""
+    from rtplan.exact import solve_exact
+    free = solve_exact(load_model(BUNDLED), "R1")
+    assert main(["solve", "--exact", "--constraint", 'P<=0.99 [F "stopped"]', "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    (only,) = r["strategies"]
+    at_k, table = free.decision_k(), free.strategy()
+    assert only["policy"] == {s: table[s][at_k[s]] for s in table}
+
+
 @settings(max_examples=6)
 @given(st.integers(0, 10**6))
 def test_the_front_is_concave_and_equals_the_lp_between_its_vertices(seed):

@@ -16,7 +16,7 @@ import numpy as np
 from ..compile import EpisodicModel, compile_episodic
 from ..errors import ModelError
 from ..evaluate import strategy_rows
-from ..mdp.constrained import Strategy, evaluate_strategy, pareto_front
+from ..mdp.constrained import Strategy, evaluate_strategy, first_reached_rows, pareto_front
 from ..mdp.props.ast import Query
 from ..model import PwdModel
 from .constrain import constraint_cost
@@ -73,14 +73,18 @@ def front(model: PwdModel, reward_set: str | None, x_text: str, with_ql: bool = 
 
 
 def data(f: Front) -> dict:
-    """What pareto.json holds: the vertices (x, y and the first-round action per state at
-    trigger 1, k 0) and the markers."""
+    """What pareto.json holds: the vertices (x, y and, per PwD state at the k it is reached
+    with, the action the first time a session can be there) and the markers."""
     aug = f.aug
     names = aug.mdp.action_names
 
+    at_k = aug.decision_k
+
     def first_round(v: Strategy) -> dict[str, str]:
-        return {st.name: names[aug.mdp.row_action[v.rows[0, aug.state(s, 0)]]]
-                for s, st in enumerate(aug.model.states)}
+        first = first_reached_rows(aug.mdp, v.rows)
+        return {st.name: names[aug.mdp.row_action[first[aug.state(s, int(at_k[s]))]]]
+                for s, st in enumerate(aug.model.states)
+                if first[aug.state(s, int(at_k[s]))] >= 0}
 
     return {"model": aug.model.name, "reward": aug.reward_set, "x": f.x.text,
             "y": f"value ({aug.reward_set}, discounted)",

@@ -150,6 +150,7 @@ def run_constrained(args: argparse.Namespace, model) -> int:
     """``--constraint``: the constrained optimum, a strategy or a mixture of two."""
     from ..checking.constrain import constrained_optimum
     from ..errors import OptionError
+    from ..mdp.constrained import first_reached_rows
     from ..output.jsonout import dumps
     if args.form != "episodic":
         raise OptionError("form", args.form, "--constraint applies to the episodic form")
@@ -161,9 +162,15 @@ def run_constrained(args: argparse.Namespace, model) -> int:
               if aug.mdp.labels["reachable"][aug.state(s, k)]]
         at_k[st.name] = ks[0] if ks else 0
     names = aug.mdp.action_names
+
+    def first_actions(rows) -> dict[str, str]:
+        first = first_reached_rows(aug.mdp, rows)
+        return {name: names[aug.mdp.row_action[first[aug.state(s, at_k[name])]]]
+                for s, name in enumerate(model.state_names)
+                if first[aug.state(s, at_k[name])] >= 0}
+
     strategies = [{"weight": w, "value": st.reward, "constrained": st.cost,
-                   "policy": {name: names[aug.mdp.row_action[st.rows[0, aug.state(s, at_k[name])]]]
-                              for s, name in enumerate(model.state_names)}}
+                   "policy": first_actions(st.rows)}
                   for st, w in zip(result.strategies, result.weights, strict=True)]
     data = {"model": model.name, "source": model.source, "reward": aug.reward_set,
             "constraint": args.constraint, "feasible": result.feasible, "value": result.value,
@@ -196,6 +203,7 @@ def render_constrained(d: dict) -> str:
             for name in d["strategies"][0]["policy"]]
     rows += [["value"] + [number(s["value"], ".6g") for s in d["strategies"]],
              ["constrained"] + [number(s["constrained"], ".6g") for s in d["strategies"]]]
-    lines += ["", "first-round action per PwD state (at the k it is reached with):",
+    lines += ["", "action per PwD state, the first round a session can be there (at the k it "
+              "is reached with):",
               table(heads, rows)]
     return "\n".join(lines)

@@ -106,6 +106,16 @@ def _reached(mdp: MDP, horizon: int) -> np.ndarray:
     return forward_layers(mdp, start, horizon)[:horizon]
 
 
+def first_reached_rows(mdp: MDP, rows: np.ndarray) -> np.ndarray:
+    """Per state, the row a time-dependent strategy ``rows[t, state]`` takes the first time a
+    session from the start can be there (-1 where none can): what the strategy does in the
+    state. (Its rows elsewhere are placeholders: the searches above decide only in the states
+    round t reaches.)"""
+    reached = _reached(mdp, rows.shape[0])
+    first = np.argmax(reached, axis=0)
+    return np.where(reached.any(axis=0), rows[first, np.arange(mdp.n_states)], -1)
+
+
 def evaluate_strategy(mdp: MDP, rows: np.ndarray, reward, cost, gamma: float) -> Strategy:
     """Exact values of a time-dependent strategy from the initial state."""
     horizon = rows.shape[0]
