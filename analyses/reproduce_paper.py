@@ -18,10 +18,9 @@ import numpy as np
 
 from rtplan import load_model
 from rtplan.compare import compare
-from rtplan.model.paper import POLICY_FACTS, POLICY_FACTS_UNCERTAIN
 from rtplan.output.files import OutputFolder
 from rtplan.output.progress import Progress
-from rtplan.paper_figures import output_files, output_names, policy_figure
+from rtplan.paper_figures import fig2_figure, output_files, output_names
 from rtplan.ql.contract import VARIANTS as LEARNERS
 from rtplan.ql.protocol import ProtocolSettings
 
@@ -43,10 +42,48 @@ def settle_epoch(curve: np.ndarray, tolerance: float, final_window: int) -> int 
     return int(inside[0] + 19) if inside.size else None
 
 
+def quiet_epoch(change: np.ndarray, final_window: int = 300) -> int | None:
+    """First epoch from which the 20-epoch moving average of ``change`` (given for epochs
+    1, 2, ...) stays below twice its final level (its mean over the last ``final_window``
+    epochs) to the end. With a constant learning rate the Q-value update never reaches 0: it
+    settles on a noise floor, and this is where it has."""
+    ma = moving_average(change)
+    above = np.flatnonzero(ma >= 2 * change[-final_window:].mean())
+    if above.size == ma.size:
+        return None
+    return int(above[-1] + 1 + 20) if above.size else 20
+
+
 CONVERGENCE_RULE = ("Convergence is read as a reader of a figure would: the first epoch at which "
                     "the 20-epoch moving average comes within 2 % (return) or 1 % (Q-value sum) "
-                    "of its final level (the mean of the last 300 / 100 epochs); a claim of "
+                    "of its final level (the mean of the last 300 / 100 epochs), and for the "
+                    "Q-value update the first epoch from which its 20-epoch average stays "
+                    "below twice its final level (the mean of the last 300); a claim of "
                     "\"within ~N epochs\" holds up to 1.25 N.")
+
+
+def optimum_depends_on(optimum) -> list[str]:
+    """What the exact optimum's first-round action depends on besides the PwD state, among
+    "the bad-moment run" (k), "the round" and "the trigger": each named only if some
+    reachable state's action changes with it."""
+    reachable = optimum.reachable()
+    strategy, changes = optimum.strategy(), optimum.changes()
+    on_k = any(len({strategy[s][k] for k in ks}) > 1 for s, ks in reachable.items())
+    on_round = any(changes[s][k]["rounds"] for s, ks in reachable.items() for k in ks)
+    on_trigger = any(changes[s][k]["triggers"] for s, ks in reachable.items() for k in ks)
+    return [name for name, yes in (("the bad-moment run", on_k), ("the round", on_round),
+                                   ("the trigger", on_trigger)) if yes]
+
+
+def depends_sentence(optimum) -> str:
+    """The clause that says what a Q over PwD states cannot see, computed from the optimum."""
+    names = optimum_depends_on(optimum)
+    if not names:
+        return ("; the optimum itself depends on the PwD state alone, so a Q over PwD states "
+                "could represent it")
+    listed = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
+    return (f". A Q over PwD states also cannot see {listed}, on which the optimum's "
+            "first-round action depends")
 
 
 def claims(c) -> list[tuple[str, str, bool, str]]:
@@ -60,6 +97,9 @@ def claims(c) -> list[tuple[str, str, bool, str]]:
     q_curve = np.mean([r.qsum for r in runs], axis=0)
     ret_epoch = settle_epoch(ret_curve, 0.02, 300)
     q_epoch = settle_epoch(q_curve, 0.01, 100)
+    update = np.mean([r.qsum_change[1:] for r in runs], axis=0)     # epochs 1, 2, ...
+    upd_epoch = quiet_epoch(update)
+    floor = update[-300:].mean()
     distinct = [r.distinct_last for r in runs]
     margins = sorted(((entry["margin"], state, k, entry["best"], entry["runner_up"])
                       for state, by_k in c.optimum.margins().items()
@@ -90,29 +130,93 @@ def claims(c) -> list[tuple[str, str, bool, str]]:
          q_epoch is not None and q_epoch <= 1000,
          "with alpha = 0.05, rarely visited (state, action) pairs keep rising long after the "
          "return has settled (the middle panel of fig1_learning_revised.png)"),
+        ("the Q-value update converges within ~800 epochs",
+         "the 20-epoch average of the relative change of the Q-value sum stays below twice "
+         f"its final level ({floor:.1e} per epoch) "
+         + (f"from epoch {upd_epoch}" if upd_epoch is not None else "at no epoch"),
+         upd_epoch is not None and upd_epoch <= 1000,
+         "with a constant learning rate the change never reaches 0; it falls to a noise floor "
+         "set by alpha and the rarely visited pairs (the right panel of "
+         "fig1_learning_revised.png)"),
         ("the greedy policy of the last 600 episodes still changes",
          f"distinct greedy strategies in the last 600 sessions, per seed: {distinct}",
          min(distinct) > 1,
          "the optimum's decision margins are small where the learner hesitates (the smallest, "
-         f"at reachable states: {margin_text}); with alpha = 0.05 the noise in Q exceeds them. "
-         "A Q over PwD states also cannot see the bad-moment run, the round or the trigger, on "
-         "which the optimum depends"),
+         f"at reachable states: {margin_text}); with alpha = 0.05 the noise in Q exceeds them"
+         + depends_sentence(c.optimum)),
     ]
     return out
 
 
-def fact_lines(c_by_reward) -> list[str]:
-    lines = ["| reward | state | paper | exact optimum | revised QL pi*' (most common) |",
-             "|---|---|---|---|---|"]
-    for reward, state, action in POLICY_FACTS + POLICY_FACTS_UNCERTAIN:
-        c = c_by_reward[reward]
-        exact = c.optimum.strategy()[state][c.optimum.decision_k()[state]]
-        ql = next(r for r in c.rows if r.name == "revised").policy[state]
-        mark = "" if (reward, state, action) in POLICY_FACTS else " (uncertain in the paper)"
-        lines.append(f"| {reward} | {state} | {action}{mark} | {exact}"
-                     f"{' ✓' if exact == action else ' ✗'} | "
-                     f"{ql}{' ✓' if ql == action else ' ✗'} |")
-    return lines
+def learned_strategies(c_by_reward, seed_index: int) -> dict[str, dict[str, str]]:
+    """Revised QL's pi*' of one seed, per reward set, as {state: action} (at the k each state
+    is decided with)."""
+    model = next(iter(c_by_reward.values())).model
+    out = {}
+    for reward, c in c_by_reward.items():
+        at_k = c.optimum.decision_k()
+        policy = c.runs["revised"][seed_index].best.policy
+        out[reward] = {st.name: model.actions[policy[s, at_k[st.name]]]
+                       for s, st in enumerate(model.states)}
+    return out
+
+
+def exact_strategies(c_by_reward) -> dict[str, dict[str, str]]:
+    """The exact optimum's first-round action per state, per reward set."""
+    out = {}
+    for reward, c in c_by_reward.items():
+        at_k, opt = c.optimum.decision_k(), c.optimum.strategy()
+        out[reward] = {state: opt[state][at_k[state]] for state in opt}
+    return out
+
+
+def fact_table(c_by_reward, seeds) -> tuple[list[str], list[float]]:
+    """The table fact x seed (does revised QL's pi*' of that seed take the paper's action?),
+    with the exact optimum's verdict and margin beside each fact, and the share of facts met
+    per seed."""
+    from rtplan.fidelity import decision_margins, facts_met, paper_facts
+    model = next(iter(c_by_reward.values())).model
+    facts = paper_facts(model)
+    margins = {r: decision_margins(model, r) for r in c_by_reward}
+    exact = facts_met(facts, exact_strategies(c_by_reward))
+    per_seed = [facts_met(facts, learned_strategies(c_by_reward, i)) for i in range(len(seeds))]
+    head = " | ".join(f"seed {s}" for s in seeds)
+    lines = [f"| source | reward | state | paper | exact optimum (margin) | {head} | QL met |",
+             "|---|---|---|---|---|" + "---|" * len(seeds) + "---:|"]
+    for i, (source, reward, state, action) in enumerate(facts):
+        m = margins[reward][model.state_names.index(state), model.actions.index(action)]
+        marks = " | ".join("✓" if met[i] else "✗" for met in per_seed)
+        share = sum(met[i] for met in per_seed) / len(seeds)
+        lines.append(f"| {source} | {reward} | {state} | {action} | "
+                     f"{'✓' if exact[i] else '✗'} ({m:+.3f}) | {marks} | {share:.0%} |")
+    shares = [sum(met) / len(facts) for met in per_seed]
+    lines.append("| | | | | facts met, per seed | "
+                 + " | ".join(f"{sum(met)}/{len(facts)}" for met in per_seed)
+                 + f" | mean {np.mean(shares):.0%} |")
+    return lines, shares
+
+
+def hardest_facts(c_by_reward, seeds, count: int = 3) -> str:
+    """A sentence naming the facts revised QL misses most often, with the exact optimum's
+    margin there: the smaller the margin, the less Q-noise it takes to miss it."""
+    from rtplan.fidelity import decision_margins, facts_met, paper_facts
+    model = next(iter(c_by_reward.values())).model
+    facts = paper_facts(model)
+    per_seed = [facts_met(facts, learned_strategies(c_by_reward, i)) for i in range(len(seeds))]
+    misses = [sum(not met[i] for met in per_seed) for i in range(len(facts))]
+    order = sorted((i for i in range(len(facts)) if misses[i]), key=lambda i: -misses[i])
+    if not order:
+        return "Every seed's pi*' meets every fact."
+    margins = {r: decision_margins(model, r) for r in c_by_reward}
+    parts = []
+    for i in order[:count]:
+        _, reward, state, action = facts[i]
+        m = margins[reward][model.state_names.index(state), model.actions.index(action)]
+        parts.append(f"{reward} {state} {action} (missed by {misses[i]} of {len(seeds)} "
+                     f"seeds; exact margin {m:+.3f})")
+    return ("Missed most often: " + "; ".join(parts) + ". A margin is the Q-value by which "
+            "the exact optimum prefers the paper's action; a learner's Q carries noise of "
+            "that order with alpha = 0.05, so small margins are where it errs.")
 
 
 def rows_table(c) -> list[str]:
@@ -158,13 +262,9 @@ def main(argv=None) -> int:
                 for name, content in output_files(c).items():
                     folder.add(name, content)
                 folder.commit()
-    panels = []
-    for reward, c in by_reward.items():
-        at_k = c.optimum.decision_k()
-        exact = {n: c.optimum.strategy()[n][at_k[n]] for n in model.state_names}
-        learned = next(r for r in c.rows if r.name == "revised").policy
-        panels.append((reward, exact, learned))
-    figure = policy_figure(model, panels, "revised QL pi*'")
+    figure = fig2_figure(model, learned_strategies(by_reward, 0), exact_strategies(by_reward),
+                         f"revised QL pi*' (seed {seeds[0]})")
+    facts, shares = fact_table(by_reward, seeds)
 
     md = ["# Yuan et al. (2021), Section 4, reproduced with rtplan", "",
           f"Model `{model.name}` ({model.source}); {args.epochs} epochs x 30 episodes, seeds "
@@ -178,9 +278,16 @@ def main(argv=None) -> int:
         for claim, ours, holds, why in claims(c):
             md.append(f"| {claim} | {ours} | {'yes' if holds else 'no'} | {why} |")
         md.append("")
-    md += ["## The strategy the paper reports", "", *fact_lines(by_reward), "",
-           "The exact optimum is time-dependent; shown is its first-round action at the "
-           "bad-moment run each state is reached with. QL's pi*' is over PwD states only.", ""]
+    md += ["## The strategy the paper reports, per seed", "",
+           "Each fact is a (reward set, PwD state, action) the paper reports: the Results "
+           "text's seven and Table 2's ten state -> action pairs under R1 (where the two "
+           "disagree, at NR-Pos-No under R1, Table 2 decides). The exact optimum is "
+           "time-dependent; shown is its first-round action at the bad-moment run each state is "
+           "reached with, and its margin for the paper's action. QL's pi*' is over PwD states.",
+           "", *facts, "",
+           f"Revised QL's pi*' meets {np.mean(shares):.0%} of the facts on average over "
+           f"{len(seeds)} seeds (from {min(shares):.0%} to {max(shares):.0%}). "
+           + hardest_facts(by_reward, seeds), ""]
     with top:
         top.add("summary.md", "\n".join(md))
         top.add("fig2_policy_R1_R2.png", figure)

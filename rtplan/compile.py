@@ -115,6 +115,17 @@ class CompiledModel:
         stopped = self.mdp.labels["stopped"]
         return self.mdp.expect(stopped.astype(float)) * ~stopped[self.mdp.row_state]
 
+    @cached_property
+    def decision_k(self) -> np.ndarray:
+        """Per PwD state (shape (S,)), the first k < K with which a session can decide there
+        (0 where none does): the k whose action stands for the state in a table."""
+        seen = self.mdp.labels["reachable"]
+        K, out = self.choice_after, np.zeros(self.model.n_states, dtype=int)
+        for s in range(self.model.n_states):
+            ks = [k for k in range(K) if seen[(self.pwd == s) & (self.k == k)].any()]
+            out[s] = ks[0] if ks else 0
+        return out
+
     def state(self, pwd: int, k: int, m: int = 1) -> int:
         """Index of the augmented state (PwD state index, k, m)."""
         return augmented_index(pwd, k, m, self.model.n_states, self.choice_after)

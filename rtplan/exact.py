@@ -109,7 +109,8 @@ class ExactResult:
     def decision_k(self) -> dict[str, int]:
         """Per PwD state, the first k with which a session decides there (0 where it never
         does): where its action in a table stands for the state."""
-        return {state: ks[0] if ks else 0 for state, ks in self.reachable().items()}
+        return {st.name: int(k) for st, k in zip(self.model.states, self.aug.decision_k,
+                                                  strict=True)}
 
     def changes(self) -> dict[str, dict[int, dict[str, Any]]]:
         """Episodic form: per state and k (m = 1), the rounds at which the optimal action

@@ -90,6 +90,38 @@ def policy_figure(model, panels: list[tuple[str, dict, dict]],
     return png(fig)
 
 
+def fig2_figure(model, learned: dict[str, dict[str, str]], exact: dict[str, dict[str, str]],
+                learned_label: str) -> bytes:
+    """The paper's Fig. 2 as it draws it: over the 18 PwD states, R1's learned pi*' (blue
+    squares) and R2's (red circles) in one panel; the exact optima, drawn the same way, in a
+    second. ``learned`` and ``exact``: reward set -> {state: action}."""
+    plt = pyplot()
+    names = model.state_names
+    x = np.arange(len(names))
+    styles = {"R1": dict(marker="s", s=110, facecolors="none", edgecolors="tab:blue",
+                         linewidths=1.6),
+              "R2": dict(marker="o", s=34, color="tab:red")}
+    fig, axes = plt.subplots(1, 2, figsize=(14, 5), layout="constrained", sharey=True)
+    for ax, (title, strategies) in zip(axes, ((learned_label, learned),
+                                              ("exact optimum (first round)", exact)),
+                                       strict=True):
+        for reward_set, strategy in strategies.items():
+            y = [model.actions.index(strategy[n]) for n in names]
+            ax.scatter(x, y, label=reward_set, **styles.get(reward_set, {}))
+        differ = [i for i, n in enumerate(names)
+                  if len({s[n] for s in strategies.values()}) > 1]
+        for i in differ:
+            ax.axvspan(i - 0.45, i + 0.45, color="0.9", zorder=0)
+        ax.set_xticks(x, names, rotation=75, fontsize=8)
+        ax.set_yticks(range(model.n_actions),
+                      [f"a{i + 1} {a}" for i, a in enumerate(model.actions)])
+        ax.set_ylim(-0.5, model.n_actions - 0.5)
+        ax.set_title(f"{title}: R1 and R2 differ in {len(differ)} states (shaded)")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=9)
+    return png(fig)
+
+
 def exact_curve_figure(comparison) -> bytes:
     """Exact discounted value of each variant's greedy strategy, epoch by epoch."""
     plt = pyplot()

@@ -10,8 +10,8 @@ from helpers import BUNDLED
 
 from rtplan import load_model
 from rtplan.exact import solve_exact
+from rtplan.fidelity import paper_facts
 from rtplan.model.checks import SECTION2, section2
-from rtplan.model.paper import POLICY_FACTS, POLICY_FACTS_UNCERTAIN
 
 
 @pytest.fixture(scope="module")
@@ -53,22 +53,37 @@ def test_bad_state_check_can_fail(model):
     assert section2(dataclasses.replace(model, transitions=P))["bad_state"] != []
 
 
-def reached_k(model, state):
-    return 1 if model.states[model.state_names.index(state)].bad else 0
+@pytest.fixture(scope="module")
+def fidelity(model):
+    from rtplan.fidelity import fidelity
+    return fidelity(model)
 
 
-@pytest.mark.parametrize("reward, state, action", POLICY_FACTS)
-def test_exact_optimum_reproduces_the_paper(model, optimum, reward, state, action):
-    assert optimum[reward].strategy()[state][reached_k(model, state)] == action
+@pytest.mark.parametrize("fact", paper_facts(load_model(BUNDLED)), ids=" ".join)
+def test_exact_optimum_reproduces_the_paper(model, optimum, fact):
+    """Every fact of the text and of Table 2, read off the solver's own strategy table."""
+    _, reward, state, action = fact
+    at_k = optimum[reward].decision_k()[state]
+    assert optimum[reward].strategy()[state][at_k] == action
 
 
-def test_the_header_states_what_the_model_meets(model, optimum):
-    claims = re.findall(r"^#\s+(meets|misses) (R\d) (\S+) (\S+)$", BUNDLED.read_text(), re.M)
-    facts = {(r, s, a) for r, s, a in POLICY_FACTS + POLICY_FACTS_UNCERTAIN}
-    assert {(r, s, a) for _, r, s, a in claims} == facts
-    for verdict, reward, state, action in claims:
-        met = optimum[reward].strategy()[state][reached_k(model, state)] == action
-        assert met == (verdict == "meets"), (verdict, reward, state, action)
+def test_r1_and_r2_differ_only_where_the_calibration_allows(optimum, fidelity):
+    from rtplan.model.paper import DIFFERING
+    strategies = {r: optimum[r].strategy() for r in ("R1", "R2")}
+    at_k = optimum["R1"].decision_k()
+    differ = {s for s in strategies["R1"]
+              if strategies["R1"][s][at_k[s]] != strategies["R2"][s][at_k[s]]}
+    assert differ == set(fidelity.differing)
+    assert differ <= set(DIFFERING) and len(differ) <= 4
+
+
+def test_the_header_states_what_the_model_meets(fidelity):
+    """The file's fidelity block is, line for line, what rtplan.fidelity computes now."""
+    from rtplan.fidelity import report_lines
+    text = BUNDLED.read_text()
+    block = text[text.index("# Fidelity ("):text.index("# (end of the fidelity block)")]
+    stated = [line.removeprefix("#").strip() for line in block.splitlines()[1:]]
+    assert stated == report_lines(fidelity)
 
 
 def test_every_knob_quotes_the_paper_or_says_it_is_an_assumption():

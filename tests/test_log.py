@@ -2,6 +2,7 @@
 every fault of a malformed log named with its line and kind."""
 
 import math
+import re
 
 import pytest
 from helpers import BUNDLED
@@ -34,7 +35,10 @@ def test_its_likelihood_under_the_bundled_model():
         elif t >= 0:
             by_hand += math.log(model.transitions[a, s, t])
     assert log_likelihood(model, log) == pytest.approx(by_hand, abs=1e-12)
-    assert log_likelihood(model, log) == pytest.approx(-107.3, abs=0.05)   # as #10 measured
+    # the number the model file's header states (rounded there to 2 decimals)
+    stated = re.search(r"log-likelihood of Table 2: (-?[\d.]+)", BUNDLED.read_text())
+    assert stated is not None
+    assert log_likelihood(model, log) == pytest.approx(float(stated[1]), abs=0.005)
 
 
 GOOD = TABLE2.read_text()

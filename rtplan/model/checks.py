@@ -20,10 +20,15 @@ when it holds in every state. They apply to any model that has the six actions o
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+
+import numpy as np
+
 from .data import PwdModel
 from .space import PwdState
 
 PROMPTS = ("easy", "moderate", "difficult")
+Term = tuple[float, str]    # (margin, the place and what fails there when the margin is <= 0)
 
 
 def _marginals(model: PwdModel):
@@ -41,22 +46,19 @@ def _act(model: PwdModel, name: str) -> int:
     return model.actions.index(name)
 
 
-def difficulty(model: PwdModel) -> list[str]:
-    """Statement 1 (see the module docstring): the places where it fails."""
-    m, out = _marginals(model), []
+def _difficulty(model: PwdModel) -> Iterator[Term]:
+    m = _marginals(model)
     e, mo, d = (_act(model, a) for a in PROMPTS)
     for s, st in enumerate(model.states):
         for key, sign in (("rr", -1), ("pos", -1), ("confused", +1)):
             seq = [m[key][e, s], m[key][mo, s], m[key][d, s]]
-            if not all(sign * (b - a) > 0 for a, b in zip(seq, seq[1:], strict=False)):
-                out.append(f"{st.name}: P({key}) easy/moderate/difficult = "
-                           + "/".join(f"{x:.4f}" for x in seq))
-    return out
+            shown = "/".join(f"{x:.4f}" for x in seq)
+            for a, b in zip(seq, seq[1:], strict=False):
+                yield sign * (b - a), f"{st.name}: P({key}) easy/moderate/difficult = {shown}"
 
 
-def bad_state(model: PwdModel) -> list[str]:
-    """Statement 2: the places where it fails."""
-    m, out = _marginals(model), []
+def _bad_state(model: PwdModel) -> Iterator[Term]:
+    m = _marginals(model)
     index = {st: i for i, st in enumerate(model.states)}
     for s, st in enumerate(model.states):
         others = []
@@ -66,15 +68,13 @@ def bad_state(model: PwdModel) -> list[str]:
             others.append(PwdState(st.rel, st.emo, 0))
         for other in others:
             for a, action in enumerate(model.actions):
-                if not m["rr"][a, s] < m["rr"][a, index[other]]:
-                    out.append(f"{action} / {st.name}: P(RR) {m['rr'][a, s]:.4f} is not below "
-                               f"{m['rr'][a, index[other]]:.4f} in {other.name}")
-    return out
+                here, there = m["rr"][a, s], m["rr"][a, index[other]]
+                yield there - here, (f"{action} / {st.name}: P(RR) {here:.4f} is not below "
+                                     f"{there:.4f} in {other.name}")
 
 
-def clarify(model: PwdModel) -> list[str]:
-    """Statement 3: the places where it fails."""
-    m, out = _marginals(model), []
+def _clarify(model: PwdModel) -> Iterator[Term]:
+    m = _marginals(model)
     for s, st in enumerate(model.states):
         if st.conf != 1:
             continue
@@ -82,15 +82,13 @@ def clarify(model: PwdModel) -> list[str]:
             for p in PROMPTS:
                 ci, pi = _act(model, c), _act(model, p)
                 for key in ("responds", "not_neg", "clear"):
-                    if not m[key][ci, s] > m[key][pi, s]:
-                        out.append(f"{c} vs {p} / {st.name}: P({key}) {m[key][ci, s]:.4f} "
-                                   f"is not above {m[key][pi, s]:.4f}")
-    return out
+                    yield m[key][ci, s] - m[key][pi, s], (
+                        f"{c} vs {p} / {st.name}: P({key}) {m[key][ci, s]:.4f} "
+                        f"is not above {m[key][pi, s]:.4f}")
 
 
-def comfort(model: PwdModel) -> list[str]:
-    """Statement 4: the places where it fails."""
-    m, out = _marginals(model), []
+def _comfort(model: PwdModel) -> Iterator[Term]:
+    m = _marginals(model)
     ci = _act(model, "comfort")
     for s, st in enumerate(model.states):
         if not st.bad:
@@ -99,16 +97,33 @@ def comfort(model: PwdModel) -> list[str]:
             pi = _act(model, p)
             keys = ["rr", "not_neg"] + (["better"] if st.emo < 1 else [])
             for key in keys:
-                if not m[key][ci, s] > m[key][pi, s]:
-                    out.append(f"comfort vs {p} / {st.name}: P({key}) {m[key][ci, s]:.4f} "
-                               f"is not above {m[key][pi, s]:.4f}")
-    return out
+                yield m[key][ci, s] - m[key][pi, s], (
+                    f"comfort vs {p} / {st.name}: P({key}) {m[key][ci, s]:.4f} "
+                    f"is not above {m[key][pi, s]:.4f}")
 
 
-SECTION2 = {"difficulty": difficulty, "bad_state": bad_state, "clarify": clarify,
-            "comfort": comfort}
+_TERMS = {"difficulty": _difficulty, "bad_state": _bad_state, "clarify": _clarify,
+          "comfort": _comfort}
+
+
+def _failures(name: str) -> Callable[[PwdModel], list[str]]:
+    def check(model: PwdModel) -> list[str]:
+        return list(dict.fromkeys(place for margin, place in _TERMS[name](model)
+                                  if not margin > 0))
+    check.__name__ = name
+    check.__doc__ = f"Statement {name!r} (see the module docstring): the places where it fails."
+    return check
+
+
+SECTION2 = {name: _failures(name) for name in _TERMS}
 
 
 def section2(model: PwdModel) -> dict[str, list[str]]:
     """Every Section-2 check: name -> failures."""
     return {name: check(model) for name, check in SECTION2.items()}
+
+
+def section2_margins(model: PwdModel) -> np.ndarray:
+    """Every inequality of every statement as a margin, positive where it holds (in a fixed
+    order for a given state and action list): what a calibration keeps above zero."""
+    return np.array([margin for terms in _TERMS.values() for margin, _ in terms(model)])

@@ -13,7 +13,16 @@ robot's action a, the next state's three parts are drawn independently:
   + emo_comfort_bad*[a=comfort and bad(s)] + emo_clarify*[a in {repeat, explain} and conf=Yes]``
   and cuts ``emo_cut_neu < emo_cut_pos``;
 * confusion by a logit: ``logit P(conf'=Yes) = conf_<a> + conf_carry*conf
-  - conf_clarify*[a in {repeat, explain} and conf=Yes]``.
+  - conf_clarify*[a in {repeat, explain} and conf=Yes]``;
+* explaining to a confused PwD who gave no response adds ``rel_explain_nr`` to ``z_rel``
+  (an explanation restates what was not understood; a repetition only says it again);
+* persistence: under a prompt a (easy, moderate, difficult) the whole state stays as it is
+  with probability ``stay_<a>``, and is drawn as above otherwise:
+  ``P = (1 - stay_<a>) P_drawn + stay_<a> I``. The paper's Table 2 shows such runs (eleven
+  rounds in RR-Neu-No under easy prompts, seven in RR-Pos-No under moderate ones).
+
+The knobs added later (``rel_explain_nr`` and the ``stay_<a>``) default to 0, where the family
+is what it was before them: a model file that leaves them out means that.
 
 A larger drive shifts the whole distribution up (first-order stochastic dominance), so each of
 Section 2's qualitative statements is a sign or order condition on the knobs; the tests check
@@ -34,6 +43,9 @@ from .space import PwdState, factors
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
     return 1.0 / (1.0 + np.exp(-x))
+
+
+PROMPTS = ("easy", "moderate", "difficult")
 
 
 class Yuan2021:
@@ -60,7 +72,13 @@ class Yuan2021:
         **{f"conf_{a}": f"confusion logit after action {a}" for a in ACTIONS},
         "conf_carry": "confusion logit carried over when already confused",
         "conf_clarify": "drop of the confusion logit when repeating/explaining to a confused PwD",
+        "rel_explain_nr": "gain of the relevance drive when explaining to a confused PwD who "
+                          "gave no response",
+        **{f"stay_{a}": f"probability that the state persists under an {a} prompt"
+           if a == "easy" else f"probability that the state persists under a {a} prompt"
+           for a in PROMPTS},
     }
+    DEFAULTS = {"rel_explain_nr": 0.0, **{f"stay_{a}": 0.0 for a in PROMPTS}}
 
     @classmethod
     def tables(cls, knobs: Mapping[str, float], states: tuple[PwdState, ...],
@@ -76,13 +94,16 @@ class Yuan2021:
         bad = f.bad.astype(float)
         comfort = np.array([a == "comfort" for a in actions], dtype=float)[:, None]
         clarify = np.array([a in ("repeat", "explain") for a in actions], dtype=float)[:, None]
+        explain = np.array([a == "explain" for a in actions], dtype=float)[:, None]
+        stay = np.array([k.get(f"stay_{a}", 0.0) for a in actions])[:, None, None]
 
         def drive(prefix: str) -> np.ndarray:
             return np.array([k[f"{prefix}_{a}"] for a in actions])[:, None]
 
         z_rel = (drive("rel") + k["rel_carry"] * (rel - 1) - k["rel_negative"] * (emo == -1)
                  - k["rel_confused"] * conf + k["rel_comfort_bad"] * comfort * bad
-                 + k["rel_clarify"] * clarify * conf)
+                 + k["rel_clarify"] * clarify * conf
+                 + k["rel_explain_nr"] * explain * conf * (rel == 0))
         z_emo = (drive("emo") + k["emo_carry"] * emo - k["emo_confused"] * conf
                  + k["emo_comfort_bad"] * comfort * bad + k["emo_clarify"] * clarify * conf)
         z_conf = drive("conf") + k["conf_carry"] * conf - k["conf_clarify"] * clarify * conf
@@ -92,7 +113,8 @@ class Yuan2021:
         yes = _sigmoid(z_conf)
         p_conf = np.stack([1.0 - yes, yes], axis=-1)                    # (A, S, 2)
 
-        return p_rel[:, :, f.rel] * p_emo[:, :, f.emo + 1] * p_conf[:, :, f.conf]
+        drawn = p_rel[:, :, f.rel] * p_emo[:, :, f.emo + 1] * p_conf[:, :, f.conf]
+        return (1.0 - stay) * drawn + stay * np.eye(len(states))[None]
 
 
 def _ordered(z: np.ndarray, cut_low: float, cut_high: float) -> np.ndarray:

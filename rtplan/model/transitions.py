@@ -46,9 +46,12 @@ def _family(f: Fields, section: dict, states, actions) -> Tables:
     f.only(table, set(family.KNOBS), "transitions.knobs")
     knobs = {}
     for knob in family.KNOBS:
-        if knob not in table:
+        if knob in table:
+            knobs[knob] = f.number(table[knob], f"transitions.knobs.{knob}")
+        elif knob in family.DEFAULTS:       # documented in the family: its earlier form
+            knobs[knob] = family.DEFAULTS[knob]
+        else:
             f.fail(f"transitions.knobs.{knob}", "missing knob")
-        knobs[knob] = f.number(table[knob], f"transitions.knobs.{knob}")
     if sorted(actions) != sorted(family.ACTIONS):
         f.fail("space.actions", f"family {name!r} defines the actions "
                f"{', '.join(family.ACTIONS)}; the model lists {', '.join(actions)}")
