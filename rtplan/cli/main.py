@@ -43,7 +43,7 @@ def _interrupted(exc: BaseException) -> NoReturn:
 
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every subcommand."""
-    from . import check, compare_ql, export, model, pareto, sensitivity, solve
+    from . import check, compare_ql, export, fit, model, pareto, sensitivity, simulate, solve
     parser = _Parser(prog="rtplan", description=(
         "Exact planning and model checking for robot-assisted reminiscence therapy: a PwD "
         "model (models/*.toml) is compiled into an explicit MDP and solved exactly."),
@@ -58,6 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_parser(sub)
     pareto.add_parser(sub)
     export.add_parser(sub)
+    simulate.add_parser(sub)
+    fit.add_parser(sub)
     return parser
 
 

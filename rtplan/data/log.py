@@ -23,10 +23,9 @@ is a :class:`~rtplan.errors.ModelError` naming the file, the line and the kind o
 from __future__ import annotations
 
 import csv
-import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NoReturn
 
 import numpy as np
 
@@ -55,6 +54,8 @@ class SessionLog:
         NaN where not recorded.
     line : ndarray of int
         The file line of each row, for messages.
+    skipped : dict
+        With ``read_log(..., skip_bad=True)``: the faulty rows left out, by kind.
     """
 
     session: np.ndarray
@@ -67,122 +68,313 @@ class SessionLog:
     k: np.ndarray
     reward: np.ndarray
     line: np.ndarray
+    skipped: dict[str, int] = field(default_factory=dict)
 
 
-def read_log(path: str | Path, model: PwdModel) -> SessionLog:
+FAULT_KINDS = ("bad row", "bad number", "unknown state", "unknown action", "bad outcome",
+               "unknown next_state", "bad trigger", "bad step", "bad next_state", "bad choice")
+
+
+def read_log(path: str | Path, model: PwdModel, skip_bad: bool = False) -> SessionLog:
     """Read and check the log at ``path`` against ``model``'s rules (see the module
-    docstring)."""
+    docstring), on whole columns.
+
+    A faulty row raises a :class:`~rtplan.errors.ModelError` naming the first one's line and
+    kind; with ``skip_bad`` the faulty rows are left out instead and counted by kind in
+    :attr:`SessionLog.skipped`. Each row is judged against its neighbours as written, so a
+    row next to a faulty one can be faulty too (a step that does not follow)."""
     from ..textfile import read_text
     source = str(path)
-    text = read_text(Path(path))
-    lines = [(i + 1, line) for i, line in enumerate(text.splitlines())
-             if line.strip() and not line.lstrip().startswith("#")]
-
-    def fail(number: int, kind: str, fault: str) -> NoReturn:
-        raise ModelError(source, f"line {number}", f"{kind}: {fault}")
-
-    if not lines:
+    data, starts, ends = _lines(read_text(Path(path)))
+    blank = starts == ends
+    first_byte = data[np.minimum(starts, max(data.size - 1, 0))]
+    kept = np.flatnonzero(~blank & (first_byte != ord("#")))
+    if not kept.size:
         raise ModelError(source, "", "no header (expected " + ",".join(COLUMNS) + ")")
-    header_line, header = lines[0]
+    header = data[starts[kept[0]]:ends[kept[0]]].tobytes().decode()
     if [c.strip() for c in next(csv.reader([header]))] != list(COLUMNS):
-        fail(header_line, "header", "must be " + ",".join(COLUMNS))
-    names = {s.name: i for i, s in enumerate(model.states)}
+        raise ModelError(source, f"line {kept[0] + 1}", "header: must be " + ",".join(COLUMNS))
+    body = kept[1:]
+    line = body + 1
+    raw, fields = _split(data, starts[body], ends[body])
+    width = len(COLUMNS)
+    faults = _Faults(len(body))
+    faults.add("bad row", fields != width,
+               lambda i: f"has {fields[i]} fields, expected {width}")
+    checked = _columns(model, raw, faults)
+    _check_sequence(model, checked, faults)
+    keep = faults.keep(source, line, skip_bad)
+    return SessionLog(**{name: col[keep] for name, col in checked.items()}, line=line[keep],
+                      skipped=faults.counts())
+
+
+class _Faults:
+    """Per row, the first fault found (in the order of :data:`FAULT_KINDS` checks run)."""
+
+    def __init__(self, n: int):
+        self.kind = np.full(n, -1)
+        self.message: dict[int, Callable[[int], str]] = {}
+        self._kinds: list[str] = []
+
+    def add(self, kind: str, where: np.ndarray, message: Callable[[int], str]) -> None:
+        new = where & (self.kind < 0)
+        code = len(self.message)
+        self.kind[new] = code
+        self.message[code] = message
+        self._kinds.append(kind)
+
+    def keep(self, source: str, line: np.ndarray, skip: bool) -> np.ndarray:
+        bad = self.kind >= 0
+        if bad.any() and not skip:
+            i = int(np.argmax(bad))
+            code = int(self.kind[i])
+            raise ModelError(source, f"line {line[i]}",
+                             f"{self._kinds[code]}: {self.message[code](i)}")
+        return ~bad
+
+    def counts(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for code in np.unique(self.kind[self.kind >= 0]):
+            kind = self._kinds[int(code)]
+            out[kind] = out.get(kind, 0) + int(np.sum(self.kind == code))
+        return out
+
+
+WIDEST_FIELD = 64        # bytes: a column of wider fields is read by the csv module
+
+
+WIDEST_FIELD = 64        # bytes: a column of wider fields is read by the csv module
+_SPACE = np.frombuffer(b" \t", dtype=np.uint8)
+
+
+def _lines(text: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The text's bytes and each line's start and end (a line end of \\r\\n, \\n or \\r; trailing
+    whitespace dropped, and leading whitespace, so that an indented comment is one)."""
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    data = np.frombuffer((text + "\n").encode(), dtype=np.uint8)
+    ends = np.flatnonzero(data == ord("\n"))
+    starts = np.concatenate([[0], ends[:-1] + 1])
+    if ends.size and ends[-1] == data.size - 1 and text.endswith("\n"):
+        starts, ends = starts[:-1], ends[:-1]               # the newline added after the last
+    space = np.isin(data, _SPACE)
+    while space.any():              # one blank off each side per pass; few passes in practice
+        lead = (starts < ends) & space[np.minimum(starts, data.size - 1)]
+        trail = (ends > starts) & space[np.maximum(ends - 1, 0)]
+        if not (lead.any() or trail.any()):
+            break
+        starts, ends = starts + lead, ends - trail
+    return data, starts, ends
+
+
+def _split(data: np.ndarray, starts: np.ndarray,
+           ends: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The rows' fields as one byte-string array per column (stripped; empty in a row of the
+    wrong width) and each row's number of fields.
+
+    Without quotes in the rows, the fields are cut out of the file's bytes at the commas,
+    column by column; with quotes (or a field wider than :data:`WIDEST_FIELD`), the csv
+    module reads row by row."""
+    width = len(COLUMNS)
+    quoted = np.flatnonzero(data == ord('"'))
+    inside = np.searchsorted(quoted, ends) - np.searchsorted(quoted, starts)
+    fast = _split_bytes(data, starts, ends, width) if not inside.any() else None
+    if fast is not None:
+        return fast
+    texts = [data[a:b].tobytes().decode() for a, b in zip(starts, ends, strict=True)]
+    cells = list(csv.reader(texts))
+    fields = np.array([len(c) for c in cells], dtype=np.int64)
+    rows = [c if len(c) == width else [""] * width for c in cells]
+    columns = [np.array([v.strip().encode() for v in col], dtype=bytes)
+               for col in zip(*rows, strict=True)] if rows \
+        else [np.zeros(0, dtype="S1")] * width
+    return dict(zip(COLUMNS, columns, strict=True)), fields
+
+
+def _split_bytes(data: np.ndarray, starts: np.ndarray, ends: np.ndarray,
+                 width: int) -> tuple[dict[str, np.ndarray], np.ndarray] | None:
+    n = starts.size
+    commas = np.flatnonzero(data == ord(","))
+    first = np.searchsorted(commas, starts)
+    fields = np.searchsorted(commas, ends) - first + 1
+    ok = fields == width
+    cut = np.empty((n, width + 1), dtype=np.int64)      # field j: cut[j] + 1 .. cut[j + 1]
+    cut[:, 0], cut[:, width] = starts - 1, ends
+    if commas.size:
+        inner = np.where(ok, first, 0)[:, None] + np.arange(width - 1)
+        cut[:, 1:width] = commas[np.minimum(inner, commas.size - 1)]
+    cut[~ok] = (starts - 1)[~ok, None]                  # a bad row: every field empty
+    space = np.isin(data, _SPACE)
+    columns = {}
+    for j, name in enumerate(COLUMNS):
+        lo, hi = cut[:, j] + 1, np.maximum(cut[:, j + 1], cut[:, j] + 1)
+        if space.any():
+            for _ in range(WIDEST_FIELD):
+                lead = (lo < hi) & space[np.minimum(lo, data.size - 1)]
+                trail = (hi > lo) & space[np.maximum(hi - 1, 0)]
+                if not (lead.any() or trail.any()):
+                    break
+                lo, hi = lo + lead, hi - trail
+        size = hi - lo
+        widest = max(int(size.max(initial=0)), 1)
+        if widest > WIDEST_FIELD:
+            return None
+        index: type = np.int32 if data.size < 2**31 - WIDEST_FIELD else np.int64
+        offsets: np.ndarray = np.arange(widest, dtype=index)
+        at = lo.astype(index)[:, None] + offsets[None, :]
+        matrix = np.take(data, at, mode="clip")
+        matrix[offsets[None, :] >= size.astype(index)[:, None]] = 0
+        columns[name] = np.ascontiguousarray(matrix).view(f"S{widest}").ravel()
+    return columns, fields
+def _whole(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Whole numbers and where a value is none (those read as 0)."""
+    try:
+        return values.astype(np.int64), np.zeros(len(values), dtype=bool)
+    except (ValueError, OverflowError):
+        out = np.zeros(len(values), dtype=np.int64)
+        bad = np.zeros(len(values), dtype=bool)
+        for i, v in enumerate(values):
+            try:
+                out[i] = int(v)
+            except (ValueError, OverflowError):
+                bad[i] = True
+        return out, bad
+
+
+def _codes(values: np.ndarray, table: dict[str, int]) -> np.ndarray:
+    """Each value's code in ``table`` (-1 where absent), one comparison per key."""
+    out = np.full(len(values), -1, dtype=np.int64)
+    for key, code in table.items():
+        out[values == key.encode()] = code
+    return out
+
+
+def _columns(model: PwdModel, raw: dict[str, np.ndarray], faults: _Faults) -> dict:
+    """Each column read and checked on its own."""
+    n = len(raw["session"])
+    ints = {}
+    for name in ("session", "step", "trigger"):
+        ints[name], bad = _whole(raw[name])
+
+        def message(i: int, name: str = name) -> str:
+            return f"{name} {_text(raw[name][i])!r} is not a whole number"
+        faults.add("bad number", bad, message)
+
+    def states(column: str) -> np.ndarray:
+        codes = _codes(raw[column], {name: i for i, name in enumerate(model.state_names)})
+        for v in np.unique(raw[column][codes < 0]):       # the index form, or no state
+            try:
+                codes[raw[column] == v] = model.state_names.index(
+                    PwdState.parse(v.decode()).name)
+            except (ValueError, UnicodeDecodeError):
+                pass
+        return codes
+
+    state = states("state")
+    faults.add("unknown state", state < 0,
+               lambda i: str(_parse_error(_text(raw["state"][i]))))
     actions = {a: i for i, a in enumerate(model.actions)}
     actions[model.forced_action] = model.n_actions
-    outcomes = {o: i for i, o in enumerate(CHOICE_OUTCOMES)}
-    bad = model.masks()["bad"]
-    K, M = model.episode.choice_after, model.episode.max_triggers
-
-    def state_of(text: str, number: int, column: str) -> int:
-        try:
-            return names[PwdState.parse(text.strip()).name]
-        except ValueError as exc:
-            fail(number, f"unknown {column}", str(exc))
-
-    def whole(text: str, number: int, column: str) -> int:
-        try:
-            return int(text)
-        except ValueError:
-            fail(number, "bad number", f"{column} {text!r} is not a whole number")
-
-    cols: dict[str, list] = {c: [] for c in (*COLUMNS, "k", "line")}
-    # the row before: (session, step, trigger, next_state, k, ended)
-    previous: tuple[int, int, int, int, int, bool] | None = None
-    for number, raw in lines[1:]:
-        cells = next(csv.reader([raw]))
-        if len(cells) != len(COLUMNS):
-            fail(number, "bad row", f"has {len(cells)} fields, expected {len(COLUMNS)}")
-        session_t, step_t, trigger_t, state_t, action_t, outcome_t, next_t, reward_t = \
-            (c.strip() for c in cells)
-        session, step = whole(session_t, number, "session"), whole(step_t, number, "step")
-        trigger = whole(trigger_t, number, "trigger")
-        state = state_of(state_t, number, "state")
-        if action_t not in actions:
-            fail(number, "unknown action", f"{action_t!r} (the model has "
-                 f"{', '.join(actions)})")
-        action = actions[action_t]
-        forced = action == model.n_actions
-        if forced != bool(outcome_t):
-            fail(number, "bad outcome", "a choice row needs stop, continue or change; "
-                 "another row none" if forced else f"{outcome_t!r} on a row that is no choice")
-        if forced and outcome_t not in outcomes:
-            fail(number, "bad outcome", f"{outcome_t!r} (stop, continue or change)")
-        outcome = outcomes[outcome_t] if forced else -1
-        next_state = state_of(next_t, number, "next_state") if next_t else -1
-        reward = math.nan
-        if reward_t:
+    action = _codes(raw["action"], actions)
+    faults.add("unknown action", action < 0,
+               lambda i: f"{_text(raw['action'][i])!r} (the model has {', '.join(actions)})")
+    forced = action == model.n_actions
+    outcome = _codes(raw["outcome"], {o: i for i, o in enumerate(CHOICE_OUTCOMES)})
+    given = raw["outcome"] != b""
+    faults.add("bad outcome", (action >= 0) & (forced != given),
+               lambda i: "a choice row needs stop, continue or change; another row none"
+               if forced[i] else f"{_text(raw['outcome'][i])!r} on a row that is no choice")
+    faults.add("bad outcome", forced & given & (outcome < 0),
+               lambda i: f"{_text(raw['outcome'][i])!r} (stop, continue or change)")
+    outcome = np.where(forced, outcome, -1)
+    next_given = raw["next_state"] != b""
+    next_state = np.where(next_given, states("next_state"), -1)
+    faults.add("unknown next_state", next_given & (next_state < 0),
+               lambda i: str(_parse_error(_text(raw["next_state"][i]))))
+    reward = np.full(n, np.nan)
+    bad_reward = np.zeros(n, dtype=bool)
+    given_reward = raw["reward"] != b""
+    try:
+        reward[given_reward] = raw["reward"][given_reward].astype(float)
+    except ValueError:
+        for i in np.flatnonzero(given_reward):
             try:
-                reward = float(reward_t)
+                reward[i] = float(raw["reward"][i])
             except ValueError:
-                fail(number, "bad number", f"reward {reward_t!r} is not a number")
-            if not math.isfinite(reward):
-                fail(number, "bad number", f"reward {reward_t!r} is not finite")
-        if not 1 <= trigger <= M:
-            fail(number, "bad trigger", f"{trigger} is not in 1..{M}")
-        if previous is None or session != previous[0]:
-            # a session may end anywhere: at a stop, at the round limit, where the log ends
-            if step != 0 or trigger != 1:
-                fail(number, "bad step", f"a session starts at step 0, trigger 1 (not step "
-                     f"{step}, trigger {trigger})")
-            k = 0
-        else:
-            _, p_step, p_trigger, p_next, p_k, p_ended = previous
-            if p_ended:
-                fail(number, "bad step", f"session {session} goes on after it stopped")
-            if step != p_step + 1:
-                fail(number, "bad step", f"step {step} does not follow step {p_step}")
-            if p_next != state:
-                fail(number, "bad next_state", f"the previous row's next_state is not this "
-                     f"row's state {model.states[state].name}")
-            if trigger != p_trigger:
-                fail(number, "bad trigger", f"{trigger} (expected {p_trigger})")
-            k = p_k
-        if forced != (k == K):
-            fail(number, "bad choice", f"the choice is due after {K} bad moments in a row; "
-                 f"here the run is {k}")
-        ended = forced and outcome == outcomes["stop"]
-        if ended and next_state >= 0:
-            fail(number, "bad next_state", "a session that stops has no next state")
-        if forced and outcome == outcomes["change"] and next_state >= 0 \
-                and next_state != model.reset:
-            fail(number, "bad next_state", f"a change of picture restarts at "
-                 f"{model.states[model.reset].name}")
-        if forced and outcome == outcomes["continue"] and next_state >= 0 \
-                and next_state != state:
-            fail(number, "bad next_state", "continue stays in the same state")
-        # the run of bad moments before the next row's action, as the model counts it
-        if forced:
-            k_next = 1 if outcome == outcomes["continue"] else 0
-        else:
-            k_next = k + 1 if next_state >= 0 and bad[next_state] else 0
-        next_trigger = trigger + 1 if forced and outcome == outcomes["change"] else trigger
-        for c, v in zip((*COLUMNS, "k", "line"), (session, step, trigger, state, action,
-                                                  outcome, next_state, reward, k, number),
-                        strict=True):
-            cols[c].append(v)
-        previous = (session, step, next_trigger, next_state, k_next, ended)
-    return SessionLog(**{c: np.array(cols[c], dtype=float if c == "reward" else np.int64)
-                         for c in cols})
+                bad_reward[i] = True
+    faults.add("bad number", bad_reward,
+               lambda i: f"reward {_text(raw['reward'][i])!r} is not a number")
+    faults.add("bad number", ~np.isfinite(reward) & ~np.isnan(reward),
+               lambda i: f"reward {_text(raw['reward'][i])!r} is not finite")
+    M = model.episode.max_triggers
+    trigger = ints["trigger"]
+    faults.add("bad trigger", (trigger < 1) | (trigger > M),
+               lambda i: f"{trigger[i]} is not in 1..{M}")
+    return {"session": ints["session"], "step": ints["step"], "trigger": trigger,
+            "state": state, "action": action, "outcome": outcome, "next_state": next_state,
+            "reward": reward}
+
+
+def _text(value) -> str:
+    return bytes(value).decode(errors="replace")
+
+
+def _parse_error(text: str) -> ValueError:
+    try:
+        PwdState.parse(text)
+    except ValueError as exc:
+        return exc
+    return ValueError(f"{text!r} is not a state of the model")
+
+
+def _check_sequence(model: PwdModel, c: dict, faults: _Faults) -> None:
+    """The rules that link a row to the one before it, on whole columns; adds ``k``."""
+    n = len(c["session"])
+    K = model.episode.choice_after
+    stop, keep_on, change = (CHOICE_OUTCOMES.index(o) for o in ("stop", "continue", "change"))
+    forced = c["action"] == model.n_actions
+    outcome, next_state, state = c["outcome"], c["next_state"], c["state"]
+    first = np.ones(n, dtype=bool)
+    first[1:] = c["session"][1:] != c["session"][:-1]
+    faults.add("bad step", first & ((c["step"] != 0) | (c["trigger"] != 1)),
+               lambda i: f"a session starts at step 0, trigger 1 (not step {c['step'][i]}, "
+                         f"trigger {c['trigger'][i]})")
+    ended = forced & (outcome == stop)
+    follows = ~first
+    prev = np.concatenate([[0], np.arange(n - 1)])          # the row before (where follows)
+    faults.add("bad step", follows & ended[prev],
+               lambda i: f"session {c['session'][i]} goes on after it stopped")
+    faults.add("bad step", follows & (c["step"] != c["step"][prev] + 1),
+               lambda i: f"step {c['step'][i]} does not follow step {c['step'][prev[i]]}")
+    faults.add("bad next_state", follows & (next_state[prev] != state),
+               lambda i: f"the previous row's next_state is not this row's state "
+                         f"{model.states[state[i]].name}")
+    expected_trigger = c["trigger"][prev] + (forced[prev] & (outcome[prev] == change))
+    faults.add("bad trigger", follows & (c["trigger"] != expected_trigger),
+               lambda i: f"{c['trigger'][i]} (expected {expected_trigger[i]})")
+    # the run of bad moments after each row (what the next row starts with): it grows by one
+    # over each learnable action into a bad moment and restarts at a good one; after the
+    # choice it is 1 (continue) or 0. One scan: the value at the last restart plus the rows
+    # since.
+    bad_next = (next_state >= 0) & model.masks()["bad"][np.maximum(next_state, 0)]
+    restart = forced | ~bad_next | first
+    base = np.where(forced, (outcome == keep_on).astype(np.int64), bad_next.astype(np.int64))
+    index = np.arange(n)
+    last = np.maximum.accumulate(np.where(restart, index, 0)) if n else index
+    after = base[last] + (index - last)
+    k = np.where(first, 0, after[prev])
+    faults.add("bad choice", forced != (k == K),
+               lambda i: f"the choice is due after {K} bad moments in a row; here the run is "
+                         f"{k[i]}")
+    faults.add("bad next_state", ended & (next_state >= 0),
+               lambda i: "a session that stops has no next state")
+    faults.add("bad next_state", forced & (outcome == change) & (next_state >= 0)
+               & (next_state != model.reset),
+               lambda i: f"a change of picture restarts at {model.states[model.reset].name}")
+    faults.add("bad next_state", forced & (outcome == keep_on) & (next_state >= 0)
+               & (next_state != state),
+               lambda i: "continue stays in the same state")
+    c["k"] = k
 
 
 def log_likelihood(model: PwdModel, log: SessionLog) -> float:

@@ -55,6 +55,36 @@ class EpisodeSettings:
     gamma: float = 0.95
 
 
+@dataclass(frozen=True, eq=False)
+class Posterior:
+    """What a model fitted to session logs (``rtplan fit``) knows of its own uncertainty.
+
+    Each row's Dirichlet posterior has concentration ``prior_strength * prior row + counts``;
+    the model's tables hold its mean, so the concentration is also ``(prior_strength +
+    counts.sum(-1)) * table row``, for every row with ``prior_strength + counts > 0``.
+
+    Attributes
+    ----------
+    prior : str
+        The prior model's name.
+    prior_strength : float
+        C: the prior counts as C observations of each row.
+    counts : ndarray, shape (n_actions, S, S)
+        Observed transitions ``counts[a, s, s']``.
+    choice_counts : ndarray, shape (S, 3)
+        Observed outcomes of the forced choice per state.
+    """
+
+    prior: str
+    prior_strength: float
+    counts: np.ndarray
+    choice_counts: np.ndarray
+
+    def concentration(self, transitions: np.ndarray) -> np.ndarray:
+        """The Dirichlet concentration of every row, given the model's tables."""
+        return (self.prior_strength + self.counts.sum(-1, keepdims=True)) * transitions
+
+
 @dataclass(frozen=True)
 class PwdModel:
     """A validated PwD model.
@@ -91,6 +121,8 @@ class PwdModel:
         The parametric family the tables come from, if any.
     knobs : mapping str -> float
         Its knob values.
+    posterior : Posterior or None
+        For a model fitted to logs: the counts behind its tables.
     """
 
     name: str
@@ -110,6 +142,7 @@ class PwdModel:
     episode: EpisodeSettings
     family: str | None = None
     knobs: Mapping[str, float] = field(default_factory=dict)
+    posterior: Posterior | None = None
 
     @property
     def n_states(self) -> int:

@@ -35,6 +35,7 @@ from .data import (
     EMOTION_LABELS,
     RELEVANCE_LABELS,
     EpisodeSettings,
+    Posterior,
     PwdModel,
 )
 from .fields import Fields, kind
@@ -105,7 +106,8 @@ def load_model(spec: str | Path = "yuan2021") -> PwdModel:
 
 def read_model(f: Fields, data: dict) -> PwdModel:
     """The model from the parsed TOML of a whole file."""
-    f.only(data, {"model", "space", "transitions", "choice", "rewards", "episode"}, "")
+    f.only(data, {"model", "space", "transitions", "choice", "rewards", "episode", "posterior"},
+           "")
     meta = f.table(data, "model", "model")
     f.only(meta, {"name", "description"}, "model")
     name = f.string(meta, "name", "model.name")
@@ -116,6 +118,8 @@ def read_model(f: Fields, data: dict) -> PwdModel:
     choice = read_choice(f, f.table(data, "choice", "choice"), states)
     rewards = read_rewards(f, f.table(data, "rewards", "rewards"), (*actions, forced))
     episode = read_episode(f, f.table(data, "episode", "episode"))
+    posterior = read_posterior(f, f.table(data, "posterior", "posterior"), states, actions) \
+        if "posterior" in data else None
     for array in (transitions, choice, rewards["emotion_reward"], rewards["confusion_reward"],
                   *rewards["relevance_reward"].values()):
         array.setflags(write=False)
@@ -123,7 +127,51 @@ def read_model(f: Fields, data: dict) -> PwdModel:
         name=name, source=str(f.path), description=description,
         states=states, initial=initial, actions=actions, forced_action=forced,
         transitions=transitions, choice=choice, episode=episode, family=family,
-        knobs=MappingProxyType(knobs), **rewards)
+        knobs=MappingProxyType(knobs), posterior=posterior, **rewards)
+
+
+def read_posterior(f: Fields, table: dict, states, actions) -> Posterior:
+    """``[posterior]`` (written by ``rtplan fit``): the prior's name and strength, the counts
+    of transitions per action and state, and the counts of choice outcomes per state."""
+    f.only(table, {"prior", "prior_strength", "counts", "choice_counts"}, "posterior")
+    prior = f.string(table, "prior", "posterior.prior")
+    strength = f.number(table.get("prior_strength"), "posterior.prior_strength") \
+        if "prior_strength" in table else f.fail("posterior.prior_strength", "missing key")
+    if strength < 0:
+        f.fail("posterior.prior_strength", f"must be at least 0, not {strength}")
+    names = [s.name for s in states]
+    counts = np.zeros((len(actions), len(states), len(states)))
+    by_action = f.table(table, "counts", "posterior.counts")
+    f.only(by_action, set(actions), "posterior.counts")
+    for a, action in enumerate(actions):
+        rows = f.table(by_action, action, f"posterior.counts.{action}")
+        f.only(rows, set(names), f"posterior.counts.{action}")
+        for s, name in enumerate(names):
+            entry = f"posterior.counts.{action}.{name}"
+            if name not in rows:
+                f.fail(entry, "missing row")
+            counts[a, s] = _counts(f, rows[name], len(states), entry)
+    choice = np.zeros((len(states), len(CHOICE_OUTCOMES)))
+    by_state = f.table(table, "choice_counts", "posterior.choice_counts")
+    f.only(by_state, set(names), "posterior.choice_counts")
+    for s, name in enumerate(names):
+        entry = f"posterior.choice_counts.{name}"
+        row = f.table(by_state, name, entry)
+        f.only(row, set(CHOICE_OUTCOMES), entry)
+        choice[s] = _counts(f, [row.get(o, 0) for o in CHOICE_OUTCOMES], len(CHOICE_OUTCOMES),
+                            entry)
+    for array in (counts, choice):
+        array.setflags(write=False)
+    return Posterior(prior=prior, prior_strength=strength, counts=counts, choice_counts=choice)
+
+
+def _counts(f: Fields, values, size: int, entry: str) -> np.ndarray:
+    if not isinstance(values, list) or len(values) != size:
+        f.fail(entry, f"must be a list of {size} counts")
+    out = np.array([f.number(v, entry) for v in values])
+    if (out < 0).any() or (out != np.round(out)).any():
+        f.fail(entry, "counts are whole numbers of at least 0")
+    return out
 
 
 def _state(f: Fields, value, entry: str) -> PwdState:

@@ -41,7 +41,34 @@ def to_explicit_toml(model: PwdModel) -> str:
     ep = model.episode
     lines += ["[episode]", f"max_rounds = {ep.max_rounds}", f"max_triggers = {ep.max_triggers}",
               f"choice_after = {ep.choice_after}", f"gamma = {ep.gamma!r}", ""]
+    if model.posterior is not None:
+        lines += _posterior_lines(model)
     return "\n".join(lines)
+
+
+def _posterior_lines(model: PwdModel) -> list[str]:
+    """``[posterior]``: what ``rtplan fit`` observed, so that the Dirichlet posterior of every
+    row can be rebuilt (:class:`~rtplan.model.data.Posterior`)."""
+    post = model.posterior
+    assert post is not None
+    q = _toml_string
+    lines = ["# Dirichlet posterior of every row: concentration = prior_strength x the prior's",
+             "# row + counts, i.e. (prior_strength + the row's count) x the table row above.",
+             "[posterior]", f"prior = {q(post.prior)}", f"prior_strength = {post.prior_strength!r}",
+             ""]
+    for a, action in enumerate(model.actions):
+        lines.append(f"[posterior.counts.{action}]")
+        for s, state in enumerate(model.states):
+            lines.append(f"{q(state.name)} = [" + ", ".join(str(int(c)) for c in
+                                                          post.counts[a, s]) + "]")
+        lines.append("")
+    lines.append("[posterior.choice_counts]")
+    for s, state in enumerate(model.states):
+        lines.append(f"{q(state.name)} = {{" + ", ".join(
+            f"{o} = {int(post.choice_counts[s, i])}" for i, o in enumerate(CHOICE_OUTCOMES))
+            + "}")
+    lines.append("")
+    return lines
 
 
 def _toml_string(text: str) -> str:
