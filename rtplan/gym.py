@@ -1,0 +1,172 @@
+"""A Gymnasium environment on a compiled PwD model (extra ``[gym]``: gymnasium >= 1.0).
+
+``ReminiscenceEnv`` samples the same arrays as every other part of rtplan: the rows of the
+episodic model's kernel (:class:`rtplan.compile.EpisodicModel`), one row per robot action;
+nothing here re-implements the dynamics. Importing this module registers it as
+``rtplan/Reminiscence-v0``, so ``gymnasium.make("rtplan.gym:rtplan/Reminiscence-v0")`` works
+without importing it first.
+
+Spaces
+------
+action_space
+    ``Discrete(n_actions)``: the model's learnable actions in its order (``easy, moderate,
+    difficult, repeat, explain, comfort`` for the bundled model); their names are in
+    ``info["action_names"]`` after :meth:`reset`.
+observation_space
+    ``Discrete(18)``: the PwD state's index in the model's order (names in
+    ``info["state_names"]``); with ``observe_counter=True``, ``MultiDiscrete([18, K, M])``:
+    (PwD state, k = the run of bad moments so far, trigger - 1). A finished session shows
+    the last state it was in (``stopped`` and ``ended`` are no PwD states).
+
+Dynamics
+--------
+A step is the agent's action: the kernel row of (state, k, trigger) for that action is sampled.
+When the choice falls due (``choice_after`` bad moments in a row) it happens inside the same
+:meth:`step`, as the model's next round: its outcome (``stop``, ``continue``, ``change``) and
+reward are in ``info["choice"]``, and the step's reward is the sum of both rounds' rewards.
+``terminated``: the PwD stopped, or the triggers ran out; ``truncated``: the round limit
+(``max_rounds``, the choice's rounds counted) was reached. ``info["rounds"]`` counts the
+rounds, ``info["discount"]`` is ``gamma ** rounds`` before the step, so that a discounted
+return the way the exact solver counts it is ``sum(info["discount"] * reward)`` (exact when no
+choice happens inside a step; within one round otherwise).
+
+``render_mode="ansi"``: :meth:`render` returns the state in words.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+except ModuleNotFoundError as exc:           # pragma: no cover - depends on the install
+    raise ModuleNotFoundError("rtplan.gym needs gymnasium: pip install 'rtplan[gym]'",
+                              name=exc.name) from None
+
+from .compile import compile_episodic
+from .model import PwdModel, load_model
+
+ENV_ID = "rtplan/Reminiscence-v0"
+_RELEVANCE = ("gives no response", "answers irrelevantly", "answers relevantly")
+_EMOTION = ("is negative", "is neutral", "is positive")
+
+
+class ReminiscenceEnv(gymnasium.Env):
+    """A session of reminiscence therapy with a simulated PwD (see the module docstring).
+
+    Parameters
+    ----------
+    model : str or PwdModel
+        A bundled model's name, a model file, or a loaded model.
+    reward : str, optional
+        The reward set (default: the model's).
+    observe_counter : bool
+        Observe (PwD state, k, trigger - 1) instead of the PwD state alone.
+    render_mode : {"ansi"}, optional
+    """
+
+    metadata = {"render_modes": ["ansi"], "render_fps": 4}
+
+    def __init__(self, model: str | PwdModel = "yuan2021", reward: str | None = None,
+                 observe_counter: bool = False, render_mode: str | None = None):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode {render_mode!r}: one of "
+                             f"{self.metadata['render_modes']} or None")
+        self.model = load_model(model) if isinstance(model, str) else model
+        self.aug = compile_episodic(self.model, reward)
+        self.observe_counter, self.render_mode = observe_counter, render_mode
+        mdp = self.aug.mdp
+        S, A = self.model.n_states, self.model.n_actions
+        K, M = self.aug.choice_after, self.model.episode.max_triggers
+        self.action_space = spaces.Discrete(A)
+        self.observation_space = (spaces.MultiDiscrete([S, K, M]) if observe_counter
+                                  else spaces.Discrete(S))
+        # the kernel row of every (state, action): -1 where the state offers no such row
+        self._row = np.full((mdp.n_states, A + 1), -1, dtype=np.int64)
+        action = np.where(mdp.row_action < 0, A, mdp.row_action)   # absorbing self-loops
+        self._row[mdp.row_state, np.minimum(action, A)] = np.arange(mdp.n_rows)
+        self._cum = np.cumsum(mdp.data)
+        self._before = np.concatenate([[0.0], self._cum])[mdp.indptr[:-1]]
+        self._x, self._t = mdp.initial, 0
+        self._seen = self._x          # the last live state: what a finished session shows
+
+    # -- the contract -------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        """Start a session at the model's initial state (trigger 1, no bad moment)."""
+        super().reset(seed=seed)
+        self._x, self._t = self.aug.mdp.initial, 0
+        self._seen = self._x
+        return self._observation(), {"action_names": list(self.model.actions),
+                                     "state_names": self.model.state_names, "rounds": 0}
+
+    def step(self, action) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        """One robot action, and the forced choice after it when it falls due."""
+        if not self.action_space.contains(action):
+            raise ValueError(f"action {action!r} is not in {self.action_space}")
+        if self.aug.terminal[self._x] or self._t >= self.aug.horizon:
+            raise RuntimeError("the session is over: call reset()")
+        info: dict[str, Any] = {"discount": self.aug.mdp.gamma ** self._t}
+        reward = self._round(int(self._row[self._x, int(action)]))
+        if self._forced() and self._t < self.aug.horizon:
+            before = self._x
+            got = self._round(int(self._row[self._x, self.model.n_actions]))
+            reward += got
+            info["choice"] = {"outcome": self._outcome(before, self._x), "reward": got}
+        info["rounds"] = self._t
+        terminated = bool(self.aug.terminal[self._x])
+        truncated = not terminated and self._t >= self.aug.horizon
+        return self._observation(), float(reward), terminated, truncated, info
+
+    def render(self) -> str | None:
+        """The state in words (``render_mode="ansi"``)."""
+        if self.render_mode != "ansi":
+            return None
+        aug, x = self.aug, self._x
+        if aug.terminal[x]:
+            return f"round {self._t}: the session is over ({aug.mdp.state_names[x]})"
+        st = self.model.states[aug.pwd[x]]
+        return (f"round {self._t}, trigger {aug.m[x]}: the PwD {_RELEVANCE[st.rel]}, "
+                f"{_EMOTION[st.emo + 1]} and is {'confused' if st.conf else 'not confused'} "
+                f"({st.name}; bad moments in a row: {aug.k[x]})")
+
+    # -- sampling the kernel -------------------------------------------------------------
+    def _round(self, row: int) -> float:
+        """Sample ``row``'s entry: move there, one round on, its reward."""
+        mdp = self.aug.mdp
+        last = mdp.indptr[row + 1] - 1
+        u = self.np_random.random()
+        j = int(np.searchsorted(self._cum, self._before[row]
+                                + u * (self._cum[last] - self._before[row]), side="right"))
+        j = min(j, last)
+        self._x, self._t = int(mdp.indices[j]), self._t + 1
+        if not self.aug.terminal[self._x]:
+            self._seen = self._x
+        return float(mdp.entry_reward[j])
+
+    def _forced(self) -> bool:
+        return not self.aug.terminal[self._x] and self.aug.k[self._x] == self.aug.choice_after
+
+    def _outcome(self, before: int, after: int) -> str:
+        aug = self.aug
+        if after == aug.stopped:
+            return "stop"
+        if after == aug.ended or aug.m[after] > aug.m[before]:
+            return "change"
+        return "continue"
+
+    def _observation(self):
+        """The observation of the current state; once the session is over, that of the last
+        state it was in (the PwD's last state, with its run and trigger)."""
+        aug, x = self.aug, self._seen
+        if not self.observe_counter:
+            return int(aug.pwd[x])
+        k = min(int(aug.k[x]), aug.choice_after - 1)
+        return np.array([aug.pwd[x], k, aug.m[x] - 1], dtype=np.int64)
+
+
+if ENV_ID not in gymnasium.registry:
+    gymnasium.register(id=ENV_ID, entry_point="rtplan.gym:ReminiscenceEnv")
