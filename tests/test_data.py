@@ -177,3 +177,33 @@ def test_a_damaged_posterior_section_is_one_line(tmp_path, model):
         with pytest.raises(ModelError) as info:
             load_model(path)
         assert entry in str(info.value)
+
+
+def test_a_study_is_reproducible_and_judged_on_the_true_model(model, tmp_path, capsys):
+    """Two sizes x 6 replicates: the regret falls with more sessions, each replicate's regret
+    is recomputed here from its own fitted model, and the command writes its set."""
+    from rtplan.compile import compile_episodic as compile_
+    from rtplan.data.simulated import as_log
+    from rtplan.data.study import run_study, uniform_prior
+    from rtplan.evaluate import evaluate
+    from rtplan.mdp import backward_induction
+    a = run_study(model, "R1", (20, 2000), 6, seed=4)
+    b = run_study(model, "R1", (20, 2000), 6, seed=4)
+    assert all(np.array_equal(x.regret_pct, y.regret_pct) for x, y in zip(a.sizes, b.sizes))
+    assert a.sizes[1].regret_pct.mean() < a.sizes[0].regret_pct.mean()
+    assert a.sizes[1].agreement.mean() > a.sizes[0].agreement.mean()
+    assert np.all(a.sizes[0].regret_pct >= -1e-9)
+    # replicate 0 of size 20, by hand
+    aug = compile_episodic(model, "R1")
+    stream = np.random.SeedSequence(4).spawn(12)[0].generate_state(1)[0]
+    log = as_log(aug, record(aug, kernel_strategy(aug, "random"), 20, int(stream)))
+    fitted = compile_(fit(log, uniform_prior(model), 1.0).model, "R1")
+    policy = backward_induction(fitted.mdp, fitted.horizon).policy
+    by_hand = 100 * (a.true_value - evaluate(aug, policy).value) / abs(a.true_value)
+    assert a.sizes[0].regret_pct[0] == pytest.approx(by_hand, abs=1e-9)
+    out = tmp_path / "study"
+    assert main(["study", "--sessions", "10", "100", "--replicates", "3", "--out", str(out),
+                 "--json", "--quiet"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert [s["sessions"] for s in d["sizes"]] == [10, 100]
+    assert {p.name for p in out.iterdir()} == {"study.png", "study.csv", "study.json"}

@@ -43,7 +43,7 @@ def _interrupted(exc: BaseException) -> NoReturn:
 
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every subcommand."""
-    from . import check, compare_ql, export, fit, model, pareto, sensitivity, simulate, solve
+    from . import check, compare_ql, export, fit, model, pareto, sensitivity, simulate, solve, study
     parser = _Parser(prog="rtplan", description=(
         "Exact planning and model checking for robot-assisted reminiscence therapy: a PwD "
         "model (models/*.toml) is compiled into an explicit MDP and solved exactly."),
@@ -60,6 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_parser(sub)
     simulate.add_parser(sub)
     fit.add_parser(sub)
+    study.add_parser(sub)
     return parser
 
 

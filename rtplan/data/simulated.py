@@ -9,12 +9,12 @@ from ..compile import EpisodicModel
 from ..model import CHOICE_OUTCOMES
 from ..output.csvcodes import csv_bytes
 from ..simulate import Rounds
-from .log import COLUMNS
+from .log import COLUMNS, SessionLog
 
 
-def log_csv(aug: EpisodicModel, rounds: Rounds) -> bytes:
-    """The rounds as a session log's CSV text: one row per robot action, the forced choice
-    with its outcome (read off the state it leads to), the reward drawn."""
+def _columns(aug: EpisodicModel, rounds: Rounds) -> dict[str, np.ndarray]:
+    """The log's columns as codes: the forced choice's outcome read off the state it leads
+    to, the next PwD state -1 past the end of a session."""
     model, mdp = aug.model, aug.mdp
     action = mdp.row_action[rounds.row]                      # the forced choice: n_actions
     forced = action == model.n_actions
@@ -22,19 +22,35 @@ def log_csv(aug: EpisodicModel, rounds: Rounds) -> bytes:
     stop, keep_on, change = (CHOICE_OUTCOMES.index(o) for o in ("stop", "continue", "change"))
     changed = (after == aug.ended) | (aug.m[np.maximum(after, 0)] > aug.m[rounds.state])
     outcome = np.where(after == aug.stopped, stop, np.where(changed, change, keep_on))
-    outcome = np.where(forced, outcome, -1)
-    next_pwd = np.where(aug.terminal[after], -1, aug.pwd[after])
-    values, reward = np.unique(mdp.entry_reward[rounds.entry], return_inverse=True)
+    return {"session": rounds.session, "step": rounds.step, "trigger": aug.m[rounds.state],
+            "state": aug.pwd[rounds.state], "action": action,
+            "outcome": np.where(forced, outcome, -1),
+            "next_state": np.where(aug.terminal[after], -1, aug.pwd[after]),
+            "k": aug.k[rounds.state], "reward": mdp.entry_reward[rounds.entry]}
+
+
+def as_log(aug: EpisodicModel, rounds: Rounds) -> SessionLog:
+    """The rounds as the :class:`SessionLog` reading their CSV would give (``line``: the
+    row's line in that file)."""
+    return SessionLog(**_columns(aug, rounds), line=np.arange(rounds.session.size) + 2)
+
+
+def log_csv(aug: EpisodicModel, rounds: Rounds) -> bytes:
+    """The rounds as a session log's CSV text: one row per robot action, the forced choice
+    with its outcome, the reward drawn."""
+    model = aug.model
+    c = _columns(aug, rounds)
+    values, reward = np.unique(c["reward"], return_inverse=True)
     T, M = aug.horizon, model.episode.max_triggers
     n_sessions = int(rounds.session.max()) + 1 if rounds.session.size else 0
     columns = [
-        (rounds.session, [str(i) for i in range(n_sessions)]),
-        (rounds.step, [str(i) for i in range(T)]),
-        (aug.m[rounds.state] - 1, [str(i) for i in range(1, M + 1)]),
-        (aug.pwd[rounds.state], model.state_names),
-        (action, [*model.actions, model.forced_action]),
-        (outcome, CHOICE_OUTCOMES),
-        (next_pwd, model.state_names),
+        (c["session"], [str(i) for i in range(n_sessions)]),
+        (c["step"], [str(i) for i in range(T)]),
+        (c["trigger"] - 1, [str(i) for i in range(1, M + 1)]),
+        (c["state"], model.state_names),
+        (c["action"], [*model.actions, model.forced_action]),
+        (c["outcome"], CHOICE_OUTCOMES),
+        (c["next_state"], model.state_names),
         (reward, [repr(float(v)) for v in values]),
     ]
     return csv_bytes(COLUMNS, columns)
