@@ -32,7 +32,11 @@ def _columns(aug: EpisodicModel, rounds: Rounds) -> dict[str, np.ndarray]:
 def as_log(aug: EpisodicModel, rounds: Rounds) -> SessionLog:
     """The rounds as the :class:`SessionLog` reading their CSV would give (``line``: the
     row's line in that file)."""
-    return SessionLog(**_columns(aug, rounds), line=np.arange(rounds.session.size) + 2)
+    c = _columns(aug, rounds)
+    return SessionLog(session=c["session"], step=c["step"], trigger=c["trigger"],
+                      state=c["state"], action=c["action"], outcome=c["outcome"],
+                      next_state=c["next_state"], k=c["k"], reward=c["reward"],
+                      line=np.arange(rounds.session.size) + 2)
 
 
 def log_csv(aug: EpisodicModel, rounds: Rounds) -> bytes:
