@@ -207,3 +207,33 @@ def test_a_study_is_reproducible_and_judged_on_the_true_model(model, tmp_path, c
     d = json.loads(capsys.readouterr().out)
     assert [s["sessions"] for s in d["sizes"]] == [10, 100]
     assert {p.name for p in out.iterdir()} == {"study.png", "study.csv", "study.json"}
+
+
+def test_sensitivity_draws_from_the_recorded_posterior(tmp_path, model, capsys):
+    """A model fitted to 20,000 random sessions: the models drawn from its posterior have the
+    value spread that the first-order ranking's variance predicts (within 25 %), the shares
+    add to 1, and a model without a posterior is refused."""
+    from rtplan.sensitivity.analysis import analyse
+    log = read_log(write_log(tmp_path, model, "random", 20_000, seed=8), model)
+    fitted = fit(log, model, 1.0).model
+    result = analyse(fitted, "R1", samples=1500, radii=(0.1,), seed=2, switching=False,
+                     posterior=True)
+    post = result.data["posterior"]
+    assert sum(r["share"] for r in post["rows"]) <= 1 + 1e-9
+    assert post["rows"][0]["share"] >= post["rows"][-1]["share"]
+    sampled = result.samples.value.std()
+    assert sampled == pytest.approx(post["linearised_sd"], rel=0.25)
+    assert result.data["samples"]["concentration"] == "posterior"
+    assert main(["sensitivity", "--posterior", "--samples", "10", "--no-switching",
+                 "--out", str(tmp_path / "r"), "--quiet"]) == 2
+    assert "records no posterior" in capsys.readouterr().err
+
+
+def test_a_row_of_concentration_zero_stays_the_nominal_row(model):
+    from rtplan.sensitivity.sampling import draw
+    conc = np.full(model.transitions.shape[:2], 200.0)
+    conc[0, 3] = 0.0
+    drawn = draw(model.transitions, conc, 400, np.random.default_rng(1))   # (n, S, A, S')
+    assert np.array_equal(drawn[:, 3, 0], np.broadcast_to(model.transitions[0, 3], (400, 18)))
+    np.testing.assert_allclose(drawn.mean(axis=0), model.transitions.transpose(1, 0, 2),
+                               atol=0.02)

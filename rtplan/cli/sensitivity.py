@@ -23,6 +23,9 @@ def add_parser(sub) -> None:
     add_reward_option(p)
     p.add_argument("--samples", type=int, default=1000, metavar="N",
                    help="models drawn for the uncertainty section (default 1000; 0: none)")
+    p.add_argument("--posterior", action="store_true",
+                   help="draw the models from the posterior a fitted model records (rtplan "
+                        "fit), and rank rows by their share of the value's posterior variance")
     p.add_argument("--concentration", type=float, default=50.0, metavar="C",
                    help="Dirichlet concentration: each row as if estimated from C observations "
                         "(default 50)")
@@ -58,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
             if note:
                 bar.note(note)
         result = analyse(model, args.reward, args.samples, args.concentration, radii,
-                         args.seed, not args.no_switching, progress=bar)
+                         args.seed, not args.no_switching, progress=bar,
+                         posterior=args.posterior)
     with out:
         for name, content in report.files(result).items():
             out.add(name, content)
@@ -76,9 +80,17 @@ def render(data: dict, files) -> str:
                        [[d["action"], d["state"], d["from"], d["to"], number(d['dvalue'], ".3f"),
                          number(d['dp_stop'], ".4f")] for d in data["top_directions"][:10]],
                        "llllrr"))
+    if "posterior" in data:
+        lines += ["", "share of the optimal value's posterior variance, by row:",
+                  table(["action", "state", "observations (C + N)", "share"],
+                        [[r["action"], r["state"], number(r["concentration"], ".6g"),
+                          f"{100 * r['share']:.1f} %"] for r in data["posterior"]["rows"][:10]],
+                        "llrr")]
     if "samples" in data:
         s = data["samples"]
-        lines += ["", f"over {s['n']} models (C = {s['concentration']:g}): optimal value "
+        drawn = "the posterior" if s["concentration"] == "posterior" \
+            else f"C = {s['concentration']:g}"
+        lines += ["", f"over {s['n']} models ({drawn}): optimal value "
                   f"median {s['value'][2]:.3f} "
                   f"(90 % in [{s['value'][0]:.3f}, {s['value'][4]:.3f}]),"
                   f" mean regret of the nominal strategy {s['regret']['mean']:.3f}"]

@@ -58,13 +58,19 @@ def progress_total(model: PwdModel, samples: int, switching: bool, directions: i
 def analyse(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
           concentration: float = 50.0, radii: tuple[float, ...] = (0.05, 0.1, 0.2),
           seed: int = 0, switching: bool = True, directions: int = 5,
-          progress=None) -> Sensitivity:
+          progress=None, posterior: bool = False) -> Sensitivity:
     """Every section of the report (see ``rtplan sensitivity --help``) for one model and
     reward set; ``progress``, if given, is called as the switching points and the drawn
     models are done, with the work done in the units of :func:`progress_total` (time, so
-    that a bar moves at the pace of the work)."""
+    that a bar moves at the pace of the work). With ``posterior`` the models are drawn from
+    the model's own posterior (a fitted model, :class:`rtplan.model.Posterior`) instead of
+    Dirichlet(C x row), and the rows are ranked by their share of the value's posterior
+    variance (:func:`posterior_ranking`)."""
     reward_set = model.reward_set(reward_set)
     check_settings(samples, concentration, radii, seed)
+    if posterior and model.posterior is None:
+        raise OptionError("posterior", model.name, "the model records no posterior (fit one "
+                          "with rtplan fit)")
     aug = compile_episodic(model, reward_set)
     nominal = solve_compiled(aug)
     sol = nominal.solution
@@ -98,12 +104,20 @@ def analyse(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
             "directions": [iv.as_dict() for iv in direction_intervals(
                 model, reward_set, at_k, top[:directions], progress=per_interval)],
         }
+    row_concentration = None
+    if posterior:
+        assert model.posterior is not None
+        row_concentration = model.posterior.prior_strength + model.posterior.counts.sum(-1)
+        data["posterior"] = posterior_ranking(model, grads.value, row_concentration)
     sampled = None
     if samples > 0:
-        s = sampled = sample_models(aug, sol, at_k, samples, concentration, seed,
-                                    progress=progress)
+        s = sampled = sample_models(
+            aug, sol, at_k, samples,
+            concentration if row_concentration is None else row_concentration, seed,
+            progress=progress)
         data["samples"] = {
-            "n": samples, "concentration": concentration, "seed": seed,
+            "n": samples, "seed": seed,
+            "concentration": concentration if row_concentration is None else "posterior",
             "quantiles": list(QUANTILES),
             "value": np.quantile(s.value, QUANTILES), "p_stop": np.quantile(s.p_stop, QUANTILES),
             "regret": {"mean": float(s.regret.mean()),
@@ -126,6 +140,29 @@ def analyse(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
     return Sensitivity(model=model, data=data, samples=sampled)
 
 
+def posterior_ranking(model: PwdModel, gradient: np.ndarray, alpha0: np.ndarray,
+                      top: int = 20) -> dict:
+    """Each (action, state) row's share of the optimal value's posterior variance, to first
+    order: a row p ~ Dirichlet(alpha0 p) has covariance (diag p - p p^T) / (alpha0 + 1), so
+    with g = dV/dp over the row it contributes (sum p g^2 - (sum p g)^2) / (alpha0 + 1).
+    Rows whose concentration is 0 (no data, no prior) carry no posterior and count 0. The top
+    of the list is the row to observe more."""
+    P = model.transitions
+    mean_g = (P * gradient).sum(-1)
+    spread = (P * gradient**2).sum(-1) - mean_g**2
+    contribution = np.where(alpha0 > 0, np.maximum(spread, 0) / (alpha0 + 1), 0.0)
+    total = float(contribution.sum())
+    order = np.argsort(-contribution, axis=None)[:top]
+    rows = []
+    for flat in order:
+        a, s = np.unravel_index(flat, contribution.shape)
+        rows.append({"action": model.actions[a], "state": model.state_names[s],
+                     "concentration": float(alpha0[a, s]),
+                     "share": float(contribution[a, s] / total) if total > 0 else 0.0,
+                     "sd": float(np.sqrt(contribution[a, s]))})
+    return {"linearised_sd": float(np.sqrt(total)), "rows": rows}
+
+
 def summary(data: dict, model: PwdModel) -> str:
     """What to measure first, written from the numbers."""
     parts = []
@@ -146,9 +183,11 @@ def summary(data: dict, model: PwdModel) -> str:
     if "samples" in data:
         stab = data["samples"]["stability"]
         weakest = sorted(stab, key=stab.get)[:3]
+        c = data["samples"]["concentration"]
+        drawn = ("Drawn from the posterior the model records" if c == "posterior" else
+                 f"If each row were estimated from {c:g} observations")
         parts.append(
-            f"If each row were estimated from {data['samples']['concentration']:g} "
-            f"observations, the nominal strategy would lose on average "
+            f"{drawn}, the nominal strategy would lose on average "
             f"{data['samples']['regret']['mean']:.2f} in value against the true optimum; its "
             f"action stays optimal least often in {', '.join(weakest)} "
             f"({', '.join(f'{stab[w]:.0%}' for w in weakest)} of the drawn models).")
@@ -164,4 +203,11 @@ def summary(data: dict, model: PwdModel) -> str:
                      f"strategy is guaranteed {r['nominal_worst_case']:.2f} and the robust "
                      f"strategy {r['robust_optimum']:.2f} (nominal value "
                      f"{data['nominal']['value']:.2f}).")
+    if "posterior" in data and data["posterior"]["rows"]:
+        rows = data["posterior"]["rows"][:3]
+        items = "; ".join(f"after *{r['action']}* in {r['state']} ({100 * r['share']:.0f} %, "
+                          f"{r['concentration']:g} observations' worth)" for r in rows)
+        parts.append(f"Under the posterior the model records, the rows that carry most of the "
+                     f"optimal value's variance (sd {data['posterior']['linearised_sd']:.3f} "
+                     f"to first order) are: {items}. Observe these rows more first.")
     return " ".join(parts)

@@ -7,6 +7,8 @@ import base64
 import html
 import re
 
+import numpy as np
+
 from ..output.figures import png, pyplot
 from ..output.jsonout import dumps
 from ..output.tables import number
@@ -117,8 +119,9 @@ def figures(result: Sensitivity) -> dict[str, bytes]:
             ax.axvline(line, color="tab:red", ls="--", label="nominal")
             ax.set(title=title, ylabel="models")
             ax.legend(fontsize=8)
-        fig.suptitle(f"{len(sampled.value)} models, rows ~ Dirichlet("
-                     f"{sampled.concentration:g} x nominal row)", fontsize=12)
+        drawn = ("rows ~ the fitted model's posterior" if np.ndim(sampled.concentration)
+                 else f"rows ~ Dirichlet({sampled.concentration:g} x nominal row)")
+        fig.suptitle(f"{len(sampled.value)} models, {drawn}", fontsize=12)
         out["samples.png"] = _png(fig)
     return out
 
@@ -146,6 +149,15 @@ def sections(data: dict) -> list[tuple[str, str, list, list]]:
                 ["action", "state", "from", "to", "dV/dp", "dP(stop)/dp"],
                 [[d["action"], d["state"], d["from"], d["to"], number(d['dvalue'], ".3f"),
                   number(d['dp_stop'], ".4f")] for d in data["top_directions"]]))
+    if "posterior" in data:
+        post = data["posterior"]
+        out.append(("Which rows to observe more: the posterior",
+                    "Each (action, state) row's share of the optimal value's posterior variance, "
+                    "to first order (gradient x posterior spread: (sum p g^2 - (sum p g)^2) / "
+                    f"(C + N + 1)); the value's sd to first order is {post['linearised_sd']:.4f}.",
+                    ["action", "state", "observations (C + N)", "share of the variance"],
+                    [[r["action"], r["state"], number(r["concentration"], ".6g"),
+                      f"{100 * r['share']:.1f} %"] for r in post["rows"]]))
     if data["knob_gradient"]:
         ranked = sorted(data["knob_gradient"].items(), key=lambda kv: -abs(kv[1]["value"]))[:20]
         out.append(("Local sensitivity: knobs", "The 20 knobs with the largest derivative.",
@@ -173,8 +185,10 @@ def sections(data: dict) -> list[tuple[str, str, list, list]]:
     if "samples" in data:
         s = data["samples"]
         q = ", ".join(f"{x:g}" for x in s["quantiles"])
-        out.append(("Uncertainty", f"{s['n']} models with rows ~ "
-                    f"Dirichlet({s['concentration']:g} x nominal row); quantiles {q}. Mean "
+        drawn = ("the posterior the model records (Dirichlet(prior strength x prior row + "
+                 "counts) per row)" if s["concentration"] == "posterior"
+                 else f"Dirichlet({s['concentration']:g} x nominal row)")
+        out.append(("Uncertainty", f"{s['n']} models with rows ~ {drawn}; quantiles {q}. Mean "
                     f"regret of the nominal strategy {s['regret']['mean']:.3f}.",
                     ["quantity"] + [f"q{x:g}" for x in s["quantiles"]],
                     [["optimal value"] + [number(v, ".3f") for v in s["value"]],

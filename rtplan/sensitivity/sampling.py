@@ -107,7 +107,7 @@ def solve_batch(P, R, gamma, T, dec, s_dec, succ, f_states, f_targets, f_probs, 
 class Samples:
     """The drawn models' answers (see the module docstring)."""
 
-    concentration: float
+    concentration: float | np.ndarray     # one C, or per row (A, S): a posterior
     value: np.ndarray            # (n,) optimal value of each drawn model
     p_stop: np.ndarray           # (n,) P(stop) under each model's optimal strategy
     nominal_value: np.ndarray    # (n,) value of the nominal optimal strategy in each model
@@ -125,10 +125,14 @@ class Samples:
         return (self.strategy == self.nominal_strategy[None, :]).mean(axis=0)
 
 
-def draw(P: np.ndarray, concentration: float, n: int, rng: np.random.Generator) -> np.ndarray:
+def draw(P: np.ndarray, concentration, n: int, rng: np.random.Generator) -> np.ndarray:
     """``n`` tables with each row ~ Dirichlet(C * nominal row) (zero entries stay zero),
-    returned as (n, S, A, S'): the rows of one PwD state side by side."""
-    alpha = concentration * P.transpose(1, 0, 2)
+    returned as (n, S, A, S'): the rows of one PwD state side by side. ``concentration`` is
+    one C for every row, or one per row (shape (A, S): a fitted model's posterior); a row of
+    concentration 0 carries no uncertainty and stays the nominal row."""
+    per_row = np.broadcast_to(np.asarray(concentration, dtype=float), P.shape[:2])
+    fixed = (per_row == 0).T                                   # (S, A)
+    alpha = (np.where(per_row == 0, 1.0, per_row)[..., None] * P).transpose(1, 0, 2)
     gam = rng.standard_gamma(np.broadcast_to(alpha, (n, *alpha.shape)))
     total = gam.sum(axis=-1, keepdims=True)
     if not np.all(total > 0):
@@ -136,14 +140,18 @@ def draw(P: np.ndarray, concentration: float, n: int, rng: np.random.Generator) 
         raise OptionError("concentration", concentration, "is too small: some rows' Dirichlet "
                           "draws underflow to 0 (use a larger concentration)")
     gam /= total
+    if fixed.any():
+        gam[:, fixed] = P.transpose(1, 0, 2)[fixed]
     return gam
 
 
 def sample_models(aug: EpisodicModel, solution: Solution, at_k: dict[str, int], n: int,
-                  concentration: float, seed: int, batch: int = 500, progress=None) -> Samples:
+                  concentration, seed: int, batch: int = 500, progress=None) -> Samples:
     """Solve ``n`` models drawn around ``aug``'s (episodic form, backward-induction optimum
-    ``solution``), reproducibly from ``seed``."""
-    check_float("concentration", concentration, 0.0, MAX_CONCENTRATION, low_open=True)
+    ``solution``), reproducibly from ``seed``; ``concentration``: one C, or one per row
+    (:func:`draw`)."""
+    if np.ndim(concentration) == 0:
+        check_float("concentration", concentration, 0.0, MAX_CONCENTRATION, low_open=True)
     check_int("samples", n, 0, MAX_SAMPLES)
     check_int("seed", seed, 0, 2**63 - 1)
     mdp, model, T = aug.mdp, aug.model, aug.horizon
