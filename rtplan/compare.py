@@ -24,7 +24,7 @@ import numpy as np
 
 from .compile import EpisodicModel, compile_episodic
 from .errors import OptionError
-from .evaluate import Evaluation, evaluate, strategy_rows, uniform_random
+from .evaluate import Evaluation, evaluate, strategy_rows, uniform_random, values_of_strategies
 from .exact import ExactResult, solve_compiled, solve_exact
 from .model import PwdModel
 from .ql.protocol import ProtocolResult, ProtocolSettings, check_seed, check_variant, run_seeds
@@ -105,11 +105,14 @@ def _differs(policy: dict[str, str], optimum: dict[str, dict[int, str]],
 
 
 class _ValueCache:
-    """Exact values of stationary (S, K) strategies, computed once per distinct strategy."""
+    """Exact values of stationary (S, K) strategies, computed once per distinct strategy:
+    every metric for the rows of the table (:meth:`__call__`), the two values of the curves
+    in batches (:meth:`values`)."""
 
     def __init__(self, aug: EpisodicModel):
         self.aug = aug
         self.seen: dict[bytes, Evaluation] = {}
+        self.valued: dict[bytes, tuple[float, float]] = {}
 
     def __call__(self, actions: np.ndarray) -> Evaluation:
         key = actions.tobytes()
@@ -117,10 +120,20 @@ class _ValueCache:
             self.seen[key] = evaluate(self.aug, strategy_rows(self.aug, actions))
         return self.seen[key]
 
+    def values(self, policies: np.ndarray) -> list[tuple[float, float]]:
+        """(discounted, undiscounted) value of each strategy; the unseen ones in one batch."""
+        keys = [p.tobytes() for p in policies]
+        fresh = {k: i for i, k in enumerate(keys) if k not in self.valued}
+        if fresh:
+            found = values_of_strategies(self.aug, policies[list(fresh.values())])
+            self.valued.update({k: (float(v[0]), float(v[1]))
+                                for k, v in zip(fresh, found, strict=True)})
+        return [self.valued[k] for k in keys]
+
 
 def _curve(cache: _ValueCache, policies: np.ndarray, progress) -> list[tuple[float, float]]:
     """(discounted, undiscounted) exact value of each strategy; one tick when done."""
-    values = [(ev.value, ev.value_undiscounted) for ev in map(cache, policies)]
+    values = cache.values(policies)
     if progress is not None:
         progress(1)
     return values

@@ -97,6 +97,29 @@ def evaluate(aug: CompiledModel, strategy: np.ndarray) -> Evaluation:
     return _evaluate_stationary(aug, mdp, strategy, measures)
 
 
+def values_of_strategies(aug: EpisodicModel, policies: np.ndarray) -> np.ndarray:
+    """Exact (discounted, undiscounted) values of many stationary strategies at once, shape
+    (B, 2): each given per (PwD state, k) as action ids, shape (B, S, K). The numbers are
+    :func:`evaluate`'s (the same forward pass, compiled and parallel over strategies), for
+    the exact-value curves that evaluate hundreds of strategies per learner."""
+    from .evalloops import forward_values
+    policies = np.asarray(policies)
+    mdp, model = aug.mdp, aug.model
+    S, K, A = model.n_states, aug.choice_after, model.n_actions
+    if policies.ndim != 3 or policies.shape[1:] != (S, K):
+        raise ValueError(f"strategies need shape (B, {S}, {K}), not {policies.shape}")
+    # the row of (state, action) for every deciding state; other states have one row
+    row_of = np.repeat(mdp.row_start[:-1, None], A, axis=1)
+    learnable = (mdp.row_action >= 0) & (mdp.row_action < A)
+    row_of[mdp.row_state[learnable], mdp.row_action[learnable]] = np.flatnonzero(learnable)
+    deciding = np.flatnonzero((aug.pwd >= 0) & (aug.k < K))
+    rows = np.tile(mdp.row_start[:-1], (len(policies), 1))
+    chosen = policies[:, aug.pwd[deciding], aug.k[deciding]]          # (B, deciding)
+    rows[:, deciding] = row_of[deciding[None, :], chosen]
+    return forward_values(mdp.indptr, mdp.indices, mdp.data, mdp.reward, rows,
+                          mdp.initial, aug.horizon, mdp.gamma)
+
+
 def state_distributions(mdp: MDP, rows: np.ndarray, horizon: int) -> np.ndarray:
     """``d[t]``: the distribution of the augmented state after t rounds from the start, under
     the strategy ``rows`` (per state, or per round and state); shape (horizon + 1, n)."""

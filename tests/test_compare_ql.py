@@ -124,3 +124,23 @@ def test_the_progress_bar_reaches_its_total(capsys, monkeypatch):
     assert all(int(f[2]) == 4 for f in frames)
     # drawn at most ten times a second: some ticks may share a frame, never go back
     assert done[0] == 0 and done[-1] == 4 and done == sorted(done)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_batched_values_equal_one_by_one_evaluation(seed):
+    """The curves' batched forward pass (numba, parallel over strategies) against
+    evaluate() of each strategy, on random PwD models (sparse rows, other K and horizons)."""
+    import numpy as np
+    from helpers import random_pwd_model
+
+    from rtplan import compile_episodic
+    from rtplan.evaluate import evaluate, strategy_rows, values_of_strategies
+    model = random_pwd_model(seed, max_rounds=6 + seed, choice_after=1 + seed % 3)
+    aug = compile_episodic(model)
+    rng = np.random.default_rng(seed)
+    policies = rng.integers(0, model.n_actions, size=(40, model.n_states, aug.choice_after))
+    batch = values_of_strategies(aug, policies)
+    for p, (value, undiscounted) in zip(policies, batch, strict=True):
+        e = evaluate(aug, strategy_rows(aug, p))
+        assert value == pytest.approx(e.value, abs=1e-12)
+        assert undiscounted == pytest.approx(e.value_undiscounted, abs=1e-12)
