@@ -41,7 +41,15 @@ from scipy.optimize import Bounds, NonlinearConstraint, minimize
 
 from rtplan import load_model
 from rtplan.data.log import log_likelihood, read_log
-from rtplan.fidelity import TABLE2_LOG, fidelity, first_round_q, paper_facts, report_lines
+from rtplan.fidelity import (
+    TABLE2_LOG,
+    action_margins,
+    agreement_margins,
+    fidelity,
+    first_round_q,
+    paper_facts,
+    report_lines,
+)
 from rtplan.model.checks import section2_margins
 from rtplan.model.family import Yuan2021
 from rtplan.model.paper import DIFFERING
@@ -106,14 +114,10 @@ class Problem:
 
     def margins(self, x) -> np.ndarray:
         """Per fact its margin, per agreed state its agreement margin (rtplan.fidelity)."""
-        q = self.q(x)
-
-        def margin(qs, a):
-            return qs[a] - np.delete(qs, a).max()
-        facts = [margin(q[r][s], a) for r, s, a in self.facts]
-        agree = [max(min(margin(q["R1"][s], a), margin(q["R2"][s], a))
-                     for a in range(self.model.n_actions)) for s in self.agree]
-        return np.array(facts + agree)
+        m = {r: action_margins(q) for r, q in self.q(x).items()}
+        facts = [m[r][s, a] for r, s, a in self.facts]
+        agree = agreement_margins(m["R1"], m["R2"])[self.agree]
+        return np.concatenate([facts, agree])
 
     def differences(self, x, agreed: dict[int, int]) -> np.ndarray:
         """Every constraint of stage 2 as ``Q(kept action) - Q(other) - MARGIN``."""

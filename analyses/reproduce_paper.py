@@ -163,60 +163,44 @@ def learned_strategies(c_by_reward, seed_index: int) -> dict[str, dict[str, str]
 
 def exact_strategies(c_by_reward) -> dict[str, dict[str, str]]:
     """The exact optimum's first-round action per state, per reward set."""
-    out = {}
-    for reward, c in c_by_reward.items():
-        at_k, opt = c.optimum.decision_k(), c.optimum.strategy()
-        out[reward] = {state: opt[state][at_k[state]] for state in opt}
-    return out
+    return {reward: c.optimum.first_round() for reward, c in c_by_reward.items()}
 
 
-def fact_table(c_by_reward, seeds) -> tuple[list[str], list[float]]:
+def fact_table(c_by_reward, seeds) -> tuple[list[str], list[float], str]:
     """The table fact x seed (does revised QL's pi*' of that seed take the paper's action?),
-    with the exact optimum's verdict and margin beside each fact, and the share of facts met
-    per seed."""
+    with the exact optimum's verdict and margin beside each fact; the share of facts met per
+    seed; and a sentence naming the facts missed most often, with their margins (the smaller
+    the margin, the less Q-noise it takes to miss it)."""
     from rtplan.fidelity import decision_margins, facts_met, paper_facts
     model = next(iter(c_by_reward.values())).model
     facts = paper_facts(model)
     margins = {r: decision_margins(model, r) for r in c_by_reward}
+    margin = [margins[r][model.state_names.index(s), model.actions.index(a)]
+              for _, r, s, a in facts]
     exact = facts_met(facts, exact_strategies(c_by_reward))
     per_seed = [facts_met(facts, learned_strategies(c_by_reward, i)) for i in range(len(seeds))]
     head = " | ".join(f"seed {s}" for s in seeds)
     lines = [f"| source | reward | state | paper | exact optimum (margin) | {head} | QL met |",
              "|---|---|---|---|---|" + "---|" * len(seeds) + "---:|"]
     for i, (source, reward, state, action) in enumerate(facts):
-        m = margins[reward][model.state_names.index(state), model.actions.index(action)]
         marks = " | ".join("✓" if met[i] else "✗" for met in per_seed)
         share = sum(met[i] for met in per_seed) / len(seeds)
         lines.append(f"| {source} | {reward} | {state} | {action} | "
-                     f"{'✓' if exact[i] else '✗'} ({m:+.3f}) | {marks} | {share:.0%} |")
+                     f"{'✓' if exact[i] else '✗'} ({margin[i]:+.3f}) | {marks} | {share:.0%} |")
     shares = [sum(met) / len(facts) for met in per_seed]
     lines.append("| | | | | facts met, per seed | "
                  + " | ".join(f"{sum(met)}/{len(facts)}" for met in per_seed)
                  + f" | mean {np.mean(shares):.0%} |")
-    return lines, shares
-
-
-def hardest_facts(c_by_reward, seeds, count: int = 3) -> str:
-    """A sentence naming the facts revised QL misses most often, with the exact optimum's
-    margin there: the smaller the margin, the less Q-noise it takes to miss it."""
-    from rtplan.fidelity import decision_margins, facts_met, paper_facts
-    model = next(iter(c_by_reward.values())).model
-    facts = paper_facts(model)
-    per_seed = [facts_met(facts, learned_strategies(c_by_reward, i)) for i in range(len(seeds))]
     misses = [sum(not met[i] for met in per_seed) for i in range(len(facts))]
     order = sorted((i for i in range(len(facts)) if misses[i]), key=lambda i: -misses[i])
     if not order:
-        return "Every seed's pi*' meets every fact."
-    margins = {r: decision_margins(model, r) for r in c_by_reward}
-    parts = []
-    for i in order[:count]:
-        _, reward, state, action = facts[i]
-        m = margins[reward][model.state_names.index(state), model.actions.index(action)]
-        parts.append(f"{reward} {state} {action} (missed by {misses[i]} of {len(seeds)} "
-                     f"seeds; exact margin {m:+.3f})")
-    return ("Missed most often: " + "; ".join(parts) + ". A margin is the Q-value by which "
-            "the exact optimum prefers the paper's action; a learner's Q carries noise of "
-            "that order with alpha = 0.05, so small margins are where it errs.")
+        return lines, shares, "Every seed's pi*' meets every fact."
+    parts = [f"{facts[i][1]} {facts[i][2]} {facts[i][3]} (missed by {misses[i]} of "
+             f"{len(seeds)} seeds; exact margin {margin[i]:+.3f})" for i in order[:3]]
+    return lines, shares, (
+        "Missed most often: " + "; ".join(parts) + ". A margin is the Q-value by which the "
+        "exact optimum prefers the paper's action; a learner's Q carries noise of that order "
+        "with alpha = 0.05, so small margins are where it errs.")
 
 
 def rows_table(c) -> list[str]:
@@ -264,7 +248,7 @@ def main(argv=None) -> int:
                 folder.commit()
     figure = fig2_figure(model, learned_strategies(by_reward, 0), exact_strategies(by_reward),
                          f"revised QL pi*' (seed {seeds[0]})")
-    facts, shares = fact_table(by_reward, seeds)
+    facts, shares, hardest = fact_table(by_reward, seeds)
 
     md = ["# Yuan et al. (2021), Section 4, reproduced with rtplan", "",
           f"Model `{model.name}` ({model.source}); {args.epochs} epochs x 30 episodes, seeds "
@@ -287,7 +271,7 @@ def main(argv=None) -> int:
            "", *facts, "",
            f"Revised QL's pi*' meets {np.mean(shares):.0%} of the facts on average over "
            f"{len(seeds)} seeds (from {min(shares):.0%} to {max(shares):.0%}). "
-           + hardest_facts(by_reward, seeds), ""]
+           + hardest, ""]
     with top:
         top.add("summary.md", "\n".join(md))
         top.add("fig2_policy_R1_R2.png", figure)

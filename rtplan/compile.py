@@ -116,6 +116,17 @@ class CompiledModel:
         return self.mdp.expect(stopped.astype(float)) * ~stopped[self.mdp.row_state]
 
     @cached_property
+    def action_rows(self) -> np.ndarray:
+        """``rows[x, a]``: the row of learnable action a in state x (shape (n_states,
+        n_actions + 1)); column ``n_actions`` is the row of a state whose move is not the
+        robot's (the forced choice, an absorbing self-loop), and -1 marks what a state lacks."""
+        mdp, A = self.mdp, self.model.n_actions
+        rows = np.full((mdp.n_states, A + 1), -1, dtype=np.int64)
+        column = np.where((mdp.row_action >= 0) & (mdp.row_action < A), mdp.row_action, A)
+        rows[mdp.row_state, column] = np.arange(mdp.n_rows)
+        return rows
+
+    @cached_property
     def decision_k(self) -> np.ndarray:
         """Per PwD state (shape (S,)), the first k < K with which a session can decide there
         (0 where none does): the k whose action stands for the state in a table."""

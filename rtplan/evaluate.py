@@ -105,17 +105,14 @@ def values_of_strategies(aug: EpisodicModel, policies: np.ndarray) -> np.ndarray
     from .evalloops import forward_values
     policies = np.asarray(policies)
     mdp, model = aug.mdp, aug.model
-    S, K, A = model.n_states, aug.choice_after, model.n_actions
+    S, K = model.n_states, aug.choice_after
     if policies.ndim != 3 or policies.shape[1:] != (S, K):
         raise ValueError(f"strategies need shape (B, {S}, {K}), not {policies.shape}")
-    # the row of (state, action) for every deciding state; other states have one row
-    row_of = np.repeat(mdp.row_start[:-1, None], A, axis=1)
-    learnable = (mdp.row_action >= 0) & (mdp.row_action < A)
-    row_of[mdp.row_state[learnable], mdp.row_action[learnable]] = np.flatnonzero(learnable)
+    # the chosen row in every deciding state; other states have one row, their first
     deciding = np.flatnonzero((aug.pwd >= 0) & (aug.k < K))
     rows = np.tile(mdp.row_start[:-1], (len(policies), 1))
     chosen = policies[:, aug.pwd[deciding], aug.k[deciding]]          # (B, deciding)
-    rows[:, deciding] = row_of[deciding[None, :], chosen]
+    rows[:, deciding] = aug.action_rows[deciding[None, :], chosen]
     return forward_values(mdp.indptr, mdp.indices, mdp.data, mdp.reward, rows,
                           mdp.initial, aug.horizon, mdp.gamma)
 

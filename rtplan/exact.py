@@ -73,6 +73,12 @@ class ExactResult:
         return {st.name: {k: self.action_at(s, k) for k in range(K)}
                 for s, st in enumerate(self.model.states)}
 
+    def first_round(self) -> dict[str, str]:
+        """Per PwD state, the optimal first-round action at the k a session decides there
+        with (:meth:`decision_k`): what stands for the state in a table of strategies."""
+        at_k, table = self.decision_k(), self.strategy()
+        return {state: table[state][at_k[state]] for state in table}
+
     def margins(self, t: int = 0, m: int = 1) -> dict[str, dict[int, dict]]:
         """Per PwD state and k: the best action, the runner-up and the decision margin
         Q*(best) - Q*(runner-up) at round t (episodic form) and trigger m; a small margin

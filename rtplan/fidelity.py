@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .compile import compile_episodic
+from .data.log import SessionLog
 from .errors import ModelError
 from .mdp import backward_induction
 from .model import PwdModel
@@ -60,27 +61,28 @@ class Fidelity:
     transitions: int                    # logged rows the likelihood sums over
 
 
-def table2_facts(model: PwdModel, path: Path = TABLE2_LOG) -> tuple[tuple[str, str, str], ...]:
-    """Table 2's (reward set, state, action) pairs: each state where the logged strategy
-    chose a learnable action, once, in order of first appearance. Raises ModelError if the log
-    gives one state two actions (a stationary strategy cannot)."""
-    from .data.log import read_log
-    log = read_log(path, model)
+def table2_facts(model: PwdModel, log: SessionLog) -> tuple[tuple[str, str, str], ...]:
+    """Table 2's (reward set, state, action) pairs from its log: each state where the logged
+    strategy chose a learnable action, once, in order of first appearance. Raises ModelError
+    if the log gives one state two actions (a stationary strategy cannot)."""
     chosen: dict[int, int] = {}
     for state, action, line in zip(log.state, log.action, log.line, strict=True):
         if action >= model.n_actions:
             continue                        # the forced choice is no fact about the strategy
         if chosen.setdefault(int(state), int(action)) != action:
-            raise ModelError(str(path), f"line {line}", f"state {model.state_names[state]} "
-                             "has two actions in the log")
+            raise ModelError(model.name, f"Table 2 log, line {line}",
+                             f"state {model.state_names[state]} has two actions")
     return tuple((TABLE2_REWARD, model.state_names[s], model.actions[a])
                  for s, a in chosen.items())
 
 
-def paper_facts(model: PwdModel, log_path: Path = TABLE2_LOG) -> tuple[tuple[str, ...], ...]:
-    """Every strategy fact as (source, reward set, state, action): the text's, then Table 2's."""
+def paper_facts(model: PwdModel, log: SessionLog | None = None) -> tuple[tuple[str, ...], ...]:
+    """Every strategy fact as (source, reward set, state, action): the text's, then Table 2's
+    (from ``log``, default the bundled Table 2 log)."""
+    from .data.log import read_log
+    log = read_log(TABLE2_LOG, model) if log is None else log
     return (tuple(("text", *f) for f in POLICY_FACTS)
-            + tuple(("Table 2", *f) for f in table2_facts(model, log_path)))
+            + tuple(("Table 2", *f) for f in table2_facts(model, log)))
 
 
 def facts_met(facts, strategies: dict[str, dict[str, str]]) -> list[bool]:
@@ -103,20 +105,30 @@ def first_round_q(model: PwdModel, reward_set: str) -> np.ndarray:
     return q
 
 
+def action_margins(q: np.ndarray) -> np.ndarray:
+    """``m[s, a] = q[s, a] - max_{b != a} q[s, b]`` for a table of Q-values ``q[s, a]``."""
+    margins = np.empty_like(q)
+    for a in range(q.shape[1]):
+        margins[:, a] = q[:, a] - np.delete(q, a, axis=1).max(axis=1)
+    return margins
+
+
+def agreement_margins(r1: np.ndarray, r2: np.ndarray) -> np.ndarray:
+    """Per state, ``max_a min(m_R1(s, a), m_R2(s, a))`` from two tables of
+    :func:`action_margins`: positive exactly where one action is optimal under both."""
+    return np.minimum(r1, r2).max(axis=1)
+
+
 def decision_margins(model: PwdModel, reward_set: str) -> np.ndarray:
     """``m[s, a]``: the margin of action a in PwD state s under ``reward_set`` (see the module
     docstring), shape (S, A); -inf for an action a state does not offer."""
-    q = first_round_q(model, reward_set)
-    margins = np.empty_like(q)
-    for a in range(model.n_actions):
-        margins[:, a] = q[:, a] - np.delete(q, a, axis=1).max(axis=1)
-    return margins
+    return action_margins(first_round_q(model, reward_set))
 
 
 def fidelity(model: PwdModel, log_path: Path = TABLE2_LOG) -> Fidelity:
     """The three measures for ``model``, which needs the reward sets R1 and R2 and the
     paper's state and action names."""
-    from .data.log import log_likelihood, read_log
+    from .data.log import counted_rows, log_likelihood, read_log
     missing = {"R1", "R2"} - set(model.relevance_reward)
     if missing:
         raise ModelError(model.name, "rewards.relevance", f"fidelity to the paper needs the "
@@ -130,16 +142,16 @@ def fidelity(model: PwdModel, log_path: Path = TABLE2_LOG) -> Fidelity:
                          optimum=model.actions[int(np.argmax(m))],
                          margin=float(m[model.actions.index(action)]))
 
-    facts = tuple(check(*f) for f in paper_facts(model, log_path))
+    log = read_log(log_path, model)
+    facts = tuple(check(*f) for f in paper_facts(model, log))
     best = {r: np.argmax(m, axis=1) for r, m in margins.items()}
     differing = tuple(names[s] for s in np.flatnonzero(best["R1"] != best["R2"]))
-    both = np.minimum(margins["R1"], margins["R2"]).max(axis=1)
-    log = read_log(log_path, model)
-    counted = ((log.action < model.n_actions) & (log.next_state >= 0)) \
-        | (log.action == model.n_actions)
+    both = agreement_margins(margins["R1"], margins["R2"])
+    transitions, choices = counted_rows(model, log)
     return Fidelity(facts=facts, differing=differing,
                     agreement={n: float(x) for n, x in zip(names, both, strict=True)},
-                    log_likelihood=log_likelihood(model, log), transitions=int(counted.sum()))
+                    log_likelihood=log_likelihood(model, log),
+                    transitions=int(transitions.sum() + choices.sum()))
 
 
 def report_lines(f: Fidelity) -> list[str]:

@@ -84,10 +84,7 @@ class ReminiscenceEnv(gymnasium.Env):
         self.action_space = spaces.Discrete(A)
         self.observation_space = (spaces.MultiDiscrete([S, K, M]) if observe_counter
                                   else spaces.Discrete(S))
-        # the kernel row of every (state, action): -1 where the state offers no such row
-        self._row = np.full((mdp.n_states, A + 1), -1, dtype=np.int64)
-        action = np.where(mdp.row_action < 0, A, mdp.row_action)   # absorbing self-loops
-        self._row[mdp.row_state, np.minimum(action, A)] = np.arange(mdp.n_rows)
+        self._row = self.aug.action_rows
         self._cum = np.cumsum(mdp.data)
         self._before = np.concatenate([[0.0], self._cum])[mdp.indptr[:-1]]
         self._x, self._t = mdp.initial, 0
@@ -110,7 +107,11 @@ class ReminiscenceEnv(gymnasium.Env):
         if self.aug.terminal[self._x] or self._t >= self.aug.horizon:
             raise RuntimeError("the session is over: call reset()")
         info: dict[str, Any] = {"discount": self.aug.mdp.gamma ** self._t}
-        reward = self._round(int(self._row[self._x, int(action)]))
+        row = int(self._row[self._x, int(action)])
+        if row < 0:
+            raise ValueError(f"action {self.model.actions[int(action)]!r} is not offered in "
+                             f"{self.aug.mdp.state_names[self._x]}")
+        reward = self._round(row)
         if self._forced() and self._t < self.aug.horizon:
             before = self._x
             got = self._round(int(self._row[self._x, self.model.n_actions]))

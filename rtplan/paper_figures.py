@@ -189,8 +189,7 @@ def output_files(c) -> dict[str, bytes | str]:
     out: dict[str, bytes | str] = {}
     for variant in c.runs:
         out[f"fig1_learning_{variant}.png"] = learning_figure(c, variant)
-    opt, at_k = c.optimum.strategy(), c.optimum.decision_k()
-    exact = {state: opt[state][at_k[state]] for state in opt}
+    exact = c.optimum.first_round()
     panels = [(f"{c.reward_set}, {variant}", exact,
                next(row.policy for row in c.rows if row.name == variant)) for variant in c.runs]
     if panels:

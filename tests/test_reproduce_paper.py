@@ -32,7 +32,7 @@ def by_reward():
 
 
 def test_the_fact_table_counts_each_seeds_own_strategy(by_reward):
-    lines, shares = script().fact_table(by_reward, [0, 1, 2])
+    lines, shares, _ = script().fact_table(by_reward, [0, 1, 2])
     model = by_reward["R1"].model
     facts = paper_facts(model)
     # an independent count: each seed's pi*' read straight from its run

@@ -48,10 +48,7 @@ def run(args: argparse.Namespace) -> int:
     found = fit(log, prior, args.prior_strength)
     text = to_explicit_toml(found.model)
     before, after = solve_exact(prior, args.reward), solve_exact(found.model, args.reward)
-    first = {}
-    for name, result in (("prior", before), ("fitted", after)):
-        at_k, table = result.decision_k(), result.strategy()
-        first[name] = {s: table[s][at_k[s]] for s in table}
+    first = {"prior": before.first_round(), "fitted": after.first_round()}
     model = found.model
     assert model.posterior is not None
     counts = model.posterior.counts
@@ -78,7 +75,8 @@ def render(d: dict, model) -> str:
     from ..output.tables import number, table
     skipped = ", ".join(f"{n} {kind}" for kind, n in d["skipped"].items()) or "none"
     lines = [f"rtplan fit {d['log']}: prior {d['prior']}, strength {d['prior_strength']:g}; "
-             f"{d['transitions']} transitions and {d['choices']} choices counted; rows "
+             f"{d['transitions']} transitions and {d['choices']} choice"
+             f"{'' if d['choices'] == 1 else 's'} counted; rows "
              f"skipped: {skipped}",
              f"rows without data (kept from the prior): {d['rows_without_data']} of "
              f"{len(d['rows'])}; bad states (where the choice can be due) without a logged "

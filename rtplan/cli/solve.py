@@ -156,11 +156,7 @@ def run_constrained(args: argparse.Namespace, model) -> int:
         raise OptionError("form", args.form, "--constraint applies to the episodic form")
     found = constrained_optimum(model, args.reward, args.constraint)
     aug, result = found.aug, found.result
-    at_k = {st.name: 0 for st in model.states}
-    for s, st in enumerate(model.states):
-        ks = [k for k in range(aug.choice_after)
-              if aug.mdp.labels["reachable"][aug.state(s, k)]]
-        at_k[st.name] = ks[0] if ks else 0
+    at_k = dict(zip(model.state_names, map(int, aug.decision_k), strict=True))
     names = aug.mdp.action_names
 
     def first_actions(rows) -> dict[str, str]:

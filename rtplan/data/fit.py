@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import OptionError
 from ..model import Posterior, PwdModel
-from .log import SessionLog
+from .log import SessionLog, counted_rows
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,11 +55,10 @@ def fit(log: SessionLog, prior: PwdModel, strength: float, name: str | None = No
     if not (np.isfinite(strength) and strength >= 0):
         raise OptionError("prior_strength", str(strength), "must be a number of at least 0")
     A, S = prior.n_actions, prior.n_states
-    learnable = (log.action < A) & (log.next_state >= 0)
+    learnable, forced = counted_rows(prior, log)
     flat = np.ravel_multi_index((log.action[learnable], log.state[learnable],
                                  log.next_state[learnable]), (A, S, S))
     counts = np.bincount(flat, minlength=A * S * S).reshape(A, S, S).astype(float)
-    forced = log.action == A
     choice_counts = np.bincount(log.state[forced] * 3 + log.outcome[forced],
                                 minlength=S * 3).reshape(S, 3).astype(float)
     tables, unobserved = _posterior_mean(prior.transitions, counts, strength)

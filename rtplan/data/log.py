@@ -109,38 +109,33 @@ def read_log(path: str | Path, model: PwdModel, skip_bad: bool = False) -> Sessi
 
 
 class _Faults:
-    """Per row, the first fault found (in the order of :data:`FAULT_KINDS` checks run)."""
+    """Per row, the first fault found, in the order the checks run; each kind is one of
+    :data:`FAULT_KINDS`."""
 
     def __init__(self, n: int):
-        self.kind = np.full(n, -1)
-        self.message: dict[int, Callable[[int], str]] = {}
-        self._kinds: list[str] = []
+        self.first = np.full(n, -1)                   # per row: its fault's index, or -1
+        self.found: list[tuple[str, Callable[[int], str]]] = []   # (kind, message of row i)
 
     def add(self, kind: str, where: np.ndarray, message: Callable[[int], str]) -> None:
-        new = where & (self.kind < 0)
-        code = len(self.message)
-        self.kind[new] = code
-        self.message[code] = message
-        self._kinds.append(kind)
+        assert kind in FAULT_KINDS, kind
+        self.first[where & (self.first < 0)] = len(self.found)
+        self.found.append((kind, message))
 
     def keep(self, source: str, line: np.ndarray, skip: bool) -> np.ndarray:
-        bad = self.kind >= 0
+        bad = self.first >= 0
         if bad.any() and not skip:
             i = int(np.argmax(bad))
-            code = int(self.kind[i])
-            raise ModelError(source, f"line {line[i]}",
-                             f"{self._kinds[code]}: {self.message[code](i)}")
+            kind, message = self.found[self.first[i]]
+            raise ModelError(source, f"line {line[i]}", f"{kind}: {message(i)}")
         return ~bad
 
     def counts(self) -> dict[str, int]:
         out: dict[str, int] = {}
-        for code in np.unique(self.kind[self.kind >= 0]):
-            kind = self._kinds[int(code)]
-            out[kind] = out.get(kind, 0) + int(np.sum(self.kind == code))
+        for code, n in zip(*np.unique(self.first[self.first >= 0], return_counts=True),
+                           strict=True):
+            kind = self.found[int(code)][0]
+            out[kind] = out.get(kind, 0) + int(n)
         return out
-
-
-WIDEST_FIELD = 64        # bytes: a column of wider fields is read by the csv module
 
 
 WIDEST_FIELD = 64        # bytes: a column of wider fields is read by the csv module
@@ -152,19 +147,25 @@ def _lines(text: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     whitespace dropped, and leading whitespace, so that an indented comment is one)."""
     if "\r" in text:
         text = text.replace("\r\n", "\n").replace("\r", "\n")
+    # a newline after the last line; if the text had one, the empty line it makes is skipped
+    # with the blank lines
     data = np.frombuffer((text + "\n").encode(), dtype=np.uint8)
     ends = np.flatnonzero(data == ord("\n"))
     starts = np.concatenate([[0], ends[:-1] + 1])
-    if ends.size and ends[-1] == data.size - 1 and text.endswith("\n"):
-        starts, ends = starts[:-1], ends[:-1]               # the newline added after the last
-    space = np.isin(data, _SPACE)
-    while space.any():              # one blank off each side per pass; few passes in practice
-        lead = (starts < ends) & space[np.minimum(starts, data.size - 1)]
-        trail = (ends > starts) & space[np.maximum(ends - 1, 0)]
+    starts, ends = _strip(np.isin(data, _SPACE), starts, ends)
+    return data, starts, ends
+
+
+def _strip(space: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The spans ``lo:hi`` without the blanks (``space``, per byte) at either end: one blank
+    off each side per pass, few passes in practice."""
+    while space.any():
+        lead = (lo < hi) & space[np.minimum(lo, space.size - 1)]
+        trail = (hi > lo) & space[np.maximum(hi - 1, 0)]
         if not (lead.any() or trail.any()):
             break
-        starts, ends = starts + lead, ends - trail
-    return data, starts, ends
+        lo, hi = lo + lead, hi - trail
+    return lo, hi
 
 
 def _split(data: np.ndarray, starts: np.ndarray,
@@ -193,6 +194,9 @@ def _split(data: np.ndarray, starts: np.ndarray,
 
 def _split_bytes(data: np.ndarray, starts: np.ndarray, ends: np.ndarray,
                  width: int) -> tuple[dict[str, np.ndarray], np.ndarray] | None:
+    """:func:`_split` without quotes: each field located between the commas of its row and
+    copied into a fixed-width byte-string column; None if a field is wider than
+    :data:`WIDEST_FIELD`."""
     n = starts.size
     commas = np.flatnonzero(data == ord(","))
     first = np.searchsorted(commas, starts)
@@ -207,14 +211,7 @@ def _split_bytes(data: np.ndarray, starts: np.ndarray, ends: np.ndarray,
     space = np.isin(data, _SPACE)
     columns = {}
     for j, name in enumerate(COLUMNS):
-        lo, hi = cut[:, j] + 1, np.maximum(cut[:, j + 1], cut[:, j] + 1)
-        if space.any():
-            for _ in range(WIDEST_FIELD):
-                lead = (lo < hi) & space[np.minimum(lo, data.size - 1)]
-                trail = (hi > lo) & space[np.maximum(hi - 1, 0)]
-                if not (lead.any() or trail.any()):
-                    break
-                lo, hi = lo + lead, hi - trail
+        lo, hi = _strip(space, cut[:, j] + 1, np.maximum(cut[:, j + 1], cut[:, j] + 1))
         size = hi - lo
         widest = max(int(size.max(initial=0)), 1)
         if widest > WIDEST_FIELD:
@@ -226,6 +223,8 @@ def _split_bytes(data: np.ndarray, starts: np.ndarray, ends: np.ndarray,
         matrix[offsets[None, :] >= size.astype(index)[:, None]] = 0
         columns[name] = np.ascontiguousarray(matrix).view(f"S{widest}").ravel()
     return columns, fields
+
+
 def _whole(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Whole numbers and where a value is none (those read as 0)."""
     try:
@@ -377,14 +376,20 @@ def _check_sequence(model: PwdModel, c: dict, faults: _Faults) -> None:
     c["k"] = k
 
 
+def counted_rows(model: PwdModel, log: SessionLog) -> tuple[np.ndarray, np.ndarray]:
+    """The rows a log tells something by: transitions (a learnable action with its next
+    state) and choices (the forced action with its outcome), as two masks."""
+    return ((log.action < model.n_actions) & (log.next_state >= 0),
+            log.action == model.n_actions)
+
+
 def log_likelihood(model: PwdModel, log: SessionLog) -> float:
     """``sum log P(next_state | state, action)`` over the logged transitions of learnable
     actions, plus ``log P(outcome | state)`` over the choice rows (rows without a next state
     and not a choice, the last of a session, count nothing)."""
-    learnable = (log.action < model.n_actions) & (log.next_state >= 0)
+    learnable, forced = counted_rows(model, log)
     p = model.transitions[log.action[learnable], log.state[learnable],
                           log.next_state[learnable]]
-    forced = log.action == model.n_actions
     q = model.choice[log.state[forced], log.outcome[forced]]
     with np.errstate(divide="ignore"):
         return float(np.log(p).sum() + np.log(q).sum())

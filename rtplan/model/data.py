@@ -80,9 +80,14 @@ class Posterior:
     counts: np.ndarray
     choice_counts: np.ndarray
 
+    def row_concentration(self) -> np.ndarray:
+        """Per (action, state) row, shape (n_actions, S): the total concentration
+        ``prior_strength + counts`` of its Dirichlet posterior."""
+        return self.prior_strength + self.counts.sum(-1)
+
     def concentration(self, transitions: np.ndarray) -> np.ndarray:
-        """The Dirichlet concentration of every row, given the model's tables."""
-        return (self.prior_strength + self.counts.sum(-1, keepdims=True)) * transitions
+        """The Dirichlet concentration of every entry, given the model's tables."""
+        return self.row_concentration()[..., None] * transitions
 
 
 @dataclass(frozen=True)

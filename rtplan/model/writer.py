@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from .data import CHOICE_OUTCOMES, CONFUSION_LABELS, EMOTION_LABELS, RELEVANCE_LABELS, PwdModel
 
 
@@ -17,12 +19,8 @@ def to_explicit_toml(model: PwdModel) -> str:
              f"initial = {q(model.states[model.initial].name)}",
              "actions = [" + ", ".join(q(a) for a in model.actions) + "]",
              f"forced_action = {q(model.forced_action)}", ""]
-    for a, action in enumerate(model.actions):
-        lines.append(f"[transitions.table.{action}]")
-        for s, state in enumerate(model.states):
-            lines.append(f"{q(state.name)} = [" + ", ".join(repr(float(p)) for p in
-                                                          model.transitions[a, s]) + "]")
-        lines.append("")
+    lines += _rows_by_action(model, "transitions.table", model.transitions,
+                             lambda p: repr(float(p)))
     outcomes = CHOICE_OUTCOMES
     lines.append("[choice.per_state]")
     for s, state in enumerate(model.states):
@@ -56,18 +54,26 @@ def _posterior_lines(model: PwdModel) -> list[str]:
              "# row + counts, i.e. (prior_strength + the row's count) x the table row above.",
              "[posterior]", f"prior = {q(post.prior)}", f"prior_strength = {post.prior_strength!r}",
              ""]
-    for a, action in enumerate(model.actions):
-        lines.append(f"[posterior.counts.{action}]")
-        for s, state in enumerate(model.states):
-            lines.append(f"{q(state.name)} = [" + ", ".join(str(int(c)) for c in
-                                                          post.counts[a, s]) + "]")
-        lines.append("")
+    lines += _rows_by_action(model, "posterior.counts", post.counts, lambda c: str(int(c)))
     lines.append("[posterior.choice_counts]")
     for s, state in enumerate(model.states):
         lines.append(f"{q(state.name)} = {{" + ", ".join(
             f"{o} = {int(post.choice_counts[s, i])}" for i, o in enumerate(CHOICE_OUTCOMES))
             + "}")
     lines.append("")
+    return lines
+
+
+def _rows_by_action(model: PwdModel, section: str, table: np.ndarray, number) -> list[str]:
+    """``[<section>.<action>]`` tables of one row per state, ``table[a, s]`` written by
+    ``number`` (the transition tables, the posterior's counts)."""
+    lines = []
+    for a, action in enumerate(model.actions):
+        lines.append(f"[{section}.{action}]")
+        for s, state in enumerate(model.states):
+            lines.append(f"{_toml_string(state.name)} = ["
+                         + ", ".join(number(v) for v in table[a, s]) + "]")
+        lines.append("")
     return lines
 
 

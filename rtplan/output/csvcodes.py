@@ -2,7 +2,8 @@
 
 Each column is given as integer codes into a list of strings (-1: an empty field). Every
 vocabulary entry is encoded once; a numba loop then copies each row's entries into one byte
-array, so no Python object is made per row (4·10^6 rows of a session log take ~0.3 s).
+array, so no Python object is made per row (4·10^6 rows of a session log: ~0.4 s in the
+loop, ~1.8 s for :func:`rtplan.data.simulated.log_csv` in all, measured here).
 """
 
 from __future__ import annotations

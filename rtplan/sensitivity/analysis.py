@@ -79,11 +79,10 @@ def analyse(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
     grads = gradients(aug, sol)
     knobs = knob_gradients(aug, grads)
     top = top_directions(aug, grads, 20)
-    strategy = nominal.strategy()
     data = {
         "model": model.name, "source": model.source, "reward": reward_set,
         "nominal": {"value": nominal.value, "p_stop": nominal.evaluation.p_stop,
-                    "strategy": {n: strategy[n][at_k[n]] for n in names}},
+                    "strategy": nominal.first_round()},
         "states": names,               # the order of the gradient tables' rows and columns
         "gradient": {"value": {a: grads.value[i] for i, a in enumerate(model.actions)},
                      "p_stop": {a: grads.p_stop[i] for i, a in enumerate(model.actions)}},
@@ -107,7 +106,7 @@ def analyse(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
     row_concentration = None
     if posterior:
         assert model.posterior is not None
-        row_concentration = model.posterior.prior_strength + model.posterior.counts.sum(-1)
+        row_concentration = model.posterior.row_concentration()
         data["posterior"] = posterior_ranking(model, grads.value, row_concentration)
     sampled = None
     if samples > 0:
