@@ -9,8 +9,9 @@ the answers agree.
 * the constrained optimum (`multi(R{"R1"}max=? [C<=50], P<=0.36 [F "stopped"])`, Storm's model
   already built) against rtplan's Lagrangian search;
 * the Pareto front (`multi(R{"R1"}max=? [C<=50], Pmin=? [F "stopped"])`) against rtplan's front;
-* an imported random cyclic MDP (``--states``, two choices of three successors each; 1 % goal
-  states, 1 % absorbing traps): ``Pmax=? [F "goal"]``, parsing excluded on both sides;
+* imported random cyclic MDPs (``--states``, two choices of three successors each; 1 % goal
+  states, 1 % or 20 % absorbing traps): ``Pmax=?`` and ``Pmin=? [F "goal"]``, parsing excluded
+  on both sides, against Storm's default engine and its sound one (interval iteration);
 * the whole `rtplan check` process against a bare `python -c "import numpy, scipy"`.
 """
 
@@ -33,16 +34,17 @@ def best(fn, repeat: int) -> tuple[float, object]:
     return min(times), out
 
 
-def random_mdp(n: int, seed: int = 0):
-    """A random MDP: two choices per state, three successors each, 1 % goal states and 1 %
-    absorbing traps (so that the graph pre-computation leaves work for the numerics)."""
+def random_mdp(n: int, traps: float = 0.01, seed: int = 0):
+    """A random MDP: two choices per state, three successors each, 1 % goal states and a
+    share ``traps`` of absorbing traps. With 1 % the graph pre-computation decides almost
+    every state; with 20 % most are left to the numerics (P_max is fractional in ~80 %)."""
     import numpy as np
 
     from rtplan.mdp import MDP
     from rtplan.mdp.explicit import ExplicitModel
     rng = np.random.default_rng(seed)
     m, k = 2, 3
-    trap = rng.random(n) < 0.01
+    trap = rng.random(n) < traps
     trap[0] = False
     row_state = np.repeat(np.arange(n), m)
     targets = rng.integers(0, n, (n * m, k))
@@ -120,16 +122,28 @@ def main(argv=None) -> int:
         'multi(R{"R1"}max=? [C<=50], Pmin=? [F "stopped"])'), 1)
     rows.append((f"Pareto front ({len(front)} vertices)", t_ours, t_storm, None, None))
 
-    big = random_mdp(args.states)
-    big_drn = folder / "big.drn"
-    big_drn.write_text(write_drn(big))
-    built_big = stormpy.build_model_from_drn(str(big_drn))
-    reach = 'Pmax=? [F "goal"]'
-    t_ours, v_ours = best(lambda: check(big, parse_property(reach)).value, args.repeat)
-    t_storm, v_storm = best(lambda: stormpy.model_checking(
-        built_big, stormpy.parse_properties(reach)[0]).get_value(built_big.initial_states[0]),
-        args.repeat)
-    rows.append((f"imported MDP, {args.states} states", t_ours, t_storm, v_ours, v_storm))
+    imported = []
+    for traps in (0.01, 0.2):
+        big = random_mdp(args.states, traps)
+        big_drn = folder / "big.drn"
+        big_drn.write_text(write_drn(big))
+        built_big = stormpy.build_model_from_drn(str(big_drn))
+        sound = stormpy.environments.sound()        # at rtplan's precision, 1e-9
+        sound.solver().min_max().precision = stormpy.Rational(1e-9)
+        for reach in ('Pmax=? [F "goal"]', 'Pmin=? [F "goal"]'):
+            prop = parse_property(reach)
+            check(big, prop)                      # numba's cache loaded, not timed
+            storm_prop = stormpy.parse_properties(reach)[0]
+
+            def storm_check(env=None, built=built_big, storm_prop=storm_prop):
+                found = stormpy.model_checking(built, storm_prop, environment=env) \
+                    if env is not None else stormpy.model_checking(built, storm_prop)
+                return found.get_value(built.initial_states[0])
+            t_ours, found = best(lambda big=big, prop=prop: check(big, prop), args.repeat)
+            t_storm, v_storm = best(storm_check, args.repeat)
+            t_sound, v_sound = best(lambda f=storm_check, env=sound: f(env), args.repeat)
+            imported.append((f"{reach}, {args.states} states, {traps:.0%} traps", t_ours,
+                             t_storm, t_sound, found, v_storm, v_sound))
 
     def process(cmd):
         return best(lambda: subprocess.run(cmd, capture_output=True, check=True), args.repeat)[0]
@@ -143,10 +157,18 @@ def main(argv=None) -> int:
         if a is not None:
             ok &= abs(a - b) <= 1e-6 * max(1.0, abs(b))
         print(f"{name:38s} {ours:9.3f} {theirs:9.3f} {theirs / ours:6.1f}x  {agree}")
+    print(f"\nimported MDP (parsing excluded){'':8s} {'rtplan s':>9s} {'storm s':>9s} "
+          f"{'ratio':>6s} {'sound s':>8s} {'ratio':>6s}  rtplan [lower, upper]; Storm, sound")
+    for name, ours, theirs, sound_t, found, a, b in imported:
+        ok &= found.lower - 1e-6 <= b <= found.upper + 1e-6
+        print(f"{name:48s} {ours:7.3f} {theirs:9.3f} {theirs / ours:5.2f}x {sound_t:8.3f} "
+              f"{sound_t / ours:5.2f}x  [{found.lower:.9f}, {found.upper:.9f}]; {a:.9f}, "
+              f"{b:.9f}")
     print(f"\nprocess: rtplan check {whole:.3f} s, python -c 'import numpy, scipy' {floor:.3f} s: "
           f"{whole / floor:.2f}x (target <= 1.6x)")
     print("targets: a property >= 30x Storm's build + check; constrained and Pareto >= 100x "
-          "Storm's multi-objective queries; an imported MDP no slower than 2x Storm")
+          "Storm's multi-objective queries; an imported MDP no slower than 2x Storm "
+          "(ratio >= 0.5)")
     print("values agree" if ok else "VALUES DIFFER")
     return 0 if ok else 1
 

@@ -169,7 +169,8 @@ def _result(query, value, method, policy, rows, strategy) -> CheckResult:
     return CheckResult(query=query, value=value, holds=holds(query, value),
                        values=np.array([value]),
                        method=method, residual=0.0, bound=0.0,
-                       policy=None if strategy is not None else policy)
+                       policy=None if strategy is not None else policy,
+                       lower=value, upper=value)
 
 
 def kernel_model(model, reward_set: str | None = None) -> KernelModel:

@@ -35,6 +35,15 @@ def add_parser(sub) -> None:
                    help="write the strategy that attains the (last) min/max property, as "
                         "solve --policy-out does (PwD models; time-dependent where the "
                         "property is step-bounded or the form episodic)")
+    from ..mdp.reach import METHODS, PRECISION
+    p.add_argument("--method", choices=METHODS, default="auto",
+                   help="unbounded reachability on a cyclic MDP: exact (policy iteration "
+                        "with sparse LU solves), interval (interval iteration, sound to "
+                        "--precision) or auto (exact up to a few thousand undecided states; "
+                        "default)")
+    p.add_argument("--precision", type=float, default=PRECISION, metavar="EPS",
+                   help=f"interval iteration stops when the bounds are within 2 EPS: the "
+                        f"answer is within EPS (default {PRECISION:g})")
     add_output_options(p)
     p.set_defaults(run=run)
 
@@ -54,6 +63,10 @@ def run(args: argparse.Namespace) -> int:
         texts += [t for t, _ in split_properties(read_text(Path(args.file)))]
     if not texts:
         raise OptionError("properties", "", "give at least one property (or --file)")
+    if not 0.0 < args.precision < 0.5:
+        raise OptionError("precision", str(args.precision), "must lie in (0, 0.5)")
+    from ..mdp.props.check import Numerics
+    numerics = Numerics(args.method, args.precision)
     queries = [parse_multi(t) if is_multi(t) else parse_property(t) for t in texts]
     from ..output.files import OutputFile
     policy_out = OutputFile(args.policy_out, "policy_out") if args.policy_out else None
@@ -78,13 +91,21 @@ def run(args: argparse.Namespace) -> int:
     from .common import progress_enabled
     results: list[Any] = []
     with Progress(len(queries), "checking", enabled=progress_enabled(args)) as bar:
+        if not kernel:
+            from .. import jit
+            from ..mdp import graphloops, reachloops
+            note = jit.first_call_note((graphloops.prob1e, graphloops.end_components,
+                                        reachloops.interval_iteration),
+                                       "the graph pre-computation and interval iteration")
+            if note:
+                bar.note(note)
         for q in queries:
             if isinstance(q, Multi):
                 from ..checking.multi import check_multi
                 results.append(check_multi(model, q))
             else:
                 results.append(check_kernel(model, q, strategy) if kernel
-                               else check(model, q, strategy))
+                               else check(model, q, strategy, numerics))
             bar(1)
     if policy_out is not None:
         if isinstance(results[-1].query, Multi):
@@ -155,12 +176,12 @@ def _result(r) -> dict:
     if isinstance(r.query, Multi):             # a MultiResult
         out: dict[str, Any] = {"property": r.query.text, "kind": r.kind, "value": r.value,
                                "holds": r.holds, "method": r.method, "residual": 0.0,
-                               "bound": 0.0}
+                               "bound": 0.0, "lower": r.value, "upper": r.value}
         if r.points is not None:
             out["points"] = [list(p) for p in r.points]
         return out
     return {"property": r.query.text, "value": r.value, "holds": r.holds, "method": r.method,
-            "residual": r.residual, "bound": r.bound}
+            "residual": r.residual, "bound": r.bound, "lower": r.lower, "upper": r.upper}
 
 
 def render(data: dict) -> str:

@@ -121,18 +121,16 @@ class MDP:
         return np.add.reduceat(self.data * self.entry_reward, self.indptr[:-1])
 
     @cached_property
-    def entries_into(self) -> tuple[np.ndarray, np.ndarray]:
-        """The positive-probability entries grouped by their target: ``(offsets, entries)``,
-        the entries into state j being ``entries[offsets[j]:offsets[j+1]]`` (for the
-        backward searches of the graph pre-computation; made once per MDP)."""
-        from scipy.sparse import csr_array
-        positive = self.data > 0
-        ids = np.flatnonzero(positive)
-        # a CSR -> CSC conversion is a counting sort of the entries by target, in C
-        starts = np.concatenate([[0], np.cumsum(np.add.reduceat(positive, self.indptr[:-1]))])
-        by_target = csr_array((ids, self.indices[ids], starts),
-                              shape=(self.n_rows, self.n_states)).tocsc()
-        return by_target.indptr.astype(np.int64), by_target.data
+    def rows_into_index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The rows with a positive-probability entry into each state: ``(offsets, into,
+        source)``, those into state j being ``into[offsets[j]:offsets[j+1]]`` (a row once
+        per such entry) and ``source`` their states (for the backward searches of the graph
+        pre-computation; made once per MDP)."""
+        from .graphloops import rows_by_target
+        # 32-bit where it fits: half the memory traffic of the searches
+        like = np.zeros(0, dtype=np.int32 if self.indices.size < 2**31 else np.int64)
+        return rows_by_target(self.n_states, self.row_state, self.indptr, self.indices,
+                              self.data, like)
 
     @cached_property
     def _entry_position(self) -> np.ndarray:

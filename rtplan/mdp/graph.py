@@ -1,17 +1,21 @@
-"""Graph pre-computation on an MDP's transition graph, as model checkers do it (numpy, and
-the MDP's entries-by-target index, :attr:`~rtplan.mdp.MDP.entries_into`).
+"""Graph pre-computation on an MDP's transition graph, as model checkers do it.
 
 For a target set B (e.g. ``stopped``), before any numerics:
 
 * ``prob0a``: states where P_max(reach B) = 0 (no strategy can reach B),
 * ``prob0e``: states where P_min(reach B) = 0 (some strategy avoids B forever),
 * ``prob1a``: states where P_min(reach B) = 1 (every strategy reaches B almost surely),
-* ``prob1e``: states where P_max(reach B) = 1 (some strategy reaches B almost surely).
+* ``prob1e``: states where P_max(reach B) = 1 (some strategy reaches B almost surely),
 
-The algorithms are those of Baier & Katoen, *Principles of Model Checking*, Alg. 45-47 and
-Sec. 10.6.1, on the graph of positive-probability transitions, as breadth-first sweeps from
-the newest states over CSR adjacency lists (a sweep reads only the entries into its newest
-states).
+and the maximal end components that value iteration from above must collapse. The
+algorithms are those of Baier & Katoen, *Principles of Model Checking*, Alg. 45-47 and
+Sec. 10.6.1, on the graph of positive-probability transitions; they run as compiled loops
+(:mod:`.graphloops`) over the MDP's rows-by-target index
+(:attr:`~rtplan.mdp.MDP.rows_into_index`), imported when first used.
+
+The forward searches that compiling a PwD model needs (:func:`closure`,
+:func:`layers_from_edges`) stay in numpy: the command line's start-up does not pay for
+numba there.
 """
 
 from __future__ import annotations
@@ -77,76 +81,68 @@ def rows_into(mdp: MDP, states: np.ndarray) -> np.ndarray:
     return np.bincount(mdp.entry_row, weights=hit, minlength=mdp.n_rows) > 0
 
 
-def _rows_into_few(mdp: MDP, states: np.ndarray) -> np.ndarray:
-    """The rows with a positive-probability entry into the states listed (ints), possibly
-    repeated: from the MDP's entries-by-target index, at the cost of those entries only."""
-    offsets, entries = mdp.entries_into
-    return mdp.entry_row[_gather(offsets, entries, states)]
-
-
-def _can_reach(mdp: MDP, goal: np.ndarray, blocked: np.ndarray | None = None) -> np.ndarray:
-    """States with a path (under some choice of rows) into ``goal`` that passes through no
-    ``blocked`` state before it gets there; the goal states themselves included: a search
-    backwards along the edges."""
-    offsets, entries = mdp.entries_into
-    sources = mdp.row_state[mdp.entry_row[entries]]
-    return _sweep(offsets, sources, goal, blocked)
+def _none(n: int) -> np.ndarray:
+    return np.zeros(n, dtype=bool)
 
 
 def prob0a(mdp: MDP, target: np.ndarray) -> np.ndarray:
     """P_max(reach target) = 0: not even one path reaches the target."""
-    return ~_can_reach(mdp, target)
+    from . import graphloops
+    offsets, into, source = mdp.rows_into_index
+    return ~graphloops.backward_search(offsets, into, source, target, _none(mdp.n_states),
+                                       np.ones(mdp.n_rows, dtype=bool),
+                                       np.zeros(mdp.n_states, dtype=np.int64))
 
 
 def prob0e(mdp: MDP, target: np.ndarray) -> np.ndarray:
     """P_min(reach target) = 0: the greatest set of non-target states in which every state has
-    a row that stays inside the set. States leave it a layer at a time; a row counts its
-    entries that lead outside, a state its rows that lead nowhere outside."""
-    n, row_state = mdp.n_states, mdp.row_state
-    inside = ~target.copy()
-    leaving = np.zeros(mdp.n_rows, dtype=np.int64)
-    rows = _rows_into_few(mdp, np.flatnonzero(~inside))
-    np.add.at(leaving, rows, 1)
-    staying = np.bincount(row_state, weights=leaving == 0, minlength=n)
-    out = np.flatnonzero(inside & (staying == 0))
-    while out.size:
-        inside[out] = False
-        rows = _rows_into_few(mdp, out)
-        was_staying = leaving[rows] == 0
-        np.add.at(leaving, rows, 1)
-        lost = np.zeros(mdp.n_rows, dtype=bool)       # rows that now lead outside
-        lost[rows[was_staying]] = True
-        staying -= np.bincount(row_state[lost], minlength=n)
-        out = np.flatnonzero(inside & (staying == 0))
-    return inside
+    a row that stays inside the set."""
+    from . import graphloops
+    offsets, into, source = mdp.rows_into_index
+    return graphloops.prob0e(mdp.row_state, mdp.indptr, mdp.indices, mdp.data, offsets, into,
+                             source, target)
 
 
-def prob1a(mdp: MDP, target: np.ndarray) -> np.ndarray:
+def prob1a(mdp: MDP, target: np.ndarray, avoidable: np.ndarray | None = None) -> np.ndarray:
     """P_min(reach target) = 1: the states that cannot reach, avoiding the target, a state
-    where some strategy avoids the target forever (prob0e)."""
-    return ~_can_reach(mdp, prob0e(mdp, target), blocked=target)
+    where some strategy avoids the target forever (``avoidable``: :func:`prob0e`, if
+    known)."""
+    from . import graphloops
+    if avoidable is None:
+        avoidable = prob0e(mdp, target)
+    offsets, into, source = mdp.rows_into_index
+    return ~graphloops.backward_search(offsets, into, source, avoidable, target,
+                                       np.ones(mdp.n_rows, dtype=bool),
+                                       np.zeros(mdp.n_states, dtype=np.int64))
 
 
 def prob1e(mdp: MDP, target: np.ndarray) -> np.ndarray:
-    """P_max(reach target) = 1: the nested fixpoint of Baier & Katoen Alg. 47. The inner
-    fixpoint (the states of u with a row that stays in u and enters r) grows r by a
-    backward sweep from its newest states."""
-    u = np.ones(mdp.n_states, dtype=bool)
-    row_state = mdp.row_state
-    while True:
-        # rows whose every successor stays in u
-        allowed = ~rows_into(mdp, ~u) & u[row_state]
-        r = target & u
-        frontier = np.flatnonzero(r)
-        while frontier.size:
-            rows = _rows_into_few(mdp, frontier)
-            good = np.zeros(mdp.n_states, dtype=bool)
-            good[row_state[rows[allowed[rows]]]] = True
-            frontier = np.flatnonzero(good & u & ~r)
-            r[frontier] = True
-        if np.array_equal(r, u):
-            return u
-        u = r
+    """P_max(reach target) = 1: the nested fixpoint of Baier & Katoen Alg. 47."""
+    return almost_sure(mdp, target)[0]
+
+
+def almost_sure(mdp: MDP, target: np.ndarray,
+                reach: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(prob1e, rows)``: the states where some strategy reaches ``target`` almost surely,
+    and one such strategy there, a row per state (each prob1e state's row stays in prob1e
+    and moves towards the target; elsewhere, and in the target, the state's first row).
+    Choosing rows by their values would not do: in prob1e every row that stays scores 1,
+    a self-loop among them. ``reach``: the complement of :func:`prob0a`, if known."""
+    from . import graphloops
+    if reach is None:
+        reach = ~prob0a(mdp, target)
+    offsets, into, source = mdp.rows_into_index
+    return graphloops.prob1e(mdp.row_start, mdp.row_state, mdp.indptr, mdp.indices, mdp.data,
+                             offsets, into, source, target, reach)
+
+
+def end_components(mdp: MDP, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The maximal end components of the sub-MDP on the states ``inside`` (its rows that stay
+    inside): ``(component, internal)``, the MEC of each state numbered from 0 (-1 for a
+    state in none) and the rows that stay in their state's MEC."""
+    from . import graphloops
+    return graphloops.end_components(mdp.row_start, mdp.row_state, mdp.indptr, mdp.indices,
+                                     mdp.data, inside)
 
 
 def forward_layers(mdp: MDP, start: np.ndarray, horizon: int) -> np.ndarray:
@@ -201,26 +197,8 @@ def absorbing(mdp: MDP) -> np.ndarray:
 def depth(mdp: MDP) -> int | None:
     """The most steps any path takes before it is caught in an absorbing state, if the graph
     has no other cycle (then every unbounded property is a bounded one with this bound);
-    None if it has one. Kahn's peeling, a layer of sinks at a time, numpy only."""
-    src, dst = _edges(mdp)
-    sink = absorbing(mdp)
-    n = mdp.n_states
-    # edges counted with their multiplicity on both sides, so no deduplication is needed;
-    # a sink's self-loop is no edge here
-    out_degree = np.bincount(src[~(sink[src] & (src == dst))], minlength=n)
-    offsets, entries = mdp.entries_into
-    preds = mdp.row_state[mdp.entry_row[entries]]             # by target, as the index
-    loop = sink[preds] & (preds == mdp.indices[entries])
-    done = np.zeros(n, dtype=bool)
-    layer = np.flatnonzero(out_degree == 0)
-    steps = -1
-    while layer.size:
-        steps += 1
-        done[layer] = True
-        at = _gather(offsets, np.arange(entries.size), layer)
-        into = preds[at[~loop[at]]]
-        out_degree -= np.bincount(into, minlength=n)
-        touched = np.zeros(n, dtype=bool)
-        touched[into] = True
-        layer = np.flatnonzero(touched & (out_degree == 0) & ~done)
-    return steps if done.all() else None
+    None if it has one."""
+    from . import graphloops
+    offsets, into, source = mdp.rows_into_index
+    steps = graphloops.depth(offsets, into, source, absorbing(mdp))
+    return None if steps < 0 else int(steps)

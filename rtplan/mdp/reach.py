@@ -1,11 +1,25 @@
 """Unbounded reachability probabilities, P_min / P_max(F target), as a model checker computes
 them: graph pre-computation first (:mod:`rtplan.mdp.graph`), then, on the states it leaves
-undecided, a strategy from value iteration, evaluated exactly and improved until no state can
-do better.
+undecided, one of two sound methods.
 
-After removing the states with probability 0 (prob0a for max, prob0e for min) and 1, the
-fixpoint on the rest is unique, so a strategy whose exact values no single-state change
-improves (to :data:`CERTIFY`) attains the optimum, whatever the accuracy of the candidate.
+* **interval iteration** (Haddad & Monmege 2018): values from below and from above, until
+  they are within ``2 * precision`` of each other; the midpoint is within ``precision`` of
+  the optimum, a proven bound. From above, the iteration converges to the optimum only if
+  the fixpoint is unique: for P_min the states with P_min = 0 (prob0e) are removed, and with
+  them every end component; for P_max the maximal end components of the undecided states
+  are collapsed (each one's value is its best exit's), as in Baier et al., CAV 2017.
+* **exact**: the strategy that interval iteration's values suggest, evaluated exactly (a
+  sparse LU solve on its Markov chain) and improved by Howard's rule until no state can do
+  better. The value is then attained by the strategy and is a fixpoint of the Bellman
+  operator, so it is at least the least fixpoint, which is the optimum (Baier & Katoen,
+  Thm. 10.100); no strategy exceeds the optimum, so the two are equal. Exact up to the
+  solve's rounding; but a sparse LU of a graph without structure fills in (5,000 random
+  states: 4.6 million entries), so ``auto`` keeps it for up to :data:`EXACT_LIMIT`
+  undecided states.
+
+The strategy returned moves towards the target in the states where P_max = 1 (choosing by
+value would not: every row that stays there scores 1, self-loops too), and in a collapsed
+end component heads for its best exit.
 """
 
 from __future__ import annotations
@@ -15,11 +29,27 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core import MDP
-from .graph import prob0a, prob0e, prob1a, prob1e
+from .graph import almost_sure, end_components, prob0a, prob0e, prob1a
 from .solve import SolverError
 
 CERTIFY = 1e-12          # a fixpoint to this residual (times the values' scale) is accepted
 IMPROVEMENTS = 1000      # policy-improvement rounds before giving up (each is a sparse solve)
+PRECISION = 1e-9         # interval iteration's default: half the width it stops at
+EXACT_LIMIT = 2000       # ``auto`` solves exactly up to this many undecided states
+MAX_SWEEPS = 1_000_000   # interval iteration stops here with the bound it has reached
+METHODS = ("auto", "exact", "interval")
+
+
+def absorbing_at(mdp: MDP, stop: np.ndarray) -> MDP:
+    """The MDP with the ``stop`` states made absorbing (one self-loop each, of action -1),
+    the other rows kept in place; rewards are dropped (reachability needs none)."""
+    from .reachloops import absorbing_at as arrays
+    row_start, old_row, indptr, indices, data = arrays(mdp.row_start, mdp.indptr,
+                                                       mdp.indices, mdp.data, stop)
+    row_action = np.where(old_row < 0, -1, mdp.row_action[old_row])
+    return MDP(row_start=row_start, row_action=row_action, indptr=indptr, indices=indices,
+               data=data, entry_reward=np.zeros(indptr[-1]), gamma=1.0, initial=mdp.initial,
+               row_tolerance=mdp.row_tolerance)
 
 
 def absorption_probability(chain: MDP, target: np.ndarray) -> np.ndarray:
@@ -46,32 +76,63 @@ class Reachability:
     Attributes
     ----------
     values : ndarray, shape (n_states,)
+    lower, upper : ndarray, shape (n_states,)
+        Proven bounds on the optimum (equal to ``values`` for an exact answer).
     rows : ndarray of int, shape (n_states,)
-        The attaining strategy: a row per state.
+        The strategy: a row per state (for an interval answer, the one its values suggest).
     method : str
     residual : float
-        max |Bellman(values) - values| on the undecided states (0 when the graph decides all).
+        For an exact answer, max |Bellman(values) - values| on the undecided states (0 when
+        the graph decides all); for an interval answer, the bound.
+    bound : float
+        max |values - optimum| proven: 0 for exact answers (up to rounding), the half-width
+        for interval iteration.
     """
 
     values: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
     rows: np.ndarray
     method: str
     residual: float
+    bound: float
 
 
-def _iterate(mdp: MDP, zero, one, maximise: bool, sweeps: int = 10_000) -> np.ndarray:
-    """Value iteration from below, the graph's 0/1 states fixed: a candidate only."""
-    x = np.where(one, 1.0, 0.0)
-    for _ in range(sweeps):
-        best, _ = mdp.group_max(mdp.expect(x), minimise=not maximise)
-        new = np.where(one, 1.0, np.where(zero, 0.0, best))
-        if np.max(np.abs(new - x), initial=0.0) <= CERTIFY:
-            return new
-        x = new
-    return x
+def _groups(mdp: MDP, maybe: np.ndarray, maximise: bool):
+    """The undecided states grouped for interval iteration, and the rows to skip."""
+    from . import reachloops
+    if maximise:
+        component, internal = end_components(mdp, maybe)
+    else:                           # prob0e removed every end component of the undecided
+        component, internal = np.full(mdp.n_states, -1), np.zeros(mdp.n_rows, dtype=bool)
+    n_components = int(component.max(initial=-1)) + 1
+    groups, members = reachloops.grouped(np.flatnonzero(maybe), component, n_components)
+    return groups, members, internal, component
 
 
-def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool) -> Reachability:
+def _interval(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, rows):
+    """Interval iteration on the undecided states, and the strategy its values suggest
+    (written into ``rows``): ``(lower, upper, sweeps)``."""
+    from . import reachloops
+    from .graphloops import backward_search
+    groups, members, internal, component = _groups(mdp, maybe, maximise)
+    bounds = np.stack([np.where(one, 1.0, 0.0), np.where(zero, 0.0, 1.0)], axis=1)
+    csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
+    sweeps, _ = reachloops.interval_iteration(*csr, groups, members, internal, bounds,
+                                              maximise, precision, MAX_SWEEPS)
+    lower, upper = bounds[:, 0].copy(), bounds[:, 1].copy()
+    exits = reachloops.greedy(*csr, 0.5 * (lower + upper), groups, members, internal,
+                              maximise, rows)
+    collapsed = component[members[groups[:-1]]] >= 0
+    if collapsed.any():              # the rest of each end component heads for its exit
+        start = np.zeros(mdp.n_states, dtype=bool)
+        start[exits[collapsed]] = True
+        backward_search(*mdp.rows_into_index, start, ~maybe, internal, rows)
+    return lower, upper, sweeps
+
+
+def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str = "auto",
+                      precision: float = PRECISION) -> Reachability:
     """P_max (``maximise``) or P_min of eventually reaching ``target``, in every state.
 
     Parameters
@@ -79,33 +140,95 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool) -> Reachabil
     mdp : MDP
     target : ndarray of bool, shape (n_states,)
     maximise : bool
+    method : {"auto", "exact", "interval"}
+        ``auto``: exact up to :data:`EXACT_LIMIT` undecided states, interval iteration
+        beyond.
+    precision : float
+        Interval iteration's stopping rule: ``upper - lower <= 2 * precision`` everywhere
+        (then the midpoint is within ``precision`` of the optimum).
 
     Raises
     ------
     SolverError
         If policy improvement does not settle within :data:`IMPROVEMENTS` rounds.
     """
-    zero = prob0a(mdp, target) if maximise else prob0e(mdp, target)
-    one = (prob1e if maximise else prob1a)(mdp, target) | target
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, not {method!r}")
+    from . import reachloops
+    if maximise:
+        zero = prob0a(mdp, target)
+        one, rows = almost_sure(mdp, target, ~zero)
+        one = one | target
+    else:
+        zero = prob0e(mdp, target)
+        one = prob1a(mdp, target, zero) | target
+        # in prob0e, a row that stays there: the only ones of value 0 when all else is 1
+        _, rows = reachloops.bellman(mdp.row_start, mdp.indptr, mdp.indices, mdp.data,
+                                     np.where(zero, 0.0, 1.0), np.arange(mdp.n_states), False)
     maybe = ~(zero | one)
     if not maybe.any():
         values = np.where(one, 1.0, 0.0)
-        _, rows = mdp.group_max(mdp.expect(values), minimise=not maximise)
-        return Reachability(values=values, rows=rows, method="graph pre-computation",
-                            residual=0.0)
-    _, rows = mdp.group_max(mdp.expect(_iterate(mdp, zero, one, maximise)),
-                            minimise=not maximise)
+        return Reachability(values=values, lower=values, upper=values, rows=rows,
+                            method="graph pre-computation", residual=0.0, bound=0.0)
+    exact = method == "exact" or (method == "auto" and maybe.sum() <= EXACT_LIMIT)
+    lower, upper, sweeps = _interval(mdp, zero, one, maybe, maximise,
+                                     max(precision, 1e-6) if exact else precision, rows)
+    if not exact:
+        width = float(np.max(upper - lower, initial=0.0))
+        values = 0.5 * (lower + upper)
+        stopped = "" if width <= 2 * precision else f", stopped at {MAX_SWEEPS} sweeps"
+        return Reachability(
+            values=values, lower=lower, upper=upper, rows=rows,
+            method=(f"graph pre-computation + interval iteration ({sweeps} sweeps"
+                    + (", end components collapsed" if maximise else "") + stopped + ")"),
+            residual=width / 2, bound=width / 2)
+    return _improve(mdp, zero, one, maybe, maximise, rows)
+
+
+def _improve(mdp: MDP, zero, one, maybe, maximise: bool, rows) -> Reachability:
+    """Howard's policy iteration from ``rows``, with exact evaluations; only the undecided
+    states change their rows, and only they are evaluated and improved."""
+    from . import reachloops
+    states = np.flatnonzero(maybe)
+    csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
     for _ in range(IMPROVEMENTS):
-        v = absorption_probability(mdp.chain(rows), target)
-        v = np.where(one, 1.0, np.where(zero, 0.0, v))
-        best, greedy = mdp.group_max(mdp.expect(v), minimise=not maximise)
-        better = maybe & ((best > v + CERTIFY) if maximise else (best < v - CERTIFY))
+        v = np.where(one, 1.0, 0.0)
+        v[states] = _evaluate(mdp, rows[states], states, one)
+        best, greedy = reachloops.bellman(*csr, v, states, maximise)
+        better = (best > v[states] + CERTIFY) if maximise else (best < v[states] - CERTIFY)
         if not better.any():
             return Reachability(
-                values=v, rows=rows,
-                method=("graph pre-computation + value iteration; its strategy evaluated "
+                values=v, lower=v, upper=v, rows=rows,
+                method=("graph pre-computation + interval iteration; its strategy evaluated "
                         "exactly and improved to a certified fixpoint"),
-                residual=float(np.max(np.abs(best - v)[maybe], initial=0.0)))
-        rows = np.where(better, greedy, rows)
+                residual=float(np.max(np.abs(best - v[states]), initial=0.0)), bound=0.0)
+        rows[states[better]] = greedy[better]
     raise SolverError(f"reachability: policy improvement did not settle in {IMPROVEMENTS} "
                       "rounds")
+
+
+def _evaluate(mdp: MDP, chosen: np.ndarray, states: np.ndarray, one: np.ndarray) -> np.ndarray:
+    """P(F one) from each of ``states`` when each takes its ``chosen`` row and every other
+    state keeps its value (1 in ``one``, else 0): 0 where the chosen rows cannot reach
+    ``one``, and ``(I - P_mm) x = P_m,one 1`` on the rest m, by a sparse LU solve."""
+    from scipy.sparse import csr_array, identity
+    from scipy.sparse.linalg import spsolve
+
+    from .graph import closure
+    sub = mdp.select_rows(chosen)
+    m = states.size
+    local = np.full(mdp.n_states, -1)
+    local[states] = np.arange(m)
+    row = np.repeat(np.arange(m), np.diff(sub.indptr))
+    col = local[sub.indices]
+    inner = (col >= 0) & (sub.data > 0)
+    hits = np.bincount(row, weights=sub.data * one[sub.indices], minlength=m)
+    # the states whose chosen rows lead to ``one``: backwards along the inner entries
+    reach = closure(m, col[inner], row[inner], hits > 0)
+    x = np.zeros(m)
+    keep = np.flatnonzero(reach)
+    if keep.size:
+        p = csr_array((sub.data[inner], (row[inner], col[inner])), shape=(m, m))
+        p = p[keep][:, keep].tocsc()
+        x[keep] = np.atleast_1d(spsolve(identity(keep.size, format="csc") - p, hits[keep]))
+    return x

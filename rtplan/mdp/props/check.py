@@ -39,7 +39,7 @@ from ..core import MDP
 from ..explicit import ExplicitModel
 from ..graph import absorbing, depth, prob1a, prob1e, rows_into
 from ..memory import available_memory
-from ..reach import reach_probability
+from ..reach import PRECISION, absorbing_at, reach_probability
 from ..solve import backward_induction, policy_iteration
 from .ast import (
     And,
@@ -73,8 +73,11 @@ class CheckResult:
         In every state.
     method : str
     residual, bound : float
-        The fixpoint residual of an iterative-and-certified answer, and the bound on its
-        error (0 for backward induction and linear solves: exact up to rounding).
+        The fixpoint residual of an iterative-and-certified answer, and the proven bound on
+        the error of ``value`` (0 for backward induction and linear solves: exact up to
+        rounding; interval iteration's half-width at the initial state).
+    lower, upper : float
+        ``value -+ bound``: the interval the answer is proven to lie in.
     policy : ndarray or None
         The strategy that attains the value: rows per state, or per (step, state) for
         bounded properties (``policy[t]``: with t steps done). None for a DTMC or under a
@@ -89,6 +92,18 @@ class CheckResult:
     residual: float
     bound: float
     policy: np.ndarray | None
+    lower: float
+    upper: float
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """How unbounded reachability on a cyclic MDP is computed (:func:`reach_probability`):
+    ``method`` ``auto``, ``exact`` or ``interval``, and interval iteration's ``precision``
+    (the bound it stops at)."""
+
+    method: str = "auto"
+    precision: float = PRECISION
 
 
 def _fail(query: Query, column: int, fault: str) -> NoReturn:
@@ -154,44 +169,49 @@ def validate(model: ExplicitModel, query: Query, strategy: np.ndarray | None = N
               "or check it under a strategy")
 
 
-def check(model: ExplicitModel, query: Query, strategy: np.ndarray | None = None) -> CheckResult:
+def check(model: ExplicitModel, query: Query, strategy: np.ndarray | None = None,
+          numerics: Numerics = Numerics()) -> CheckResult:
     """The answer to ``query`` on ``model``, optimising over all strategies (``Pmax``,
     ``Rmin``, ...) or under ``strategy``: a row per state (int, shape (n_states,)), or a
-    weight per row (float, shape (n_rows,), summing to 1 in each state: a randomised one)."""
+    weight per row (float, shape (n_rows,), summing to 1 in each state: a randomised one).
+    ``numerics`` chooses the method of unbounded reachability on cyclic models."""
     validate(model, query, strategy)
     mdp, mix = _under(model.mdp, strategy)
     choices = bool(np.any(np.diff(mdp.row_start) > 1))
     maximise = direction(query) != "min"
     if query.kind == "P":
-        values, policy, method, residual = _probability(model, mdp, query, maximise)
+        values, policy, method, residual, bound = _probability(model, mdp, query, maximise,
+                                                               numerics)
     else:
-        values, policy, method, residual = _reward(model, mdp, mix, query, maximise)
+        values, policy, method, residual, bound = _reward(model, mdp, mix, query, maximise)
     value = float(values[mdp.initial])
+    at_initial = float(np.broadcast_to(bound, values.shape)[mdp.initial])
     return CheckResult(query=query, value=value, holds=holds(query, value), values=values,
-                       method=method,
-                       residual=residual, bound=residual,
-                       policy=None if not choices else policy)
+                       method=method, residual=residual, bound=at_initial,
+                       policy=None if not choices else policy,
+                       lower=value - at_initial, upper=value + at_initial)
 
 
 # -- probabilities -----------------------------------------------------------------------------
 
-def _probability(model, mdp: MDP, query: Query, maximise: bool):
+def _probability(model, mdp: MDP, query: Query, maximise: bool, numerics: Numerics):
     path = query.path
     if isinstance(path, Globally):
         # G φ = not F not φ: its optimum is one minus the opposite optimum of F not φ
         reach = Until(Const(True), Not(path.operand), path.bound)
-        values, policy, method, residual = _until(model, mdp, reach, query, not maximise)
-        return 1.0 - values, policy, method, residual
+        values, policy, method, residual, bound = _until(model, mdp, reach, query,
+                                                         not maximise, numerics)
+        return 1.0 - values, policy, method, residual, bound
     if isinstance(path, Next):
         target = states(model, path.operand, query).astype(float)
         values, rows = mdp.group_max(mdp.expect(target), minimise=not maximise)
-        return values, rows, "one step (exact)", 0.0
+        return values, rows, "one step (exact)", 0.0, 0.0
     if not isinstance(path, Until):                 # pragma: no cover - the grammar's
         raise TypeError(path)
-    return _until(model, mdp, path, query, maximise)
+    return _until(model, mdp, path, query, maximise, numerics)
 
 
-def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool):
+def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool, numerics: Numerics):
     target = states(model, path.right, query)
     avoid = ~states(model, path.left, query) & ~target
     bound = path.bound
@@ -215,8 +235,8 @@ def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool):
         elif bound < path.bound:
             method += (f" over the model's depth ({_steps(bound)}, which the bound exceeds; "
                        "its only cycles are absorbing states)")
-        return values, policy, method, 0.0
-    return _unbounded_reach(mdp, target, avoid, maximise)
+        return values, policy, method, 0.0, 0.0
+    return _unbounded_reach(mdp, target, avoid, maximise, numerics)
 
 
 def _steps(k: int) -> str:
@@ -244,36 +264,12 @@ def _bounded_reach(mdp: MDP, target, avoid, k: int, maximise: bool):
     return values, policy
 
 
-def _absorbing_at(mdp: MDP, stop: np.ndarray) -> MDP:
-    """The MDP with the ``stop`` states made absorbing (one self-loop each): the other rows
-    are kept in place, so the result is laid out without sorting."""
-    keep = ~stop[mdp.row_state]
-    rows_per = np.where(stop, 1, np.diff(mdp.row_start))
-    row_start = np.concatenate([[0], np.cumsum(rows_per)])
-    # the new rows in order: a kept row's entries, or a stop state's self-loop
-    loop_of = np.full(mdp.n_rows, -1)
-    loop_of[mdp.row_start[:-1][stop]] = np.flatnonzero(stop)
-    old_rows = np.flatnonzero(keep | (loop_of >= 0))          # a stop state's first row
-    is_loop = ~keep[old_rows]
-    lengths = np.where(is_loop, 1, np.diff(mdp.indptr)[old_rows])
-    indptr = np.concatenate([[0], np.cumsum(lengths)])
-    sub = mdp.select_rows(old_rows[~is_loop])
-    entry_loop = np.repeat(is_loop, lengths)
-    indices = np.empty(indptr[-1], dtype=mdp.indices.dtype)
-    data = np.ones(indptr[-1])
-    indices[~entry_loop], data[~entry_loop] = sub.indices, sub.data
-    indices[entry_loop] = loop_of[old_rows[is_loop]]
-    row_action = np.where(is_loop, -1, mdp.row_action[old_rows])
-    return MDP(row_start=row_start, row_action=row_action, indptr=indptr, indices=indices,
-               data=data, entry_reward=np.zeros(indptr[-1]), gamma=1.0, initial=mdp.initial,
-               row_tolerance=mdp.row_tolerance)
-
-
-def _unbounded_reach(mdp: MDP, target, avoid, maximise: bool):
-    reduced = _absorbing_at(mdp, target | avoid)
-    found = reach_probability(reduced, target, maximise)
+def _unbounded_reach(mdp: MDP, target, avoid, maximise: bool, numerics: Numerics):
+    reduced = absorbing_at(mdp, target | avoid)
+    found = reach_probability(reduced, target, maximise, numerics.method, numerics.precision)
     # rows of the reduced MDP point at the original's rows in the states that keep theirs
-    return found.values, _original_rows(mdp, reduced, found.rows), found.method, found.residual
+    return (found.values, _original_rows(mdp, reduced, found.rows), found.method,
+            found.residual, 0.5 * (found.upper - found.lower))
 
 
 def _original_rows(mdp: MDP, reduced: MDP, rows: np.ndarray) -> np.ndarray:
@@ -342,7 +338,7 @@ def _cumulative(mdp: MDP, reward: np.ndarray, bound: int, query: Query, maximise
     _steps_fit(mdp, steps, query)
     sol = backward_induction(mdp, steps, reward=reward, gamma=1.0, minimise=not maximise,
                              terminal=terminal)
-    return sol.values[0], sol.policy, method, 0.0
+    return sol.values[0], sol.policy, method, 0.0, 0.0
 
 
 def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool):
@@ -351,13 +347,14 @@ def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool):
                  indices=mdp.indices, data=mdp.data, entry_reward=sign * reward[mdp.entry_row],
                  gamma=gamma, initial=mdp.initial, row_tolerance=mdp.row_tolerance)
     sol = policy_iteration(scaled)
-    return sign * sol.values, sol.policy, "policy iteration (exact solves)", sol.residual
+    return (sign * sol.values, sol.policy, "policy iteration (exact solves)", sol.residual,
+            sol.residual)
 
 
 def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
                   maximise: bool):
     target = states(model, objective.target, query)
-    reduced = _absorbing_at(mdp, target)
+    reduced = absorbing_at(mdp, target)
     # infinite where the target may be missed: under some strategy (max) or all (min)
     sure = (prob1a if maximise else prob1e)(reduced, target) | target
     reward = np.where(target[mdp.row_state], 0.0, reward)
@@ -387,7 +384,7 @@ def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
         policy = mdp.row_start[:-1].copy()
         method = "linear solve"
     values = np.where(sure, values, np.inf)
-    return values, policy, method, 0.0
+    return values, policy, method, 0.0, 0.0
 
 
 def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise: bool):
@@ -423,8 +420,8 @@ def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise:
             break
         rows = np.where(better, greedy, rows)
     values = np.where(sure, values, np.inf)
-    return values, rows, "policy iteration (exact solves) over the rows that keep φ sure", \
-        residual
+    return (values, rows, "policy iteration (exact solves) over the rows that keep φ sure",
+            residual, residual)
 
 
 def _attractor(mdp: MDP, target: np.ndarray, allowed: np.ndarray) -> np.ndarray:

@@ -1,0 +1,342 @@
+"""Compiled loops of the graph pre-computation (:mod:`rtplan.mdp.graph`) on an MDP's CSR arrays.
+
+Every loop reads the positive-probability entries only and runs in time linear in them
+(``prob1e`` and :func:`end_components` once per round of their outer fixpoint). The backward
+searches read :func:`rows_by_target`, the rows with an entry into each state.
+
+Arguments, as in :class:`~rtplan.mdp.MDP`: ``row_start`` (n_states + 1), ``row_state``
+(n_rows), ``indptr`` (n_rows + 1), ``indices`` and ``data`` (one per entry); ``offsets``,
+``into`` and ``source`` are :func:`rows_by_target`'s index. The searches' inner loops read
+that index in order and test a state's mark (one byte) before anything else: on large
+models the time goes to cache misses, not arithmetic.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def rows_by_target(n_states, row_state, indptr, indices, data, like):
+    """``(offsets, into, source)``: the rows with a positive entry into state t are
+    ``into[offsets[t]:offsets[t+1]]``, a row once per such entry (a counting sort), and
+    ``source`` their states (``row_state[into]``); of the integer type of ``like``."""
+    counts = np.zeros(n_states + 1, like.dtype)
+    for j in range(indices.size):
+        if data[j] > 0:
+            counts[indices[j] + 1] += 1
+    offsets = np.cumsum(counts).astype(like.dtype)
+    fill = offsets[:-1].copy()
+    into = np.empty(offsets[-1], like.dtype)
+    source = np.empty(offsets[-1], like.dtype)
+    for r in range(indptr.size - 1):
+        for j in range(indptr[r], indptr[r + 1]):
+            if data[j] > 0:
+                t = indices[j]
+                into[fill[t]] = r
+                source[fill[t]] = row_state[r]
+                fill[t] += 1
+    return offsets, into, source
+
+
+@njit(cache=True, nogil=True)
+def backward_search(offsets, into, source, start, blocked, row_ok, row_of):
+    """The states with a path into ``start`` along rows with ``row_ok`` that enters no
+    ``blocked`` state before it arrives (``start`` included). ``row_of[s]`` is set, for each
+    state s found, to the row that its path leaves by (``row_of`` is written in place; the
+    start states keep theirs): an attractor strategy."""
+    n = start.size
+    closed = np.zeros(n, np.uint8)         # found or blocked: not to be entered again
+    stack = np.empty(n, np.int64)
+    top = 0
+    for s in range(n):
+        if start[s]:
+            closed[s] = 1
+            stack[top] = s
+            top += 1
+        elif blocked[s]:
+            closed[s] = 2
+    while top:
+        top -= 1
+        t = stack[top]
+        for i in range(offsets[t], offsets[t + 1]):
+            s = source[i]
+            if closed[s] == 0 and row_ok[into[i]]:
+                closed[s] = 1
+                row_of[s] = into[i]
+                stack[top] = s
+                top += 1
+    return closed == 1
+
+
+@njit(cache=True, nogil=True)
+def rows_inside(row_state, indptr, indices, data, inside):
+    """The rows of states in ``inside`` whose positive entries all lead into ``inside``."""
+    ok = np.zeros(row_state.size, np.bool_)
+    for r in range(row_state.size):
+        if inside[row_state[r]]:
+            good = True
+            for j in range(indptr[r], indptr[r + 1]):
+                if data[j] > 0 and not inside[indices[j]]:
+                    good = False
+                    break
+            ok[r] = good
+    return ok
+
+
+@njit(cache=True, nogil=True)
+def prob0e(row_state, indptr, indices, data, offsets, into, source, target):
+    """The greatest set of non-target states in which every state has a row that stays in
+    the set (P_min(reach target) = 0). A row counts its entries that lead out of the set; a
+    state, its rows that lead nowhere out. States leave as their last such row goes."""
+    n = target.size
+    inside = ~target
+    leaving = np.zeros(row_state.size, np.int64)
+    for r in range(row_state.size):
+        for j in range(indptr[r], indptr[r + 1]):
+            if data[j] > 0 and not inside[indices[j]]:
+                leaving[r] += 1
+    staying = np.zeros(n, np.int64)
+    for r in range(row_state.size):
+        if leaving[r] == 0:
+            staying[row_state[r]] += 1
+    stack = np.empty(n, np.int64)
+    top = 0
+    for s in range(n):
+        if inside[s] and staying[s] == 0:
+            inside[s] = False
+            stack[top] = s
+            top += 1
+    while top:
+        top -= 1
+        t = stack[top]
+        for i in range(offsets[t], offsets[t + 1]):
+            r = into[i]
+            if leaving[r] == 0:
+                s = source[i]
+                staying[s] -= 1
+                if staying[s] == 0 and inside[s]:
+                    inside[s] = False
+                    stack[top] = s
+                    top += 1
+            leaving[r] += 1
+    return inside
+
+
+@njit(cache=True, nogil=True)
+def _drop(offsets, into, source, u, keep, leaving, allowed, stack, top):
+    """Remove the ``top`` states on ``stack`` from ``u`` (already unmarked there), and with
+    them, state by state, every state whose last row that stays in ``u`` goes: ``leaving``
+    counts each row's entries out of ``u``, ``allowed`` each state's rows with none. The
+    ``keep`` states are never dropped."""
+    while top:
+        top -= 1
+        t = stack[top]
+        for i in range(offsets[t], offsets[t + 1]):
+            r = into[i]
+            if leaving[r] == 0:
+                s = source[i]
+                allowed[s] -= 1
+                if allowed[s] == 0 and u[s] and not keep[s]:
+                    u[s] = False
+                    stack[top] = s
+                    top += 1
+            leaving[r] += 1
+
+
+@njit(cache=True, nogil=True)
+def prob1e(row_start, row_state, indptr, indices, data, offsets, into, source, target,
+           reach):
+    """``(states, rows)``: the states where some strategy reaches ``target`` almost surely
+    (Baier & Katoen, Alg. 47), and such a strategy there: each state's row into a state
+    nearer the target that never leaves the set (the target's own states keep their first).
+
+    The outer fixpoint shrinks ``u`` from ``reach``, the states with a path to the target
+    (what its first round from all states would give); each round keeps the states that
+    reach the target along rows whose every successor is in ``u``. Between rounds, a state
+    left without such a row is dropped at once, and so on backwards (no search can keep
+    it), so that fewer rounds of searching are needed."""
+    n = target.size
+    u = reach.copy()
+    leaving = np.zeros(row_state.size, np.int64)
+    allowed = np.zeros(n, np.int64)
+    for r in range(row_state.size):
+        for j in range(indptr[r], indptr[r + 1]):
+            if data[j] > 0 and not u[indices[j]]:
+                leaving[r] += 1
+        if leaving[r] == 0:
+            allowed[row_state[r]] += 1
+    stack = np.empty(n, np.int64)
+    top = 0
+    for s in range(n):
+        if u[s] and allowed[s] == 0 and not target[s]:
+            u[s] = False
+            stack[top] = s
+            top += 1
+    while True:
+        _drop(offsets, into, source, u, target, leaving, allowed, stack, top)
+        rows = row_start[:-1].copy()
+        found = backward_search(offsets, into, source, target & u, ~u, leaving == 0, rows)
+        top = 0
+        for s in range(n):
+            if u[s] and not found[s]:
+                u[s] = False
+                stack[top] = s
+                top += 1
+        if top == 0:
+            return u, rows
+
+
+@njit(cache=True, nogil=True)
+def depth(offsets, into, source, sink):
+    """The most steps a path takes before it reaches a ``sink`` (an absorbing state), or -1
+    if the graph has a cycle other than a sink's self-loop: Kahn's peeling, a state's level
+    being one more than its successors' highest."""
+    n = sink.size
+    out_degree = np.zeros(n, np.int64)
+    for t in range(n):
+        for i in range(offsets[t], offsets[t + 1]):
+            s = source[i]
+            if not (sink[t] and s == t):         # a sink's self-loop is no edge here
+                out_degree[s] += 1
+    level = np.zeros(n, np.int64)
+    queue = np.empty(n, np.int64)
+    head, tail = 0, 0
+    for s in range(n):
+        if out_degree[s] == 0:
+            queue[tail] = s
+            tail += 1
+    while head < tail:
+        t = queue[head]
+        head += 1
+        for i in range(offsets[t], offsets[t + 1]):
+            s = source[i]
+            if sink[t] and s == t:
+                continue
+            level[s] = max(level[s], level[t] + 1)
+            out_degree[s] -= 1
+            if out_degree[s] == 0:
+                queue[tail] = s
+                tail += 1
+    if tail < n:
+        return -1
+    return level.max() if n else 0
+
+
+@njit(cache=True, nogil=True)
+def _components(row_start, indptr, indices, data, state_ok, row_ok):
+    """Strongly connected components of the graph of ``state_ok`` states along ``row_ok``
+    rows (Tarjan's algorithm, with an explicit call stack): a component id per state (-1
+    outside), ids in the order the components complete."""
+    n = state_ok.size
+    index = np.full(n, -1, np.int64)
+    low = np.zeros(n, np.int64)
+    comp = np.full(n, -1, np.int64)
+    on_stack = np.zeros(n, np.bool_)
+    stack = np.empty(n, np.int64)
+    call_state = np.empty(n, np.int64)
+    call_row = np.empty(n, np.int64)
+    call_entry = np.empty(n, np.int64)
+    sp, counter, n_comp = 0, 0, 0
+    for root in range(n):
+        if not state_ok[root] or index[root] >= 0:
+            continue
+        index[root] = low[root] = counter
+        counter += 1
+        stack[sp] = root
+        sp += 1
+        on_stack[root] = True
+        call_state[0], call_row[0] = root, row_start[root]
+        call_entry[0] = indptr[row_start[root]]
+        depth_ = 1
+        while depth_:
+            v = call_state[depth_ - 1]
+            r, e = call_row[depth_ - 1], call_entry[depth_ - 1]
+            child = -1
+            while r < row_start[v + 1] and child < 0:
+                if row_ok[r]:
+                    while e < indptr[r + 1]:
+                        w = indices[e]
+                        e += 1
+                        if data[e - 1] <= 0 or not state_ok[w]:
+                            continue
+                        if index[w] < 0:
+                            child = w
+                            break
+                        if on_stack[w] and index[w] < low[v]:
+                            low[v] = index[w]
+                if child < 0:
+                    r += 1
+                    if r < row_start[v + 1]:
+                        e = indptr[r]
+            if child >= 0:                          # descend into w; resume v here later
+                call_row[depth_ - 1], call_entry[depth_ - 1] = r, e
+                index[child] = low[child] = counter
+                counter += 1
+                stack[sp] = child
+                sp += 1
+                on_stack[child] = True
+                call_state[depth_], call_row[depth_] = child, row_start[child]
+                call_entry[depth_] = indptr[row_start[child]]
+                depth_ += 1
+                continue
+            if low[v] == index[v]:
+                while True:
+                    sp -= 1
+                    w = stack[sp]
+                    on_stack[w] = False
+                    comp[w] = n_comp
+                    if w == v:
+                        break
+                n_comp += 1
+            depth_ -= 1
+            if depth_ and low[v] < low[call_state[depth_ - 1]]:
+                low[call_state[depth_ - 1]] = low[v]
+    return comp
+
+
+@njit(cache=True, nogil=True)
+def end_components(row_start, row_state, indptr, indices, data, inside):
+    """``(component, internal)``: the maximal end components of the sub-MDP on ``inside``
+    (de Alfaro's algorithm: split into strongly connected components, drop the rows that
+    leave their component and the states left without a row, until nothing changes).
+    ``component[s]`` numbers the MEC of s from 0 (-1 for a state in none); ``internal[r]``
+    marks the rows that stay in their state's MEC."""
+    n = inside.size
+    state_ok = inside.copy()
+    row_ok = rows_inside(row_state, indptr, indices, data, inside)
+    while True:
+        comp = _components(row_start, indptr, indices, data, state_ok, row_ok)
+        changed = False
+        for r in range(row_state.size):
+            if row_ok[r]:
+                c = comp[row_state[r]]
+                for j in range(indptr[r], indptr[r + 1]):
+                    if data[j] > 0 and comp[indices[j]] != c:
+                        row_ok[r] = False
+                        changed = True
+                        break
+        for s in range(n):
+            if state_ok[s]:
+                keeps = False
+                for r in range(row_start[s], row_start[s + 1]):
+                    if row_ok[r]:
+                        keeps = True
+                        break
+                if not keeps:
+                    state_ok[s] = False
+                    changed = True
+        if not changed:
+            break
+    number = np.full(n + 1, -1, np.int64)        # components renumbered 0, 1, ... in order
+    component = np.full(n, -1, np.int64)
+    count = 0
+    for s in range(n):
+        if state_ok[s]:
+            c = comp[s]
+            if number[c] < 0:
+                number[c] = count
+                count += 1
+            component[s] = number[c]
+    return component, row_ok

@@ -1,0 +1,184 @@
+"""Compiled loops of unbounded reachability (:mod:`rtplan.mdp.reach`): interval iteration
+over groups of states, and the greedy choice of rows.
+
+A *group* is a maximal end component collapsed to one state (for P_max) or a single state:
+its members share one value, the best over the rows of all members that are not
+``skip``-ped (a MEC's internal rows, which would let the value from above stay at 1 inside
+it). Groups are ``members[groups[g]:groups[g+1]]``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def grouped(order, component, n_components):
+    """``(groups, members)``: the states of ``order`` grouped, those of each MEC
+    (``component[s] >= 0``) together and every other state alone, the groups in the order
+    of their first state in ``order``."""
+    group_of = np.full(n_components, -1, np.int64)      # a MEC's group, once met
+    place = np.empty(order.size, np.int64)              # the group of each state of order
+    sizes = np.zeros(order.size + 1, np.int64)
+    n_groups = 0
+    for i in range(order.size):
+        c = component[order[i]]
+        if c >= 0 and group_of[c] >= 0:
+            place[i] = group_of[c]
+        else:
+            place[i] = n_groups
+            if c >= 0:
+                group_of[c] = n_groups
+            n_groups += 1
+        sizes[place[i] + 1] += 1
+    groups = np.cumsum(sizes[:n_groups + 1])
+    members = np.empty(order.size, np.int64)
+    fill = groups[:-1].copy()
+    for i in range(order.size):
+        members[fill[place[i]]] = order[i]
+        fill[place[i]] += 1
+    return groups, members
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _better(q, best, maximise):
+    return q > best if maximise else q < best
+
+
+@njit(cache=True, nogil=True)
+def interval_iteration(row_start, indptr, indices, data, groups, members, skip, bounds,
+                       maximise, precision, max_sweeps):
+    """Gauss-Seidel interval iteration (Haddad & Monmege 2018; Baier et al., CAV 2017) on the
+    grouped states, in place on ``bounds`` (shape (n_states, 2): side by side, one load
+    serves both): the lower bound ``bounds[:, 0]`` rises from below the optimum and the
+    upper ``bounds[:, 1]`` falls from above it (the states outside the groups hold their
+    fixed values), each kept monotone. A
+    group whose gap is already within ``precision`` is not swept again (its bounds stay
+    valid; sweeping it could only narrow them).
+
+    Stops when every member's upper - lower is at most ``2 * precision``, or after
+    ``max_sweeps`` sweeps. Returns the sweeps done and the widest gap left."""
+    n_groups = groups.size - 1
+    done = np.zeros(n_groups, np.bool_)
+    start = -np.inf if maximise else np.inf
+    width = np.inf
+    for sweep in range(max_sweeps):
+        width = 0.0
+        for g in range(n_groups):
+            if done[g]:
+                continue
+            lo, hi = start, start
+            for i in range(groups[g], groups[g + 1]):
+                s = members[i]
+                for r in range(row_start[s], row_start[s + 1]):
+                    if skip[r]:
+                        continue
+                    q_lo, q_hi = 0.0, 0.0
+                    for j in range(indptr[r], indptr[r + 1]):
+                        p, t = data[j], indices[j]
+                        q_lo += p * bounds[t, 0]
+                        q_hi += p * bounds[t, 1]
+                    if maximise:
+                        lo, hi = max(lo, q_lo), max(hi, q_hi)
+                    else:
+                        lo, hi = min(lo, q_lo), min(hi, q_hi)
+            if lo == start:          # no row leaves the group: it never reaches the target
+                lo, hi = 0.0, 0.0
+            gap = 0.0
+            for i in range(groups[g], groups[g + 1]):
+                s = members[i]
+                if lo > bounds[s, 0]:
+                    bounds[s, 0] = lo
+                if hi < bounds[s, 1]:
+                    bounds[s, 1] = hi
+                gap = max(gap, bounds[s, 1] - bounds[s, 0])
+            if gap <= precision:       # half the stopping width: what depends on a
+                done[g] = True         # frozen group still gets below the full width
+            width = max(width, gap)
+        if width <= 2.0 * precision:
+            return sweep + 1, width
+    return max_sweeps, width
+
+
+@njit(cache=True, nogil=True)
+def greedy(row_start, indptr, indices, data, values, groups, members, skip, maximise, rows):
+    """Per group, the first best row by ``values`` among its rows that are not skipped,
+    written (in place) as ``rows`` of the member that owns it; returns that member per
+    group (a MEC's exit state; the others need a way to it)."""
+    owner = np.empty(groups.size - 1, np.int64)
+    for g in range(groups.size - 1):
+        best = -np.inf if maximise else np.inf
+        owner[g] = members[groups[g]]
+        for i in range(groups[g], groups[g + 1]):
+            s = members[i]
+            for r in range(row_start[s], row_start[s + 1]):
+                if skip[r]:
+                    continue
+                q = 0.0
+                for j in range(indptr[r], indptr[r + 1]):
+                    q += data[j] * values[indices[j]]
+                if (q > best) if maximise else (q < best):
+                    best, owner[g] = q, s
+                    rows[s] = r
+    return owner
+
+
+@njit(cache=True, nogil=True)
+def bellman(row_start, indptr, indices, data, values, states, maximise):
+    """``(best, rows)``: for each of ``states``, the best expected next value over its rows
+    and the first row that attains it."""
+    best = np.empty(states.size)
+    rows = np.empty(states.size, np.int64)
+    for i in range(states.size):
+        s = states[i]
+        top, pick = -np.inf if maximise else np.inf, row_start[s]
+        for r in range(row_start[s], row_start[s + 1]):
+            q = 0.0
+            for j in range(indptr[r], indptr[r + 1]):
+                q += data[j] * values[indices[j]]
+            if _better(q, top, maximise):
+                top, pick = q, r
+        best[i], rows[i] = top, pick
+    return best, rows
+
+
+@njit(cache=True, nogil=True)
+def absorbing_at(row_start, indptr, indices, data, stop):
+    """The CSR arrays of the MDP with the ``stop`` states made absorbing (a self-loop each,
+    the other rows kept in place): ``(row_start, old_row, indptr, indices, data)``, where
+    ``old_row`` is each new row's row in the original (-1 for a self-loop)."""
+    n = stop.size
+    n_rows, n_entries = 0, 0
+    for s in range(n):
+        if stop[s]:
+            n_rows += 1
+            n_entries += 1
+        else:
+            n_rows += row_start[s + 1] - row_start[s]
+            n_entries += indptr[row_start[s + 1]] - indptr[row_start[s]]
+    new_start = np.empty(n + 1, np.int64)
+    old_row = np.empty(n_rows, np.int64)
+    new_indptr = np.empty(n_rows + 1, np.int64)
+    new_indices = np.empty(n_entries, np.int64)
+    new_data = np.empty(n_entries)
+    r_new, e_new = 0, 0
+    new_indptr[0] = 0
+    for s in range(n):
+        new_start[s] = r_new
+        if stop[s]:
+            old_row[r_new] = -1
+            new_indices[e_new], new_data[e_new] = s, 1.0
+            e_new += 1
+            r_new += 1
+            new_indptr[r_new] = e_new
+            continue
+        for r in range(row_start[s], row_start[s + 1]):
+            old_row[r_new] = r
+            for j in range(indptr[r], indptr[r + 1]):
+                new_indices[e_new], new_data[e_new] = indices[j], data[j]
+                e_new += 1
+            r_new += 1
+            new_indptr[r_new] = e_new
+    new_start[n] = r_new
+    return new_start, old_row, new_indptr, new_indices, new_data
