@@ -41,21 +41,16 @@ def _interrupted(exc: BaseException) -> NoReturn:
     os._exit(code)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The parser of every subcommand."""
-    from . import (
-        check,
-        compare_ql,
-        export,
-        fit,
-        model,
-        pareto,
-        sensitivity,
-        simulate,
-        solve,
-        study,
-        sweep,
-    )
+COMMANDS = ("solve", "compare-ql", "sensitivity", "model", "check", "pareto", "export",
+            "simulate", "fit", "study", "sweep")
+"""The subcommands, in ``--help``'s order; each is the module of its name (``-`` as ``_``)."""
+
+
+def build_parser(argv: list[str]) -> argparse.ArgumentParser:
+    """The parser of the subcommand ``argv`` starts with, or of every subcommand (for
+    ``--help``, ``--version`` or a fault): building them all costs a tenth of a short
+    run's time."""
+    import importlib
     parser = _Parser(prog="rtplan", description=(
         "Exact planning and model checking for robot-assisted reminiscence therapy: a PwD "
         "model (models/*.toml) is compiled into an explicit MDP and solved exactly."),
@@ -63,17 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"rtplan {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    solve.add_parser(sub)
-    compare_ql.add_parser(sub)
-    sensitivity.add_parser(sub)
-    model.add_parser(sub)
-    check.add_parser(sub)
-    pareto.add_parser(sub)
-    export.add_parser(sub)
-    simulate.add_parser(sub)
-    fit.add_parser(sub)
-    study.add_parser(sub)
-    sweep.add_parser(sub)
+    wanted = (argv[0],) if argv and argv[0] in COMMANDS else COMMANDS
+    for name in wanted:
+        importlib.import_module(f".{name.replace('-', '_')}", __package__).add_parser(sub)
     return parser
 
 
@@ -81,7 +68,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``rtplan`` with ``argv`` (default: the process's); returns the exit code."""
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        args = build_parser().parse_args(argv)
+        argv = sys.argv[1:] if argv is None else argv
+        args = build_parser(argv).parse_args(argv)
         return args.run(args)
     except ModelError as exc:
         print(f"rtplan: error: {exc}", file=sys.stderr)
