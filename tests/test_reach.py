@@ -30,14 +30,17 @@ def clustered_mdp(seed: int, n: int):
             entries.append([(s, 1.0)])
             continue
         for a in range(int(rng.integers(1, 4))):
+            # distinct successors: merged duplicates could sum to 1 + 2e-16, which Storm
+            # then solves into a huge negative reward
             if rng.random() < 0.5:            # stays in the cluster
                 base = 3 * (s // 3)
-                succ = rng.choice(np.arange(base, min(n, base + 3)), size=2)
+                cluster = np.arange(base, min(n, base + 3))
+                succ = rng.choice(cluster, size=min(2, cluster.size), replace=False)
             else:
-                succ = rng.integers(0, n, 2)
-            p = rng.dirichlet(np.ones(2))
+                succ = rng.choice(n, size=2, replace=False)
+            p = rng.dirichlet(np.ones(succ.size))
             if rng.random() < 0.2:
-                p = np.array([1.0, 0.0])
+                p = np.eye(succ.size)[0]
             rows.append(s)
             actions.append(a)
             entries.append(list(zip(succ.tolist(), p.tolist())))
@@ -121,6 +124,23 @@ def test_large_random_models_agree_between_methods():
         np.testing.assert_allclose(attained(mdp, exact.rows, target), exact.values, atol=1e-9)
         if maximise:                           # the numerics, not the graph, decided
             assert np.sum((exact.values > 0) & (exact.values < 1)) > 1000
+    from rtplan.mdp.explicit import ExplicitModel, RewardStructure
+    from rtplan.mdp.props.check import Numerics, check
+    from rtplan.mdp.props.parse import parse_property
+    labelled = MDP(row_start=mdp.row_start, row_action=mdp.row_action, indptr=mdp.indptr,
+                   indices=mdp.indices, data=mdp.data, entry_reward=mdp.entry_reward,
+                   gamma=1.0, initial=int(np.flatnonzero(~trap & ~target)[0]),
+                   labels={"target": target | trap}, action_names=("a", "b"))
+    model = ExplicitModel(mdp=labelled, rewards={"r": RewardStructure(
+        state=rng.uniform(0.5, 2.0, n))})
+    for text in ('R{"r"}max=? [F "target"]', 'R{"r"}min=? [F "target"]',
+                 'R{"r"}max=? [Cdiscount=0.99]'):
+        exact = check(model, parse_property(text), numerics=Numerics("exact"))
+        found = check(model, parse_property(text), numerics=Numerics("interval"))
+        assert "value iteration" in found.method
+        assert np.isfinite(exact.value)
+        assert found.lower - 1e-12 <= exact.value <= found.upper + 1e-12
+        np.testing.assert_allclose(found.values, exact.values, rtol=2e-9)
 
 
 def _is_end_component(mdp: MDP, states: frozenset) -> bool:
@@ -162,3 +182,47 @@ def test_end_components_are_the_maximal_ones_by_brute_force(seed, n):
             mdp.data[mdp.indptr[r]:mdp.indptr[r + 1]] > 0]
         stays = component[s] >= 0 and bool(np.all(component[succ] == component[s]))
         assert internal[r] == stays
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(4, 30))
+def test_reward_methods_agree_with_storm(seed, n):
+    """Expected rewards until a target (max and min, on an MDP and on one of its chains) and
+    discounted ones: value iteration proven from both sides within its bound of the exact
+    answer, which equals Storm's (sound engine)."""
+    import stormpy
+
+    from rtplan.mdp.explicit import ExplicitModel, RewardStructure
+    from rtplan.mdp.io.drn import write_drn
+    from rtplan.mdp.props.check import Numerics, check
+    from rtplan.mdp.props.parse import parse_property
+    mdp, _ = clustered_mdp(seed, n)
+    rng = np.random.default_rng(seed)
+    rewards = {"r": RewardStructure(state=rng.uniform(0.5, 2.0, n),
+                                    choice=rng.uniform(0.0, 1.0, mdp.n_rows))}
+    chain = mdp.chain(mdp.row_start[:-1])
+    for model in (ExplicitModel(mdp=mdp, rewards=rewards),
+                  ExplicitModel(mdp=chain, rewards=rewards | {"r": RewardStructure(
+                      state=rewards["r"].state)}, kind="dtmc")):
+        import tempfile
+        with tempfile.NamedTemporaryFile("w", suffix=".drn", delete=False) as f:
+            f.write(write_drn(model))
+        storm = stormpy.build_model_from_drn(f.name)
+        dtmc = model.kind == "dtmc"
+        queries = ['R{"r"}=? [F "target"]', 'R{"r"}=? [Cdiscount=0.9]'] if dtmc else \
+            ['R{"r"}max=? [F "target"]', 'R{"r"}min=? [F "target"]',
+             'R{"r"}max=? [Cdiscount=0.9]', 'R{"r"}min=? [Cdiscount=0.9]']
+        for text in queries:
+            query = parse_property(text)
+            exact = check(model, query, numerics=Numerics("exact"))
+            found = check(model, query, numerics=Numerics("interval", 1e-9))
+            result = stormpy.model_checking(storm, stormpy.parse_properties(text)[0],
+                                            environment=storm_environment())
+            theirs = result.get_value(storm.initial_states[0])
+            if np.isinf(exact.value):
+                assert np.isinf(found.value) and np.isinf(theirs)
+                continue
+            assert exact.value == pytest.approx(theirs, rel=1e-8, abs=1e-9)
+            scale = max(1.0, float(np.max(np.abs(found.values[np.isfinite(found.values)]))))
+            assert found.bound <= 1e-9 * scale * 1.0001
+            assert found.lower - 1e-12 <= exact.value <= found.upper + 1e-12

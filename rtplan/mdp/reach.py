@@ -152,8 +152,7 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
     SolverError
         If policy improvement does not settle within :data:`IMPROVEMENTS` rounds.
     """
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, not {method!r}")
+    exact_here(method, 0)                      # a known method
     from . import reachloops
     if maximise:
         zero = prob0a(mdp, target)
@@ -170,7 +169,7 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
         values = np.where(one, 1.0, 0.0)
         return Reachability(values=values, lower=values, upper=values, rows=rows,
                             method="graph pre-computation", residual=0.0, bound=0.0)
-    exact = method == "exact" or (method == "auto" and maybe.sum() <= EXACT_LIMIT)
+    exact = exact_here(method, int(maybe.sum()))
     lower, upper, sweeps = _interval(mdp, zero, one, maybe, maximise,
                                      max(precision, 1e-6) if exact else precision, rows)
     if not exact:
@@ -232,3 +231,42 @@ def _evaluate(mdp: MDP, chosen: np.ndarray, states: np.ndarray, one: np.ndarray)
         p = p[keep][:, keep].tocsc()
         x[keep] = np.atleast_1d(spsolve(identity(keep.size, format="csc") - p, hits[keep]))
     return x
+
+
+def exact_here(method: str, undecided: int) -> bool:
+    """Whether ``method`` solves exactly (sparse LU) on ``undecided`` states: ``auto``
+    does up to :data:`EXACT_LIMIT`."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, not {method!r}")
+    return method == "exact" or (method == "auto" and undecided <= EXACT_LIMIT)
+
+
+def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarray,
+                    allowed: np.ndarray, maximise: bool,
+                    precision: float = PRECISION) -> Reachability:
+    """The optimum of ``reward[r] + gamma * E[v(next)]`` over the ``allowed`` rows on
+    ``states`` (0 elsewhere), by value iteration proven from both sides
+    (:func:`rtplan.mdp.reachloops.verified_iteration`): for a discount below 1, or a total
+    reward on states where every allowed strategy reaches the rest (or costs infinitely much
+    where it does not). ``bound`` is ``precision * max(1, |v|)`` at most.
+
+    Raises
+    ------
+    SolverError
+        If no bound could be proven in :data:`MAX_SWEEPS` sweeps.
+    """
+    from . import reachloops
+    csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
+    values = np.zeros(mdp.n_states)
+    states = np.asarray(states, dtype=np.int64)
+    lower, upper, sweeps, proven = reachloops.verified_iteration(
+        *csr, reward, gamma, allowed, maximise, states, values, precision, MAX_SWEEPS)
+    if not proven:
+        raise SolverError(f"value iteration proved no bound within {sweeps} sweeps; "
+                          "try --method exact")
+    rows = mdp.row_start[:-1].copy()
+    reachloops.greedy_rows(*csr, reward, gamma, allowed, maximise, states, values, rows)
+    half = float(np.max((upper - lower)[states], initial=0.0)) / 2
+    return Reachability(values=values, lower=lower, upper=upper, rows=rows,
+                        method=f"value iteration, proven from both sides ({sweeps} sweeps)",
+                        residual=half, bound=half)

@@ -182,3 +182,94 @@ def absorbing_at(row_start, indptr, indices, data, stop):
             new_indptr[r_new] = e_new
     new_start[n] = r_new
     return new_start, old_row, new_indptr, new_indices, new_data
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _backup(row_start, indptr, indices, data, reward, gamma, allowed, maximise, v, s):
+    """The best ``reward[r] + gamma * sum_j P(j | r) v[j]`` over the allowed rows r of s."""
+    best = -np.inf if maximise else np.inf
+    for r in range(row_start[s], row_start[s + 1]):
+        if not allowed[r]:
+            continue
+        q = 0.0
+        for j in range(indptr[r], indptr[r + 1]):
+            q += data[j] * v[indices[j]]
+        q = reward[r] + gamma * q
+        if _better(q, best, maximise):
+            best = q
+    return best
+
+
+@njit(cache=True, nogil=True)
+def _holds(row_start, indptr, indices, data, reward, gamma, allowed, maximise, states, v,
+           above):
+    """Whether ``T v <= v`` (``above``) or ``T v >= v`` on every one of ``states``."""
+    for s in states:
+        t = _backup(row_start, indptr, indices, data, reward, gamma, allowed, maximise, v, s)
+        if (t > v[s]) if above else (t < v[s]):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed, maximise,
+                       states, values, precision, max_sweeps):
+    """Gauss-Seidel value iteration on ``states`` (in place on ``values``; the other states
+    hold theirs), each result proven by a sub- and a super-solution, as optimistic value
+    iteration does (Hartmanns & Kaminski, CAV 2020).
+
+    Where the Bellman operator T has a unique fixpoint v* and is monotone (a discount below
+    1; or a total reward where every strategy reaches the target, or where every strategy
+    that does not costs infinitely much: Bertsekas & Tsitsiklis's stochastic shortest
+    paths), ``T u <= u`` proves ``u >= v*`` and ``T l >= l`` proves ``l <= v*``. Once a sweep
+    changes no value by more than ``precision`` (relative to ``max(1, |v|)``), the guesses
+    ``l, u = v -+ width`` are tested; if they fail, iteration goes on
+    with half the threshold. Two widths are tried: each state's own (``precision *
+    max(1, |v_s|)``), then one for all (``precision * max(1, max |v|)``), which a discount
+    makes inductive as soon as ``T v - v <= (1 - gamma) * width``. Returns ``(lower, upper,
+    sweeps, proven)``."""
+    threshold = precision
+    lower, upper = values.copy(), values.copy()
+    sweeps = 0
+    while sweeps < max_sweeps:
+        change, scale = 0.0, 1.0
+        for s in states:
+            t = _backup(row_start, indptr, indices, data, reward, gamma, allowed, maximise,
+                        values, s)
+            change = max(change, abs(t - values[s]) / max(1.0, abs(t)))
+            scale = max(scale, abs(t))
+            values[s] = t
+        sweeps += 1
+        if change > threshold:
+            continue
+        for uniform in (False, True):
+            for s in states:
+                width = precision * (scale if uniform else max(1.0, abs(values[s])))
+                lower[s], upper[s] = values[s] - width, values[s] + width
+            if _holds(row_start, indptr, indices, data, reward, gamma, allowed, maximise,
+                      states, upper, True) and \
+                    _holds(row_start, indptr, indices, data, reward, gamma, allowed,
+                           maximise, states, lower, False):
+                return lower, upper, sweeps, True
+        threshold *= 0.5
+        if threshold < 1e-17:
+            break
+    return lower, upper, sweeps, False
+
+
+@njit(cache=True, nogil=True)
+def greedy_rows(row_start, indptr, indices, data, reward, gamma, allowed, maximise, states,
+                values, rows):
+    """Per state of ``states``, the first allowed row that is best by ``values`` (in place on
+    ``rows``)."""
+    for s in states:
+        best = -np.inf if maximise else np.inf
+        for r in range(row_start[s], row_start[s + 1]):
+            if not allowed[r]:
+                continue
+            q = 0.0
+            for j in range(indptr[r], indptr[r + 1]):
+                q += data[j] * values[indices[j]]
+            q = reward[r] + gamma * q
+            if _better(q, best, maximise):
+                best, rows[s] = q, r

@@ -39,7 +39,7 @@ from ..core import MDP
 from ..explicit import ExplicitModel
 from ..graph import absorbing, depth, prob1a, prob1e, rows_into
 from ..memory import available_memory
-from ..reach import PRECISION, absorbing_at, reach_probability
+from ..reach import PRECISION, absorbing_at, exact_here, reach_probability, verified_values
 from ..solve import backward_induction, policy_iteration
 from .ast import (
     And,
@@ -183,7 +183,8 @@ def check(model: ExplicitModel, query: Query, strategy: np.ndarray | None = None
         values, policy, method, residual, bound = _probability(model, mdp, query, maximise,
                                                                numerics)
     else:
-        values, policy, method, residual, bound = _reward(model, mdp, mix, query, maximise)
+        values, policy, method, residual, bound = _reward(model, mdp, mix, query, maximise,
+                                                          numerics)
     value = float(values[mdp.initial])
     at_initial = float(np.broadcast_to(bound, values.shape)[mdp.initial])
     return CheckResult(query=query, value=value, holds=holds(query, value), values=values,
@@ -308,16 +309,17 @@ def _structure(model: ExplicitModel, query: Query) -> str:
     return name
 
 
-def _reward(model: ExplicitModel, mdp: MDP, mix, query: Query, maximise: bool):
+def _reward(model: ExplicitModel, mdp: MDP, mix, query: Query, maximise: bool,
+            numerics: Numerics):
     reward = mix(model.rewards[_structure(model, query)].per_row(model.mdp))
     objective = query.path
     if isinstance(objective, Cumulative):
         return _cumulative(mdp, reward, objective.bound, query, maximise)
     if isinstance(objective, Discounted):
-        return _discounted(mdp, reward, objective.gamma, maximise)
+        return _discounted(mdp, reward, objective.gamma, maximise, numerics)
     if not isinstance(objective, ReachReward):       # pragma: no cover - the grammar's
         raise TypeError(objective)
-    return _reach_reward(model, mdp, reward, objective, query, maximise)
+    return _reach_reward(model, mdp, reward, objective, query, maximise, numerics)
 
 
 def _cumulative(mdp: MDP, reward: np.ndarray, bound: int, query: Query, maximise: bool):
@@ -341,7 +343,26 @@ def _cumulative(mdp: MDP, reward: np.ndarray, bound: int, query: Query, maximise
     return sol.values[0], sol.policy, method, 0.0, 0.0
 
 
-def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool):
+def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool,
+                numerics: Numerics):
+    """``R [Cdiscount=g]``: on a model whose only cycles are absorbing states, backward
+    induction over its depth d from the absorbing states' own values (g_s / (1 - gamma),
+    g_s their best self-loop reward), which is exact; else policy iteration with exact
+    solves, or value iteration proven from both sides (``numerics``)."""
+    steps = depth(mdp)
+    if steps is not None:
+        g, _ = mdp.group_max(reward, minimise=not maximise)
+        terminal = np.where(absorbing(mdp), g / (1.0 - gamma), 0.0)
+        sol = backward_induction(mdp, max(steps, 1), reward=reward, gamma=gamma,
+                                 minimise=not maximise, terminal=terminal)
+        values = sol.values[0]
+        _, rows = mdp.group_max(reward + gamma * mdp.expect(values), minimise=not maximise)
+        return values, rows, (f"backward induction over the model's depth "
+                              f"({_steps(steps)}; its only cycles are absorbing states)"), \
+            0.0, 0.0
+    if not exact_here(numerics.method, mdp.n_states):
+        return _verified(mdp, reward, gamma, np.arange(mdp.n_states),
+                         np.ones(mdp.n_rows, dtype=bool), maximise, numerics)
     sign = 1.0 if maximise else -1.0
     scaled = MDP(row_start=mdp.row_start, row_action=mdp.row_action, indptr=mdp.indptr,
                  indices=mdp.indices, data=mdp.data, entry_reward=sign * reward[mdp.entry_row],
@@ -351,8 +372,17 @@ def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool):
             sol.residual)
 
 
+def _verified(mdp: MDP, reward, gamma: float, states_, allowed, maximise: bool,
+              numerics: Numerics):
+    """Value iteration proven from both sides, as the 5-tuple of the checks."""
+    found = verified_values(mdp, reward, gamma, states_, allowed, maximise,
+                            numerics.precision)
+    return found.values, found.rows, found.method, found.residual, \
+        0.5 * (found.upper - found.lower)
+
+
 def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
-                  maximise: bool):
+                  maximise: bool, numerics: Numerics):
     target = states(model, objective.target, query)
     reduced = absorbing_at(mdp, target)
     # infinite where the target may be missed: under some strategy (max) or all (min)
@@ -360,7 +390,7 @@ def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
     reward = np.where(target[mdp.row_state], 0.0, reward)
     steps = depth(reduced)
     if steps is None and np.any(np.diff(mdp.row_start) > 1):
-        return _reach_reward_cyclic(mdp, reward, target, sure, query, maximise)
+        return _reach_reward_cyclic(mdp, reward, target, sure, query, maximise, numerics)
     values = np.zeros(mdp.n_states)
     if steps is not None:
         policy = np.tile(mdp.row_start[:-1], (max(steps, 1), 1))
@@ -377,6 +407,10 @@ def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
         from scipy.sparse import identity
         from scipy.sparse.linalg import spsolve
         rest = np.flatnonzero(sure & ~target)
+        if not exact_here(numerics.method, rest.size):
+            values, policy, method, residual, bound = _verified(
+                mdp, reward, 1.0, rest, np.ones(mdp.n_rows, dtype=bool), True, numerics)
+            return np.where(sure, values, np.inf), policy, method, residual, bound
         if rest.size:
             p = mdp.csr()[rest][:, rest].tocsc()
             values[rest] = np.atleast_1d(spsolve(identity(rest.size, format="csc") - p,
@@ -387,7 +421,8 @@ def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
     return values, policy, method, 0.0, 0.0
 
 
-def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise: bool):
+def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise: bool,
+                         numerics: Numerics):
     """``R [F φ]`` on a cyclic MDP: policy iteration with exact solves over the rows that keep
     φ sure. For max, every strategy there reaches φ almost surely (prob1A), so the fixpoint
     is unique. For min, the iteration starts from a strategy that reaches φ almost surely
@@ -401,6 +436,11 @@ def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise:
     if not maximise and np.any(reward[allowed] <= 0):
         _fail(query, query.column, "Rmin until a target on a cyclic MDP needs rewards above 0 "
               "outside the target (a cycle of reward 0 or less could beat reaching it)")
+    if not exact_here(numerics.method, rest.size):
+        values, rows, method, residual, bound = _verified(mdp, reward, 1.0, rest, allowed,
+                                                          maximise, numerics)
+        return np.where(sure, values, np.inf), rows, method + " over the rows that keep φ " \
+            "sure", residual, bound
     rows = _attractor(mdp, target, allowed)
     values = np.zeros(mdp.n_states)
     residual = 0.0
