@@ -82,6 +82,15 @@ def test_methods_agree_with_storm_and_their_strategies_attain(seed, n):
             got = attained(mdp, found.rows, target)
             if precision == 1e-9:
                 np.testing.assert_allclose(got, exact.values, atol=1e-6)
+        # and through the checker, whose strategy is in the model's own rows
+        from rtplan.mdp.explicit import ExplicitModel
+        from rtplan.mdp.props.check import Numerics, check
+        from rtplan.mdp.props.parse import parse_property
+        checked = check(ExplicitModel(mdp=mdp), parse_property(query), numerics=Numerics("exact"))
+        np.testing.assert_allclose(checked.values, exact.values, atol=1e-12)
+        if checked.policy.ndim == 1:           # (an acyclic draw gets a step-by-step one)
+            np.testing.assert_allclose(attained(mdp, checked.policy, target), checked.values,
+                                       atol=1e-9)
 
 
 def test_a_self_loop_where_the_target_is_sure_is_not_the_strategy():

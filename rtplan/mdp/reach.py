@@ -40,16 +40,18 @@ MAX_SWEEPS = 1_000_000   # interval iteration stops here with the bound it has r
 METHODS = ("auto", "exact", "interval")
 
 
-def absorbing_at(mdp: MDP, stop: np.ndarray) -> MDP:
+def absorbing_at(mdp: MDP, stop: np.ndarray) -> tuple[MDP, np.ndarray]:
     """The MDP with the ``stop`` states made absorbing (one self-loop each, of action -1),
-    the other rows kept in place; rewards are dropped (reachability needs none)."""
+    the other rows kept in place, rewards dropped (reachability needs none); and each of its
+    rows' row in ``mdp`` (-1 for a made-up self-loop)."""
     from .reachloops import absorbing_at as arrays
     row_start, old_row, indptr, indices, data = arrays(mdp.row_start, mdp.indptr,
                                                        mdp.indices, mdp.data, stop)
     row_action = np.where(old_row < 0, -1, mdp.row_action[old_row])
-    return MDP(row_start=row_start, row_action=row_action, indptr=indptr, indices=indices,
-               data=data, entry_reward=np.zeros(indptr[-1]), gamma=1.0, initial=mdp.initial,
-               row_tolerance=mdp.row_tolerance)
+    reduced = MDP(row_start=row_start, row_action=row_action, indptr=indptr, indices=indices,
+                  data=data, entry_reward=np.zeros(indptr[-1]), gamma=1.0,
+                  initial=mdp.initial, row_tolerance=mdp.row_tolerance)
+    return reduced, old_row
 
 
 def absorption_probability(chain: MDP, target: np.ndarray) -> np.ndarray:

@@ -266,21 +266,12 @@ def _bounded_reach(mdp: MDP, target, avoid, k: int, maximise: bool):
 
 
 def _unbounded_reach(mdp: MDP, target, avoid, maximise: bool, numerics: Numerics):
-    reduced = absorbing_at(mdp, target | avoid)
+    reduced, old_row = absorbing_at(mdp, target | avoid)
     found = reach_probability(reduced, target, maximise, numerics.method, numerics.precision)
-    # rows of the reduced MDP point at the original's rows in the states that keep theirs
-    return (found.values, _original_rows(mdp, reduced, found.rows), found.method,
+    # a made-up self-loop stands for the state's first row
+    rows = np.where(old_row[found.rows] >= 0, old_row[found.rows], mdp.row_start[:-1])
+    return (found.values, rows, found.method,
             found.residual, 0.5 * (found.upper - found.lower))
-
-
-def _original_rows(mdp: MDP, reduced: MDP, rows: np.ndarray) -> np.ndarray:
-    """Per state, the original row with the reduced row's action (the state's first row
-    where the reduced one is a made-up self-loop)."""
-    actions = reduced.row_action[rows]
-    match = (mdp.row_action == actions[mdp.row_state]) & (actions[mdp.row_state] >= 0)
-    first = np.minimum.reduceat(np.where(match, np.arange(mdp.n_rows), mdp.n_rows),
-                                mdp.row_start[:-1])
-    return np.where(first < mdp.n_rows, first, mdp.row_start[:-1])
 
 
 # -- rewards -----------------------------------------------------------------------------------
@@ -384,7 +375,7 @@ def _verified(mdp: MDP, reward, gamma: float, states_, allowed, maximise: bool,
 def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
                   maximise: bool, numerics: Numerics):
     target = states(model, objective.target, query)
-    reduced = absorbing_at(mdp, target)
+    reduced, _ = absorbing_at(mdp, target)
     # infinite where the target may be missed: under some strategy (max) or all (min)
     sure = (prob1a if maximise else prob1e)(reduced, target) | target
     reward = np.where(target[mdp.row_state], 0.0, reward)
