@@ -12,6 +12,8 @@ the answers agree.
 * imported random cyclic MDPs (``--states``, two choices of three successors each; 1 % goal
   states, 1 % or 20 % absorbing traps): ``Pmax=?`` and ``Pmin=? [F "goal"]``, parsing excluded
   on both sides, against Storm's default engine and its sound one (interval iteration);
+  and on the 20 % one with a reward per state, ``R{"r"}max=?`` and ``R{"r"}min=?`` until a goal
+  or a trap, and ``R{"r"}max=? [Cdiscount=0.99]``;
 * the whole `rtplan check` process against a bare `python -c "import numpy, scipy"`.
 """
 
@@ -145,6 +147,39 @@ def main(argv=None) -> int:
             imported.append((f"{reach}, {args.states} states, {traps:.0%} traps", t_ours,
                              t_storm, t_sound, found, v_storm, v_sound))
 
+    # expected rewards on the 20 % model (every path ends in a goal or a trap)
+    import numpy as np
+
+    from rtplan.mdp import MDP
+    from rtplan.mdp.explicit import ExplicitModel, RewardStructure
+    from rtplan.mdp.graph import absorbing
+    base = big.mdp
+    done = absorbing(base) | base.labels["goal"]
+    rewarded = ExplicitModel(
+        mdp=MDP(row_start=base.row_start, row_action=base.row_action, indptr=base.indptr,
+                indices=base.indices, data=base.data, entry_reward=base.entry_reward,
+                gamma=1.0, initial=0, labels={"done": done}, action_names=("a", "b")),
+        rewards={"r": RewardStructure(state=np.random.default_rng(1).uniform(0.5, 2.0,
+                                                                             base.n_states))})
+    rewarded_drn = folder / "rewarded.drn"
+    rewarded_drn.write_text(write_drn(rewarded))
+    built_rewarded = stormpy.build_model_from_drn(str(rewarded_drn))
+    for text in ('R{"r"}max=? [F "done"]', 'R{"r"}min=? [F "done"]',
+                 'R{"r"}max=? [Cdiscount=0.99]'):
+        prop = parse_property(text)
+        check(rewarded, prop)
+        storm_prop = stormpy.parse_properties(text)[0]
+
+        def storm_reward(env=None, storm_prop=storm_prop):
+            found = stormpy.model_checking(built_rewarded, storm_prop, environment=env) \
+                if env is not None else stormpy.model_checking(built_rewarded, storm_prop)
+            return found.get_value(built_rewarded.initial_states[0])
+        t_ours, found = best(lambda prop=prop: check(rewarded, prop), args.repeat)
+        t_storm, v_storm = best(storm_reward, args.repeat)
+        t_sound, v_sound = best(lambda env=sound: storm_reward(env), args.repeat)
+        imported.append((f"{text}, {args.states} states", t_ours, t_storm, t_sound, found,
+                         v_storm, v_sound))
+
     def process(cmd):
         return best(lambda: subprocess.run(cmd, capture_output=True, check=True), args.repeat)[0]
     floor = process([sys.executable, "-c", "import numpy, scipy"])
@@ -160,7 +195,7 @@ def main(argv=None) -> int:
     print(f"\nimported MDP (parsing excluded){'':8s} {'rtplan s':>9s} {'storm s':>9s} "
           f"{'ratio':>6s} {'sound s':>8s} {'ratio':>6s}  rtplan [lower, upper]; Storm, sound")
     for name, ours, theirs, sound_t, found, a, b in imported:
-        ok &= found.lower - 1e-6 <= b <= found.upper + 1e-6
+        ok &= found.lower - 1e-6 * max(1.0, abs(b)) <= b <= found.upper + 1e-6 * max(1.0, abs(b))
         print(f"{name:48s} {ours:7.3f} {theirs:9.3f} {theirs / ours:5.2f}x {sound_t:8.3f} "
               f"{sound_t / ours:5.2f}x  [{found.lower:.9f}, {found.upper:.9f}]; {a:.9f}, "
               f"{b:.9f}")
