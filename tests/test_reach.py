@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 from helpers import storm_environment, storm_mdp
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from rtplan.mdp import MDP, absorption_probability, reach_probability
@@ -60,6 +60,7 @@ def attained(mdp: MDP, rows: np.ndarray, target: np.ndarray) -> np.ndarray:
 
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 2**31 - 1), st.integers(4, 30))
+@example(seed=203, n=4)                         # no choices at all: no strategy to check
 def test_methods_agree_with_storm_and_their_strategies_attain(seed, n):
     import stormpy
     mdp, target = clustered_mdp(seed, n)
@@ -88,7 +89,8 @@ def test_methods_agree_with_storm_and_their_strategies_attain(seed, n):
         from rtplan.mdp.props.parse import parse_property
         checked = check(ExplicitModel(mdp=mdp), parse_property(query), numerics=Numerics("exact"))
         np.testing.assert_allclose(checked.values, exact.values, atol=1e-12)
-        if checked.policy.ndim == 1:           # (an acyclic draw gets a step-by-step one)
+        # (a draw without choices has no strategy; an acyclic one gets a step-by-step one)
+        if checked.policy is not None and checked.policy.ndim == 1:
             np.testing.assert_allclose(attained(mdp, checked.policy, target), checked.values,
                                        atol=1e-9)
 
