@@ -42,6 +42,7 @@ from .compile import (
     forced_entries,
     layout,
 )
+from .mdp.loops import multiplier_range
 from .model import PwdModel
 
 
@@ -310,6 +311,7 @@ def scalarised_sweep(P, gamma, T, dec, s_dec, succ, r_dec, c_dec, row_start, ind
     q_r, q_c = np.empty((dec.size, A)), np.empty((dec.size, A))
     g_r, g_c = np.empty(S), np.empty(S)
     best = np.empty(dec.size)
+    lo, hi = -np.inf, np.inf
     for t in range(T - 1, -1, -1):
         g = gamma ** t
         biggest = 0.0
@@ -356,9 +358,11 @@ def scalarised_sweep(P, gamma, T, dec, s_dec, succ, r_dec, c_dec, row_start, ind
                         pick, key = a, k
             rows[t, x] = row_start[x] + pick
             n_r[x], n_c[x] = q_r[i, pick], q_c[i, pick]
+            low, high = multiplier_range(q_r[i], q_c[i], q_r[i, pick], q_c[i, pick])
+            lo, hi = max(lo, low), min(hi, high)
         v_r, n_r = n_r, v_r
         v_c, n_c = n_c, v_c
-    return rows, v_r[initial], v_c[initial]
+    return rows, v_r[initial], v_c[initial], lo, hi
 
 
 def scalarised_solver(aug: EpisodicModel, reward: np.ndarray, cost: np.ndarray,
@@ -382,11 +386,12 @@ def scalarised_solver(aug: EpisodicModel, reward: np.ndarray, cost: np.ndarray,
     active = aug.layers[:aug.horizon]
 
     def best(lam: float | None) -> Strategy:
-        rows, v_r, v_c = scalarised_sweep(
+        rows, v_r, v_c, lo, hi = scalarised_sweep(
             P, float(gamma), aug.horizon, dec, aug.pwd[dec], aug.successor, reward[on_rows],
             cost[on_rows], mdp.row_start, mdp.indptr, mdp.indices, mdp.data, reward, cost,
             others, active, 0.0 if lam is None else float(lam), lam is None, TIE,
             mdp.initial)
-        return Strategy(rows=rows, reward=float(v_r), cost=float(v_c))
+        return Strategy(rows=rows, reward=float(v_r), cost=float(v_c),
+                        multipliers=(float(lo), float(hi)))
 
     return best

@@ -198,3 +198,33 @@ def test_structured_scalarised_pass_equals_the_generic_one(seed):
         fast = pareto_front(mdp, T, mdp.reward, cost, gamma=gamma, best=ours)
         slow = pareto_front(mdp, T, mdp.reward, cost, gamma=gamma, threads=1)
         assert [v.cost for v in fast] == pytest.approx([v.cost for v in slow], abs=1e-10)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_strategys_multiplier_range_is_where_it_is_optimal(seed):
+    """Each pass reports the multipliers for which its strategy stays optimal (which lets
+    the front skip the backward induction that proves an edge): at multipliers inside that
+    range, a fresh solve does no better; the two passes report the same range."""
+    from rtplan.batch import scalarised_solver
+    from rtplan.mdp.constrained import _generic
+    rng = np.random.default_rng(seed)
+    model = random_pwd_model(seed, max_rounds=int(rng.integers(3, 10)), max_triggers=2,
+                             choice_after=2, sparsity=0.4)
+    aug = compile_episodic(model, "R1")
+    mdp, T = aug.mdp, aug.horizon
+    gamma = [0.9, 1.0][seed % 2]
+    ours = scalarised_solver(aug, mdp.reward, aug.stop_step, gamma)
+    generic = _generic(mdp, T, mdp.reward, aug.stop_step, gamma)
+    inside = 0
+    for lam in (None, *rng.uniform(0, 60, 8)):
+        found = ours(lam)
+        lo, hi = found.multipliers
+        assert generic(lam).multipliers == pytest.approx((lo, hi), rel=1e-9, abs=1e-9)
+        if not lo <= hi:
+            continue
+        for probe in np.linspace(max(lo, 0.0), min(hi, max(lo, 0.0) + 100.0), 4):
+            opt = ours(float(probe))
+            line = opt.reward - probe * opt.cost
+            assert found.reward - probe * found.cost >= line - 1e-9 * max(1.0, abs(line))
+            inside += 1
+    assert inside > 0

@@ -35,6 +35,14 @@ class Strategy:
     rows: np.ndarray
     reward: float          # V_R from the initial state (discounted)
     cost: float            # V_C from the initial state (undiscounted)
+    # the multipliers lam for which it maximises V_R - lam V_C, where the search that found
+    # it knows them (NaN: not known)
+    multipliers: tuple[float, float] = (float("nan"), float("nan"))
+
+    def optimal_at(self, lam: float) -> bool:
+        """Whether it is known to maximise ``V_R - lam V_C``."""
+        lo, hi = self.multipliers
+        return bool(lo <= lam <= hi)
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,11 +88,12 @@ def _best(mdp: MDP, horizon: int, reward, cost, gamma: float, lam: float | None,
     Round t visits only the states ``active[t]`` (what the start reaches then: closed
     forward, so nothing outside is ever read). One compiled pass (:mod:`rtplan.mdp.loops`)."""
     from .loops import scalarised_pass
-    rows, v_r, v_c = scalarised_pass(
+    rows, v_r, v_c, lo, hi = scalarised_pass(
         mdp.row_start, mdp.indptr, mdp.indices, mdp.data, np.asarray(reward, dtype=float),
         np.asarray(cost, dtype=float), float(gamma), horizon, active,
         0.0 if lam is None else float(lam), lam is None, TIE, mdp.initial)
-    return Strategy(rows=rows, reward=float(v_r), cost=float(v_c))
+    return Strategy(rows=rows, reward=float(v_r), cost=float(v_c),
+                    multipliers=(float(lo), float(hi)))
 
 
 def _generic(mdp: MDP, horizon: int, reward, cost, gamma: float
@@ -220,6 +229,15 @@ def pareto_front(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray,
             edges, todo = todo[:max_steps - steps], []
             lams = [(vertices[j].reward - vertices[i].reward)
                     / (vertices[j].cost - vertices[i].cost) for i, j in edges]
+            # an end optimal at the edge's own slope proves the edge: nothing lies above
+            # its line, so no backward induction is needed there
+            proven = [vertices[i].optimal_at(lam) or vertices[j].optimal_at(lam)
+                      for (i, j), lam in zip(edges, lams, strict=True)]
+            if progress is not None and any(proven):
+                progress(sum(proven))
+            split = [(edge, lam) for edge, lam, known in zip(edges, lams, proven, strict=True)
+                     if not known]
+            edges, lams = [e for e, _ in split], [lam for _, lam in split]
             mids = list(pool.map(solve, lams))
             steps += len(edges)
             for (i, j), lam, mid in zip(edges, lams, mids, strict=True):
