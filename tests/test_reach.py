@@ -237,3 +237,35 @@ def test_reward_methods_agree_with_storm(seed, n):
             scale = max(1.0, float(np.max(np.abs(found.values[np.isfinite(found.values)]))))
             assert found.bound <= 1e-9 * scale * 1.0001
             assert found.lower - 1e-12 <= exact.value <= found.upper + 1e-12
+
+
+def test_auto_solves_exactly_where_iteration_is_slow():
+    """A long random walk mixes in ~n^2 sweeps; its LU stays sparse. ``auto`` gives
+    iteration its sweeps, then solves exactly: the same numbers as ``exact``."""
+    from rtplan.mdp.explicit import ExplicitModel, RewardStructure
+    from rtplan.mdp.props.check import Numerics, check
+    from rtplan.mdp.props.parse import parse_property
+    n = 3000
+    inner = np.arange(1, n - 1)
+    row_state = np.concatenate([[0], np.repeat(inner, 2), [n - 1]])
+    row_action = np.concatenate([[0], np.tile([0, 1], inner.size), [0]])
+    up = np.tile([0.49, 0.51], inner.size)
+    succ = np.concatenate([[0], np.column_stack([row_state[1:-1] + 1,
+                                                 row_state[1:-1] - 1]).ravel(), [n - 1]])
+    probs = np.concatenate([[1.0], np.column_stack([up, 1 - up]).ravel(), [1.0]])
+    entry_row = np.concatenate([[0], np.repeat(np.arange(1, row_state.size - 1), 2),
+                                [row_state.size - 1]])
+    ends = np.zeros(n, dtype=bool)
+    ends[[0, n - 1]] = True
+    goal = np.zeros(n, dtype=bool)
+    goal[-1] = True
+    mdp = MDP.from_rows(row_state, row_action, entry_row, succ, probs, np.zeros(succ.size), n,
+                        gamma=1.0, initial=n // 2, labels={"goal": goal, "ends": ends},
+                        action_names=("a", "b"))
+    model = ExplicitModel(mdp=mdp, rewards={"r": RewardStructure(state=np.ones(n))})
+    for text in ('Pmax=? [F "goal"]', 'R{"r"}min=? [F "ends"]'):
+        auto = check(model, parse_property(text))
+        exact = check(model, parse_property(text), numerics=Numerics("exact"))
+        assert auto.value == pytest.approx(exact.value, rel=1e-12)
+        assert "exact" in auto.method
+    assert "had not settled" in check(model, parse_property('Pmax=? [F "goal"]')).method

@@ -39,8 +39,8 @@ def add_parser(sub) -> None:
     p.add_argument("--method", choices=METHODS, default="auto",
                    help="unbounded reachability on a cyclic MDP: exact (policy iteration "
                         "with sparse LU solves), interval (interval iteration, sound to "
-                        "--precision) or auto (exact up to a few thousand undecided states; "
-                        "default)")
+                        "--precision) or auto (exact up to 2,000 undecided states, or where "
+                        "iteration has not settled in 1,000 sweeps; default)")
     p.add_argument("--precision", type=float, default=PRECISION, metavar="EPS",
                    help=f"interval iteration stops when the bounds are within 2 EPS: the "
                         f"answer is within EPS (default {PRECISION:g})")

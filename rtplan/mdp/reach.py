@@ -37,6 +37,9 @@ IMPROVEMENTS = 1000      # policy-improvement rounds before giving up (each is a
 PRECISION = 1e-9         # interval iteration's default: half the width it stops at
 EXACT_LIMIT = 2000       # ``auto`` solves exactly up to this many undecided states
 MAX_SWEEPS = 1_000_000   # interval iteration stops here with the bound it has reached
+# ``auto`` gives iteration this many sweeps before it solves exactly instead: a model that
+# mixes slowly (a long random walk) needs ~n^2 sweeps, and is the kind whose LU stays sparse
+AUTO_SWEEPS = 1000
 METHODS = ("auto", "exact", "interval")
 
 
@@ -112,7 +115,8 @@ def _groups(mdp: MDP, maybe: np.ndarray, maximise: bool):
     return groups, members, internal, component
 
 
-def _interval(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, rows):
+def _interval(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, rows,
+              max_sweeps: int):
     """Interval iteration on the undecided states, and the strategy its values suggest
     (written into ``rows``): ``(lower, upper, sweeps)``."""
     from . import reachloops
@@ -121,7 +125,7 @@ def _interval(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, rows
     bounds = np.stack([np.where(one, 1.0, 0.0), np.where(zero, 0.0, 1.0)], axis=1)
     csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
     sweeps, _ = reachloops.interval_iteration(*csr, groups, members, internal, bounds,
-                                              maximise, precision, MAX_SWEEPS)
+                                              maximise, precision, max_sweeps)
     lower, upper = bounds[:, 0].copy(), bounds[:, 1].copy()
     exits = reachloops.greedy(*csr, 0.5 * (lower + upper), groups, members, internal,
                               maximise, rows)
@@ -144,7 +148,7 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
     maximise : bool
     method : {"auto", "exact", "interval"}
         ``auto``: exact up to :data:`EXACT_LIMIT` undecided states, interval iteration
-        beyond.
+        beyond, and exact after all if that has not settled in :data:`AUTO_SWEEPS` sweeps.
     precision : float
         Interval iteration's stopping rule: ``upper - lower <= 2 * precision`` everywhere
         (then the midpoint is within ``precision`` of the optimum).
@@ -171,22 +175,25 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
         values = np.where(one, 1.0, 0.0)
         return Reachability(values=values, lower=values, upper=values, rows=rows,
                             method="graph pre-computation", residual=0.0, bound=0.0)
-    exact = exact_here(method, int(maybe.sum()))
-    lower, upper, sweeps = _interval(mdp, zero, one, maybe, maximise,
-                                     max(precision, 1e-6) if exact else precision, rows)
-    if not exact:
-        width = float(np.max(upper - lower, initial=0.0))
-        values = 0.5 * (lower + upper)
-        stopped = "" if width <= 2 * precision else f", stopped at {MAX_SWEEPS} sweeps"
-        return Reachability(
-            values=values, lower=lower, upper=upper, rows=rows,
-            method=(f"graph pre-computation + interval iteration ({sweeps} sweeps"
-                    + (", end components collapsed" if maximise else "") + stopped + ")"),
-            residual=width / 2, bound=width / 2)
-    return _improve(mdp, zero, one, maybe, maximise, rows)
+    if exact_here(method, int(maybe.sum())):       # a candidate strategy, then exactly
+        _interval(mdp, zero, one, maybe, maximise, max(precision, 1e-6), rows, AUTO_SWEEPS)
+        return _improve(mdp, zero, one, maybe, maximise, rows)
+    lower, upper, sweeps = _interval(mdp, zero, one, maybe, maximise, precision, rows,
+                                     AUTO_SWEEPS if method == "auto" else MAX_SWEEPS)
+    width = float(np.max(upper - lower, initial=0.0))
+    if width > 2 * precision and method == "auto":
+        return _improve(mdp, zero, one, maybe, maximise, rows,
+                        f" (interval iteration had not settled in {sweeps} sweeps)")
+    stopped = "" if width <= 2 * precision else f", stopped at {sweeps} sweeps"
+    return Reachability(
+        values=0.5 * (lower + upper), lower=lower, upper=upper, rows=rows,
+        method=(f"graph pre-computation + interval iteration ({sweeps} sweeps"
+                + (", end components collapsed" if maximise else "") + stopped + ")"),
+        residual=width / 2, bound=width / 2)
 
 
-def _improve(mdp: MDP, zero, one, maybe, maximise: bool, rows) -> Reachability:
+def _improve(mdp: MDP, zero, one, maybe, maximise: bool, rows,
+             note: str = "") -> Reachability:
     """Howard's policy iteration from ``rows``, with exact evaluations; only the undecided
     states change their rows, and only they are evaluated and improved."""
     from . import reachloops
@@ -200,8 +207,8 @@ def _improve(mdp: MDP, zero, one, maybe, maximise: bool, rows) -> Reachability:
         if not better.any():
             return Reachability(
                 values=v, lower=v, upper=v, rows=rows,
-                method=("graph pre-computation + interval iteration; its strategy evaluated "
-                        "exactly and improved to a certified fixpoint"),
+                method=("graph pre-computation + value iteration; its strategy evaluated "
+                        "exactly and improved to a certified fixpoint" + note),
                 residual=float(np.max(np.abs(best - v[states]), initial=0.0)), bound=0.0)
         rows[states[better]] = greedy[better]
     raise SolverError(f"reachability: policy improvement did not settle in {IMPROVEMENTS} "
@@ -244,8 +251,8 @@ def exact_here(method: str, undecided: int) -> bool:
 
 
 def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarray,
-                    allowed: np.ndarray, maximise: bool,
-                    precision: float = PRECISION) -> Reachability:
+                    allowed: np.ndarray, maximise: bool, precision: float = PRECISION,
+                    max_sweeps: int = MAX_SWEEPS) -> Reachability:
     """The optimum of ``reward[r] + gamma * E[v(next)]`` over the ``allowed`` rows on
     ``states`` (0 elsewhere), by value iteration proven from both sides
     (:func:`rtplan.mdp.reachloops.verified_iteration`): for a discount below 1, or a total
@@ -255,14 +262,14 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     Raises
     ------
     SolverError
-        If no bound could be proven in :data:`MAX_SWEEPS` sweeps.
+        If no bound could be proven in ``max_sweeps`` sweeps.
     """
     from . import reachloops
     csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
     values = np.zeros(mdp.n_states)
     states = np.asarray(states, dtype=np.int64)
     lower, upper, sweeps, proven = reachloops.verified_iteration(
-        *csr, reward, gamma, allowed, maximise, states, values, precision, MAX_SWEEPS)
+        *csr, reward, gamma, allowed, maximise, states, values, precision, max_sweeps)
     if not proven:
         raise SolverError(f"value iteration proved no bound within {sweeps} sweeps; "
                           "try --method exact")

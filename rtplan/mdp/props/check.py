@@ -39,8 +39,16 @@ from ..core import MDP
 from ..explicit import ExplicitModel
 from ..graph import absorbing, depth, prob1a, prob1e, rows_into
 from ..memory import available_memory
-from ..reach import PRECISION, absorbing_at, exact_here, reach_probability, verified_values
-from ..solve import backward_induction, policy_iteration
+from ..reach import (
+    AUTO_SWEEPS,
+    MAX_SWEEPS,
+    PRECISION,
+    absorbing_at,
+    exact_here,
+    reach_probability,
+    verified_values,
+)
+from ..solve import SolverError, backward_induction, policy_iteration
 from .ast import (
     And,
     Const,
@@ -352,8 +360,10 @@ def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool,
                               f"({_steps(steps)}; its only cycles are absorbing states)"), \
             0.0, 0.0
     if not exact_here(numerics.method, mdp.n_states):
-        return _verified(mdp, reward, gamma, np.arange(mdp.n_states),
-                         np.ones(mdp.n_rows, dtype=bool), maximise, numerics)
+        found = _verified(mdp, reward, gamma, np.arange(mdp.n_states),
+                          np.ones(mdp.n_rows, dtype=bool), maximise, numerics)
+        if found is not None:
+            return found
     sign = 1.0 if maximise else -1.0
     scaled = MDP(row_start=mdp.row_start, row_action=mdp.row_action, indptr=mdp.indptr,
                  indices=mdp.indices, data=mdp.data, entry_reward=sign * reward[mdp.entry_row],
@@ -365,9 +375,16 @@ def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool,
 
 def _verified(mdp: MDP, reward, gamma: float, states_, allowed, maximise: bool,
               numerics: Numerics):
-    """Value iteration proven from both sides, as the 5-tuple of the checks."""
-    found = verified_values(mdp, reward, gamma, states_, allowed, maximise,
-                            numerics.precision)
+    """Value iteration proven from both sides, as the 5-tuple of the checks; None where
+    ``auto`` should solve exactly instead (nothing proven in :data:`AUTO_SWEEPS` sweeps)."""
+    auto = numerics.method == "auto"
+    try:
+        found = verified_values(mdp, reward, gamma, states_, allowed, maximise,
+                                numerics.precision, AUTO_SWEEPS if auto else MAX_SWEEPS)
+    except SolverError:
+        if auto:
+            return None
+        raise
     return found.values, found.rows, found.method, found.residual, \
         0.5 * (found.upper - found.lower)
 
@@ -398,9 +415,10 @@ def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
         from scipy.sparse import identity
         from scipy.sparse.linalg import spsolve
         rest = np.flatnonzero(sure & ~target)
-        if not exact_here(numerics.method, rest.size):
-            values, policy, method, residual, bound = _verified(
-                mdp, reward, 1.0, rest, np.ones(mdp.n_rows, dtype=bool), True, numerics)
+        found = None if exact_here(numerics.method, rest.size) else _verified(
+            mdp, reward, 1.0, rest, np.ones(mdp.n_rows, dtype=bool), True, numerics)
+        if found is not None:
+            values, policy, method, residual, bound = found
             return np.where(sure, values, np.inf), policy, method, residual, bound
         if rest.size:
             p = mdp.csr()[rest][:, rest].tocsc()
@@ -427,9 +445,10 @@ def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise:
     if not maximise and np.any(reward[allowed] <= 0):
         _fail(query, query.column, "Rmin until a target on a cyclic MDP needs rewards above 0 "
               "outside the target (a cycle of reward 0 or less could beat reaching it)")
-    if not exact_here(numerics.method, rest.size):
-        values, rows, method, residual, bound = _verified(mdp, reward, 1.0, rest, allowed,
-                                                          maximise, numerics)
+    found = None if exact_here(numerics.method, rest.size) else _verified(
+        mdp, reward, 1.0, rest, allowed, maximise, numerics)
+    if found is not None:
+        values, rows, method, residual, bound = found
         return np.where(sure, values, np.inf), rows, method + " over the rows that keep φ " \
             "sure", residual, bound
     rows = _attractor(mdp, target, allowed)
