@@ -269,3 +269,24 @@ def test_auto_solves_exactly_where_iteration_is_slow():
         assert auto.value == pytest.approx(exact.value, rel=1e-12)
         assert "exact" in auto.method
     assert "had not settled" in check(model, parse_property('Pmax=? [F "goal"]')).method
+
+
+def test_an_lu_is_affordable_on_a_chain_not_on_a_random_graph():
+    """The fill-in bound that lets ``auto`` fall back to an exact solve: states times the
+    bandwidth under reverse Cuthill-McKee."""
+    from rtplan.mdp.reach import LU_BUDGET, lu_affordable
+    rng = np.random.default_rng(0)
+    n = 30_000
+    succ = rng.integers(0, n, (n, 3))
+    random = MDP.from_rows(np.arange(n), np.zeros(n, dtype=int), np.repeat(np.arange(n), 3),
+                           succ.ravel(), np.full(3 * n, 1 / 3), np.zeros(3 * n), n, gamma=1.0,
+                           initial=0)
+    assert not lu_affordable(random, np.arange(n))
+    chain_succ = np.column_stack([np.maximum(np.arange(n) - 1, 0),
+                                  np.minimum(np.arange(n) + 1, n - 1)])
+    chain = MDP.from_rows(np.arange(n), np.zeros(n, dtype=int), np.repeat(np.arange(n), 2),
+                          chain_succ.ravel(), np.full(2 * n, 0.5), np.zeros(2 * n), n,
+                          gamma=1.0, initial=0)
+    assert lu_affordable(chain, np.arange(n))
+    # and a small random part passes by its size alone
+    assert lu_affordable(random, np.arange(LU_BUDGET // 10**4))

@@ -37,9 +37,11 @@ IMPROVEMENTS = 1000      # policy-improvement rounds before giving up (each is a
 PRECISION = 1e-9         # interval iteration's default: half the width it stops at
 EXACT_LIMIT = 2000       # ``auto`` solves exactly up to this many undecided states
 MAX_SWEEPS = 1_000_000   # interval iteration stops here with the bound it has reached
-# ``auto`` gives iteration this many sweeps before it solves exactly instead: a model that
-# mixes slowly (a long random walk) needs ~n^2 sweeps, and is the kind whose LU stays sparse
+# ``auto`` gives iteration this many sweeps before it solves exactly instead, if the LU is
+# affordable (:func:`lu_affordable`): a model that mixes slowly (a long random walk) needs
+# ~n^2 sweeps, and is the kind whose LU stays sparse
 AUTO_SWEEPS = 1000
+LU_BUDGET = 20_000_000   # entries an LU may fill in, by the bandwidth bound n * b
 METHODS = ("auto", "exact", "interval")
 
 
@@ -182,8 +184,13 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
                                      AUTO_SWEEPS if method == "auto" else MAX_SWEEPS)
     width = float(np.max(upper - lower, initial=0.0))
     if width > 2 * precision and method == "auto":
-        return _improve(mdp, zero, one, maybe, maximise, rows,
-                        f" (interval iteration had not settled in {sweeps} sweeps)")
+        if lu_affordable(mdp, np.flatnonzero(maybe)):
+            return _improve(mdp, zero, one, maybe, maximise, rows,
+                            f" (interval iteration had not settled in {sweeps} sweeps)")
+        lower, upper, more = _interval(mdp, zero, one, maybe, maximise, precision, rows,
+                                       MAX_SWEEPS)
+        sweeps += more
+        width = float(np.max(upper - lower, initial=0.0))
     stopped = "" if width <= 2 * precision else f", stopped at {sweeps} sweeps"
     return Reachability(
         values=0.5 * (lower + upper), lower=lower, upper=upper, rows=rows,
@@ -240,6 +247,30 @@ def _evaluate(mdp: MDP, chosen: np.ndarray, states: np.ndarray, one: np.ndarray)
         p = p[keep][:, keep].tocsc()
         x[keep] = np.atleast_1d(spsolve(identity(keep.size, format="csc") - p, hits[keep]))
     return x
+
+
+def lu_affordable(mdp: MDP, states: np.ndarray) -> bool:
+    """Whether a sparse LU on the transitions among ``states`` stays within
+    :data:`LU_BUDGET` entries, by the bound on its fill-in: the number of states times the
+    bandwidth under the reverse Cuthill-McKee order (a chain or a grid passes; a graph
+    without structure, whose bandwidth is a fair share of n, does not)."""
+    from scipy.sparse import csr_array
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+    m = states.size
+    local = np.full(mdp.n_states, -1)
+    local[states] = np.arange(m)
+    rows = mdp.rows_of(states)
+    sub = mdp.select_rows(rows)
+    src = np.repeat(local[mdp.row_state[rows]], np.diff(sub.indptr))
+    dst = local[sub.indices]
+    keep = dst >= 0
+    pattern = csr_array((np.ones(int(keep.sum())), (src[keep], dst[keep])), shape=(m, m))
+    pattern = (pattern + pattern.T).tocsr()
+    order = np.empty(m, dtype=np.int64)
+    order[reverse_cuthill_mckee(pattern, symmetric_mode=True)] = np.arange(m)
+    coo = pattern.tocoo()
+    band = int(np.max(np.abs(order[coo.row] - order[coo.col]), initial=0))
+    return m * (band + 1) <= LU_BUDGET
 
 
 def exact_here(method: str, undecided: int) -> bool:

@@ -45,6 +45,7 @@ from ..reach import (
     PRECISION,
     absorbing_at,
     exact_here,
+    lu_affordable,
     reach_probability,
     verified_values,
 )
@@ -376,15 +377,22 @@ def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool,
 def _verified(mdp: MDP, reward, gamma: float, states_, allowed, maximise: bool,
               numerics: Numerics):
     """Value iteration proven from both sides, as the 5-tuple of the checks; None where
-    ``auto`` should solve exactly instead (nothing proven in :data:`AUTO_SWEEPS` sweeps)."""
+    ``auto`` should solve exactly instead (nothing proven in :data:`AUTO_SWEEPS` sweeps, and
+    an affordable LU)."""
     auto = numerics.method == "auto"
+    budget = AUTO_SWEEPS
+    if gamma < 1.0:     # twice the sweeps a contraction by gamma needs to reach the precision
+        budget = max(budget, int(2 * np.log(numerics.precision * (1 - gamma)) / np.log(gamma)))
     try:
         found = verified_values(mdp, reward, gamma, states_, allowed, maximise,
-                                numerics.precision, AUTO_SWEEPS if auto else MAX_SWEEPS)
+                                numerics.precision, budget if auto else MAX_SWEEPS)
     except SolverError:
-        if auto:
+        if not auto:
+            raise
+        if lu_affordable(mdp, np.asarray(states_)):
             return None
-        raise
+        found = verified_values(mdp, reward, gamma, states_, allowed, maximise,
+                                numerics.precision, MAX_SWEEPS)
     return found.values, found.rows, found.method, found.residual, \
         0.5 * (found.upper - found.lower)
 
