@@ -86,45 +86,6 @@ def rows_inside(row_state, indptr, indices, data, inside):
 
 
 @njit(cache=True, nogil=True)
-def prob0e(row_state, indptr, indices, data, offsets, into, source, target):
-    """The greatest set of non-target states in which every state has a row that stays in
-    the set (P_min(reach target) = 0). A row counts its entries that lead out of the set; a
-    state, its rows that lead nowhere out. States leave as their last such row goes."""
-    n = target.size
-    inside = ~target
-    leaving = np.zeros(row_state.size, np.int64)
-    for r in range(row_state.size):
-        for j in range(indptr[r], indptr[r + 1]):
-            if data[j] > 0 and not inside[indices[j]]:
-                leaving[r] += 1
-    staying = np.zeros(n, np.int64)
-    for r in range(row_state.size):
-        if leaving[r] == 0:
-            staying[row_state[r]] += 1
-    stack = np.empty(n, np.int64)
-    top = 0
-    for s in range(n):
-        if inside[s] and staying[s] == 0:
-            inside[s] = False
-            stack[top] = s
-            top += 1
-    while top:
-        top -= 1
-        t = stack[top]
-        for i in range(offsets[t], offsets[t + 1]):
-            r = into[i]
-            if leaving[r] == 0:
-                s = source[i]
-                staying[s] -= 1
-                if staying[s] == 0 and inside[s]:
-                    inside[s] = False
-                    stack[top] = s
-                    top += 1
-            leaving[r] += 1
-    return inside
-
-
-@njit(cache=True, nogil=True)
 def _drop(offsets, into, source, u, keep, leaving, allowed, stack, top):
     """Remove the ``top`` states on ``stack`` from ``u`` (already unmarked there), and with
     them, state by state, every state whose last row that stays in ``u`` goes: ``leaving``
@@ -146,6 +107,42 @@ def _drop(offsets, into, source, u, keep, leaving, allowed, stack, top):
 
 
 @njit(cache=True, nogil=True)
+def _peel(row_state, indptr, indices, data, offsets, into, source, u, keep):
+    """Shrink ``u`` (in place) to its greatest subset in which every state outside ``keep``
+    has a row that stays in it: a row counts its entries that lead out of ``u``, a state its
+    rows with none; states go as their last such row goes, and with them, backwards, what
+    relied on them. Returns the counts, ``(leaving, allowed)``, for :func:`_drop` to go on
+    with."""
+    n = u.size
+    leaving = np.zeros(row_state.size, np.int64)
+    allowed = np.zeros(n, np.int64)
+    for r in range(row_state.size):
+        for j in range(indptr[r], indptr[r + 1]):
+            if data[j] > 0 and not u[indices[j]]:
+                leaving[r] += 1
+        if leaving[r] == 0:
+            allowed[row_state[r]] += 1
+    stack = np.empty(n, np.int64)
+    top = 0
+    for s in range(n):
+        if u[s] and allowed[s] == 0 and not keep[s]:
+            u[s] = False
+            stack[top] = s
+            top += 1
+    _drop(offsets, into, source, u, keep, leaving, allowed, stack, top)
+    return leaving, allowed
+
+
+@njit(cache=True, nogil=True)
+def prob0e(row_state, indptr, indices, data, offsets, into, source, target):
+    """The greatest set of non-target states in which every state has a row that stays in
+    the set (P_min(reach target) = 0)."""
+    inside = ~target
+    _peel(row_state, indptr, indices, data, offsets, into, source, inside, target)
+    return inside
+
+
+@njit(cache=True, nogil=True)
 def prob1e(row_start, row_state, indptr, indices, data, offsets, into, source, target,
            reach):
     """``(states, rows)``: the states where some strategy reaches ``target`` almost surely
@@ -159,23 +156,10 @@ def prob1e(row_start, row_state, indptr, indices, data, offsets, into, source, t
     it), so that fewer rounds of searching are needed."""
     n = target.size
     u = reach.copy()
-    leaving = np.zeros(row_state.size, np.int64)
-    allowed = np.zeros(n, np.int64)
-    for r in range(row_state.size):
-        for j in range(indptr[r], indptr[r + 1]):
-            if data[j] > 0 and not u[indices[j]]:
-                leaving[r] += 1
-        if leaving[r] == 0:
-            allowed[row_state[r]] += 1
+    leaving, allowed = _peel(row_state, indptr, indices, data, offsets, into, source, u,
+                             target)
     stack = np.empty(n, np.int64)
-    top = 0
-    for s in range(n):
-        if u[s] and allowed[s] == 0 and not target[s]:
-            u[s] = False
-            stack[top] = s
-            top += 1
     while True:
-        _drop(offsets, into, source, u, target, leaving, allowed, stack, top)
         rows = row_start[:-1].copy()
         found = backward_search(offsets, into, source, target & u, ~u, leaving == 0, rows)
         top = 0
@@ -186,6 +170,7 @@ def prob1e(row_start, row_state, indptr, indices, data, offsets, into, source, t
                 top += 1
         if top == 0:
             return u, rows
+        _drop(offsets, into, source, u, target, leaving, allowed, stack, top)
 
 
 @njit(cache=True, nogil=True)

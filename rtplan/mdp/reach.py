@@ -24,6 +24,7 @@ end component heads for its best exit.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -118,16 +119,21 @@ def _groups(mdp: MDP, maybe: np.ndarray, maximise: bool):
 
 
 def _interval(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, rows,
-              max_sweeps: int):
+              max_sweeps: int, go_on: Callable[[], bool] | None = None):
     """Interval iteration on the undecided states, and the strategy its values suggest
-    (written into ``rows``): ``(lower, upper, sweeps)``."""
+    (written into ``rows``): ``(lower, upper, sweeps)``. Unsettled after ``max_sweeps``, it
+    goes on (from where it is) to :data:`MAX_SWEEPS` if ``go_on()`` says so."""
     from . import reachloops
     from .graphloops import backward_search
     groups, members, internal, component = _groups(mdp, maybe, maximise)
     bounds = np.stack([np.where(one, 1.0, 0.0), np.where(zero, 0.0, 1.0)], axis=1)
     csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
-    sweeps, _ = reachloops.interval_iteration(*csr, groups, members, internal, bounds,
-                                              maximise, precision, max_sweeps)
+    sweeps, width = reachloops.interval_iteration(*csr, groups, members, internal, bounds,
+                                                  maximise, precision, max_sweeps)
+    if width > 2 * precision and go_on is not None and go_on():
+        more, _ = reachloops.interval_iteration(*csr, groups, members, internal, bounds,
+                                                maximise, precision, MAX_SWEEPS - sweeps)
+        sweeps += more
     lower, upper = bounds[:, 0].copy(), bounds[:, 1].copy()
     exits = reachloops.greedy(*csr, 0.5 * (lower + upper), groups, members, internal,
                               maximise, rows)
@@ -160,7 +166,7 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
     SolverError
         If policy improvement does not settle within :data:`IMPROVEMENTS` rounds.
     """
-    exact_here(method, 0)                      # a known method
+    _known(method)
     from . import reachloops
     if maximise:
         zero = prob0a(mdp, target)
@@ -171,7 +177,8 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
         one = prob1a(mdp, target, zero) | target
         # in prob0e, a row that stays there: the only ones of value 0 when all else is 1
         _, rows = reachloops.bellman(mdp.row_start, mdp.indptr, mdp.indices, mdp.data,
-                                     np.where(zero, 0.0, 1.0), np.arange(mdp.n_states), False)
+                                     np.zeros(mdp.n_rows), 1.0, np.ones(mdp.n_rows, dtype=bool),
+                                     False, np.where(zero, 0.0, 1.0), np.arange(mdp.n_states))
     maybe = ~(zero | one)
     if not maybe.any():
         values = np.where(one, 1.0, 0.0)
@@ -180,17 +187,14 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
     if exact_here(method, int(maybe.sum())):       # a candidate strategy, then exactly
         _interval(mdp, zero, one, maybe, maximise, max(precision, 1e-6), rows, AUTO_SWEEPS)
         return _improve(mdp, zero, one, maybe, maximise, rows)
-    lower, upper, sweeps = _interval(mdp, zero, one, maybe, maximise, precision, rows,
-                                     AUTO_SWEEPS if method == "auto" else MAX_SWEEPS)
+    auto = method == "auto"
+    lower, upper, sweeps = _interval(
+        mdp, zero, one, maybe, maximise, precision, rows, AUTO_SWEEPS if auto else MAX_SWEEPS,
+        (lambda: not lu_affordable(mdp, np.flatnonzero(maybe))) if auto else None)
     width = float(np.max(upper - lower, initial=0.0))
-    if width > 2 * precision and method == "auto":
-        if lu_affordable(mdp, np.flatnonzero(maybe)):
-            return _improve(mdp, zero, one, maybe, maximise, rows,
-                            f" (interval iteration had not settled in {sweeps} sweeps)")
-        lower, upper, more = _interval(mdp, zero, one, maybe, maximise, precision, rows,
-                                       MAX_SWEEPS)
-        sweeps += more
-        width = float(np.max(upper - lower, initial=0.0))
+    if width > 2 * precision and auto and sweeps <= AUTO_SWEEPS:   # stopped for the LU
+        return _improve(mdp, zero, one, maybe, maximise, rows,
+                        f" (interval iteration had not settled in {sweeps} sweeps)")
     stopped = "" if width <= 2 * precision else f", stopped at {sweeps} sweeps"
     return Reachability(
         values=0.5 * (lower + upper), lower=lower, upper=upper, rows=rows,
@@ -206,10 +210,11 @@ def _improve(mdp: MDP, zero, one, maybe, maximise: bool, rows,
     from . import reachloops
     states = np.flatnonzero(maybe)
     csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
+    no_reward, every_row = np.zeros(mdp.n_rows), np.ones(mdp.n_rows, dtype=bool)
     for _ in range(IMPROVEMENTS):
         v = np.where(one, 1.0, 0.0)
         v[states] = _evaluate(mdp, rows[states], states, one)
-        best, greedy = reachloops.bellman(*csr, v, states, maximise)
+        best, greedy = reachloops.bellman(*csr, no_reward, 1.0, every_row, maximise, v, states)
         better = (best > v[states] + CERTIFY) if maximise else (best < v[states] - CERTIFY)
         if not better.any():
             return Reachability(
@@ -273,27 +278,34 @@ def lu_affordable(mdp: MDP, states: np.ndarray) -> bool:
     return m * (band + 1) <= LU_BUDGET
 
 
+def _known(method: str) -> None:
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, not {method!r}")
+
+
 def exact_here(method: str, undecided: int) -> bool:
     """Whether ``method`` solves exactly (sparse LU) on ``undecided`` states: ``auto``
     does up to :data:`EXACT_LIMIT`."""
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, not {method!r}")
+    _known(method)
     return method == "exact" or (method == "auto" and undecided <= EXACT_LIMIT)
 
 
 def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarray,
                     allowed: np.ndarray, maximise: bool, precision: float = PRECISION,
-                    max_sweeps: int = MAX_SWEEPS) -> Reachability:
+                    max_sweeps: int = MAX_SWEEPS,
+                    go_on: Callable[[], bool] | None = None) -> Reachability | None:
     """The optimum of ``reward[r] + gamma * E[v(next)]`` over the ``allowed`` rows on
     ``states`` (0 elsewhere), by value iteration proven from both sides
     (:func:`rtplan.mdp.reachloops.verified_iteration`): for a discount below 1, or a total
     reward on states where every allowed strategy reaches the rest (or costs infinitely much
-    where it does not). ``bound`` is ``precision * max(1, |v|)`` at most.
+    where it does not). ``bound`` is ``precision * max(1, |v|)`` at most. Unproven after
+    ``max_sweeps``, it goes on (from where it is) to :data:`MAX_SWEEPS` if ``go_on()`` says
+    so, and returns None if it says not.
 
     Raises
     ------
     SolverError
-        If no bound could be proven in ``max_sweeps`` sweeps.
+        If no bound could be proven in the sweeps it had.
     """
     from . import reachloops
     csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
@@ -301,11 +313,18 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     states = np.asarray(states, dtype=np.int64)
     lower, upper, sweeps, proven = reachloops.verified_iteration(
         *csr, reward, gamma, allowed, maximise, states, values, precision, max_sweeps)
+    if not proven and go_on is not None:
+        if not go_on():
+            return None
+        lower, upper, more, proven = reachloops.verified_iteration(
+            *csr, reward, gamma, allowed, maximise, states, values, precision,
+            MAX_SWEEPS - sweeps)
+        sweeps += more
     if not proven:
         raise SolverError(f"value iteration proved no bound within {sweeps} sweeps; "
                           "try --method exact")
     rows = mdp.row_start[:-1].copy()
-    reachloops.greedy_rows(*csr, reward, gamma, allowed, maximise, states, values, rows)
+    rows[states] = reachloops.bellman(*csr, reward, gamma, allowed, maximise, values, states)[1]
     half = float(np.max((upper - lower)[states], initial=0.0)) / 2
     return Reachability(values=values, lower=lower, upper=upper, rows=rows,
                         method=f"value iteration, proven from both sides ({sweeps} sweeps)",

@@ -125,25 +125,6 @@ def greedy(row_start, indptr, indices, data, values, groups, members, skip, maxi
 
 
 @njit(cache=True, nogil=True)
-def bellman(row_start, indptr, indices, data, values, states, maximise):
-    """``(best, rows)``: for each of ``states``, the best expected next value over its rows
-    and the first row that attains it."""
-    best = np.empty(states.size)
-    rows = np.empty(states.size, np.int64)
-    for i in range(states.size):
-        s = states[i]
-        top, pick = -np.inf if maximise else np.inf, row_start[s]
-        for r in range(row_start[s], row_start[s + 1]):
-            q = 0.0
-            for j in range(indptr[r], indptr[r + 1]):
-                q += data[j] * values[indices[j]]
-            if _better(q, top, maximise):
-                top, pick = q, r
-        best[i], rows[i] = top, pick
-    return best, rows
-
-
-@njit(cache=True, nogil=True)
 def absorbing_at(row_start, indptr, indices, data, stop):
     """The CSR arrays of the MDP with the ``stop`` states made absorbing (a self-loop each,
     the other rows kept in place): ``(row_start, old_row, indptr, indices, data)``, where
@@ -186,8 +167,9 @@ def absorbing_at(row_start, indptr, indices, data, stop):
 
 @njit(cache=True, nogil=True, inline="always")
 def _backup(row_start, indptr, indices, data, reward, gamma, allowed, maximise, v, s):
-    """The best ``reward[r] + gamma * sum_j P(j | r) v[j]`` over the allowed rows r of s."""
-    best = -np.inf if maximise else np.inf
+    """The best ``reward[r] + gamma * sum_j P(j | r) v[j]`` over the allowed rows r of s,
+    and the first row that attains it (s's first row if none is allowed)."""
+    best, pick = -np.inf if maximise else np.inf, row_start[s]
     for r in range(row_start[s], row_start[s + 1]):
         if not allowed[r]:
             continue
@@ -196,8 +178,21 @@ def _backup(row_start, indptr, indices, data, reward, gamma, allowed, maximise, 
             q += data[j] * v[indices[j]]
         q = reward[r] + gamma * q
         if _better(q, best, maximise):
-            best = q
-    return best
+            best, pick = q, r
+    return best, pick
+
+
+@njit(cache=True, nogil=True)
+def bellman(row_start, indptr, indices, data, reward, gamma, allowed, maximise, values,
+            states):
+    """``(best, rows)``: for each of ``states``, the best ``reward[r] + gamma * (P v)[r]``
+    over its ``allowed`` rows and the first row that attains it."""
+    best = np.empty(states.size)
+    rows = np.empty(states.size, np.int64)
+    for i in range(states.size):
+        best[i], rows[i] = _backup(row_start, indptr, indices, data, reward, gamma, allowed,
+                                   maximise, values, states[i])
+    return best, rows
 
 
 @njit(cache=True, nogil=True)
@@ -205,7 +200,8 @@ def _holds(row_start, indptr, indices, data, reward, gamma, allowed, maximise, s
            above):
     """Whether ``T v <= v`` (``above``) or ``T v >= v`` on every one of ``states``."""
     for s in states:
-        t = _backup(row_start, indptr, indices, data, reward, gamma, allowed, maximise, v, s)
+        t = _backup(row_start, indptr, indices, data, reward, gamma, allowed, maximise, v,
+                    s)[0]
         if (t > v[s]) if above else (t < v[s]):
             return False
     return True
@@ -235,7 +231,7 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
         change, scale = 0.0, 1.0
         for s in states:
             t = _backup(row_start, indptr, indices, data, reward, gamma, allowed, maximise,
-                        values, s)
+                        values, s)[0]
             change = max(change, abs(t - values[s]) / max(1.0, abs(t)))
             scale = max(scale, abs(t))
             values[s] = t
@@ -255,21 +251,3 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
         if threshold < 1e-17:
             break
     return lower, upper, sweeps, False
-
-
-@njit(cache=True, nogil=True)
-def greedy_rows(row_start, indptr, indices, data, reward, gamma, allowed, maximise, states,
-                values, rows):
-    """Per state of ``states``, the first allowed row that is best by ``values`` (in place on
-    ``rows``)."""
-    for s in states:
-        best = -np.inf if maximise else np.inf
-        for r in range(row_start[s], row_start[s + 1]):
-            if not allowed[r]:
-                continue
-            q = 0.0
-            for j in range(indptr[r], indptr[r + 1]):
-                q += data[j] * values[indices[j]]
-            q = reward[r] + gamma * q
-            if _better(q, best, maximise):
-                best, rows[s] = q, r

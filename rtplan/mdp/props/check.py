@@ -49,7 +49,7 @@ from ..reach import (
     reach_probability,
     verified_values,
 )
-from ..solve import SolverError, backward_induction, policy_iteration
+from ..solve import backward_induction, policy_iteration
 from .ast import (
     And,
     Const,
@@ -383,16 +383,12 @@ def _verified(mdp: MDP, reward, gamma: float, states_, allowed, maximise: bool,
     budget = AUTO_SWEEPS
     if gamma < 1.0:     # twice the sweeps a contraction by gamma needs to reach the precision
         budget = max(budget, int(2 * np.log(numerics.precision * (1 - gamma)) / np.log(gamma)))
-    try:
-        found = verified_values(mdp, reward, gamma, states_, allowed, maximise,
-                                numerics.precision, budget if auto else MAX_SWEEPS)
-    except SolverError:
-        if not auto:
-            raise
-        if lu_affordable(mdp, np.asarray(states_)):
-            return None
-        found = verified_values(mdp, reward, gamma, states_, allowed, maximise,
-                                numerics.precision, MAX_SWEEPS)
+    found = verified_values(
+        mdp, reward, gamma, states_, allowed, maximise, numerics.precision,
+        budget if auto else MAX_SWEEPS,
+        (lambda: not lu_affordable(mdp, np.asarray(states_))) if auto else None)
+    if found is None:
+        return None
     return found.values, found.rows, found.method, found.residual, \
         0.5 * (found.upper - found.lower)
 
