@@ -290,3 +290,32 @@ def test_an_lu_is_affordable_on_a_chain_not_on_a_random_graph():
     assert lu_affordable(chain, np.arange(n))
     # and a small random part passes by its size alone
     assert lu_affordable(random, np.arange(LU_BUDGET // 10**4))
+
+
+def test_self_loops_are_solved_within_a_sweep():
+    """A state that returns to itself with probability p, at a discount close to 1: its
+    Gauss-Seidel update solves the loop, so the proven iteration needs a few sweeps where a
+    plain one needs ~log(precision) / log(gamma p) (thousands); the values are the closed
+    forms, inside the proven bounds."""
+    import re
+
+    from rtplan.mdp.reach import verified_values
+    gamma = 0.999
+    # 0 -(0.9 back, 0.1 on)-> 1 (absorbing, reward 2 per step); 0 earns 1 per step;
+    # 2 has two choices: stay (reward 0.5) or move to 1 (reward 0)
+    mdp = MDP.from_rows(np.array([0, 1, 2, 2]), np.array([0, 0, 0, 1]),
+                        np.array([0, 0, 1, 2, 3]), np.array([0, 1, 1, 2, 1]),
+                        np.array([0.9, 0.1, 1.0, 1.0, 1.0]), np.zeros(5), 3, gamma=gamma,
+                        initial=0)
+    reward = np.array([1.0, 2.0, 0.5, 0.0])
+    absorbed = 2.0 / (1 - gamma)
+    for maximise, third in ((True, gamma * absorbed), (False, 0.5 / (1 - gamma))):
+        found = verified_values(mdp, reward, gamma, np.arange(3),
+                                np.ones(mdp.n_rows, dtype=bool), maximise)
+        first = (1.0 + gamma * 0.1 * absorbed) / (1 - gamma * 0.9)
+        truth = np.array([first, absorbed, max(third, 0.5 / (1 - gamma)) if maximise
+                          else min(third, 0.5 / (1 - gamma))])
+        assert np.all(found.lower <= truth + 1e-9) and np.all(truth - 1e-9 <= found.upper)
+        assert found.values == pytest.approx(truth, rel=1e-9)
+        sweeps = int(re.search(r"\((\d+) sweeps\)", found.method).group(1))
+        assert sweeps <= 5

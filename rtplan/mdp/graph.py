@@ -188,10 +188,10 @@ def layers_from_edges(n: int, src: np.ndarray, dst: np.ndarray, start: np.ndarra
 
 def absorbing(mdp: MDP) -> np.ndarray:
     """States whose every row is a self-loop of probability 1 (bool, shape (n_states,))."""
-    loop = np.zeros(mdp.n_rows, dtype=bool)
-    single = np.diff(mdp.indptr) == 1
-    loop[single] = mdp.indices[mdp.indptr[:-1][single]] == mdp.row_state[single]
-    return np.logical_and.reduceat(loop, mdp.row_start[:-1])
+    first = mdp.indptr[:-1]
+    loop = (mdp.indptr[1:] - first == 1) & (mdp.indices[first] == mdp.row_state)
+    # a count per state, not ``logical_and.reduceat``: that is slower by half on many states
+    return np.bincount(mdp.row_state[loop], minlength=mdp.n_states) == np.diff(mdp.row_start)
 
 
 def depth(mdp: MDP) -> int | None:

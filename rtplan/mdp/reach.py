@@ -176,9 +176,11 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
         zero = prob0e(mdp, target)
         one = prob1a(mdp, target, zero) | target
         # in prob0e, a row that stays there: the only ones of value 0 when all else is 1
-        _, rows = reachloops.bellman(mdp.row_start, mdp.indptr, mdp.indices, mdp.data,
-                                     np.zeros(mdp.n_rows), 1.0, np.ones(mdp.n_rows, dtype=bool),
-                                     False, np.where(zero, 0.0, 1.0), np.arange(mdp.n_states))
+        rows = mdp.row_start[:-1].copy()
+        in_zero = np.flatnonzero(zero)
+        rows[in_zero] = reachloops.bellman(
+            mdp.row_start, mdp.indptr, mdp.indices, mdp.data, np.zeros(mdp.n_rows), 1.0,
+            np.ones(mdp.n_rows, dtype=bool), False, np.where(zero, 0.0, 1.0), in_zero)[1]
     maybe = ~(zero | one)
     if not maybe.any():
         values = np.where(one, 1.0, 0.0)

@@ -225,14 +225,12 @@ def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool, numerics:
     target = states(model, path.right, query)
     avoid = ~states(model, path.left, query) & ~target
     bound = path.bound
-    if bound is None:
-        steps = depth(mdp)
-        if steps is not None:
-            bound = steps
-    elif bound >= mdp.n_states:
-        # a path longer than the depth (always < n_states) sits in an absorbing state, so
-        # a bound beyond the depth says no more than the depth itself
-        steps = depth(mdp)
+    reduced = None
+    if bound is None or bound >= mdp.n_states:
+        # with target and avoid made absorbing, a model whose only cycles are then absorbing
+        # states is decided within its depth (always < n_states): a longer bound says no more
+        reduced, old_row = absorbing_at(mdp, target | avoid)
+        steps = depth(reduced)
         if steps is not None:
             bound = steps
     if bound is not None:
@@ -246,7 +244,8 @@ def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool, numerics:
             method += (f" over the model's depth ({_steps(bound)}, which the bound exceeds; "
                        "its only cycles are absorbing states)")
         return values, policy, method, 0.0, 0.0
-    return _unbounded_reach(mdp, target, avoid, maximise, numerics)
+    assert reduced is not None
+    return _unbounded_reach(mdp, reduced, old_row, target, maximise, numerics)
 
 
 def _steps(k: int) -> str:
@@ -274,8 +273,10 @@ def _bounded_reach(mdp: MDP, target, avoid, k: int, maximise: bool):
     return values, policy
 
 
-def _unbounded_reach(mdp: MDP, target, avoid, maximise: bool, numerics: Numerics):
-    reduced, old_row = absorbing_at(mdp, target | avoid)
+def _unbounded_reach(mdp: MDP, reduced: MDP, old_row, target, maximise: bool,
+                     numerics: Numerics):
+    """Unbounded reachability of ``target`` on ``reduced``, the model with target and avoid
+    made absorbing (:func:`rtplan.mdp.reach.absorbing_at`, ``old_row`` its rows in ``mdp``)."""
     found = reach_probability(reduced, target, maximise, numerics.method, numerics.precision)
     # a made-up self-loop stands for the state's first row
     rows = np.where(old_row[found.rows] >= 0, old_row[found.rows], mdp.row_start[:-1])
