@@ -183,36 +183,6 @@ def _backup(row_start, indptr, indices, data, reward, gamma, allowed, maximise, 
 
 
 @njit(cache=True, nogil=True)
-def _solved_backup(row_start, indptr, indices, data, reward, gamma, allowed, maximise, v, s):
-    """s's value with the others held at ``v``, its self-loops solved: each allowed row r
-    with ``gamma * P(s | r) = b < 1`` is worth ``(reward[r] + gamma * sum_{j != s} P(j | r)
-    v[j]) / (1 - b)``, and the best of these is the fixpoint of s's own Bellman equation
-    (``x = best_r (a_r + b_r x)`` holds exactly at ``x = best_r a_r / (1 - b_r)``, as each
-    ``a_r + b_r x - x`` has the sign of ``a_r / (1 - b_r) - x``). A row that returns to s
-    surely (b = 1) is taken as it is, at ``reward[r] + v[s]``. Gauss-Seidel with this
-    update has the Bellman operator's fixpoint and settles an absorbing state in one sweep,
-    where the plain update needs ~log(precision) / log(gamma) of them."""
-    best = -np.inf if maximise else np.inf
-    for r in range(row_start[s], row_start[s + 1]):
-        if not allowed[r]:
-            continue
-        out, back = 0.0, 0.0
-        for j in range(indptr[r], indptr[r + 1]):
-            if indices[j] == s:
-                back += data[j]
-            else:
-                out += data[j] * v[indices[j]]
-        loop = gamma * back
-        if loop < 1.0:
-            q = (reward[r] + gamma * out) / (1.0 - loop)
-        else:
-            q = reward[r] + gamma * out + loop * v[s]
-        if _better(q, best, maximise):
-            best = q
-    return best
-
-
-@njit(cache=True, nogil=True)
 def bellman(row_start, indptr, indices, data, reward, gamma, allowed, maximise, values,
             states):
     """``(best, rows)``: for each of ``states``, the best ``reward[r] + gamma * (P v)[r]``
@@ -241,9 +211,16 @@ def _holds(row_start, indptr, indices, data, reward, gamma, allowed, maximise, s
 def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed, maximise,
                        states, values, precision, max_sweeps):
     """Gauss-Seidel value iteration on ``states`` (in place on ``values``; the other states
-    hold theirs), self-loops solved (:func:`_solved_backup`), each result proven by a sub-
-    and a super-solution, as optimistic value iteration does (Hartmanns & Kaminski, CAV
-    2020).
+    hold theirs), each result proven by a sub- and a super-solution, as optimistic value
+    iteration does (Hartmanns & Kaminski, CAV 2020).
+
+    Each update solves the state's self-loops: an allowed row r with ``gamma * P(s | r) =
+    b < 1`` is worth ``(reward[r] + gamma * sum_{j != s} P(j | r) v[j]) / (1 - b)``, and the
+    best of these is the fixpoint of s's own Bellman equation (``x = best_r (a_r + b_r x)``
+    holds exactly at ``x = best_r a_r / (1 - b_r)``, as each ``a_r + b_r x - x`` has the
+    sign of ``a_r / (1 - b_r) - x``); a row that returns surely (b = 1) is taken as it is.
+    The iteration keeps the Bellman operator's fixpoint and settles an absorbing state in
+    one sweep, where the plain update needs ~log(precision) / log(gamma) of them.
 
     Where the Bellman operator T has a unique fixpoint v* and is monotone (a discount below
     1; or a total reward where every strategy reaches the target, or where every strategy
@@ -256,13 +233,31 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
     makes inductive as soon as ``T v - v <= (1 - gamma) * width``. Returns ``(lower, upper,
     sweeps, proven)``."""
     threshold = precision
+    sign = 1.0 if maximise else -1.0
     lower, upper = values.copy(), values.copy()
     sweeps = 0
     while sweeps < max_sweeps:
         change, scale = 0.0, 1.0
         for s in states:
-            t = _solved_backup(row_start, indptr, indices, data, reward, gamma, allowed,
-                               maximise, values, s)
+            # s's value with the others held, its self-loops solved; written out here, as a
+            # call per state to a compiled helper (even inlined) takes ~1.4 times as long
+            best = -np.inf
+            for r in range(row_start[s], row_start[s + 1]):
+                if not allowed[r]:
+                    continue
+                out, back = 0.0, 0.0
+                for j in range(indptr[r], indptr[r + 1]):
+                    if indices[j] == s:
+                        back += data[j]
+                    else:
+                        out += data[j] * values[indices[j]]
+                loop = gamma * back
+                if loop < 1.0:
+                    q = (reward[r] + gamma * out) / (1.0 - loop)
+                else:
+                    q = reward[r] + gamma * out + loop * values[s]
+                best = max(best, sign * q)      # a max of sign * q: no branch on the data
+            t = sign * best
             change = max(change, abs(t - values[s]) / max(1.0, abs(t)))
             scale = max(scale, abs(t))
             values[s] = t
