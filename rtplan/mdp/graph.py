@@ -97,10 +97,17 @@ def prob0a(mdp: MDP, target: np.ndarray) -> np.ndarray:
 def prob0e(mdp: MDP, target: np.ndarray) -> np.ndarray:
     """P_min(reach target) = 0: the greatest set of non-target states in which every state has
     a row that stays inside the set."""
+    return avoiding(mdp, target)[0]
+
+
+def avoiding(mdp: MDP, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(prob0e, rows)``: the states where some strategy avoids ``target`` forever, and one
+    such strategy there, a row per state that stays in prob0e (elsewhere, the state's first
+    row)."""
     from . import graphloops
     offsets, into, source = mdp.rows_into_index
-    return graphloops.prob0e(mdp.row_state, mdp.indptr, mdp.indices, mdp.data, offsets, into,
-                             source, target)
+    return graphloops.prob0e(mdp.row_start, mdp.row_state, mdp.indptr, mdp.indices, mdp.data,
+                             offsets, into, source, target)
 
 
 def prob1a(mdp: MDP, target: np.ndarray, avoidable: np.ndarray | None = None) -> np.ndarray:
@@ -200,5 +207,6 @@ def depth(mdp: MDP) -> int | None:
     None if it has one."""
     from . import graphloops
     offsets, into, source = mdp.rows_into_index
-    steps = graphloops.depth(offsets, into, source, absorbing(mdp))
+    steps = graphloops.depth(mdp.row_start, mdp.indptr, mdp.indices, mdp.data, offsets, into,
+                             source, absorbing(mdp))
     return None if steps < 0 else int(steps)

@@ -134,12 +134,21 @@ def _peel(row_state, indptr, indices, data, offsets, into, source, u, keep):
 
 
 @njit(cache=True, nogil=True)
-def prob0e(row_state, indptr, indices, data, offsets, into, source, target):
-    """The greatest set of non-target states in which every state has a row that stays in
-    the set (P_min(reach target) = 0)."""
+def prob0e(row_start, row_state, indptr, indices, data, offsets, into, source, target):
+    """``(states, rows)``: the greatest set of non-target states in which every state has a
+    row that stays in the set (P_min(reach target) = 0), and the first such row of each of
+    them (elsewhere, the state's first row): a strategy that never leaves."""
     inside = ~target
-    _peel(row_state, indptr, indices, data, offsets, into, source, inside, target)
-    return inside
+    leaving, _ = _peel(row_state, indptr, indices, data, offsets, into, source, inside,
+                       target)
+    rows = row_start[:-1].copy()
+    for s in range(inside.size):
+        if inside[s]:
+            for r in range(row_start[s], row_start[s + 1]):
+                if leaving[r] == 0:
+                    rows[s] = r
+                    break
+    return inside, rows
 
 
 @njit(cache=True, nogil=True)
@@ -174,16 +183,18 @@ def prob1e(row_start, row_state, indptr, indices, data, offsets, into, source, t
 
 
 @njit(cache=True, nogil=True)
-def depth(offsets, into, source, sink):
+def depth(row_start, indptr, indices, data, offsets, into, source, sink):
     """The most steps a path takes before it reaches a ``sink`` (an absorbing state), or -1
     if the graph has a cycle other than a sink's self-loop: Kahn's peeling, a state's level
     being one more than its successors' highest."""
     n = sink.size
+    # each state's entries, counted along the rows in order (the index would scatter them)
     out_degree = np.zeros(n, np.int64)
-    for t in range(n):
-        for i in range(offsets[t], offsets[t + 1]):
-            s = source[i]
-            if not (sink[t] and s == t):         # a sink's self-loop is no edge here
+    for s in range(n):
+        if sink[s]:                             # a sink's self-loop is no edge here
+            continue
+        for j in range(indptr[row_start[s]], indptr[row_start[s + 1]]):
+            if data[j] > 0:
                 out_degree[s] += 1
     level = np.zeros(n, np.int64)
     queue = np.empty(n, np.int64)

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core import MDP
-from .graph import almost_sure, end_components, prob0a, prob0e, prob1a
+from .graph import almost_sure, avoiding, end_components, prob0a, prob1a
 from .solve import SolverError
 
 CERTIFY = 1e-12          # a fixpoint to this residual (times the values' scale) is accepted
@@ -167,20 +167,13 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
         If policy improvement does not settle within :data:`IMPROVEMENTS` rounds.
     """
     _known(method)
-    from . import reachloops
     if maximise:
         zero = prob0a(mdp, target)
         one, rows = almost_sure(mdp, target, ~zero)
         one = one | target
     else:
-        zero = prob0e(mdp, target)
+        zero, rows = avoiding(mdp, target)
         one = prob1a(mdp, target, zero) | target
-        # in prob0e, a row that stays there: the only ones of value 0 when all else is 1
-        rows = mdp.row_start[:-1].copy()
-        in_zero = np.flatnonzero(zero)
-        rows[in_zero] = reachloops.bellman(
-            mdp.row_start, mdp.indptr, mdp.indices, mdp.data, np.zeros(mdp.n_rows), 1.0,
-            np.ones(mdp.n_rows, dtype=bool), False, np.where(zero, 0.0, 1.0), in_zero)[1]
     maybe = ~(zero | one)
     if not maybe.any():
         values = np.where(one, 1.0, 0.0)
