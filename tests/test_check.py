@@ -19,7 +19,7 @@ from rtplan.mdp.explicit import ExplicitModel, RewardStructure
 from rtplan.mdp.io.drn import write_drn
 from rtplan.mdp.props.ast import Label, Not, Until
 from rtplan.mdp.props.check import check
-from rtplan.mdp.props.parse import parse_property, split_properties
+from rtplan.mdp.props.parse import parse_multi, parse_property, split_properties
 
 STORM = dict(rel=1e-6, abs=1e-8)      # Storm's default engine iterates to 1e-6 (relative)
 
@@ -52,7 +52,28 @@ def test_the_forms_parse():
         ('P=? [F "a"]', 1), ('Pmax=? [G "b"]', 14), ("R=? [C<=2]", 37)]
 
 
+def test_the_tokens_are_read_as_prism_reads_them():
+    """Longest keywords, precedence, escapes, numbers with exponents, a multi's pieces."""
+    from rtplan.mdp.props.ast import And, Const, Or
+    q = parse_property('Pmax=?[F!"a"&"b"|true&false]')        # no spaces needed
+    assert q.direction == "max"
+    assert q.path.right == Or(And(Not(Label("a", 10)), Label("b", 14)),
+                              And(Const(True), Const(False)))
+    assert parse_property('R{"say \\"hi\\""}=? [F "x"]').reward == 'say "hi"'
+    assert parse_property('P>=.5e-1 [G "a"]').threshold == 0.05
+    assert parse_property('P<1E0 [X ("a")]').threshold == 1.0
+    multi = parse_multi(' multi( Pmax=? [F "a"] ,R{"r"}max=? [C<=3] ) ')
+    assert [o.text for o in multi.objectives] == ['Pmax=? [F "a"]', 'R{"r"}max=? [C<=3]']
+    assert [o.column for o in multi.objectives] == [9, 25]
+
+
 @pytest.mark.parametrize("text, column, fault", [
+    ('P=? [F<=1.5 "a"]', 10, "unexpected '.5'"),            # a time bound is an integer
+    ('P=? [F\xa0"a"]', 7, "unexpected '\\xa0'"),             # ASCII white space only
+    ('P=? [F "a"] "b"', 13, """unexpected '"b"'"""),
+    ('Pmaxi=? [F "a"]', 5, "unexpected 'i'"),
+    ('multi(Pmax=? [F "a"])', 1, "unexpected 'multi'"),      # not a single property
+    ('', 1, "unexpected end of the property"),
     ('P=? [F stopped]', 8, "unexpected 's'"),
     ('Pmax=? [F "x"', 14, "unexpected end of the property"),
     ('Q=? [F "x"]', 1, "unexpected 'Q'"),

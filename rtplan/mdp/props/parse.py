@@ -1,4 +1,6 @@
-"""The property language: a PRISM-compatible subset, parsed by a real grammar (lark, LALR).
+r"""The property language: a PRISM-compatible subset, parsed by its grammar (recursive
+descent over the tokens below; LL(1), so each error is found at the first token that cannot
+continue a property, as an LALR parser finds it).
 
 Supported (as in PRISM and Storm)::
 
@@ -6,18 +8,37 @@ Supported (as in PRISM and Storm)::
     P=? ["relevant" U<=5 "stopped"]    P=? [X "bad"]    P<=0.3 [F "stopped"]
     R{"R1"}max=? [C<=50]    R=? [C<=5]    Rmax=? [Cdiscount=0.95]    R{"rounds"}=? [F "ended"]
 
-State formulas: labels in double quotes, ``true``, ``false``, ``!``, ``&``, ``|`` and
-parentheses (``!`` binds tightest, then ``&``, then ``|``). Several properties are separated
-by ``;``. Not supported: nested probabilistic operators, LTL beyond one temporal operator,
-``S``/``I``/``C`` without a bound, ``filter``, time bounds other than ``<=``/``<`` (an
-integer), and named properties. Multi-objective queries ``multi(q1, q2)`` parse with
-:func:`parse_multi` (what they mean: :mod:`rtplan.checking.multi`). A property that does not
-parse is a :class:`~rtplan.errors.ModelError` naming the property and the column.
+The grammar::
+
+    property   := query | multi
+    multi      := "multi" "(" query ("," query)+ ")"
+    query      := "P" minmax? comparison "[" path "]"
+                | "R" ("{" STRING "}")? minmax? comparison "[" objective "]"
+    minmax     := "max" | "min"
+    comparison := "=?" | ("<=" | ">=" | "<" | ">") NUMBER
+    path       := "F" time? state | "G" time? state | "X" state | state "U" time? state
+    time       := ("<=" | "<") INT
+    objective  := "C" "<=" INT | "Cdiscount" "=" NUMBER | "F" state
+    state      := conj ("|" conj)*
+    conj       := neg ("&" neg)*
+    neg        := "!" neg | STRING | "true" | "false" | "(" state ")"
+
+STRING is a double-quoted label with ``\"`` escapes, INT digits, NUMBER a signed decimal
+with an optional exponent; white space separates tokens and is otherwise ignored. A word is
+read as the longest keyword it starts with (``Pmax`` is ``P`` then ``max``). ``!`` binds
+tightest, then ``&``, then ``|``. Several properties are separated by ``;``. Not supported:
+nested probabilistic operators, LTL beyond one temporal operator, ``S``/``I``/``C`` without
+a bound, ``filter``, time bounds other than ``<=``/``<`` (an integer), and named properties.
+Multi-objective queries ``multi(q1, q2)`` parse with :func:`parse_multi` (what they mean:
+:mod:`rtplan.checking.multi`). A property that does not parse is a
+:class:`~rtplan.errors.ModelError` naming the property and the column: ``unexpected 'x'``
+(the token there, or the character where no token starts) or ``unexpected end of the
+property``.
 """
 
 from __future__ import annotations
 
-from functools import cache
+import re
 
 from ...errors import ModelError
 from .ast import (
@@ -30,86 +51,161 @@ from .ast import (
     Multi,
     Next,
     Not,
+    Objective,
     Or,
+    Path,
     Query,
     ReachReward,
+    State,
     Until,
 )
 
-GRAMMAR = r"""
-?start: query
-multi: "multi" "(" query ("," query)+ ")"
-
-query: "P" MINMAX? comparison "[" path "]"                    -> p_query
-     | "R" reward_name? MINMAX? comparison "[" objective "]"  -> r_query
-
-MINMAX: "max" | "min"
-reward_name: "{" ESCAPED_STRING "}"
-comparison: "=?"                                              -> query_value
-          | CMP NUMBER                                        -> bound
-CMP: "<=" | ">=" | "<" | ">"
-
-path: "F" time? state                                         -> eventually
-    | "G" time? state                                         -> globally
-    | "X" state                                               -> next
-    | state "U" time? state                                   -> until
-time: TIME_CMP INT
-TIME_CMP: "<=" | "<"
-
-objective: "C" "<=" INT                                       -> cumulative
-         | "Cdiscount" "=" NUMBER                             -> discounted
-         | "F" state                                          -> reach_reward
-
-?state: or_
-?or_: and_ ("|" and_)*
-?and_: not_ ("&" not_)*
-?not_: "!" not_                                               -> negation
-     | atom
-?atom: ESCAPED_STRING                                         -> label
-     | "true"                                                 -> true
-     | "false"                                                -> false
-     | "(" state ")"
-
-%import common.ESCAPED_STRING
-%import common.INT
-%import common.SIGNED_NUMBER -> NUMBER
-%import common.WS
-%ignore WS
-"""
+# the tokens, longest keyword first (a word is read as the longest keyword it starts with)
+STRING = r'"(?:.*?(?<!\\)(?:\\\\)*?)"'
+NUMBER = r"[+-]?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+)(?:[eE][+-]?[0-9]+)?"
+KEYWORDS = ("Cdiscount", "multi", "false", "true", "max", "min", "=?", "<=", ">=", "<", ">",
+            "=", "[", "]", "{", "}", "(", ")", "!", "&", "|", ",", "P", "R", "F", "G", "X",
+            "U", "C")
+_TOKEN = re.compile(r"(?:(?P<string>" + STRING + r")|(?P<number>" + NUMBER + r")|(?P<word>"
+                    + "|".join(re.escape(k) for k in KEYWORDS) + r"))")
+SPACE = " \t\f\r\n"                # ASCII white space only
+_INT = re.compile(f"[{SPACE}]*([0-9]+)")
 
 
-@cache
-def _parser():
-    try:
-        from lark import Lark
-    except ImportError:                 # pragma: no cover - a core dependency
-        raise ModelError("rtplan", "", "the property parser needs lark: pip install lark") \
-            from None
-    # the built parser is cached (a process then starts ~40 ms sooner) in the user's own cache
-    # folder, not in the shared temporary one: lark's cache is a pickle, which must not be
-    # readable from a place another user can write to
-    return Lark(GRAMMAR, parser="lalr", propagate_positions=True, maybe_placeholders=False,
-                start=["start", "multi"], cache=_cache_file() or False)
+class _Parser:
+    """One property's text, read token by token: ``peek`` looks at the next token (its kind
+    is "string", "number", the keyword itself, or "end"), ``take`` consumes it."""
 
+    def __init__(self, text: str):
+        self.text = text
+        self.pos = 0
 
-def _cache_file() -> str | None:
-    """Where lark keeps the built parser: ``$XDG_CACHE_HOME/rtplan`` (default
-    ``~/.cache/rtplan``), made private; None (no cache) if that cannot be had."""
-    import hashlib
-    import os
-    from pathlib import Path
+    def peek(self) -> tuple[str, str, int, int]:
+        """``(kind, text, start, end)`` of the next token."""
+        start = len(self.text) - len(self.text[self.pos:].lstrip(SPACE))
+        if start == len(self.text):
+            return "end", "", start, start
+        found = _TOKEN.match(self.text, start)
+        if found is None or found.lastgroup is None:
+            return "?", self.text[start], start, start + 1
+        kind = found.lastgroup
+        value = found.group(kind)
+        return (value if kind == "word" else kind), value, start, found.end()
 
-    from lark import __version__ as lark_version
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    folder = Path(base) / "rtplan"
-    try:
-        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
-        if folder.stat().st_uid != os.geteuid():
+    def fail(self, token: tuple[str, str, int, int]) -> ModelError:
+        kind, value, start, _ = token
+        what = "end of the property" if kind == "end" else repr(value)
+        return ModelError("property", f"column {start + 1}", f"{self.text!r}: unexpected {what}")
+
+    def take(self, *kinds: str) -> tuple[str, str, int, int]:
+        """The next token, which must be of one of ``kinds``."""
+        token = self.peek()
+        if token[0] not in kinds:
+            raise self.fail(token)
+        self.pos = token[3]
+        return token
+
+    def accept(self, *kinds: str) -> tuple[str, str, int, int] | None:
+        """The next token if it is of one of ``kinds`` (consumed), else None."""
+        return self.take(*kinds) if self.peek()[0] in kinds else None
+
+    def integer(self) -> int:
+        """An INT where only one may stand (``F<=1.5`` then fails at ``.5``)."""
+        found = _INT.match(self.text, self.pos)
+        if found is None:
+            raise self.fail(self.peek())
+        self.pos = found.end()
+        return int(found.group(1))
+
+    # -- the grammar -----------------------------------------------------------------------
+
+    def whole(self, start: str) -> Query | Multi:
+        built = self.multi() if start == "multi" else self.query(whole=True)
+        self.take("end")
+        return built
+
+    def multi(self) -> Multi:
+        first = self.take("multi")
+        self.take("(")
+        objectives = [self.query()]
+        self.take(",")
+        objectives.append(self.query())
+        while self.accept(","):
+            objectives.append(self.query())
+        self.take(")")
+        return Multi(text=self.text, objectives=tuple(objectives), column=first[2] + 1)
+
+    def query(self, whole: bool = False) -> Query:
+        kind, _, start, _ = self.take("P", "R")
+        reward = None
+        if kind == "R" and self.accept("{"):
+            reward = _unquote(self.take("string")[1])
+            self.take("}")
+        direction = self.accept("max", "min")
+        comparison, threshold = None, None
+        if not self.accept("=?"):
+            comparison = self.take("<=", ">=", "<", ">")[1]
+            threshold = float(self.take("number")[1])
+        self.take("[")
+        path: Path | Objective = self.path() if kind == "P" else self.objective()
+        end = self.take("]")[3]
+        return Query(text=self.text if whole else self.text[start:end], kind=kind,
+                     direction=direction[1] if direction else None, comparison=comparison,
+                     threshold=threshold, path=path, reward=reward, column=start + 1)
+
+    def time(self) -> int | None:
+        op = self.accept("<=", "<")
+        if op is None:
             return None
-    except OSError:
-        return None
-    digest = hashlib.sha256((GRAMMAR + lark_version).encode()).hexdigest()[:16]
-    return str(folder / f"properties-{digest}.lark")
+        return self.integer() - (1 if op[1] == "<" else 0)
+
+    def path(self) -> Path:
+        if self.accept("F"):
+            bound = self.time()
+            return Until(Const(True), self.state(), bound)
+        if self.accept("G"):
+            bound = self.time()
+            return Globally(self.state(), bound)
+        if self.accept("X"):
+            return Next(self.state())
+        left = self.state()
+        self.take("U")
+        bound = self.time()
+        return Until(left, self.state(), bound)
+
+    def objective(self) -> Objective:
+        if self.accept("C"):
+            self.take("<=")
+            return Cumulative(self.integer())
+        if self.accept("Cdiscount"):
+            self.take("=")
+            return Discounted(float(self.take("number")[1]))
+        self.take("F")
+        return ReachReward(self.state())
+
+    def state(self) -> State:
+        out = self.conjunction()
+        while self.accept("|"):
+            out = Or(out, self.conjunction())
+        return out
+
+    def conjunction(self) -> State:
+        out = self.negation()
+        while self.accept("&"):
+            out = And(out, self.negation())
+        return out
+
+    def negation(self) -> State:
+        kind, value, start, _ = self.take("!", "string", "true", "false", "(")
+        if kind == "!":
+            return Not(self.negation())
+        if kind == "string":
+            return Label(_unquote(value), start + 1)
+        if kind == "(":
+            inner = self.state()
+            self.take(")")
+            return inner
+        return Const(kind == "true")
 
 
 def split_properties(text: str) -> list[tuple[str, int]]:
@@ -145,119 +241,10 @@ def parse_multi(text: str) -> Multi:
 
 
 def _parse(text: str, start: str) -> Query | Multi:
-    from lark import Transformer, v_args
-    from lark.exceptions import LarkError, UnexpectedCharacters, UnexpectedInput
-
-    class Build(Transformer):
-        # a query's text is the whole property, or in a multi(...) the piece it spans
-        @v_args(meta=True)
-        def p_query(self, meta, items):
-            direction = str(items.pop(0)) if len(items) == 3 else None
-            (comparison, threshold), path = items
-            return Query(text=piece(meta), kind="P", direction=direction,
-                         comparison=comparison, threshold=threshold, path=path,
-                         column=meta.column)
-
-        @v_args(meta=True)
-        def r_query(self, meta, items):
-            reward = items.pop(0) if isinstance(items[0], RewardName) else None
-            direction = str(items.pop(0)) if len(items) == 3 else None
-            (comparison, threshold), objective = items
-            return Query(text=piece(meta), kind="R", direction=direction,
-                         comparison=comparison, threshold=threshold, path=objective,
-                         reward=str(reward) if reward is not None else None,
-                         column=meta.column)
-
-        @v_args(meta=True)
-        def multi(self, meta, items):
-            return Multi(text=text, objectives=tuple(items), column=meta.column)
-
-        def reward_name(self, items):
-            return RewardName(_unquote(items[0]))
-
-        def query_value(self, items):
-            return None, None
-
-        def bound(self, items):
-            return str(items[0]), float(items[1])
-
-        def time(self, items):
-            op, value = items
-            return int(value) - (1 if str(op) == "<" else 0)
-
-        def eventually(self, items):
-            return Until(Const(True), items[-1], items[0] if len(items) == 2 else None)
-
-        def globally(self, items):
-            return Globally(items[-1], items[0] if len(items) == 2 else None)
-
-        def next(self, items):
-            return Next(items[0])
-
-        def until(self, items):
-            left, *middle, right = items
-            return Until(left, right, middle[0] if middle else None)
-
-        def cumulative(self, items):
-            return Cumulative(int(items[0]))
-
-        def discounted(self, items):
-            return Discounted(float(items[0]))
-
-        def reach_reward(self, items):
-            return ReachReward(items[0])
-
-        @v_args(meta=True)
-        def label(self, meta, items):
-            return Label(_unquote(items[0]), meta.column)
-
-        def true(self, items):
-            return Const(True)
-
-        def false(self, items):
-            return Const(False)
-
-        def negation(self, items):
-            return Not(items[0])
-
-        def or_(self, items):
-            out = items[0]
-            for item in items[1:]:
-                out = Or(out, item)
-            return out
-
-        def and_(self, items):
-            out = items[0]
-            for item in items[1:]:
-                out = And(out, item)
-            return out
-
-    def piece(meta) -> str:
-        return text if start == "start" else text[meta.start_pos:meta.end_pos]
-
-    try:
-        tree = _parser().parse(text, start=start)
-    except UnexpectedCharacters as exc:
-        where = exc.pos_in_stream or 0
-        raise ModelError("property", f"column {exc.column}",
-                         f"{text!r}: unexpected {text[where:where + 1]!r}") from None
-    except UnexpectedInput as exc:
-        token = getattr(exc, "token", None)
-        at_end = token is None or token.type == "$END"
-        column = len(text) + 1 if at_end else getattr(exc, "column", 1)
-        what = "end of the property" if at_end else repr(str(token))
-        raise ModelError("property", f"column {column}", f"{text!r}: unexpected {what}") \
-            from None
-    except LarkError as exc:               # pragma: no cover - any other grammar fault
-        raise ModelError("property", "", f"{text!r}: {exc}") from None
-    built = Build().transform(tree)
+    built = _Parser(text).whole(start)
     for query in built.objectives if isinstance(built, Multi) else (built,):
         _check(query)
     return built
-
-
-class RewardName(str):
-    """A reward structure's name as parsed (told apart from the other items of a query)."""
 
 
 def _unquote(token) -> str:
