@@ -14,7 +14,8 @@ the answers agree.
   on both sides, against Storm's default engine and its sound one (interval iteration);
   and on the 20 % one with a reward per state, ``R{"r"}max=?`` and ``R{"r"}min=?`` until a goal
   or a trap, and ``R{"r"}max=? [Cdiscount=0.99]``;
-* the whole `rtplan check` process against a bare `python -c "import numpy, scipy"`.
+* the whole `rtplan check` process against a bare `python -c "import numpy, scipy"`, with
+  rtplan's bytecode compiled first (as any first run leaves it).
 """
 
 from __future__ import annotations
@@ -182,6 +183,12 @@ def main(argv=None) -> int:
 
     def process(cmd):
         return best(lambda: subprocess.run(cmd, capture_output=True, check=True), args.repeat)[0]
+    # Python keeps compiled bytecode beside the sources after a first run, as numpy's and
+    # scipy's installed copies have it from the start; where PYTHONDONTWRITEBYTECODE forbids
+    # that (as on the CI host), rtplan's own would be compiled anew in every process
+    import rtplan
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(Path(rtplan.__file__).parent)],
+                   check=True)
     floor = process([sys.executable, "-c", "import numpy, scipy"])
     whole = process([sys.executable, "-m", "rtplan", "check", query])
 
