@@ -71,8 +71,9 @@ def main(argv=None) -> int:
     from rtplan.checking.explicit import explicit_model
     from rtplan.mdp.constrained import lagrangian, pareto_front
     from rtplan.mdp.io.drn import write_drn
-    from rtplan.mdp.props.check import check
+    from rtplan.mdp.props.check import Numerics, check
     from rtplan.mdp.props.parse import parse_property
+    COARSE = Numerics("auto", 1e-6)      # Storm's default precision, proven here
 
     model = load_model("yuan2021")
     query = 'Pmax=? [F "stopped"]'
@@ -143,10 +144,12 @@ def main(argv=None) -> int:
                     if env is not None else stormpy.model_checking(built, storm_prop)
                 return found.get_value(built.initial_states[0])
             t_ours, found = best(lambda big=big, prop=prop: check(big, prop), args.repeat)
+            t_coarse, _ = best(lambda big=big, prop=prop: check(big, prop, numerics=COARSE),
+                               args.repeat)
             t_storm, v_storm = best(storm_check, args.repeat)
             t_sound, v_sound = best(lambda f=storm_check, env=sound: f(env), args.repeat)
             imported.append((f"{reach}, {args.states} states, {traps:.0%} traps", t_ours,
-                             t_storm, t_sound, found, v_storm, v_sound))
+                             t_coarse, t_storm, t_sound, found, v_storm, v_sound))
 
     # expected rewards on the 20 % model (every path ends in a goal or a trap)
     import numpy as np
@@ -176,10 +179,12 @@ def main(argv=None) -> int:
                 if env is not None else stormpy.model_checking(built_rewarded, storm_prop)
             return found.get_value(built_rewarded.initial_states[0])
         t_ours, found = best(lambda prop=prop: check(rewarded, prop), args.repeat)
+        t_coarse, _ = best(lambda prop=prop: check(rewarded, prop, numerics=COARSE),
+                           args.repeat)
         t_storm, v_storm = best(storm_reward, args.repeat)
         t_sound, v_sound = best(lambda env=sound: storm_reward(env), args.repeat)
-        imported.append((f"{text}, {args.states} states", t_ours, t_storm, t_sound, found,
-                         v_storm, v_sound))
+        imported.append((f"{text}, {args.states} states", t_ours, t_coarse, t_storm, t_sound,
+                         found, v_storm, v_sound))
 
     def process(cmd):
         return best(lambda: subprocess.run(cmd, capture_output=True, check=True), args.repeat)[0]
@@ -199,13 +204,17 @@ def main(argv=None) -> int:
         if a is not None:
             ok &= abs(a - b) <= 1e-6 * max(1.0, abs(b))
         print(f"{name:38s} {ours:9.3f} {theirs:9.3f} {theirs / ours:6.1f}x  {agree}")
-    print(f"\nimported MDP (parsing excluded){'':8s} {'rtplan s':>9s} {'storm s':>9s} "
-          f"{'ratio':>6s} {'sound s':>8s} {'ratio':>6s}  rtplan [lower, upper]; Storm, sound")
-    for name, ours, theirs, sound_t, found, a, b in imported:
+    print("\nimported MDP (parsing excluded). rtplan at its default precision 1e-9, proven,"
+          " against Storm's sound engine at 1e-9 and its default one (1e-6, relative, not "
+          "proven); and rtplan at 1e-6 (proven) against that default one")
+    print(f"{'':48s} {'rtplan s':>8s} {'1e-6 s':>7s} {'storm s':>8s} {'sound s':>8s} "
+          f"{'ratios: sound':>13s} {'default':>7s} {'1e-6':>5s}  rtplan [lower, upper]; "
+          "Storm, sound")
+    for name, ours, coarse, theirs, sound_t, found, a, b in imported:
         ok &= found.lower - 1e-6 * max(1.0, abs(b)) <= b <= found.upper + 1e-6 * max(1.0, abs(b))
-        print(f"{name:48s} {ours:7.3f} {theirs:9.3f} {theirs / ours:5.2f}x {sound_t:8.3f} "
-              f"{sound_t / ours:5.2f}x  [{found.lower:.9f}, {found.upper:.9f}]; {a:.9f}, "
-              f"{b:.9f}")
+        print(f"{name:48s} {ours:8.3f} {coarse:7.3f} {theirs:8.3f} {sound_t:8.3f} "
+              f"{sound_t / ours:12.2f}x {theirs / ours:6.2f}x {theirs / coarse:4.2f}x  "
+              f"[{found.lower:.9f}, {found.upper:.9f}]; {a:.9f}, {b:.9f}")
     print(f"\nprocess: rtplan check {whole:.3f} s, python -c 'import numpy, scipy' {floor:.3f} s: "
           f"{whole / floor:.2f}x (target <= 1.6x)")
     print("targets: a property >= 30x Storm's build + check; constrained and Pareto >= 100x "
