@@ -319,3 +319,37 @@ def test_self_loops_are_solved_within_a_sweep():
         assert found.values == pytest.approx(truth, rel=1e-9)
         sweeps = int(re.search(r"\((\d+) sweeps\)", found.method).group(1))
         assert sweeps <= 5
+
+
+def test_a_chain_of_components_is_solved_component_by_component():
+    """States numbered as a breadth-first exploration numbers them, the target at the far
+    end of 400 strongly connected layers: Gauss-Seidel in index order moves the values back
+    one layer a sweep (hundreds of sweeps); solved downstream first, layer by layer, it
+    needs the work of a few sweeps. The bounds hold the exact answer."""
+    import re
+    rng = np.random.default_rng(3)
+    layers, width, n_choices = 400, 4, 2
+    n = layers * width
+    layer = np.arange(n) // width
+    goal = layer == layers - 1
+    trap = (rng.random(n) < 0.05) & ~goal
+    trap[0] = False
+    sink = goal | trap
+    row_state = np.repeat(np.arange(n), n_choices)
+    ahead = np.minimum(layer[row_state][:, None] + (rng.random((row_state.size, 3)) < 0.7),
+                       layers - 1)
+    succ = ahead * width + rng.integers(0, width, (row_state.size, 3))
+    succ[sink[row_state]] = row_state[sink[row_state], None]
+    probs = rng.dirichlet(np.ones(3), row_state.size)
+    mdp = MDP.from_rows(row_state, np.tile(np.arange(n_choices), n),
+                        np.repeat(np.arange(row_state.size), 3), succ.ravel(), probs.ravel(),
+                        np.zeros(succ.size), n, gamma=1.0, initial=0, labels={"goal": goal},
+                        action_names=("a", "b"))
+    for maximise in (True, False):
+        exact = reach_probability(mdp, goal, maximise, "exact")
+        found = reach_probability(mdp, goal, maximise, "interval")
+        assert np.all(found.lower <= exact.values + 1e-12)
+        assert np.all(exact.values <= found.upper + 1e-12)
+        assert found.bound <= 1e-9
+        sweeps = int(re.search(r"\((\d+) sweeps", found.method).group(1))
+        assert sweeps <= 40, found.method

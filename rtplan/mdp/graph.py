@@ -152,6 +152,16 @@ def end_components(mdp: MDP, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray
                                      mdp.data, inside)
 
 
+def downstream_first(mdp: MDP, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(order, component)``: the ``states`` (bool mask) as indices, each strongly
+    connected component of the graph among them after every component it leads to (a
+    component's states in index order), and each state's component (-1 outside): the order
+    in which values that flow back from a target are solved component by component."""
+    from . import graphloops
+    return graphloops.downstream_first(mdp.row_start, mdp.indptr, mdp.indices, mdp.data,
+                                       states)
+
+
 def forward_layers(mdp: MDP, start: np.ndarray, horizon: int) -> np.ndarray:
     """``layers[t]``: the states reached from the ``start`` states in exactly t steps.
 

@@ -293,6 +293,28 @@ def _components(row_start, indptr, indices, data, state_ok, row_ok):
 
 
 @njit(cache=True, nogil=True)
+def downstream_first(row_start, indptr, indices, data, inside):
+    """``(order, component)``: the ``inside`` states, each strongly connected component
+    after every component it can reach (Tarjan completes components in that order), the
+    states of a component in index order; and each state's component (-1 outside). Solved
+    in this order, component by component, a state's successors outside its own component
+    have their final values already."""
+    comp = _components(row_start, indptr, indices, data, inside,
+                       np.ones(indptr.size - 1, np.bool_))
+    counts = np.zeros(inside.size + 1, np.int64)
+    for s in range(inside.size):
+        if comp[s] >= 0:
+            counts[comp[s] + 1] += 1
+    fill = np.cumsum(counts)
+    order = np.empty(fill[-1], np.int64)
+    for s in range(inside.size):
+        if comp[s] >= 0:
+            order[fill[comp[s]]] = s
+            fill[comp[s]] += 1
+    return order, comp
+
+
+@njit(cache=True, nogil=True)
 def end_components(row_start, row_state, indptr, indices, data, inside):
     """``(component, internal)``: the maximal end components of the sub-MDP on ``inside``
     (de Alfaro's algorithm: split into strongly connected components, drop the rows that

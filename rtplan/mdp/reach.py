@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core import MDP
-from .graph import almost_sure, avoiding, end_components, prob0a, prob1a
+from .graph import almost_sure, avoiding, downstream_first, end_components, prob0a, prob1a
 from .solve import SolverError
 
 CERTIFY = 1e-12          # a fixpoint to this residual (times the values' scale) is accepted
@@ -107,15 +107,21 @@ class Reachability:
 
 
 def _groups(mdp: MDP, maybe: np.ndarray, maximise: bool):
-    """The undecided states grouped for interval iteration, and the rows to skip."""
+    """The undecided states grouped for interval iteration, the rows to skip, and the
+    groups' blocks (one per strongly connected component, downstream first): ``(groups,
+    members, internal, component, blocks)``."""
     from . import reachloops
     if maximise:
         component, internal = end_components(mdp, maybe)
     else:                           # prob0e removed every end component of the undecided
         component, internal = np.full(mdp.n_states, -1), np.zeros(mdp.n_rows, dtype=bool)
     n_components = int(component.max(initial=-1)) + 1
-    groups, members = reachloops.grouped(np.flatnonzero(maybe), component, n_components)
-    return groups, members, internal, component
+    order, scc = downstream_first(mdp, maybe)
+    groups, members = reachloops.grouped(order, component, n_components)
+    # an end component lies inside one strongly connected one: the blocks are contiguous
+    first_scc = scc[members[groups[:-1]]]
+    blocks = np.concatenate([[0], np.flatnonzero(np.diff(first_scc)) + 1, [groups.size - 1]])
+    return groups, members, internal, component, blocks
 
 
 def _interval(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, rows,
@@ -125,14 +131,15 @@ def _interval(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, rows
     goes on (from where it is) to :data:`MAX_SWEEPS` if ``go_on()`` says so."""
     from . import reachloops
     from .graphloops import backward_search
-    groups, members, internal, component = _groups(mdp, maybe, maximise)
+    groups, members, internal, component, blocks = _groups(mdp, maybe, maximise)
     bounds = np.stack([np.where(one, 1.0, 0.0), np.where(zero, 0.0, 1.0)], axis=1)
     csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
-    sweeps, width = reachloops.interval_iteration(*csr, groups, members, internal, bounds,
-                                                  maximise, precision, max_sweeps)
+    sweeps, width = reachloops.interval_iteration(*csr, groups, members, internal, blocks,
+                                                  bounds, maximise, precision, max_sweeps)
     if width > 2 * precision and go_on is not None and go_on():
-        more, _ = reachloops.interval_iteration(*csr, groups, members, internal, bounds,
-                                                maximise, precision, MAX_SWEEPS - sweeps)
+        more, _ = reachloops.interval_iteration(*csr, groups, members, internal, blocks,
+                                                bounds, maximise, precision,
+                                                MAX_SWEEPS - sweeps)
         sweeps += more
     lower, upper = bounds[:, 0].copy(), bounds[:, 1].copy()
     exits = reachloops.greedy(*csr, 0.5 * (lower + upper), groups, members, internal,

@@ -47,58 +47,105 @@ def _better(q, best, maximise):
 
 
 @njit(cache=True, nogil=True)
-def interval_iteration(row_start, indptr, indices, data, groups, members, skip, bounds,
-                       maximise, precision, max_sweeps):
-    """Gauss-Seidel interval iteration (Haddad & Monmege 2018; Baier et al., CAV 2017) on the
-    grouped states, in place on ``bounds`` (shape (n_states, 2): side by side, one load
-    serves both): the lower bound ``bounds[:, 0]`` rises from below the optimum and the
-    upper ``bounds[:, 1]`` falls from above it (the states outside the groups hold their
-    fixed values), each kept monotone. A
-    group whose gap is already within ``precision`` is not swept again (its bounds stay
-    valid; sweeping it could only narrow them).
+def interval_iteration(row_start, indptr, indices, data, groups, members, skip, blocks,
+                       bounds, maximise, precision, max_sweeps):
+    """Topological Gauss-Seidel interval iteration (Haddad & Monmege 2018; Baier et al.,
+    CAV 2017) on the grouped states, in place on ``bounds`` (shape (n_states, 2): side by
+    side, one load serves both): the lower bound ``bounds[:, 0]`` rises from below the
+    optimum and the upper ``bounds[:, 1]`` falls from above it (the states outside the
+    groups hold their fixed values), each kept monotone.
 
-    Stops when every member's upper - lower is at most ``2 * precision``, or after
-    ``max_sweeps`` sweeps. Returns the sweeps done and the widest gap left."""
-    n_groups = groups.size - 1
-    done = np.zeros(n_groups, np.bool_)
+    The groups come in blocks, ``blocks[b]:blocks[b+1]``, one per strongly connected
+    component, every block after those it leads to; each block is iterated on its own until
+    it has settled, so that it sees its successors' final bounds. A block has settled when
+    every gap in it is within ``precision``, or within ``2 * precision`` and a sweep no
+    longer narrows the widest by a hundredth (what is left then comes from the successors'
+    gaps); a block of one group none of whose rows returns into it settles in one sweep. A
+    group within ``precision`` is not swept again (its bounds stay valid; sweeping it could
+    only narrow them).
+
+    Stops when every block has settled, or when the updates have done the work of
+    ``max_sweeps`` sweeps over all groups. Returns the work done, in such sweeps (rounded
+    up), and the widest gap left."""
+    n_members = members.size
+    budget = max_sweeps * n_members
+    work = 0
+    done = np.zeros(groups.size - 1, np.bool_)
     start = -np.inf if maximise else np.inf
-    width = np.inf
-    for sweep in range(max_sweeps):
-        width = 0.0
-        for g in range(n_groups):
-            if done[g]:
+    widest = 0.0
+    for b in range(blocks.size - 1):
+        last = np.inf
+        once = blocks[b + 1] - blocks[b] == 1 and not _returns(
+            row_start, indptr, indices, data, groups, members, skip, blocks[b])
+        while True:
+            width = 0.0
+            for g in range(blocks[b], blocks[b + 1]):
+                if done[g]:
+                    continue
+                lo, hi = start, start
+                for i in range(groups[g], groups[g + 1]):
+                    s = members[i]
+                    for r in range(row_start[s], row_start[s + 1]):
+                        if skip[r]:
+                            continue
+                        q_lo, q_hi = 0.0, 0.0
+                        for j in range(indptr[r], indptr[r + 1]):
+                            p, t = data[j], indices[j]
+                            q_lo += p * bounds[t, 0]
+                            q_hi += p * bounds[t, 1]
+                        if maximise:
+                            lo, hi = max(lo, q_lo), max(hi, q_hi)
+                        else:
+                            lo, hi = min(lo, q_lo), min(hi, q_hi)
+                if lo == start:      # no row leaves the group: it never reaches the target
+                    lo, hi = 0.0, 0.0
+                gap = 0.0
+                for i in range(groups[g], groups[g + 1]):
+                    s = members[i]
+                    if lo > bounds[s, 0]:
+                        bounds[s, 0] = lo
+                    if hi < bounds[s, 1]:
+                        bounds[s, 1] = hi
+                    gap = max(gap, bounds[s, 1] - bounds[s, 0])
+                work += groups[g + 1] - groups[g]
+                if gap <= precision:       # half the stopping width: what depends on a
+                    done[g] = True         # frozen group still gets below the full width
+                width = max(width, gap)
+            if once or width <= precision or (width <= 2.0 * precision
+                                               and width > 0.99 * last):
+                break
+            if work >= budget:
+                return max_sweeps, max(widest, _widest(groups, members, bounds, blocks[b],
+                                                       groups.size - 1))
+            last = width
+        widest = max(widest, width)
+    return -(-work // max(n_members, 1)), widest
+
+
+@njit(cache=True, nogil=True)
+def _returns(row_start, indptr, indices, data, groups, members, skip, g):
+    """Whether a row of group g (not skipped) has an entry back into the group."""
+    for i in range(groups[g], groups[g + 1]):
+        s = members[i]
+        for r in range(row_start[s], row_start[s + 1]):
+            if skip[r]:
                 continue
-            lo, hi = start, start
-            for i in range(groups[g], groups[g + 1]):
-                s = members[i]
-                for r in range(row_start[s], row_start[s + 1]):
-                    if skip[r]:
-                        continue
-                    q_lo, q_hi = 0.0, 0.0
-                    for j in range(indptr[r], indptr[r + 1]):
-                        p, t = data[j], indices[j]
-                        q_lo += p * bounds[t, 0]
-                        q_hi += p * bounds[t, 1]
-                    if maximise:
-                        lo, hi = max(lo, q_lo), max(hi, q_hi)
-                    else:
-                        lo, hi = min(lo, q_lo), min(hi, q_hi)
-            if lo == start:          # no row leaves the group: it never reaches the target
-                lo, hi = 0.0, 0.0
-            gap = 0.0
-            for i in range(groups[g], groups[g + 1]):
-                s = members[i]
-                if lo > bounds[s, 0]:
-                    bounds[s, 0] = lo
-                if hi < bounds[s, 1]:
-                    bounds[s, 1] = hi
-                gap = max(gap, bounds[s, 1] - bounds[s, 0])
-            if gap <= precision:       # half the stopping width: what depends on a
-                done[g] = True         # frozen group still gets below the full width
-            width = max(width, gap)
-        if width <= 2.0 * precision:
-            return sweep + 1, width
-    return max_sweeps, width
+            for j in range(indptr[r], indptr[r + 1]):
+                if data[j] > 0:
+                    for k in range(groups[g], groups[g + 1]):
+                        if indices[j] == members[k]:
+                            return True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def _widest(groups, members, bounds, first, last):
+    """The widest gap among the members of groups ``first`` to ``last - 1``."""
+    width = 0.0
+    for i in range(groups[first], groups[last]):
+        s = members[i]
+        width = max(width, bounds[s, 1] - bounds[s, 0])
+    return width
 
 
 @njit(cache=True, nogil=True)
