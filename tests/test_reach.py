@@ -197,6 +197,7 @@ def test_end_components_are_the_maximal_ones_by_brute_force(seed, n):
 
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 2**31 - 1), st.integers(4, 30))
+@example(seed=2140059408, n=29)   # a state alone, its rows a sure loop and a way out (Rmin)
 def test_reward_methods_agree_with_storm(seed, n):
     """Expected rewards until a target (max and min, on an MDP and on one of its chains) and
     discounted ones: value iteration proven from both sides within its bound of the exact

@@ -159,7 +159,7 @@ def downstream_first(mdp: MDP, states: np.ndarray) -> tuple[np.ndarray, np.ndarr
     in which values that flow back from a target are solved component by component."""
     from . import graphloops
     return graphloops.downstream_first(mdp.row_start, mdp.indptr, mdp.indices, mdp.data,
-                                       states)
+                                       states, np.ones(mdp.n_rows, dtype=bool))
 
 
 def forward_layers(mdp: MDP, start: np.ndarray, horizon: int) -> np.ndarray:

@@ -293,14 +293,13 @@ def _components(row_start, indptr, indices, data, state_ok, row_ok):
 
 
 @njit(cache=True, nogil=True)
-def downstream_first(row_start, indptr, indices, data, inside):
-    """``(order, component)``: the ``inside`` states, each strongly connected component
-    after every component it can reach (Tarjan completes components in that order), the
-    states of a component in index order; and each state's component (-1 outside). Solved
-    in this order, component by component, a state's successors outside its own component
-    have their final values already."""
-    comp = _components(row_start, indptr, indices, data, inside,
-                       np.ones(indptr.size - 1, np.bool_))
+def downstream_first(row_start, indptr, indices, data, inside, row_ok):
+    """``(order, component)``: the ``inside`` states, each strongly connected component (of
+    the graph along the ``row_ok`` rows) after every component it can reach (Tarjan
+    completes components in that order), the states of a component in index order; and
+    each state's component (-1 outside). Solved in this order, component by component, a
+    state's successors outside its own component have their final values already."""
+    comp = _components(row_start, indptr, indices, data, inside, row_ok)
     counts = np.zeros(inside.size + 1, np.int64)
     for s in range(inside.size):
         if comp[s] >= 0:

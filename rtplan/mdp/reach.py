@@ -310,16 +310,22 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
         If no bound could be proven in the sweeps it had.
     """
     from . import reachloops
+    from .graphloops import downstream_first
     csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
     values = np.zeros(mdp.n_states)
-    states = np.asarray(states, dtype=np.int64)
+    inside = np.zeros(mdp.n_states, dtype=bool)
+    inside[np.asarray(states, dtype=np.int64)] = True
+    # strongly connected along the allowed rows, downstream first
+    order, scc = downstream_first(*csr, inside, allowed)
+    states = order
+    blocks = np.concatenate([[0], np.flatnonzero(np.diff(scc[order])) + 1, [order.size]])
     lower, upper, sweeps, proven = reachloops.verified_iteration(
-        *csr, reward, gamma, allowed, maximise, states, values, precision, max_sweeps)
+        *csr, reward, gamma, allowed, maximise, states, blocks, values, precision, max_sweeps)
     if not proven and go_on is not None:
         if not go_on():
             return None
         lower, upper, more, proven = reachloops.verified_iteration(
-            *csr, reward, gamma, allowed, maximise, states, values, precision,
+            *csr, reward, gamma, allowed, maximise, states, blocks, values, precision,
             MAX_SWEEPS - sweeps)
         sweeps += more
     if not proven:

@@ -256,10 +256,16 @@ def _holds(row_start, indptr, indices, data, reward, gamma, allowed, maximise, s
 
 @njit(cache=True, nogil=True)
 def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed, maximise,
-                       states, values, precision, max_sweeps):
-    """Gauss-Seidel value iteration on ``states`` (in place on ``values``; the other states
-    hold theirs), each result proven by a sub- and a super-solution, as optimistic value
-    iteration does (Hartmanns & Kaminski, CAV 2020).
+                       states, blocks, values, precision, max_sweeps):
+    """Topological Gauss-Seidel value iteration on ``states`` (in place on ``values``; the
+    other states hold theirs), each result proven by a sub- and a super-solution, as
+    optimistic value iteration does (Hartmanns & Kaminski, CAV 2020).
+
+    ``states[blocks[b]:blocks[b+1]]`` is a strongly connected component, every block after
+    those it leads to; each is iterated on its own until no update changes a value by more
+    than the threshold, so that it sees its successors' values settled. (A block of one
+    state takes two updates, one more to see that it has settled; more only where a row
+    returns to it surely, which the closed form below leaves to iteration.)
 
     Each update solves the state's self-loops: an allowed row r with ``gamma * P(s | r) =
     b < 1`` is worth ``(reward[r] + gamma * sum_{j != s} P(j | r) v[j]) / (1 - b)``, and the
@@ -278,39 +284,26 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
     with half the threshold. Two widths are tried: each state's own (``precision *
     max(1, |v_s|)``), then one for all (``precision * max(1, max |v|)``), which a discount
     makes inductive as soon as ``T v - v <= (1 - gamma) * width``. Returns ``(lower, upper,
-    sweeps, proven)``."""
+    sweeps, proven)``, the sweeps counting the updates done in sweeps over all ``states``
+    (rounded up); at most ``max_sweeps`` of them."""
     threshold = precision
     sign = 1.0 if maximise else -1.0
     lower, upper = values.copy(), values.copy()
-    sweeps = 0
-    while sweeps < max_sweeps:
-        change, scale = 0.0, 1.0
+    n = max(states.size, 1)
+    work, budget = 0, max_sweeps * n
+    while work < budget:
+        for b in range(blocks.size - 1):
+            while work < budget:
+                change = _block_sweep(row_start, indptr, indices, data, reward, gamma,
+                                      allowed, sign, states, blocks[b], blocks[b + 1], values)
+                work += blocks[b + 1] - blocks[b]
+                if change <= threshold:
+                    break
+        if work >= budget:
+            break
+        scale = 1.0
         for s in states:
-            # s's value with the others held, its self-loops solved; written out here, as a
-            # call per state to a compiled helper (even inlined) takes ~1.4 times as long
-            best = -np.inf
-            for r in range(row_start[s], row_start[s + 1]):
-                if not allowed[r]:
-                    continue
-                out, back = 0.0, 0.0
-                for j in range(indptr[r], indptr[r + 1]):
-                    if indices[j] == s:
-                        back += data[j]
-                    else:
-                        out += data[j] * values[indices[j]]
-                loop = gamma * back
-                if loop < 1.0:
-                    q = (reward[r] + gamma * out) / (1.0 - loop)
-                else:
-                    q = reward[r] + gamma * out + loop * values[s]
-                best = max(best, sign * q)      # a max of sign * q: no branch on the data
-            t = sign * best
-            change = max(change, abs(t - values[s]) / max(1.0, abs(t)))
-            scale = max(scale, abs(t))
-            values[s] = t
-        sweeps += 1
-        if change > threshold:
-            continue
+            scale = max(scale, abs(values[s]))
         for uniform in (False, True):
             for s in states:
                 width = precision * (scale if uniform else max(1.0, abs(values[s])))
@@ -319,8 +312,39 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
                       states, upper, True) and \
                     _holds(row_start, indptr, indices, data, reward, gamma, allowed,
                            maximise, states, lower, False):
-                return lower, upper, sweeps, True
+                return lower, upper, -(-work // n), True
         threshold *= 0.5
         if threshold < 1e-17:
             break
-    return lower, upper, sweeps, False
+    return lower, upper, -(-work // n), False
+
+
+@njit(cache=True, nogil=True)
+def _block_sweep(row_start, indptr, indices, data, reward, gamma, allowed, sign, states,
+                 first, last, values):
+    """One Gauss-Seidel sweep over ``states[first:last]``, each update solving the state's
+    self-loops (see :func:`verified_iteration`); returns the largest change, relative to
+    ``max(1, |v|)``. (The update is written out here: a call per state to a compiled
+    helper, even inlined, takes ~1.4 times as long.)"""
+    change = 0.0
+    for s in states[first:last]:
+        best = -np.inf
+        for r in range(row_start[s], row_start[s + 1]):
+            if not allowed[r]:
+                continue
+            out, back = 0.0, 0.0
+            for j in range(indptr[r], indptr[r + 1]):
+                if indices[j] == s:
+                    back += data[j]
+                else:
+                    out += data[j] * values[indices[j]]
+            loop = gamma * back
+            if loop < 1.0:
+                q = (reward[r] + gamma * out) / (1.0 - loop)
+            else:
+                q = reward[r] + gamma * out + loop * values[s]
+            best = max(best, sign * q)      # a max of sign * q: no branch on the data
+        t = sign * best
+        change = max(change, abs(t - values[s]) / max(1.0, abs(t)))
+        values[s] = t
+    return change
