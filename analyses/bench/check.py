@@ -13,7 +13,8 @@ the answers agree.
   states, 1 % or 20 % absorbing traps): ``Pmax=?`` and ``Pmin=? [F "goal"]``, parsing excluded
   on both sides, against Storm's default engine and its sound one (interval iteration);
   and on the 20 % one with a reward per state, ``R{"r"}max=?`` and ``R{"r"}min=?`` until a goal
-  or a trap, and ``R{"r"}max=? [Cdiscount=0.99]``;
+  or a trap, and ``R{"r"}max=? [Cdiscount=0.99]``; the same on a chain of strongly
+  connected layers of 50 states (``--states`` in all), numbered breadth-first;
 * the whole `rtplan check` process against a bare `python -c "import numpy, scipy"`, with
   rtplan's bytecode compiled first (as any first run leaves it).
 """
@@ -58,6 +59,51 @@ def random_mdp(n: int, traps: float = 0.01, seed: int = 0):
                         initial=0, labels={"goal": (rng.random(n) < 0.01) & ~trap},
                         action_names=("a", "b"))
     return ExplicitModel(mdp=mdp)
+
+
+def layered_mdp(layers: int, width: int, seed: int = 0):
+    """A chain of strongly connected layers, numbered layer by layer as a breadth-first
+    exploration numbers them: each row (two per state) goes to three random states of its
+    own layer or, each with probability 0.7, of the next; the last layer holds the goal, 5 %
+    of the states are absorbing traps."""
+    import numpy as np
+
+    from rtplan.mdp import MDP
+    from rtplan.mdp.explicit import ExplicitModel
+    rng = np.random.default_rng(seed)
+    n, m, k = layers * width, 2, 3
+    layer = np.arange(n) // width
+    goal = layer == layers - 1
+    trap = (rng.random(n) < 0.05) & ~goal
+    trap[0] = False
+    row_state = np.repeat(np.arange(n), m)
+    ahead = np.minimum(layer[row_state][:, None] + (rng.random((n * m, k)) < 0.7), layers - 1)
+    targets = ahead * width + rng.integers(0, width, (n * m, k))
+    sink = (goal | trap)[row_state]
+    targets[sink] = row_state[sink, None]
+    probs = rng.dirichlet(np.ones(k), n * m)
+    mdp = MDP.from_rows(row_state, np.tile(np.arange(m), n), np.repeat(np.arange(n * m), k),
+                        targets.ravel(), probs.ravel(), np.zeros(n * m * k), n, gamma=1.0,
+                        initial=0, labels={"goal": goal}, action_names=("a", "b"))
+    return ExplicitModel(mdp=mdp)
+
+
+def rewarded(model):
+    """``model`` with a reward per state (uniform in [0.5, 2]) and the label "done" on its
+    goal and absorbing states."""
+    import numpy as np
+
+    from rtplan.mdp import MDP
+    from rtplan.mdp.explicit import ExplicitModel, RewardStructure
+    from rtplan.mdp.graph import absorbing
+    base = model.mdp
+    done = absorbing(base) | base.labels["goal"]
+    return ExplicitModel(
+        mdp=MDP(row_start=base.row_start, row_action=base.row_action, indptr=base.indptr,
+                indices=base.indices, data=base.data, entry_reward=base.entry_reward,
+                gamma=1.0, initial=0, labels={"done": done}, action_names=("a", "b")),
+        rewards={"r": RewardStructure(state=np.random.default_rng(1).uniform(0.5, 2.0,
+                                                                             base.n_states))})
 
 
 def main(argv=None) -> int:
@@ -126,65 +172,44 @@ def main(argv=None) -> int:
         'multi(R{"R1"}max=? [C<=50], Pmin=? [F "stopped"])'), 1)
     rows.append((f"Pareto front ({len(front)} vertices)", t_ours, t_storm, None, None))
 
+    sound = stormpy.environments.sound()        # at rtplan's precision, 1e-9
+    sound.solver().min_max().precision = stormpy.Rational(1e-9)
     imported = []
-    for traps in (0.01, 0.2):
-        big = random_mdp(args.states, traps)
-        big_drn = folder / "big.drn"
-        big_drn.write_text(write_drn(big))
-        built_big = stormpy.build_model_from_drn(str(big_drn))
-        sound = stormpy.environments.sound()        # at rtplan's precision, 1e-9
-        sound.solver().min_max().precision = stormpy.Rational(1e-9)
-        for reach in ('Pmax=? [F "goal"]', 'Pmin=? [F "goal"]'):
-            prop = parse_property(reach)
-            check(big, prop)                      # numba's cache loaded, not timed
-            storm_prop = stormpy.parse_properties(reach)[0]
 
-            def storm_check(env=None, built=built_big, storm_prop=storm_prop):
+    def time_imported(name, model, queries):
+        """Each query on ``model`` by rtplan (1e-9 and 1e-6) and Storm (default, sound),
+        parsing excluded; a row each in ``imported``."""
+        path = folder / "imported.drn"
+        path.write_text(write_drn(model))
+        built = stormpy.build_model_from_drn(str(path))
+        for text in queries:
+            prop = parse_property(text)
+            check(model, prop)                      # numba's cache loaded, not timed
+            storm_prop = stormpy.parse_properties(text)[0]
+
+            def storm_check(env=None, storm_prop=storm_prop):
                 found = stormpy.model_checking(built, storm_prop, environment=env) \
                     if env is not None else stormpy.model_checking(built, storm_prop)
                 return found.get_value(built.initial_states[0])
-            t_ours, found = best(lambda big=big, prop=prop: check(big, prop), args.repeat)
-            t_coarse, _ = best(lambda big=big, prop=prop: check(big, prop, numerics=COARSE),
+            t_ours, found = best(lambda prop=prop: check(model, prop), args.repeat)
+            t_coarse, _ = best(lambda prop=prop: check(model, prop, numerics=COARSE),
                                args.repeat)
             t_storm, v_storm = best(storm_check, args.repeat)
-            t_sound, v_sound = best(lambda f=storm_check, env=sound: f(env), args.repeat)
-            imported.append((f"{reach}, {args.states} states, {traps:.0%} traps", t_ours,
-                             t_coarse, t_storm, t_sound, found, v_storm, v_sound))
+            t_sound, v_sound = best(lambda f=storm_check: f(sound), args.repeat)
+            imported.append((f"{text}, {name}", t_ours, t_coarse, t_storm, t_sound, found,
+                             v_storm, v_sound))
 
+    reach = ('Pmax=? [F "goal"]', 'Pmin=? [F "goal"]')
+    rewards = ('R{"r"}max=? [F "done"]', 'R{"r"}min=? [F "done"]',
+               'R{"r"}max=? [Cdiscount=0.99]')
+    time_imported(f"{args.states} states, 1% traps", random_mdp(args.states, 0.01), reach)
+    big = random_mdp(args.states, 0.2)
+    time_imported(f"{args.states} states, 20% traps", big, reach)
     # expected rewards on the 20 % model (every path ends in a goal or a trap)
-    import numpy as np
-
-    from rtplan.mdp import MDP
-    from rtplan.mdp.explicit import ExplicitModel, RewardStructure
-    from rtplan.mdp.graph import absorbing
-    base = big.mdp
-    done = absorbing(base) | base.labels["goal"]
-    rewarded = ExplicitModel(
-        mdp=MDP(row_start=base.row_start, row_action=base.row_action, indptr=base.indptr,
-                indices=base.indices, data=base.data, entry_reward=base.entry_reward,
-                gamma=1.0, initial=0, labels={"done": done}, action_names=("a", "b")),
-        rewards={"r": RewardStructure(state=np.random.default_rng(1).uniform(0.5, 2.0,
-                                                                             base.n_states))})
-    rewarded_drn = folder / "rewarded.drn"
-    rewarded_drn.write_text(write_drn(rewarded))
-    built_rewarded = stormpy.build_model_from_drn(str(rewarded_drn))
-    for text in ('R{"r"}max=? [F "done"]', 'R{"r"}min=? [F "done"]',
-                 'R{"r"}max=? [Cdiscount=0.99]'):
-        prop = parse_property(text)
-        check(rewarded, prop)
-        storm_prop = stormpy.parse_properties(text)[0]
-
-        def storm_reward(env=None, storm_prop=storm_prop):
-            found = stormpy.model_checking(built_rewarded, storm_prop, environment=env) \
-                if env is not None else stormpy.model_checking(built_rewarded, storm_prop)
-            return found.get_value(built_rewarded.initial_states[0])
-        t_ours, found = best(lambda prop=prop: check(rewarded, prop), args.repeat)
-        t_coarse, _ = best(lambda prop=prop: check(rewarded, prop, numerics=COARSE),
-                           args.repeat)
-        t_storm, v_storm = best(storm_reward, args.repeat)
-        t_sound, v_sound = best(lambda env=sound: storm_reward(env), args.repeat)
-        imported.append((f"{text}, {args.states} states", t_ours, t_coarse, t_storm, t_sound,
-                         found, v_storm, v_sound))
+    time_imported(f"{args.states} states", rewarded(big), rewards)
+    chain = layered_mdp(args.states // 50, 50)
+    time_imported(f"{args.states // 50} layers of 50", chain, reach)
+    time_imported(f"{args.states // 50} layers of 50", rewarded(chain), rewards)
 
     def process(cmd):
         return best(lambda: subprocess.run(cmd, capture_output=True, check=True), args.repeat)[0]
