@@ -243,15 +243,20 @@ def bellman(row_start, indptr, indices, data, reward, gamma, allowed, maximise, 
 
 
 @njit(cache=True, nogil=True)
-def _holds(row_start, indptr, indices, data, reward, gamma, allowed, maximise, states, v,
-           above):
-    """Whether ``T v <= v`` (``above``) or ``T v >= v`` on every one of ``states``."""
-    for s in states:
+def _fails(row_start, indptr, indices, data, reward, gamma, allowed, maximise, states, v,
+           above, first):
+    """Where ``T v <= v`` (``above``) or ``T v >= v`` fails among ``states``: the position
+    of the first state that fails it, looking from ``first`` on (and round to the start),
+    or -1 if none does. Iteration tests again and again until the guesses hold; started
+    where the last test failed, a test that fails again costs a few states, not a sweep."""
+    for k in range(states.size):
+        i = (first + k) % states.size
+        s = states[i]
         t = _backup(row_start, indptr, indices, data, reward, gamma, allowed, maximise, v,
                     s)[0]
         if (t > v[s]) if above else (t < v[s]):
-            return False
-    return True
+            return i
+    return -1
 
 
 @njit(cache=True, nogil=True)
@@ -264,8 +269,8 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
     ``states[blocks[b]:blocks[b+1]]`` is a strongly connected component, every block after
     those it leads to; each is iterated on its own until no update changes a value by more
     than the threshold, so that it sees its successors' values settled. (A block of one
-    state takes two updates, one more to see that it has settled; more only where a row
-    returns to it surely, which the closed form below leaves to iteration.)
+    state is at its fixpoint after one update, its self-loops solved; unless a row returns
+    to it surely, which the closed form below leaves to iteration.)
 
     Each update solves the state's self-loops: an allowed row r with ``gamma * P(s | r) =
     b < 1`` is worth ``(reward[r] + gamma * sum_{j != s} P(j | r) v[j]) / (1 - b)``, and the
@@ -280,8 +285,9 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
     that does not costs infinitely much: Bertsekas & Tsitsiklis's stochastic shortest
     paths), ``T u <= u`` proves ``u >= v*`` and ``T l >= l`` proves ``l <= v*``. Once a sweep
     changes no value by more than ``precision`` (relative to ``max(1, |v|)``), the guesses
-    ``l, u = v -+ width`` are tested; if they fail, iteration goes on
-    with half the threshold. Two widths are tried: each state's own (``precision *
+    ``l, u = v -+ width`` are tested; if they fail, iteration goes on with a tenth of the
+    threshold (not a half: each round sweeps every component again, and a chain of many
+    then needs fewer rounds). Two widths are tried: each state's own (``precision *
     max(1, |v_s|)``), then one for all (``precision * max(1, max |v|)``), which a discount
     makes inductive as soon as ``T v - v <= (1 - gamma) * width``. Returns ``(lower, upper,
     sweeps, proven)``, the sweeps counting the updates done in sweeps over all ``states``
@@ -291,29 +297,37 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
     lower, upper = values.copy(), values.copy()
     n = max(states.size, 1)
     work, budget = 0, max_sweeps * n
+    failed = np.zeros(4, np.int64)     # where each of the four tests failed last
     while work < budget:
         for b in range(blocks.size - 1):
             while work < budget:
-                change = _block_sweep(row_start, indptr, indices, data, reward, gamma,
-                                      allowed, sign, states, blocks[b], blocks[b + 1], values)
+                change, solved = _block_sweep(row_start, indptr, indices, data, reward, gamma,
+                                              allowed, sign, states, blocks[b], blocks[b + 1],
+                                              values)
                 work += blocks[b + 1] - blocks[b]
-                if change <= threshold:
+                if change <= threshold or (solved and blocks[b + 1] - blocks[b] == 1):
                     break
         if work >= budget:
             break
         scale = 1.0
         for s in states:
             scale = max(scale, abs(values[s]))
-        for uniform in (False, True):
+        for uniform in (0, 1):
             for s in states:
                 width = precision * (scale if uniform else max(1.0, abs(values[s])))
                 lower[s], upper[s] = values[s] - width, values[s] + width
-            if _holds(row_start, indptr, indices, data, reward, gamma, allowed, maximise,
-                      states, upper, True) and \
-                    _holds(row_start, indptr, indices, data, reward, gamma, allowed,
-                           maximise, states, lower, False):
+            proven = True
+            for side in (0, 1):
+                guess = upper if side == 0 else lower
+                at = _fails(row_start, indptr, indices, data, reward, gamma, allowed,
+                            maximise, states, guess, side == 0, failed[2 * uniform + side])
+                if at >= 0:
+                    failed[2 * uniform + side] = at
+                    proven = False
+                    break
+            if proven:
                 return lower, upper, -(-work // n), True
-        threshold *= 0.5
+        threshold *= 0.1
         if threshold < 1e-17:
             break
     return lower, upper, -(-work // n), False
@@ -323,10 +337,11 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
 def _block_sweep(row_start, indptr, indices, data, reward, gamma, allowed, sign, states,
                  first, last, values):
     """One Gauss-Seidel sweep over ``states[first:last]``, each update solving the state's
-    self-loops (see :func:`verified_iteration`); returns the largest change, relative to
-    ``max(1, |v|)``. (The update is written out here: a call per state to a compiled
-    helper, even inlined, takes ~1.4 times as long.)"""
-    change = 0.0
+    self-loops (see :func:`verified_iteration`): ``(change, solved)``, the largest change
+    relative to ``max(1, |v|)``, and whether no row returned to its state surely (then a
+    block of one state is at its fixpoint after one update). (The update is written out
+    here: a call per state to a compiled helper, even inlined, takes ~1.4 times as long.)"""
+    change, solved = 0.0, True
     for s in states[first:last]:
         best = -np.inf
         for r in range(row_start[s], row_start[s + 1]):
@@ -343,8 +358,9 @@ def _block_sweep(row_start, indptr, indices, data, reward, gamma, allowed, sign,
                 q = (reward[r] + gamma * out) / (1.0 - loop)
             else:
                 q = reward[r] + gamma * out + loop * values[s]
+                solved = False
             best = max(best, sign * q)      # a max of sign * q: no branch on the data
         t = sign * best
         change = max(change, abs(t - values[s]) / max(1.0, abs(t)))
         values[s] = t
-    return change
+    return change, solved
