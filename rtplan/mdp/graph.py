@@ -57,18 +57,14 @@ def _gather(offsets: np.ndarray, items: np.ndarray, at: np.ndarray) -> np.ndarra
     return items[firsts + np.arange(int(lengths.sum()))]
 
 
-def _sweep(offsets: np.ndarray, targets: np.ndarray, start: np.ndarray,
-           blocked: np.ndarray | None = None) -> np.ndarray:
-    """Breadth-first closure of ``start`` over the adjacency ``targets[offsets[i]:...]``,
-    never entering a ``blocked`` node."""
+def _sweep(offsets: np.ndarray, targets: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """Breadth-first closure of ``start`` over the adjacency ``targets[offsets[i]:...]``."""
     n = start.size
     seen = start.copy()
     frontier = np.flatnonzero(seen)
     while frontier.size:
         fresh = np.zeros(n, dtype=bool)      # marking, not np.unique: no sort, no hash
         fresh[_gather(offsets, targets, frontier)] = True
-        if blocked is not None:
-            fresh &= ~blocked
         frontier = np.flatnonzero(fresh & ~seen)
         seen[frontier] = True
     return seen
@@ -152,14 +148,18 @@ def end_components(mdp: MDP, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray
                                      mdp.data, inside)
 
 
-def downstream_first(mdp: MDP, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def downstream_first(mdp: MDP, states: np.ndarray,
+                     rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(order, component)``: the ``states`` (bool mask) as indices, each strongly
-    connected component of the graph among them after every component it leads to (a
-    component's states in index order), and each state's component (-1 outside): the order
-    in which values that flow back from a target are solved component by component."""
+    connected component of the graph among them (along the ``rows``, bool per row; all by
+    default) after every component it leads to (a component's states in index order), and
+    each state's component (-1 outside): the order in which values that flow back from a
+    target are solved component by component."""
     from . import graphloops
+    if rows is None:
+        rows = np.ones(mdp.n_rows, dtype=bool)
     return graphloops.downstream_first(mdp.row_start, mdp.indptr, mdp.indices, mdp.data,
-                                       states, np.ones(mdp.n_rows, dtype=bool))
+                                       states, rows)
 
 
 def forward_layers(mdp: MDP, start: np.ndarray, horizon: int) -> np.ndarray:
@@ -217,6 +217,6 @@ def depth(mdp: MDP) -> int | None:
     None if it has one."""
     from . import graphloops
     offsets, into, source = mdp.rows_into_index
-    steps = graphloops.depth(mdp.row_start, mdp.indptr, mdp.indices, mdp.data, offsets, into,
-                             source, absorbing(mdp))
+    steps = graphloops.depth(mdp.row_start, mdp.indptr, mdp.data, offsets, into, source,
+                             absorbing(mdp))
     return None if steps < 0 else int(steps)

@@ -183,7 +183,7 @@ def prob1e(row_start, row_state, indptr, indices, data, offsets, into, source, t
 
 
 @njit(cache=True, nogil=True)
-def depth(row_start, indptr, indices, data, offsets, into, source, sink):
+def depth(row_start, indptr, data, offsets, into, source, sink):
     """The most steps a path takes before it reaches a ``sink`` (an absorbing state), or -1
     if the graph has a cycle other than a sink's self-loop: Kahn's peeling, a state's level
     being one more than its successors' highest."""

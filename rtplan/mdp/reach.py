@@ -119,9 +119,12 @@ def _groups(mdp: MDP, maybe: np.ndarray, maximise: bool):
     order, scc = downstream_first(mdp, maybe)
     groups, members = reachloops.grouped(order, component, n_components)
     # an end component lies inside one strongly connected one: the blocks are contiguous
-    first_scc = scc[members[groups[:-1]]]
-    blocks = np.concatenate([[0], np.flatnonzero(np.diff(first_scc)) + 1, [groups.size - 1]])
-    return groups, members, internal, component, blocks
+    return groups, members, internal, component, _runs(scc[members[groups[:-1]]])
+
+
+def _runs(labels: np.ndarray) -> np.ndarray:
+    """Where the runs of equal ``labels`` start, and their end: ``[0, ..., labels.size]``."""
+    return np.concatenate([[0], np.flatnonzero(np.diff(labels)) + 1, [labels.size]])
 
 
 def _interval(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, rows,
@@ -310,15 +313,13 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
         If no bound could be proven in the sweeps it had.
     """
     from . import reachloops
-    from .graphloops import downstream_first
     csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
     values = np.zeros(mdp.n_states)
     inside = np.zeros(mdp.n_states, dtype=bool)
     inside[np.asarray(states, dtype=np.int64)] = True
-    # strongly connected along the allowed rows, downstream first
-    order, scc = downstream_first(*csr, inside, allowed)
-    states = order
-    blocks = np.concatenate([[0], np.flatnonzero(np.diff(scc[order])) + 1, [order.size]])
+    # the states again, strongly connected along the allowed rows, downstream first
+    states, scc = downstream_first(mdp, inside, allowed)
+    blocks = _runs(scc[states])
     lower, upper, sweeps, proven = reachloops.verified_iteration(
         *csr, reward, gamma, allowed, maximise, states, blocks, values, precision, max_sweeps)
     if not proven and go_on is not None:

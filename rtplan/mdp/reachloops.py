@@ -165,7 +165,7 @@ def greedy(row_start, indptr, indices, data, values, groups, members, skip, maxi
                 q = 0.0
                 for j in range(indptr[r], indptr[r + 1]):
                     q += data[j] * values[indices[j]]
-                if (q > best) if maximise else (q < best):
+                if _better(q, best, maximise):
                     best, owner[g] = q, s
                     rows[s] = r
     return owner

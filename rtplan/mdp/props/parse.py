@@ -247,8 +247,8 @@ def _parse(text: str, start: str) -> Query | Multi:
     return built
 
 
-def _unquote(token) -> str:
-    return str(token)[1:-1].replace('\\"', '"')
+def _unquote(token: str) -> str:
+    return token[1:-1].replace('\\"', '"')
 
 
 def _check(q: Query) -> None:
