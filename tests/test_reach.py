@@ -1,6 +1,6 @@
-"""Unbounded reachability on cyclic MDPs: the exact method and interval iteration against
-each other, against Storm's sound engine, and against the strategies they return; maximal
-end components against their definition, by brute force."""
+"""Unbounded reachability on cyclic MDPs: the exact method, optimistic value iteration and
+interval iteration against each other, against Storm's sound engine, and against the
+strategies they return; maximal end components against their definition, by brute force."""
 
 import itertools
 
@@ -72,8 +72,8 @@ def test_methods_agree_with_storm_and_their_strategies_attain(seed, n):
         exact = reach_probability(mdp, target, maximise, method="exact")
         np.testing.assert_allclose(exact.values, theirs, atol=1e-9)
         np.testing.assert_allclose(attained(mdp, exact.rows, target), exact.values, atol=1e-9)
-        for precision in (1e-3, 1e-9):
-            found = reach_probability(mdp, target, maximise, "interval", precision)
+        for precision, method in itertools.product((1e-3, 1e-9), ("optimistic", "interval")):
+            found = reach_probability(mdp, target, maximise, method, precision)
             assert found.bound <= precision
             assert np.all(found.lower <= theirs + 1e-9)
             assert np.all(found.upper >= theirs - 1e-9)
@@ -105,7 +105,7 @@ def test_a_self_loop_where_the_target_is_sure_is_not_the_strategy():
                         np.array([.5, .5, 1, 1, 1, 1]), np.zeros(6), 4, gamma=1.0,
                         initial=0, action_names=("a", "b"))
     target = np.array([False, False, True, False])
-    for method in ("exact", "interval"):
+    for method in ("exact", "optimistic", "interval"):
         found = reach_probability(mdp, target, True, method)
         assert found.values[0] == pytest.approx(0.5, abs=1e-9)
         assert found.rows[1] == 2
@@ -128,10 +128,12 @@ def test_large_random_models_agree_between_methods():
     target = (rng.random(n) < 0.01) & ~trap
     for maximise in (True, False):
         exact = reach_probability(mdp, target, maximise, "exact")
-        found = reach_probability(mdp, target, maximise, "interval")
-        assert np.all(np.abs(found.values - exact.values) <= found.bound + 1e-12)
-        assert np.all((found.lower <= exact.values + 1e-12)
-                      & (exact.values <= found.upper + 1e-12))
+        for method in ("optimistic", "interval"):
+            found = reach_probability(mdp, target, maximise, method)
+            assert method in found.method
+            assert np.all(np.abs(found.values - exact.values) <= found.bound + 1e-12)
+            assert np.all((found.lower <= exact.values + 1e-12)
+                          & (exact.values <= found.upper + 1e-12))
         np.testing.assert_allclose(attained(mdp, exact.rows, target), exact.values, atol=1e-9)
         if maximise:                           # the numerics, not the graph, decided
             assert np.sum((exact.values > 0) & (exact.values < 1)) > 1000
@@ -348,9 +350,10 @@ def test_a_chain_of_components_is_solved_component_by_component():
                         action_names=("a", "b"))
     for maximise in (True, False):
         exact = reach_probability(mdp, goal, maximise, "exact")
-        found = reach_probability(mdp, goal, maximise, "interval")
-        assert np.all(found.lower <= exact.values + 1e-12)
-        assert np.all(exact.values <= found.upper + 1e-12)
-        assert found.bound <= 1e-9
-        sweeps = int(re.search(r"\((\d+) sweeps", found.method).group(1))
-        assert sweeps <= 40, found.method
+        for method in ("optimistic", "interval"):
+            found = reach_probability(mdp, goal, maximise, method)
+            assert np.all(found.lower <= exact.values + 1e-12)
+            assert np.all(exact.values <= found.upper + 1e-12)
+            assert found.bound <= 1e-9
+            sweeps = int(re.search(r"\((\d+) sweeps", found.method).group(1))
+            assert sweeps <= 40, found.method

@@ -37,13 +37,16 @@ def add_parser(sub) -> None:
                         "property is step-bounded or the form episodic)")
     from ..mdp.reach import METHODS, PRECISION
     p.add_argument("--method", choices=METHODS, default="auto",
-                   help="unbounded reachability on a cyclic MDP: exact (policy iteration "
-                        "with sparse LU solves), interval (interval iteration, sound to "
-                        "--precision) or auto (exact up to 2,000 undecided states, or where "
-                        "iteration has not settled in 1,000 sweeps; default)")
+                   help="unbounded properties on a cyclic MDP: exact (policy iteration "
+                        "with sparse LU solves), optimistic (value iteration whose guessed "
+                        "bounds are proven), interval (interval iteration; for rewards, as "
+                        "optimistic) or auto (exact up to 2,000 undecided states, or where "
+                        "iteration has not settled in 1,000 sweeps; else optimistic; "
+                        "default)")
     p.add_argument("--precision", type=float, default=PRECISION, metavar="EPS",
-                   help=f"interval iteration stops when the bounds are within 2 EPS: the "
-                        f"answer is within EPS (default {PRECISION:g})")
+                   help=f"iteration stops when the proven bounds are within 2 EPS (times "
+                        f"the largest value, for rewards above 1): the answer is within EPS "
+                        f"(default {PRECISION:g})")
     add_output_options(p)
     p.set_defaults(run=run)
 

@@ -1,13 +1,18 @@
 """Unbounded reachability probabilities, P_min / P_max(F target), as a model checker computes
 them: graph pre-computation first (:mod:`rtplan.mdp.graph`), then, on the states it leaves
-undecided, one of two sound methods.
+undecided, one of three sound methods. Each iterative one needs the Bellman operator's
+fixpoint to be unique there: for P_min the states with P_min = 0 (prob0e) are removed, and
+with them every end component; for P_max the maximal end components of the undecided
+states are collapsed (each one's value is its best exit's), as in Baier et al., CAV 2017.
 
+* **optimistic value iteration** (Hartmanns & Kaminski, CAV 2020; :func:`verified_values`):
+  one iterate, topologically and Gauss-Seidel, its limit extrapolated from the rate its
+  changes shrink at, and a guess of bounds around it proven by sweeps in which the upper
+  one falls and the lower one rises. One vector to iterate instead of two: the default.
 * **interval iteration** (Haddad & Monmege 2018): values from below and from above, until
   they are within ``2 * precision`` of each other; the midpoint is within ``precision`` of
-  the optimum, a proven bound. From above, the iteration converges to the optimum only if
-  the fixpoint is unique: for P_min the states with P_min = 0 (prob0e) are removed, and with
-  them every end component; for P_max the maximal end components of the undecided states
-  are collapsed (each one's value is its best exit's), as in Baier et al., CAV 2017.
+  the optimum, a proven bound. It needs no guess, and answers where optimistic value
+  iteration proves nothing.
 * **exact**: the strategy that interval iteration's values suggest, evaluated exactly (a
   sparse LU solve on its Markov chain) and improved by Howard's rule until no state can do
   better. The value is then attained by the strategy and is a fixpoint of the Bellman
@@ -43,7 +48,7 @@ MAX_SWEEPS = 1_000_000   # interval iteration stops here with the bound it has r
 # ~n^2 sweeps, and is the kind whose LU stays sparse
 AUTO_SWEEPS = 1000
 LU_BUDGET = 20_000_000   # entries an LU may fill in, by the bandwidth bound n * b
-METHODS = ("auto", "exact", "interval")
+METHODS = ("auto", "exact", "optimistic", "interval")
 
 
 def absorbing_at(mdp: MDP, stop: np.ndarray) -> tuple[MDP, np.ndarray]:
@@ -58,6 +63,43 @@ def absorbing_at(mdp: MDP, stop: np.ndarray) -> tuple[MDP, np.ndarray]:
                   data=data, entry_reward=np.zeros(indptr[-1]), gamma=1.0,
                   initial=mdp.initial, row_tolerance=mdp.row_tolerance)
     return reduced, old_row
+
+
+def collapsed(mdp: MDP, component: np.ndarray,
+              internal: np.ndarray) -> tuple[MDP, np.ndarray, np.ndarray]:
+    """The MDP with each end component (``component[s] >= 0``, numbered from 0) collapsed
+    into its first state: that state takes the rows of all its members but the
+    ``internal`` ones, every entry into a member goes to it, and a state left without rows
+    (the other members, and a component without a way out) gets one self-loop (of action
+    -1). Returns it, each of its rows' row in ``mdp`` (-1 for a made-up self-loop), and
+    the state each state went to. States keep their numbers; rewards are dropped."""
+    n = mdp.n_states
+    rep = np.arange(n)
+    member = np.flatnonzero(component >= 0)
+    first = np.full(int(component.max(initial=-1)) + 1, n)
+    np.minimum.at(first, component[member], member)
+    rep[member] = first[component[member]]
+    kept = np.flatnonzero(~internal)
+    idle = np.flatnonzero(np.bincount(rep[mdp.row_state[kept]], minlength=n) == 0)
+    owner = np.concatenate([rep[mdp.row_state[kept]], idle])
+    order = np.argsort(owner, kind="stable")
+    owner, old_row = owner[order], np.concatenate([kept, np.full(idle.size, -1)])[order]
+    made_up = old_row < 0
+    length = np.where(made_up, 1, np.diff(mdp.indptr)[np.maximum(old_row, 0)])
+    indptr = np.concatenate([[0], np.cumsum(length)])
+    # entry k of a new row is entry k of its old one
+    at = np.repeat(np.where(made_up, 0, mdp.indptr[np.maximum(old_row, 0)]) - indptr[:-1],
+                   length) + np.arange(indptr[-1])
+    loop = np.repeat(made_up, length)
+    indices = np.where(loop, np.repeat(owner, length), rep[mdp.indices[at]])
+    data = np.where(loop, 1.0, mdp.data[at])
+    row_start = np.concatenate([[0], np.cumsum(np.bincount(owner, minlength=n))])
+    quotient = MDP(row_start=row_start,
+                   row_action=np.where(made_up, -1, mdp.row_action[np.maximum(old_row, 0)]),
+                   indptr=indptr, indices=indices, data=data,
+                   entry_reward=np.zeros(indptr[-1]), gamma=1.0, initial=int(rep[mdp.initial]),
+                   row_tolerance=mdp.row_tolerance)
+    return quotient, old_row, rep
 
 
 def absorption_probability(chain: MDP, target: np.ndarray) -> np.ndarray:
@@ -155,6 +197,46 @@ def _interval(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, rows
     return lower, upper, sweeps
 
 
+def _optimistic(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, rows,
+                max_sweeps: int, go_on: Callable[[], bool] | None = None):
+    """Optimistic value iteration (:func:`verified_values`) on the undecided states, their
+    value the total reward ``P(next in one)`` with the other states at 0; for P_max on the
+    model with the undecided states' maximal end components collapsed (:func:`collapsed`),
+    for P_min as it is (prob0e left none): either way the fixpoint is unique, which the
+    proof needs. Returns ``(lower, upper, sweeps, collapsed?)`` with the strategy its values
+    suggest written into ``rows``; None if ``go_on()`` said not to go on unproven, or if no
+    bound was proven within :data:`MAX_SWEEPS` sweeps."""
+    from .graphloops import backward_search
+    component = np.full(mdp.n_states, -1)
+    internal = np.zeros(mdp.n_rows, dtype=bool)
+    if maximise:
+        component, internal = end_components(mdp, maybe)
+    merged = bool(np.any(component >= 0))
+    model, old_row, rep = collapsed(mdp, component, internal) if merged else \
+        (mdp, np.arange(mdp.n_rows), np.arange(mdp.n_states))
+    into_one = np.bincount(model.entry_row, weights=model.data * one[model.indices],
+                           minlength=model.n_rows)
+    lead = np.flatnonzero(maybe & (rep == np.arange(mdp.n_states)))
+    try:
+        found = verified_values(model, into_one, 1.0, lead, np.ones(model.n_rows, dtype=bool),
+                                maximise, precision, max_sweeps, go_on)
+    except SolverError:
+        return None
+    if found is None:
+        return None
+    lower = np.where(one, 1.0, found.lower[rep])
+    upper = np.where(one, 1.0, found.upper[rep])
+    chosen = old_row[found.rows[lead]]
+    real = chosen >= 0
+    owner = mdp.row_state[chosen[real]]            # a MEC's exit, or the state itself
+    rows[owner] = chosen[real]
+    if merged:                         # the rest of each end component heads for its exit
+        start = np.zeros(mdp.n_states, dtype=bool)
+        start[owner[component[owner] >= 0]] = True
+        backward_search(*mdp.rows_into_index, start, ~maybe, internal, rows)
+    return lower, upper, found.method, merged
+
+
 def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str = "auto",
                       precision: float = PRECISION) -> Reachability:
     """P_max (``maximise``) or P_min of eventually reaching ``target``, in every state.
@@ -164,12 +246,16 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
     mdp : MDP
     target : ndarray of bool, shape (n_states,)
     maximise : bool
-    method : {"auto", "exact", "interval"}
-        ``auto``: exact up to :data:`EXACT_LIMIT` undecided states, interval iteration
-        beyond, and exact after all if that has not settled in :data:`AUTO_SWEEPS` sweeps.
+    method : {"auto", "exact", "optimistic", "interval"}
+        ``auto``: exact up to :data:`EXACT_LIMIT` undecided states, optimistic value
+        iteration beyond, and exact after all if that has proved no bound in
+        :data:`AUTO_SWEEPS` sweeps and the LU is affordable (interval iteration if not).
+        ``optimistic`` and ``interval`` iterate, whatever the size; where optimistic value
+        iteration proves no bound in :data:`MAX_SWEEPS` sweeps, interval iteration
+        answers.
     precision : float
-        Interval iteration's stopping rule: ``upper - lower <= 2 * precision`` everywhere
-        (then the midpoint is within ``precision`` of the optimum).
+        The bound sought: ``upper - lower <= 2 * precision`` everywhere (then the midpoint
+        is within ``precision`` of the optimum).
 
     Raises
     ------
@@ -193,13 +279,27 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
         _interval(mdp, zero, one, maybe, maximise, max(precision, 1e-6), rows, AUTO_SWEEPS)
         return _improve(mdp, zero, one, maybe, maximise, rows)
     auto = method == "auto"
-    lower, upper, sweeps = _interval(
-        mdp, zero, one, maybe, maximise, precision, rows, AUTO_SWEEPS if auto else MAX_SWEEPS,
-        (lambda: not lu_affordable(mdp, np.flatnonzero(maybe))) if auto else None)
+    if method in ("auto", "optimistic"):
+        found = _optimistic(
+            mdp, zero, one, maybe, maximise, precision, rows,
+            AUTO_SWEEPS if auto else MAX_SWEEPS,
+            (lambda: not lu_affordable(mdp, np.flatnonzero(maybe))) if auto else None)
+        if found is not None:
+            lower, upper, how, merged = found
+            half = float(np.max(upper - lower, initial=0.0)) / 2
+            return Reachability(
+                values=0.5 * (lower + upper), lower=lower, upper=upper, rows=rows,
+                method=("graph pre-computation + " + how
+                        + (" on the end components collapsed" if merged else "")),
+                residual=half, bound=half)
+        if auto and lu_affordable(mdp, np.flatnonzero(maybe)):      # stopped for the LU
+            return _improve(mdp, zero, one, maybe, maximise, rows,
+                            f" (optimistic value iteration had not settled in "
+                            f"{AUTO_SWEEPS} sweeps)")
+    # interval iteration: asked for, or where optimistic value iteration proved nothing
+    lower, upper, sweeps = _interval(mdp, zero, one, maybe, maximise, precision, rows,
+                                     MAX_SWEEPS)
     width = float(np.max(upper - lower, initial=0.0))
-    if width > 2 * precision and auto and sweeps <= AUTO_SWEEPS:   # stopped for the LU
-        return _improve(mdp, zero, one, maybe, maximise, rows,
-                        f" (interval iteration had not settled in {sweeps} sweeps)")
     stopped = "" if width <= 2 * precision else f", stopped at {sweeps} sweeps"
     return Reachability(
         values=0.5 * (lower + upper), lower=lower, upper=upper, rows=rows,
@@ -336,5 +436,6 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     rows[states] = reachloops.bellman(*csr, reward, gamma, allowed, maximise, values, states)[1]
     half = float(np.max((upper - lower)[states], initial=0.0)) / 2
     return Reachability(values=values, lower=lower, upper=upper, rows=rows,
-                        method=f"value iteration, proven from both sides ({sweeps} sweeps)",
+                        method=(f"optimistic value iteration, proven from both sides "
+                                f"({sweeps} sweeps)"),
                         residual=half, bound=half)

@@ -242,21 +242,10 @@ def bellman(row_start, indptr, indices, data, reward, gamma, allowed, maximise, 
     return best, rows
 
 
-@njit(cache=True, nogil=True)
-def _fails(row_start, indptr, indices, data, reward, gamma, allowed, maximise, states, v,
-           above, first):
-    """Where ``T v <= v`` (``above``) or ``T v >= v`` fails among ``states``: the position
-    of the first state that fails it, looking from ``first`` on (and round to the start),
-    or -1 if none does. Iteration tests again and again until the guesses hold; started
-    where the last test failed, a test that fails again costs a few states, not a sweep."""
-    for k in range(states.size):
-        i = (first + k) % states.size
-        s = states[i]
-        t = _backup(row_start, indptr, indices, data, reward, gamma, allowed, maximise, v,
-                    s)[0]
-        if (t > v[s]) if above else (t < v[s]):
-            return i
-    return -1
+VERIFY_SWEEPS = 4       # sweeps a guess gets to prove itself
+# a guess's width, as a share of the precision: the rest leaves room for what the blocks
+# upstream inherit (the rounding of each block's sums) within the bound
+GUESS = 0.9
 
 
 @njit(cache=True, nogil=True)
@@ -267,10 +256,8 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
     optimistic value iteration does (Hartmanns & Kaminski, CAV 2020).
 
     ``states[blocks[b]:blocks[b+1]]`` is a strongly connected component, every block after
-    those it leads to; each is iterated on its own until no update changes a value by more
-    than the threshold, so that it sees its successors' values settled. (A block of one
-    state is at its fixpoint after one update, its self-loops solved; unless a row returns
-    to it surely, which the closed form below leaves to iteration.)
+    those it leads to; each is solved on its own, iterated and its bounds proven, before
+    the next, which sees its proven bounds.
 
     Each update solves the state's self-loops: an allowed row r with ``gamma * P(s | r) =
     b < 1`` is worth ``(reward[r] + gamma * sum_{j != s} P(j | r) v[j]) / (1 - b)``, and the
@@ -278,70 +265,172 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
     holds exactly at ``x = best_r a_r / (1 - b_r)``, as each ``a_r + b_r x - x`` has the
     sign of ``a_r / (1 - b_r) - x``); a row that returns surely (b = 1) is taken as it is.
     The iteration keeps the Bellman operator's fixpoint and settles an absorbing state in
-    one sweep, where the plain update needs ~log(precision) / log(gamma) of them.
+    one sweep, where the plain update needs ~log(precision) / log(gamma) of them. A block of
+    one state without a sure return is therefore at its fixpoint after one update, and so
+    are its bounds after one update each, from its successors' bounds.
 
     Where the Bellman operator T has a unique fixpoint v* and is monotone (a discount below
     1; or a total reward where every strategy reaches the target, or where every strategy
     that does not costs infinitely much: Bertsekas & Tsitsiklis's stochastic shortest
-    paths), ``T u <= u`` proves ``u >= v*`` and ``T l >= l`` proves ``l <= v*``. Once a sweep
-    changes no value by more than ``precision`` (relative to ``max(1, |v|)``), the guesses
-    ``l, u = v -+ width`` are tested; if they fail, iteration goes on with a tenth of the
-    threshold (not a half: each round sweeps every component again, and a chain of many
-    then needs fewer rounds). Two widths are tried: each state's own (``precision *
-    max(1, |v_s|)``), then one for all (``precision * max(1, max |v|)``), which a discount
-    makes inductive as soon as ``T v - v <= (1 - gamma) * width``. Returns ``(lower, upper,
-    sweeps, proven)``, the sweeps counting the updates done in sweeps over all ``states``
-    (rounded up); at most ``max_sweeps`` of them."""
-    threshold = precision
+    paths), ``T u <= u`` proves ``u >= v*`` and ``T l >= l`` proves ``l <= v*``. A sweep of
+    a block in which no value of u rises proves it on the block: each update saw values no
+    higher than the ones it left, so by monotonicity ``T u <= u`` there (for l, none falls).
+
+    The guesses come from the iterate v, extrapolated. Once its largest change d (relative
+    to ``max(1, |v|)``) shrinks at a rate rho a sweep (the slower of the last two), what
+    is left to v* is about ``d * rho / (1 - rho)``; and if rho is steady, the limit is
+    about ``c = v + delta * rho / (1 - rho)``, delta each state's last change, with an
+    error of about ``d * |rho - rho_before| / (1 - rho)^2``. A block is guessed once
+    either estimate is within half the precision; after a failed guess, not before the
+    iteration has done as much work again (failures cost at most half the work). A guess
+    is ``c -+ width``, of :data:`GUESS` times ``precision * max(1, |c_s|)``, each state's
+    own, and if that fails, of one for all, ``precision * scale`` (scale the largest
+    ``max(1, |c|)`` so far), which a discount makes inductive as soon as ``T c - c <= (1 -
+    gamma) * width``; either no narrower on each side than the bounds of the block's
+    successors outside it lie from their values (:func:`_inherited`), or it could not
+    hold where the block leaks little. It gets :data:`VERIFY_SWEEPS` sweeps of each bound
+    (swept as above, which lets a guess settle where the block leaks slowly: a state whose
+    rows all stay in the block cannot fall in one sweep from a guess that the iterate's
+    own last rise exceeds), and is kept if its bounds are within ``2 * precision * scale``
+    of each other. The block's ``values`` are then the midpoints of its bounds: each
+    within ``precision * scale`` of v*.
+
+    Returns ``(lower, upper, sweeps, proven)``, the sweeps counting the updates done (of
+    the bounds too) in sweeps over all ``states`` (rounded up); at most ``max_sweeps`` of
+    them; the states of unproven blocks keep their iterate as both bounds."""
     sign = 1.0 if maximise else -1.0
     lower, upper = values.copy(), values.copy()
+    delta = np.zeros(values.size)
     n = max(states.size, 1)
     work, budget = 0, max_sweeps * n
-    failed = np.zeros(4, np.int64)     # where each of the four tests failed last
-    while work < budget:
-        for b in range(blocks.size - 1):
-            while work < budget:
-                change, solved = _block_sweep(row_start, indptr, indices, data, reward, gamma,
-                                              allowed, sign, states, blocks[b], blocks[b + 1],
-                                              values)
-                work += blocks[b + 1] - blocks[b]
-                if change <= threshold or (solved and blocks[b + 1] - blocks[b] == 1):
-                    break
-        if work >= budget:
-            break
-        scale = 1.0
-        for s in states:
-            scale = max(scale, abs(values[s]))
-        for uniform in (0, 1):
-            for s in states:
-                width = precision * (scale if uniform else max(1.0, abs(values[s])))
-                lower[s], upper[s] = values[s] - width, values[s] + width
-            proven = True
-            for side in (0, 1):
-                guess = upper if side == 0 else lower
-                at = _fails(row_start, indptr, indices, data, reward, gamma, allowed,
-                            maximise, states, guess, side == 0, failed[2 * uniform + side])
-                if at >= 0:
-                    failed[2 * uniform + side] = at
-                    proven = False
-                    break
-            if proven:
-                return lower, upper, -(-work // n), True
-        threshold *= 0.1
-        if threshold < 1e-17:
-            break
-    return lower, upper, -(-work // n), False
+    scale = 1.0
+    block_of = np.full(values.size, -1, np.int64)
+    for b in range(blocks.size - 1):
+        block_of[states[blocks[b]:blocks[b + 1]]] = b
+    for b in range(blocks.size - 1):
+        first, last = blocks[b], blocks[b + 1]
+        if first == last:                                # no states at all
+            continue
+        previous, last_rate, resume = -1.0, 1.0, 0       # no change yet
+        inherited = np.full(2, -1.0)                     # not yet measured
+        proven = False
+        while work < budget and not proven:
+            change, _, _, solved = _block_sweep(row_start, indptr, indices, data, reward, gamma,
+                                                allowed, sign, states, first, last, values,
+                                                delta)
+            work += last - first
+            if solved and last - first == 1:
+                s = states[first]
+                lower[s], upper[s] = values[s], values[s]
+                for bound in (lower, upper):
+                    _block_sweep(row_start, indptr, indices, data, reward, gamma, allowed,
+                                 sign, states, first, last, bound, delta)
+                work += 2
+                scale = max(scale, abs(values[s]))
+                proven = True
+                break
+            rate = change / previous if previous > 0.0 else 0.0
+            # the slower of the last two rates (none before the third sweep: the first
+            # change, from where the iteration starts, tells nothing of the rate)
+            slow, steady = max(rate, last_rate), abs(rate - last_rate)
+            last_rate = rate if previous >= 0.0 else 1.0
+            previous = change
+            if slow >= 1.0:
+                continue
+            left = change * slow / (1.0 - slow)
+            # the extrapolation's own error, from the rate's last change
+            unsure = change * steady / (1.0 - slow) ** 2
+            if min(left, unsure) > 0.5 * precision or work < resume:
+                continue
+            spent = work
+            if inherited[0] < 0.0:
+                inherited[:] = _inherited(row_start, indptr, indices, data, allowed, states,
+                                          first, last, block_of, lower, upper, values)
+            proven, scale, work = _guess(row_start, indptr, indices, data, reward, gamma,
+                                         allowed, sign, states, first, last, values, delta,
+                                         rate / (1.0 - rate), inherited, lower, upper,
+                                         precision, scale, work, budget)
+            if not proven and change == 0.0:        # the iterate is still; so is its guess
+                break
+            # the next guess not before the iteration has done the work this one took:
+            # failures cost at most half
+            resume = 2 * work - spent
+        if not proven:
+            return lower, upper, -(-work // n), False
+        for s in states[first:last]:
+            values[s] = 0.5 * (lower[s] + upper[s])
+    return lower, upper, -(-work // n), True
+
+
+@njit(cache=True, nogil=True)
+def _guess(row_start, indptr, indices, data, reward, gamma, allowed, sign, states, first,
+           last, values, delta, ahead, inherited, lower, upper, precision, scale, work,
+           budget):
+    """Guesses the bounds of the block ``states[first:last]`` as ``values + ahead * delta``
+    plus the width above and minus it below, each no narrower than the ``inherited`` one
+    (above, below), and sweeps them (see :func:`verified_iteration`): ``(proven, scale,
+    work)``."""
+    block = states[first:last]
+    centre = values[block] + ahead * delta[block]     # delta is overwritten below
+    block_scale = max(scale, np.max(np.abs(centre)))
+    for uniform in range(2 if block_scale > 1.0 else 1):    # the same where all |c| <= 1
+        for i in range(block.size):
+            width = GUESS * precision * (block_scale if uniform else max(1.0, abs(centre[i])))
+            lower[block[i]] = centre[i] - max(width, inherited[1])
+            upper[block[i]] = centre[i] + max(width, inherited[0])
+        up_done, low_done = False, False
+        for _ in range(VERIFY_SWEEPS):
+            if work >= budget:
+                return False, scale, work
+            if not up_done:
+                up_done = _block_sweep(row_start, indptr, indices, data, reward, gamma,
+                                       allowed, sign, states, first, last, upper, delta)[1] <= 0
+                work += last - first
+            if not low_done:
+                low_done = _block_sweep(row_start, indptr, indices, data, reward, gamma,
+                                        allowed, sign, states, first, last, lower, delta)[2] <= 0
+                work += last - first
+            if up_done and low_done:
+                break
+        if up_done and low_done:
+            tight = True
+            for s in block:
+                tight &= upper[s] - lower[s] <= 2.0 * precision * block_scale
+            if tight:
+                return True, block_scale, work
+    return False, scale, work
+
+
+@njit(cache=True, nogil=True)
+def _inherited(row_start, indptr, indices, data, allowed, states, first, last, block_of,
+               lower, upper, values):
+    """How far the bounds of the successors outside the block ``states[first:last]`` lie
+    from their values, above and below, at most: ``(above, below)``. A guess narrower than
+    that cannot hold where the block leaks little."""
+    above, below = 0.0, 0.0
+    own = block_of[states[first]]
+    for s in states[first:last]:
+        for r in range(row_start[s], row_start[s + 1]):
+            if not allowed[r]:
+                continue
+            for j in range(indptr[r], indptr[r + 1]):
+                t = indices[j]
+                if data[j] > 0.0 and block_of[t] != own:
+                    above = max(above, upper[t] - values[t])
+                    below = max(below, values[t] - lower[t])
+    return above, below
 
 
 @njit(cache=True, nogil=True)
 def _block_sweep(row_start, indptr, indices, data, reward, gamma, allowed, sign, states,
-                 first, last, values):
+                 first, last, values, delta):
     """One Gauss-Seidel sweep over ``states[first:last]``, each update solving the state's
-    self-loops (see :func:`verified_iteration`): ``(change, solved)``, the largest change
-    relative to ``max(1, |v|)``, and whether no row returned to its state surely (then a
-    block of one state is at its fixpoint after one update). (The update is written out
+    self-loops (see :func:`verified_iteration`): ``(change, rise, fall, solved)``, the
+    largest change, rise and fall relative to ``max(1, |v|)`` (0 if none; each state's
+    change is written to ``delta``), and whether no row returned to its state surely (then
+    a block of one state is at its fixpoint after one update). (The update is written out
     here: a call per state to a compiled helper, even inlined, takes ~1.4 times as long.)"""
-    change, solved = 0.0, True
+    rise, fall, solved = 0.0, 0.0, True
     for s in states[first:last]:
         best = -np.inf
         for r in range(row_start[s], row_start[s + 1]):
@@ -361,6 +450,8 @@ def _block_sweep(row_start, indptr, indices, data, reward, gamma, allowed, sign,
                 solved = False
             best = max(best, sign * q)      # a max of sign * q: no branch on the data
         t = sign * best
-        change = max(change, abs(t - values[s]) / max(1.0, abs(t)))
+        delta[s] = t - values[s]
+        step = delta[s] / max(1.0, abs(t))
+        rise, fall = max(rise, step), max(fall, -step)
         values[s] = t
-    return change, solved
+    return max(rise, fall), rise, fall, solved

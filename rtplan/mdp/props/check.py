@@ -84,7 +84,7 @@ class CheckResult:
     residual, bound : float
         The fixpoint residual of an iterative-and-certified answer, and the proven bound on
         the error of ``value`` (0 for backward induction and linear solves: exact up to
-        rounding; interval iteration's half-width at the initial state).
+        rounding; an iteration's proven half-width at the initial state).
     lower, upper : float
         ``value -+ bound``: the interval the answer is proven to lie in.
     policy : ndarray or None
@@ -107,9 +107,10 @@ class CheckResult:
 
 @dataclass(frozen=True)
 class Numerics:
-    """How unbounded reachability on a cyclic MDP is computed (:func:`reach_probability`):
-    ``method`` ``auto``, ``exact`` or ``interval``, and interval iteration's ``precision``
-    (the bound it stops at)."""
+    """How unbounded properties on a cyclic MDP are computed (:func:`reach_probability`,
+    :func:`verified_values`): ``method`` ``auto``, ``exact``, ``optimistic`` or
+    ``interval`` (for rewards, the same as ``optimistic``), and the iterations'
+    ``precision`` (the bound they stop at)."""
 
     method: str = "auto"
     precision: float = PRECISION
