@@ -112,11 +112,14 @@ def test_a_self_loop_where_the_target_is_sure_is_not_the_strategy():
         np.testing.assert_allclose(attained(mdp, found.rows, target), found.values, atol=1e-9)
 
 
-def test_large_random_models_agree_between_methods():
-    """Thousands of undecided states in one strongly connected part: interval iteration
-    within its bound of the exact answer, and the exact answer's strategy attaining it."""
-    rng = np.random.default_rng(5)
-    n, m, k = 3000, 2, 3
+def trapped_mdp(seed: int, n: int):
+    """A random MDP in one strongly connected part: two rows per state of three random
+    successors, 20 % absorbing traps, 1 % targets; and, labelled "target" where a target or
+    a trap is, with a reward per state in [0.5, 2], as a checker's model. Returns ``(mdp,
+    target, model)``."""
+    from rtplan.mdp.explicit import ExplicitModel, RewardStructure
+    rng = np.random.default_rng(seed)
+    m, k = 2, 3
     trap = rng.random(n) < 0.2
     trap[0] = False
     row_state = np.repeat(np.arange(n), m)
@@ -126,6 +129,19 @@ def test_large_random_models_agree_between_methods():
                         succ.ravel(), rng.dirichlet(np.ones(k), n * m).ravel(),
                         np.zeros(n * m * k), n, gamma=1.0, initial=0, action_names=("a", "b"))
     target = (rng.random(n) < 0.01) & ~trap
+    labelled = MDP(row_start=mdp.row_start, row_action=mdp.row_action, indptr=mdp.indptr,
+                   indices=mdp.indices, data=mdp.data, entry_reward=mdp.entry_reward,
+                   gamma=1.0, initial=int(np.flatnonzero(~trap & ~target)[0]),
+                   labels={"target": target | trap}, action_names=("a", "b"))
+    model = ExplicitModel(mdp=labelled, rewards={"r": RewardStructure(
+        state=rng.uniform(0.5, 2.0, n))})
+    return mdp, target, model
+
+
+def test_large_random_models_agree_between_methods():
+    """Thousands of undecided states in one strongly connected part: the iterations within
+    their bounds of the exact answer, and the exact answer's strategy attaining it."""
+    mdp, target, model = trapped_mdp(5, 3000)
     for maximise in (True, False):
         exact = reach_probability(mdp, target, maximise, "exact")
         for method in ("optimistic", "interval"):
@@ -137,15 +153,8 @@ def test_large_random_models_agree_between_methods():
         np.testing.assert_allclose(attained(mdp, exact.rows, target), exact.values, atol=1e-9)
         if maximise:                           # the numerics, not the graph, decided
             assert np.sum((exact.values > 0) & (exact.values < 1)) > 1000
-    from rtplan.mdp.explicit import ExplicitModel, RewardStructure
     from rtplan.mdp.props.check import Numerics, check
     from rtplan.mdp.props.parse import parse_property
-    labelled = MDP(row_start=mdp.row_start, row_action=mdp.row_action, indptr=mdp.indptr,
-                   indices=mdp.indices, data=mdp.data, entry_reward=mdp.entry_reward,
-                   gamma=1.0, initial=int(np.flatnonzero(~trap & ~target)[0]),
-                   labels={"target": target | trap}, action_names=("a", "b"))
-    model = ExplicitModel(mdp=labelled, rewards={"r": RewardStructure(
-        state=rng.uniform(0.5, 2.0, n))})
     for text in ('R{"r"}max=? [F "target"]', 'R{"r"}min=? [F "target"]',
                  'R{"r"}max=? [Cdiscount=0.99]'):
         exact = check(model, parse_property(text), numerics=Numerics("exact"))
@@ -154,6 +163,31 @@ def test_large_random_models_agree_between_methods():
         assert np.isfinite(exact.value)
         assert found.lower - 1e-12 <= exact.value <= found.upper + 1e-12
         np.testing.assert_allclose(found.values, exact.values, rtol=2e-9)
+
+
+def test_optimistic_iteration_extrapolates_where_the_values_converge_slowly():
+    """On one strongly connected part whose values settle slowly (the changes shrink by
+    ~0.93 a sweep for R_max), the iterate is extrapolated to its limit and the guess
+    around that proven: less work than interval iteration's two bounds for P_max (126
+    sweeps), and than proving guesses around the iterate itself for R_max (295 sweeps
+    before the extrapolation); its bounds hold the exact answer."""
+    import re
+
+    from rtplan.mdp.props.check import Numerics, check
+    from rtplan.mdp.props.parse import parse_property
+
+    def work(method: str) -> int:
+        return int(re.search(r"\((\d+) sweeps", method).group(1))
+    mdp, target, model = trapped_mdp(5, 3000)
+    exact = reach_probability(mdp, target, True, "exact")
+    optimistic = reach_probability(mdp, target, True, "optimistic")
+    interval = reach_probability(mdp, target, True, "interval")
+    assert work(optimistic.method) <= 0.8 * work(interval.method)
+    assert np.all((optimistic.lower <= exact.values) & (exact.values <= optimistic.upper))
+    query = parse_property('R{"r"}max=? [F "target"]')
+    found = check(model, query, numerics=Numerics("optimistic"))
+    assert work(found.method) <= 220
+    assert found.lower <= check(model, query, numerics=Numerics("exact")).value <= found.upper
 
 
 def _is_end_component(mdp: MDP, states: frozenset) -> bool:

@@ -224,8 +224,9 @@ def _optimistic(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, ro
         return None
     if found is None:
         return None
-    lower = np.where(one, 1.0, found.lower[rep])
-    upper = np.where(one, 1.0, found.upper[rep])
+    # a probability's bounds: no wider than [0, 1]
+    lower = np.where(one, 1.0, np.clip(found.lower[rep], 0.0, 1.0))
+    upper = np.where(one, 1.0, np.clip(found.upper[rep], 0.0, 1.0))
     chosen = old_row[found.rows[lead]]
     real = chosen >= 0
     owner = mdp.row_state[chosen[real]]            # a MEC's exit, or the state itself

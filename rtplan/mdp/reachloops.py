@@ -246,6 +246,10 @@ VERIFY_SWEEPS = 4       # sweeps a guess gets to prove itself
 # a guess's width, as a share of the precision: the rest leaves room for what the blocks
 # upstream inherit (the rounding of each block's sums) within the bound
 GUESS = 0.9
+# a sweep "does not rise" if no value rises by more than an ulp or two (relative to
+# max(1, |v|)): where the block leaks nothing in a step, T l = l holds exactly, and the
+# sweep's own rounding decides the sign, as it decides every comparison of T u with u
+ROUNDING = 2 * 2.220446049250313e-16
 
 
 @njit(cache=True, nogil=True)
@@ -274,7 +278,8 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
     that does not costs infinitely much: Bertsekas & Tsitsiklis's stochastic shortest
     paths), ``T u <= u`` proves ``u >= v*`` and ``T l >= l`` proves ``l <= v*``. A sweep of
     a block in which no value of u rises proves it on the block: each update saw values no
-    higher than the ones it left, so by monotonicity ``T u <= u`` there (for l, none falls).
+    higher than the ones it left, so by monotonicity ``T u <= u`` there (for l, none falls;
+    either up to the sweep's rounding, :data:`ROUNDING`).
 
     The guesses come from the iterate v, extrapolated. Once its largest change d (relative
     to ``max(1, |v|)``) shrinks at a rate rho a sweep (the slower of the last two), what
@@ -383,12 +388,14 @@ def _guess(row_start, indptr, indices, data, reward, gamma, allowed, sign, state
             if work >= budget:
                 return False, scale, work
             if not up_done:
-                up_done = _block_sweep(row_start, indptr, indices, data, reward, gamma,
-                                       allowed, sign, states, first, last, upper, delta)[1] <= 0
+                rise = _block_sweep(row_start, indptr, indices, data, reward, gamma, allowed,
+                                    sign, states, first, last, upper, delta)[1]
+                up_done = rise <= ROUNDING
                 work += last - first
             if not low_done:
-                low_done = _block_sweep(row_start, indptr, indices, data, reward, gamma,
-                                        allowed, sign, states, first, last, lower, delta)[2] <= 0
+                fall = _block_sweep(row_start, indptr, indices, data, reward, gamma, allowed,
+                                    sign, states, first, last, lower, delta)[2]
+                low_done = fall <= ROUNDING
                 work += last - first
             if up_done and low_done:
                 break
