@@ -319,33 +319,32 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
         previous, last_rate, resume = -1.0, 1.0, 0       # no change yet
         inherited = np.full(2, -1.0)                     # not yet measured
         proven = False
+        if last - first == 1:                   # both bounds at once, from the successors'
+            s = states[first]
+            proven = _lone_bounds(row_start, indptr, indices, data, reward, gamma, allowed,
+                                  sign, s, lower, upper)
+            work += 1
+            if proven:
+                values[s] = 0.5 * (lower[s] + upper[s])
+                scale = max(scale, abs(values[s]))
+                continue
         while work < budget and not proven:
             change, _, _, solved = _block_sweep(row_start, indptr, indices, data, reward, gamma,
                                                 allowed, sign, states, first, last, values,
                                                 delta)
             work += last - first
-            if solved and last - first == 1:
-                s = states[first]
-                lower[s], upper[s] = values[s], values[s]
-                for bound in (lower, upper):
-                    _block_sweep(row_start, indptr, indices, data, reward, gamma, allowed,
-                                 sign, states, first, last, bound, delta)
-                work += 2
-                scale = max(scale, abs(values[s]))
-                proven = True
-                break
             rate = change / previous if previous > 0.0 else 0.0
             # the slower of the last two rates (none before the third sweep: the first
             # change, from where the iteration starts, tells nothing of the rate)
             slow, steady = max(rate, last_rate), abs(rate - last_rate)
             last_rate = rate if previous >= 0.0 else 1.0
             previous = change
-            if slow >= 1.0:
+            if slow >= 1.0 or work < resume:    # no rate yet, or no shrinking; or waiting
                 continue
             left = change * slow / (1.0 - slow)
             # the extrapolation's own error, from the rate's last change
             unsure = change * steady / (1.0 - slow) ** 2
-            if min(left, unsure) > 0.5 * precision or work < resume:
+            if min(left, unsure) > 0.5 * precision:
                 continue
             spent = work
             if inherited[0] < 0.0:
@@ -406,6 +405,35 @@ def _guess(row_start, indptr, indices, data, reward, gamma, allowed, sign, state
             if tight:
                 return True, block_scale, work
     return False, scale, work
+
+
+@njit(cache=True, nogil=True)
+def _lone_bounds(row_start, indptr, indices, data, reward, gamma, allowed, sign, s, lower,
+                 upper):
+    """The update of :func:`_block_sweep` on the bounds of a state that is a block alone,
+    both in one pass over its rows; whether it solved them (no row returns surely, so
+    they are the fixpoint from the successors' bounds, and proven as those are)."""
+    low, high, solved = -np.inf, -np.inf, True
+    for r in range(row_start[s], row_start[s + 1]):
+        if not allowed[r]:
+            continue
+        out_low, out_high, back = 0.0, 0.0, 0.0
+        for j in range(indptr[r], indptr[r + 1]):
+            t = indices[j]
+            if t == s:
+                back += data[j]
+            else:
+                out_low += data[j] * lower[t]
+                out_high += data[j] * upper[t]
+        loop = gamma * back
+        if loop >= 1.0:
+            solved = False
+            continue
+        low = max(low, sign * (reward[r] + gamma * out_low) / (1.0 - loop))
+        high = max(high, sign * (reward[r] + gamma * out_high) / (1.0 - loop))
+    if solved:
+        lower[s], upper[s] = sign * low, sign * high
+    return solved
 
 
 @njit(cache=True, nogil=True)
