@@ -21,7 +21,7 @@ row's sum is one contiguous dot product.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field
 from functools import cached_property
 from types import MappingProxyType
 
@@ -53,6 +53,10 @@ class MDP:
     row_tolerance : float
         How far a row's probabilities may sum from 1 (nothing is renormalised); a model read
         from a file that rounds its numbers (Storm writes 10 digits) needs more than 1e-9.
+    derived : bool, keyword only, not kept
+        True where the arrays were made from a checked MDP by a transformation that keeps
+        them valid (:func:`rtplan.mdp.reach.absorbing_at`, ``collapsed``): the checks of the
+        arrays are skipped (on 10^5 states they cost ~3 ms, a sixth of a ``Pmin`` query).
     """
 
     row_start: np.ndarray
@@ -67,8 +71,9 @@ class MDP:
     state_names: Sequence[str] = ()
     action_names: Sequence[str] = ()
     row_tolerance: float = 1e-9
+    derived: InitVar[bool] = False
 
-    def __post_init__(self):
+    def __post_init__(self, derived: bool):
         # labels are part of the frozen model: a read-only copy, so no caller can change them
         frozen = {}
         for name, mask in self.labels.items():
@@ -78,6 +83,8 @@ class MDP:
             mask.setflags(write=False)
             frozen[name] = mask
         object.__setattr__(self, "labels", MappingProxyType(frozen))
+        if derived:
+            return
         n_rows = self.row_action.shape[0]
         if self.row_start[0] != 0 or self.row_start[-1] != n_rows or \
                 np.any(np.diff(self.row_start) < 1):

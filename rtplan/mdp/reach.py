@@ -61,7 +61,7 @@ def absorbing_at(mdp: MDP, stop: np.ndarray) -> tuple[MDP, np.ndarray]:
     row_action = np.where(old_row < 0, -1, mdp.row_action[old_row])
     reduced = MDP(row_start=row_start, row_action=row_action, indptr=indptr, indices=indices,
                   data=data, entry_reward=np.zeros(indptr[-1]), gamma=1.0,
-                  initial=mdp.initial, row_tolerance=mdp.row_tolerance)
+                  initial=mdp.initial, row_tolerance=mdp.row_tolerance, derived=True)
     return reduced, old_row
 
 
@@ -98,7 +98,7 @@ def collapsed(mdp: MDP, component: np.ndarray,
                    row_action=np.where(made_up, -1, mdp.row_action[np.maximum(old_row, 0)]),
                    indptr=indptr, indices=indices, data=data,
                    entry_reward=np.zeros(indptr[-1]), gamma=1.0, initial=int(rep[mdp.initial]),
-                   row_tolerance=mdp.row_tolerance)
+                   row_tolerance=mdp.row_tolerance, derived=True)
     return quotient, old_row, rep
 
 
