@@ -401,12 +401,12 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
                     max_sweeps: int = MAX_SWEEPS,
                     go_on: Callable[[], bool] | None = None) -> Reachability | None:
     """The optimum of ``reward[r] + gamma * E[v(next)]`` over the ``allowed`` rows on
-    ``states`` (0 elsewhere), by value iteration proven from both sides
+    ``states`` (0 elsewhere), by optimistic value iteration, proven from both sides
     (:func:`rtplan.mdp.reachloops.verified_iteration`): for a discount below 1, or a total
     reward on states where every allowed strategy reaches the rest (or costs infinitely much
-    where it does not). ``bound`` is ``precision * max(1, |v|)`` at most. Unproven after
-    ``max_sweeps``, it goes on (from where it is) to :data:`MAX_SWEEPS` if ``go_on()`` says
-    so, and returns None if it says not.
+    where it does not). ``bound`` is ``precision * max(1, |v|)`` at most, v the largest
+    value. Unproven after ``max_sweeps``, it goes on (from where it is) to
+    :data:`MAX_SWEEPS` if ``go_on()`` says so, and returns None if it says not.
 
     Raises
     ------
