@@ -53,6 +53,12 @@ def clustered_mdp(seed: int, n: int):
                          action_names=("a", "b", "c")), target
 
 
+def sweeps_of(method: str) -> int:
+    """The work an iteration reports in its method, in sweeps."""
+    import re
+    return int(re.search(r"\((\d+) sweeps", method).group(1))
+
+
 def attained(mdp: MDP, rows: np.ndarray, target: np.ndarray) -> np.ndarray:
     """What the strategy ``rows`` achieves, exactly."""
     return absorption_probability(mdp.chain(rows), target)
@@ -171,22 +177,17 @@ def test_optimistic_iteration_extrapolates_where_the_values_converge_slowly():
     around that proven: less work than interval iteration's two bounds for P_max (126
     sweeps), and than proving guesses around the iterate itself for R_max (295 sweeps
     before the extrapolation); its bounds hold the exact answer."""
-    import re
-
     from rtplan.mdp.props.check import Numerics, check
     from rtplan.mdp.props.parse import parse_property
-
-    def work(method: str) -> int:
-        return int(re.search(r"\((\d+) sweeps", method).group(1))
     mdp, target, model = trapped_mdp(5, 3000)
     exact = reach_probability(mdp, target, True, "exact")
     optimistic = reach_probability(mdp, target, True, "optimistic")
     interval = reach_probability(mdp, target, True, "interval")
-    assert work(optimistic.method) <= 0.8 * work(interval.method)
+    assert sweeps_of(optimistic.method) <= 0.8 * sweeps_of(interval.method)
     assert np.all((optimistic.lower <= exact.values) & (exact.values <= optimistic.upper))
     query = parse_property('R{"r"}max=? [F "target"]')
     found = check(model, query, numerics=Numerics("optimistic"))
-    assert work(found.method) <= 220
+    assert sweeps_of(found.method) <= 220
     assert found.lower <= check(model, query, numerics=Numerics("exact")).value <= found.upper
 
 
@@ -334,8 +335,6 @@ def test_self_loops_are_solved_within_a_sweep():
     Gauss-Seidel update solves the loop, so the proven iteration needs a few sweeps where a
     plain one needs ~log(precision) / log(gamma p) (thousands); the values are the closed
     forms, inside the proven bounds."""
-    import re
-
     from rtplan.mdp.reach import verified_values
     gamma = 0.999
     # 0 -(0.9 back, 0.1 on)-> 1 (absorbing, reward 2 per step); 0 earns 1 per step;
@@ -354,8 +353,7 @@ def test_self_loops_are_solved_within_a_sweep():
                           else min(third, 0.5 / (1 - gamma))])
         assert np.all(found.lower <= truth + 1e-9) and np.all(truth - 1e-9 <= found.upper)
         assert found.values == pytest.approx(truth, rel=1e-9)
-        sweeps = int(re.search(r"\((\d+) sweeps\)", found.method).group(1))
-        assert sweeps <= 5
+        assert sweeps_of(found.method) <= 5
 
 
 def test_a_chain_of_components_is_solved_component_by_component():
@@ -363,7 +361,6 @@ def test_a_chain_of_components_is_solved_component_by_component():
     end of 400 strongly connected layers: Gauss-Seidel in index order moves the values back
     one layer a sweep (hundreds of sweeps); solved downstream first, layer by layer, it
     needs the work of a few sweeps. The bounds hold the exact answer."""
-    import re
     rng = np.random.default_rng(3)
     layers, width, n_choices = 400, 4, 2
     n = layers * width
@@ -389,5 +386,4 @@ def test_a_chain_of_components_is_solved_component_by_component():
             assert np.all(found.lower <= exact.values + 1e-12)
             assert np.all(exact.values <= found.upper + 1e-12)
             assert found.bound <= 1e-9
-            sweeps = int(re.search(r"\((\d+) sweeps", found.method).group(1))
-            assert sweeps <= 40, found.method
+            assert sweeps_of(found.method) <= 40, found.method

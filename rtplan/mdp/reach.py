@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -148,15 +149,21 @@ class Reachability:
     bound: float
 
 
+def _to_collapse(mdp: MDP, maybe: np.ndarray, maximise: bool):
+    """The end components that make the fixpoint unique once collapsed: for P_max, the
+    maximal ones of the undecided states (:func:`end_components`); for P_min none, as
+    prob0e removed every end component of the undecided."""
+    if maximise:
+        return end_components(mdp, maybe)
+    return np.full(mdp.n_states, -1), np.zeros(mdp.n_rows, dtype=bool)
+
+
 def _groups(mdp: MDP, maybe: np.ndarray, maximise: bool):
     """The undecided states grouped for interval iteration, the rows to skip, and the
     groups' blocks (one per strongly connected component, downstream first): ``(groups,
     members, internal, component, blocks)``."""
     from . import reachloops
-    if maximise:
-        component, internal = end_components(mdp, maybe)
-    else:                           # prob0e removed every end component of the undecided
-        component, internal = np.full(mdp.n_states, -1), np.zeros(mdp.n_rows, dtype=bool)
+    component, internal = _to_collapse(mdp, maybe, maximise)
     n_components = int(component.max(initial=-1)) + 1
     order, scc = downstream_first(mdp, maybe)
     groups, members = reachloops.grouped(order, component, n_components)
@@ -203,14 +210,12 @@ def _optimistic(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, ro
     value the total reward ``P(next in one)`` with the other states at 0; for P_max on the
     model with the undecided states' maximal end components collapsed (:func:`collapsed`),
     for P_min as it is (prob0e left none): either way the fixpoint is unique, which the
-    proof needs. Returns ``(lower, upper, sweeps, collapsed?)`` with the strategy its values
+    proof needs. Returns ``(lower, upper, method, collapsed)``, the iteration's own account
+    of itself and whether end components were collapsed, with the strategy its values
     suggest written into ``rows``; None if ``go_on()`` said not to go on unproven, or if no
     bound was proven within :data:`MAX_SWEEPS` sweeps."""
     from .graphloops import backward_search
-    component = np.full(mdp.n_states, -1)
-    internal = np.zeros(mdp.n_rows, dtype=bool)
-    if maximise:
-        component, internal = end_components(mdp, maybe)
+    component, internal = _to_collapse(mdp, maybe, maximise)
     merged = bool(np.any(component >= 0))
     model, old_row, rep = collapsed(mdp, component, internal) if merged else \
         (mdp, np.arange(mdp.n_rows), np.arange(mdp.n_states))
@@ -280,11 +285,12 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
         _interval(mdp, zero, one, maybe, maximise, max(precision, 1e-6), rows, AUTO_SWEEPS)
         return _improve(mdp, zero, one, maybe, maximise, rows)
     auto = method == "auto"
+    # asked at most once: the bandwidth bound orders the whole graph
+    affordable = cache(lambda: lu_affordable(mdp, np.flatnonzero(maybe)))
     if method in ("auto", "optimistic"):
-        found = _optimistic(
-            mdp, zero, one, maybe, maximise, precision, rows,
-            AUTO_SWEEPS if auto else MAX_SWEEPS,
-            (lambda: not lu_affordable(mdp, np.flatnonzero(maybe))) if auto else None)
+        found = _optimistic(mdp, zero, one, maybe, maximise, precision, rows,
+                            AUTO_SWEEPS if auto else MAX_SWEEPS,
+                            (lambda: not affordable()) if auto else None)
         if found is not None:
             lower, upper, how, merged = found
             half = float(np.max(upper - lower, initial=0.0)) / 2
@@ -293,7 +299,7 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
                 method=("graph pre-computation + " + how
                         + (" on the end components collapsed" if merged else "")),
                 residual=half, bound=half)
-        if auto and lu_affordable(mdp, np.flatnonzero(maybe)):      # stopped for the LU
+        if auto and affordable():                                   # stopped for the LU
             return _improve(mdp, zero, one, maybe, maximise, rows,
                             f" (optimistic value iteration had not settled in "
                             f"{AUTO_SWEEPS} sweeps)")
