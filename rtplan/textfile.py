@@ -4,8 +4,10 @@ memory)."""
 
 from __future__ import annotations
 
+import re
 import stat
 from pathlib import Path
+from typing import Any
 
 from .errors import ModelError
 
@@ -29,3 +31,23 @@ def read_text(path: Path) -> str:
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelError(path, "", f"cannot read the file ({exc.__class__.__name__}: "
                          f"{getattr(exc, 'strerror', None) or exc})") from None
+
+
+_TOML_WHERE = re.compile(r"\s*\((at line (\d+), column (\d+)|at end of document)\)$")
+
+
+def parse_toml(path: Path, text: str, hint: str = "") -> dict[str, Any]:
+    """The TOML ``text`` of the file ``path``; a syntax fault is a :class:`ModelError`
+    naming the line and column (``hint`` is added to its message)."""
+    import tomllib
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        message = str(exc)
+        where = _TOML_WHERE.search(message)
+        entry = ""
+        if where is not None:
+            message = message[:where.start()]
+            entry = (f"line {where.group(2)}, column {where.group(3)}" if where.group(2)
+                     else f"line {text.count(chr(10)) + 1}")
+        raise ModelError(path, entry, f"not valid TOML ({message}){hint}") from None

@@ -72,7 +72,8 @@ class SessionLog:
 
 
 FAULT_KINDS = ("bad row", "bad number", "unknown state", "unknown action", "bad outcome",
-               "unknown next_state", "bad trigger", "bad step", "bad next_state", "bad choice")
+               "unknown next_state", "bad trigger", "bad session", "bad step", "bad next_state",
+               "bad choice")
 
 
 def read_log(path: str | Path, model: PwdModel, skip_bad: bool = False) -> SessionLog:
@@ -90,11 +91,14 @@ def read_log(path: str | Path, model: PwdModel, skip_bad: bool = False) -> Sessi
     first_byte = data[np.minimum(starts, max(data.size - 1, 0))]
     kept = np.flatnonzero(~blank & (first_byte != ord("#")))
     if not kept.size:
-        raise ModelError(source, "", "no header (expected " + ",".join(COLUMNS) + ")")
+        raise ModelError(source, "line 1", "the log is empty (a log starts with its header, "
+                         + ",".join(COLUMNS) + ")")
     header = data[starts[kept[0]]:ends[kept[0]]].tobytes().decode()
     if [c.strip() for c in next(csv.reader([header]))] != list(COLUMNS):
         raise ModelError(source, f"line {kept[0] + 1}", "header: must be " + ",".join(COLUMNS))
     body = kept[1:]
+    if not body.size:
+        raise ModelError(source, f"line {kept[0] + 1}", "the log has no rows after its header")
     line = body + 1
     raw, fields = _split(data, starts[body], ends[body])
     width = len(COLUMNS)
@@ -303,8 +307,9 @@ def _columns(model: PwdModel, raw: dict[str, np.ndarray], faults: _Faults) -> di
                 bad_reward[i] = True
     faults.add("bad number", bad_reward,
                lambda i: f"reward {_text(raw['reward'][i])!r} is not a number")
-    faults.add("bad number", ~np.isfinite(reward) & ~np.isnan(reward),
-               lambda i: f"reward {_text(raw['reward'][i])!r} is not finite")
+    faults.add("bad number", given_reward & ~np.isfinite(reward) & ~bad_reward,
+               lambda i: f"reward {_text(raw['reward'][i])!r} is not finite (leave it empty "
+                         "where the log does not record it)")
     M = model.episode.max_triggers
     trigger = ints["trigger"]
     faults.add("bad trigger", (trigger < 1) | (trigger > M),
@@ -335,12 +340,22 @@ def _check_sequence(model: PwdModel, c: dict, faults: _Faults) -> None:
     outcome, next_state, state = c["outcome"], c["next_state"], c["state"]
     first = np.ones(n, dtype=bool)
     first[1:] = c["session"][1:] != c["session"][:-1]
+    # a session's rows are consecutive: its id may not come back after another session's
+    starts = np.flatnonzero(first)
+    _, earliest = np.unique(c["session"][starts], return_index=True)
+    back = np.ones(starts.size, dtype=bool)
+    back[earliest] = False
+    again = np.zeros(n, dtype=bool)
+    again[starts[back]] = True
+    faults.add("bad session", again,
+               lambda i: f"session {c['session'][i]} comes back after other sessions (a "
+                         "session's rows are consecutive)")
     faults.add("bad step", first & ((c["step"] != 0) | (c["trigger"] != 1)),
                lambda i: f"a session starts at step 0, trigger 1 (not step {c['step'][i]}, "
                          f"trigger {c['trigger'][i]})")
     ended = forced & (outcome == stop)
     follows = ~first
-    prev = np.concatenate([[0], np.arange(n - 1)])          # the row before (where follows)
+    prev = np.maximum(np.arange(n) - 1, 0)                  # the row before (where follows)
     faults.add("bad step", follows & ended[prev],
                lambda i: f"session {c['session'][i]} goes on after it stopped")
     faults.add("bad step", follows & (c["step"] != c["step"][prev] + 1),

@@ -21,14 +21,13 @@ naming the file, the entry and what is wrong.
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
 
 from ..errors import ModelError
-from ..textfile import read_text
+from ..textfile import parse_toml, read_text
 from .data import (
     CHOICE_OUTCOMES,
     CONFUSION_LABELS,
@@ -51,20 +50,24 @@ def bundled_models() -> dict[str, Path]:
 
 
 def resolve_model(spec: str | Path) -> Path:
-    """The file a ``--model`` value names.
+    """The file ``spec`` names: a path, or the name of a bundled model.
 
-    A value written as a path (it has a folder part, or ends in ``.toml``) is that path. A
-    bare name is a model file of that name in the current folder if one exists, and the
-    bundled model of that name otherwise (a folder of that name does not hide it).
+    A :class:`~pathlib.Path`, or a string written as a path (it has a folder part, or ends in
+    ``.toml``), is that path. A bare name is a model file of that name in the current folder
+    if one exists, and the bundled model of that name otherwise (a folder of that name does
+    not hide it).
 
     Raises
     ------
     ModelError
         If the value is empty or names neither.
     """
+    if isinstance(spec, Path):          # a Path is a path, whatever it looks like
+        return spec
     text = str(spec)
     if not text.strip():
-        raise ModelError("--model", "", "is empty (give a model file or a bundled model's name)")
+        raise ModelError(repr(text), "", "is empty (give a model file or a bundled model's "
+                         "name)")
     path = Path(text)
     written_as_path = path.suffix == ".toml" or len(path.parts) > 1 or text.startswith(".")
     if written_as_path or path.is_file():
@@ -72,7 +75,7 @@ def resolve_model(spec: str | Path) -> Path:
     found = bundled_models()
     if text in found:
         return found[text]
-    raise ModelError("--model", "", f"{text!r} is neither a file nor a bundled model "
+    raise ModelError(text, "", "is neither a model file nor the name of a bundled model "
                      f"(bundled: {', '.join(found) or 'none'})")
 
 
@@ -95,13 +98,9 @@ def load_model(spec: str | Path = "yuan2021") -> PwdModel:
     """
     path = resolve_model(spec)
     text = read_text(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        hint = ("; it looks like a DRN file, which `rtplan check --drn` reads"
-                if text.lstrip().startswith(("@type", "// ")) and "@model" in text else "")
-        raise ModelError(path, "", f"not valid TOML ({exc}){hint}") from None
-    return read_model(Fields(path), data)
+    hint = ("; it looks like a DRN file, which `rtplan check --drn` reads"
+            if text.lstrip().startswith(("@type", "// ")) and "@model" in text else "")
+    return read_model(Fields(path), parse_toml(path, text, hint))
 
 
 def read_model(f: Fields, data: dict) -> PwdModel:

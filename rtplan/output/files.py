@@ -83,16 +83,22 @@ def _new_file_mode() -> int:
     return 0o666 & ~_umask()
 
 
-def _write_file(target: Path, data: bytes, like: Path | None = None) -> None:
-    """Write ``data`` to ``target`` through a temporary file in its folder and a rename.
-    The file gets the mode (and owner) of ``like`` if that exists, else of ``target`` if it
-    exists, else the umask's."""
+def write_whole(target: Path, data: bytes, like: Path | None = None,
+                durable: bool = False) -> None:
+    """Write ``data`` to ``target`` through a temporary file in its folder and a rename, so
+    that ``target`` is whole or as it was, and no temporary file is left, even when an
+    interrupt lands halfway. The file gets the mode (and owner) of ``like`` if that exists,
+    else of ``target`` if it exists, else the umask's; ``durable`` syncs it to the disk
+    before the rename (a study's parts, which must survive a crash of the machine)."""
     import tempfile
     handle, name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
     try:
         with os.fdopen(handle, "wb") as stream:
             stream.write(data)
             _copy_mode(stream.fileno(), [p for p in (like, target) if p is not None])
+            if durable:
+                stream.flush()
+                os.fsync(stream.fileno())
         os.replace(name, target)
     except BaseException:
         Path(name).unlink(missing_ok=True)
@@ -147,7 +153,7 @@ class OutputFile:
         """Write the whole file at once (text as UTF-8); returns the path the user gave.
         A failure (a full disk) leaves the previous file and is an OptionError."""
         try:
-            _write_file(self.target, _bytes(data))
+            write_whole(self.target, _bytes(data))
         except OSError as exc:
             raise OptionError(self.option, str(self.path),
                               f"cannot be written ({exc.strerror or exc})") from None
@@ -276,7 +282,7 @@ class OutputFolder:
                 for name in self._added:
                     destination = self.folder / name
                     if destination.is_symlink():     # write through the link, keep it
-                        _write_file(Path(os.path.realpath(destination)),
+                        write_whole(Path(os.path.realpath(destination)),
                                     (staging / name).read_bytes())
                         (staging / name).unlink()
                     else:

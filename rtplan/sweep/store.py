@@ -5,8 +5,8 @@
     DIR/study.sha256         the study's digest (study file + model files); a rerun must match
     DIR/parts/chunk-000012.csv   the rows of task 12, written whole (temporary file, rename)
                              the moment the task returns
-    DIR/results.parquet      every row in point order (results.csv without pyarrow, or with
-                             --format csv), written when every task is done
+    DIR/results.csv          every row in point order (results.parquet with --format
+                             parquet), written when every task is done
     DIR/summary.md, DIR/*.png
 
 A rerun of the same command computes only the tasks without a part. The parts are written by
@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import csv
 import io
-import os
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from ..errors import OptionError
+from ..output.files import write_whole
 from .study import Study
 
 PARTS = "parts"
@@ -58,7 +58,7 @@ class StudyFolder:
                                       "use another folder, or remove this one to start over")
             self.parts.mkdir(parents=True, exist_ok=True)
             if not digest_file.is_file():
-                _atomic(digest_file, (study.digest + "\n").encode())
+                write_whole(digest_file, (study.digest + "\n").encode(), durable=True)
             for stale in self.parts.glob(".*.tmp"):     # an interrupted write's leftovers
                 stale.unlink()
         except OSError as exc:
@@ -96,7 +96,7 @@ class StudyFolder:
     def write_part(self, chunk: int, rows: list[dict[str, Any]], columns: list[str]) -> None:
         """Write a task's rows as one file, whole or not at all."""
         try:
-            _atomic(self.part(chunk), csv_text(rows, columns).encode())
+            write_whole(self.part(chunk), csv_text(rows, columns).encode(), durable=True)
         except OSError as exc:
             raise OptionError(self.option, str(self.path),
                               f"cannot write {self.part(chunk).name} ({exc.strerror or exc})") \
@@ -108,15 +108,6 @@ class StudyFolder:
             with open(self.part(c), newline="", encoding="utf-8") as f:
                 for row in csv.DictReader(f):
                     yield typed(row)
-
-
-def _atomic(target: Path, data: bytes) -> None:
-    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, target)
 
 
 def cell(value: Any) -> str:
@@ -186,8 +177,3 @@ def table_bytes(rows: list[dict[str, Any]], columns: list[str], fmt: str) -> byt
     pq.write_table(pa.table(arrays), sink)
     return sink.getvalue()
 
-
-def default_format() -> str:
-    """Parquet when pyarrow is installed, CSV otherwise."""
-    import importlib.util
-    return "parquet" if importlib.util.find_spec("pyarrow") is not None else "csv"

@@ -39,7 +39,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
-import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -52,7 +51,7 @@ from ..model import CHOICE_OUTCOMES, EpisodeSettings, PwdModel, load_model
 from ..model.fields import kind
 from ..ql.contract import VARIANTS
 from ..ql.protocol import ProtocolSettings
-from ..textfile import read_text
+from ..textfile import parse_toml, read_text
 from . import params
 
 ANALYSES = ("solve", "constrained", "check", "compare-ql", "sensitivity")
@@ -103,6 +102,11 @@ class Study:
     constraint: str | None = None
     variant: str = "revised"
     ql: ProtocolSettings = field(default_factory=ProtocolSettings)
+
+    @property
+    def model_files(self) -> list[str]:
+        """The model files the study reads, each once."""
+        return list(dict.fromkeys(model.source for model in self.models.values()))
 
     @property
     def parameters(self) -> list[str]:
@@ -180,11 +184,7 @@ def read_study(path: str | Path) -> Study:
     """
     path = Path(path)
     text = read_text(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelError(path, "", f"not valid TOML ({exc})") from None
-    return _Reader(path).study(data, text)
+    return _Reader(path).study(parse_toml(path, text), text)
 
 
 class _Reader:

@@ -46,7 +46,8 @@ from ..explicit import NO_LABEL, ExplicitModel, RewardStructure
 ROW_TOLERANCE = 1e-6        # Storm's own default precision; its files round to 10 digits
 HEADER = ("type", "value_type", "parameters", "placeholders", "reward_models", "nr_states",
           "nr_choices", "model")
-_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_SPACE = re.compile(r"\s")
+_LABEL = re.compile(r'"([^"]*)"|([^\s"]+)')
 
 
 # -- writing -------------------------------------------------------------------------------------
@@ -56,13 +57,21 @@ def _number(x: float) -> str:
     return repr(value + 0.0) if value != int(value) or abs(value) >= 1e16 else str(int(value))
 
 
+def _label(name: str) -> str:
+    return f'"{name}"' if _SPACE.search(name) else name
+
+
 def write_drn(model: ExplicitModel, header: str = "") -> str:
-    """The model as DRN text. Labels are the MDP's, with ``init`` on the initial state;
-    label and reward-structure names must be words (letters, digits, ``_``)."""
+    """The model as DRN text. Labels are the MDP's, with ``init`` on the initial state; as
+    Storm writes them, a label with white space in it is quoted, and one with a quotation
+    mark cannot be written; reward-structure names and choice labels hold no white space."""
     mdp = model.mdp
-    for name in list(model.rewards) + list(mdp.labels):
-        if name and not _NAME.match(name):
-            raise ValueError(f"{name!r} cannot be written in DRN (a name is a word)")
+    for name in mdp.labels:
+        if '"' in name or not name.strip():
+            raise ValueError(f"label {name!r} cannot be written in DRN")
+    for name in list(model.rewards) + list(mdp.action_names):
+        if _SPACE.search(name):
+            raise ValueError(f"{name!r} cannot be written in DRN (it holds white space)")
     labels = dict(mdp.labels)
     init = np.zeros(mdp.n_states, dtype=bool)
     init[mdp.initial] = True
@@ -84,7 +93,7 @@ def write_drn(model: ExplicitModel, header: str = "") -> str:
         line = f"state {s}"
         if has_rewards:
             line += " [" + ", ".join(map(_number, state_rewards[s])) + "]"
-        held = [names[i] for i in np.flatnonzero(marks[s])]
+        held = [_label(names[i]) for i in np.flatnonzero(marks[s])]
         out.append(" ".join([line, *held]))
         for r in range(mdp.row_start[s], mdp.row_start[s + 1]):
             line = f"\taction {model.choice_label(r)}"
@@ -169,9 +178,42 @@ def _rewards(text: str | None, count: int, number: int, lines: _Lines) -> list[f
     return out
 
 
+# what reading holds at least per declared state and choice (a choice has at least one
+# entry): each line of the file as it is read (~150 bytes), the rows' and entries' values
+# while they are collected, then their arrays. Measured: 363 bytes per entry on the bundled
+# model's export (16 entries a choice), so a choice of one entry needs at least 400
+BYTES_PER_STATE, BYTES_PER_REWARD, BYTES_PER_CHOICE = 200, 8, 400
+
+
+def _check_size(n_states: int, n_choices: int, n_rewards: int, line: int,
+                lines: _Lines) -> None:
+    """Refuse, before anything is allocated, counts whose model would not fit in memory."""
+    from ..memory import available_memory
+    need = n_states * (BYTES_PER_STATE + BYTES_PER_REWARD * n_rewards) + \
+        n_choices * (BYTES_PER_CHOICE + BYTES_PER_REWARD * n_rewards)
+    have = available_memory()
+    if need > have:
+        lines.fail(line, f"@nr_states {n_states} and @nr_choices {n_choices} need at least "
+                   f"{need / 2**30:.1f} GiB of memory to read; this machine has "
+                   f"{have / 2**30:.1f} GiB available")
+
+
 _STATE = re.compile(r"^state\s+(\d+)\s*(?:\[([^\]]*)\])?\s*(.*)$")
 _ACTION = re.compile(r"^action\s+(\S+)\s*(?:\[([^\]]*)\])?\s*$")
 _ENTRY = re.compile(r"^(\d+)\s*:\s*(\S+)\s*$")
+
+
+def _labels(text: str, number: int, lines: _Lines) -> list[str]:
+    """A state's labels: words, or quoted where they hold white space (as Storm writes)."""
+    out, at = [], 0
+    while (at := len(text) - len(text[at:].lstrip())) < len(text):
+        m = _LABEL.match(text, at)
+        if m is None or (m.end() < len(text) and not text[m.end()].isspace()):
+            lines.fail(number, f"cannot read the labels {text.strip()[:60]!r} (a label is a "
+                       "word, or quoted where it holds white space)")
+        out.append(m.group(1) if m.group(1) is not None else m.group(2))
+        at = m.end()
+    return out
 
 
 def read_drn(text: str, source: str | Path = "<drn>") -> ExplicitModel:
@@ -234,6 +276,7 @@ def read_drn(text: str, source: str | Path = "<drn>") -> ExplicitModel:
     n_states, states_line = int(header["nr_states"][0]), header["nr_states"][1]
     n_choices, choices_line = int(header["nr_choices"][0]), header["nr_choices"][1]
     n_rewards = len(reward_names)
+    _check_size(n_states, n_choices, n_rewards, states_line, lines)
 
     state_rewards = np.zeros((n_states, n_rewards))
     labels: dict[str, np.ndarray] = {}
@@ -269,7 +312,7 @@ def read_drn(text: str, source: str | Path = "<drn>") -> ExplicitModel:
             if state >= n_states:
                 lines.fail(number, f"state {state} is beyond @nr_states {n_states}")
             state_rewards[state] = _rewards(m[2], n_rewards, number, lines)
-            for name in m[3].split():
+            for name in _labels(m[3], number, lines):
                 labels.setdefault(name, np.zeros(n_states, dtype=bool))[state] = True
         elif m := _ACTION.match(line):
             close_row()
