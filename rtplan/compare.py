@@ -54,6 +54,7 @@ class Row:
     policy: dict[str, str] | None = None         # {state: action} while no choice is due
     sd: dict[str, float] = field(default_factory=dict)
     seeds: int | None = None
+    policy_seeds: list[int] = field(default_factory=list)   # a learner's: whose pi*' policy is
 
     def as_dict(self) -> dict:
         """The row as ``compare-ql --json`` prints it."""
@@ -64,6 +65,7 @@ class Row:
         if self.seeds is not None:
             out["seeds"] = self.seeds
             out["sd"] = self.sd
+            out["policy_seeds"] = self.policy_seeds
         return out
 
 
@@ -169,14 +171,14 @@ def compare(model: PwdModel, reward_set: str | None = None,
     at_k = optimum.decision_k()
     rows: list[Row] = []
 
-    def add(name, source, policy=None, sd=None, n_seeds=None, differs=None):
+    def add(name, source, policy=None, sd=None, n_seeds=None, differs=None, policy_seeds=()):
         metrics = {m: float(source[m] if isinstance(source, dict) else getattr(source, m))
                    for m in METRICS}
         gap = 100.0 * (best - metrics["value"]) / abs(best) if best else 0.0
         if differs is None and policy is not None:
             differs = states_differing(policy, opt_table, at_k)
         rows.append(Row(name=name, metrics=metrics, gap_pct=gap, differs=differs, policy=policy,
-                        sd=sd or {}, seeds=n_seeds))
+                        sd=sd or {}, seeds=n_seeds, policy_seeds=list(policy_seeds)))
 
     notes = []
     add("optimum", optimum.evaluation, differs=0)   # time-dependent: its table is `solve`'s
@@ -207,9 +209,10 @@ def compare(model: PwdModel, reward_set: str | None = None,
               for m in (*METRICS, "differs")}
         # the pi*' found by most seeds stands for the variant in the policy column
         keys = [r.best.policy.tobytes() for r in results]
-        common = results[max(range(len(keys)), key=lambda i: keys.count(keys[i]))].best.policy
+        most = keys[max(range(len(keys)), key=lambda i: keys.count(keys[i]))]
+        common = results[keys.index(most)].best.policy
         add(variant, mean, policy_table(model, common, at_k), sd, len(results),
-            mean["differs"])
+            mean["differs"], [r.seed for r, k in zip(results, keys, strict=True) if k == most])
         curves[variant] = np.array([_curve(cache, r.greedy_policies[curve_epochs], progress)
                                     for r in results])
 

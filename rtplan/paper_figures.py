@@ -64,30 +64,47 @@ def learning_figure(comparison, variant: str) -> bytes:
     return png(fig)
 
 
-def policy_figure(model, panels: list[tuple[str, dict, dict]],
-                  ql_label: str = "QL pi*'") -> bytes:
-    """The paper's Fig. 2: per PwD state, the exact optimal action beside QL's pi*', one panel
-    per reward set. ``panels``: (reward set, exact {state: action}, QL {state: action})."""
+WIDTH_IN, DPI = 8.0, 100     # figures drawn to be read at 800 px: text >= 9 px at 7 pt
+
+
+def policy_chart(model, columns: list[tuple[str, dict[str, str]]], title: str):
+    """The strategies of ``columns`` side by side, as a table a person reads: a row per PwD
+    state, a column per strategy ((heading, {state: action}), the exact optimum first), each
+    cell the action's name on its colour; a cell boxed where the strategy differs from the
+    first column's. Returns the matplotlib figure."""
+    from matplotlib.patches import Rectangle
     plt = pyplot()
     names = model.state_names
-    fig, axes = plt.subplots(1, len(panels), figsize=(7 * len(panels), 4.8), squeeze=False,
-                             layout="constrained")
-    for ax, (reward_set, exact, learned) in zip(axes[0], panels, strict=True):
-        x = np.arange(len(names))
-        ex = [model.actions.index(exact[n]) for n in names]
-        ql = [model.actions.index(learned[n]) for n in names]
-        ax.scatter(x, ex, marker="s", s=90, facecolors="none", edgecolors="tab:red",
-                   label="exact optimum")
-        ax.scatter(x, ql, marker="o", s=25, color="tab:blue", label=ql_label)
-        ax.set_xticks(x, names, rotation=75, fontsize=7)
-        ax.set_yticks(range(model.n_actions), model.actions)
-        ax.set_ylim(-0.5, model.n_actions - 0.5)
-        ax.set_title(f"reward {reward_set}")
-        ax.grid(alpha=0.3)
-    # one legend for all panels, below them: inside a panel it would hide points
-    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="outside lower center", ncol=2,
-               fontsize=9, frameon=False)
-    return png(fig)
+    palette = plt.get_cmap("tab10" if model.n_actions <= 10 else "tab20")
+    colour = {a: palette(i) for i, a in enumerate(model.actions)}
+    rows, cols = len(names), len(columns)
+    fig, ax = plt.subplots(figsize=(WIDTH_IN, 0.3 * rows + 1.4), layout="constrained")
+    reference = columns[0][1]
+    for j, (_, strategy) in enumerate(columns):
+        for i, state in enumerate(names):
+            action = strategy[state]
+            differs = j > 0 and action != reference[state]
+            ax.add_patch(Rectangle((j + 0.04, i + 0.08), 0.92, 0.84,
+                                   facecolor=(*colour[action][:3], 0.35),
+                                   edgecolor="black" if differs else "none",
+                                   linewidth=2.0 if differs else 0))
+            ax.text(j + 0.5, i + 0.5, action + (" *" if differs else ""), ha="center",
+                    va="center", fontsize=8, fontweight="bold" if differs else "normal")
+    ax.set_xlim(0, cols)
+    ax.set_ylim(rows, 0)
+    ax.set_xticks(np.arange(cols) + 0.5, [heading for heading, _ in columns], fontsize=8)
+    ax.xaxis.tick_top()
+    ax.set_yticks(np.arange(rows) + 0.5, names, fontsize=8)
+    ax.tick_params(length=0)
+    for side in ax.spines.values():
+        side.set_visible(False)
+    ax.set_title(title, fontsize=9, loc="left")
+    return fig
+
+
+def policy_figure(model, columns: list[tuple[str, dict[str, str]]], title: str) -> bytes:
+    """:func:`policy_chart` as PNG bytes, 800 px wide."""
+    return png(policy_chart(model, columns, title), dpi=DPI, tight=False)
 
 
 def fig2_figure(model, learned: dict[str, dict[str, str]], exact: dict[str, dict[str, str]],
@@ -176,6 +193,21 @@ def trajectory_markdown(rows: list[dict], session: int = 0) -> str:
     return "\n".join(lines) + "\n"
 
 
+def policy_columns(c) -> tuple[list[tuple[str, dict[str, str]]], str]:
+    """The compare-ql Fig. 2: the exact optimum's first-round action beside each learner's
+    pi*' (the one most seeds found, and which seeds those are), and its title."""
+    columns = [("exact optimum", c.optimum.first_round())]
+    for variant in c.runs:
+        row = next(r for r in c.rows if r.name == variant)
+        seeds = row.policy_seeds
+        columns.append((f"{variant}\npi*' of seed {seeds[0]}\n(found by {len(seeds)} of "
+                        f"{row.seeds} seeds)", row.policy))
+    title = (f"First-round action per PwD state, reward {c.reward_set}: the exact optimum and "
+             f"each learner's pi*'\n(the strategy most seeds found; * and boxed: it differs "
+             f"from the optimum)")
+    return columns, title
+
+
 def output_names(variants) -> list[str]:
     """The files of a comparison of these learners (:func:`output_files`)."""
     return ([f"fig1_learning_{v}.png" for v in variants]
@@ -189,11 +221,8 @@ def output_files(c) -> dict[str, bytes | str]:
     out: dict[str, bytes | str] = {}
     for variant in c.runs:
         out[f"fig1_learning_{variant}.png"] = learning_figure(c, variant)
-    exact = c.optimum.first_round()
-    panels = [(f"{c.reward_set}, {variant}", exact,
-               next(row.policy for row in c.rows if row.name == variant)) for variant in c.runs]
-    if panels:
-        out["fig2_policy.png"] = policy_figure(c.model, panels)
+    if c.runs:
+        out["fig2_policy.png"] = policy_figure(c.model, *policy_columns(c))
         out["exact_value_curve.png"] = exact_curve_figure(c)
     for variant, runs in c.runs.items():
         rows = trajectory_rows(c.model, runs[0].trajectories)

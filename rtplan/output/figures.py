@@ -16,11 +16,12 @@ def pyplot() -> Any:
     return plt
 
 
-def png(fig: Any, dpi: int = 120) -> bytes:
-    """The figure as PNG bytes (tight bounding box); the figure is closed."""
+def png(fig: Any, dpi: int = 120, tight: bool = True) -> bytes:
+    """The figure as PNG bytes, the figure then closed: cropped to what is drawn
+    (``tight``), or at exactly its size times ``dpi`` (a figure laid out for one width)."""
     buffer = io.BytesIO()
     try:
-        fig.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight")
+        fig.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight" if tight else None)
     finally:
         pyplot().close(fig)
     return buffer.getvalue()

@@ -65,38 +65,56 @@ def _tornado(plt, data: dict, model) -> bytes:
     return _png(fig)
 
 
-def _switching(plt, switching: dict) -> bytes:
-    """Two panels, each on its own scale: the knobs' intervals relative to max(1, |nominal|),
-    and the transition directions' intervals in moved probability mass."""
+SWITCH_WIDTH_IN, SWITCH_DPI = 8.0, 100     # read at 800 px: ticks at 8 pt are 11 px
+SWITCH_FLOOR = 1e-4          # the symmetric log axis is linear within this of the nominal
+
+
+def switching_chart(plt, switching: dict):
+    """How far each knob (relative to max(1, |nominal|)) and each top transition direction
+    (in probability mass) may move down and up before the optimal first-round strategy
+    changes: one row each, most fragile first, on a symmetric log axis, so that an interval
+    of 1e-3 and one of 3 are both read; a red end is a switch, a gray one the end of the range
+    searched."""
     panels = [(switching.get("knobs", []), True), (switching.get("directions", []), False)]
     panels = [(ivs, relative) for ivs, relative in panels if ivs]
+    heights = [0.24 * len(ivs) + 1.1 for ivs, _ in panels]
     fig, axes = plt.subplots(len(panels), 1, squeeze=False, layout="constrained",
-                             figsize=(10, 0.3 * sum(len(ivs) for ivs, _ in panels)
-                                      + 2.2 * len(panels)),
-                             height_ratios=[len(ivs) + 2 for ivs, _ in panels])
+                             figsize=(SWITCH_WIDTH_IN, sum(heights) + 0.4),
+                             height_ratios=heights)
     for ax, (ivs, relative) in zip(axes[:, 0], panels, strict=True):
-        for i, iv in enumerate(ivs):
+        ends = []
+        for iv in ivs:
             scale = max(1.0, abs(iv["nominal"])) if relative else 1.0
-            lo = (iv["low"] - iv["nominal"]) / scale
-            hi = (iv["high"] - iv["nominal"]) / scale
-            ax.plot([lo, hi], [i, i], color="tab:blue", lw=4, solid_capstyle="butt")
+            ends.append(((iv["low"] - iv["nominal"]) / scale,
+                         (iv["high"] - iv["nominal"]) / scale, iv))
+        ends.sort(key=lambda e: min(-e[0], e[1]))             # the most fragile first
+        for i, (lo, hi, iv) in enumerate(ends):
+            ax.plot([lo, hi], [i, i], color="tab:blue", lw=3, solid_capstyle="butt")
             for end, limit, marker in ((lo, iv["low_is_limit"], "<"),
                                        (hi, iv["high_is_limit"], ">")):
-                ax.plot([end], [i], marker=marker, color="gray" if limit else "tab:red", ms=7)
+                ax.plot([end], [i], marker=marker, color="gray" if limit else "tab:red", ms=6)
         ax.axvline(0, color="k", lw=0.8)
-        ax.set_yticks(range(len(ivs)), [iv["name"] for iv in ivs], fontsize=8)
-        ax.set_ylim(-0.8, len(ivs) - 0.2)
+        ax.set_xscale("symlog", linthresh=SWITCH_FLOOR, linscale=0.5)
+        widest = max(max(-lo, hi) for lo, hi, _ in ends)
+        ax.set_xlim(-1.6 * widest, 1.6 * widest)          # room for the end markers
+        ax.set_yticks(range(len(ends)), [e[2]["name"] for e in ends], fontsize=8)
+        ax.set_ylim(len(ends) - 0.4, -0.6)
+        ax.tick_params(axis="x", labelsize=8)
+        ax.grid(axis="x", alpha=0.3)
         if relative:
-            ax.set_title("Knobs: the interval in which the optimal first-round strategy stays",
-                         fontsize=11)
-            ax.set_xlabel("(switching point - nominal) / max(1, |nominal|)")
+            ax.set_title("Knobs: how far each may move, relative to max(1, |nominal|)",
+                         fontsize=9, loc="left")
+            ax.set_xlabel("(switching point - nominal) / max(1, |nominal|), symmetric log "
+                          "scale", fontsize=8)
         else:
-            ax.set_title("Transition directions: the mass that may move before the strategy "
-                         "changes", fontsize=11)
-            ax.set_xlabel("probability mass moved (from -> to)")
-    fig.suptitle("Where the optimal first-round strategy stays the same (red end: it changes "
-                 "there; gray end: the searched range ends)", fontsize=10)
-    return _png(fig)
+            ax.set_title("Transition directions: the probability mass that may move",
+                         fontsize=9, loc="left")
+            ax.set_xlabel("probability mass moved (from -> to), symmetric log scale",
+                          fontsize=8)
+    fig.suptitle("Where the optimal first-round strategy stays the same, most fragile first\n"
+                 "(red end: the strategy changes there; gray end: the searched range ends)",
+                 fontsize=9)
+    return fig
 
 
 def figures(result: Sensitivity) -> dict[str, bytes]:
@@ -107,7 +125,8 @@ def figures(result: Sensitivity) -> dict[str, bytes]:
     out["tornado.png"] = _tornado(plt, data, model)
     switching = data.get("switching", {})
     if switching.get("knobs") or switching.get("directions"):
-        out["switching.png"] = _switching(plt, switching)
+        out["switching.png"] = png(switching_chart(plt, switching), dpi=SWITCH_DPI,
+                                   tight=False)
 
     if sampled is not None:
         fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), layout="constrained")
