@@ -36,7 +36,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .errors import ModelError
+from .errors import ModelError, OptionError
 from .mdp import MDP
 from .mdp.graph import closure, layers_from_edges
 from .mdp.memory import available_memory
@@ -314,7 +314,7 @@ def compile_model(model: PwdModel, reward_set: str | None = None,
         For an unknown form or reward set.
     """
     if form not in FORMS:
-        raise ModelError("--form", form, f"is not a form (use {' or '.join(FORMS)})")
+        raise OptionError("form", form, f"is not a form (use {' or '.join(FORMS)})")
     return FORMS[form](model, reward_set)
 
 

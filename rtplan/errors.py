@@ -24,18 +24,42 @@ class ModelError(Exception):
 class OptionError(ModelError):
     """A parameter value outside its domain, raised by the library function that takes it.
 
-    ``option`` is the parameter's name as the library spells it (``epochs``, ``tol``); the
-    command line shows it as its option (``--epochs``): :attr:`flag`.
+    ``option`` is the parameter's name as the library spells it (``epochs``, ``precision``),
+    and the message names it so (``epochs: 0: must be at least 1``); the command line shows
+    the same fault under its option's spelling (``--epochs``, :attr:`flag`), which
+    :meth:`for_command_line` gives.
     """
 
     def __init__(self, option: str, value: object, fault: str):
         self.option = option
-        super().__init__(self.flag, _plain(value), fault)
+        self.value = _plain(value)
+        super().__init__(option, self.value, fault)
 
     @property
     def flag(self) -> str:
         """The command-line spelling of the option."""
         return "--" + self.option.replace("_", "-")
+
+    def for_command_line(self) -> str:
+        """The message with the option as the command line spells it."""
+        return str(ModelError(self.flag, self.value, self.fault))
+
+
+class PropertyError(ModelError):
+    """A property that does not parse, or asks what its model cannot answer.
+
+    ``text`` is the property, ``column`` where in it the fault is (1-based) and ``reason``
+    what is wrong; :meth:`located` places it in the file it came from.
+    """
+
+    def __init__(self, text: str, column: int, reason: str):
+        self.text, self.column, self.reason = text, column, reason
+        super().__init__("property", f"column {column}", f"{text!r}: {reason}")
+
+    def located(self, source: str | Path, line: int, column: int) -> ModelError:
+        """The fault in ``source``, whose ``line`` holds the property from ``column`` on."""
+        return ModelError(source, f"line {line}, column {column + self.column - 1}",
+                          f"{self.text!r}: {self.reason}")
 
 
 def _plain(value: object) -> str:

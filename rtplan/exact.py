@@ -14,12 +14,23 @@ import numpy as np
 from .compile import CompiledModel, EpisodicModel, compile_model
 from .errors import ModelError, OptionError, check_float
 from .evaluate import Evaluation, StopBounds, evaluate, stop_bounds
-from .mdp import Solution, backward_induction, linear_program, policy_iteration, value_iteration
+from .mdp import (
+    LP_VALUE_TOLERANCE,
+    Solution,
+    backward_induction,
+    linear_program,
+    policy_iteration,
+    value_iteration,
+)
 from .model import PwdModel
 
 # the methods of each form, its default first
 METHODS = {"episodic": ("backward-induction", "lp"),
            "stationary": ("policy-iteration", "value-iteration", "lp")}
+# the methods that take a precision (the proven bound on ||v - V*|| they must reach), with
+# its default; the others are exact up to rounding (backward induction) or stop when no state
+# can improve (policy iteration), and a precision would mean nothing to them
+PRECISION = {"value-iteration": 1e-10, "lp": LP_VALUE_TOLERANCE}
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,7 +155,8 @@ class ExactResult:
 
 
 def solve_exact(model: PwdModel, reward_set: str | None = None, form: str = "episodic",
-                method: str | None = None, tol: float = 1e-10, progress=None) -> ExactResult:
+                method: str | None = None, precision: float | None = None,
+                progress=None) -> ExactResult:
     """Compile and solve exactly; evaluate the optimal strategy; bound P(stop).
 
     Parameters
@@ -156,8 +168,9 @@ def solve_exact(model: PwdModel, reward_set: str | None = None, form: str = "epi
     method : str, optional
         One of ``METHODS[form]`` (default its first). On the episodic form the strategy is
         always backward induction's; ``lp`` adds the LP on the unrolled MDP as a cross-check.
-    tol : float
-        Value iteration's certified bound on ``||v - V*||_inf``.
+    precision : float, optional
+        The proven bound on ``||v - V*||_inf`` that value iteration and the LP must reach
+        (default :data:`PRECISION` of the method); the other methods take none.
 
     Returns
     -------
@@ -166,14 +179,28 @@ def solve_exact(model: PwdModel, reward_set: str | None = None, form: str = "epi
     Raises
     ------
     ModelError
-        For an unknown form, method or reward set, a tolerance that is not a positive finite
-        number, or a method that needs gamma < 1 on an undiscounted model.
+        For an unknown form, method or reward set, a precision that is not a positive finite
+        number or is given to a method that takes none, or a method that needs gamma < 1 on
+        an undiscounted model.
     """
     if form not in METHODS:
         raise OptionError("form", form, f"is not a form (use {' or '.join(METHODS)})")
-    check_method(model, form, method)
-    check_float("tol", tol, 0.0, low_open=True)
-    return solve_compiled(compile_model(model, reward_set, form), method, tol, progress)
+    method = check_method(model, form, method)
+    precision = check_precision(method, precision)
+    return solve_compiled(compile_model(model, reward_set, form), method, precision, progress)
+
+
+def check_precision(method: str, precision: float | None) -> float | None:
+    """The precision ``method`` works to: ``precision`` checked, or the method's default;
+    None for a method that takes none (an :class:`OptionError` if one was given)."""
+    if method not in PRECISION:
+        if precision is not None:
+            raise OptionError("precision", precision, f"applies to {' and '.join(PRECISION)} "
+                              f"only; {method} is exact up to rounding")
+        return None
+    if precision is None:
+        return PRECISION[method]
+    return check_float("precision", precision, 0.0, 0.5, low_open=True)
 
 
 def check_method(model: PwdModel, form: str, method: str | None) -> str:
@@ -189,28 +216,34 @@ def check_method(model: PwdModel, form: str, method: str | None) -> str:
     return method
 
 
-def solve_compiled(aug: CompiledModel, method: str | None = None, tol: float = 1e-10,
-                   progress=None) -> ExactResult:
+def solve_compiled(aug: CompiledModel, method: str | None = None,
+                   precision: float | None = None, progress=None) -> ExactResult:
     """:func:`solve_exact` on a model already compiled (its form is its type). ``progress``,
     if given, is called with 1 per backward-induction round (3 x horizon in all: the optimum
     and the two P(stop) bounds)."""
     method = check_method(aug.model, aug.form, method)
+    precision = check_precision(method, precision)
     cross = None
     if isinstance(aug, EpisodicModel):
         solution = backward_induction(aug.mdp, aug.horizon, progress=progress)
         if method == "lp":
-            cross = _episodic_lp(aug, solution)
+            assert precision is not None
+            cross = _episodic_lp(aug, solution, precision)
+    elif method == "policy-iteration":
+        solution = policy_iteration(aug.mdp)
     else:
-        solution = {"policy-iteration": policy_iteration, "lp": linear_program,
-                    "value-iteration": lambda mdp: value_iteration(mdp, tol=tol)}[method](aug.mdp)
+        assert precision is not None
+        solver = value_iteration if method == "value-iteration" else linear_program
+        solution = solver(aug.mdp, precision)
     return ExactResult(aug=aug, solution=solution, evaluation=evaluate(aug, solution.policy),
                        bounds=stop_bounds(aug, progress), cross_check=cross)
 
 
-def _episodic_lp(aug: EpisodicModel, bi: Solution) -> dict:
-    """The LP on the unrolled episodic MDP, compared state by state with backward induction."""
+def _episodic_lp(aug: EpisodicModel, bi: Solution, precision: float) -> dict:
+    """The LP on the unrolled episodic MDP (its greedy strategy evaluated exactly), compared
+    state by state with backward induction."""
     unrolled = aug.unroll()
-    lp = linear_program(unrolled)
+    lp = linear_program(unrolled, precision)
     t_of, x_of = np.nonzero(aug.live)
     diff = float(np.max(np.abs(lp.values[:t_of.size] - bi.values[t_of, x_of])))
     return {"method": "lp", "value": float(lp.values[unrolled.initial]),

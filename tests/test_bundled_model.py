@@ -115,7 +115,7 @@ def test_backward_induction_equals_the_unrolled_mdp(model, reward):
     bi = backward_induction(aug.mdp, aug.horizon)
     unrolled = aug.unroll()
     t_of, x_of = np.nonzero(aug.live)
-    for sol in (policy_iteration(unrolled), value_iteration(unrolled, tol=1e-9)):
+    for sol in (policy_iteration(unrolled), value_iteration(unrolled, precision=1e-9)):
         assert sol.converged
         np.testing.assert_allclose(sol.values[:t_of.size], bi.values[t_of, x_of], atol=1e-6)
 

@@ -48,8 +48,8 @@ def test_the_forms_parse():
     assert (r.kind, r.reward, r.direction, r.comparison, r.threshold) == \
         ("R", "R1", "max", ">=", 4.5)
     assert parse_property("Rmin=? [Cdiscount=0.9]").path.gamma == 0.9
-    assert split_properties('P=? [F "a"]; Pmax=? [G "b"]\n// note\nR=? [C<=2]') == [
-        ('P=? [F "a"]', 1), ('Pmax=? [G "b"]', 14), ("R=? [C<=2]", 37)]
+    assert split_properties('P=? [F "a"]; Pmax=? [G "b"]\r\n// note\n  R=? [C<=2] // x') == [
+        ('P=? [F "a"]', 1, 1), ('Pmax=? [G "b"]', 1, 14), ("R=? [C<=2]", 3, 3)]
 
 
 def test_the_tokens_are_read_as_prism_reads_them():

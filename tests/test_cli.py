@@ -39,7 +39,8 @@ def small_model(tmp_path_factory):
 def test_solve_json_carries_the_answer(capsys, reward):
     r = run_json(capsys, "solve", "--exact", "--reward", reward, "--json")
     for key in ("value", "value_undiscounted", "p_stop", "p_stop_min", "p_stop_max",
-                "expected_rounds", "method", "residual", "policy", "gamma", "tolerance"):
+                "expected_rounds", "method", "residual", "policy", "gamma", "precision",
+                "stopping_rule", "read", "wrote"):
         assert key in r
     assert r["method"] == "backward-induction" and r["reward"] == reward
     assert r["p_stop_min"] <= r["p_stop"] <= r["p_stop_max"]
@@ -96,10 +97,31 @@ def test_stationary_methods_agree(capsys):
     assert runs["lp"]["p_stop_min"] == 1.0 == runs["lp"]["p_stop_max"]
 
 
-def test_value_iteration_tolerance_is_reported(capsys):
+def test_value_iteration_precision_is_reported(capsys):
     r = run_json(capsys, "solve", "--exact", "--form", "stationary", "--method",
-                 "value-iteration", "--tol", "1e-4", "--json")
-    assert r["tolerance"] == 1e-4 and r["bound"] <= 1e-4
+                 "value-iteration", "--precision", "1e-4", "--json")
+    assert r["precision"] == 1e-4 and r["bound"] <= 1e-4 and r["converged"]
+
+
+@pytest.mark.parametrize("method", ["backward-induction", "lp"])
+def test_the_lp_meets_the_precision_it_reports(capsys, small_model, method):
+    """The LP's answer is its greedy strategy evaluated exactly: a precision the solver alone
+    could not promise (1e-12) is met and proven, and "converged" agrees with the numbers."""
+    form = ["--form", "stationary"] if method == "backward-induction" else []
+    r = run_json(capsys, "solve", "--exact", "--model", str(small_model), *form, "--method",
+                 "lp", "--precision", "1e-12", "--json")
+    assert r["precision"] == 1e-12
+    assert r["converged"] == (r["bound"] <= r["precision"]) and r["converged"]
+    assert r["lp_vs_strategy"] > r["bound"]     # the LP's own values are less exact
+
+
+def test_precision_is_refused_where_it_means_nothing(capsys):
+    for argv in (["solve"], ["solve", "--form", "stationary"], ["check", 'P=? [F "stopped"]',
+                                                                  "--policy", "optimal"],
+                 ["check", "--form", "stationary", "--method", "exact", 'Pmax=? [F "stopped"]']):
+        assert main([*argv, "--precision", "1e-6"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("rtplan: error: --precision: 1e-06:") and err.count("\n") == 1
 
 
 def test_episodic_lp_cross_check(capsys, small_model):
@@ -107,8 +129,9 @@ def test_episodic_lp_cross_check(capsys, small_model):
                   "--json")
     bi = run_json(capsys, "solve", "--exact", "--model", str(small_model), "--json")
     assert lp["method"] == "lp" and lp["policy_method"] == "backward-induction"
-    assert lp["value"] == pytest.approx(bi["value"], abs=1e-6)
-    assert lp["lp_vs_backward_induction"] < 1e-6 and lp["duality_gap"] < 1e-6
+    assert lp["converged"] and lp["bound"] <= lp["precision"] == 1e-9
+    assert lp["value"] == pytest.approx(bi["value"], abs=lp["bound"] + 1e-12)
+    assert lp["lp_vs_backward_induction"] <= lp["bound"] + 1e-12
 
 
 def test_model_show_json_has_the_tables(capsys):
@@ -128,7 +151,7 @@ def test_model_show_summary(capsys):
     assert main(["model", "show"]) == 0
     out = capsys.readouterr().out
     model = load_model("yuan2021")
-    assert out.startswith(f"model yuan2021 ({model.source})")
+    assert out.startswith(f"rtplan model show: read {model.source} (model yuan2021)")
     for name in ("difficulty", "bad_state", "clarify", "comfort"):
         assert f"  {name}: holds" in out
     assert "choice (every state): P(stop) 0.3, P(continue) 0.4, P(change) 0.3" in out
@@ -154,7 +177,7 @@ def test_help_is_complete(capsys, argv):
     out = capsys.readouterr().out
     assert "usage: rtplan" in out
     options = {"solve": ("--exact", "--model", "--reward", "--form", "--method", "--json",
-                         "--tol", "--constraint", "--policy-out", "--quiet"),
+                         "--precision", "--constraint", "--policy-out", "--quiet"),
                "compare-ql": ("--variant", "--seeds", "--epochs", "--episodes", "--out",
                               "--json", "--quiet"),
                "sensitivity": ("--samples", "--concentration", "--radius", "--out", "--json"),
@@ -172,7 +195,7 @@ def test_version(capsys):
 
 
 @pytest.mark.parametrize("argv", [["solve", "--bogus"], ["solve", "--form", "weekly"], [],
-                                  ["solve", "--tol", "-1"],
+                                  ["solve", "--precision", "-1"],
                                   ["solve", "--form", "stationary", "--method",
                                    "backward-induction"],
                                   ["model", "explicit"]])

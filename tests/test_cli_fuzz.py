@@ -76,7 +76,7 @@ FUZZ = settings(max_examples=int(os.environ.get("FUZZ_EXAMPLES", "30")), deadlin
                                       ("--form", ["episodic", "stationary", "weekly"]),
                                       ("--method", ["lp", "value-iteration", "policy-iteration",
                                                     "backward-induction", "magic"]),
-                                      ("--tol", FLOATS), ("--json", [None])]),
+                                      ("--precision", FLOATS), ("--json", [None])]),
        st.booleans())
 def test_solve(capsys, tmp_path_factory, seed, argv, damage):
     path = tmp_path_factory.mktemp("m") / "m.toml"

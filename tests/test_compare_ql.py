@@ -69,7 +69,7 @@ def test_outputs_are_written(report):
     for png in ("fig2_policy.png", "exact_value_curve.png", "fig1_learning_revised.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not [n for n in names if n.startswith(".")]          # no temporary files left
-    assert sorted(r["outputs"]) == sorted(str(out / n) for n in names)
+    assert sorted(r["wrote"]) == sorted(str(out / n) for n in names)
 
 
 def test_one_variant_and_reproducible(capsys):

@@ -132,7 +132,7 @@ def test_backward_induction_equals_the_unrolled_mdp_solved_three_ways(seed, epis
     unrolled = aug.unroll()
     t_of, x_of = np.nonzero(aug.live)
     want = bi.values[t_of, x_of]
-    for sol in (policy_iteration(unrolled), value_iteration(unrolled, tol=1e-10),
+    for sol in (policy_iteration(unrolled), value_iteration(unrolled, precision=1e-10),
                 linear_program(unrolled)):
         np.testing.assert_allclose(sol.values[:t_of.size], want, atol=1e-6)
         assert sol.values[unrolled.initial] == pytest.approx(bi.values[0, aug.mdp.initial],
@@ -144,7 +144,8 @@ def test_stationary_form_solved_three_ways(seed, episode):
     model = random_pwd_model(seed, *episode, gamma=0.9)
     aug = compile_model(model, "R1", "stationary")
     pi = policy_iteration(aug.mdp)
-    np.testing.assert_allclose(value_iteration(aug.mdp, tol=1e-10).values, pi.values, atol=1e-6)
+    np.testing.assert_allclose(value_iteration(aug.mdp, precision=1e-10).values, pi.values,
+                               atol=1e-6)
     np.testing.assert_allclose(linear_program(aug.mdp).values, pi.values, atol=1e-6)
     # evaluating the optimal strategy exactly gives its value
     assert evaluate(aug, pi.policy).value == pytest.approx(pi.values[aug.mdp.initial], abs=1e-8)

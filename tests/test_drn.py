@@ -16,6 +16,7 @@ from rtplan.mdp import backward_induction
 from rtplan.mdp.io.drn import load_drn, read_drn, write_drn
 from rtplan.mdp.props.check import check
 from rtplan.mdp.props.parse import parse_property
+from rtplan.model import to_explicit_toml
 
 STORM = dict(rel=1e-6, abs=1e-9)
 
@@ -57,6 +58,35 @@ def test_storm_reads_random_exports_and_gets_rtplans_numbers(tmp_path_factory, s
     rounds, triggers, choice_after = episode
     model = random_pwd_model(seed, rounds, triggers, choice_after)
     check_against_storm(model, tmp_path_factory.mktemp("drn"))
+
+
+@pytest.mark.oracle("stormpy")
+@pytest.mark.parametrize("policy", ["optimal", "random", "clinician-rule", "file"])
+@pytest.mark.parametrize("form", ["episodic", "stationary"])
+def test_the_chain_of_a_strategy_is_a_dtmc_storm_checks_as_rtplan_does(
+        tmp_path_factory, capsys, policy, form):
+    """``export --policy``: the DTMC a strategy induces; Storm's P(stop) and expected rounds on
+    it are rtplan's under ``check --policy`` (a randomised strategy's rows mixed)."""
+    import json
+    folder = tmp_path_factory.mktemp("chain")
+    model = folder / "m.toml"
+    seed = len(policy) + len(form)            # another random model for each case
+    model.write_text(to_explicit_toml(random_pwd_model(seed, 5, 2, 2)))
+    if policy == "file":
+        assert main(["solve", "--model", str(model), "--form", form, "--policy-out",
+                     str(folder / "s.json"), "--quiet"]) == 0
+        policy = str(folder / "s.json")
+    base = ["--model", str(model), "--form", form, "--policy", policy]
+    assert main(["export", *base, "-o", str(folder / "chain.drn"), "--quiet"]) == 0
+    assert read_drn((folder / "chain.drn").read_text()).kind == "dtmc"
+    properties = ['P=? [F "stopped"]', 'R{"rounds"}=? [F "stopped" | "ended"]']
+    if form == "stationary":            # no round limit: a session ends by a stop only
+        properties[1] = 'R{"bad"}=? [F "stopped"]'
+    capsys.readouterr()
+    assert main(["check", *base, *properties, "--json"]) == 0
+    ours = [r["value"] for r in json.loads(capsys.readouterr().out)["results"]]
+    theirs = storm_values(folder / "chain.drn", properties)
+    assert theirs == pytest.approx(ours, **STORM)
 
 
 def test_an_rtplan_export_reads_back_to_the_same_arrays():

@@ -173,14 +173,14 @@ def test_a_bare_name_is_the_bundled_model_unless_a_model_file_has_it(tmp_path, c
     (tmp_path / "yuan2021").mkdir()                  # a folder does not hide the bundled model
     from rtplan.model import bundled_models
     code, out, _ = run(capsys, "solve", "--exact")
-    assert code == 0 and f"({bundled_models()['yuan2021']})" in out
+    assert code == 0 and f"read {bundled_models()['yuan2021']} (model yuan2021)" in out
     one_line_error(capsys, "solve", "--exact", "--model", "", needle="--model: is empty")
     one_line_error(capsys, "solve", "--exact", "--model", "./yuan2021", needle="is a folder")
     (tmp_path / "yuan2021").rmdir()
     (tmp_path / "yuan2021").write_text(BUNDLED.read_text().replace('name = "yuan2021"',
                                                                    'name = "local"'))
     code, out, _ = run(capsys, "solve", "--exact", "--model", "yuan2021")
-    assert code == 0 and "model local (yuan2021)" in out
+    assert code == 0 and "read yuan2021 (model local)" in out
 
 
 def test_model_files_that_are_not_regular_files(tmp_path, capsys):
@@ -213,7 +213,7 @@ def test_the_stationary_lp_prints_its_table(capsys):
     code, out, _ = run(capsys, "solve", "--exact", "--form", "stationary", "--method", "lp")
     assert code == 0
     head = out.splitlines()[1]
-    assert head.startswith("method lp, gamma 0.95, tolerance 1e-06") and "converged yes" in head
+    assert head.startswith("method lp, gamma 0.95, precision 1e-09") and "converged yes" in head
     assert "every round: the stationary form" in out
 
 
@@ -229,8 +229,8 @@ def test_the_stationary_lp_prints_its_table(capsys):
      "--concentration: 1e-300: is too small"),
     (["sensitivity", "--samples", "1000000000000"], "--samples"),
     (["sensitivity", "--radius", "2.5"], "--radius: 2.5: must be at most 2"),
-    (["solve", "--exact", "--form", "stationary", "--method", "value-iteration", "--tol",
-      "inf"], "--tol: inf: must be a finite number"),
+    (["solve", "--exact", "--form", "stationary", "--method", "value-iteration", "--precision",
+      "inf"], "--precision: inf: must be a finite number"),
 ])
 def test_options_out_of_their_domain(tmp_path, capsys, argv, needle):
     if argv[0] == "sensitivity":

@@ -224,9 +224,9 @@ def test_the_protocol_is_the_paper_loop_written_with_a_qlearner(bundled, variant
 
 
 def test_qlearner_checks_its_settings(bundled):
-    with pytest.raises(ModelError, match="--variant: sarsa: is not a learner"):
+    with pytest.raises(ModelError, match="^variant: sarsa: is not a learner"):
         QLearner(bundled, "sarsa")
-    with pytest.raises(ModelError, match="--alpha"):
+    with pytest.raises(ModelError, match="^alpha: 0.0: must be above 0"):
         QLearner(bundled, "revised", alpha=0.0)
 
 
@@ -359,7 +359,7 @@ def test_trajectories_follow_the_rules(bundled):
 
 
 def test_settings_are_checked(bundled):
-    with pytest.raises(ModelError, match="--greedy-after: 99: must be at most"):
+    with pytest.raises(ModelError, match="^greedy_after: 99: must be at most"):
         run_protocol(bundled, "revised", 0, dataclasses.replace(SHORT, greedy_after=99))
-    with pytest.raises(ModelError, match="--variant: sarsa"):
+    with pytest.raises(ModelError, match="^variant: sarsa"):
         run_protocol(bundled, "sarsa", 0, SHORT)

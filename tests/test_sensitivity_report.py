@@ -6,6 +6,7 @@ import re
 import shutil
 import subprocess
 import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -33,7 +34,10 @@ def test_files_and_json(report):
     data, out = report
     names = {p.name for p in out.iterdir()}
     assert {"report.md", "report.html", "report.json", "tornado.png", "samples.png"} <= names
-    assert json.loads((out / "report.json").read_text()) == data
+    # the answer --json prints is report.json, and what the command read and wrote
+    assert json.loads((out / "report.json").read_text()) == {
+        k: v for k, v in data.items() if k not in ("read", "wrote")}
+    assert data["wrote"] and all(out.samefile(Path(p).parent) for p in data["wrote"])
     model = load_model("yuan2021")
     for key in ("value", "p_stop"):
         assert set(data["gradient"][key]) == set(model.actions)

@@ -25,7 +25,7 @@ gammas = st.sampled_from([0.5, 0.9, 0.95, 0.99])
 def test_value_iteration_policy_iteration_and_lp_agree(seed, n, m, gamma):
     mdp, *_ = random_mdp(seed, n, m, gamma)
     pi = policy_iteration(mdp)
-    vi = value_iteration(mdp, tol=1e-9)
+    vi = value_iteration(mdp, precision=1e-9)
     lp = linear_program(mdp)
     assert pi.converged and vi.converged
     np.testing.assert_allclose(vi.values, pi.values, atol=1e-6)
@@ -42,7 +42,7 @@ def test_value_iteration_policy_iteration_and_lp_agree(seed, n, m, gamma):
 
 def test_value_iteration_says_when_it_has_not_converged():
     mdp, *_ = random_mdp(7, 20, 3, 0.99)
-    vi = value_iteration(mdp, tol=1e-10, max_iter=5)
+    vi = value_iteration(mdp, precision=1e-10, max_iter=5)
     exact = policy_iteration(mdp).values
     assert not vi.converged and vi.iterations == 5
     assert vi.bound > 1e-10
@@ -59,7 +59,7 @@ def test_value_iteration_bound_is_honest_where_pymdptoolbox_is_not():
     exact = policy_iteration(mdp).values
     theirs = mdptoolbox.mdp.ValueIteration(np.transpose(P, (1, 0, 2)), R, 0.95, epsilon=1e-8)
     theirs.run()
-    ours = value_iteration(mdp, tol=1e-8)
+    ours = value_iteration(mdp, precision=1e-8)
     assert np.max(np.abs(ours.values - exact)) <= 1e-8
     assert np.max(np.abs(np.array(theirs.V) - exact)) > 1e-3  # the known fault, measured
 
@@ -127,12 +127,13 @@ def test_occupancy_lp_is_the_dual(seed, n, m, gamma):
     np.testing.assert_allclose(occ.values[visited], v[visited], atol=1e-5)
 
 
-def test_solutions_record_method_tolerance_and_residual():
+def test_solutions_record_method_precision_and_residual():
     mdp, *_ = random_mdp(11, 10, 3, 0.9)
-    for sol in (value_iteration(mdp, tol=1e-7), policy_iteration(mdp), linear_program(mdp),
+    for sol in (value_iteration(mdp, precision=1e-7), policy_iteration(mdp), linear_program(mdp),
                 backward_induction(mdp, 5)):
         s = sol.summary()
-        assert {"method", "gamma", "tolerance", "residual", "bound", "converged"} <= set(s)
+        assert {"method", "gamma", "precision", "residual", "bound", "converged",
+                "stopping_rule"} <= set(s)
         assert s["gamma"] == 0.9
     assert bellman_residual(mdp, policy_iteration(mdp).values) < 1e-9
 

@@ -259,7 +259,8 @@ def test_executors_agree_and_a_resumed_study_is_the_same(tmp_path):
     import pyarrow.parquet as pq
     run_study(study, tmp_path / "local", workers=1, fmt="parquet", progress_enabled=False)
     table = pq.read_table(tmp_path / "local" / "results.parquet").to_pylist()
-    assert not (tmp_path / "local" / "results.csv").exists()
+    # a table of the other format that an earlier run wrote is left as it was
+    assert (tmp_path / "local" / "results.csv").read_bytes() == expected
     for a, b in zip(table, _rows(tmp_path / "here")):
         assert a["value"] == (float(b["value"]) if b["value"] else None)
         assert a["analysis"] == b["analysis"] and a["seed"] == (int(b["seed"]) if b["seed"]

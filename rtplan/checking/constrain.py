@@ -17,7 +17,7 @@ from typing import NoReturn
 import numpy as np
 
 from ..compile import ABSORB, EpisodicModel, compile_episodic
-from ..errors import ModelError
+from ..errors import OptionError, PropertyError
 from ..mdp.constrained import ConstrainedResult, lagrangian
 from ..mdp.props.ast import Const, Cumulative, Query, Until
 from ..model import PwdModel
@@ -35,10 +35,10 @@ class Constrained:
 def constraint_cost(aug: EpisodicModel, query: Query, option: str = "constraint",
                     bounded: bool = True) -> np.ndarray:
     """The per-round cost (per kernel row) whose sum over the session is the quantity the
-    query measures (with ``bounded``: a bound from above on it); raises ModelError, naming
-    ``option``, for a query of another form."""
+    query measures (with ``bounded``: a bound from above on it); raises an OptionError,
+    naming ``option``, for a query of another form."""
     def refuse(fault: str) -> NoReturn:
-        raise ModelError(f"--{option}", f"column {query.column}", f"{query.text!r}: {fault}")
+        raise OptionError(option, query.text, f"column {query.column}: {fault}")
 
     if bounded and (query.comparison not in ("<", "<=") or query.threshold is None):
         refuse("a constraint is a bound from above (P<=b [...] or R{...}<=b [...])")
@@ -75,8 +75,8 @@ def constrained_optimum(model: PwdModel, reward_set: str | None, text: str) -> C
     from ..mdp.props.parse import parse_property
     try:
         query = parse_property(text)
-    except ModelError as exc:
-        raise ModelError("--constraint", exc.entry, exc.fault) from None
+    except PropertyError as exc:
+        raise OptionError("constraint", text, f"column {exc.column}: {exc.reason}") from None
     aug = compile_episodic(model, reward_set)
     cost = constraint_cost(aug, query)
     assert query.threshold is not None
@@ -84,3 +84,25 @@ def constrained_optimum(model: PwdModel, reward_set: str | None, text: str) -> C
     best = scalarised_solver(aug, aug.mdp.reward, cost, aug.mdp.gamma)
     result = lagrangian(aug.mdp, aug.horizon, aug.mdp.reward, cost, query.threshold, best=best)
     return Constrained(aug=aug, constraint=query, result=result)
+
+
+def where_they_differ(aug: EpisodicModel, strategies: tuple, weights: tuple) -> list[dict]:
+    """Where the two strategies of a mixed optimum choose different actions, in the states a
+    session under either reaches: per (round, state) their actions and the chance that a
+    session of the mixture is there, likeliest first."""
+    from ..evaluate import state_distributions
+    mdp, K = aug.mdp, aug.choice_after
+    first, second = (st.rows for st in strategies)
+    d_first = state_distributions(mdp, first, aug.horizon)[:aug.horizon]
+    d_second = state_distributions(mdp, second, aug.horizon)[:aug.horizon]
+    deciding = (aug.pwd >= 0) & (aug.k < K)
+    apart = ((mdp.row_action[first] != mdp.row_action[second]) & deciding
+             & ((d_first > 0) | (d_second > 0)))
+    t, x = np.nonzero(apart)
+    p = weights[0] * d_first[t, x] + weights[1] * d_second[t, x]
+    order = np.lexsort((x, t, -p))
+    names, pwd_names = mdp.action_names, aug.model.state_names
+    return [{"round": int(t[i]), "state": pwd_names[aug.pwd[x[i]]], "k": int(aug.k[x[i]]),
+             "trigger": int(aug.m[x[i]]), "A": names[mdp.row_action[first[t[i], x[i]]]],
+             "B": names[mdp.row_action[second[t[i], x[i]]]], "probability": float(p[i])}
+            for i in order]

@@ -21,10 +21,20 @@ def _quote(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
+def _taken(mdp, rows: np.ndarray, x: int) -> list[tuple[int, float]]:
+    """The rows state ``x`` takes and their probabilities: its chosen row, or (``rows`` a
+    weight per row, a randomised strategy) every row of positive weight."""
+    if rows.dtype.kind != "f":
+        return [(int(rows[x]), 1.0)]
+    return [(r, float(rows[r])) for r in range(mdp.row_start[x], mdp.row_start[x + 1])
+            if rows[r] > 0]
+
+
 def chain_dot(aug: CompiledModel, rows: np.ndarray, prune: float = 0.05,
               rounds: int = 3) -> str:
-    """DOT text of the chain of ``rows`` (the chosen kernel row per state: stationary, or
-    per round and state for the episodic form)."""
+    """DOT text of the chain of ``rows``: the chosen kernel row per state (stationary, or
+    per round and state for the episodic form), or a weight per kernel row (a randomised
+    strategy; an edge then carries its action's weight times its probability)."""
     mdp = aug.mdp
     episodic = isinstance(aug, EpisodicModel)
     depth = min(rounds, aug.horizon) if isinstance(aug, EpisodicModel) else mdp.n_states
@@ -60,17 +70,17 @@ def chain_dot(aug: CompiledModel, rows: np.ndarray, prune: float = 0.05,
             if aug.pwd[x] < 0:
                 node(t, x)
                 continue
-            row = (rows[t] if rows.ndim == 2 else rows)[x]
-            action = mdp.action_names[mdp.row_action[row]] if mdp.row_action[row] >= 0 \
-                else NO_LABEL
             source = node(t, x)
-            for j in range(mdp.indptr[row], mdp.indptr[row + 1]):
-                p, y = float(mdp.data[j]), int(mdp.indices[j])
-                if p < prune:
-                    continue
-                target = node(t + 1, y)
-                edges.append(f'  {source} -> {target} [label="{action} {p:.2f}"];')
-                nxt[y] = nxt.get(y, 0.0) + mass * p
+            for row, weight in _taken(mdp, rows[t] if rows.ndim == 2 else rows, x):
+                action = mdp.action_names[mdp.row_action[row]] if mdp.row_action[row] >= 0 \
+                    else NO_LABEL
+                for j in range(mdp.indptr[row], mdp.indptr[row + 1]):
+                    p, y = weight * float(mdp.data[j]), int(mdp.indices[j])
+                    if p < prune:
+                        continue
+                    target = node(t + 1, y)
+                    edges.append(f'  {source} -> {target} [label="{action} {p:.2f}"];')
+                    nxt[y] = nxt.get(y, 0.0) + mass * p
         frontier = nxt
         if not episodic and not frontier:
             break

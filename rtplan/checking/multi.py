@@ -23,7 +23,7 @@ from typing import NoReturn
 
 import numpy as np
 
-from ..errors import ModelError
+from ..errors import ModelError, PropertyError
 from ..mdp.props.ast import Multi, Query
 from .constrain import constraint_cost
 from .kernel import KernelModel
@@ -57,7 +57,7 @@ class MultiResult:
 
 
 def _refuse(q: Query, fault: str) -> NoReturn:
-    raise ModelError("property", f"column {q.column}", f"{q.text!r}: {fault}")
+    raise PropertyError(q.text, q.column, fault)
 
 
 def _quantity(model: KernelModel, q: Query) -> np.ndarray:
@@ -81,8 +81,8 @@ def check_multi(model: KernelModel, multi: Multi) -> MultiResult:
     from ..batch import scalarised_solver
     from ..mdp.constrained import lagrangian, pareto_front
     if len(multi.objectives) != 2:
-        raise ModelError("property", f"column {multi.column}", f"{multi.text!r}: rtplan "
-                         "answers multi(...) with two objectives")
+        raise PropertyError(multi.text, multi.column,
+                            "rtplan answers multi(...) with two objectives")
     first, second = multi.objectives
     aug = model.aug
     mdp, T = aug.mdp, aug.horizon

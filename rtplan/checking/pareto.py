@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..compile import EpisodicModel, compile_episodic
-from ..errors import ModelError
+from ..errors import OptionError, PropertyError
 from ..evaluate import strategy_rows
 from ..mdp.constrained import Strategy, evaluate_strategy, first_reached_rows, pareto_front
 from ..mdp.props.ast import Query
@@ -40,8 +40,8 @@ def parse_x(text: str) -> Query:
     written = re.sub(r'^\s*(P|R(\{"[^"]*"\})?)\s*\[', r"\1=? [", text, count=1)
     try:
         return parse_property(written)
-    except ModelError as exc:
-        raise ModelError("--x", exc.entry, exc.fault) from None
+    except PropertyError as exc:
+        raise OptionError("x", text, f"column {exc.column}: {exc.reason}") from None
 
 
 def front(model: PwdModel, reward_set: str | None, x_text: str, with_ql: bool = False,
@@ -90,8 +90,8 @@ def data(f: Front) -> dict:
 
     return {"model": aug.model.name, "reward": aug.reward_set, "x": f.x.text,
             "y": f"value ({aug.reward_set}, discounted)",
-            "vertices": [{"x": v.cost, "y": v.reward, "first_round": first_round(v)}
-                         for v in f.vertices],
+            "vertices": [{"vertex": i, "x": v.cost, "y": v.reward,
+                          "first_round": first_round(v)} for i, v in enumerate(f.vertices)],
             "markers": {name: {"x": x, "y": y} for name, (x, y) in f.markers.items()}}
 
 
@@ -99,7 +99,7 @@ def files(f: Front) -> dict[str, bytes | str]:
     """The front as a figure, a CSV of its vertices and JSON."""
     from ..output.jsonout import dumps
     d = data(f)
-    csv = ["vertex,x,y"] + [f"{i},{v['x']!r},{v['y']!r}" for i, v in enumerate(d["vertices"])]
+    csv = ["vertex,x,y"] + [f"{v['vertex']},{v['x']!r},{v['y']!r}" for v in d["vertices"]]
     return {"pareto.png": figure(f), "pareto.csv": "\n".join(csv) + "\n",
             "pareto.json": dumps(d)}
 

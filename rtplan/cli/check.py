@@ -3,9 +3,19 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
-from .common import add_model_option, add_output_options, add_reward_option
+from .common import (
+    add_model_option,
+    add_output_options,
+    add_policy_option,
+    add_reward_option,
+    read_line,
+    refuse_pwd_options,
+    wrote_lines,
+)
 
 
 def add_parser(sub) -> None:
@@ -25,12 +35,10 @@ def add_parser(sub) -> None:
                    "or ';'-separated; // starts a comment)")
     add_model_option(p)
     add_reward_option(p)
-    p.add_argument("--form", choices=("episodic", "stationary"), default="episodic",
+    p.add_argument("--form", choices=("episodic", "stationary"), default=None,
                    help="which form of a PwD model (default episodic)")
     p.add_argument("--drn", metavar="FILE", help="check an MDP or DTMC from a DRN file")
-    p.add_argument("--policy", metavar="STRATEGY", default=None,
-                   help="check P=?/R=? under optimal, random, clinician-rule or a strategy "
-                        "file from solve --exact --policy-out (PwD models)")
+    add_policy_option(p, None, "check P=?/R=? under this strategy (PwD models)")
     p.add_argument("--policy-out", metavar="FILE", default=None,
                    help="write the strategy that attains the (last) min/max property, as "
                         "solve --policy-out does (PwD models; time-dependent where the "
@@ -43,10 +51,11 @@ def add_parser(sub) -> None:
                         "optimistic) or auto (exact up to 2,000 undecided states, or where "
                         "iteration has not settled in 1,000 sweeps; else optimistic; "
                         "default)")
-    p.add_argument("--precision", type=float, default=PRECISION, metavar="EPS",
-                   help=f"iteration stops when the proven bounds are within 2 EPS (times "
-                        f"the largest value, for rewards above 1): the answer is within EPS "
-                        f"(default {PRECISION:g})")
+    p.add_argument("--precision", type=float, default=None, metavar="EPS",
+                   help=f"auto, optimistic and interval on --drn and --form stationary: "
+                        f"iteration stops when the proven bounds are within 2 EPS (times "
+                        f"the largest value, for rewards above 1), so the answer is within "
+                        f"EPS (default {PRECISION:g})")
     add_output_options(p)
     p.set_defaults(run=run)
 
@@ -55,43 +64,39 @@ def run(args: argparse.Namespace) -> int:
     """Parse every property first (a fault is one line), then check them in turn."""
     from ..checking.kernel import KernelModel, check_kernel
     from ..errors import OptionError
-    from ..mdp.props.check import check, validate
-    from ..mdp.props.parse import is_multi, parse_multi, parse_property, split_properties
-    from ..output.jsonout import dumps
-    texts = [t for text in args.properties for t, _ in split_properties(text)]
-    if args.file:
-        from pathlib import Path
-
-        from ..textfile import read_text
-        texts += [t for t, _ in split_properties(read_text(Path(args.file)))]
-    if not texts:
-        raise OptionError("properties", "", "give at least one property (or --file)")
-    if not 0.0 < args.precision < 0.5:
-        raise OptionError("precision", str(args.precision), "must lie in (0, 0.5)")
-    from ..mdp.props.check import Numerics
-    numerics = Numerics(args.method, args.precision)
-    queries = [parse_multi(t) if is_multi(t) else parse_property(t) for t in texts]
+    from ..mdp.props.ast import Multi
+    from ..mdp.props.check import Numerics, check, validate
+    from ..mdp.reach import PRECISION
     from ..output.files import OutputFile
+    from ..output.jsonout import dumps
+    from ..output.progress import Progress
+    from .common import progress_enabled
+    if args.drn:
+        refuse_pwd_options(args, "--drn")
+    args.form = args.form or "episodic"
+    sources = _properties(args)
+    queries = [_parsed(text, where) for text, where in sources]
     policy_out = OutputFile(args.policy_out, "policy_out") if args.policy_out else None
     if policy_out is not None and (args.drn or args.policy):
         raise OptionError("policy_out", args.policy_out, "writes the optimal strategy of a PwD "
                           "model (not with --drn or --policy)")
-    model, strategy = _model(args)
+    model, strategy, source = _model(args)
     kernel = isinstance(model, KernelModel)
+    _check_numerics(args, kernel)
+    numerics = Numerics(args.method, PRECISION if args.precision is None else args.precision)
     explicit = model.explicit() if kernel else model
-    from ..mdp.props.ast import Multi
-    for q in queries:                   # every fault before any work
-        if isinstance(q, Multi):
-            if not kernel or strategy is not None:
-                raise OptionError("property", q.text, "a multi-objective query is answered "
-                                  "on a PwD model's episodic form, over all strategies (not "
-                                  "with --drn, --form stationary or --policy)")
-            for objective in q.objectives:
-                validate(explicit, objective)
-        else:
-            validate(explicit, q, strategy)
-    from ..output.progress import Progress
-    from .common import progress_enabled
+    for q, (_, where) in zip(queries, sources, strict=True):     # every fault before any work
+        with _located(where):
+            if isinstance(q, Multi):
+                if not kernel or strategy is not None:
+                    raise OptionError("property", q.text, "a multi-objective query is "
+                                      "answered on a PwD model's episodic form, over all "
+                                      "strategies (not with --drn, --form stationary or "
+                                      "--policy)")
+                for objective in q.objectives:
+                    validate(explicit, objective)
+            else:
+                validate(explicit, q, strategy)
     results: list[Any] = []
     with Progress(len(queries), "checking", enabled=progress_enabled(args)) as bar:
         if not kernel:
@@ -102,37 +107,102 @@ def run(args: argparse.Namespace) -> int:
                                        "the graph pre-computation and interval iteration")
             if note:
                 bar.note(note)
-        for q in queries:
-            if isinstance(q, Multi):
-                from ..checking.multi import check_multi
-                results.append(check_multi(model, q))
-            else:
-                results.append(check_kernel(model, q, strategy) if kernel
-                               else check(model, q, strategy, numerics))
+        for q, (_, where) in zip(queries, sources, strict=True):
+            with _located(where):
+                if isinstance(q, Multi):
+                    from ..checking.multi import check_multi
+                    results.append(check_multi(model, q))
+                else:
+                    results.append(check_kernel(model, q, strategy) if kernel
+                                   else check(model, q, strategy, numerics))
             bar(1)
+    wrote = []
     if policy_out is not None:
         if isinstance(results[-1].query, Multi):
             raise OptionError("policy_out", args.policy_out, "writes the strategy of a min/max "
                               "property, not of a multi-objective query")
-        _write_policy(args, model, results[-1], policy_out)
+        wrote.append(str(_write_policy(args, model, results[-1], policy_out)))
     size = model.aug.live.sum() + 2 if kernel else explicit.mdp.n_states
-    data = {"model": explicit.source + (" (episodic form)" if kernel else ""),
+    read = [source]
+    if args.file:
+        read.append(args.file)
+    from ..checking.strategies import STRATEGIES
+    if args.policy is not None and args.policy not in STRATEGIES:
+        read.append(args.policy)
+    data = {"read": read, "wrote": wrote,
+            "model": (explicit.kind.upper() if args.drn else f"the {args.form} form"),
             "states": int(size), "choices": explicit.mdp.n_rows if not kernel else None,
-            "policy": args.policy,
+            "policy": args.policy, "numerics": {"method": numerics.method,
+                                                "precision": numerics.precision},
             "results": [_result(r) for r in results]}
     print(dumps(data) if args.json else render(data))
     return 0
 
 
+def _properties(args) -> list[tuple[str, tuple[str, int, int] | None]]:
+    """Each property's text, and where in a file it stands (None: on the command line)."""
+    from pathlib import Path
+
+    from ..errors import OptionError
+    from ..mdp.props.parse import split_properties
+    found: list[tuple[str, tuple[str, int, int] | None]] = [
+        (t, None) for text in args.properties for t, _, _ in split_properties(text)]
+    if args.file:
+        from ..errors import ModelError
+        from ..textfile import read_text
+        in_file = split_properties(read_text(Path(args.file)))
+        if not in_file:
+            raise ModelError(args.file, "line 1", "the file holds no property (one a line, "
+                             "or ';'-separated; // starts a comment)")
+        found += [(t, (args.file, line, column)) for t, line, column in in_file]
+    if not found:
+        raise OptionError("properties", "", "give at least one property (or --file)")
+    return found
+
+
+def _parsed(text: str, where):
+    from ..mdp.props.parse import is_multi, parse_multi, parse_property
+    with _located(where):
+        return parse_multi(text) if is_multi(text) else parse_property(text)
+
+
+@contextmanager
+def _located(where: tuple[str, int, int] | None) -> Iterator[None]:
+    """A property's fault, placed in the file (line, column) it came from."""
+    from ..errors import PropertyError
+    try:
+        yield
+    except PropertyError as exc:
+        if where is None:
+            raise
+        raise exc.located(*where) from None
+
+
+def _check_numerics(args, kernel: bool) -> None:
+    """``--method`` and ``--precision`` apply to unbounded properties on a cyclic MDP; the
+    episodic form of a PwD model is checked by backward induction, exact up to rounding, and
+    so is ``--method exact``."""
+    from ..errors import OptionError, check_float
+    if args.precision is None:
+        return
+    if kernel:
+        raise OptionError("precision", args.precision, "does not apply to a PwD model's "
+                          "episodic form, which is checked by backward induction (exact up "
+                          "to rounding); it applies to --drn and --form stationary")
+    if args.method == "exact":
+        raise OptionError("precision", args.precision, "does not apply to --method exact "
+                          "(sparse LU solves, exact up to rounding); it applies to auto, "
+                          "optimistic and interval")
+    check_float("precision", args.precision, 0.0, 0.5, low_open=True, high_open=True)
+
+
 def _model(args):
     """The model to check (a KernelModel for a PwD model's episodic form, else an
-    ExplicitModel) and the strategy to check under, if any."""
+    ExplicitModel), the strategy to check under (None: over all strategies) and the file the
+    model came from."""
     if args.drn:
-        from ..errors import OptionError
         from ..mdp.io.drn import load_drn
-        if args.policy is not None:
-            raise OptionError("policy", args.policy, "applies to PwD models, not to --drn")
-        return load_drn(args.drn), None
+        return load_drn(args.drn), None, args.drn
     from ..checking.strategies import kernel_strategy, strategy_on_explicit
     from ..compile import compile_model
     from .common import load
@@ -141,7 +211,7 @@ def _model(args):
         from ..checking.kernel import kernel_model
         checked = kernel_model(model, args.reward)
         strategy = kernel_strategy(checked.aug, args.policy) if args.policy else None
-        return checked, strategy
+        return checked, strategy, model.source
     import dataclasses
 
     from ..checking.explicit import explicit_model
@@ -151,10 +221,10 @@ def _model(args):
     if args.policy is not None:
         aug = compile_model(model, args.reward, args.form)
         strategy = strategy_on_explicit(aug, explicit, args.policy)
-    return explicit, strategy
+    return explicit, strategy, model.source
 
 
-def _write_policy(args, model, result, out) -> None:
+def _write_policy(args, model, result, out):
     from ..checking.kernel import KernelModel
     from ..checking.strategies import kernel_policy
     from ..checking.strategy_file import strategy_data
@@ -166,10 +236,9 @@ def _write_policy(args, model, result, out) -> None:
         raise OptionError("policy_out", args.policy_out, f"{result.query.text!r} has no "
                           "strategy to write (no min/max over strategies)")
     if isinstance(model, KernelModel):          # its policy is per round of the kernel
-        out.write(dumps(strategy_data(model.aug, result.policy)))
-        return
+        return out.write(dumps(strategy_data(model.aug, result.policy)))
     aug = compile_model(load(args), args.reward, args.form)
-    out.write(dumps(strategy_data(aug, kernel_policy(aug, model, result.policy))))
+    return out.write(dumps(strategy_data(aug, kernel_policy(aug, model, result.policy))))
 
 
 def _result(r) -> dict:
@@ -204,7 +273,7 @@ def render(data: dict) -> str:
         rows.append([r["property"], value, r["method"], number(r["bound"], ".2g")])
     size = f"{data['states']} states" + (f", {data['choices']} choices" if data["choices"]
                                          else " unrolled, checked on the round kernel")
-    head = (f"rtplan check: {data['model']}, {size}"
+    head = (f"rtplan check: {read_line(*data['read'])}: {data['model']}, {size}"
             + (f", under the {data['policy']} strategy" if data["policy"] else ""))
     lines = [head, "", table(["property", "value", "method", "bound"], rows, "lrlr")]
     for r in fronts:
@@ -212,7 +281,7 @@ def render(data: dict) -> str:
         lines += ["", f"Pareto front of {r['property']}:",
                   table([first, second], [[number(a, ".10g"), number(b, ".10g")]
                                           for a, b in r["points"]], "rr")]
-    return "\n".join(lines)
+    return "\n".join(lines + wrote_lines(data["wrote"]))
 
 
 def _objectives(text: str) -> tuple[str, str]:

@@ -5,7 +5,16 @@ from __future__ import annotations
 import argparse
 
 from ..ql.contract import VARIANTS
-from .common import add_model_option, add_output_options, add_reward_option, load, progress_enabled
+from .common import (
+    add_model_option,
+    add_output_folder,
+    add_output_options,
+    add_reward_option,
+    load,
+    progress_enabled,
+    read_line,
+    wrote_lines,
+)
 
 
 def add_parser(sub) -> None:
@@ -25,7 +34,8 @@ def add_parser(sub) -> None:
                    help="which learner(s): revised (the paper's Algorithm 1), standard (the "
                         "forced step credited to no one), counter-aware (Q over (s, k)); "
                         "default all")
-    p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="first seed (default 0; the same seed gives the same numbers)")
     p.add_argument("--seeds", type=int, default=1, metavar="N",
                    help="independent runs, seeds SEED..SEED+N-1 (default 1)")
     p.add_argument("--epochs", type=int, default=1500, help="epochs (default 1500)")
@@ -34,7 +44,7 @@ def add_parser(sub) -> None:
     p.add_argument("--bootstrap-ended", action="store_true",
                    help="bootstrap the target when the triggers run out, as at the round limit "
                         "(default: it is terminal, like a stop)")
-    p.add_argument("--out", metavar="DIR", help="folder for figures and tables")
+    add_output_folder(p, "folder for figures and tables")
     add_output_options(p)
     p.set_defaults(run=run)
 
@@ -90,6 +100,7 @@ def seed_range(first: int, count: int) -> list[int]:
 def result_data(c, files) -> dict:
     """What ``compare-ql --json`` prints."""
     return {
+        "read": [c.model.source], "wrote": [str(f) for f in files],
         "model": c.model.name, "source": c.model.source, "reward": c.reward_set,
         "settings": vars(c.settings).copy(),
         "seeds": [r.seed for r in next(iter(c.runs.values()))] if c.runs else [],
@@ -100,7 +111,6 @@ def result_data(c, files) -> dict:
                               for v in c.curves},
         "distinct_greedy_strategies_last": {v: [r.distinct_last for r in runs]
                                             for v, runs in c.runs.items()},
-        "outputs": [str(f) for f in files],
         "notes": c.notes,
     }
 
@@ -108,7 +118,8 @@ def result_data(c, files) -> dict:
 def render(r: dict) -> str:
     """The report as a text table and a few lines."""
     from ..output.tables import number, table
-    head = (f"rtplan compare-ql: model {r['model']}, reward {r['reward']}, "
+    head = (f"rtplan compare-ql: {read_line(*r['read'])} (model {r['model']}), reward "
+            f"{r['reward']}, "
             f"{r['settings']['epochs']} epochs x {r['settings']['episodes']} episodes, "
             f"seeds {r['seeds']}; every number is an exact evaluation on the episodic model")
 
@@ -133,6 +144,6 @@ def render(r: dict) -> str:
                      f"last {r['settings']['last_n']} sessions: "
                      f"{r['distinct_greedy_strategies_last'][v]}")
     lines += [f"note: {note}" for note in r["notes"]]
-    if r["outputs"]:
-        lines += ["", "wrote " + ", ".join(r["outputs"])]
+    if r["wrote"]:
+        lines += ["", *wrote_lines(r["wrote"])]
     return "\n".join(lines)

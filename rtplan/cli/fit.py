@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_output_options
+from .common import (
+    add_model_option,
+    add_output_file,
+    add_output_options,
+    add_reward_option,
+    read_line,
+    wrote_lines,
+)
 
 
 def add_parser(sub) -> None:
@@ -18,17 +25,14 @@ def add_parser(sub) -> None:
             "the prior's row and is flagged). Writes an explicit model file that records the "
             "counts, and prints the fitted optimum beside the prior's."))
     p.add_argument("log", metavar="LOG", help="a session log (CSV)")
-    p.add_argument("--prior", default="yuan2021", metavar="MODEL",
-                   help="the prior model: its states, actions, rewards and rows (default "
-                        "yuan2021)")
+    add_model_option(p, "the prior model, whose states, actions, rewards and rows the fit "
+                        "starts from")
     p.add_argument("--prior-strength", type=float, default=0.0, metavar="C",
                    help="the prior counts as C observations of each row (default 0)")
-    p.add_argument("--reward", metavar="SET", default=None,
-                   help="reward set for the strategies compared (default: the model's)")
+    add_reward_option(p, "reward set for the strategies compared (default: the model's)")
     p.add_argument("--skip-bad", action="store_true",
                    help="leave out faulty rows (counted by kind) instead of stopping")
-    p.add_argument("-o", "--output", required=True, metavar="FILE",
-                   help="the fitted model file (TOML)")
+    add_output_file(p, "the fitted model file (TOML)")
     add_output_options(p)
     p.set_defaults(run=run)
 
@@ -38,12 +42,12 @@ def run(args: argparse.Namespace) -> int:
     from ..data.fit import fit
     from ..data.log import read_log
     from ..exact import solve_exact
-    from ..model import load_model, to_explicit_toml
+    from ..model import to_explicit_toml
     from ..output.files import OutputFile
     from ..output.jsonout import dumps
+    from .common import load
     out = OutputFile(args.output)
-    prior = load_model(args.prior)
-    prior.reward_set(args.reward)
+    prior = load(args)
     log = read_log(args.log, prior, skip_bad=args.skip_bad)
     found = fit(log, prior, args.prior_strength)
     text = to_explicit_toml(found.model)
@@ -55,16 +59,17 @@ def run(args: argparse.Namespace) -> int:
     rows = [{"action": a, "state": st, "observations": int(counts[i, j].sum()),
              "unobserved": bool(found.unobserved[i, j])}
             for i, a in enumerate(model.actions) for j, st in enumerate(model.state_names)]
-    data = {"log": args.log, "prior": prior.name, "prior_strength": args.prior_strength,
+    data = {"read": [args.log, prior.source], "wrote": [str(out.path)], "log": args.log,
+            "prior": prior.name, "prior_strength": args.prior_strength,
             "transitions": found.transitions, "choices": found.choices,
             "skipped": log.skipped, "rows_without_data": int(found.unobserved.sum()),
             "choice_states_without_data": int((found.choice_unobserved
                                                & model.masks()["bad"]).sum()),
-            "rows": rows, "value": {"prior": before.value, "fitted": after.value},
+            "rows": rows, "bad_states": int(model.masks()["bad"].sum()),
+            "value": {"prior": before.value, "fitted": after.value},
             "first_round": first,
             "changed": sorted(s for s in first["prior"]
-                              if first["prior"][s] != first["fitted"][s]),
-            "output": str(out.path)}
+                              if first["prior"][s] != first["fitted"][s])}
     out.write(text)
     print(dumps(data) if args.json else render(data, model))
     return 0
@@ -74,13 +79,14 @@ def render(d: dict, model) -> str:
     """The fit as text: counts, the rows without data, the strategies side by side."""
     from ..output.tables import number, table
     skipped = ", ".join(f"{n} {kind}" for kind, n in d["skipped"].items()) or "none"
-    lines = [f"rtplan fit {d['log']}: prior {d['prior']}, strength {d['prior_strength']:g}; "
+    lines = [f"rtplan fit: {read_line(*d['read'])}; prior {d['prior']}, strength "
+             f"{d['prior_strength']:g}; "
              f"{d['transitions']} transitions and {d['choices']} choice"
              f"{'' if d['choices'] == 1 else 's'} counted; rows "
              f"skipped: {skipped}",
              f"rows without data (kept from the prior): {d['rows_without_data']} of "
              f"{len(d['rows'])}; bad states (where the choice can be due) without a logged "
-             f"choice: {d['choice_states_without_data']} of {int(model.masks()['bad'].sum())}",
+             f"choice: {d['choice_states_without_data']} of {d['bad_states']}",
              ""]
     per_state: dict[str, list[int]] = {}
     for r in d["rows"]:
@@ -93,5 +99,5 @@ def render(d: dict, model) -> str:
               "(* changed):", table(heads, body), "",
               f"optimal value: prior {number(d['value']['prior'], '.6g')}, fitted "
               f"{number(d['value']['fitted'], '.6g')} (each on its own model)",
-              f"wrote {d['output']}"]
+              *wrote_lines(d["wrote"])]
     return "\n".join(lines)

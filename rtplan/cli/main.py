@@ -10,14 +10,27 @@ import sys
 from typing import NoReturn
 
 from .. import __version__
-from ..errors import ModelError
+from ..errors import ModelError, OptionError
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse, but a usage fault is one line on stderr and exit code 2."""
+    """argparse, but a usage fault is one line on stderr and exit code 2 with a hint to the
+    subcommand's own ``--help``; an option is never guessed from its prefix (``--out`` is not
+    ``--output``); and a subcommand refuses what it does not know itself, so that the fault
+    names it, not the top level."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+    def parse_known_args(self, args=None, namespace=None):
+        parsed, extras = super().parse_known_args(args, namespace)
+        if extras and self.prog != "rtplan":
+            self.error(f"unrecognized arguments: {' '.join(extras)}")
+        return parsed, extras
 
 
 class Terminated(BaseException):
@@ -64,13 +77,27 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
     return parser
 
 
+def _command(argv: list[str]) -> str:
+    """``rtplan`` and the (sub)subcommand ``argv`` names, for a hint to its ``--help``."""
+    words = ["rtplan"]
+    if argv and argv[0] in COMMANDS:
+        words.append(argv[0])
+        if argv[0] == "model" and len(argv) > 1 and not argv[1].startswith("-"):
+            words.append(argv[1])
+    return " ".join(words)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``rtplan`` with ``argv`` (default: the process's); returns the exit code."""
     previous = signal.signal(signal.SIGTERM, _terminate)
+    argv = sys.argv[1:] if argv is None else argv
     try:
-        argv = sys.argv[1:] if argv is None else argv
         args = build_parser(argv).parse_args(argv)
         return args.run(args)
+    except OptionError as exc:
+        print(f"rtplan: error: {exc.for_command_line()} (see {_command(argv)} --help)",
+              file=sys.stderr)
+        return 2
     except ModelError as exc:
         print(f"rtplan: error: {exc}", file=sys.stderr)
         return 2

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_model_option, load
+from .common import add_model_option, add_output_file, add_output_options, load, read_line
 
 
 def add_parser(sub) -> None:
@@ -21,7 +21,7 @@ def add_parser(sub) -> None:
                                "tables: states, actions, transitions {action: rows in states "
                                "order}, choice, rewards, episode."))
     add_model_option(show)
-    show.add_argument("--json", action="store_true", help="print the tables as JSON")
+    add_output_options(show)
     show.set_defaults(run=run_show)
     exp = msub.add_parser("explicit", help="write the model as an explicit-form model file",
                           description=(
@@ -29,7 +29,8 @@ def add_parser(sub) -> None:
                               "model frozen for editing by hand); the file loads back to "
                               "identical tables."))
     add_model_option(exp)
-    exp.add_argument("-o", "--output", required=True, metavar="FILE", help="file to write")
+    add_output_file(exp, "the model file to write (TOML)")
+    add_output_options(exp)
     exp.set_defaults(run=run_explicit)
 
 
@@ -38,6 +39,7 @@ def model_tables(model) -> dict:
     names = model.state_names
     everyone = (*model.actions, model.forced_action)
     return {
+        "read": [model.source], "wrote": [],
         "name": model.name, "source": model.source, "description": model.description,
         "states": names, "state_index_form": [[s.rel, s.emo, s.conf] for s in model.states],
         "initial": names[model.initial], "actions": list(model.actions),
@@ -60,17 +62,35 @@ def model_tables(model) -> dict:
     }
 
 
+def model_summary(model) -> dict:
+    """What ``model show`` prints beside the tables: the compiled sizes of each form and the
+    paper's Section-2 statements checked (for a model with the paper's actions)."""
+    from ..compile import compile_episodic, compile_stationary
+    episodic, stationary = compile_episodic(model), compile_stationary(model)
+    summary: dict = {"sizes": {
+        "episodic": {"states": episodic.n_states, "rows": episodic.mdp.n_rows,
+                     "reachable": int(episodic.mdp.labels["reachable"].sum()),
+                     "unrolled": int(episodic.live.sum()) + 2},
+        "stationary": {"states": stationary.n_states, "rows": stationary.mdp.n_rows,
+                       "reachable": int(stationary.mdp.labels["reachable"].sum())}}}
+    if set(("easy", "moderate", "difficult", "repeat", "explain", "comfort")) <= set(model.actions):
+        from ..model.checks import section2
+        summary["section2"] = {name: fails for name, fails in section2(model).items()}
+    return summary
+
+
 def run_show(args: argparse.Namespace) -> int:
-    """Print the summary, or the tables as JSON."""
+    """Print the summary, or the tables and the summary as JSON."""
     from ..output.jsonout import dumps
     from ..output.tables import table
     model = load(args)
+    summary = model_summary(model)
     if args.json:
-        print(dumps(model_tables(model)))
+        print(dumps({**model_tables(model), **summary}))
         return 0
-    from ..compile import compile_episodic, compile_stationary
     ep = model.episode
-    lines = [f"model {model.name} ({model.source})", model.description,
+    lines = [f"rtplan model show: {read_line(model.source)} (model {model.name})",
+             model.description,
              "transitions: " + (f"parametric family {model.family}, {len(model.knobs)} knobs"
                                  if model.family else "explicit tables"),
              f"initial state {model.states[model.initial].name}; actions "
@@ -87,21 +107,18 @@ def run_show(args: argparse.Namespace) -> int:
     else:
         lines.append(table(["state", "P(stop)", "P(continue)", "P(change)"],
                            [[n, *row] for n, row in zip(names, model.choice, strict=True)], "lrrr"))
-    episodic, stationary = compile_episodic(model), compile_stationary(model)
-    sizes = [["episodic (per-round kernel)", episodic.n_states, episodic.mdp.n_rows,
-              int(episodic.mdp.labels["reachable"].sum()), int(episodic.live.sum()) + 2],
-             ["stationary", stationary.n_states, stationary.mdp.n_rows,
-              int(stationary.mdp.labels["reachable"].sum()), ""]]
-    lines += ["", table(["form", "states", "rows", "reachable", "unrolled states"], sizes,
+    sizes = summary["sizes"]
+    rows = [["episodic (per-round kernel)", *sizes["episodic"].values()],
+            ["stationary", *sizes["stationary"].values(), ""]]
+    lines += ["", table(["form", "states", "rows", "reachable", "unrolled states"], rows,
                         "lrrrr"),
               "(states: every (s, k[, m]) and the absorbing ones; reachable: those a session "
               "can reach; unrolled: the reachable (round, state) pairs before the round limit, "
               "plus stopped and ended: the explicit MDP that `solve --method lp` and exports "
               "solve)"]
-    if set(("easy", "moderate", "difficult", "repeat", "explain", "comfort")) <= set(model.actions):
-        from ..model.checks import section2
+    if "section2" in summary:
         lines += ["", "Section-2 statements of the paper, checked in every state:"]
-        for name, fails in section2(model).items():
+        for name, fails in summary["section2"].items():
             lines.append(f"  {name}: " + ("holds" if not fails else
                                           f"FAILS in {len(fails)} places, e.g. {fails[0]}"))
     print("\n".join(lines))
@@ -115,5 +132,12 @@ def run_explicit(args: argparse.Namespace) -> int:
     out = OutputFile(args.output)
     model = load(args)
     out.write(to_explicit_toml(model))
-    print(f"wrote {out.path} (explicit form of {model.name})")
+    data = {"read": [model.source], "wrote": [str(out.path)], "model": model.name,
+            "what": "the explicit form (every transition table written out)"}
+    if args.json:
+        from ..output.jsonout import dumps
+        print(dumps(data))
+    else:
+        print(f"rtplan model explicit: {read_line(model.source)} (model {model.name}); "
+              f"{data['what']}\nwrote {out.path}")
     return 0

@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_model_option, add_output_options, add_reward_option
+from .common import (
+    add_model_option,
+    add_output_folder,
+    add_output_options,
+    add_reward_option,
+    read_line,
+    wrote_lines,
+)
 
 
 def add_parser(sub) -> None:
@@ -24,9 +31,9 @@ def add_parser(sub) -> None:
     p.add_argument("--y", default="value", choices=("value",),
                    help="the y axis: the optimal value of the reward set")
     p.add_argument("--with-ql", action="store_true", help="mark revised QL's pi*' (seed --seed)")
-    p.add_argument("--seed", type=int, default=0, help="the QL seed (default 0)")
-    p.add_argument("--out", default="pareto", metavar="DIR",
-                   help="folder for the figure, CSV and JSON (default ./pareto)")
+    p.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="the QL seed (default 0; the same seed gives the same numbers)")
+    add_output_folder(p, "folder for the figure, CSV and JSON", default="pareto")
     add_output_options(p)
     p.set_defaults(run=run)
 
@@ -50,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         for name, content in pareto.files(found).items():
             out.add(name, content)
         written = out.commit()
-    d = pareto.data(found)
+    d = {"read": [model.source], "wrote": [str(p) for p in written], **pareto.data(found)}
     if args.json:
         print(dumps(d))
         return 0
@@ -61,8 +68,8 @@ def run(args: argparse.Namespace) -> int:
     rows = [[i, number(v["x"], ".6g"), number(v["y"], ".6g")] for i, v in vertices]
     rows += [[name, number(m["x"], ".6g"), number(m["y"], ".6g")]
              for name, m in d["markers"].items()]
-    print("\n".join([f"rtplan pareto: model {d['model']}, x = {d['x']}, y = {d['y']}; "
-                     f"{len(d['vertices'])} vertices", "",
+    print("\n".join([f"rtplan pareto: {read_line(model.source)} (model {d['model']}), x = "
+                     f"{d['x']}, y = {d['y']}; {len(d['vertices'])} vertices", "",
                      table(["vertex / strategy", "x", "y"], rows, "lrr"), "",
-                     "wrote " + ", ".join(map(str, written))]))
+                     *wrote_lines(d["wrote"])]))
     return 0

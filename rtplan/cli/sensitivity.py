@@ -5,7 +5,17 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_model_option, add_output_options, add_reward_option, load, progress_enabled
+from .common import (
+    add_model_option,
+    add_output_folder,
+    add_output_options,
+    add_reward_option,
+    add_seed_option,
+    load,
+    progress_enabled,
+    read_line,
+    wrote_lines,
+)
 
 
 def add_parser(sub) -> None:
@@ -31,12 +41,11 @@ def add_parser(sub) -> None:
                         "(default 50)")
     p.add_argument("--radius", type=float, nargs="+", default=[0.05, 0.1, 0.2], metavar="RHO",
                    help="L1 radii for the robust values (default 0.05 0.1 0.2)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
+    add_seed_option(p, "seed of the draws")
     p.add_argument("--no-switching", action="store_true",
                    help="skip the switching points (the slowest section)")
-    p.add_argument("--out", default="sensitivity_report", metavar="DIR",
-                   help="folder for the report: report.md, report.html, report.json and the "
-                        "PNG figures (default ./sensitivity_report)")
+    add_output_folder(p, "folder for the report: report.md, report.html, report.json and the "
+                         "PNG figures", default="sensitivity_report")
     add_output_options(p)
     p.set_defaults(run=run)
 
@@ -67,14 +76,16 @@ def run(args: argparse.Namespace) -> int:
         for name, content in report.files(result).items():
             out.add(name, content)
         files = out.commit()
-    print(dumps(result.data) if args.json else render(result.data, files))
+    data = {"read": [model.source], "wrote": [str(f) for f in files], **result.data}
+    print(dumps(data) if args.json else render(data))
     return 0
 
 
-def render(data: dict, files) -> str:
+def render(data: dict) -> str:
     """The headline table and the summary."""
     from ..output.tables import number, table
-    lines = [f"rtplan sensitivity: model {data['model']}, reward {data['reward']}; optimal value "
+    lines = [f"rtplan sensitivity: {read_line(*data['read'])} (model {data['model']}), reward "
+             f"{data['reward']}; optimal value "
              f"{data['nominal']['value']:.4f}, P(stop) {data['nominal']['p_stop']:.4f}", ""]
     lines.append(table(["action", "state", "from", "to", "dV/dp", "dP(stop)/dp"],
                        [[d["action"], d["state"], d["from"], d["to"], number(d['dvalue'], ".3f"),
@@ -94,5 +105,5 @@ def render(data: dict, files) -> str:
                   f"median {s['value'][2]:.3f} "
                   f"(90 % in [{s['value'][0]:.3f}, {s['value'][4]:.3f}]),"
                   f" mean regret of the nominal strategy {s['regret']['mean']:.3f}"]
-    lines += ["", data["summary"], "", "wrote " + ", ".join(str(f) for f in files)]
+    lines += ["", data["summary"], "", *wrote_lines(data["wrote"])]
     return "\n".join(lines)

@@ -4,7 +4,16 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_model_option, add_reward_option
+from .common import (
+    add_model_option,
+    add_output_file,
+    add_output_options,
+    add_policy_option,
+    add_reward_option,
+    add_seed_option,
+    read_line,
+    wrote_lines,
+)
 
 MAX_SESSIONS = 10**7
 
@@ -19,17 +28,17 @@ def add_parser(sub) -> None:
             "next_state, reward), drawn from the compiled kernel's own rows."))
     add_model_option(p)
     add_reward_option(p)
-    p.add_argument("--policy", default="optimal", metavar="STRATEGY",
-                   help="optimal (default), random, clinician-rule, or a strategy file")
+    add_policy_option(p, "optimal", "the strategy the robot follows")
     p.add_argument("--sessions", type=int, required=True, metavar="N", help="sessions")
-    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
-    p.add_argument("-o", "--output", required=True, metavar="FILE", help="the log (CSV)")
+    add_seed_option(p)
+    add_output_file(p, "the log (CSV)")
+    add_output_options(p)
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Check the target and the options, simulate, write."""
-    from ..checking.strategies import kernel_strategy
+    from ..checking.strategies import STRATEGIES, kernel_strategy
     from ..compile import compile_episodic
     from ..data.simulated import log_csv
     from ..errors import check_int
@@ -45,6 +54,16 @@ def run(args: argparse.Namespace) -> int:
     strategy = kernel_strategy(aug, args.policy)
     rounds = record(aug, strategy, args.sessions, args.seed)
     out.write(log_csv(aug, rounds))
-    print(f"wrote {out.path}: {args.sessions} sessions, {rounds.session.size} rows "
-          f"({model.name}, reward {aug.reward_set}, strategy {args.policy}, seed {args.seed})")
+    data = {"read": [model.source] + ([args.policy] if args.policy not in STRATEGIES else []),
+            "wrote": [str(out.path)], "model": model.name, "reward": aug.reward_set,
+            "policy": args.policy, "seed": args.seed, "sessions": args.sessions,
+            "rows": int(rounds.session.size)}
+    if args.json:
+        from ..output.jsonout import dumps
+        print(dumps(data))
+    else:
+        print("\n".join([f"rtplan simulate: {read_line(*data['read'])} (model {model.name}); "
+                         f"{args.sessions} sessions, {data['rows']} rows, reward "
+                         f"{aug.reward_set}, strategy {args.policy}, seed {args.seed}",
+                         *wrote_lines(data["wrote"])]))
     return 0

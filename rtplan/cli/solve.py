@@ -5,8 +5,16 @@ from __future__ import annotations
 import argparse
 
 from ..compile import EpisodicModel
-from ..exact import METHODS
-from .common import add_model_option, add_output_options, add_reward_option, load, progress_enabled
+from ..exact import METHODS, PRECISION
+from .common import (
+    add_model_option,
+    add_output_options,
+    add_reward_option,
+    load,
+    progress_enabled,
+    read_line,
+    wrote_lines,
+)
 
 ALL_METHODS = tuple(dict.fromkeys(m for methods in METHODS.values() for m in methods))
 
@@ -21,9 +29,11 @@ def add_parser(sub) -> None:
             "P(stop) under the optimal strategy with P_min/P_max over all strategies, the "
             "expected rounds, and the optimal action for every PwD state and bad-moment run k "
             "(first round, first trigger), with the rounds at which it changes."),
-        epilog=("Methods: episodic form: backward-induction (default), lp (an LP on the unrolled "
-                "MDP as a cross-check; slow). Stationary form: policy-iteration (default), "
-                "value-iteration (stops when ||V - V*|| <= --tol is certified), lp."))
+        epilog=("Methods: episodic form: backward-induction (default; exact up to rounding), "
+                "lp (an LP on the unrolled MDP as a cross-check; slow). Stationary form: "
+                "policy-iteration (default; stops when no state can improve), value-iteration "
+                "(stops when ||V - V*|| <= --precision is proven), lp (its greedy strategy "
+                "evaluated exactly, converged when its proven bound is within --precision)."))
     p.add_argument("--exact", action="store_true",
                    help="exact solvers (the only kind so far; accepted for clarity)")
     add_model_option(p)
@@ -33,8 +43,10 @@ def add_parser(sub) -> None:
                         "stationary: states (s, k), infinite discounted horizon")
     p.add_argument("--method", choices=ALL_METHODS, default=None,
                    help="solver (default: backward-induction, or policy-iteration for stationary)")
-    p.add_argument("--tol", type=float, default=1e-10,
-                   help="value iteration: certified bound on ||V - V*||_inf (default 1e-10)")
+    p.add_argument("--precision", type=float, default=None, metavar="EPS",
+                   help="value-iteration and lp only: the proven bound on ||V - V*||_inf to "
+                        "reach (default " + ", ".join(f"{PRECISION[m]:g} for {m}"
+                                                     for m in PRECISION) + ")")
     p.add_argument("--policy-out", metavar="FILE", default=None,
                    help="write the optimal strategy as JSON (time-dependent for the episodic "
                         "form), for check --policy FILE")
@@ -55,15 +67,16 @@ def run(args: argparse.Namespace) -> int:
     policy_out = OutputFile(args.policy_out, "policy_out") if args.policy_out else None
     model = load(args)
     if args.constraint is not None:
-        return run_constrained(args, model)
+        return run_constrained(args, model, policy_out)
     rounds = 3 * model.episode.max_rounds if args.form == "episodic" else 0
     with Progress(rounds, "solving (rounds of backward induction)",
                   enabled=progress_enabled(args)) as bar:
-        result = solve_exact(model, args.reward, args.form, args.method, args.tol, bar)
+        result = solve_exact(model, args.reward, args.form, args.method, args.precision, bar)
     report = result_data(result)
     if policy_out is not None:
         from ..checking.strategy_file import strategy_data
-        policy_out.write(dumps(strategy_data(result.aug, result.solution.policy)))
+        report["wrote"].append(str(policy_out.write(
+            dumps(strategy_data(result.aug, result.solution.policy)))))
     print(dumps(report) if args.json else render(report))
     return 0
 
@@ -72,7 +85,8 @@ def result_data(result) -> dict:
     """What ``solve --exact --json`` prints."""
     aug, sol, ev, b = result.aug, result.solution, result.evaluation, result.bounds
     report = {
-        "model": result.model.name, "source": result.model.source, "reward": aug.reward_set,
+        "read": [result.model.source], "wrote": [], "model": result.model.name,
+        "source": result.model.source, "reward": aug.reward_set,
         "form": aug.form, "value": result.value, "value_undiscounted": ev.value_undiscounted,
         "p_stop": ev.p_stop, "p_stop_min": b.p_min, "p_stop_max": b.p_max,
         "expected_rounds": ev.expected_rounds, "expected_rr": ev.expected_rr,
@@ -80,16 +94,20 @@ def result_data(result) -> dict:
         "states": {"augmented": aug.n_states,
                    "reachable": int(aug.mdp.labels["reachable"].sum())},
         "policy": result.strategy(), "reachable": result.reachable(),
+        "state_index_form": {st.name: [st.rel, st.emo, st.conf] for st in result.model.states},
+        "bad_states": [st.name for st in result.model.states if st.bad],
     }
     if isinstance(aug, EpisodicModel):
         report["horizon"] = aug.horizon
         report["changes"] = result.changes()
     if result.cross_check is not None:
         lp = result.cross_check
-        report.update(method="lp", value=lp["value"], tolerance=lp["tolerance"],
+        report.update(method="lp", value=lp["value"], precision=lp["precision"],
                       residual=lp["residual"], bound=lp["bound"], converged=lp["converged"],
                       duality_gap=lp["duality_gap"], solver_tolerance=lp["solver_tolerance"],
-                      iterations=lp["iterations"], policy_method="backward-induction",
+                      lp_vs_strategy=lp["lp_vs_strategy"],
+                      iterations=lp["iterations"], stopping_rule=lp["stopping_rule"],
+                      policy_method="backward-induction",
                       lp_vs_backward_induction=lp["max_abs_diff_vs_backward_induction"],
                       states={**report["states"], "unrolled": lp["unrolled_states"]})
     return report
@@ -99,14 +117,21 @@ def render(r: dict) -> str:
     """The report as text tables."""
     from ..model import PwdState
     from ..output.tables import table
-    lines = [f"rtplan solve --exact: model {r['model']} ({r['source']}), reward {r['reward']}, "
-             f"{r['form']} form" + (f", {r['horizon']} rounds" if "horizon" in r else ""),
-             f"method {r['method']}, gamma {r['gamma']}, tolerance {r['tolerance']:g}, "
-             f"residual {r['residual']:.3g}, bound {r['bound']:.3g}, "
-             f"converged {'yes' if r['converged'] else 'NO'}"
-             + (f", duality gap {r['duality_gap']:.3g}" if "duality_gap" in r else "")
-             + (f", max |LP - backward induction| {r['lp_vs_backward_induction']:.3g}"
-                if "lp_vs_backward_induction" in r else ""), ""]
+    lines = [f"rtplan solve --exact: {read_line(r['source'])} (model {r['model']}), reward "
+             f"{r['reward']}, {r['form']} form"
+             + (f", {r['horizon']} rounds" if "horizon" in r else ""),
+             f"method {r['method']}, gamma {r['gamma']}"
+             + (f", precision {r['precision']:g}" if r["precision"] is not None else "")
+             + f", residual {r['residual']:.3g}, bound {r['bound']:.3g}, converged "
+             f"{'yes' if r['converged'] else 'NO'} ({r['stopping_rule']})"]
+    if "duality_gap" in r:
+        line = (f"the LP itself (its values, not the answer): duality gap "
+                f"{r['duality_gap']:.3g}, max |LP - its strategy's exact value| "
+                f"{r['lp_vs_strategy']:.3g}")
+        if "lp_vs_backward_induction" in r:
+            line += f"; max |answer - backward induction| {r['lp_vs_backward_induction']:.3g}"
+        lines.append(line)
+    lines.append("")
     lines.append(table(["quantity", "value"], [
         ["value at the start (discounted)", r["value"]],
         ["expected return, undiscounted", r["value_undiscounted"]],
@@ -137,7 +162,7 @@ def render(r: dict) -> str:
     lines += ["", f"Optimal action per PwD state and bad-moment run k ({when}):"]
     lines.append(table(["state", "[rel, emo, conf]", "bad"] + [f"k={k}" for k in ks]
                        + (["changes (reachable k)"] if "changes" in r else []), rows))
-    return "\n".join(lines)
+    return "\n".join(lines + wrote_lines(r["wrote"]))
 
 
 def _ranges(values: list[int]) -> str:
@@ -146,14 +171,22 @@ def _ranges(values: list[int]) -> str:
     return ",".join(map(str, values))
 
 
-def run_constrained(args: argparse.Namespace, model) -> int:
+def run_constrained(args: argparse.Namespace, model, policy_out) -> int:
     """``--constraint``: the constrained optimum, a strategy or a mixture of two."""
-    from ..checking.constrain import constrained_optimum
+    from ..checking.constrain import constrained_optimum, where_they_differ
     from ..errors import OptionError
     from ..mdp.constrained import first_reached_rows
     from ..output.jsonout import dumps
     if args.form != "episodic":
         raise OptionError("form", args.form, "--constraint applies to the episodic form")
+    for option in ("method", "precision"):
+        if getattr(args, option) is not None:
+            raise OptionError(option, getattr(args, option), "does not apply with --constraint "
+                              "(the constrained optimum is found by exact backward inductions)")
+    if policy_out is not None:
+        raise OptionError("policy_out", args.policy_out, "does not apply with --constraint "
+                          "(its optimum may mix two strategies, which a strategy file cannot "
+                          "hold)")
     found = constrained_optimum(model, args.reward, args.constraint)
     aug, result = found.aug, found.result
     at_k = dict(zip(model.state_names, map(int, aug.decision_k), strict=True))
@@ -168,11 +201,14 @@ def run_constrained(args: argparse.Namespace, model) -> int:
     strategies = [{"weight": w, "value": st.reward, "constrained": st.cost,
                    "policy": first_actions(st.rows)}
                   for st, w in zip(result.strategies, result.weights, strict=True)]
-    data = {"model": model.name, "source": model.source, "reward": aug.reward_set,
-            "constraint": args.constraint, "feasible": result.feasible, "value": result.value,
+    data = {"read": [model.source], "wrote": [], "model": model.name, "source": model.source,
+            "reward": aug.reward_set, "constraint": args.constraint,
+            "feasible": result.feasible, "value": result.value,
             "constrained": result.cost, "min_constrained": result.min_cost,
             "multiplier": result.multiplier, "method": result.method,
             "backward_inductions": result.steps, "strategies": strategies}
+    if len(result.strategies) == 2:
+        data["differences"] = where_they_differ(aug, result.strategies, result.weights)
     print(dumps(data) if args.json else render_constrained(data))
     return 0
 
@@ -180,8 +216,8 @@ def run_constrained(args: argparse.Namespace, model) -> int:
 def render_constrained(d: dict) -> str:
     """The constrained optimum as text."""
     from ..output.tables import number, table
-    lines = [f"rtplan solve --exact --constraint {d['constraint']}: model {d['model']}, "
-             f"reward {d['reward']}, episodic form; {d['method']}"]
+    lines = [f"rtplan solve --exact --constraint {d['constraint']}: {read_line(d['source'])} "
+             f"(model {d['model']}), reward {d['reward']}, episodic form; {d['method']}"]
     if not d["feasible"]:
         lines.append(f"infeasible: no strategy meets the bound; the least attainable is "
                      f"{number(d['min_constrained'], '.10g')} (its value "
@@ -202,4 +238,16 @@ def render_constrained(d: dict) -> str:
     lines += ["", "action per PwD state, the first round a session can be there (at the k it "
               "is reached with):",
               table(heads, rows)]
+    if "differences" in d:
+        diff = d["differences"]
+        lines += ["", f"A and B differ in {len(diff)} (round, state) pairs that a session "
+                  f"under A or B reaches; the {min(len(diff), SHOWN)} likeliest (P: the "
+                  "chance that a session of the mixture is there):"]
+        lines.append(table(["round", "state", "k", "trigger", "A", "B", "P"],
+                           [[x["round"], x["state"], x["k"], x["trigger"], x["A"], x["B"],
+                             number(x["probability"], ".4g")] for x in diff[:SHOWN]],
+                           "rlrrllr"))
     return "\n".join(lines)
+
+
+SHOWN = 12          # rows of a long table the text shows (the JSON has them all)

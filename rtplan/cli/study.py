@@ -4,9 +4,20 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_model_option, add_output_options, add_reward_option
+from .common import (
+    add_model_option,
+    add_output_folder,
+    add_output_options,
+    add_policy_option,
+    add_reward_option,
+    add_seed_option,
+    read_line,
+    wrote_lines,
+)
 
 FILES = ("study.png", "study.csv", "study.json")
+BAND = (0.1, 0.9)          # the quantiles of the regret band the table and figure show
+AGREEMENT, REGRET_PCT = 0.95, 1.0     # what a study size must reach: mean agreement, regret
 
 
 def add_parser(sub) -> None:
@@ -24,12 +35,11 @@ def add_parser(sub) -> None:
     p.add_argument("--sessions", type=int, nargs="+", default=[10, 30, 100, 300, 1000],
                    metavar="N", help="study sizes (default 10 30 100 300 1000)")
     p.add_argument("--replicates", type=int, default=200, help="studies per size (default 200)")
-    p.add_argument("--policy", default="random", metavar="STRATEGY",
-                   help="the logging strategy (default random, as an exploratory study)")
+    add_policy_option(p, "random", "the logging strategy (random: as an exploratory study)")
     p.add_argument("--prior-strength", type=float, default=1.0, metavar="C",
                    help="the uniform prior counts as C observations of each row (default 1)")
-    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
-    p.add_argument("--out", metavar="DIR", default=None, help="write the figure, CSV and JSON")
+    add_seed_option(p)
+    add_output_folder(p, "write the figure, CSV and JSON into this folder")
     add_output_options(p)
     p.set_defaults(run=run)
 
@@ -47,13 +57,16 @@ def run(args: argparse.Namespace) -> int:
     with Progress(total, "study: replicates", enabled=progress_enabled(args)) as bar:
         found = run_study(model, args.reward, args.sessions, args.replicates, args.policy,
                           prior_strength=args.prior_strength, seed=args.seed, progress=bar)
-    d = data(found)
+    from ..checking.strategies import STRATEGIES
+    d = {"read": [model.source] + ([args.policy] if args.policy not in STRATEGIES else []),
+         "wrote": [str(out.path / name) for name in FILES] if out is not None else [],
+         **data(found)}
     if out is not None:
         with out:
             out.add("study.png", figure(found))
             out.add("study.csv", csv(d))
             out.add("study.json", dumps(d))
-            d["written"] = [str(p) for p in out.commit()]
+            out.commit()
     print(dumps(d) if args.json else render(d))
     return 0
 
@@ -73,10 +86,12 @@ def data(study) -> dict:
                    "agreement": {n: float(a) for n, a in zip(names, s.agreement, strict=True)},
                    "all_agree": s.all_agree,
                    "regret_pct_mean": float(s.regret_pct.mean()),
-                   "regret_pct_q10": float(np.quantile(s.regret_pct, 0.1)),
-                   "regret_pct_q90": float(np.quantile(s.regret_pct, 0.9)),
+                   "regret_quantiles": list(BAND),
+                   "regret_pct_q10": float(np.quantile(s.regret_pct, BAND[0])),
+                   "regret_pct_q90": float(np.quantile(s.regret_pct, BAND[1])),
                    "p_stop_mean": float(s.p_stop.mean())} for s in study.sizes],
-        "first_size_95_agreement_1pct_regret": study.first_size(0.95, 1.0),
+        "targets": {"agreement_mean": AGREEMENT, "regret_pct_mean": REGRET_PCT},
+        "first_size_meeting_targets": study.first_size(AGREEMENT, REGRET_PCT),
     }
 
 
@@ -95,19 +110,19 @@ def render(d: dict) -> str:
              number(s["all_agree"], ".3f"),
              f"{s['regret_pct_mean']:.2f} ({s['regret_pct_q10']:.2f}–{s['regret_pct_q90']:.2f})",
              number(s["p_stop_mean"], ".3f")] for s in d["sizes"]]
-    first = d["first_size_95_agreement_1pct_regret"]
-    verdict = (f"{first} sessions reach a mean agreement of 95 % and a mean regret below 1 %"
-               if first is not None else
-               "no size here reaches a mean agreement of 95 % with a mean regret below 1 %")
-    lines = [f"rtplan study: model {d['model']}, reward {d['reward']}, logging strategy "
+    first = d["first_size_meeting_targets"]
+    target = (f"a mean agreement of {100 * AGREEMENT:g} % and a mean regret below "
+              f"{REGRET_PCT:g} %")
+    verdict = (f"{first} sessions reach {target}" if first is not None
+               else f"no size here reaches {target}")
+    lines = [f"rtplan study: {read_line(*d['read'])} (model {d['model']}), reward "
+             f"{d['reward']}, logging strategy "
              f"{d['policy']}, prior uniform x {d['prior_strength']:g}, {d['replicates']} "
              f"replicates per size, seed {d['seed']}; true optimum {d['true_value']:.6g}, "
              f"P(stop) {d['true_p_stop']:.3f}", "",
              table(["sessions", "agreement (mean over states)", "worst state", "all states",
                     "regret % (10–90 %)", "P(stop)"], rows, "rrrrrr"), "", verdict + "."]
-    if "written" in d:
-        lines.append("wrote " + ", ".join(d["written"]))
-    return "\n".join(lines)
+    return "\n".join(lines + wrote_lines(d["wrote"]))
 
 
 def figure(study) -> bytes:
@@ -120,8 +135,8 @@ def figure(study) -> bytes:
     fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.6), layout="constrained")
     floor = 1e-3           # a log axis: regrets of 0 (the optimum found) are drawn at 0.001 %
     mean = np.maximum([s.regret_pct.mean() for s in study.sizes], floor)
-    low = np.maximum([np.quantile(s.regret_pct, 0.1) for s in study.sizes], floor)
-    high = np.maximum([np.quantile(s.regret_pct, 0.9) for s in study.sizes], floor)
+    low = np.maximum([np.quantile(s.regret_pct, BAND[0]) for s in study.sizes], floor)
+    high = np.maximum([np.quantile(s.regret_pct, BAND[1]) for s in study.sizes], floor)
     left.fill_between(n, low, high, alpha=0.25, color="tab:red", label="10–90 % of studies")
     left.plot(n, mean, "o-", color="tab:red", label="mean")
     left.axhline(1.0, color="gray", ls="--", lw=1, label="1 %")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_output_options
+from .common import add_output_folder, add_output_options, read_line, wrote_lines
 
 
 def add_parser(sub) -> None:
@@ -15,17 +15,18 @@ def add_parser(sub) -> None:
             "Run the study file's points (a grid, or Latin-hypercube/Sobol' draws over ranges) "
             "x seeds x analyses (solve, constrained, check, compare-ql, sensitivity). Each "
             "finished task is written under DIR/parts/ at once; rerunning the same command "
-            "resumes. DIR gets results.parquet (results.csv without pyarrow), summary.md and "
-            "its figures."))
+            "resumes. DIR gets results.csv (results.parquet with --format parquet), "
+            "summary.md and its figures."))
     p.add_argument("study", metavar="STUDY.toml", help="the study file")
-    p.add_argument("--out", metavar="DIR", required=True, help="the study's folder")
+    add_output_folder(p, "the study's folder", required=True)
     p.add_argument("--workers", type=int, default=None,
                    help="local worker processes (default: every core; 1: this process)")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="a Dask scheduler (tcp://HOST:8786) or local-dask (a LocalCluster of "
                         "--workers processes); needs the extra [dask]")
-    p.add_argument("--format", choices=("parquet", "csv"), default=None,
-                   help="the results table (default: parquet when pyarrow is installed)")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                   help="the results table: csv (default) or parquet (needs the extra "
+                        "[parquet], pyarrow)")
     add_output_options(p)
     p.set_defaults(run=run)
 
@@ -39,19 +40,23 @@ def run(args: argparse.Namespace) -> int:
     from ..sweep.store import StudyFolder
     from ..sweep.study import read_study
     from .common import progress_enabled
-    check_options(1 if args.workers is None else args.workers, args.scheduler, args.format)
+    fmt = check_options(1 if args.workers is None else args.workers, args.scheduler,
+                        args.format)
     study = read_study(args.study)
     StudyFolder(args.out, study)                # the folder, checked before any output
-    OutputFolder(args.out, output_names(study))
+    OutputFolder(args.out, output_names(study, fmt))
+    read = [study.source, *study.model_files]
     if not args.json:
-        print(f"study: {study.source} ({study.n_points} points, {study.n_chunks} tasks)",
-              flush=True)
-    done = run_study(study, args.out, args.workers, args.scheduler, args.format,
+        print(f"rtplan sweep: {read_line(*read)}; {study.n_points} points, {study.n_chunks} "
+              "tasks", flush=True)
+    done = run_study(study, args.out, args.workers, args.scheduler, fmt,
                      progress_enabled(args))
-    data = {"study": study.source, "digest": study.digest, "points": done.points,
+    wrote = [str(p) for p in done.files]
+    data = {"read": read, "wrote": wrote,
+            "study": study.source, "digest": study.digest, "points": done.points,
             "tasks": done.tasks, "computed": done.computed, "resumed": done.resumed,
             "rows": done.rows, "failed_rows": done.failed_rows,
-            "seconds": round(done.seconds, 3), "written": [str(p) for p in done.files]}
+            "seconds": round(done.seconds, 3)}
     if args.json:
         print(dumps(data))
     else:
@@ -59,6 +64,5 @@ def run(args: argparse.Namespace) -> int:
                                ["tasks found done (resumed)", done.resumed],
                                ["rows", done.rows], ["rows with an error", done.failed_rows],
                                ["seconds", f"{done.seconds:.1f}"]], align="lr"))
-        for p in done.files:
-            print(f"wrote {p}")
+        print("\n".join(wrote_lines(wrote)))
     return 0

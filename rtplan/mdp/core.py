@@ -262,11 +262,11 @@ class MDP:
     def mixture(self, weights: np.ndarray) -> MDP:
         """The Markov chain of a stochastic stationary strategy that takes row r with
         probability ``weights[r]`` (summing to 1 over each state's rows), as an MDP with a
-        single row in every state (rewards kept in expectation)."""
+        single row in every state (rewards kept in expectation; the row has no action, -1)."""
         sums = np.add.reduceat(weights, self.row_start[:-1])
         if np.any(weights < 0) or np.max(np.abs(sums - 1.0)) > 1e-9:
             raise ValueError("row weights must be non-negative and sum to 1 in every state")
-        return MDP.from_rows(np.arange(self.n_states), np.zeros(self.n_states, dtype=int),
+        return MDP.from_rows(np.arange(self.n_states), np.full(self.n_states, -1),
                              self.row_state[self.entry_row], self.indices,
                              self.data * weights[self.entry_row], self.entry_reward,
                              self.n_states, gamma=self.gamma, initial=self.initial,

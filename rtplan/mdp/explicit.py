@@ -85,6 +85,29 @@ class ExplicitModel:
             return next(iter(self.rewards))
         return "" if "" in self.rewards else None
 
+    def induced(self, strategy: np.ndarray, source: str = "") -> ExplicitModel:
+        """The DTMC a stationary strategy induces: ``strategy`` a row per state (int), or a
+        weight per row summing to 1 over each state's rows (a randomised strategy). Labels
+        and state rewards are kept; each state's one choice earns the choice rewards of the
+        rows it takes, in expectation, and keeps the action label of a deterministic one."""
+        strategy = np.asarray(strategy)
+        if strategy.dtype.kind == "f":
+            mdp = self.mdp.mixture(strategy)
+
+            def taken(choice: np.ndarray) -> np.ndarray:
+                return np.add.reduceat(choice * strategy, self.mdp.row_start[:-1])
+        else:
+            mdp = self.mdp.chain(strategy)
+
+            def taken(choice: np.ndarray) -> np.ndarray:
+                return choice[strategy]
+        rewards = {name: RewardStructure(
+            state=structure.state,
+            choice=None if structure.choice is None else taken(structure.choice))
+            for name, structure in self.rewards.items()}
+        return ExplicitModel(mdp=mdp, rewards=rewards, kind="dtmc",
+                             source=source or self.source, default=self.default)
+
     def choice_label(self, row: int) -> str:
         """The label of a row (:data:`NO_LABEL` where it has none)."""
         action = int(self.mdp.row_action[row])

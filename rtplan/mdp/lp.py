@@ -1,7 +1,7 @@
 """The linear programs, through cvxpy with Clarabel (imported when a program is solved).
 
 * :func:`linear_program`: ``min sum(v)  s.t.  v[s] >= reward[r] + gamma P_r v`` for every row r
-  of s; its optimum is V*.
+  of s; its optimum is V*, and its greedy strategy, evaluated exactly, is the answer.
 * :func:`occupancy_program`: the dual LP over discounted state-action occupancies ``x >= 0``,
   ``sum_{r in s} x_r - gamma sum_r P(s|r) x_r = mu_s``, ``max reward . x``; kept for
   constrained planning (its objective equals ``mu . V*``).
@@ -17,13 +17,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core import MDP
-from .solve import Solution, SolverError, require_discount
+from .solve import Solution, SolverError, evaluate_rows, require_discount
 
 LP_TOLERANCE = 1e-10   # Clarabel's gap and feasibility tolerances (its defaults are 1e-8)
-# what a value from the LP is asked to meet: ||v - V*||_inf <= this, proven by the bound
-# residual / (1 - gamma); an interior-point answer is accurate to about the square root of
-# the solver's tolerances, so the LP is a cross-check, not the exact method
-LP_VALUE_TOLERANCE = 1e-6
+# the default of what the LP's answer must meet: ||v - V*||_inf <= this, proven. An
+# interior-point solution is accurate only to about the square root of the solver's
+# tolerances, so the answer is not the LP's values but its greedy strategy evaluated exactly,
+# whose Bellman residual proves the bound
+LP_VALUE_TOLERANCE = 1e-9
 
 
 def constraint_matrix(mdp: MDP):
@@ -48,21 +49,32 @@ def solve_with_clarabel(problem, what: str) -> None:
         raise SolverError(f"{what}: Clarabel returned status {problem.status!r}, not optimal")
 
 
-def linear_program(mdp: MDP) -> Solution:
-    """V* as the optimum of ``min sum(v)  s.t.  (E - gamma P) v >= reward``.
+def linear_program(mdp: MDP, precision: float = LP_VALUE_TOLERANCE) -> Solution:
+    """V* through ``min sum(v)  s.t.  (E - gamma P) v >= reward``, made exact.
+
+    An interior-point solver (Clarabel, at :data:`LP_TOLERANCE`) gives the LP's optimum only
+    to about the square root of its tolerances, so the answer is built from it in two steps:
+    the LP's greedy strategy (a row per state), then that strategy's value by an exact sparse
+    solve (:func:`~rtplan.mdp.solve.evaluate_rows`). With ``d = T v - v >= 0`` at that value,
+    ``v <= V* <= v + ||d||_inf / (1 - gamma)``: the bound is proven, whatever the solver's
+    accuracy.
 
     Parameters
     ----------
     mdp : MDP
         With ``gamma < 1``.
+    precision : float
+        The proven bound on ``||v - V*||_inf`` the answer must meet.
 
     Returns
     -------
     Solution
-        The LP's values and their greedy rows; ``residual`` is the Bellman residual the values
-        achieve, ``bound = residual / (1 - gamma)`` (it holds for any values), ``tolerance``
-        is :data:`LP_VALUE_TOLERANCE` and ``converged`` says whether the bound meets it. In
-        ``extra``: the solver, its tolerances and the duality gap it achieved.
+        ``values``: the exact value of the greedy strategy ``policy``; ``residual`` its
+        Bellman residual, ``bound = residual / (1 - gamma)``; ``precision`` as given,
+        and ``converged`` says whether ``bound <= precision`` (the strategy is then optimal
+        to within ``precision`` everywhere). In ``extra``: the solver, its tolerances, the
+        duality gap it achieved and ``lp_vs_strategy``, the largest difference between the
+        LP's own values and the strategy's exact ones (the LP's error).
     """
     require_discount(mdp, "the LP")
     import cvxpy as cp
@@ -71,18 +83,23 @@ def linear_program(mdp: MDP) -> Solution:
     bellman = a @ v >= mdp.reward
     problem = cp.Problem(cp.Minimize(cp.sum(v)), [bellman])
     solve_with_clarabel(problem, "primal LP")
-    values = np.asarray(v.value, dtype=float)
+    lp_values = np.asarray(v.value, dtype=float)
     y = np.asarray(bellman.dual_value, dtype=float)
-    gap = abs(float(values.sum()) - float(mdp.reward @ y))
-    tv, rows = mdp.bellman(values)
-    residual = float(np.max(np.abs(tv - values)))
+    gap = abs(float(lp_values.sum()) - float(mdp.reward @ y))
+    _, rows = mdp.bellman(lp_values)
+    values = evaluate_rows(mdp, rows)
+    tv, _ = mdp.bellman(values)
+    residual = float(np.max(np.abs(tv - values), initial=0.0))
     bound = residual / (1.0 - mdp.gamma)
     return Solution(values=values, policy=rows, method="lp", gamma=mdp.gamma,
-                    tolerance=LP_VALUE_TOLERANCE, residual=residual, bound=bound,
-                    converged=bound <= LP_VALUE_TOLERANCE,
+                    precision=precision, residual=residual, bound=bound,
+                    converged=bound <= precision,
                     iterations=int(problem.solver_stats.num_iters or 0),
+                    stopping_rule="the greedy strategy's proven bound <= precision",
                     extra={"solver": "clarabel", "solver_tolerance": LP_TOLERANCE,
-                           "duality_gap": gap})
+                           "duality_gap": gap,
+                           "lp_vs_strategy": float(np.max(np.abs(lp_values - values),
+                                                          initial=0.0))})
 
 
 @dataclass(frozen=True, eq=False)

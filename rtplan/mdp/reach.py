@@ -438,7 +438,7 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
         sweeps += more
     if not proven:
         raise SolverError(f"value iteration proved no bound within {sweeps} sweeps; "
-                          "try --method exact")
+                          "try the exact method")
     rows = mdp.row_start[:-1].copy()
     rows[states] = reachloops.bellman(*csr, reward, gamma, allowed, maximise, values, states)[1]
     half = float(np.max((upper - lower)[states], initial=0.0)) / 2

@@ -4,7 +4,7 @@
 * :func:`backward_induction`: finite horizon T with terminal value 0,
   ``V_T = 0``, ``V_t = max_r reward[r] + gamma * P_r V_{t+1}``; exact up to rounding.
 * :func:`value_iteration`: ``v <- T v`` until the McQueen-Porteus bounds certify
-  ``||v - V*||_inf <= tol``: with ``d = T v - v`` and ``c = gamma / (1 - gamma)``,
+  ``||v - V*||_inf <= precision``: with ``d = T v - v`` and ``c = gamma / (1 - gamma)``,
   ``T v + c min(d) <= V* <= T v + c max(d)``; the midpoint is returned, its bound is
   ``c (max d - min d) / 2``. Stops at ``max_iter`` with ``converged=False`` otherwise.
 * :func:`policy_iteration`: Howard's policy iteration with exact sparse linear solves.
@@ -41,18 +41,24 @@ class Solution:
         The chosen row of each state, shape (n_states,) or (T, n_states).
     method : str
         The solver's name.
-    gamma, tolerance : float
-        The discount factor used, and the accuracy asked for (0 for direct methods).
+    gamma : float
+        The discount factor used.
+    precision : float or None
+        The proven bound on ``||v - V*||_inf`` asked for; None for a method that takes none
+        (backward induction is exact up to rounding, policy iteration stops when no state can
+        improve).
     residual : float
         ``||T v - v||_inf`` of the returned values (0 for backward induction).
     bound : float
         A proven bound on ``||v - V*||_inf``.
     converged : bool
-        Whether the method's stopping rule was met: for value iteration and the LP,
-        ``bound <= tolerance``; for policy iteration, no state can improve; backward induction
-        always (it is exact up to rounding, ``tolerance`` 0).
+        Whether the method's stopping rule (``stopping_rule``) was met: for value iteration
+        and the LP, ``bound <= precision``; for policy iteration, no state can improve;
+        backward induction always (it is exact up to rounding).
     iterations : int
         Iterations (rounds, for backward induction).
+    stopping_rule : str
+        What ``converged`` is judged on, in words.
     extra : dict
         Method-specific numbers (e.g. the LP's duality gap).
     """
@@ -61,19 +67,21 @@ class Solution:
     policy: np.ndarray
     method: str
     gamma: float
-    tolerance: float
+    precision: float | None
     residual: float
     bound: float
     converged: bool
     iterations: int
+    stopping_rule: str
     extra: dict[str, Any] = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
-        """The scalars of the result, for reports: method, gamma, tolerance, residual, bound,
-        converged, iterations and the extras."""
-        return {"method": self.method, "gamma": self.gamma, "tolerance": self.tolerance,
+        """The scalars of the result, for reports: method, gamma, precision, residual, bound,
+        converged, the stopping rule, iterations and the extras."""
+        return {"method": self.method, "gamma": self.gamma, "precision": self.precision,
                 "residual": self.residual, "bound": self.bound, "converged": self.converged,
-                "iterations": self.iterations, **self.extra}
+                "stopping_rule": self.stopping_rule, "iterations": self.iterations,
+                **self.extra}
 
 
 def backward_induction(mdp: MDP, horizon: int, reward: np.ndarray | None = None,
@@ -132,8 +140,8 @@ def backward_induction(mdp: MDP, horizon: int, reward: np.ndarray | None = None,
         if progress is not None:
             progress(1)
     return Solution(values=values, policy=policy, method="backward-induction", gamma=gamma,
-                    tolerance=0.0, residual=0.0, bound=0.0, converged=True,
-                    iterations=horizon)
+                    precision=None, residual=0.0, bound=0.0, converged=True,
+                    iterations=horizon, stopping_rule="exact up to rounding")
 
 
 def require_discount(mdp: MDP, method: str) -> None:
@@ -148,20 +156,20 @@ def bellman_residual(mdp: MDP, v: np.ndarray) -> float:
     return float(np.max(np.abs(mdp.bellman(v)[0] - v), initial=0.0))
 
 
-def value_iteration(mdp: MDP, tol: float = 1e-10, max_iter: int = 100_000,
+def value_iteration(mdp: MDP, precision: float = 1e-10, max_iter: int = 100_000,
                     v0: np.ndarray | None = None) -> Solution:
     """Value iteration with the McQueen-Porteus stopping rule.
 
     Each step sets ``d = T v - v`` and ``c = gamma / (1 - gamma)``; then
     ``T v + c min(d) <= V* <= T v + c max(d)`` holds componentwise, so the midpoint
     ``v <- T v + c (min d + max d) / 2`` is within ``c (max d - min d) / 2`` of V*. The
-    iteration stops as soon as that bound is at most ``tol``.
+    iteration stops as soon as that bound is at most ``precision``.
 
     Parameters
     ----------
     mdp : MDP
         With ``gamma < 1``.
-    tol : float
+    precision : float
         The certified bound on ``||v - V*||_inf`` to reach.
     max_iter : int
         At most this many steps; if the bound is not met, ``converged`` is False and the
@@ -184,12 +192,13 @@ def value_iteration(mdp: MDP, tol: float = 1e-10, max_iter: int = 100_000,
         lo, hi = float(d.min()), float(d.max())
         bound = c * (hi - lo) / 2.0
         v = tv + c * (lo + hi) / 2.0
-        if bound <= tol:
+        if bound <= precision:
             break
     tv, rows = mdp.bellman(v)
     return Solution(values=v, policy=rows, method="value-iteration", gamma=mdp.gamma,
-                    tolerance=tol, residual=float(np.max(np.abs(tv - v), initial=0.0)),
-                    bound=bound, converged=bound <= tol, iterations=it)
+                    precision=precision, residual=float(np.max(np.abs(tv - v), initial=0.0)),
+                    bound=bound, converged=bound <= precision, iterations=it,
+                    stopping_rule="the McQueen-Porteus bound <= precision")
 
 
 def evaluate_rows(mdp: MDP, rows: np.ndarray, reward: np.ndarray | None = None) -> np.ndarray:
@@ -249,5 +258,6 @@ def policy_iteration(mdp: MDP, max_iter: int = 10_000) -> Solution:
         rows = np.where(improve, greedy, rows)
     residual = bellman_residual(mdp, v)
     return Solution(values=v, policy=rows, method="policy-iteration", gamma=mdp.gamma,
-                    tolerance=0.0, residual=residual, bound=residual / (1.0 - mdp.gamma),
-                    converged=not improve.any(), iterations=it)
+                    precision=None, residual=residual, bound=residual / (1.0 - mdp.gamma),
+                    converged=not improve.any(), iterations=it,
+                    stopping_rule="no state can improve")

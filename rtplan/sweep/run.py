@@ -10,12 +10,12 @@ from pathlib import Path
 
 from ..errors import OptionError, check_int
 from .analyses import columns, rows_per_point
-from .store import StudyFolder, default_format, table_bytes
+from .store import StudyFolder, table_bytes
 from .study import Study
 from .summary import figure_names, summary
 
-FORMATS = ("parquet", "csv")
-
+FORMATS = ("csv", "parquet")       # the default first: what a run writes does not depend on
+                                   # what happens to be installed
 
 @dataclass(frozen=True)
 class StudyRun:
@@ -32,23 +32,26 @@ class StudyRun:
 
 
 def check_options(workers: int, scheduler: str | None, fmt: str | None) -> str:
-    """Validate the executor options; returns the table format."""
+    """Validate the executor options; returns the table format (CSV unless ``fmt`` says
+    otherwise)."""
+    import importlib.util
     check_int("workers", workers, 1, 4096)
     if scheduler is not None and scheduler != "local-dask" and "://" not in scheduler:
         raise OptionError("scheduler", scheduler, "is not a scheduler address "
                           "(tcp://HOST:PORT) or local-dask")
-    fmt = default_format() if fmt is None else fmt
+    fmt = FORMATS[0] if fmt is None else fmt
     if fmt not in FORMATS:
         raise OptionError("format", fmt, f"is not a format (use {', '.join(FORMATS)})")
-    if fmt == "parquet" and default_format() != "parquet":
+    if fmt == "parquet" and importlib.util.find_spec("pyarrow") is None:
         raise OptionError("format", fmt, "needs pyarrow, which is not installed: "
                           "pip install 'rtplan[parquet]'")
     return fmt
 
 
-def output_names(study: Study) -> list[str]:
-    """Every file a run may write into the study's folder (beside ``parts/``)."""
-    return ["results.parquet", "results.csv", "summary.md", *figure_names(study)]
+def output_names(study: Study, fmt: str) -> list[str]:
+    """The files a run in format ``fmt`` writes into the study's folder (beside ``parts/``):
+    the table of the other format, if an earlier run wrote one, is left alone."""
+    return [f"results.{fmt}", "summary.md", *figure_names(study)]
 
 
 def run_study(study: Study, out: str | Path, workers: int | None = None,
@@ -63,8 +66,9 @@ def run_study(study: Study, out: str | Path, workers: int | None = None,
         With ``scheduler="local-dask"``, the LocalCluster's workers.
     scheduler : str, optional
         A Dask scheduler's address, or ``local-dask``.
-    fmt : {"parquet", "csv"}, optional
-        The results table's format (default: Parquet when pyarrow is installed).
+    fmt : {"csv", "parquet"}, optional
+        The results table's format (default CSV; Parquet needs pyarrow, the extra
+        ``[parquet]``).
 
     Raises
     ------
@@ -78,7 +82,7 @@ def run_study(study: Study, out: str | Path, workers: int | None = None,
     fmt = check_options(workers, scheduler, fmt)
     folder = StudyFolder(out, study)
     table_name = f"results.{fmt}"
-    outputs = OutputFolder(out, output_names(study))
+    outputs = OutputFolder(out, output_names(study, fmt))
     cols = columns(study)
     per_point = rows_per_point(study)
     finished = folder.done(cols, lambda c: len(study.chunk(c)) * per_point)

@@ -34,7 +34,7 @@ from typing import NoReturn
 
 import numpy as np
 
-from ...errors import ModelError
+from ...errors import PropertyError
 from ..core import MDP
 from ..explicit import ExplicitModel
 from ..graph import absorbing, depth, prob1a, prob1e, rows_into
@@ -117,7 +117,7 @@ class Numerics:
 
 
 def _fail(query: Query, column: int, fault: str) -> NoReturn:
-    raise ModelError("property", f"column {column}", f"{query.text!r}: {fault}")
+    raise PropertyError(query.text, column, fault)
 
 
 def states(model: ExplicitModel, formula: State, query: Query) -> np.ndarray:

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import re
 
-from ...errors import ModelError
+from ...errors import PropertyError
 from .ast import (
     And,
     Const,
@@ -92,10 +92,10 @@ class _Parser:
         value = found.group(kind)
         return (value if kind == "word" else kind), value, start, found.end()
 
-    def fail(self, token: tuple[str, str, int, int]) -> ModelError:
+    def fail(self, token: tuple[str, str, int, int]) -> PropertyError:
         kind, value, start, _ = token
         what = "end of the property" if kind == "end" else repr(value)
-        return ModelError("property", f"column {start + 1}", f"{self.text!r}: unexpected {what}")
+        return PropertyError(self.text, start + 1, f"unexpected {what}")
 
     def take(self, *kinds: str) -> tuple[str, str, int, int]:
         """The next token, which must be of one of ``kinds``."""
@@ -208,15 +208,16 @@ class _Parser:
         return Const(kind == "true")
 
 
-def split_properties(text: str) -> list[tuple[str, int]]:
-    """Properties separated by ``;`` (or new lines in a file; ``//`` starts a comment), each
-    with the column it starts at in ``text``."""
-    out, start = [], 0
-    for part in text.replace("\n", ";").split(";"):
-        body = part.split("//")[0]
-        if body.strip():
-            out.append((body.strip(), start + len(body) - len(body.lstrip()) + 1))
-        start += len(part) + 1
+def split_properties(text: str) -> list[tuple[str, int, int]]:
+    """Properties separated by ``;`` or new lines (``//`` starts a comment to the end of its
+    line), each with the line and the column it starts at in ``text`` (both from 1)."""
+    out = []
+    for number, line in enumerate(text.splitlines() or [""], start=1):
+        start = 0
+        for part in line.split("//")[0].split(";"):
+            if part.strip():
+                out.append((part.strip(), number, start + len(part) - len(part.lstrip()) + 1))
+            start += len(part) + 1
     return out
 
 
@@ -254,12 +255,9 @@ def _unquote(token: str) -> str:
 def _check(q: Query) -> None:
     """What the grammar cannot say: probability bounds in [0, 1], a discount in (0, 1)."""
     if q.kind == "P" and q.threshold is not None and not 0.0 <= q.threshold <= 1.0:
-        raise ModelError("property", f"column {q.column}",
-                         f"{q.text!r}: a probability bound must lie in [0, 1]")
+        raise PropertyError(q.text, q.column, "a probability bound must lie in [0, 1]")
     if isinstance(q.path, Discounted) and not 0.0 < q.path.gamma < 1.0:
-        raise ModelError("property", f"column {q.column}",
-                         f"{q.text!r}: the discount must lie in (0, 1)")
+        raise PropertyError(q.text, q.column, "the discount must lie in (0, 1)")
     bound = getattr(q.path, "bound", None)
     if bound is not None and bound < 0:
-        raise ModelError("property", f"column {q.column}",
-                         f"{q.text!r}: a time bound must be at least 0")
+        raise PropertyError(q.text, q.column, "a time bound must be at least 0")
