@@ -221,6 +221,10 @@ def test_every_json_answer_carries_the_numbers_of_its_table(capsys, files, name)
     argv = _commands(files)[name] + ["--quiet"]
     assert main(argv) == 0
     text = capsys.readouterr().out
+    if name == "sweep":
+        # the same work again (not a resumed run), and its time is no number to compare
+        argv[argv.index("--out") + 1] += "-json"
+        text = "\n".join(line for line in text.splitlines() if "seconds" not in line)
     assert main(argv + ["--json"]) == 0
     answer = json.loads(capsys.readouterr().out,
                         parse_constant=lambda c: math.nan if c == "NaN" else math.inf)
@@ -228,7 +232,8 @@ def test_every_json_answer_carries_the_numbers_of_its_table(capsys, files, name)
     # the files read and written, by the paths given
     assert answer["read"] and all(isinstance(p, str) for p in answer["read"])
     for path in answer["wrote"]:
-        assert f"wrote {path}" in text
+        shown = path.replace("-sweep-json", "-sweep") if name == "sweep" else path
+        assert f"wrote {shown}" in text
     if name in ("solve", "fit", "model show", "export"):
         assert str(files / "small.toml") in text      # the file read, not the model's name
 
