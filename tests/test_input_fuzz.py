@@ -7,6 +7,7 @@ ends, a byte-order mark, quoted fields) give exactly what the clean file gives. 
 and options: tests/test_cli_fuzz.py.)"""
 
 import functools
+import json
 import os
 import random
 import re
@@ -191,20 +192,36 @@ HARMLESS = {
 }
 
 
+def same_answer(capsys, folder, name: str, clean: str, varied: str, answer) -> None:
+    """``answer(path)`` (what a command made of the file at ``path``) is the same for the
+    clean text and the varied one."""
+    got = []
+    for which, content in (("clean", clean), ("varied", varied)):
+        path = folder / f"{which}-{name}"
+        path.write_text(content, newline="")
+        try:
+            got.append(answer(path))
+        finally:
+            capsys.readouterr()
+            path.unlink()
+    assert got[0] == got[1]
+
+
+def _ran(argv) -> None:
+    assert main([*argv, "--quiet"]) == 0, argv
+
+
 @pytest.mark.parametrize("variation", [*HARMLESS, "quoted fields", "comments and blank lines"])
 def test_harmless_log_variations_fit_the_same_model(capsys, inputs, tmp_path, variation):
     clean = _text(inputs / "log.csv")
     text = (_quoted(clean) if variation == "quoted fields"
             else "# a comment\n\n" + clean.replace("\n", "\n\n", 3)
             if variation == "comments and blank lines" else HARMLESS[variation](clean))
-    outputs = []
-    for name, content in (("clean.csv", clean), ("varied.csv", text)):
-        (tmp_path / name).write_text(content, newline="")
-        assert main(["fit", str(tmp_path / name), "--model", str(inputs / "m.toml"), "-o",
-                     str(tmp_path / f"{name}.toml"), "--quiet", "--json"]) == 0
-        capsys.readouterr()
-        outputs.append((tmp_path / f"{name}.toml").read_bytes())
-    assert outputs[0] == outputs[1]
+
+    def fitted(path):
+        _ran(["fit", str(path), "--model", str(inputs / "m.toml"), "-o", f"{path}.toml"])
+        return open(f"{path}.toml", "rb").read()
+    same_answer(capsys, tmp_path, "log.csv", clean, text, fitted)
 
 
 # -- DRN files ----------------------------------------------------------------------------------
@@ -261,15 +278,11 @@ def test_damaged_drn_files(capsys, inputs, tmp_path_factory, seed):
 
 @pytest.mark.parametrize("variation", list(HARMLESS))
 def test_harmless_drn_variations_read_the_same(capsys, inputs, tmp_path, variation):
-    outputs = []
-    for name, content in (("clean.drn", _text(inputs / "m.drn")),
-                          ("varied.drn", HARMLESS[variation](_text(inputs / "m.drn")))):
-        (tmp_path / name).write_text(content, newline="")
-        assert main(["export", "--from-drn", str(tmp_path / name), "-o",
-                     str(tmp_path / f"{name}.out")]) == 0
-        capsys.readouterr()
-        outputs.append((tmp_path / f"{name}.out").read_text().split("\n", 1)[1])  # header
-    assert outputs[0] == outputs[1]
+    def exported(path):                 # after its first line, which names the file read
+        _ran(["export", "--from-drn", str(path), "-o", f"{path}.out"])
+        return open(f"{path}.out").read().split("\n", 1)[1]
+    clean = _text(inputs / "m.drn")
+    same_answer(capsys, tmp_path, "m.drn", clean, HARMLESS[variation](clean), exported)
 
 
 # -- strategy files ------------------------------------------------------------------------------
@@ -290,15 +303,12 @@ def test_damaged_strategy_files(capsys, inputs, tmp_path_factory, seed, which):
 
 @pytest.mark.parametrize("variation", ["CRLF line ends", "a byte-order mark"])
 def test_harmless_strategy_variations_check_the_same(capsys, inputs, tmp_path, variation):
-    answers = []
-    for name, content in (("clean.json", _text(inputs / "time.json")),
-                          ("varied.json", HARMLESS[variation](_text(inputs / "time.json")))):
-        (tmp_path / name).write_text(content, newline="")
-        assert main(["check", "--model", str(inputs / "m.toml"), "--policy",
-                     str(tmp_path / name), 'P=? [F "stopped"]', "--json"]) == 0
-        import json
-        answers.append(json.loads(capsys.readouterr().out)["results"])
-    assert answers[0] == answers[1]
+    def checked(path):
+        _ran(["check", "--model", str(inputs / "m.toml"), "--policy", str(path),
+              'P=? [F "stopped"]', "--json"])
+        return json.loads(capsys.readouterr().out)["results"]
+    clean = _text(inputs / "time.json")
+    same_answer(capsys, tmp_path, "time.json", clean, HARMLESS[variation](clean), checked)
 
 
 # -- study files ----------------------------------------------------------------------------------
@@ -319,19 +329,14 @@ def test_damaged_study_files(capsys, inputs, tmp_path_factory, seed):
 
 @pytest.mark.parametrize("variation", list(HARMLESS))
 def test_harmless_study_variations_give_the_same_table(capsys, inputs, tmp_path, variation):
-    tables = []
-    for name, content in (("clean", _text(inputs / "study.toml")),
-                          ("varied", HARMLESS[variation](_text(inputs / "study.toml")))):
-        path = inputs / f"study-{name}-{variation[:4]}.toml"
-        path.write_text(content, newline="")
-        try:
-            assert main(["sweep", str(path), "--out", str(tmp_path / name), "--workers", "1",
-                         "--quiet", "--json"]) == 0
-        finally:
-            path.unlink()
-        capsys.readouterr()
-        tables.append((tmp_path / name / "results.csv").read_bytes())
-    assert tables[0] == tables[1]
+    def table(path):
+        out = tmp_path / f"{path.name}-out"
+        _ran(["sweep", str(path), "--out", str(out), "--workers", "1", "--json"])
+        return (out / "results.csv").read_bytes()
+    clean = _text(inputs / "study.toml")
+    # beside the model it names
+    same_answer(capsys, inputs, f"study-{variation[:4]}.toml", clean,
+                HARMLESS[variation](clean), table)
 
 
 # -- property files ------------------------------------------------------------------------------
@@ -360,12 +365,10 @@ def test_a_property_fault_names_the_line_and_column_of_its_file(capsys, inputs, 
 
 @pytest.mark.parametrize("variation", list(HARMLESS))
 def test_harmless_property_file_variations_check_the_same(capsys, inputs, tmp_path, variation):
-    import json
-    answers = []
-    for name, content in (("clean.txt", _text(inputs / "props.txt")),
-                          ("varied.txt", HARMLESS[variation](_text(inputs / "props.txt")))):
-        (tmp_path / name).write_text(content, newline="")
-        assert main(["check", "--model", str(inputs / "m.toml"), "--file", str(tmp_path / name),
-                     "--json"]) == 0
-        answers.append(json.loads(capsys.readouterr().out)["results"])
-    assert answers[0] == answers[1] and len(answers[0]) == 4
+    def checked(path):
+        _ran(["check", "--model", str(inputs / "m.toml"), "--file", str(path), "--json"])
+        results = json.loads(capsys.readouterr().out)["results"]
+        assert len(results) == 4
+        return results
+    clean = _text(inputs / "props.txt")
+    same_answer(capsys, tmp_path, "props.txt", clean, HARMLESS[variation](clean), checked)
