@@ -1,0 +1,176 @@
+"""The reference outputs of the command line: every exact answer (solve in each form and
+method, the constrained optimum, check, multi, pareto, export, model show) and every sampled
+one (simulate, fit, compare-ql, sensitivity's draws), on the bundled model and on a small
+random one, as ``tests/reference/outputs.json`` holds them. A refactor keeps them:
+``tests/test_reference.py`` runs the same commands and compares.
+
+    python tests/reference.py          # record them anew (only where a change means to)
+
+The JSON answers are kept whole, less what names a file (``read``, ``wrote``, ``source``);
+a written file is kept as its SHA-256 (its first line too, where it names the file read, is
+left out).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import json
+import math
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+STORE = HERE / "reference" / "outputs.json"
+SMALL = HERE / "reference" / "small.toml"
+PATHS = ("read", "wrote", "source", "log", "digest", "study", "outputs")
+# a value may move by an ulp or so where a sum is reordered, never a strategy (a string)
+ULPS = 8
+
+
+def cases(folder: Path) -> dict[str, tuple[list[str], list[str]]]:
+    """Per case: the command line, and the files it writes whose bytes are part of it."""
+    small, out = str(SMALL), str(folder)
+    s = ["--model", small]
+    props = ['Pmax=? [F "stopped"]', 'Pmin=? [F "stopped"]', 'Pmax=? [F<=10 "bad"]',
+             'Pmin=? [G !"confused"]', 'Pmax=? [X "bad"]', 'Pmin=? ["relevant" U "stopped"]',
+             'Pmax=? [!"bad" U<=4 "stopped"]', 'R{"R1"}max=? [C<=50]', 'R{"R2"}min=? [C<=7]',
+             'Rmax=? [Cdiscount=0.9]', 'R{"rounds"}min=? [F "stopped" | "ended"]',
+             'R{"bad"}max=? [F "stopped" | "ended"]', 'P<=0.36 [F "stopped"]']
+    return {
+        "solve": (["solve", "--json"], []),
+        "solve R2": (["solve", "--reward", "R2", "--json"], []),
+        "solve stationary": (["solve", "--form", "stationary", "--json"], []),
+        "solve stationary vi": (["solve", "--form", "stationary", "--method",
+                                 "value-iteration", "--json"], []),
+        "solve stationary lp": (["solve", "--form", "stationary", "--method", "lp", "--json"],
+                                []),
+        "solve small": (["solve", *s, "--json", "--policy-out", f"{out}/s.json"],
+                        [f"{out}/s.json"]),
+        "solve small lp": (["solve", *s, "--method", "lp", "--json"], []),
+        "solve small stationary": (["solve", *s, "--form", "stationary", "--json",
+                                    "--policy-out", f"{out}/st.json"], [f"{out}/st.json"]),
+        "constrained": (["solve", "--constraint", 'P<=0.36 [F "stopped"]', "--json"], []),
+        "constrained bad": (["solve", "--constraint", 'R{"bad"}<=8 [C<=50]', "--json"], []),
+        "constrained small": (["solve", *s, "--constraint", 'P<=0.5 [F "stopped"]', "--json"],
+                              []),
+        "check": (["check", *props, "--json", "--policy-out", f"{out}/c.json"],
+                  [f"{out}/c.json"]),
+        "check small": (["check", *s, *props, "--json"], []),
+        "check stationary": (["check", "--form", "stationary", *props[:4], *props[7:8],
+                              'Rmax=? [Cdiscount=0.9]', "--json"], []),
+        "check under strategies": (["check", *s, "--policy", "random", 'P=? [F "stopped"]',
+                                    'R{"R1"}=? [C<=50]', 'R{"rounds"}=? [F "stopped" | "ended"]',
+                                    "--json"], []),
+        "check clinician": (["check", "--policy", "clinician-rule", 'P=? [F "stopped"]',
+                             'R=? [Cdiscount=0.95]', "--json"], []),
+        "multi": (["check", 'multi(R{"R1"}max=? [C<=50], P<=0.36 [F "stopped"])',
+                   'multi(R{"R1"}>=130 [C<=50], P<=0.36 [F "stopped"])', "--json"], []),
+        "multi pareto": (["check", *s, 'multi(R{"R1"}max=? [C<=50], Pmin=? [F "stopped"])',
+                          "--json"], []),
+        "pareto": (["pareto", "--out", f"{out}/pf", "--json"],
+                   [f"{out}/pf/pareto.csv", f"{out}/pf/pareto.json"]),
+        "pareto bad": (["pareto", *s, "--x", 'R{"bad"} [C<=50]', "--out", f"{out}/pb",
+                        "--json"], [f"{out}/pb/pareto.csv"]),
+        "export drn": (["export", "-o", f"{out}/m.drn", "--json"], [f"{out}/m.drn"]),
+        "export stationary": (["export", "--form", "stationary", "-o", f"{out}/st.drn",
+                               "--json"], [f"{out}/st.drn"]),
+        "export prism": (["export", *s, "--format", "prism", "-o", f"{out}/m.prism", "--json"],
+                         [f"{out}/m.prism"]),
+        "export json": (["export", *s, "--format", "json", "-o", f"{out}/m.json", "--json"],
+                        [f"{out}/m.json"]),
+        "export dot": (["export", *s, "--format", "dot", "-o", f"{out}/m.dot", "--json"],
+                       [f"{out}/m.dot"]),
+        "export chain": (["export", *s, "--policy", "random", "-o", f"{out}/chain.drn",
+                          "--json"], [f"{out}/chain.drn"]),
+        "model show": (["model", "show", "--json"], []),
+        "model show small": (["model", "show", *s, "--json"], []),
+        "model explicit": (["model", "explicit", "-o", f"{out}/e.toml", "--json"],
+                           [f"{out}/e.toml"]),
+        "check drn": (["check", "--drn", f"{out}/m.drn", *props[:2], 'Pmax=? [F<=10 "bad"]',
+                       'R{"R1"}max=? [C<=50]', "--json"], []),
+        # sampled: the same seed, the same numbers
+        "simulate": (["simulate", "--sessions", "200", "--policy", "random", "--seed", "3",
+                      "-o", f"{out}/log.csv", "--json"], [f"{out}/log.csv"]),
+        "simulate small": (["simulate", *s, "--sessions", "300", "--seed", "1", "-o",
+                            f"{out}/small.csv", "--json"], [f"{out}/small.csv"]),
+        "fit": (["fit", f"{out}/small.csv", *s, "--prior-strength", "2", "-o",
+                 f"{out}/fitted.toml", "--json"], [f"{out}/fitted.toml"]),
+        "compare-ql": (["compare-ql", "--epochs", "40", "--episodes", "10", "--seeds", "2",
+                        "--json"], []),
+        "sensitivity": (["sensitivity", *s, "--samples", "60", "--seed", "4", "--out",
+                         f"{out}/sens", "--json"], [f"{out}/sens/report.json"]),
+        "study": (["study", *s, "--sessions", "20", "60", "--replicates", "4", "--json"], []),
+    }
+
+
+def normalised(value):
+    """A JSON answer without what names a file."""
+    if isinstance(value, dict):
+        return {k: normalised(v) for k, v in value.items() if k not in PATHS}
+    if isinstance(value, list):
+        return [normalised(v) for v in value]
+    return value
+
+
+def digest(path: str) -> str:
+    data = Path(path).read_bytes()
+    if data.startswith(b"// written by rtplan"):        # names the file it was made from
+        data = data.split(b"\n", 1)[1]
+    return hashlib.sha256(data).hexdigest()
+
+
+def run(argv: list[str]) -> dict:
+    from rtplan.cli.main import main
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main([*argv, "--quiet"])
+    assert code == 0, argv
+    return json.loads(out.getvalue())
+
+
+def outputs(folder: Path) -> dict:
+    """Every case's answer and file digests, in order (a later case may read an earlier
+    one's file)."""
+    found = {}
+    for name, (argv, files) in cases(folder).items():
+        found[name] = {"answer": normalised(run(argv)),
+                       "files": {Path(f).name: digest(f) for f in files}}
+    return found
+
+
+def differences(want, got, where: str = "") -> list[str]:
+    """Where ``got`` departs from ``want``: a key lost, a string or a file changed, a number
+    moved by more than a few ulps (keys ``got`` adds are allowed)."""
+    if isinstance(want, dict):
+        if not isinstance(got, dict):
+            return [f"{where}: not an object"]
+        out = []
+        for k, v in want.items():
+            if k not in got:
+                out.append(f"{where}.{k}: missing")
+            else:
+                out += differences(v, got[k], f"{where}.{k}")
+        return out
+    if isinstance(want, list):
+        if not isinstance(got, list) or len(got) != len(want):
+            return [f"{where}: a list of another length"]
+        return [d for i, (a, b) in enumerate(zip(want, got)) for d in
+                differences(a, b, f"{where}[{i}]")]
+    if isinstance(want, float) and isinstance(got, int | float) and not isinstance(got, bool):
+        if want == got or (math.isnan(want) and math.isnan(got)):
+            return []
+        if math.isfinite(want) and abs(want - got) <= ULPS * math.ulp(max(abs(want), abs(got))):
+            return []
+        return [f"{where}: {want!r} -> {got!r}"]
+    return [] if want == got else [f"{where}: {want!r} -> {got!r}"]
+
+
+if __name__ == "__main__":
+    import tempfile
+    sys.path.insert(0, str(HERE))
+    with tempfile.TemporaryDirectory() as folder:
+        recorded = outputs(Path(folder))
+    STORE.write_text(json.dumps(recorded, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {STORE}: {len(recorded)} cases")
