@@ -3,9 +3,9 @@
 What is kept, as constraints (each a margin held above a floor):
 
 * every inequality of Section 2 (``rtplan.model.checks.section2_margins`` >= SECTION2_FLOOR);
-* every strategy fact (``rtplan.fidelity.paper_facts``: the text's seven and Table 2's ten):
+* every strategy fact (``rtplan.paper.fidelity.paper_facts``: the text's seven and Table 2's ten):
   at the fact's state, ``Q*(paper's action) - Q*(b) >= MARGIN`` for every other action b;
-* agreement of R1 and R2 outside ``DIFFERING`` (``rtplan.model.paper``): in every other
+* agreement of R1 and R2 outside ``DIFFERING`` (``rtplan.paper.facts``): in every other
   state one action beats every other by MARGIN under both reward sets.
 
 What is maximised: the log-likelihood of Table 2's transitions (the choice probabilities are
@@ -41,7 +41,11 @@ from scipy.optimize import Bounds, NonlinearConstraint, minimize
 
 from rtplan import load_model
 from rtplan.data.log import log_likelihood, read_log
-from rtplan.fidelity import (
+from rtplan.model.checks import section2_margins
+from rtplan.model.family import Yuan2021
+from rtplan.model.reader import BUNDLED
+from rtplan.paper.facts import DIFFERING
+from rtplan.paper.fidelity import (
     TABLE2_LOG,
     action_margins,
     agreement_margins,
@@ -50,10 +54,6 @@ from rtplan.fidelity import (
     paper_facts,
     report_lines,
 )
-from rtplan.model.checks import section2_margins
-from rtplan.model.family import Yuan2021
-from rtplan.model.paper import DIFFERING
-from rtplan.model.reader import BUNDLED
 
 MARGIN = 0.05            # Q-margin every fact and agreement keeps (Q is in reward units)
 SECTION2_FLOOR = 1e-3    # probability margin every Section-2 inequality keeps
@@ -113,7 +113,7 @@ class Problem:
         return self._q[1]
 
     def margins(self, x) -> np.ndarray:
-        """Per fact its margin, per agreed state its agreement margin (rtplan.fidelity)."""
+        """Per fact its margin, per agreed state its agreement margin (rtplan.paper.fidelity)."""
         m = {r: action_margins(q) for r, q in self.q(x).items()}
         facts = [m[r][s, a] for r, s, a in self.facts]
         agree = agreement_margins(m["R1"], m["R2"])[self.agree]

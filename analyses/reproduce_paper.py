@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from rtplan import load_model
-from rtplan.compare import compare
 from rtplan.output.files import OutputFolder
 from rtplan.output.progress import Progress
-from rtplan.paper_figures import fig2_figure, output_files, output_names
+from rtplan.paper.figures import fig2_figure, output_files, output_names
+from rtplan.ql.compare import compare
 from rtplan.ql.contract import VARIANTS as LEARNERS
 from rtplan.ql.protocol import ProtocolSettings
 
@@ -171,7 +171,7 @@ def fact_table(c_by_reward, seeds) -> tuple[list[str], list[float], str]:
     with the exact optimum's verdict and margin beside each fact; the share of facts met per
     seed; and a sentence naming the facts missed most often, with their margins (the smaller
     the margin, the less Q-noise it takes to miss it)."""
-    from rtplan.fidelity import decision_margins, facts_met, paper_facts
+    from rtplan.paper.fidelity import decision_margins, facts_met, paper_facts
     model = next(iter(c_by_reward.values())).model
     facts = paper_facts(model)
     margins = {r: decision_margins(model, r) for r in c_by_reward}

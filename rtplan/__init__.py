@@ -2,13 +2,15 @@
 
 Data flows one way: a model file is loaded and validated into a :class:`PwdModel`
 (:mod:`rtplan.model`), compiled into an :class:`EpisodicModel` or :class:`StationaryModel`
-(:mod:`rtplan.compile`), and solved by the engine (:mod:`rtplan.mdp`) or evaluated
-(:mod:`rtplan.evaluate`).
+(:mod:`rtplan.pwd.forms`), and solved by the engine (:mod:`rtplan.mdp`) or evaluated
+(:mod:`rtplan.pwd.evaluate`).
 """
 
 __version__ = "0.2.0"
 
-from .compile import (
+from .mdp.errors import ModelError, OptionError
+from .model import PwdModel, load_model
+from .pwd.forms import (
                       CompiledModel,
                       EpisodicModel,
                       StationaryModel,
@@ -16,8 +18,6 @@ from .compile import (
                       compile_model,
                       compile_stationary,
 )
-from .errors import ModelError, OptionError
-from .model import PwdModel, load_model
 
 __all__ = ["CompiledModel", "EpisodicModel", "ModelError", "OptionError", "PwdModel",
            "StationaryModel", "__version__", "compile_episodic", "compile_model",

@@ -1,7 +1,7 @@
 """A Gymnasium environment on a compiled PwD model (extra ``[gym]``: gymnasium >= 1.0).
 
 ``ReminiscenceEnv`` samples the same arrays as every other part of rtplan: the rows of the
-episodic model's kernel (:class:`rtplan.compile.EpisodicModel`), one row per robot action;
+episodic model's kernel (:class:`rtplan.pwd.forms.EpisodicModel`), one row per robot action;
 nothing here re-implements the dynamics. Importing this module registers it as
 ``rtplan/Reminiscence-v0``, so ``gymnasium.make("rtplan.gym:rtplan/Reminiscence-v0")`` works
 without importing it first.
@@ -46,8 +46,8 @@ except ModuleNotFoundError as exc:           # pragma: no cover - depends on the
     raise ModuleNotFoundError("rtplan.gym needs gymnasium: pip install 'rtplan[gym]'",
                               name=exc.name) from None
 
-from .compile import compile_episodic
 from .model import PwdModel, load_model
+from .pwd.forms import compile_episodic
 
 ENV_ID = "rtplan/Reminiscence-v0"
 _RELEVANCE = ("gives no response", "answers irrelevantly", "answers relevantly")

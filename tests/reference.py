@@ -7,8 +7,8 @@ random one, as ``tests/reference/outputs.json`` holds them. A refactor keeps the
     python tests/reference.py          # record them anew (only where a change means to)
 
 The JSON answers are kept whole, less what names a file (``read``, ``wrote``, ``source``);
-a written file is kept as its SHA-256 (its first line too, where it names the file read, is
-left out).
+a written file is kept as its SHA-256 (less the comment lines it starts with, which name the
+file read).
 """
 
 from __future__ import annotations
@@ -115,10 +115,15 @@ def normalised(value):
 
 
 def digest(path: str) -> str:
-    data = Path(path).read_bytes()
-    if data.startswith(b"// written by rtplan"):        # names the file it was made from
-        data = data.split(b"\n", 1)[1]
-    return hashlib.sha256(data).hexdigest()
+    """The file's SHA-256, without the comment lines it starts with (where rtplan names its
+    version and the file it was made from); a JSON file's without the paths it names."""
+    if path.endswith(".json"):          # without the paths it names
+        data = json.dumps(normalised(json.loads(Path(path).read_text())), sort_keys=True)
+        return hashlib.sha256(data.encode()).hexdigest()
+    lines = Path(path).read_bytes().split(b"\n")
+    while lines and lines[0].startswith((b"#", b"//")):
+        lines.pop(0)
+    return hashlib.sha256(b"\n".join(lines)).hexdigest()
 
 
 def run(argv: list[str]) -> dict:

@@ -9,9 +9,9 @@ import pytest
 from helpers import BUNDLED
 
 from rtplan import load_model
-from rtplan.exact import solve_exact
-from rtplan.fidelity import paper_facts
 from rtplan.model.checks import SECTION2, section2
+from rtplan.paper.fidelity import paper_facts
+from rtplan.pwd.exact import solve_exact
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +55,7 @@ def test_bad_state_check_can_fail(model):
 
 @pytest.fixture(scope="module")
 def fidelity(model):
-    from rtplan.fidelity import fidelity
+    from rtplan.paper.fidelity import fidelity
     return fidelity(model)
 
 
@@ -68,7 +68,7 @@ def test_exact_optimum_reproduces_the_paper(model, optimum, fact):
 
 
 def test_r1_and_r2_differ_only_where_the_calibration_allows(optimum, fidelity):
-    from rtplan.model.paper import DIFFERING
+    from rtplan.paper.facts import DIFFERING
     strategies = {r: optimum[r].strategy() for r in ("R1", "R2")}
     at_k = optimum["R1"].decision_k()
     differ = {s for s in strategies["R1"]
@@ -78,8 +78,8 @@ def test_r1_and_r2_differ_only_where_the_calibration_allows(optimum, fidelity):
 
 
 def test_the_header_states_what_the_model_meets(fidelity):
-    """The file's fidelity block is, line for line, what rtplan.fidelity computes now."""
-    from rtplan.fidelity import report_lines
+    """The file's fidelity block is, line for line, what rtplan.paper.fidelity computes now."""
+    from rtplan.paper.fidelity import report_lines
     text = BUNDLED.read_text()
     block = text[text.index("# Fidelity ("):text.index("# (end of the fidelity block)")]
     stated = [line.removeprefix("#").strip() for line in block.splitlines()[1:]]
@@ -97,7 +97,8 @@ def test_every_knob_quotes_the_paper_or_says_it_is_an_assumption():
 
 
 def test_the_optimum_is_better_than_simple_strategies(model, optimum):
-    from rtplan.evaluate import evaluate, strategy_rows
+    from rtplan.pwd.evaluate import evaluate
+    from rtplan.strategies.rows import strategy_rows
     best = optimum["R1"]
     for action in model.actions:
         fixed = evaluate(best.aug, strategy_rows(best.aug, [action] * model.n_states))

@@ -9,17 +9,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rtplan import ModelError, compile_episodic, load_model
-from rtplan.checking.explicit import explicit_model
 from rtplan.cli.main import main
-from rtplan.compare import clinician_rule
-from rtplan.evaluate import evaluate, strategy_rows, uniform_random
-from rtplan.exact import solve_exact
 from rtplan.mdp import MDP
 from rtplan.mdp.explicit import ExplicitModel, RewardStructure
 from rtplan.mdp.io.drn import write_drn
 from rtplan.mdp.props.ast import Label, Not, Until
 from rtplan.mdp.props.check import check
 from rtplan.mdp.props.parse import parse_multi, parse_property, split_properties
+from rtplan.pwd.evaluate import evaluate
+from rtplan.pwd.exact import solve_exact
+from rtplan.pwd.explicit import explicit_model
+from rtplan.strategies.rows import clinician_rule, strategy_rows, uniform_random
 
 STORM = dict(rel=1e-6, abs=1e-8)      # Storm's default engine iterates to 1e-6 (relative)
 
@@ -194,7 +194,8 @@ def test_bounds_past_the_depth_against_storm(tmp_path_factory, seed, n, m):
     queries = [f'Pmax=? [F<={k} "goal"]', f'Pmin=? ["safe" U<={k} "goal"]',
                f'R{{"r"}}max=? [C<={k}]', f'R{{"r"}}min=? [C<={k}]']
     agree(model, queries, tmp_path_factory.mktemp("d"))
-    assert "depth" in check(model, parse_property(queries[2])).method
+    cut = check(model, parse_property(queries[2]))      # cut to the depth: fewer steps than k
+    assert cut.algorithm == "backward-induction" and cut.iterations < k
     huge = check(model, parse_property('Pmax=? [F<=1000000000000 "goal"]')).value
     assert huge == check(model, parse_property(queries[0])).value
 
@@ -328,7 +329,7 @@ def test_the_kernel_checker_is_the_unrolled_one(seed, episode, strategy):
     """What `rtplan check` computes on the round kernel equals the check of the unrolled MDP
     (which Storm reads and agrees with), for every property form and under strategies."""
     from rtplan.checking.kernel import check_kernel, kernel_model
-    from rtplan.checking.strategies import kernel_strategy, strategy_on_explicit
+    from rtplan.strategies.named import kernel_strategy, strategy_on_explicit
     model = random_pwd_model(seed, *episode)
     explicit, kernel = explicit_model(model), kernel_model(model)
     on_explicit = on_kernel = None

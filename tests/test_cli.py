@@ -10,9 +10,9 @@ from helpers import BUNDLED
 
 from rtplan import load_model
 from rtplan.cli.main import main
-from rtplan.exact import solve_exact
 from rtplan.model import to_explicit_toml
 from rtplan.output.jsonout import jsonable
+from rtplan.pwd.exact import solve_exact
 
 
 def run_json(capsys, *argv):

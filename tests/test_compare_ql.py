@@ -6,7 +6,7 @@ import pytest
 
 from rtplan import load_model
 from rtplan.cli.main import main
-from rtplan.exact import solve_exact
+from rtplan.pwd.exact import solve_exact
 
 SHORT = ["--epochs", "40", "--episodes", "30", "--quiet"]
 NAMES = ["optimum", "stationary-optimum", "revised", "standard", "counter-aware", "random",
@@ -134,7 +134,8 @@ def test_batched_values_equal_one_by_one_evaluation(seed):
     from helpers import random_pwd_model
 
     from rtplan import compile_episodic
-    from rtplan.evaluate import evaluate, strategy_rows, values_of_strategies
+    from rtplan.pwd.evaluate import evaluate, values_of_strategies
+    from rtplan.strategies.rows import strategy_rows
     model = random_pwd_model(seed, max_rounds=6 + seed, choice_after=1 + seed % 3)
     aug = compile_episodic(model)
     rng = np.random.default_rng(seed)

@@ -10,10 +10,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from rtplan import compile_model
-from rtplan.compile import ABSORB
-from rtplan.evaluate import evaluate, strategy_rows
 from rtplan.mdp import backward_induction, linear_program, policy_iteration, value_iteration
-from rtplan.simulate import simulate
+from rtplan.pwd.evaluate import evaluate
+from rtplan.pwd.forms import ABSORB
+from rtplan.pwd.simulate import simulate
+from rtplan.strategies.rows import strategy_rows
 
 seeds = st.integers(0, 2**31 - 1)
 episodes = st.tuples(st.integers(1, 9), st.integers(1, 4), st.integers(1, 3))

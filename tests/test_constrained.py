@@ -10,11 +10,11 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from rtplan import compile_episodic, load_model
-from rtplan.checking.explicit import explicit_model
 from rtplan.cli.main import main
-from rtplan.evaluate import stop_bounds
 from rtplan.mdp.constrained import evaluate_strategy, lagrangian, occupancy_lp
 from rtplan.mdp.io.drn import write_drn
+from rtplan.pwd.evaluate import stop_bounds
+from rtplan.pwd.explicit import explicit_model
 
 
 @settings(max_examples=8)
@@ -65,7 +65,7 @@ def test_against_storms_multi_objective_query(tmp_path):
 
 
 def test_the_cli(capsys):
-    from rtplan.exact import solve_exact
+    from rtplan.pwd.exact import solve_exact
     free = solve_exact(load_model(BUNDLED), "R1")
     assert main(["solve", "--exact", "--constraint", 'P<=0.36 [F "stopped"]', "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
@@ -88,7 +88,7 @@ def test_a_bound_that_does_not_bind_gives_the_optimum_state_by_state(capsys):
     """The printed strategy is what the strategy does in each state the first time a session
     can be there: with a bound above the optimum's P(stop), the unconstrained optimum's table
     (solve --exact), in every state, not only at the start."""
-    from rtplan.exact import solve_exact
+    from rtplan.pwd.exact import solve_exact
     free = solve_exact(load_model(BUNDLED), "R1")
     assert main(["solve", "--exact", "--constraint", 'P<=0.99 [F "stopped"]', "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
@@ -123,7 +123,7 @@ def test_the_pareto_command(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["pareto.csv", "pareto.json", "pareto.png"]
     x = [v["x"] for v in d["vertices"]]
     y = [v["y"] for v in d["vertices"]]
-    from rtplan.exact import solve_exact
+    from rtplan.pwd.exact import solve_exact
     free = solve_exact(load_model(BUNDLED), "R1")
     # from the cheapest strategy (P_min) to the unconstrained optimum
     assert x == sorted(x) and x[0] == pytest.approx(free.bounds.p_min, abs=1e-12)
@@ -176,10 +176,10 @@ def test_storms_pareto_bounds_sandwich_the_exact_front(tmp_path_factory, seed):
 
 @pytest.mark.parametrize("seed", range(5))
 def test_structured_scalarised_pass_equals_the_generic_one(seed):
-    """rtplan.batch's pass over the laid-out kernel chooses what the generic CSR pass chooses
+    """rtplan.pwd.batch's pass over the laid-out kernel chooses what the generic CSR pass chooses
     (ties included) and gives the same values, for every cost the constraints use."""
-    from rtplan.batch import scalarised_solver
     from rtplan.mdp.constrained import _generic, pareto_front
+    from rtplan.pwd.batch import scalarised_solver
     rng = np.random.default_rng(seed)
     model = random_pwd_model(seed, max_rounds=int(rng.integers(3, 12)),
                              max_triggers=int(rng.integers(1, 4)),
@@ -205,8 +205,8 @@ def test_a_strategys_multiplier_range_is_where_it_is_optimal(seed):
     """Each pass reports the multipliers for which its strategy stays optimal (which lets
     the front skip the backward induction that proves an edge): at multipliers inside that
     range, a fresh solve does no better; the two passes report the same range."""
-    from rtplan.batch import scalarised_solver
     from rtplan.mdp.constrained import _generic
+    from rtplan.pwd.batch import scalarised_solver
     rng = np.random.default_rng(seed)
     model = random_pwd_model(seed, max_rounds=int(rng.integers(3, 10)), max_triggers=2,
                              choice_after=2, sparsity=0.4)

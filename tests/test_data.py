@@ -10,14 +10,14 @@ import pytest
 from helpers import BUNDLED
 
 from rtplan import ModelError, compile_episodic, load_model
-from rtplan.checking.strategies import kernel_strategy
 from rtplan.cli.main import main
 from rtplan.data.fit import fit
 from rtplan.data.log import read_log
 from rtplan.data.simulated import log_csv
-from rtplan.exact import solve_exact
 from rtplan.model import to_explicit_toml
-from rtplan.simulate import record, simulate
+from rtplan.pwd.exact import solve_exact
+from rtplan.pwd.simulate import record, simulate
+from rtplan.strategies.named import kernel_strategy
 
 TABLE2 = BUNDLED.resolve().parent / "yuan2021_table2.csv"
 
@@ -73,7 +73,7 @@ def test_with_enough_data_the_fitted_optimum_is_the_true_one(tmp_path, model):
     """200,000 random sessions: the fitted optimum takes the true optimum's action wherever
     the true margin is at least 0.1, and its regret on the true model is below 0.1 %. (The
     bundled model has margins near 0.05, which this much data does not settle: RR-Neu-Yes.)"""
-    from rtplan.evaluate import evaluate
+    from rtplan.pwd.evaluate import evaluate
     log = read_log(write_log(tmp_path, model, "random", 200_000, seed=11), model)
     fitted = fit(log, model, 1.0).model
     truth, found = solve_exact(model, "R1"), solve_exact(fitted, "R1")
@@ -182,11 +182,11 @@ def test_a_damaged_posterior_section_is_one_line(tmp_path, model):
 def test_a_study_is_reproducible_and_judged_on_the_true_model(model, tmp_path, capsys):
     """Two sizes x 6 replicates: the regret falls with more sessions, each replicate's regret
     is recomputed here from its own fitted model, and the command writes its set."""
-    from rtplan.compile import compile_episodic as compile_
+    from rtplan.data.sample_size import run_study, uniform_prior
     from rtplan.data.simulated import as_log
-    from rtplan.data.study import run_study, uniform_prior
-    from rtplan.evaluate import evaluate
     from rtplan.mdp import backward_induction
+    from rtplan.pwd.evaluate import evaluate
+    from rtplan.pwd.forms import compile_episodic as compile_
     a = run_study(model, "R1", (20, 2000), 6, seed=4)
     b = run_study(model, "R1", (20, 2000), 6, seed=4)
     assert all(np.array_equal(x.regret_pct, y.regret_pct) for x, y in zip(a.sizes, b.sizes))

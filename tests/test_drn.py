@@ -9,14 +9,14 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rtplan import ModelError, compile_episodic, load_model
-from rtplan.checking.explicit import explicit_model
 from rtplan.cli.main import main
-from rtplan.evaluate import stop_bounds
 from rtplan.mdp import backward_induction
 from rtplan.mdp.io.drn import load_drn, read_drn, write_drn
 from rtplan.mdp.props.check import check
 from rtplan.mdp.props.parse import parse_property
 from rtplan.model import to_explicit_toml
+from rtplan.pwd.evaluate import stop_bounds
+from rtplan.pwd.explicit import explicit_model
 
 STORM = dict(rel=1e-6, abs=1e-9)
 

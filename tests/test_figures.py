@@ -42,8 +42,8 @@ def assert_readable(fig) -> None:
 
 
 def test_the_compare_ql_strategy_figure_reads_at_800_px():
-    from rtplan.exact import solve_exact
-    from rtplan.paper_figures import DPI, WIDTH_IN, policy_chart
+    from rtplan.paper.figures import DPI, WIDTH_IN, policy_chart
+    from rtplan.pwd.exact import solve_exact
     model = load_model(BUNDLED)
     optimum = solve_exact(model).first_round()
     learned = dict(optimum, **{"IR-Pos-No": "moderate", "RR-Neu-Yes": "explain"})

@@ -11,9 +11,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import rtplan.gym  # noqa: F401  (registers the environment)
-from rtplan.compare import clinician_rule
-from rtplan.evaluate import evaluate, strategy_rows
-from rtplan.exact import solve_exact
+from rtplan.pwd.evaluate import evaluate
+from rtplan.pwd.exact import solve_exact
+from rtplan.strategies.rows import clinician_rule, strategy_rows
 
 
 @pytest.mark.parametrize("observe_counter", [False, True])

@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rtplan import compile_model, load_model
-from rtplan.evaluate import evaluate, stop_bounds
 from rtplan.mdp import MDP, backward_induction, reach_probability
+from rtplan.pwd.evaluate import evaluate, stop_bounds
 
 pytestmark = pytest.mark.oracle("stormpy")
 STORM = dict(rel=1e-6, abs=1e-9)
@@ -122,7 +122,7 @@ def test_graph_precomputation_and_reachability_against_storm(seed, n, m):
 def test_stationary_evaluation_against_storm(seed, triggers, choice_after, action):
     """Exact evaluation of a fixed strategy in the stationary form: P(stop ever), expected
     discounted return, and (the PwD stopping almost surely) expected undiscounted return."""
-    from rtplan.evaluate import strategy_rows
+    from rtplan.strategies.rows import strategy_rows
     model = random_pwd_model(seed, 5, triggers, choice_after, gamma=0.9)
     aug = compile_model(model, "R1", "stationary")
     rows = strategy_rows(aug, np.full(model.n_states, action))

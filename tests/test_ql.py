@@ -8,13 +8,14 @@ import pytest
 from helpers import random_pwd_model
 
 from rtplan import compile_model, load_model
-from rtplan.errors import ModelError
-from rtplan.evaluate import evaluate, strategy_rows
-from rtplan.exact import solve_exact
+from rtplan.mdp.errors import ModelError
+from rtplan.pwd.evaluate import evaluate
+from rtplan.pwd.exact import solve_exact
 from rtplan.ql import contract, loops
 from rtplan.ql.arrays import sim_arrays
 from rtplan.ql.learner import QLearner
 from rtplan.ql.protocol import ProtocolSettings, play, q_rows, run_protocol, streams
+from rtplan.strategies.rows import strategy_rows
 
 SHORT = ProtocolSettings(epochs=60, episodes=30, last_n=300, top_runs=200)
 
@@ -316,7 +317,7 @@ def test_revised_ql_is_close_to_the_exact_optimum_on_the_bundled_model(bundled):
 
 
 def test_random_strategy_sessions_agree_with_exact_evaluation(bundled):
-    from rtplan.evaluate import uniform_random
+    from rtplan.strategies.rows import uniform_random
     _, eval_rng = streams(5)
     returns, _ = play(sim_arrays(bundled), None, 40_000, eval_rng)
     ev = evaluate(bundled, uniform_random(bundled))

@@ -7,10 +7,11 @@ import pytest
 from helpers import random_pwd_model
 
 from rtplan import compile_model
-from rtplan.evaluate import evaluate, strategy_rows, uniform_random
+from rtplan.pwd.evaluate import evaluate
 from rtplan.ql import contract, loops
 from rtplan.ql.arrays import sim_arrays
 from rtplan.ql.protocol import play, q_rows, streams
+from rtplan.strategies.rows import strategy_rows, uniform_random
 
 MASK = (1 << 64) - 1
 

@@ -53,11 +53,6 @@ def clustered_mdp(seed: int, n: int):
                          action_names=("a", "b", "c")), target
 
 
-def sweeps_of(method: str) -> int:
-    """The work an iteration reports in its method, in sweeps."""
-    import re
-    return int(re.search(r"\((\d+) sweeps", method).group(1))
-
 
 def attained(mdp: MDP, rows: np.ndarray, target: np.ndarray) -> np.ndarray:
     """What the strategy ``rows`` achieves, exactly."""
@@ -152,7 +147,7 @@ def test_large_random_models_agree_between_methods():
         exact = reach_probability(mdp, target, maximise, "exact")
         for method in ("optimistic", "interval"):
             found = reach_probability(mdp, target, maximise, method)
-            assert method in found.method
+            assert found.algorithm == method and found.converged
             assert np.all(np.abs(found.values - exact.values) <= found.bound + 1e-12)
             assert np.all((found.lower <= exact.values + 1e-12)
                           & (exact.values <= found.upper + 1e-12))
@@ -165,7 +160,7 @@ def test_large_random_models_agree_between_methods():
                  'R{"r"}max=? [Cdiscount=0.99]'):
         exact = check(model, parse_property(text), numerics=Numerics("exact"))
         found = check(model, parse_property(text), numerics=Numerics("interval"))
-        assert "value iteration" in found.method
+        assert found.algorithm == "optimistic" and found.iterations > 0
         assert np.isfinite(exact.value)
         assert found.lower - 1e-12 <= exact.value <= found.upper + 1e-12
         np.testing.assert_allclose(found.values, exact.values, rtol=2e-9)
@@ -183,11 +178,11 @@ def test_optimistic_iteration_extrapolates_where_the_values_converge_slowly():
     exact = reach_probability(mdp, target, True, "exact")
     optimistic = reach_probability(mdp, target, True, "optimistic")
     interval = reach_probability(mdp, target, True, "interval")
-    assert sweeps_of(optimistic.method) <= 0.8 * sweeps_of(interval.method)
+    assert optimistic.iterations <= 0.8 * interval.iterations
     assert np.all((optimistic.lower <= exact.values) & (exact.values <= optimistic.upper))
     query = parse_property('R{"r"}max=? [F "target"]')
     found = check(model, query, numerics=Numerics("optimistic"))
-    assert sweeps_of(found.method) <= 220
+    assert found.iterations <= 220
     assert found.lower <= check(model, query, numerics=Numerics("exact")).value <= found.upper
 
 
@@ -305,8 +300,9 @@ def test_auto_solves_exactly_where_iteration_is_slow():
         auto = check(model, parse_property(text))
         exact = check(model, parse_property(text), numerics=Numerics("exact"))
         assert auto.value == pytest.approx(exact.value, rel=1e-12)
-        assert "exact" in auto.method
-    assert "had not settled" in check(model, parse_property('Pmax=? [F "goal"]')).method
+        assert auto.algorithm == "exact"
+    # optimistic iteration tried first, and given up for the affordable LU
+    assert check(model, parse_property('Pmax=? [F "goal"]')).tried == ("optimistic",)
 
 
 def test_an_lu_is_affordable_on_a_chain_not_on_a_random_graph():
@@ -353,7 +349,7 @@ def test_self_loops_are_solved_within_a_sweep():
                           else min(third, 0.5 / (1 - gamma))])
         assert np.all(found.lower <= truth + 1e-9) and np.all(truth - 1e-9 <= found.upper)
         assert found.values == pytest.approx(truth, rel=1e-9)
-        assert sweeps_of(found.method) <= 5
+        assert found.iterations <= 5
 
 
 def test_a_chain_of_components_is_solved_component_by_component():
@@ -386,4 +382,4 @@ def test_a_chain_of_components_is_solved_component_by_component():
             assert np.all(found.lower <= exact.values + 1e-12)
             assert np.all(exact.values <= found.upper + 1e-12)
             assert found.bound <= 1e-9
-            assert sweeps_of(found.method) <= 40, found.method
+            assert found.iterations <= 40, found.method

@@ -9,8 +9,8 @@ import pytest
 from helpers import BUNDLED, ROOT
 
 from rtplan import load_model
-from rtplan.compare import compare
-from rtplan.fidelity import paper_facts
+from rtplan.paper.fidelity import paper_facts
+from rtplan.ql.compare import compare
 from rtplan.ql.protocol import ProtocolSettings
 
 SETTINGS = ProtocolSettings(epochs=40, last_n=200)

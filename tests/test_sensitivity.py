@@ -9,9 +9,9 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from rtplan import compile_model, load_model
-from rtplan.evaluate import evaluate
 from rtplan.mdp import backward_induction
 from rtplan.model.family import with_knobs
+from rtplan.pwd.evaluate import evaluate
 from rtplan.sensitivity.gradient import gradients, knob_gradients, top_directions
 
 
@@ -115,7 +115,7 @@ def test_robust_values_reduce_to_nominal_and_fall_with_the_radius():
 
 
 def test_switching_points_against_a_brute_force_grid():
-    from rtplan.exact import solve_exact
+    from rtplan.pwd.exact import solve_exact
     from rtplan.sensitivity.switching import first_round_strategy, knob_intervals
     model = load_model("yuan2021")
     at_k = solve_exact(model, "R1").decision_k()
@@ -139,8 +139,8 @@ def test_switching_points_against_a_brute_force_grid():
 def test_sampled_models_agree_with_the_generic_exact_path():
     """The batched solver against compile + backward induction + exact evaluation of the same
     drawn tables."""
-    from rtplan.evaluate import evaluate
-    from rtplan.exact import solve_exact
+    from rtplan.pwd.evaluate import evaluate
+    from rtplan.pwd.exact import solve_exact
     from rtplan.sensitivity.sampling import draw, sample_models
     model = random_pwd_model(8, 12, 3, 2, sparsity=0.3)
     nominal = solve_exact(model, "R1")
@@ -162,7 +162,7 @@ def test_sampled_models_agree_with_the_generic_exact_path():
 
 
 def test_infinite_concentration_reproduces_the_nominal_answer():
-    from rtplan.exact import solve_exact
+    from rtplan.pwd.exact import solve_exact
     from rtplan.sensitivity.sampling import sample_models
     nominal = solve_exact(load_model("yuan2021"), "R2")
     s = sample_models(nominal.aug, nominal.solution, nominal.decision_k(), 50, 1e14, seed=1)

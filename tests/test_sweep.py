@@ -18,11 +18,11 @@ import pytest
 from helpers import random_pwd_model
 
 from rtplan import load_model
-from rtplan.batch import Shape, solve_models
-from rtplan.errors import ModelError
-from rtplan.exact import solve_exact
+from rtplan.mdp.errors import ModelError
+from rtplan.pwd.batch import Shape, solve_models
+from rtplan.pwd.exact import solve_exact
 from rtplan.sweep.run import run_study
-from rtplan.sweep.study import read_study
+from rtplan.sweep.study_file import read_study
 
 
 def _write(tmp_path: Path, text: str, name: str = "study.toml") -> Path:
@@ -431,7 +431,7 @@ def test_compare_ql_rows_are_compare_qls_numbers(tmp_path):
     """A sweep's compare-ql rows, seed by seed, are what `rtplan compare-ql` reports for a
     single seed: the learned strategy's exact value, P(stop), rounds, gap and states that
     differ."""
-    from rtplan.compare import compare
+    from rtplan.ql.compare import compare
     from rtplan.ql.protocol import ProtocolSettings
     study = read_study(_write(tmp_path, """
         [study]

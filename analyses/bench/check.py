@@ -114,11 +114,11 @@ def main(argv=None) -> int:
     import stormpy
 
     from rtplan import compile_episodic, load_model
-    from rtplan.checking.explicit import explicit_model
     from rtplan.mdp.constrained import lagrangian, pareto_front
     from rtplan.mdp.io.drn import write_drn
     from rtplan.mdp.props.check import Numerics, check
     from rtplan.mdp.props.parse import parse_property
+    from rtplan.pwd.explicit import explicit_model
     COARSE = Numerics("auto", 1e-6)      # Storm's default precision, proven here
 
     model = load_model("yuan2021")
@@ -154,7 +154,7 @@ def main(argv=None) -> int:
         result = stormpy.model_checking(built, stormpy.parse_properties(text)[0])
         return result
 
-    from rtplan.batch import scalarised_solver
+    from rtplan.pwd.batch import scalarised_solver
 
     def structured():          # what `rtplan solve --constraint` and `rtplan pareto` use
         return scalarised_solver(aug, aug.mdp.reward, aug.stop_step, 1.0)

@@ -34,11 +34,11 @@ def main(argv=None) -> int:
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args(argv)
     from rtplan import compile_episodic, load_model
-    from rtplan.checking.strategies import kernel_strategy
     from rtplan.data.fit import fit
     from rtplan.data.log import read_log
     from rtplan.data.simulated import log_csv
-    from rtplan.simulate import record
+    from rtplan.pwd.simulate import record
+    from rtplan.strategies.named import kernel_strategy
     model = load_model("yuan2021")
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "logs.csv"

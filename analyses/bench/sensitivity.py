@@ -25,8 +25,8 @@ def main(argv=None) -> int:
     parser.add_argument("--generic", type=int, default=20)
     args = parser.parse_args(argv)
     from rtplan import load_model
-    from rtplan.evaluate import evaluate
-    from rtplan.exact import solve_exact
+    from rtplan.pwd.evaluate import evaluate
+    from rtplan.pwd.exact import solve_exact
     from rtplan.sensitivity.sampling import draw, sample_models
     model = load_model("yuan2021")
     nominal = solve_exact(model, "R1")

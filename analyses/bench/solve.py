@@ -3,7 +3,7 @@
 For the bundled model (or --model), on the same compiled arrays:
 
 * rtplan: compile + backward induction + P_min/P_max + exact evaluation (the generic sparse
-  path), and the structured path of rtplan.batch (compile the structure + one compiled sweep
+  path), and the structured path of rtplan.pwd.batch (compile the structure + one compiled sweep
   computing the same numbers), and that sweep alone on a structure already compiled (what a
   sweep or a re-solve after a knob moves pays);
 * stormpy: explicit build of the unrolled MDP + the same queries
@@ -45,8 +45,8 @@ def best_of(repeat: int, fn):
 
 def rtplan_solve(model):
     from rtplan import compile_model
-    from rtplan.evaluate import evaluate, stop_bounds
     from rtplan.mdp import backward_induction
+    from rtplan.pwd.evaluate import evaluate, stop_bounds
     aug = compile_model(model)
     bi = backward_induction(aug.mdp, aug.horizon)
     bounds = stop_bounds(aug)
@@ -55,7 +55,7 @@ def rtplan_solve(model):
 
 
 def structured_solve(model):
-    from rtplan.batch import Shape, solve_models
+    from rtplan.pwd.batch import Shape, solve_models
     return solve_models(Shape.of_model(model), [model])
 
 
@@ -115,7 +115,7 @@ def main(argv=None) -> int:
     t_sp, m_sp, fast = best_of(args.repeat, lambda: structured_solve(model))
     rows.append(("rtplan structured: compile structure + sweep", t_sp, m_sp,
                  f"{t_sp / t_rt:.2f}x"))
-    from rtplan.batch import Shape, solve_models
+    from rtplan.pwd.batch import Shape, solve_models
     shape = Shape.of_model(model)
     t_sw, m_sw, _ = best_of(args.repeat, lambda: solve_models(shape, [model]))
     rows.append(("rtplan structured: sweep alone (structure kept)", t_sw, m_sw,

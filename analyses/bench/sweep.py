@@ -47,9 +47,9 @@ def main(argv=None) -> int:
         seconds = time.perf_counter() - start
         with open(Path(tmp) / "out" / "results.csv", newline="") as f:
             rows = list(csv.DictReader(f))
-        from rtplan.exact import solve_exact
+        from rtplan.pwd.exact import solve_exact
         from rtplan.sweep.params import point_model
-        from rtplan.sweep.study import read_study
+        from rtplan.sweep.study_file import read_study
         s = read_study(study)
         worst = 0.0
         for i in range(0, args.points, max(1, args.points // 5)):

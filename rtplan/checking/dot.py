@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compile import CompiledModel, EpisodicModel
 from ..mdp.explicit import NO_LABEL
+from ..pwd.forms import CompiledModel, EpisodicModel
 
 COLOURS = {"bad": "#f4b6b6", "stopped": "#bdbdbd", "ended": "#b6d4f4", "live": "#ffffff"}
 
@@ -98,7 +98,7 @@ def render(dot_text: str, fmt: str) -> bytes:
     import shutil
     import subprocess
 
-    from ..errors import OptionError
+    from ..mdp.errors import OptionError
     program = shutil.which("dot")
     if program is None:
         raise OptionError("output", f"*.{fmt}", "rendering needs Graphviz's dot (apt install "

@@ -1,6 +1,6 @@
 """Properties on the episodic form checked on its per-round kernel, without unrolling it.
 
-The unrolled MDP (what :mod:`rtplan.checking.explicit` writes and Storm checks) has a state for each
+The unrolled MDP (what :mod:`rtplan.pwd.explicit` writes and Storm checks) has a state for each
 (round t, kernel state x) a session reaches, and sends every round-T successor to ``ended``.
 Backward induction over the rounds of the kernel computes the same values at once for every
 (t, x), reached or not, at the cost of the kernel's rows per round instead of the unrolled
@@ -24,7 +24,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..compile import ABSORB, EpisodicModel, compile_episodic
 from ..mdp.explicit import ExplicitModel, RewardStructure
 from ..mdp.graph import rows_into
 from ..mdp.props.ast import (
@@ -39,6 +38,7 @@ from ..mdp.props.ast import (
     Until,
 )
 from ..mdp.props.check import CheckResult, direction, holds, states, validate
+from ..pwd.forms import ABSORB, EpisodicModel, compile_episodic
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,8 +167,9 @@ def _result(query, value, method, policy, rows, strategy) -> CheckResult:
         policy = policy.copy()
         policy[0] = rows
     return CheckResult(query=query, value=value, holds=holds(query, value),
-                       values=np.array([value]),
-                       method=method, residual=0.0, bound=0.0,
+                       values=np.array([value]), method=method,
+                       algorithm="one-step" if method.startswith("one step")
+                       else "backward-induction", iterations=policy.shape[0],
                        policy=None if strategy is not None else policy,
                        lower=value, upper=value)
 

@@ -11,7 +11,7 @@ them (its "numerical", "achievability" and "Pareto" queries), for two objectives
 
 Each objective is a total over the session: ``R{"x"}[C<=k]`` with k at least the session's
 rounds, or ``P[F φ]`` with φ absorbing (``stopped``, ``ended``), the quantities a constraint
-may bound (:func:`rtplan.checking.constrain.constraint_cost`). A strict bound (``<``, ``>``) is
+may bound (:func:`rtplan.checking.safety.constraint_cost`). A strict bound (``<``, ``>``) is
 read as its non-strict form: the supremum is the same. Anything else is a one-line error
 naming the objective and its column.
 """
@@ -23,15 +23,17 @@ from typing import NoReturn
 
 import numpy as np
 
-from ..errors import ModelError, PropertyError
+from ..mdp.errors import ModelError, PropertyError
 from ..mdp.props.ast import Multi, Query
-from .constrain import constraint_cost
+from ..mdp.results import Answer
 from .kernel import KernelModel
+from .safety import constraint_cost
 
 
 @dataclass(frozen=True, eq=False)
-class MultiResult:
-    """The answer to a ``multi(...)`` query.
+class MultiResult(Answer):
+    """The answer to a ``multi(...)`` query, and how it was found (the fields of
+    :class:`~rtplan.mdp.results.Answer`; every value is an exact evaluation).
 
     Attributes
     ----------
@@ -45,7 +47,6 @@ class MultiResult:
     points : list of (float, float) or None
         Pareto: the front's vertices (first objective, second objective), the second
         objective from its best to its worst.
-    method : str
     """
 
     query: Multi
@@ -53,7 +54,6 @@ class MultiResult:
     value: float | None
     holds: bool | None
     points: list[tuple[float, float]] | None
-    method: str
 
 
 def _refuse(q: Query, fault: str) -> NoReturn:
@@ -78,8 +78,8 @@ def check_multi(model: KernelModel, multi: Multi) -> MultiResult:
         For a query of another shape than the three above, or an objective that is not a
         total over the session.
     """
-    from ..batch import scalarised_solver
     from ..mdp.constrained import lagrangian, pareto_front
+    from ..pwd.batch import scalarised_solver
     if len(multi.objectives) != 2:
         raise PropertyError(multi.text, multi.column,
                             "rtplan answers multi(...) with two objectives")
@@ -99,7 +99,9 @@ def check_multi(model: KernelModel, multi: Multi) -> MultiResult:
         points = [(sign_x * v.reward, sign_y * v.cost) for v in vertices]
         return MultiResult(query=multi, kind="pareto", value=None, holds=None, points=points,
                            method=f"exact Pareto front: {len(points)} vertices, each a "
-                                  "deterministic strategy (the edges are their mixtures)")
+                                  "deterministic strategy (the edges are their mixtures)",
+                           algorithm="pareto", iterations=len(points),
+                           stopping_rule="no strategy lies above an edge")
     if asked == [False, True]:
         _refuse(second, "put the objective asked for (=?) first, the bound second")
     # the first objective is optimised (its direction, or the side its bound asks for), the
@@ -118,9 +120,15 @@ def check_multi(model: KernelModel, multi: Multi) -> MultiResult:
                              f"{sign_y * found.min_cost:.6g}")
     if asked[0]:
         return MultiResult(query=multi, kind="numerical", value=value, holds=found.feasible,
-                           points=None, method=method)
+                           points=None, **_how(found, method))
     assert first.threshold is not None
     holds = found.feasible and value is not None and (
         value >= first.threshold if maximise else value <= first.threshold)
     return MultiResult(query=multi, kind="achievability", value=value, holds=bool(holds),
-                       points=None, method=method)
+                       points=None, **_how(found, method))
+
+
+def _how(found, method: str) -> dict:
+    """The fields of a Lagrangian search's answer a multi-objective one takes over."""
+    return {"method": method, "algorithm": found.algorithm, "iterations": found.iterations,
+            "converged": found.converged, "stopping_rule": found.stopping_rule}

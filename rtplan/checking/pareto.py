@@ -9,17 +9,18 @@ exact evaluation.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..compile import EpisodicModel, compile_episodic
-from ..errors import OptionError, PropertyError
-from ..evaluate import strategy_rows
 from ..mdp.constrained import Strategy, evaluate_strategy, first_reached_rows, pareto_front
+from ..mdp.errors import OptionError, PropertyError
 from ..mdp.props.ast import Query
 from ..model import PwdModel
-from .constrain import constraint_cost
+from ..pwd.forms import EpisodicModel, compile_episodic
+from ..strategies.rows import strategy_rows
+from .safety import constraint_cost
 
 FILES = ("pareto.png", "pareto.csv", "pareto.json")
 
@@ -44,16 +45,18 @@ def parse_x(text: str) -> Query:
         raise OptionError("x", text, f"column {exc.column}: {exc.reason}") from None
 
 
-def front(model: PwdModel, reward_set: str | None, x_text: str, with_ql: bool = False,
-          seed: int = 0, progress=None) -> Front:
+def front(model: PwdModel, reward_set: str | None, x_text: str,
+          marked: Mapping[str, Callable[[EpisodicModel], np.ndarray]] | None = None,
+          progress=None) -> Front:
     """The front of ``model``'s episodic form for ``reward_set``, with the clinician rule,
-    always-easy (and revised QL's pi*' with ``with_ql``) marked; ``progress`` as
+    always-easy and the strategies of ``marked`` marked (by name: a function of the compiled
+    model giving an action per PwD state, or per PwD state and k); ``progress`` as
     :func:`rtplan.mdp.constrained.pareto_front` takes it."""
     query = parse_x(x_text)
     aug = compile_episodic(model, reward_set)
     cost = constraint_cost(aug, query, option="x", bounded=False)
     mdp = aug.mdp
-    from ..batch import scalarised_solver
+    from ..pwd.batch import scalarised_solver
     vertices = pareto_front(mdp, aug.horizon, mdp.reward, cost, progress=progress,
                             best=scalarised_solver(aug, mdp.reward, cost, mdp.gamma))
     markers = {"unconstrained optimum": (vertices[-1].cost, vertices[-1].reward)}
@@ -64,13 +67,12 @@ def front(model: PwdModel, reward_set: str | None, x_text: str, with_ql: bool = 
         markers[name] = (s.cost, s.reward)
 
     if {"comfort", "repeat", "easy"} <= set(model.actions):
-        from ..compare import clinician_rule
+        from ..strategies.rows import clinician_rule
         mark("clinician rule", clinician_rule(model))
     simple = "easy" if "easy" in model.actions else model.actions[0]
     mark(f"always {simple}", [simple] * model.n_states)
-    if with_ql:
-        from ..ql.protocol import run_protocol
-        mark("revised QL pi*'", run_protocol(aug, "revised", seed).best.policy)
+    for name, strategy in (marked or {}).items():
+        mark(name, strategy(aug))
     return Front(aug=aug, x=query, vertices=vertices, markers=markers)
 
 

@@ -4,10 +4,10 @@ The program keeps the model's structure readable: variables ``t`` (rounds done),
 PwD state, by index; the header lists the names), ``k`` (bad moments in a row), ``m`` (the
 memory trigger) and ``e`` (0 in session, 1 stopped, 2 ended); one command per learnable
 action and PwD state, and per state for the forced choice. Its semantics is rtplan's
-(:mod:`rtplan.compile`): the action of the last round ends the session (``e'=2``) unless the
+(:mod:`rtplan.pwd.forms`): the action of the last round ends the session (``e'=2``) unless the
 PwD stops; a change of trigger at the last one ends it too. Every number is written so that
 it reads back exactly. Reward structures: each reward set (the expected reward of each action
-in each state), ``rounds``, ``rr`` and ``bad`` (:mod:`rtplan.checking.explicit`); labels:
+in each state), ``rounds``, ``rr`` and ``bad`` (:mod:`rtplan.pwd.explicit`); labels:
 ``stopped``, ``ended``, ``bad``, ``confused``, ``negative``, ``relevant``, ``forced``.
 Building it in Storm and checking a property gives rtplan's numbers (``tests/test_prism.py``).
 """
@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compile import compile_episodic
 from ..model import ChoiceOutcome, PwdModel
+from ..pwd.forms import compile_episodic
 
 
 def _num(x: float) -> str:
@@ -84,7 +84,7 @@ def to_prism(model: PwdModel) -> str:
 def _rewards(model: PwdModel) -> list[str]:
     """The reward structures: per action and PwD state, the expected one-step reward (the
     compiled kernel's row of that action at k and trigger 1), as in
-    :mod:`rtplan.checking.explicit`."""
+    :mod:`rtplan.pwd.explicit`."""
     out = []
     K = model.episode.choice_after
     sets = list(model.relevance_reward)

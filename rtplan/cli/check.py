@@ -63,7 +63,7 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     """Parse every property first (a fault is one line), then check them in turn."""
     from ..checking.kernel import KernelModel, check_kernel
-    from ..errors import OptionError
+    from ..mdp.errors import OptionError
     from ..mdp.props.ast import Multi
     from ..mdp.props.check import Numerics, check, validate
     from ..mdp.reach import PRECISION
@@ -83,7 +83,9 @@ def run(args: argparse.Namespace) -> int:
     model, strategy, source = _model(args)
     kernel = isinstance(model, KernelModel)
     _check_numerics(args, kernel)
-    numerics = Numerics(args.method, PRECISION if args.precision is None else args.precision)
+    from ..machine import available_memory
+    numerics = Numerics(args.method, PRECISION if args.precision is None else args.precision,
+                        available_memory())
     explicit = model.explicit() if kernel else model
     for q, (_, where) in zip(queries, sources, strict=True):     # every fault before any work
         with _located(where):
@@ -100,9 +102,9 @@ def run(args: argparse.Namespace) -> int:
     results: list[Any] = []
     with Progress(len(queries), "checking", enabled=progress_enabled(args)) as bar:
         if not kernel:
-            from .. import jit
             from ..mdp import graphloops, reachloops
-            note = jit.first_call_note((graphloops.prob1e, graphloops.end_components,
+            from ..output import numba_note
+            note = numba_note.first_call_note((graphloops.prob1e, graphloops.end_components,
                                         reachloops.interval_iteration),
                                        "the graph pre-computation and interval iteration")
             if note:
@@ -126,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     read = [source]
     if args.file:
         read.append(args.file)
-    from ..checking.strategies import STRATEGIES
+    from ..strategies.named import STRATEGIES
     if args.policy is not None and args.policy not in STRATEGIES:
         read.append(args.policy)
     data = {"read": read, "wrote": wrote,
@@ -143,13 +145,13 @@ def _properties(args) -> list[tuple[str, tuple[str, int, int] | None]]:
     """Each property's text, and where in a file it stands (None: on the command line)."""
     from pathlib import Path
 
-    from ..errors import OptionError
+    from ..mdp.errors import OptionError
     from ..mdp.props.parse import split_properties
     found: list[tuple[str, tuple[str, int, int] | None]] = [
         (t, None) for text in args.properties for t, _, _ in split_properties(text)]
     if args.file:
-        from ..errors import ModelError
-        from ..textfile import read_text
+        from ..mdp.errors import ModelError
+        from ..mdp.io.text import read_text
         in_file = split_properties(read_text(Path(args.file)))
         if not in_file:
             raise ModelError(args.file, "line 1", "the file holds no property (one a line, "
@@ -169,7 +171,7 @@ def _parsed(text: str, where):
 @contextmanager
 def _located(where: tuple[str, int, int] | None) -> Iterator[None]:
     """A property's fault, placed in the file (line, column) it came from."""
-    from ..errors import PropertyError
+    from ..mdp.errors import PropertyError
     try:
         yield
     except PropertyError as exc:
@@ -182,7 +184,7 @@ def _check_numerics(args, kernel: bool) -> None:
     """``--method`` and ``--precision`` apply to unbounded properties on a cyclic MDP; the
     episodic form of a PwD model is checked by backward induction, exact up to rounding, and
     so is ``--method exact``."""
-    from ..errors import OptionError, check_float
+    from ..mdp.errors import OptionError, check_float
     if args.precision is None:
         return
     if kernel:
@@ -201,10 +203,11 @@ def _model(args):
     ExplicitModel), the strategy to check under (None: over all strategies) and the file the
     model came from."""
     if args.drn:
+        from ..machine import available_memory
         from ..mdp.io.drn import load_drn
-        return load_drn(args.drn), None, args.drn
-    from ..checking.strategies import kernel_strategy, strategy_on_explicit
-    from ..compile import compile_model
+        return load_drn(args.drn, available_memory()), None, args.drn
+    from ..pwd.forms import compile_model
+    from ..strategies.named import kernel_strategy, strategy_on_explicit
     from .common import load
     model = load(args)
     if args.form == "episodic":
@@ -214,7 +217,7 @@ def _model(args):
         return checked, strategy, model.source
     import dataclasses
 
-    from ..checking.explicit import explicit_model
+    from ..pwd.explicit import explicit_model
     explicit = explicit_model(model, args.form, None)
     explicit = dataclasses.replace(explicit, default=model.reward_set(args.reward))
     strategy = None
@@ -226,11 +229,11 @@ def _model(args):
 
 def _write_policy(args, model, result, out):
     from ..checking.kernel import KernelModel
-    from ..checking.strategies import kernel_policy
-    from ..checking.strategy_file import strategy_data
-    from ..compile import compile_model
-    from ..errors import OptionError
+    from ..mdp.errors import OptionError
     from ..output.jsonout import dumps
+    from ..pwd.forms import compile_model
+    from ..strategies.files import strategy_data
+    from ..strategies.named import kernel_policy
     from .common import load
     if result.policy is None:
         raise OptionError("policy_out", args.policy_out, f"{result.query.text!r} has no "

@@ -76,7 +76,7 @@ def add_output_options(parser: argparse.ArgumentParser) -> None:
 
 def load(args: argparse.Namespace) -> PwdModel:
     """The model ``--model`` names, with ``--reward`` (if given) checked against it."""
-    from ..errors import ModelError, OptionError
+    from ..mdp.errors import ModelError, OptionError
     from ..model import load_model, resolve_model
     spec = DEFAULT_MODEL if args.model is None else args.model
     try:
@@ -91,7 +91,7 @@ def load(args: argparse.Namespace) -> PwdModel:
 def refuse_pwd_options(args: argparse.Namespace, instead: str) -> None:
     """Refuse the options of a PwD model (``--model``, ``--reward``, ``--form``,
     ``--policy``) given beside ``instead``, the option that names another kind of model."""
-    from ..errors import OptionError
+    from ..mdp.errors import OptionError
     for option in ("model", "reward", "form", "policy"):
         value = getattr(args, option, None)
         if value is not None:

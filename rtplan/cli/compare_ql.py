@@ -51,11 +51,11 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Compare, write the outputs as one set, print the table or the JSON."""
-    from ..compare import compare
     from ..output.files import OutputFolder
     from ..output.jsonout import dumps
     from ..output.progress import Progress
-    from ..paper_figures import output_files, output_names
+    from ..paper.figures import output_files, output_names
+    from ..ql.compare import compare
     from ..ql.protocol import ProtocolSettings
     model = load(args)
     variants = tuple(VARIANTS) if args.variant == "all" else (args.variant,)
@@ -68,9 +68,9 @@ def run(args: argparse.Namespace) -> int:
     out = OutputFolder(args.out, output_names(variants)) if args.out is not None else None
     with Progress(2 * len(variants) * len(seeds), "Q-learning runs and exact curves",
                   enabled=progress_enabled(args)) as bar:
-        from .. import jit
+        from ..output import numba_note
         from ..ql import loops
-        note = jit.first_call_note((loops.train_epochs, loops.evaluate_epochs, loops.play),
+        note = numba_note.first_call_note((loops.train_epochs, loops.evaluate_epochs, loops.play),
                                    "the Q-learning loops")
         if note:
             bar.note(note)
@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
 
 def seed_range(first: int, count: int) -> list[int]:
     """Seeds ``first .. first + count - 1``, checked (``--seed``, ``--seeds``)."""
-    from ..errors import check_int
+    from ..mdp.errors import check_int
     from ..ql.protocol import check_seed
     check_seed(first)
     check_int("seeds", count, 1, 100_000)

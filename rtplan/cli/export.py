@@ -54,7 +54,7 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     """Check the target, build or read the model, write it, say what was written."""
     from .. import __version__
-    from ..errors import OptionError
+    from ..mdp.errors import OptionError
     from ..output.files import OutputFile
     from ..output.jsonout import dumps
     out = OutputFile(args.output)
@@ -99,23 +99,24 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _is_file(policy: str | None) -> bool:
-    from ..checking.strategies import STRATEGIES
+    from ..strategies.named import STRATEGIES
     return policy is not None and policy not in STRATEGIES
 
 
 def _source(args):
     """The explicit model to write (the chain of ``--policy``, if given) and its file."""
     if args.from_drn is not None:
+        from ..machine import available_memory
         from ..mdp.io.drn import load_drn
-        return load_drn(args.from_drn), args.from_drn
-    from ..checking.explicit import explicit_model
+        return load_drn(args.from_drn, available_memory()), args.from_drn
+    from ..pwd.explicit import explicit_model
     from .common import load
     model = load(args)
     explicit = explicit_model(model, args.form, args.reward)
     if args.policy is None:
         return explicit, model.source
-    from ..checking.strategies import strategy_on_explicit
-    from ..compile import compile_model
+    from ..pwd.forms import compile_model
+    from ..strategies.named import strategy_on_explicit
     aug = compile_model(model, args.reward, args.form)
     strategy = strategy_on_explicit(aug, explicit, args.policy)
     return explicit.induced(strategy, f"{explicit.source}, under {args.policy}"), model.source
@@ -123,9 +124,9 @@ def _source(args):
 
 def _dot(args, out) -> dict:
     from ..checking.dot import chain_dot, render
-    from ..checking.strategies import kernel_strategy
-    from ..compile import compile_model
-    from ..errors import OptionError, check_float, check_int
+    from ..mdp.errors import OptionError, check_float, check_int
+    from ..pwd.forms import compile_model
+    from ..strategies.named import kernel_strategy
     from .common import load
     check_float("prune", args.prune, 0.0, 1.0)
     check_int("rounds", args.rounds, 1, 50)

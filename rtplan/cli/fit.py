@@ -41,10 +41,10 @@ def run(args: argparse.Namespace) -> int:
     """Read and check the log, fit, write the model, report."""
     from ..data.fit import fit
     from ..data.log import read_log
-    from ..exact import solve_exact
     from ..model import to_explicit_toml
     from ..output.files import OutputFile
     from ..output.jsonout import dumps
+    from ..pwd.exact import solve_exact
     from .common import load
     out = OutputFile(args.output)
     prior = load(args)

@@ -10,7 +10,7 @@ import sys
 from typing import NoReturn
 
 from .. import __version__
-from ..errors import ModelError, OptionError
+from ..mdp.errors import ModelError, OptionError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -77,6 +77,11 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
     return parser
 
 
+def _as_option(exc: OptionError) -> str:
+    """The fault with its parameter spelt as the command line spells the option."""
+    return str(ModelError("--" + exc.option.replace("_", "-"), exc.value, exc.fault))
+
+
 def _command(argv: list[str]) -> str:
     """``rtplan`` and the (sub)subcommand ``argv`` names, for a hint to its ``--help``."""
     words = ["rtplan"]
@@ -95,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         args = build_parser(argv).parse_args(argv)
         return args.run(args)
     except OptionError as exc:
-        print(f"rtplan: error: {exc.for_command_line()} (see {_command(argv)} --help)",
+        print(f"rtplan: error: {_as_option(exc)} (see {_command(argv)} --help)",
               file=sys.stderr)
         return 2
     except ModelError as exc:

@@ -65,7 +65,7 @@ def model_tables(model) -> dict:
 def model_summary(model) -> dict:
     """What ``model show`` prints beside the tables: the compiled sizes of each form and the
     paper's Section-2 statements checked (for a model with the paper's actions)."""
-    from ..compile import compile_episodic, compile_stationary
+    from ..pwd.forms import compile_episodic, compile_stationary
     episodic, stationary = compile_episodic(model), compile_stationary(model)
     summary: dict = {"sizes": {
         "episodic": {"states": episodic.n_states, "rows": episodic.mdp.n_rows,

@@ -52,7 +52,12 @@ def run(args: argparse.Namespace) -> int:
     model = load(args)
     # two solves for the ends, one for the first edge; each split adds two edges
     with Progress(3, "pareto: strategies tried", enabled=progress_enabled(args)) as bar:
-        found = pareto.front(model, args.reward, args.x, args.with_ql, args.seed, bar)
+        marked = {}
+        if args.with_ql:
+            from ..ql.protocol import run_protocol
+            marked["revised QL pi*'"] = \
+                lambda aug: run_protocol(aug, "revised", args.seed).best.policy
+        found = pareto.front(model, args.reward, args.x, marked, bar)
     with out:
         for name, content in pareto.files(found).items():
             out.add(name, content)

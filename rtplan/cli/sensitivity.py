@@ -64,9 +64,10 @@ def run(args: argparse.Namespace) -> int:
     work = progress_total(model, args.samples, not args.no_switching)
     with Progress(work, "sensitivity", enabled=progress_enabled(args), counts=False) as bar:
         if args.samples:
-            from .. import jit
-            from ..batch import sweep_models
-            note = jit.first_call_note((sweep_models,), "the batched solver of the drawn models")
+            from ..output import numba_note
+            from ..pwd.batch import sweep_models
+            note = numba_note.first_call_note((sweep_models,),
+                                              "the batched solver of the drawn models")
             if note:
                 bar.note(note)
         result = analyse(model, args.reward, args.samples, args.concentration, radii,

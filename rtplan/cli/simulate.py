@@ -38,13 +38,13 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Check the target and the options, simulate, write."""
-    from ..checking.strategies import STRATEGIES, kernel_strategy
-    from ..compile import compile_episodic
     from ..data.simulated import log_csv
-    from ..errors import check_int
+    from ..mdp.errors import check_int
     from ..output.files import OutputFile
+    from ..pwd.forms import compile_episodic
+    from ..pwd.simulate import record
     from ..ql.protocol import check_seed
-    from ..simulate import record
+    from ..strategies.named import STRATEGIES, kernel_strategy
     from .common import load
     check_int("sessions", args.sessions, 1, MAX_SESSIONS)
     check_seed(args.seed)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ..compile import EpisodicModel
-from ..exact import METHODS, PRECISION
+from ..pwd.exact import METHODS, PRECISION
+from ..pwd.forms import EpisodicModel
 from .common import (
     add_model_option,
     add_output_options,
@@ -60,10 +60,10 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Solve, print the table or the JSON."""
-    from ..exact import solve_exact
     from ..output.files import OutputFile
     from ..output.jsonout import dumps
     from ..output.progress import Progress
+    from ..pwd.exact import solve_exact
     policy_out = OutputFile(args.policy_out, "policy_out") if args.policy_out else None
     model = load(args)
     if args.constraint is not None:
@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
         result = solve_exact(model, args.reward, args.form, args.method, args.precision, bar)
     report = result_data(result)
     if policy_out is not None:
-        from ..checking.strategy_file import strategy_data
+        from ..strategies.files import strategy_data
         report["wrote"].append(str(policy_out.write(
             dumps(strategy_data(result.aug, result.solution.policy)))))
     print(dumps(report) if args.json else render(report))
@@ -173,9 +173,9 @@ def _ranges(values: list[int]) -> str:
 
 def run_constrained(args: argparse.Namespace, model, policy_out) -> int:
     """``--constraint``: the constrained optimum, a strategy or a mixture of two."""
-    from ..checking.constrain import constrained_optimum, where_they_differ
-    from ..errors import OptionError
+    from ..checking.safety import constrained_optimum, where_they_differ
     from ..mdp.constrained import first_reached_rows
+    from ..mdp.errors import OptionError
     from ..output.jsonout import dumps
     if args.form != "episodic":
         raise OptionError("form", args.form, "--constraint applies to the episodic form")
@@ -206,7 +206,7 @@ def run_constrained(args: argparse.Namespace, model, policy_out) -> int:
             "feasible": result.feasible, "value": result.value,
             "constrained": result.cost, "min_constrained": result.min_cost,
             "multiplier": result.multiplier, "method": result.method,
-            "backward_inductions": result.steps, "strategies": strategies}
+            "backward_inductions": result.iterations, "strategies": strategies}
     if len(result.strategies) == 2:
         data["differences"] = where_they_differ(aug, result.strategies, result.weights)
     print(dumps(data) if args.json else render_constrained(data))

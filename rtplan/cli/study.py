@@ -1,4 +1,4 @@
-"""``rtplan study``: how many logged sessions a study needs (rtplan.data.study)."""
+"""``rtplan study``: how many logged sessions a study needs (rtplan.data.sample_size)."""
 
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Check the options and the folder, run the study, report."""
-    from ..data.study import run_study
+    from ..data.sample_size import run_study
     from ..output.files import OutputFolder
     from ..output.jsonout import dumps
     from ..output.progress import Progress
@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     with Progress(total, "study: replicates", enabled=progress_enabled(args)) as bar:
         found = run_study(model, args.reward, args.sessions, args.replicates, args.policy,
                           prior_strength=args.prior_strength, seed=args.seed, progress=bar)
-    from ..checking.strategies import STRATEGIES
+    from ..strategies.named import STRATEGIES
     d = {"read": [model.source] + ([args.policy] if args.policy not in STRATEGIES else []),
          "wrote": [str(out.path / name) for name in FILES] if out is not None else [],
          **data(found)}

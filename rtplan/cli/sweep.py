@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     from ..output.tables import table
     from ..sweep.run import check_options, output_names, run_study
     from ..sweep.store import StudyFolder
-    from ..sweep.study import read_study
+    from ..sweep.study_file import read_study
     from .common import progress_enabled
     fmt = check_options(1 if args.workers is None else args.workers, args.scheduler,
                         args.format)

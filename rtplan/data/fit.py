@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import OptionError
+from ..mdp.errors import OptionError
 from ..model import Posterior, PwdModel
 from .log import SessionLog, counted_rows
 

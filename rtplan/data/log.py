@@ -17,7 +17,7 @@ The format (a header, then rows; lines starting with ``#`` are comments)::
 * ``reward``: a number, or empty when the log does not record it.
 
 The paper's Table 2 is such a log (``rtplan/model/bundled/yuan2021_table2.csv``). Every fault
-is a :class:`~rtplan.errors.ModelError` naming the file, the line and the kind of fault.
+is a :class:`~rtplan.mdp.errors.ModelError` naming the file, the line and the kind of fault.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ModelError
+from ..mdp.errors import ModelError
 from ..model import CHOICE_OUTCOMES, PwdModel, PwdState
 
 COLUMNS = ("session", "step", "trigger", "state", "action", "outcome", "next_state", "reward")
@@ -80,11 +80,11 @@ def read_log(path: str | Path, model: PwdModel, skip_bad: bool = False) -> Sessi
     """Read and check the log at ``path`` against ``model``'s rules (see the module
     docstring), on whole columns.
 
-    A faulty row raises a :class:`~rtplan.errors.ModelError` naming the first one's line and
+    A faulty row raises a :class:`~rtplan.mdp.errors.ModelError` naming the first one's line and
     kind; with ``skip_bad`` the faulty rows are left out instead and counted by kind in
     :attr:`SessionLog.skipped`. Each row is judged against its neighbours as written, so a
     row next to a faulty one can be faulty too (a step that does not follow)."""
-    from ..textfile import read_text
+    from ..mdp.io.text import read_text
     source = str(path)
     data, starts, ends = _lines(read_text(Path(path)))
     blank = starts == ends

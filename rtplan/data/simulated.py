@@ -1,14 +1,14 @@
-"""Session logs drawn from a model: :func:`rtplan.simulate.record`'s rounds as the columns of
+"""Session logs drawn from a model: :func:`rtplan.pwd.simulate.record`'s rounds as the columns of
 a session log (:mod:`rtplan.data.log`), and as its CSV text."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..compile import EpisodicModel
 from ..model import CHOICE_OUTCOMES
 from ..output.csvcodes import csv_bytes
-from ..simulate import Rounds
+from ..pwd.forms import EpisodicModel
+from ..pwd.simulate import Rounds
 from .log import COLUMNS, SessionLog
 
 

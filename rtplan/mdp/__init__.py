@@ -12,12 +12,12 @@ Only numpy is imported here; scipy and cvxpy load where they are used.
 """
 
 from .core import MDP, Rows
+from .errors import ModelError, OptionError, PropertyError, SolverError
 from .graph import forward_layers, prob0a, prob0e, prob1a, prob1e, reachable, rows_into
 from .lp import LP_TOLERANCE, LP_VALUE_TOLERANCE, Occupancy, linear_program, occupancy_program
 from .reach import absorption_probability, reach_probability
 from .solve import (
                     Solution,
-                    SolverError,
                     backward_induction,
                     bellman_residual,
                     evaluate_rows,
@@ -26,7 +26,8 @@ from .solve import (
 )
 
 __all__ = [
-    "LP_TOLERANCE", "LP_VALUE_TOLERANCE", "MDP", "Occupancy", "Rows", "Solution", "SolverError",
+    "LP_TOLERANCE", "LP_VALUE_TOLERANCE", "MDP", "ModelError", "Occupancy", "OptionError",
+    "PropertyError", "Rows", "Solution", "SolverError",
     "absorption_probability", "backward_induction", "bellman_residual", "evaluate_rows",
     "forward_layers", "linear_program", "occupancy_program", "policy_iteration", "prob0a",
     "prob0e", "prob1a", "prob1e", "reach_probability", "reachable", "rows_into", "value_iteration",

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core import MDP
+from .results import Answer
 
 TIE = 1e-12        # relative: two strategies whose lines meet within this are the same line
 
@@ -46,8 +47,10 @@ class Strategy:
 
 
 @dataclass(frozen=True, eq=False)
-class ConstrainedResult:
-    """The constrained optimum.
+class ConstrainedResult(Answer):
+    """The constrained optimum, and how it was found (the fields of :class:`~.results.Answer`:
+    ``iterations`` the backward inductions done; every value an exact evaluation, ``bound``
+    0).
 
     Attributes
     ----------
@@ -64,9 +67,6 @@ class ConstrainedResult:
         The Lagrange multiplier at the optimum (0 when the budget does not bind).
     min_cost : float
         The least cost any strategy attains (P_min, for a probability).
-    method : str
-    steps : int
-        Backward inductions done.
     """
 
     feasible: bool
@@ -76,8 +76,6 @@ class ConstrainedResult:
     weights: tuple[float, ...]
     multiplier: float
     min_cost: float
-    method: str
-    steps: int
 
 
 def _best(mdp: MDP, horizon: int, reward, cost, gamma: float, lam: float | None,
@@ -133,6 +131,14 @@ def evaluate_strategy(mdp: MDP, rows: np.ndarray, reward, cost, gamma: float) ->
     return Strategy(rows=rows, reward=float(v[mdp.initial]), cost=float(c[mdp.initial]))
 
 
+def _found(steps: int, max_steps: int, method: str = "lagrangian") -> dict:
+    """How the search ended, as :class:`ConstrainedResult` records it."""
+    return {"method": method, "algorithm": "lagrangian", "iterations": steps,
+            "converged": steps < max_steps,
+            "stopping_rule": "the budget met by the optimum, or the breakpoint of two "
+                             "adjacent strategies found"}
+
+
 def lagrangian(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray, budget: float,
                gamma: float | None = None, max_steps: int = 200,
                best: Callable[[float | None], Strategy] | None = None) -> ConstrainedResult:
@@ -154,7 +160,7 @@ def lagrangian(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray, bud
     best : callable, optional
         ``best(lam)``: the backward induction of the scalarised problem, as :func:`_best`
         computes it, by a solver that knows the MDP's structure
-        (:func:`rtplan.batch.scalarised_solver` for an episodic PwD kernel).
+        (:func:`rtplan.pwd.batch.scalarised_solver` for an episodic PwD kernel).
     """
     gamma = mdp.gamma if gamma is None else gamma
     solve = _generic(mdp, horizon, reward, cost, gamma) if best is None else best
@@ -165,11 +171,11 @@ def lagrangian(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray, bud
     if free.cost <= budget:
         return ConstrainedResult(feasible=True, value=free.reward, cost=free.cost,
                                  strategies=(free,), weights=(1.0,), multiplier=0.0,
-                                 min_cost=low_cost, method="lagrangian", steps=steps)
+                                 min_cost=low_cost, **_found(steps, max_steps))
     if low_cost > budget:
         return ConstrainedResult(feasible=False, value=cheap.reward, cost=cheap.cost,
                                  strategies=(cheap,), weights=(1.0,), multiplier=float("inf"),
-                                 min_cost=low_cost, method="lagrangian", steps=steps)
+                                 min_cost=low_cost, **_found(steps, max_steps))
     a, b = cheap, free                          # a meets the budget, b does not
     lam = float("inf")
     while steps < max_steps and b.cost - a.cost > 0:
@@ -187,13 +193,14 @@ def lagrangian(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray, bud
     if a.cost == budget or b.cost == a.cost:
         return ConstrainedResult(feasible=True, value=a.reward, cost=a.cost, strategies=(a,),
                                  weights=(1.0,), multiplier=float(lam), min_cost=low_cost,
-                                 method="lagrangian", steps=steps)
+                                 **_found(steps, max_steps))
     w = (b.cost - budget) / (b.cost - a.cost)
     return ConstrainedResult(feasible=True, value=w * a.reward + (1 - w) * b.reward,
                              cost=w * a.cost + (1 - w) * b.cost, strategies=(a, b),
                              weights=(float(w), float(1 - w)), multiplier=float(lam),
-                             min_cost=low_cost, method="lagrangian (mixture of the two "
-                             "strategies at the breakpoint)", steps=steps)
+                             min_cost=low_cost, **_found(steps, max_steps, "lagrangian (mixture "
+                                                         "of the two strategies at the "
+                                                         "breakpoint)"))
 
 
 def pareto_front(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray,
@@ -216,7 +223,7 @@ def pareto_front(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray,
             progress(1)
         return found
 
-    from ..threads import worker_pool
+    from .parallel import worker_pool
     cheap, free = solve(None), solve(0.0)
     if free.cost <= cheap.cost:
         return [free]

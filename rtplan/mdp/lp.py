@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core import MDP
-from .solve import Solution, SolverError, evaluate_rows, require_discount
+from .errors import SolverError
+from .solve import Solution, evaluate_rows, require_discount
 
 LP_TOLERANCE = 1e-10   # Clarabel's gap and feasibility tolerances (its defaults are 1e-8)
 # the default of what the LP's answer must meet: ||v - V*||_inf <= this, proven. An
@@ -91,7 +92,7 @@ def linear_program(mdp: MDP, precision: float = LP_VALUE_TOLERANCE) -> Solution:
     tv, _ = mdp.bellman(values)
     residual = float(np.max(np.abs(tv - values), initial=0.0))
     bound = residual / (1.0 - mdp.gamma)
-    return Solution(values=values, policy=rows, method="lp", gamma=mdp.gamma,
+    return Solution(values=values, policy=rows, method="lp", algorithm="lp", gamma=mdp.gamma,
                     precision=precision, residual=residual, bound=bound,
                     converged=bound <= precision,
                     iterations=int(problem.solver_stats.num_iters or 0),

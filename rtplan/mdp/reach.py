@@ -36,8 +36,9 @@ from functools import cache
 import numpy as np
 
 from .core import MDP
+from .errors import SolverError
 from .graph import almost_sure, avoiding, downstream_first, end_components, prob0a, prob1a
-from .solve import SolverError
+from .results import Answer
 
 CERTIFY = 1e-12          # a fixpoint to this residual (times the values' scale) is accepted
 IMPROVEMENTS = 1000      # policy-improvement rounds before giving up (each is a sparse solve)
@@ -121,8 +122,11 @@ def absorption_probability(chain: MDP, target: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Reachability:
-    """P_max or P_min(F target) in every state, and a strategy that attains it.
+class Reachability(Answer):
+    """P_max or P_min(F target) in every state (or, from :func:`verified_values`, a total
+    reward), a strategy that attains it, and how exact it is (the fields of
+    :class:`~.results.Answer`; ``bound``: max |values - optimum| proven, 0 for an exact
+    answer, the half-width for an iteration's).
 
     Attributes
     ----------
@@ -131,22 +135,12 @@ class Reachability:
         Proven bounds on the optimum (equal to ``values`` for an exact answer).
     rows : ndarray of int, shape (n_states,)
         The strategy: a row per state (for an interval answer, the one its values suggest).
-    method : str
-    residual : float
-        For an exact answer, max |Bellman(values) - values| on the undecided states (0 when
-        the graph decides all); for an interval answer, the bound.
-    bound : float
-        max |values - optimum| proven: 0 for exact answers (up to rounding), the half-width
-        for interval iteration.
     """
 
     values: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
     rows: np.ndarray
-    method: str
-    residual: float
-    bound: float
 
 
 def _to_collapse(mdp: MDP, maybe: np.ndarray, maximise: bool):
@@ -210,10 +204,11 @@ def _optimistic(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, ro
     value the total reward ``P(next in one)`` with the other states at 0; for P_max on the
     model with the undecided states' maximal end components collapsed (:func:`collapsed`),
     for P_min as it is (prob0e left none): either way the fixpoint is unique, which the
-    proof needs. Returns ``(lower, upper, method, collapsed)``, the iteration's own account
-    of itself and whether end components were collapsed, with the strategy its values
-    suggest written into ``rows``; None if ``go_on()`` said not to go on unproven, or if no
-    bound was proven within :data:`MAX_SWEEPS` sweeps."""
+    proof needs. Returns ``(lower, upper, found, collapsed)``: the bounds, the iteration's
+    own :class:`Reachability` (its method, sweeps) and whether end components were
+    collapsed, with the strategy its values suggest written into ``rows``; None if
+    ``go_on()`` said not to go on unproven, or if no bound was proven within
+    :data:`MAX_SWEEPS` sweeps."""
     from .graphloops import backward_search
     component, internal = _to_collapse(mdp, maybe, maximise)
     merged = bool(np.any(component >= 0))
@@ -240,7 +235,7 @@ def _optimistic(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, ro
         start = np.zeros(mdp.n_states, dtype=bool)
         start[owner[component[owner] >= 0]] = True
         backward_search(*mdp.rows_into_index, start, ~maybe, internal, rows)
-    return lower, upper, found.method, merged
+    return lower, upper, found, merged
 
 
 def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str = "auto",
@@ -280,7 +275,7 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
     if not maybe.any():
         values = np.where(one, 1.0, 0.0)
         return Reachability(values=values, lower=values, upper=values, rows=rows,
-                            method="graph pre-computation", residual=0.0, bound=0.0)
+                            method="graph pre-computation", algorithm="graph")
     if exact_here(method, int(maybe.sum())):       # a candidate strategy, then exactly
         _interval(mdp, zero, one, maybe, maximise, max(precision, 1e-6), rows, AUTO_SWEEPS)
         return _improve(mdp, zero, one, maybe, maximise, rows)
@@ -292,38 +287,42 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
                             AUTO_SWEEPS if auto else MAX_SWEEPS,
                             (lambda: not affordable()) if auto else None)
         if found is not None:
-            lower, upper, how, merged = found
+            lower, upper, proven, merged = found
             half = float(np.max(upper - lower, initial=0.0)) / 2
             return Reachability(
                 values=0.5 * (lower + upper), lower=lower, upper=upper, rows=rows,
-                method=("graph pre-computation + " + how
+                method=("graph pre-computation + " + proven.method
                         + (" on the end components collapsed" if merged else "")),
-                residual=half, bound=half)
+                algorithm="optimistic", iterations=proven.iterations,
+                stopping_rule=proven.stopping_rule, residual=half, bound=half)
         if auto and affordable():                                   # stopped for the LU
             return _improve(mdp, zero, one, maybe, maximise, rows,
                             f" (optimistic value iteration had not settled in "
-                            f"{AUTO_SWEEPS} sweeps)")
+                            f"{AUTO_SWEEPS} sweeps)", ("optimistic",))
     # interval iteration: asked for, or where optimistic value iteration proved nothing
     lower, upper, sweeps = _interval(mdp, zero, one, maybe, maximise, precision, rows,
                                      MAX_SWEEPS)
     width = float(np.max(upper - lower, initial=0.0))
-    stopped = "" if width <= 2 * precision else f", stopped at {sweeps} sweeps"
+    settled = width <= 2 * precision
+    stopped = "" if settled else f", stopped at {sweeps} sweeps"
     return Reachability(
         values=0.5 * (lower + upper), lower=lower, upper=upper, rows=rows,
         method=(f"graph pre-computation + interval iteration ({sweeps} sweeps"
                 + (", end components collapsed" if maximise else "") + stopped + ")"),
-        residual=width / 2, bound=width / 2)
+        algorithm="interval", iterations=sweeps, converged=settled,
+        stopping_rule="every gap within 2 precision", residual=width / 2, bound=width / 2,
+        tried=("optimistic",) if method == "auto" else ())
 
 
 def _improve(mdp: MDP, zero, one, maybe, maximise: bool, rows,
-             note: str = "") -> Reachability:
+             note: str = "", tried: tuple[str, ...] = ()) -> Reachability:
     """Howard's policy iteration from ``rows``, with exact evaluations; only the undecided
     states change their rows, and only they are evaluated and improved."""
     from . import reachloops
     states = np.flatnonzero(maybe)
     csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
     no_reward, every_row = np.zeros(mdp.n_rows), np.ones(mdp.n_rows, dtype=bool)
-    for _ in range(IMPROVEMENTS):
+    for improvements in range(1, IMPROVEMENTS + 1):
         v = np.where(one, 1.0, 0.0)
         v[states] = _evaluate(mdp, rows[states], states, one)
         best, greedy = reachloops.bellman(*csr, no_reward, 1.0, every_row, maximise, v, states)
@@ -333,7 +332,9 @@ def _improve(mdp: MDP, zero, one, maybe, maximise: bool, rows,
                 values=v, lower=v, upper=v, rows=rows,
                 method=("graph pre-computation + value iteration; its strategy evaluated "
                         "exactly and improved to a certified fixpoint" + note),
-                residual=float(np.max(np.abs(best - v[states]), initial=0.0)), bound=0.0)
+                algorithm="exact", iterations=improvements,
+                stopping_rule="no state can improve",
+                residual=float(np.max(np.abs(best - v[states]), initial=0.0)), tried=tried)
         rows[states[better]] = greedy[better]
     raise SolverError(f"reachability: policy improvement did not settle in {IMPROVEMENTS} "
                       "rounds")
@@ -444,5 +445,7 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     half = float(np.max((upper - lower)[states], initial=0.0)) / 2
     return Reachability(values=values, lower=lower, upper=upper, rows=rows,
                         method=(f"optimistic value iteration, proven from both sides "
-                                f"({sweeps} sweeps)"),
+                                f"({sweeps} sweeps)"), algorithm="optimistic",
+                        iterations=sweeps,
+                        stopping_rule="guessed bounds proven by a sweep (T u <= u, T l >= l)",
                         residual=half, bound=half)

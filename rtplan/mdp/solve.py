@@ -22,15 +22,12 @@ from typing import Any
 import numpy as np
 
 from .core import MDP
-
-
-class SolverError(RuntimeError):
-    """A numerical solver failed or returned an inaccurate answer."""
+from .results import EXACT, Answer
 
 
 @dataclass(frozen=True, eq=False)
-class Solution:
-    """What a solver found.
+class Solution(Answer):
+    """What a solver found, and how exact it is (the fields of :class:`~.results.Answer`).
 
     Attributes
     ----------
@@ -39,40 +36,21 @@ class Solution:
         (``values[t]``: with t rounds done).
     policy : ndarray of int
         The chosen row of each state, shape (n_states,) or (T, n_states).
-    method : str
-        The solver's name.
     gamma : float
         The discount factor used.
     precision : float or None
         The proven bound on ``||v - V*||_inf`` asked for; None for a method that takes none
         (backward induction is exact up to rounding, policy iteration stops when no state can
-        improve).
-    residual : float
-        ``||T v - v||_inf`` of the returned values (0 for backward induction).
-    bound : float
-        A proven bound on ``||v - V*||_inf``.
-    converged : bool
-        Whether the method's stopping rule (``stopping_rule``) was met: for value iteration
-        and the LP, ``bound <= precision``; for policy iteration, no state can improve;
-        backward induction always (it is exact up to rounding).
-    iterations : int
-        Iterations (rounds, for backward induction).
-    stopping_rule : str
-        What ``converged`` is judged on, in words.
+        improve). ``converged``: for value iteration and the LP, ``bound <= precision``; for
+        policy iteration, no state can improve; backward induction always.
     extra : dict
         Method-specific numbers (e.g. the LP's duality gap).
     """
 
     values: np.ndarray
     policy: np.ndarray
-    method: str
     gamma: float
     precision: float | None
-    residual: float
-    bound: float
-    converged: bool
-    iterations: int
-    stopping_rule: str
     extra: dict[str, Any] = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
@@ -139,16 +117,16 @@ def backward_induction(mdp: MDP, horizon: int, reward: np.ndarray | None = None,
             values[t, states], policy[t, states] = mdp.group_max(q, minimise, states)
         if progress is not None:
             progress(1)
-    return Solution(values=values, policy=policy, method="backward-induction", gamma=gamma,
-                    precision=None, residual=0.0, bound=0.0, converged=True,
-                    iterations=horizon, stopping_rule="exact up to rounding")
+    return Solution(values=values, policy=policy, method="backward-induction",
+                    algorithm="backward-induction", gamma=gamma, precision=None,
+                    iterations=horizon, stopping_rule=EXACT)
 
 
 def require_discount(mdp: MDP, method: str) -> None:
     """Raise ``ValueError`` unless ``mdp.gamma < 1``: an infinite-horizon method needs it."""
     if not mdp.gamma < 1.0:
         raise ValueError(f"{method} needs gamma < 1 (the model has {mdp.gamma}); "
-                         "use the episodic form and backward induction")
+                         "use backward induction over a finite horizon")
 
 
 def bellman_residual(mdp: MDP, v: np.ndarray) -> float:
@@ -195,7 +173,8 @@ def value_iteration(mdp: MDP, precision: float = 1e-10, max_iter: int = 100_000,
         if bound <= precision:
             break
     tv, rows = mdp.bellman(v)
-    return Solution(values=v, policy=rows, method="value-iteration", gamma=mdp.gamma,
+    return Solution(values=v, policy=rows, method="value-iteration",
+                    algorithm="value-iteration", gamma=mdp.gamma,
                     precision=precision, residual=float(np.max(np.abs(tv - v), initial=0.0)),
                     bound=bound, converged=bound <= precision, iterations=it,
                     stopping_rule="the McQueen-Porteus bound <= precision")
@@ -257,7 +236,8 @@ def policy_iteration(mdp: MDP, max_iter: int = 10_000) -> Solution:
             break
         rows = np.where(improve, greedy, rows)
     residual = bellman_residual(mdp, v)
-    return Solution(values=v, policy=rows, method="policy-iteration", gamma=mdp.gamma,
+    return Solution(values=v, policy=rows, method="policy-iteration",
+                    algorithm="policy-iteration", gamma=mdp.gamma,
                     precision=None, residual=residual, bound=residual / (1.0 - mdp.gamma),
                     converged=not improve.any(), iterations=it,
                     stopping_rule="no state can improve")

@@ -2,7 +2,7 @@
 reader and writer, the parametric families, Section 2 as predicates and the paper's reported
 strategy. The bundled model files ship in ``bundled/`` as package data."""
 
-from .data import CHOICE_OUTCOMES, ChoiceOutcome, EpisodeSettings, Posterior, PwdModel
+from .pwd_model import CHOICE_OUTCOMES, ChoiceOutcome, EpisodeSettings, Posterior, PwdModel
 from .reader import bundled_models, load_model, resolve_model
 from .space import CANONICAL, RESET, PwdState, factors, is_bad
 from .writer import to_explicit_toml

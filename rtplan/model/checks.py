@@ -24,7 +24,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from .data import PwdModel
+from .pwd_model import PwdModel
 from .space import PwdState
 
 PROMPTS = ("easy", "moderate", "difficult")

@@ -37,7 +37,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from .data import PwdModel
+from .pwd_model import PwdModel
 from .space import PwdState, factors
 
 

@@ -1,4 +1,4 @@
-"""Typed access to parsed TOML, raising :class:`~rtplan.errors.ModelError` at the first fault.
+"""Typed access to parsed TOML, raising :class:`~rtplan.mdp.errors.ModelError` at the first fault.
 
 Every reader of a model-file section takes a :class:`Fields` bound to the file, so that each
 fault names the file, the dotted entry and what is wrong, in one line.
@@ -12,8 +12,8 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from ..errors import ModelError
-from .data import ROW_SUM_TOLERANCE
+from ..mdp.errors import ModelError
+from .pwd_model import ROW_SUM_TOLERANCE
 
 
 def kind(value: Any) -> str:

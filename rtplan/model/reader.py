@@ -1,5 +1,5 @@
 """Reading a model file: find it (:func:`resolve_model`), parse it, validate it section by
-section into a :class:`~rtplan.model.data.PwdModel` (:func:`load_model`).
+section into a :class:`~rtplan.model.pwd_model.PwdModel` (:func:`load_model`).
 
 A model file (``models/*.toml``) has the sections
 
@@ -15,7 +15,7 @@ A model file (``models/*.toml``) has the sections
                    (learnable or forced) or ``other``, the inline table {NR, IR, RR};
 ``[episode]``      ``max_rounds``, ``max_triggers``, ``choice_after``, ``gamma``.
 
-Nothing is filled in or renormalised: every fault is a :class:`~rtplan.errors.ModelError`
+Nothing is filled in or renormalised: every fault is a :class:`~rtplan.mdp.errors.ModelError`
 naming the file, the entry and what is wrong.
 """
 
@@ -26,9 +26,10 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..errors import ModelError
-from ..textfile import parse_toml, read_text
-from .data import (
+from ..mdp.errors import ModelError
+from ..mdp.io.text import parse_toml, read_text
+from .fields import Fields, kind
+from .pwd_model import (
     CHOICE_OUTCOMES,
     CONFUSION_LABELS,
     EMOTION_LABELS,
@@ -37,7 +38,6 @@ from .data import (
     Posterior,
     PwdModel,
 )
-from .fields import Fields, kind
 from .space import CANONICAL, PwdState
 from .transitions import read_transitions
 

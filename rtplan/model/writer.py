@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .data import CHOICE_OUTCOMES, CONFUSION_LABELS, EMOTION_LABELS, RELEVANCE_LABELS, PwdModel
+from .pwd_model import CHOICE_OUTCOMES, CONFUSION_LABELS, EMOTION_LABELS, RELEVANCE_LABELS, PwdModel
 
 
 def to_explicit_toml(model: PwdModel) -> str:
@@ -46,7 +46,7 @@ def to_explicit_toml(model: PwdModel) -> str:
 
 def _posterior_lines(model: PwdModel) -> list[str]:
     """``[posterior]``: what ``rtplan fit`` observed, so that the Dirichlet posterior of every
-    row can be rebuilt (:class:`~rtplan.model.data.Posterior`)."""
+    row can be rebuilt (:class:`~rtplan.model.pwd_model.Posterior`)."""
     post = model.posterior
     assert post is not None
     q = _toml_string

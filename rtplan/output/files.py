@@ -11,7 +11,7 @@ half-written, clobbered or left behind.
   while they move: an interrupted or failed run leaves the previous set or nothing, and no
   temporary files.
 
-Every fault a user can cause is an :class:`~rtplan.errors.OptionError` naming the option.
+Every fault a user can cause is an :class:`~rtplan.mdp.errors.OptionError` naming the option.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from ..errors import OptionError
+from ..mdp.errors import OptionError
 
 STAGING_PREFIX = ".rtplan-staging-"
 _HELD = {signal.SIGINT, signal.SIGTERM}

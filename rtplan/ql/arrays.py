@@ -1,6 +1,6 @@
 """The simulator's view of a compiled episodic model: plain arrays for the compiled loops.
 
-Everything the learners need is derived here from the :class:`~rtplan.compile.EpisodicModel`
+Everything the learners need is derived here from the :class:`~rtplan.pwd.forms.EpisodicModel`
 (the same arrays the exact solvers read), so the dynamics exist once.
 """
 
@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..compile import EpisodicModel
+from ..pwd.forms import EpisodicModel
 from .contract import ENDED, IDX, LIVE, STOPPED, Env
 
 

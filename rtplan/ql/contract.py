@@ -32,7 +32,7 @@ N_TRAJ, N_LOG = len(TRAJ_FIELDS), len(LOG_FIELDS)
 
 class Env(NamedTuple):
     """The arrays of one compiled episodic model that the loops sample (all from the same
-    :class:`~rtplan.compile.EpisodicModel`; see :class:`rtplan.ql.arrays.SimArrays`).
+    :class:`~rtplan.pwd.forms.EpisodicModel`; see :class:`rtplan.ql.arrays.SimArrays`).
 
     Attributes
     ----------

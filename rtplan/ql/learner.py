@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compile import EpisodicModel
-from ..errors import check_float
+from ..mdp.errors import check_float
+from ..pwd.forms import EpisodicModel
 from . import loops
 from .arrays import SimArrays, sim_arrays
 from .contract import COUNTER, N_LOG

@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..compile import EpisodicModel
-from ..errors import OptionError, check_float, check_int
-from ..threads import worker_pool
+from ..mdp.errors import OptionError, check_float, check_int
+from ..mdp.parallel import worker_pool
+from ..pwd.forms import EpisodicModel
 from . import loops
 from .arrays import SimArrays, sim_arrays
 from .contract import COUNTER, ENDED, IDX, LIVE, N_TRAJ, VARIANTS
@@ -45,7 +45,7 @@ class ProtocolSettings:
     boot_ended: bool = False        # bootstrap when the triggers run out (default: terminal)
 
     def validate(self) -> None:
-        """Raise :class:`~rtplan.errors.OptionError` for the first setting out of its domain."""
+        """Raise :class:`~rtplan.mdp.errors.OptionError` for the first setting out of its domain."""
         for name in ("epochs", "episodes", "greedy_runs", "top", "top_runs"):
             check_int(name, getattr(self, name), 1, MAX_COUNT)
         check_int("greedy_after", self.greedy_after, 1, self.episodes)
@@ -102,7 +102,7 @@ class ProtocolResult:
 
 
 def check_variant(variant: str) -> int:
-    """The loops' code of a learner's name (an :class:`~rtplan.errors.OptionError` if none)."""
+    """The loops' code of a learner's name (an :class:`~rtplan.mdp.errors.OptionError` if none)."""
     if variant not in VARIANTS:
         raise OptionError("variant", variant, f"is not a learner (one of {', '.join(VARIANTS)})")
     return VARIANTS[variant]

@@ -7,10 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..compile import compile_episodic
-from ..errors import OptionError, check_float, check_int
-from ..exact import solve_compiled
+from ..mdp.errors import OptionError, check_float, check_int
 from ..model import PwdModel
+from ..pwd.exact import solve_compiled
+from ..pwd.forms import compile_episodic
 from .gradient import gradients, knob_gradients, top_directions
 from .robust import nominal_actions, robust_backward_induction
 from .sampling import MAX_CONCENTRATION, MAX_SAMPLES, Samples, sample_models
@@ -31,7 +31,7 @@ class Sensitivity:
 
 def check_settings(samples: int, concentration: float, radii: tuple[float, ...],
                    seed: int) -> None:
-    """Raise :class:`~rtplan.errors.OptionError` for the first setting out of its domain
+    """Raise :class:`~rtplan.mdp.errors.OptionError` for the first setting out of its domain
     (before any work)."""
     check_int("samples", samples, 0, MAX_SAMPLES)
     check_float("concentration", concentration, 0.0, MAX_CONCENTRATION, low_open=True)

@@ -23,10 +23,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..compile import EpisodicModel
-from ..evaluate import state_distributions
 from ..mdp import Solution
 from ..model.family import FAMILIES
+from ..pwd.evaluate import state_distributions
+from ..pwd.forms import EpisodicModel
 
 
 @dataclass(frozen=True, eq=False)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compile import EpisodicModel
+from ..pwd.forms import EpisodicModel
 
 
 def worst_case(p: np.ndarray, z: np.ndarray, rho: float) -> tuple[np.ndarray, np.ndarray]:

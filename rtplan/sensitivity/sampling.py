@@ -1,8 +1,8 @@
 """Uncertainty: models drawn row-wise from Dirichlet(C * nominal row), each solved exactly.
 
 C reads as "each row was estimated from C observations". For each drawn model the compiled
-kernel's structure is kept (:class:`rtplan.batch.Shape`); only P(s' | s, a) changes. One
-backward sweep per model (:func:`rtplan.batch.sweep_models`, two threads) computes at once:
+kernel's structure is kept (:class:`rtplan.pwd.batch.Shape`); only P(s' | s, a) changes. One
+backward sweep per model (:func:`rtplan.pwd.batch.sweep_models`, two threads) computes at once:
 
 * the optimal value V*_0 and the optimal first-round action of every PwD state (at the k a
   session decides with, trigger 1),
@@ -16,11 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..batch import Shape, solve_arrays
-from ..compile import EpisodicModel, forced_entries
-from ..errors import OptionError, check_float, check_int
 from ..mdp import Solution
-from ..threads import worker_pool
+from ..mdp.errors import OptionError, check_float, check_int
+from ..mdp.parallel import worker_pool
+from ..pwd.batch import Shape, solve_arrays
+from ..pwd.forms import EpisodicModel, forced_entries
 
 MAX_SAMPLES = 10**7          # drawn models; each costs ~1 ms
 # beyond this a Dirichlet draw is the nominal row to double precision (and inf gives NaN)

@@ -4,7 +4,7 @@ first-round strategy changes.
 The strategy compared is the optimal first-round action (trigger 1) of every PwD state at the
 first k a session decides with. From the nominal value the search steps outward, doubling the
 step until the strategy changes or the range ends, then bisects the last step down to ``tol``.
-Every point is an exact re-solve: by :mod:`rtplan.batch` on the structure of the nominal model
+Every point is an exact re-solve: by :mod:`rtplan.pwd.batch` on the structure of the nominal model
 (laid out once per zero pattern), which :func:`first_round_strategy`, the generic path, checks
 in the tests.
 """
@@ -16,11 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..batch import Shape, shape_key, solve_models
-from ..compile import compile_episodic
-from ..errors import ModelError
 from ..mdp import backward_induction
+from ..mdp.errors import ModelError
 from ..model.family import with_knobs
+from ..pwd.batch import Shape, shape_key, solve_models
+from ..pwd.forms import compile_episodic
 
 
 def first_round_strategy(model, reward_set: str, at_k: dict[str, int]) -> tuple[int, ...]:
@@ -34,7 +34,7 @@ def first_round_strategy(model, reward_set: str, at_k: dict[str, int]) -> tuple[
 
 class StrategySolver:
     """:func:`first_round_strategy` for many models near one nominal model, each a compiled
-    sweep on a shared :class:`~rtplan.batch.Shape` (one compile per zero pattern)."""
+    sweep on a shared :class:`~rtplan.pwd.batch.Shape` (one compile per zero pattern)."""
 
     def __init__(self, reward_set: str, at_k: dict[str, int]):
         self.reward_set, self.at_k = reward_set, at_k

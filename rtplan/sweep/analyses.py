@@ -31,7 +31,7 @@ min_margin,         sensitivity: the smallest first-round decision margin Q*(bes
 min_margin_state    Q*(runner-up), and where
 ==================  =========================================================================
 
-Every number comes from the exact machinery: ``solve`` from :mod:`rtplan.batch` (one compile per
+Every number comes from the exact machinery: ``solve`` from :mod:`rtplan.pwd.batch` (one compile per
 model shape and process, then a compiled sweep per point), the others from the commands'
 own library functions.
 """
@@ -41,10 +41,10 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
-from ..errors import ModelError
+from ..mdp.errors import ModelError
 from ..model import CANONICAL, PwdModel
 from .params import PointError, point_model, ql_settings
-from .study import DEFAULT_MODEL, Study
+from .study_file import DEFAULT_MODEL, Study
 
 STATE_NAMES = tuple(s.name for s in CANONICAL)
 METRICS = ("value", "p_stop", "rounds", "p_stop_min", "p_stop_max",
@@ -61,14 +61,14 @@ def columns(study: Study) -> list[str]:
 
 
 class Shapes:
-    """The compiled structures (:class:`rtplan.batch.Shape`) a process has made, by shape key:
+    """The compiled structures (:class:`rtplan.pwd.batch.Shape`) a process has made, by shape key:
     a worker compiles each model shape once, however many points and tasks share it."""
 
     def __init__(self) -> None:
         self._made: dict[tuple, Any] = {}
 
     def __call__(self, model: PwdModel):
-        from ..batch import Shape, shape_key
+        from ..pwd.batch import Shape, shape_key
         key = shape_key(model)
         if key not in self._made:
             if len(self._made) >= MAX_SHAPES:
@@ -130,7 +130,7 @@ def _first(model: PwdModel, actions) -> dict[str, str]:
 
 def _solve_rows(prepared: list[dict], shapes: Shapes):
     """``solve`` for the chunk: its points grouped by shape, each group solved at once."""
-    from ..batch import shape_key, solve_models
+    from ..pwd.batch import shape_key, solve_models
     groups: dict[tuple, list[dict]] = {}
     for p in prepared:
         if p["model"] is None:
@@ -199,7 +199,7 @@ def failed_rows(study: Study, chunk: int, fault: str) -> list[dict[str, Any]]:
 
 
 def _constrained(study: Study, p: dict) -> list[dict]:
-    from ..checking.constrain import constrained_optimum
+    from ..checking.safety import constrained_optimum
     assert study.constraint is not None
     got = constrained_optimum(p["model"], p["head"]["reward"], study.constraint).result
     if not got.feasible:
@@ -220,11 +220,12 @@ def _check(study: Study, p: dict) -> list[dict]:
 
 
 def _compare_ql(study: Study, p: dict) -> list[dict]:
-    from ..compare import policy_table, states_differing
-    from ..compile import compile_episodic
-    from ..evaluate import evaluate, strategy_rows
-    from ..exact import solve_compiled
+    from ..pwd.evaluate import evaluate
+    from ..pwd.exact import solve_compiled
+    from ..pwd.forms import compile_episodic
+    from ..ql.compare import policy_table, states_differing
     from ..ql.protocol import run_protocol
+    from ..strategies.rows import strategy_rows
     model = p["model"]
     settings = ql_settings(study.ql, p["values"])
     settings.validate()
@@ -245,8 +246,8 @@ def _compare_ql(study: Study, p: dict) -> list[dict]:
 
 
 def _sensitivity(study: Study, p: dict) -> list[dict]:
-    from ..compile import compile_episodic
-    from ..exact import solve_compiled
+    from ..pwd.exact import solve_compiled
+    from ..pwd.forms import compile_episodic
     from ..sensitivity.gradient import gradients, knob_gradients, top_directions
     aug = compile_episodic(p["model"], p["head"]["reward"])
     result = solve_compiled(aug)

@@ -16,9 +16,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ..errors import OptionError
+from ..mdp.errors import OptionError
 from .analyses import failed_rows, run_chunk
-from .study import Study
+from .study_file import Study
 
 MAX_ATTEMPTS = 3
 Done = Callable[[int, list[dict[str, Any]]], None]

@@ -35,8 +35,8 @@ from typing import Any
 import numpy as np
 
 from ..model import CHOICE_OUTCOMES, EpisodeSettings, PwdModel
-from ..model.data import CONFUSION_LABELS, EMOTION_LABELS, RELEVANCE_LABELS, ROW_SUM_TOLERANCE
 from ..model.family import FAMILIES, with_knobs
+from ..model.pwd_model import CONFUSION_LABELS, EMOTION_LABELS, RELEVANCE_LABELS, ROW_SUM_TOLERANCE
 from ..ql.protocol import ProtocolSettings
 
 CATEGORICAL = ("model", "reward")

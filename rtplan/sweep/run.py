@@ -8,10 +8,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import OptionError, check_int
+from ..mdp.errors import OptionError, check_int
 from .analyses import columns, rows_per_point
 from .store import StudyFolder, table_bytes
-from .study import Study
+from .study_file import Study
 from .summary import figure_names, summary
 
 FORMATS = ("csv", "parquet")       # the default first: what a run writes does not depend on

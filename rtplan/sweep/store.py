@@ -22,9 +22,9 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from ..errors import OptionError
+from ..mdp.errors import OptionError
 from ..output.files import write_whole
-from .study import Study
+from .study_file import Study
 
 PARTS = "parts"
 DIGEST = "study.sha256"

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..output.tables import number
 from .analyses import STATE_NAMES
-from .study import Study
+from .study_file import Study
 
 BINS = 12
 # the (analysis, metric) pairs a figure shows, where the study has them

@@ -24,7 +24,7 @@ Reading is strict: a CTMC, a Markov automaton, a parametric model, a missing or 
 section, a malformed line, a state or target out of range, a count that does not match, a
 probability outside [0, 1] or a choice whose probabilities do not sum to 1 (within
 :data:`ROW_TOLERANCE`: Storm writes 10 significant digits) is a
-:class:`~rtplan.errors.ModelError` naming the file and the line. Nothing is renormalised.
+:class:`~rtplan.mdp.errors.ModelError` naming the file and the line. Nothing is renormalised.
 
 Writing uses Python's shortest round-trip form of every float, so a file rtplan writes reads
 back to identical arrays; numbers read from a file are written back as they were read.
@@ -39,8 +39,8 @@ from typing import NoReturn
 
 import numpy as np
 
-from ...errors import ModelError
 from ..core import MDP
+from ..errors import ModelError
 from ..explicit import NO_LABEL, ExplicitModel, RewardStructure
 
 ROW_TOLERANCE = 1e-6        # Storm's own default precision; its files round to 10 digits
@@ -185,14 +185,14 @@ def _rewards(text: str | None, count: int, number: int, lines: _Lines) -> list[f
 BYTES_PER_STATE, BYTES_PER_REWARD, BYTES_PER_CHOICE = 200, 8, 400
 
 
-def _check_size(n_states: int, n_choices: int, n_rewards: int, line: int,
-                lines: _Lines) -> None:
-    """Refuse, before anything is allocated, counts whose model would not fit in memory."""
-    from ..memory import available_memory
+def _check_size(n_states: int, n_choices: int, n_rewards: int, line: int, lines: _Lines,
+                memory: int | None) -> None:
+    """Refuse, before anything is allocated, counts whose model would not fit in ``memory``
+    bytes (None: no limit)."""
     need = n_states * (BYTES_PER_STATE + BYTES_PER_REWARD * n_rewards) + \
         n_choices * (BYTES_PER_CHOICE + BYTES_PER_REWARD * n_rewards)
-    have = available_memory()
-    if need > have:
+    have = memory
+    if have is not None and need > have:
         lines.fail(line, f"@nr_states {n_states} and @nr_choices {n_choices} need at least "
                    f"{need / 2**30:.1f} GiB of memory to read; this machine has "
                    f"{have / 2**30:.1f} GiB available")
@@ -216,8 +216,11 @@ def _labels(text: str, number: int, lines: _Lines) -> list[str]:
     return out
 
 
-def read_drn(text: str, source: str | Path = "<drn>") -> ExplicitModel:
-    """Parse DRN text (see the module docstring) into an :class:`ExplicitModel`.
+def read_drn(text: str, source: str | Path = "<drn>", memory: int | None = None
+             ) -> ExplicitModel:
+    """Parse DRN text (see the module docstring) into an :class:`ExplicitModel`; counts whose
+    model would need more than ``memory`` bytes (None: no limit) are refused before anything
+    is allocated.
 
     Raises
     ------
@@ -276,7 +279,7 @@ def read_drn(text: str, source: str | Path = "<drn>") -> ExplicitModel:
     n_states, states_line = int(header["nr_states"][0]), header["nr_states"][1]
     n_choices, choices_line = int(header["nr_choices"][0]), header["nr_choices"][1]
     n_rewards = len(reward_names)
-    _check_size(n_states, n_choices, n_rewards, states_line, lines)
+    _check_size(n_states, n_choices, n_rewards, states_line, lines, memory)
 
     state_rewards = np.zeros((n_states, n_rewards))
     labels: dict[str, np.ndarray] = {}
@@ -371,7 +374,7 @@ def read_drn(text: str, source: str | Path = "<drn>") -> ExplicitModel:
     return ExplicitModel(mdp=mdp, rewards=rewards, kind=kind, source=source)
 
 
-def load_drn(path: str | Path) -> ExplicitModel:
-    """Read a DRN file (a regular file: a FIFO or device is refused)."""
-    from ...textfile import read_text
-    return read_drn(read_text(Path(path)), path)
+def load_drn(path: str | Path, memory: int | None = None) -> ExplicitModel:
+    """Read a DRN file (a regular file: a FIFO or device is refused), as :func:`read_drn`."""
+    from .text import read_text
+    return read_drn(read_text(Path(path)), path, memory)

@@ -29,26 +29,28 @@ as in Storm; on a DTMC ``P=?`` is the probability.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import NoReturn
 
 import numpy as np
 
-from ...errors import PropertyError
 from ..core import MDP
+from ..errors import PropertyError
 from ..explicit import ExplicitModel
 from ..graph import absorbing, depth, prob1a, prob1e, rows_into
-from ..memory import available_memory
 from ..reach import (
     AUTO_SWEEPS,
     MAX_SWEEPS,
     PRECISION,
+    Reachability,
     absorbing_at,
     exact_here,
     lu_affordable,
     reach_probability,
     verified_values,
 )
+from ..results import Answer
 from ..solve import backward_induction, policy_iteration
 from .ast import (
     And,
@@ -68,8 +70,11 @@ from .ast import (
 
 
 @dataclass(frozen=True, eq=False)
-class CheckResult:
-    """One property's answer.
+class CheckResult(Answer):
+    """One property's answer, and how exact it is (the fields of :class:`~..results.Answer`:
+    ``bound`` the proven bound on the error of ``value``, 0 for backward induction and
+    linear solves, which are exact up to rounding; an iteration's proven half-width at the
+    initial state).
 
     Attributes
     ----------
@@ -80,11 +85,6 @@ class CheckResult:
         For a bound (``P<=0.3 [...]``): whether the initial state satisfies it.
     values : ndarray
         In every state.
-    method : str
-    residual, bound : float
-        The fixpoint residual of an iterative-and-certified answer, and the proven bound on
-        the error of ``value`` (0 for backward induction and linear solves: exact up to
-        rounding; an iteration's proven half-width at the initial state).
     lower, upper : float
         ``value -+ bound``: the interval the answer is proven to lie in.
     policy : ndarray or None
@@ -97,23 +97,32 @@ class CheckResult:
     value: float
     holds: bool | None
     values: np.ndarray
-    method: str
-    residual: float
-    bound: float
     policy: np.ndarray | None
     lower: float
     upper: float
+
+
+@dataclass(frozen=True, eq=False)
+class _Found(Answer):
+    """An answer in every state, before it is read at the initial state: the values, the
+    strategy that attains them and the proven half-width in each state (``half``)."""
+
+    values: np.ndarray
+    policy: np.ndarray | None
+    half: np.ndarray | float = 0.0
 
 
 @dataclass(frozen=True)
 class Numerics:
     """How unbounded properties on a cyclic MDP are computed (:func:`reach_probability`,
     :func:`verified_values`): ``method`` ``auto``, ``exact``, ``optimistic`` or
-    ``interval`` (for rewards, the same as ``optimistic``), and the iterations'
-    ``precision`` (the bound they stop at)."""
+    ``interval`` (for rewards, the same as ``optimistic``), the iterations' ``precision``
+    (the bound they stop at), and the ``memory`` a step-by-step strategy may take (bytes;
+    None: no limit)."""
 
     method: str = "auto"
     precision: float = PRECISION
+    memory: int | None = None
 
 
 def _fail(query: Query, column: int, fault: str) -> NoReturn:
@@ -189,18 +198,17 @@ def check(model: ExplicitModel, query: Query, strategy: np.ndarray | None = None
     mdp, mix = _under(model.mdp, strategy)
     choices = bool(np.any(np.diff(mdp.row_start) > 1))
     maximise = direction(query) != "min"
-    if query.kind == "P":
-        values, policy, method, residual, bound = _probability(model, mdp, query, maximise,
-                                                               numerics)
-    else:
-        values, policy, method, residual, bound = _reward(model, mdp, mix, query, maximise,
-                                                          numerics)
-    value = float(values[mdp.initial])
-    at_initial = float(np.broadcast_to(bound, values.shape)[mdp.initial])
-    return CheckResult(query=query, value=value, holds=holds(query, value), values=values,
-                       method=method, residual=residual, bound=at_initial,
-                       policy=None if not choices else policy,
-                       lower=value - at_initial, upper=value + at_initial)
+    found = (_probability(model, mdp, query, maximise, numerics) if query.kind == "P"
+             else _reward(model, mdp, mix, query, maximise, numerics))
+    value = float(found.values[mdp.initial])
+    at_initial = float(np.broadcast_to(found.half, found.values.shape)[mdp.initial])
+    return CheckResult(query=query, value=value, holds=holds(query, value),
+                       values=found.values, policy=found.policy if choices else None,
+                       lower=value - at_initial, upper=value + at_initial,
+                       method=found.method, algorithm=found.algorithm,
+                       iterations=found.iterations, converged=found.converged,
+                       stopping_rule=found.stopping_rule, residual=found.residual,
+                       bound=at_initial, tried=found.tried)
 
 
 # -- probabilities -----------------------------------------------------------------------------
@@ -210,13 +218,13 @@ def _probability(model, mdp: MDP, query: Query, maximise: bool, numerics: Numeri
     if isinstance(path, Globally):
         # G φ = not F not φ: its optimum is one minus the opposite optimum of F not φ
         reach = Until(Const(True), Not(path.operand), path.bound)
-        values, policy, method, residual, bound = _until(model, mdp, reach, query,
-                                                         not maximise, numerics)
-        return 1.0 - values, policy, method, residual, bound
+        found = _until(model, mdp, reach, query, not maximise, numerics)
+        return dataclasses.replace(found, values=1.0 - found.values)
     if isinstance(path, Next):
         target = states(model, path.operand, query).astype(float)
         values, rows = mdp.group_max(mdp.expect(target), minimise=not maximise)
-        return values, rows, "one step (exact)", 0.0, 0.0
+        return _Found(values=values, policy=rows, method="one step (exact)",
+                      algorithm="one-step", iterations=1)
     if not isinstance(path, Until):                 # pragma: no cover - the grammar's
         raise TypeError(path)
     return _until(model, mdp, path, query, maximise, numerics)
@@ -235,7 +243,7 @@ def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool, numerics:
         if steps is not None:
             bound = steps
     if bound is not None:
-        _steps_fit(mdp, bound, query)
+        _steps_fit(mdp, bound, query, numerics.memory)
         values, policy = _bounded_reach(mdp, target, avoid, bound, maximise)
         method = "backward induction"
         if path.bound is None:
@@ -244,7 +252,8 @@ def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool, numerics:
         elif bound < path.bound:
             method += (f" over the model's depth ({_steps(bound)}, which the bound exceeds; "
                        "its only cycles are absorbing states)")
-        return values, policy, method, 0.0, 0.0
+        return _Found(values=values, policy=policy, method=method,
+                      algorithm="backward-induction", iterations=bound)
     assert reduced is not None
     return _unbounded_reach(mdp, reduced, old_row, target, maximise, numerics)
 
@@ -253,11 +262,12 @@ def _steps(k: int) -> str:
     return f"{k} step" if k == 1 else f"{k} steps"
 
 
-def _steps_fit(mdp: MDP, steps: int, query: Query) -> None:
-    """Refuse a step bound whose step-by-step values and strategy would not fit in memory."""
+def _steps_fit(mdp: MDP, steps: int, query: Query, memory: int | None) -> None:
+    """Refuse a step bound whose step-by-step values and strategy would not fit in ``memory``
+    bytes."""
     need = 2 * 8 * (steps + 1) * mdp.n_states
-    have = available_memory()
-    if need > have:
+    have = memory
+    if have is not None and need > have:
         _fail(query, query.column, f"a bound of {steps} steps needs about "
               f"{need / 2**30:.1f} GiB for a strategy that depends on the step, on "
               f"{mdp.n_states} states; this machine has {have / 2**30:.1f} GiB available")
@@ -281,8 +291,17 @@ def _unbounded_reach(mdp: MDP, reduced: MDP, old_row, target, maximise: bool,
     found = reach_probability(reduced, target, maximise, numerics.method, numerics.precision)
     # a made-up self-loop stands for the state's first row
     rows = np.where(old_row[found.rows] >= 0, old_row[found.rows], mdp.row_start[:-1])
-    return (found.values, rows, found.method,
-            found.residual, 0.5 * (found.upper - found.lower))
+    return _from_reach(found, rows)
+
+
+def _from_reach(found: Reachability, rows: np.ndarray, note: str = "") -> _Found:
+    """A :class:`Reachability` (or :func:`verified_values`'s answer) as an answer of the
+    checker, with the strategy ``rows``."""
+    return _Found(values=found.values, policy=rows, half=0.5 * (found.upper - found.lower),
+                  method=found.method + note, algorithm=found.algorithm,
+                  iterations=found.iterations, converged=found.converged,
+                  stopping_rule=found.stopping_rule, residual=found.residual,
+                  bound=found.bound, tried=found.tried)
 
 
 # -- rewards -----------------------------------------------------------------------------------
@@ -316,7 +335,7 @@ def _reward(model: ExplicitModel, mdp: MDP, mix, query: Query, maximise: bool,
     reward = mix(model.rewards[_structure(model, query)].per_row(model.mdp))
     objective = query.path
     if isinstance(objective, Cumulative):
-        return _cumulative(mdp, reward, objective.bound, query, maximise)
+        return _cumulative(mdp, reward, objective.bound, query, maximise, numerics.memory)
     if isinstance(objective, Discounted):
         return _discounted(mdp, reward, objective.gamma, maximise, numerics)
     if not isinstance(objective, ReachReward):       # pragma: no cover - the grammar's
@@ -324,7 +343,8 @@ def _reward(model: ExplicitModel, mdp: MDP, mix, query: Query, maximise: bool,
     return _reach_reward(model, mdp, reward, objective, query, maximise, numerics)
 
 
-def _cumulative(mdp: MDP, reward: np.ndarray, bound: int, query: Query, maximise: bool):
+def _cumulative(mdp: MDP, reward: np.ndarray, bound: int, query: Query, maximise: bool,
+                memory: int | None):
     """``R [C<=k]`` by backward induction. When k reaches past the depth d (which is below
     n_states), every path is absorbed by step d and then earns its absorbing state's best
     self-loop reward g per step, so d steps from the terminal value (k - d) g are exact."""
@@ -339,10 +359,11 @@ def _cumulative(mdp: MDP, reward: np.ndarray, bound: int, query: Query, maximise
                    "each absorbing state's own reward per step)")
     else:
         steps = bound
-    _steps_fit(mdp, steps, query)
+    _steps_fit(mdp, steps, query, memory)
     sol = backward_induction(mdp, steps, reward=reward, gamma=1.0, minimise=not maximise,
                              terminal=terminal)
-    return sol.values[0], sol.policy, method, 0.0, 0.0
+    return _Found(values=sol.values[0], policy=sol.policy, method=method,
+                  algorithm="backward-induction", iterations=steps)
 
 
 def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool,
@@ -359,9 +380,10 @@ def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool,
                                  minimise=not maximise, terminal=terminal)
         values = sol.values[0]
         _, rows = mdp.group_max(reward + gamma * mdp.expect(values), minimise=not maximise)
-        return values, rows, (f"backward induction over the model's depth "
-                              f"({_steps(steps)}; its only cycles are absorbing states)"), \
-            0.0, 0.0
+        return _Found(values=values, policy=rows, algorithm="backward-induction",
+                      iterations=max(steps, 1),
+                      method=(f"backward induction over the model's depth ({_steps(steps)}; "
+                              "its only cycles are absorbing states)"))
     if not exact_here(numerics.method, mdp.n_states):
         found = _verified(mdp, reward, gamma, np.arange(mdp.n_states),
                           np.ones(mdp.n_rows, dtype=bool), maximise, numerics)
@@ -372,15 +394,17 @@ def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool,
                  indices=mdp.indices, data=mdp.data, entry_reward=sign * reward[mdp.entry_row],
                  gamma=gamma, initial=mdp.initial, row_tolerance=mdp.row_tolerance)
     sol = policy_iteration(scaled)
-    return (sign * sol.values, sol.policy, "policy iteration (exact solves)", sol.residual,
-            sol.residual)
+    return _Found(values=sign * sol.values, policy=sol.policy,
+                  method="policy iteration (exact solves)", algorithm="policy-iteration",
+                  iterations=sol.iterations, converged=sol.converged,
+                  stopping_rule=sol.stopping_rule, residual=sol.residual, half=sol.residual,
+                  bound=sol.residual)
 
 
 def _verified(mdp: MDP, reward, gamma: float, states_, allowed, maximise: bool,
               numerics: Numerics):
-    """Value iteration proven from both sides, as the 5-tuple of the checks; None where
-    ``auto`` should solve exactly instead (nothing proven in :data:`AUTO_SWEEPS` sweeps, and
-    an affordable LU)."""
+    """Value iteration proven from both sides; None where ``auto`` should solve exactly
+    instead (nothing proven in :data:`AUTO_SWEEPS` sweeps, and an affordable LU)."""
     auto = numerics.method == "auto"
     budget = AUTO_SWEEPS
     if gamma < 1.0:     # twice the sweeps a contraction by gamma needs to reach the precision
@@ -391,8 +415,7 @@ def _verified(mdp: MDP, reward, gamma: float, states_, allowed, maximise: bool,
         (lambda: not lu_affordable(mdp, np.asarray(states_))) if auto else None)
     if found is None:
         return None
-    return found.values, found.rows, found.method, found.residual, \
-        0.5 * (found.upper - found.lower)
+    return _from_reach(found, found.rows)
 
 
 def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
@@ -416,7 +439,8 @@ def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
             best, rows = mdp.group_max(q, minimise=not maximise)
             values = np.where(target, 0.0, np.where(sure, best, 0.0))
             policy[t] = rows
-        method = "backward induction over the model's depth"
+        method, algorithm, iterations = ("backward induction over the model's depth",
+                                         "backward-induction", max(steps, 1))
     else:                                         # a DTMC (one row per state)
         from scipy.sparse import identity
         from scipy.sparse.linalg import spsolve
@@ -424,16 +448,15 @@ def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
         found = None if exact_here(numerics.method, rest.size) else _verified(
             mdp, reward, 1.0, rest, np.ones(mdp.n_rows, dtype=bool), True, numerics)
         if found is not None:
-            values, policy, method, residual, bound = found
-            return np.where(sure, values, np.inf), policy, method, residual, bound
+            return dataclasses.replace(found, values=np.where(sure, found.values, np.inf))
         if rest.size:
             p = mdp.csr()[rest][:, rest].tocsc()
             values[rest] = np.atleast_1d(spsolve(identity(rest.size, format="csc") - p,
                                                  reward[rest]))
         policy = mdp.row_start[:-1].copy()
-        method = "linear solve"
-    values = np.where(sure, values, np.inf)
-    return values, policy, method, 0.0, 0.0
+        method, algorithm, iterations = "linear solve", "linear-solve", 1
+    return _Found(values=np.where(sure, values, np.inf), policy=policy, method=method,
+                  algorithm=algorithm, iterations=iterations)
 
 
 def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise: bool,
@@ -454,14 +477,13 @@ def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise:
     found = None if exact_here(numerics.method, rest.size) else _verified(
         mdp, reward, 1.0, rest, allowed, maximise, numerics)
     if found is not None:
-        values, rows, method, residual, bound = found
-        return np.where(sure, values, np.inf), rows, method + " over the rows that keep φ " \
-            "sure", residual, bound
+        return dataclasses.replace(found, values=np.where(sure, found.values, np.inf),
+                                   method=found.method + " over the rows that keep φ sure")
     rows = _attractor(mdp, target, allowed)
     values = np.zeros(mdp.n_states)
     residual = 0.0
     scale = 1e-12
-    for _ in range(10_000):
+    for improvements in range(1, 10_001):  # noqa: B007 (the count is reported)
         if rest.size:
             p = mdp.csr(rows)[rest][:, rest].tocsc()
             values[rest] = np.atleast_1d(spsolve(identity(rest.size, format="csc") - p,
@@ -475,9 +497,11 @@ def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise:
             residual = float(np.max(np.abs(best - values)[rest], initial=0.0))
             break
         rows = np.where(better, greedy, rows)
-    values = np.where(sure, values, np.inf)
-    return (values, rows, "policy iteration (exact solves) over the rows that keep φ sure",
-            residual, residual)
+    return _Found(values=np.where(sure, values, np.inf), policy=rows,
+                  method="policy iteration (exact solves) over the rows that keep φ sure",
+                  algorithm="exact", iterations=improvements, converged=not better.any(),
+                  stopping_rule="no state can improve", residual=residual, half=residual,
+                  bound=residual)
 
 
 def _attractor(mdp: MDP, target: np.ndarray, allowed: np.ndarray) -> np.ndarray:

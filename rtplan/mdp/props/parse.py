@@ -31,7 +31,7 @@ nested probabilistic operators, LTL beyond one temporal operator, ``S``/``I``/``
 a bound, ``filter``, time bounds other than ``<=``/``<`` (an integer), and named properties.
 Multi-objective queries ``multi(q1, q2)`` parse with :func:`parse_multi` (what they mean:
 :mod:`rtplan.checking.multi`). A property that does not parse is a
-:class:`~rtplan.errors.ModelError` naming the property and the column: ``unexpected 'x'``
+:class:`~rtplan.mdp.errors.ModelError` naming the property and the column: ``unexpected 'x'``
 (the token there, or the character where no token starts) or ``unexpected end of the
 property``.
 """
@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import re
 
-from ...errors import PropertyError
+from ..errors import PropertyError
 from .ast import (
     And,
     Const,

@@ -2,7 +2,7 @@
 studies, fitted and judged exactly.
 
 For each study size n and each replicate: n sessions are drawn from the true model under the
-logging strategy (:func:`rtplan.simulate.record`), the posterior-mean model is fitted to them
+logging strategy (:func:`rtplan.pwd.simulate.record`), the posterior-mean model is fitted to them
 (:func:`rtplan.data.fit.fit`, prior: the model's structure with uniform rows unless given, so
 that the study learns nothing from the truth), its exact optimum is found by backward
 induction, and that strategy is evaluated exactly on the *true* model. Reported per n:
@@ -26,13 +26,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..checking.strategies import kernel_strategy
-from ..compile import compile_episodic
-from ..errors import OptionError, check_int
-from ..evaluate import evaluate
 from ..mdp import backward_induction
+from ..mdp.errors import OptionError, check_int
 from ..model import PwdModel
-from ..simulate import record
+from ..pwd.evaluate import evaluate
+from ..pwd.forms import compile_episodic
+from ..pwd.simulate import record
+from ..strategies.named import kernel_strategy
 from .fit import fit
 from .simulated import as_log
 

@@ -1,4 +1,4 @@
-"""The compiled loop of :func:`rtplan.evaluate.values_of_strategies` (its own module: importing
+"""The compiled loop of :func:`rtplan.pwd.evaluate.values_of_strategies` (its own module: importing
 it imports numba)."""
 
 from __future__ import annotations

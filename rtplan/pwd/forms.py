@@ -36,11 +36,11 @@ from typing import ClassVar
 
 import numpy as np
 
-from .errors import ModelError, OptionError
-from .mdp import MDP
-from .mdp.graph import closure, layers_from_edges
-from .mdp.memory import available_memory
-from .model import ChoiceOutcome, PwdModel
+from ..machine import available_memory
+from ..mdp import MDP
+from ..mdp.errors import ModelError, OptionError
+from ..mdp.graph import closure, layers_from_edges
+from ..model import ChoiceOutcome, PwdModel
 
 ABSORB = -1  # row_action of the self-loop of an absorbing state
 

@@ -1,23 +1,23 @@
 """The strategies a user can name for a PwD model, as rows of its round kernel or of its
-explicit model (:mod:`rtplan.checking.explicit`), for the checkers.
+explicit model (:mod:`rtplan.pwd.explicit`), for the checkers.
 
 Strategies (``--policy``):
 
 * ``optimal``: the exact optimum of the reward set (time-dependent in the episodic form);
 * ``random``: every learnable action with equal probability (a randomised strategy);
 * ``clinician-rule``: comfort if the emotion is negative, repeat if confused, else easy;
-* a strategy file (:mod:`rtplan.checking.strategy_file`).
+* a strategy file (:mod:`rtplan.strategies.files`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..compile import CompiledModel, EpisodicModel
-from ..errors import OptionError
-from ..evaluate import strategy_rows
 from ..mdp import backward_induction, policy_iteration
+from ..mdp.errors import OptionError
 from ..mdp.explicit import ExplicitModel
+from ..pwd.forms import CompiledModel, EpisodicModel
+from ..strategies.rows import strategy_rows
 
 STRATEGIES = ("optimal", "random", "clinician-rule")
 
@@ -25,7 +25,7 @@ STRATEGIES = ("optimal", "random", "clinician-rule")
 def strategy_on_explicit(aug: CompiledModel, explicit: ExplicitModel,
                          name: str) -> np.ndarray:
     """The named strategy as rows (or row weights, for ``random``) of ``explicit``, the
-    explicit model of ``aug`` (:func:`rtplan.checking.explicit.explicit_model`, same form)."""
+    explicit model of ``aug`` (:func:`rtplan.pwd.explicit.explicit_model`, same form)."""
     kernel = kernel_strategy(aug, name)
     if kernel.dtype.kind == "f":
         mdp = explicit.mdp
@@ -75,16 +75,16 @@ def kernel_strategy(aug: CompiledModel, name: str) -> np.ndarray:
         if not Path(name).exists():
             raise OptionError("policy", name, "is neither a strategy (one of "
                               f"{', '.join(STRATEGIES)}) nor a strategy file")
-        from .strategy_file import read_strategy
+        from .files import read_strategy
         return read_strategy(name, aug)
     if name == "random":
-        from ..evaluate import uniform_random
+        from ..strategies.rows import uniform_random
         return uniform_random(aug)
     if name == "optimal":
         if isinstance(aug, EpisodicModel):
             return backward_induction(aug.mdp, aug.horizon).policy
         return policy_iteration(aug.mdp).policy
-    from ..compare import clinician_rule
+    from ..strategies.rows import clinician_rule
     if not {"comfort", "repeat", "easy"} <= set(aug.model.actions):
         raise OptionError("policy", name, "needs the actions comfort, repeat and easy")
     return strategy_rows(aug, clinician_rule(aug.model))

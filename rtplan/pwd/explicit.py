@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compile import ABSORB, CompiledModel, EpisodicModel, compile_model
 from ..mdp.explicit import ExplicitModel, RewardStructure
 from ..model import PwdModel
+from .forms import ABSORB, CompiledModel, EpisodicModel, compile_model
 
 MEASURES = ("rounds", "rr", "bad")
 

@@ -1,4 +1,9 @@
-"""The one exception type for faults a user can cause, and its kind for option values."""
+"""The errors of rtplan, the engine's own (it imports nothing else of rtplan, so every layer
+above raises these): :class:`ModelError`, the one type for faults a user can cause, with its
+kinds :class:`OptionError` (a parameter value out of its domain) and :class:`PropertyError`
+(a property that does not parse or cannot be answered), and :class:`SolverError` (a numerical
+solver that failed: a bug or a limit, not the user's fault). ``check_int`` and
+``check_float`` check a parameter's value."""
 
 from __future__ import annotations
 
@@ -6,11 +11,11 @@ from pathlib import Path
 
 
 class ModelError(Exception):
-    """A fault in user input: a model file, a model name, a command-line value.
+    """A fault in user input: a model file, a model name, a property, a parameter value.
 
-    Carries where the fault is (``source``: a file path or an option name), which entry of it
-    (``entry``: a dotted TOML key, a CSV line, ...) and what is wrong (``fault``). The CLI prints
-    ``str(error)`` as one line and exits with code 2; everything else that raises is a bug.
+    Carries where the fault is (``source``: a file path or a parameter's name), which entry of
+    it (``entry``: a dotted TOML key, a line, ...) and what is wrong (``fault``); ``str()`` is
+    one line. Everything else that raises is a bug.
     """
 
     def __init__(self, source: str | Path, entry: str, fault: str):
@@ -25,24 +30,13 @@ class OptionError(ModelError):
     """A parameter value outside its domain, raised by the library function that takes it.
 
     ``option`` is the parameter's name as the library spells it (``epochs``, ``precision``),
-    and the message names it so (``epochs: 0: must be at least 1``); the command line shows
-    the same fault under its option's spelling (``--epochs``, :attr:`flag`), which
-    :meth:`for_command_line` gives.
+    and the message names it so (``epochs: 0: must be at least 1``), with ``value`` as given.
     """
 
     def __init__(self, option: str, value: object, fault: str):
         self.option = option
         self.value = _plain(value)
         super().__init__(option, self.value, fault)
-
-    @property
-    def flag(self) -> str:
-        """The command-line spelling of the option."""
-        return "--" + self.option.replace("_", "-")
-
-    def for_command_line(self) -> str:
-        """The message with the option as the command line spells it."""
-        return str(ModelError(self.flag, self.value, self.fault))
 
 
 class PropertyError(ModelError):
@@ -60,6 +54,10 @@ class PropertyError(ModelError):
         """The fault in ``source``, whose ``line`` holds the property from ``column`` on."""
         return ModelError(source, f"line {line}, column {column + self.column - 1}",
                           f"{self.text!r}: {self.reason}")
+
+
+class SolverError(RuntimeError):
+    """A numerical solver failed or returned an inaccurate answer."""
 
 
 def _plain(value: object) -> str:

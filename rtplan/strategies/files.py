@@ -13,7 +13,7 @@ Time-dependent (the episodic optimum: the action in round t, PwD state, k and tr
 
 Every PwD state and every k below ``choice_after`` (and, time-dependent, every round and
 trigger) must be given, with a learnable action of the model; anything else is a one-line
-:class:`~rtplan.errors.ModelError` naming the file and the entry. The forced choice is taken
+:class:`~rtplan.mdp.errors.ModelError` naming the file and the entry. The forced choice is taken
 wherever it is due, as always.
 """
 
@@ -25,8 +25,8 @@ from typing import NoReturn
 
 import numpy as np
 
-from ..compile import CompiledModel, EpisodicModel
-from ..errors import ModelError
+from ..mdp.errors import ModelError
+from ..pwd.forms import CompiledModel, EpisodicModel
 
 FORMAT, VERSION = "rtplan-strategy", 1
 
@@ -57,8 +57,8 @@ def strategy_data(aug: CompiledModel, rows: np.ndarray) -> dict:
 def read_strategy(path: str | Path, aug: CompiledModel) -> np.ndarray:
     """The strategy in the file as kernel rows of ``aug`` (per state, or per round and state
     for a time-dependent one on the episodic form)."""
-    from ..evaluate import strategy_rows
-    from ..textfile import read_text
+    from ..mdp.io.text import read_text
+    from ..strategies.rows import strategy_rows
     source = str(path)
 
     def fail(entry: str, fault: str) -> NoReturn:

@@ -3,10 +3,10 @@
 Models of one *shape* (:func:`shape_key`: the same states, actions, episode sizes and the same
 zero pattern of their tables) compile to kernels with the same rows and the same successor
 table; only the probabilities and rewards on the rows differ. So the structure is laid out
-once (:class:`Shape`: the compile's :func:`~rtplan.compile.layout` and forced rows, and what
+once (:class:`Shape`: the compile's :func:`~rtplan.pwd.forms.layout` and forced rows, and what
 each round can reach; no row is built) and every model contributes only its arrays: its
 tables ``P[a, s, s']``, its reward table and the probabilities and rewards of its forced rows
-(:func:`~rtplan.compile.forced_entries`, the compile's own rule). A decision state's round is
+(:func:`~rtplan.pwd.forms.forced_entries`, the compile's own rule). A decision state's round is
 then a few dense 18-term products.
 
 One backward sweep per model (numba, serial and without the GIL: callers parallelise over
@@ -18,12 +18,12 @@ processes or threads) computes, from the start state:
   rounds under that optimum;
 * ``p_min``, ``p_max``: the smallest and largest P(stop) over all strategies (optional);
 * ``first_round``: the optimal first-round action of every PwD state, at the k a session
-  decides there with and trigger 1 (:attr:`~rtplan.compile.CompiledModel.decision_k`);
+  decides there with and trigger 1 (:attr:`~rtplan.pwd.forms.CompiledModel.decision_k`);
 * ``nominal_value``: the value of a given time-dependent strategy (optional).
 
 The rounds are limited to the states reachable from the start and from the strategy table's
 states (closed forward, so the values there are exact). The numbers equal the generic path's
-(:func:`~rtplan.exact.solve_exact`) to rounding; a test compares them on random models.
+(:func:`~rtplan.pwd.exact.solve_exact`) to rounding; a test compares them on random models.
 """
 
 from __future__ import annotations
@@ -34,7 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .compile import (
+from ..mdp.loops import multiplier_range
+from ..model import PwdModel
+from .forms import (
     EpisodicModel,
     Layout,
     augmented_index,
@@ -42,8 +44,6 @@ from .compile import (
     forced_entries,
     layout,
 )
-from .mdp.loops import multiplier_range
-from .model import PwdModel
 
 
 # reassociation lets the 18-term dot products vectorise; no flag that assumes finite values
@@ -51,7 +51,7 @@ from .model import PwdModel
       error_model="numpy")
 def sweep_models(P, R, f_probs, f_rewards, gamma, T, dec, s_dec, succ, f_states, f_targets,
                  stopped, n, active_dec, active_f, nominal, table_idx, initial, bounds):
-    """The backward sweeps of :mod:`rtplan.batch`, one per model b.
+    """The backward sweeps of :mod:`rtplan.pwd.batch`, one per model b.
 
     ``P`` (B, S, A, S'): the rows of one PwD state side by side; ``R`` (B, A, S'): R(a, s');
     ``f_probs``, ``f_rewards`` (B, F, W): the forced rows' entries (to ``f_targets`` (F, W));
@@ -185,7 +185,7 @@ def shape_key(model: PwdModel) -> tuple:
 @dataclass(frozen=True, eq=False)
 class Shape:
     """The structure models of one :func:`shape_key` share, laid out for :func:`sweep_models`:
-    the episodic form's :class:`~rtplan.compile.Layout` and forced rows, and the rounds in
+    the episodic form's :class:`~rtplan.pwd.forms.Layout` and forced rows, and the rounds in
     which each state can be reached. No row of the kernel is built.
 
     Attributes
@@ -193,10 +193,10 @@ class Shape:
     layout : Layout
     horizon : int
     forced, forced_targets : ndarray
-        The forced states and their outcomes' targets (:func:`~rtplan.compile.forced_entries`).
+        The forced states and their outcomes' targets (:func:`~rtplan.pwd.forms.forced_entries`).
     decision_k : ndarray of int, shape (S,)
         Per PwD state, the first k < K a session can decide there with (0 where none does), as
-        :attr:`~rtplan.compile.CompiledModel.decision_k`.
+        :attr:`~rtplan.pwd.forms.CompiledModel.decision_k`.
     table_states : ndarray of int, shape (S,)
         Per PwD state, the augmented state its first-round action is read at.
     active : ndarray of bool, shape (horizon, n)
@@ -240,7 +240,7 @@ class Shape:
 
 @dataclass(frozen=True)
 class BatchSolution:
-    """Per model, what :mod:`rtplan.batch` computes (each array has one entry per model)."""
+    """Per model, what :mod:`rtplan.pwd.batch` computes (each array has one entry per model)."""
 
     value: np.ndarray
     p_stop: np.ndarray
@@ -371,7 +371,7 @@ def scalarised_solver(aug: EpisodicModel, reward: np.ndarray, cost: np.ndarray,
     :func:`~rtplan.mdp.constrained.pareto_front` on the episodic kernel ``aug`` (per-row
     ``reward`` discounted by ``gamma``, ``cost`` undiscounted): :func:`scalarised_sweep`,
     over the states the start reaches in each round."""
-    from .mdp.constrained import TIE, Strategy
+    from ..mdp.constrained import TIE, Strategy
     mdp, model = aug.mdp, aug.model
     A, dec = model.n_actions, aug.decision_states
     first = mdp.row_start[dec]

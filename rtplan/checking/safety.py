@@ -16,11 +16,11 @@ from typing import NoReturn
 
 import numpy as np
 
-from ..compile import ABSORB, EpisodicModel, compile_episodic
-from ..errors import OptionError, PropertyError
 from ..mdp.constrained import ConstrainedResult, lagrangian
+from ..mdp.errors import OptionError, PropertyError
 from ..mdp.props.ast import Const, Cumulative, Query, Until
 from ..model import PwdModel
+from ..pwd.forms import ABSORB, EpisodicModel, compile_episodic
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,7 +80,7 @@ def constrained_optimum(model: PwdModel, reward_set: str | None, text: str) -> C
     aug = compile_episodic(model, reward_set)
     cost = constraint_cost(aug, query)
     assert query.threshold is not None
-    from ..batch import scalarised_solver
+    from ..pwd.batch import scalarised_solver
     best = scalarised_solver(aug, aug.mdp.reward, cost, aug.mdp.gamma)
     result = lagrangian(aug.mdp, aug.horizon, aug.mdp.reward, cost, query.threshold, best=best)
     return Constrained(aug=aug, constraint=query, result=result)
@@ -90,7 +90,7 @@ def where_they_differ(aug: EpisodicModel, strategies: tuple, weights: tuple) -> 
     """Where the two strategies of a mixed optimum choose different actions, in the states a
     session under either reaches: per (round, state) their actions and the chance that a
     session of the mixture is there, likeliest first."""
-    from ..evaluate import state_distributions
+    from ..pwd.evaluate import state_distributions
     mdp, K = aug.mdp, aug.choice_after
     first, second = (st.rows for st in strategies)
     d_first = state_distributions(mdp, first, aug.horizon)[:aug.horizon]

@@ -22,24 +22,17 @@ from typing import Any
 
 import numpy as np
 
-from .compile import EpisodicModel, compile_episodic
-from .errors import OptionError
-from .evaluate import Evaluation, evaluate, strategy_rows, uniform_random, values_of_strategies
-from .exact import ExactResult, solve_compiled, solve_exact
-from .model import PwdModel
-from .ql.protocol import ProtocolResult, ProtocolSettings, check_seed, check_variant, run_seeds
+from ..mdp.errors import OptionError
+from ..model import PwdModel
+from ..pwd.evaluate import Evaluation, evaluate, values_of_strategies
+from ..pwd.exact import ExactResult, solve_compiled, solve_exact
+from ..pwd.forms import EpisodicModel, compile_episodic
+from ..strategies.rows import clinician_rule, strategy_rows, uniform_random
+from .protocol import ProtocolResult, ProtocolSettings, check_seed, check_variant, run_seeds
 
 DEFAULT_SETTINGS = ProtocolSettings()     # the paper's
 METRICS = ("value", "value_undiscounted", "p_stop", "expected_rounds", "expected_rr",
            "bad_share")
-
-
-def clinician_rule(model: PwdModel) -> np.ndarray:
-    """Comfort if the emotion is negative, repeat if confused, else an easy prompt."""
-    out = []
-    for s in model.states:
-        out.append("comfort" if s.emo == -1 else "repeat" if s.conf == 1 else "easy")
-    return np.array([model.actions.index(a) for a in out])
 
 
 @dataclass

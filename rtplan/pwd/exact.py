@@ -11,10 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .compile import CompiledModel, EpisodicModel, compile_model
-from .errors import ModelError, OptionError, check_float
-from .evaluate import Evaluation, StopBounds, evaluate, stop_bounds
-from .mdp import (
+from ..mdp import (
     LP_VALUE_TOLERANCE,
     Solution,
     backward_induction,
@@ -22,7 +19,10 @@ from .mdp import (
     policy_iteration,
     value_iteration,
 )
-from .model import PwdModel
+from ..mdp.errors import ModelError, OptionError, check_float
+from ..model import PwdModel
+from .evaluate import Evaluation, StopBounds, evaluate, stop_bounds
+from .forms import CompiledModel, EpisodicModel, compile_model
 
 # the methods of each form, its default first
 METHODS = {"episodic": ("backward-induction", "lp"),

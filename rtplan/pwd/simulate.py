@@ -4,7 +4,7 @@ It samples from the compiled kernel's own arrays (``indptr``, ``indices``, ``dat
 ``entry_reward``), so it can only agree with exact evaluation if both read the dynamics
 correctly: the tests compare the two. It takes any strategy given as kernel rows, time-dependent
 ones included, or as row weights (a randomised stationary strategy such as
-:func:`rtplan.evaluate.uniform_random`); the learners' compiled loops (:mod:`rtplan.ql.loops`)
+:func:`rtplan.pwd.evaluate.uniform_random`); the learners' compiled loops (:mod:`rtplan.ql.loops`)
 sample the same arrays for strategies over PwD states.
 
 :func:`simulate` sums each session up; :func:`record` keeps every round (what a session log
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compile import EpisodicModel
+from .forms import EpisodicModel
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..errors import OptionError
+from ..mdp.errors import OptionError
 from .space import RESET, Factors, PwdState, factors
 
 ROW_SUM_TOLERANCE = 1e-9   # how far a probability row may sum from 1 (nothing is renormalised)

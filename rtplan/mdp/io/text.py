@@ -1,5 +1,5 @@
 """Reading a text file a user names (a model file, a DRN file): a regular file of sensible size,
-or a one-line :class:`~rtplan.errors.ModelError` (a folder, a device, a FIFO would hang or fill
+or a one-line :class:`~rtplan.mdp.errors.ModelError` (a folder, a device, a FIFO would hang or fill
 memory)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import stat
 from pathlib import Path
 from typing import Any
 
-from .errors import ModelError
+from ..errors import ModelError
 
 MAX_FILE_BYTES = 1 << 30     # 1 GiB: a model of 10^6 states as DRN is a few hundred MB
 

@@ -26,8 +26,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .compile import CompiledModel, EpisodicModel
-from .mdp import MDP, backward_induction, evaluate_rows
+from ..mdp import MDP, backward_induction, evaluate_rows
+from .forms import CompiledModel, EpisodicModel
 
 
 @dataclass(frozen=True)
@@ -44,39 +44,6 @@ class Evaluation:
     def as_dict(self) -> dict:
         """The numbers by name."""
         return asdict(self)
-
-
-def strategy_rows(aug: CompiledModel, actions) -> np.ndarray:
-    """Kernel rows of a stationary strategy given per PwD state (shape (S,)) or per (PwD
-    state, k) (shape (S, K)), as action ids or action names."""
-    model = aug.model
-    actions = np.asarray(actions)
-    if actions.dtype.kind in "US":
-        ids = {a: i for i, a in enumerate(model.actions)}
-        unknown = [a for a in actions.ravel() if a not in ids]
-        if unknown:
-            raise ValueError(f"unknown action {unknown[0]!r} (actions: {', '.join(model.actions)})")
-        actions = np.vectorize(ids.__getitem__)(actions)
-    S, K = model.n_states, aug.choice_after
-    if actions.shape == (S,):
-        actions = np.repeat(actions[:, None], K, axis=1)
-    if actions.shape != (S, K):
-        raise ValueError(f"a strategy gives one action per PwD state (shape ({S},)) or per "
-                         f"(state, k) (shape ({S}, {K})), not shape {actions.shape}")
-    if actions.min() < 0 or actions.max() >= model.n_actions:
-        raise ValueError("action ids must be learnable actions 0..n_actions-1")
-    per_state = np.full(aug.n_states, -1)
-    deciding = (aug.pwd >= 0) & (aug.k < K)
-    per_state[deciding] = actions[aug.pwd[deciding], aug.k[deciding]]
-    return aug.mdp.policy_rows(per_state)
-
-
-def uniform_random(aug: CompiledModel) -> np.ndarray:
-    """Row weights of the random strategy: each learnable action with equal probability where
-    the robot decides (the forced choice, and absorbing self-loops, with probability 1)."""
-    mdp = aug.mdp
-    counts = np.diff(mdp.row_start)
-    return 1.0 / counts[mdp.row_state]
 
 
 def evaluate(aug: CompiledModel, strategy: np.ndarray) -> Evaluation:
@@ -102,7 +69,7 @@ def values_of_strategies(aug: EpisodicModel, policies: np.ndarray) -> np.ndarray
     (B, 2): each given per (PwD state, k) as action ids, shape (B, S, K). The numbers are
     :func:`evaluate`'s (the same forward pass, compiled and parallel over strategies), for
     the exact-value curves that evaluate hundreds of strategies per learner."""
-    from .evalloops import forward_values
+    from ..mdp.horizonloops import forward_values
     policies = np.asarray(policies)
     mdp, model = aug.mdp, aug.model
     S, K = model.n_states, aug.choice_after
@@ -154,7 +121,7 @@ def _evaluate_stationary(aug: CompiledModel, mdp: MDP, rows: np.ndarray, measure
     from scipy.sparse import identity
     from scipy.sparse.linalg import spsolve
 
-    from .mdp import absorption_probability, reachable
+    from ..mdp import absorption_probability, reachable
     value = float(evaluate_rows(mdp, rows)[mdp.initial])
     chain = mdp.chain(rows)
     p_stop = float(absorption_probability(chain, mdp.labels["stopped"])[mdp.initial])
@@ -201,7 +168,7 @@ def stop_bounds(aug: CompiledModel, progress=None) -> StopBounds:
         return StopBounds(p_min=float(lo.values[0, mdp.initial]),
                           p_max=float(hi.values[0, mdp.initial]),
                           method="backward-induction (bounded reachability)")
-    from .mdp import reach_probability
+    from ..mdp import reach_probability
     low = reach_probability(mdp, target, maximise=False)
     high = reach_probability(mdp, target, maximise=True)
     return StopBounds(p_min=float(low.values[mdp.initial]),

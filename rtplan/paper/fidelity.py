@@ -3,7 +3,7 @@
 Three measures, each computed from the model's exact optimum (episodic form, first round,
 trigger 1, each PwD state at the first k with which a session decides there):
 
-* **strategy facts**: the Results text's seven (:data:`rtplan.model.paper.POLICY_FACTS`) and
+* **strategy facts**: the Results text's seven (:data:`rtplan.paper.facts.POLICY_FACTS`) and
   Table 2's state -> action pairs under R1 (read from the bundled session log). A fact's
   *margin* is ``Q*(s, paper's action) - max_{b != paper's} Q*(s, b)``: positive where the
   optimum takes the paper's action, and how much the model may move before it stops doing so;
@@ -21,13 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .compile import compile_episodic
-from .data.log import SessionLog
-from .errors import ModelError
-from .mdp import backward_induction
-from .model import PwdModel
-from .model.paper import POLICY_FACTS
-from .model.reader import BUNDLED
+from ..data.log import SessionLog
+from ..mdp import backward_induction
+from ..mdp.errors import ModelError
+from ..model import PwdModel
+from ..model.reader import BUNDLED
+from ..pwd.forms import compile_episodic
+from .facts import POLICY_FACTS
 
 TABLE2_LOG = BUNDLED / "yuan2021_table2.csv"
 TABLE2_REWARD = "R1"          # Table 2 logs the final R1 strategy (Sec. 4)
@@ -79,7 +79,7 @@ def table2_facts(model: PwdModel, log: SessionLog) -> tuple[tuple[str, str, str]
 def paper_facts(model: PwdModel, log: SessionLog | None = None) -> tuple[tuple[str, ...], ...]:
     """Every strategy fact as (source, reward set, state, action): the text's, then Table 2's
     (from ``log``, default the bundled Table 2 log)."""
-    from .data.log import read_log
+    from ..data.log import read_log
     log = read_log(TABLE2_LOG, model) if log is None else log
     return (tuple(("text", *f) for f in POLICY_FACTS)
             + tuple(("Table 2", *f) for f in table2_facts(model, log)))
@@ -128,7 +128,7 @@ def decision_margins(model: PwdModel, reward_set: str) -> np.ndarray:
 def fidelity(model: PwdModel, log_path: Path = TABLE2_LOG) -> Fidelity:
     """The three measures for ``model``, which needs the reward sets R1 and R2 and the
     paper's state and action names."""
-    from .data.log import counted_rows, log_likelihood, read_log
+    from ..data.log import counted_rows, log_likelihood, read_log
     missing = {"R1", "R2"} - set(model.relevance_reward)
     if missing:
         raise ModelError(model.name, "rewards.relevance", f"fidelity to the paper needs the "

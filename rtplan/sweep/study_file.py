@@ -30,7 +30,7 @@
 
 The points are the grid's combinations (the last parameter fastest) times the design's draws;
 the seeds apply to ``compare-ql`` (each point runs every seed). Every fault is a
-:class:`~rtplan.errors.ModelError` naming the file and the entry (line and column for TOML
+:class:`~rtplan.mdp.errors.ModelError` naming the file and the entry (line and column for TOML
 syntax).
 """
 
@@ -46,12 +46,12 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from ..errors import ModelError
+from ..mdp.errors import ModelError
+from ..mdp.io.text import parse_toml, read_text
 from ..model import CHOICE_OUTCOMES, EpisodeSettings, PwdModel, load_model
 from ..model.fields import kind
 from ..ql.contract import VARIANTS
 from ..ql.protocol import ProtocolSettings
-from ..textfile import parse_toml, read_text
 from . import params
 
 ANALYSES = ("solve", "constrained", "check", "compare-ql", "sensitivity")
@@ -394,8 +394,8 @@ class _Reader:
         reward structures), before any work."""
         if not properties and constraint is None:
             return
-        from ..checking.constrain import constraint_cost
         from ..checking.kernel import kernel_model
+        from ..checking.safety import constraint_cost
         from ..mdp.props.check import validate
         from ..mdp.props.parse import parse_property
         for model in models.values():

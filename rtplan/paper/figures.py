@@ -1,5 +1,5 @@
 """The paper's figures (Fig. 1, Fig. 2) and Table-2 sessions, drawn from a comparison
-(:mod:`rtplan.compare`); each figure is returned as PNG bytes (:mod:`rtplan.output.figures`).
+(:mod:`rtplan.ql.compare`); each figure is returned as PNG bytes (:mod:`rtplan.output.figures`).
 
 Bands are 95 % confidence intervals of the mean over seeds (mean +- 1.96 sd / sqrt(n)); on a
 log axis, of the geometric mean (the same on log values). With one seed only the line is
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .output.figures import png, pyplot
+from ..output.figures import png, pyplot
 
 
 def _band(ax, x, runs, label, color, log: bool = False, **kw):

@@ -10,7 +10,7 @@ a2 = difficult).
 
 The same sentence gives R1 "a1" (moderate) at [NR, Pos, No]; Table 2, which logs the R1
 strategy, takes easy there (steps 7, 25 and 40). Table 2 decides: its state -> action pairs are
-facts too (:func:`rtplan.fidelity.table2_facts` reads them from the bundled log), and the
+facts too (:func:`rtplan.paper.fidelity.table2_facts` reads them from the bundled log), and the
 sentence's R1 half is not.
 """
 
