@@ -114,11 +114,25 @@ def normalised(value):
     return value
 
 
+def rounded(value):
+    """Numbers to 12 significant digits (a JSON file's digest allows a value to move by an
+    ulp or two, as the answers do)."""
+    if isinstance(value, dict):
+        return {k: rounded(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [rounded(v) for v in value]
+    if isinstance(value, float) and math.isfinite(value):
+        return float(f"{value:.12g}")
+    return value
+
+
 def digest(path: str) -> str:
     """The file's SHA-256, without the comment lines it starts with (where rtplan names its
-    version and the file it was made from); a JSON file's without the paths it names."""
-    if path.endswith(".json"):          # without the paths it names
-        data = json.dumps(normalised(json.loads(Path(path).read_text())), sort_keys=True)
+    version and the file it was made from); a JSON file's without the paths it names, its
+    numbers to 12 significant digits."""
+    if path.endswith(".json"):          # without the paths it names, to 12 digits
+        data = json.dumps(rounded(normalised(json.loads(Path(path).read_text()))),
+                          sort_keys=True)
         return hashlib.sha256(data.encode()).hexdigest()
     lines = Path(path).read_bytes().split(b"\n")
     while lines and lines[0].startswith((b"#", b"//")):

@@ -378,7 +378,7 @@ def test_multi_objective_queries_against_storm(tmp_path, capsys, seed):
     for q, (reward, cost, budget, sign) in queries.items():
         assert main(["check", "--model", str(file), q, "--json"]) == 0
         ours = json.loads(capsys.readouterr().out)["results"][0]
-        exact = occupancy_lp(aug.mdp, T, reward, cost, budget, gamma=1.0)
+        exact = occupancy_lp(aug.finite, reward, cost, budget, gamma=1.0)
         if ours["value"] is None:          # infeasible: so says the LP
             assert exact is None and not ours["holds"]
             continue
@@ -397,7 +397,7 @@ def test_multi_objective_queries_against_storm(tmp_path, capsys, seed):
     q = f'multi(R{{"R1"}}max=? [C<={T}], Pmin=? [F "stopped"])'
     assert main(["check", "--model", str(file), q, "--json"]) == 0
     points = json.loads(capsys.readouterr().out)["results"][0]["points"]
-    front = pareto_front(aug.mdp, T, aug.mdp.reward, aug.stop_step, gamma=1.0)
+    front = pareto_front(aug.finite, aug.mdp.reward, aug.stop_step, gamma=1.0)
     assert np.array(points) == pytest.approx(np.array([[v.reward, v.cost] for v in front]),
                                              abs=1e-9)
 

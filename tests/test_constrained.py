@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from rtplan import compile_episodic, load_model
 from rtplan.cli.main import main
-from rtplan.mdp.constrained import evaluate_strategy, lagrangian, occupancy_lp
+from rtplan.mdp.constrained import lagrangian, occupancy_lp
+from rtplan.mdp.horizon import FiniteHorizon
 from rtplan.mdp.io.drn import write_drn
 from rtplan.pwd.evaluate import stop_bounds
 from rtplan.pwd.explicit import explicit_model
@@ -24,18 +25,20 @@ def test_lagrangian_equals_the_occupancy_lp(seed, share, gamma):
     aug = compile_episodic(model, "R1")
     mdp, T = aug.mdp, aug.horizon
     cost = aug.stop_step
-    free = lagrangian(mdp, T, mdp.reward, cost, np.inf, gamma=gamma)
+    free = lagrangian(FiniteHorizon(mdp, T), mdp.reward, cost, np.inf, gamma=gamma)
     low = stop_bounds(aug).p_min
     budget = low + share * (free.cost - low)          # between the cheapest and the free optimum
-    ours = lagrangian(mdp, T, mdp.reward, cost, budget, gamma=gamma)
-    lp = occupancy_lp(mdp, T, mdp.reward, cost, budget, gamma=gamma)
+    ours = lagrangian(FiniteHorizon(mdp, T), mdp.reward, cost, budget, gamma=gamma)
+    lp = occupancy_lp(FiniteHorizon(mdp, T), mdp.reward, cost, budget, gamma=gamma)
     assert ours.feasible and lp is not None
     assert ours.value == pytest.approx(lp[0], abs=1e-6)
     assert ours.min_cost == pytest.approx(low, abs=1e-12)
     # the answer, re-evaluated exactly, meets the budget and has the value it claims
-    again = [evaluate_strategy(mdp, s.rows, mdp.reward, cost, gamma) for s in ours.strategies]
-    assert sum(w * s.cost for w, s in zip(ours.weights, again)) <= budget + 1e-12
-    assert sum(w * s.reward for w, s in zip(ours.weights, again)) == \
+    h = FiniteHorizon(mdp, T)
+    again = [(h.evaluate(s.rows, mdp.reward, gamma)[0, mdp.initial],
+              h.evaluate(s.rows, cost, 1.0)[0, mdp.initial]) for s in ours.strategies]
+    assert sum(w * c for w, (_, c) in zip(ours.weights, again)) <= budget + 1e-12
+    assert sum(w * r for w, (r, _) in zip(ours.weights, again)) == \
         pytest.approx(ours.value, abs=1e-12)
     assert ours.value <= free.value + 1e-12
 
@@ -43,7 +46,7 @@ def test_lagrangian_equals_the_occupancy_lp(seed, share, gamma):
 def test_an_infeasible_bound_says_so_with_the_least_attainable():
     aug = compile_episodic(load_model(BUNDLED), "R1")
     low = stop_bounds(aug).p_min
-    result = lagrangian(aug.mdp, aug.horizon, aug.mdp.reward, aug.stop_step, low - 1e-3)
+    result = lagrangian(aug.finite, aug.mdp.reward, aug.stop_step, low - 1e-3)
     assert not result.feasible and result.min_cost == pytest.approx(low, abs=1e-12)
 
 
@@ -59,7 +62,7 @@ def test_against_storms_multi_objective_query(tmp_path):
         q = f'multi(R{{"R1"}}max=? [C<={aug.horizon}], P<={budget} [F "stopped"])'
         result = stormpy.model_checking(built, stormpy.parse_properties(q)[0])
         theirs = result.get_value(built.initial_states[0])
-        ours = lagrangian(aug.mdp, aug.horizon, aug.mdp.reward, aug.stop_step, budget,
+        ours = lagrangian(aug.finite, aug.mdp.reward, aug.stop_step, budget,
                           gamma=1.0)
         assert ours.value == pytest.approx(theirs, rel=1e-6)
 
@@ -104,7 +107,7 @@ def test_the_front_is_concave_and_equals_the_lp_between_its_vertices(seed):
     model = random_pwd_model(seed, max_rounds=5, max_triggers=2, choice_after=2)
     aug = compile_episodic(model, "R1")
     mdp, T = aug.mdp, aug.horizon
-    vertices = pareto_front(mdp, T, mdp.reward, aug.stop_step)
+    vertices = pareto_front(FiniteHorizon(mdp, T), mdp.reward, aug.stop_step)
     x = np.array([v.cost for v in vertices])
     y = np.array([v.reward for v in vertices])
     assert np.all(np.diff(x) > 0) and np.all(np.diff(y) >= -1e-12)
@@ -112,7 +115,7 @@ def test_the_front_is_concave_and_equals_the_lp_between_its_vertices(seed):
     assert np.all(np.diff(slopes) <= 1e-9 * np.maximum(1, np.abs(slopes[1:])))   # concave
     rng = np.random.default_rng(seed)
     for budget in rng.uniform(x[0], x[-1], size=3):
-        lp = occupancy_lp(mdp, T, mdp.reward, aug.stop_step, budget)
+        lp = occupancy_lp(FiniteHorizon(mdp, T), mdp.reward, aug.stop_step, budget)
         assert np.interp(budget, x, y) == pytest.approx(lp[0], abs=1e-6)
 
 
@@ -159,7 +162,7 @@ def test_storms_pareto_bounds_sandwich_the_exact_front(tmp_path_factory, seed):
 
     reward, stop = f'R{{"R1"}}max=? [C<={aug.horizon}]', 'Pmin=? [F "stopped"]'
     result = storm(f"multi({reward}, {stop})")
-    front = pareto_front(aug.mdp, aug.horizon, aug.mdp.reward, aug.stop_step, gamma=1.0)
+    front = pareto_front(aug.finite, aug.mdp.reward, aug.stop_step, gamma=1.0)
     x = np.array([v.cost for v in front])
     y = np.array([v.reward for v in front])
     assert y[-1] == pytest.approx(storm(reward).get_value(initial), rel=1e-9, abs=1e-12)
@@ -178,7 +181,7 @@ def test_storms_pareto_bounds_sandwich_the_exact_front(tmp_path_factory, seed):
 def test_structured_scalarised_pass_equals_the_generic_one(seed):
     """rtplan.pwd.batch's pass over the laid-out kernel chooses what the generic CSR pass chooses
     (ties included) and gives the same values, for every cost the constraints use."""
-    from rtplan.mdp.constrained import _generic, pareto_front
+    from rtplan.mdp.constrained import pareto_front
     from rtplan.pwd.batch import scalarised_solver
     rng = np.random.default_rng(seed)
     model = random_pwd_model(seed, max_rounds=int(rng.integers(3, 12)),
@@ -189,14 +192,14 @@ def test_structured_scalarised_pass_equals_the_generic_one(seed):
     for cost in (aug.stop_step, aug.row_measures["bad"], (mdp.row_action >= 0) * 1.0):
         gamma = [0.9, 1.0][seed % 2]
         ours = scalarised_solver(aug, mdp.reward, cost, gamma)
-        generic = _generic(mdp, T, mdp.reward, cost, gamma)
+        generic = FiniteHorizon(mdp, T).scalarised(mdp.reward, cost, gamma)
         for lam in (None, 0.0, 0.5, 7.0, 1e3):
             a, b = ours(lam), generic(lam)
             assert a.reward == pytest.approx(b.reward, rel=1e-12, abs=1e-10)
             assert a.cost == pytest.approx(b.cost, rel=1e-12, abs=1e-12)
             assert (a.rows[aug.layers[:T]] == b.rows[aug.layers[:T]]).all()
-        fast = pareto_front(mdp, T, mdp.reward, cost, gamma=gamma, best=ours)
-        slow = pareto_front(mdp, T, mdp.reward, cost, gamma=gamma, threads=1)
+        fast = pareto_front(FiniteHorizon(mdp, T), mdp.reward, cost, gamma=gamma, best=ours)
+        slow = pareto_front(FiniteHorizon(mdp, T), mdp.reward, cost, gamma=gamma, threads=1)
         assert [v.cost for v in fast] == pytest.approx([v.cost for v in slow], abs=1e-10)
 
 
@@ -205,7 +208,6 @@ def test_a_strategys_multiplier_range_is_where_it_is_optimal(seed):
     """Each pass reports the multipliers for which its strategy stays optimal (which lets
     the front skip the backward induction that proves an edge): at multipliers inside that
     range, a fresh solve does no better; the two passes report the same range."""
-    from rtplan.mdp.constrained import _generic
     from rtplan.pwd.batch import scalarised_solver
     rng = np.random.default_rng(seed)
     model = random_pwd_model(seed, max_rounds=int(rng.integers(3, 10)), max_triggers=2,
@@ -214,7 +216,7 @@ def test_a_strategys_multiplier_range_is_where_it_is_optimal(seed):
     mdp, T = aug.mdp, aug.horizon
     gamma = [0.9, 1.0][seed % 2]
     ours = scalarised_solver(aug, mdp.reward, aug.stop_step, gamma)
-    generic = _generic(mdp, T, mdp.reward, aug.stop_step, gamma)
+    generic = FiniteHorizon(mdp, T).scalarised(mdp.reward, aug.stop_step, gamma)
     inside = 0
     for lam in (None, *rng.uniform(0, 60, 8)):
         found = ours(lam)

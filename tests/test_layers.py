@@ -4,7 +4,6 @@ rtplan``, no package imports one above it, and no two import each other."""
 
 import ast
 from collections import defaultdict
-from pathlib import Path
 
 from helpers import ROOT
 

@@ -58,8 +58,8 @@ def test_batch_equals_generic_path_on_random_models(seed):
     start[[aug.mdp.initial, *shape.table_states]] = True
     assert (shape.active == forward_layers(aug.mdp, start, aug.horizon)[:aug.horizon]).all()
     assert got.value[0] == pytest.approx(exact.value, abs=1e-9)
-    assert got.p_stop[0] == pytest.approx(exact.evaluation.p_stop, abs=1e-12)
-    assert got.rounds[0] == pytest.approx(exact.evaluation.expected_rounds, abs=1e-9)
+    assert got.p_target[0] == pytest.approx(exact.evaluation.p_stop, abs=1e-12)
+    assert got.steps[0] == pytest.approx(exact.evaluation.expected_rounds, abs=1e-9)
     assert got.p_min[0] == pytest.approx(exact.bounds.p_min, abs=1e-12)
     assert got.p_max[0] == pytest.approx(exact.bounds.p_max, abs=1e-12)
     margins, at_k = exact.margins(), exact.decision_k()

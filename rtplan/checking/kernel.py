@@ -25,7 +25,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..mdp.explicit import ExplicitModel, RewardStructure
-from ..mdp.graph import rows_into
 from ..mdp.props.ast import (
     Const,
     Cumulative,
@@ -69,107 +68,50 @@ class KernelModel:
         return compile_episodic(aug.model, name).mdp.reward
 
 
-def _combine(mdp, q: np.ndarray, strategy, t: int, maximise: bool):
-    """Per state: the best row value (and row), or the strategy's."""
-    if strategy is None:
-        return mdp.group_max(q, minimise=not maximise)
-    if strategy.dtype.kind == "f":
-        return np.bincount(mdp.row_state, weights=strategy * q, minlength=mdp.n_states), None
-    rows = strategy[t] if strategy.ndim == 2 else strategy
-    return q[rows], rows
-
-
 def check_kernel(model: KernelModel, query: Query, strategy: np.ndarray | None = None
                  ) -> CheckResult:
-    """:func:`rtplan.mdp.props.check.check` of the unrolled episodic form, on its kernel.
+    """:func:`rtplan.mdp.props.check.check` of the unrolled episodic form, on its kernel
+    (:mod:`rtplan.mdp.props.finite` over the rounds of :attr:`EpisodicModel.finite`).
     ``strategy``: kernel rows per state or per round and state, or row weights."""
-    aug, mdp = model.aug, model.aug.mdp
+    from ..mdp.props import finite
+    h, aug = model.aug.finite, model.aug
     explicit = model.explicit()
     validate(explicit, query, strategy)
     if strategy is not None:
         strategy = np.asarray(strategy)
     maximise = direction(query) != "min"
-    T = aug.horizon
-    ended = aug.ended
-    policy = np.tile(mdp.row_start[:-1], (T, 1))
     path = query.path
+    method, algorithm = "backward induction over the rounds of the kernel", \
+        "backward-induction"
     flip = False
-    if query.kind == "P":
+    if query.kind == "P" and isinstance(path, Next):
+        values, policy = finite.next_step(h, states(explicit, path.operand, query), maximise,
+                                          strategy)
+        method, algorithm = "one step (exact)", "one-step"
+    elif query.kind == "P":
         if isinstance(path, Globally):
             path, flip, maximise = Until(Const(True), Not(path.operand), path.bound), True, \
                 not maximise
-        if isinstance(path, Next):
-            target = states(explicit, path.operand, query).astype(float)
-            v, rows = _combine(mdp, mdp.expect(target), strategy, 0, maximise)
-            return _result(query, float(v[mdp.initial]), "one step (exact)", policy, rows,
-                           strategy)
         assert isinstance(path, Until)
         right = states(explicit, path.right, query)
         avoid = ~states(explicit, path.left, query) & ~right
-        H = T if path.bound is None else min(path.bound, T)
-        end = np.where(right, 1.0, 0.0)
-        if H == T:                  # the session's end: a live state's successor is `ended`
-            end = np.where(aug.terminal, end, end[ended])
-        v = end
-        for t in range(H - 1, -1, -1):
-            best, rows = _combine(mdp, mdp.expect(v), strategy, t, maximise)
-            v = np.where(right, 1.0, np.where(avoid, 0.0, best))
-            if rows is not None:
-                policy[t] = rows
-        value = float(v[mdp.initial])
-        return _result(query, 1.0 - value if flip else value, "backward induction over the "
-                       "rounds of the kernel", policy, None, strategy)
-    reward = model.reward(query.reward or model.default)
-    if isinstance(path, Cumulative | Discounted):
-        gamma = path.gamma if isinstance(path, Discounted) else 1.0
-        H = T if isinstance(path, Discounted) else min(path.bound, T)
-        v = np.zeros(mdp.n_states)
-        for t in range(H - 1, -1, -1):
-            v, rows = _combine(mdp, reward + gamma * mdp.expect(v), strategy, t, maximise)
-            if rows is not None:
-                policy[t] = rows
-        return _result(query, float(v[mdp.initial]), "backward induction over the rounds "
-                       "of the kernel", policy, None, strategy)
-    assert isinstance(path, ReachReward)
-    target = states(explicit, path.target, query)
-    # sure[x]: phi is reached on every path (max) / under some strategy (min), from round t
-    sure = np.where(aug.terminal, target, target[ended])
-    v = np.zeros(mdp.n_states)
-    reward = np.where(target[mdp.row_state], 0.0, reward)
-    for t in range(T - 1, -1, -1):
-        keeps = ~rows_into(mdp, ~sure)
-        if strategy is None:
-            any_keep = np.logical_or.reduceat(keeps, mdp.row_start[:-1])
-            all_keep = np.logical_and.reduceat(keeps, mdp.row_start[:-1])
-            new_sure = target | (all_keep if maximise else any_keep)
-            q = np.where(keeps, reward + mdp.expect(np.where(sure, v, 0.0)),
-                         -np.inf if maximise else np.inf)
-            best, rows = mdp.group_max(q, minimise=not maximise)
-            policy[t] = rows
-        else:
-            if strategy.dtype.kind == "f":
-                used = strategy > 0
-                new_sure = target | np.logical_and.reduceat(keeps | ~used, mdp.row_start[:-1])
-            else:
-                chosen = strategy[t] if strategy.ndim == 2 else strategy
-                new_sure = target | keeps[chosen]
-            best, _ = _combine(mdp, reward + mdp.expect(np.where(sure, v, 0.0)), strategy, t,
-                               maximise)
-        v = np.where(target, 0.0, np.where(new_sure, best, 0.0))
-        sure = np.where(aug.terminal, sure, new_sure)
-    value = float(v[mdp.initial]) if sure[mdp.initial] else float("inf")
-    return _result(query, value, "backward induction over the rounds of the kernel", policy,
-                   None, strategy)
-
-
-def _result(query, value, method, policy, rows, strategy) -> CheckResult:
-    if rows is not None:
-        policy = policy.copy()
-        policy[0] = rows
+        values, policy = finite.until(h, right, avoid, maximise, strategy, path.bound)
+    elif isinstance(path, Cumulative):
+        values, policy = finite.total(h, model.reward(query.reward or model.default), 1.0,
+                                      maximise, strategy, path.bound)
+    elif isinstance(path, Discounted):
+        values, policy = finite.total(h, model.reward(query.reward or model.default),
+                                      path.gamma, maximise, strategy)
+    else:
+        assert isinstance(path, ReachReward)
+        values, policy = finite.reach_reward(h, model.reward(query.reward or model.default),
+                                             states(explicit, path.target, query), maximise,
+                                             strategy)
+    value = float(values[aug.mdp.initial])
+    value = 1.0 - value if flip else value
     return CheckResult(query=query, value=value, holds=holds(query, value),
-                       values=np.array([value]), method=method,
-                       algorithm="one-step" if method.startswith("one step")
-                       else "backward-induction", iterations=policy.shape[0],
+                       values=np.array([value]), method=method, algorithm=algorithm,
+                       iterations=policy.shape[0],
                        policy=None if strategy is not None else policy,
                        lower=value, upper=value)
 

@@ -85,7 +85,6 @@ def check_multi(model: KernelModel, multi: Multi) -> MultiResult:
                             "rtplan answers multi(...) with two objectives")
     first, second = multi.objectives
     aug = model.aug
-    mdp, T = aug.mdp, aug.horizon
     x, y = _quantity(model, first), _quantity(model, second)
     asked = [q.comparison is None for q in multi.objectives]
     for q, is_asked in zip(multi.objectives, asked, strict=True):
@@ -95,7 +94,7 @@ def check_multi(model: KernelModel, multi: Multi) -> MultiResult:
         sign_x = 1.0 if first.direction == "max" else -1.0
         sign_y = -1.0 if second.direction == "max" else 1.0      # the front minimises a cost
         best = scalarised_solver(aug, sign_x * x, sign_y * y, 1.0)
-        vertices = pareto_front(mdp, T, sign_x * x, sign_y * y, gamma=1.0, best=best)
+        vertices = pareto_front(aug.finite, sign_x * x, sign_y * y, gamma=1.0, best=best)
         points = [(sign_x * v.reward, sign_y * v.cost) for v in vertices]
         return MultiResult(query=multi, kind="pareto", value=None, holds=None, points=points,
                            method=f"exact Pareto front: {len(points)} vertices, each a "
@@ -113,7 +112,7 @@ def check_multi(model: KernelModel, multi: Multi) -> MultiResult:
     sign_x, sign_y = (1.0 if maximise else -1.0), (1.0 if upper else -1.0)
     budget = sign_y * second.threshold
     best = scalarised_solver(aug, sign_x * x, sign_y * y, 1.0)
-    found = lagrangian(mdp, T, sign_x * x, sign_y * y, budget, gamma=1.0, best=best)
+    found = lagrangian(aug.finite, sign_x * x, sign_y * y, budget, gamma=1.0, best=best)
     value = sign_x * found.value if found.feasible else None
     method = found.method + ("" if found.feasible else
                              f"; the bound cannot be met: the best attainable is "

@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..mdp.constrained import Strategy, evaluate_strategy, first_reached_rows, pareto_front
+from ..mdp.constrained import pareto_front
 from ..mdp.errors import OptionError, PropertyError
+from ..mdp.horizon import Scalarised
 from ..mdp.props.ast import Query
 from ..model import PwdModel
 from ..pwd.forms import EpisodicModel, compile_episodic
@@ -31,7 +32,7 @@ class Front:
 
     aug: EpisodicModel
     x: Query
-    vertices: list[Strategy]
+    vertices: list[Scalarised]
     markers: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
@@ -57,14 +58,15 @@ def front(model: PwdModel, reward_set: str | None, x_text: str,
     cost = constraint_cost(aug, query, option="x", bounded=False)
     mdp = aug.mdp
     from ..pwd.batch import scalarised_solver
-    vertices = pareto_front(mdp, aug.horizon, mdp.reward, cost, progress=progress,
+    vertices = pareto_front(aug.finite, mdp.reward, cost, progress=progress,
                             best=scalarised_solver(aug, mdp.reward, cost, mdp.gamma))
     markers = {"unconstrained optimum": (vertices[-1].cost, vertices[-1].reward)}
 
     def mark(name: str, per_state) -> None:
-        rows = np.tile(strategy_rows(aug, per_state), (aug.horizon, 1))
-        s = evaluate_strategy(mdp, rows, mdp.reward, cost, mdp.gamma)
-        markers[name] = (s.cost, s.reward)
+        rows = strategy_rows(aug, per_state)
+        h = aug.finite
+        markers[name] = (float(h.evaluate(rows, cost, 1.0)[0, mdp.initial]),
+                         float(h.evaluate(rows, mdp.reward)[0, mdp.initial]))
 
     if {"comfort", "repeat", "easy"} <= set(model.actions):
         from ..strategies.rows import clinician_rule
@@ -84,8 +86,8 @@ def data(f: Front) -> dict:
 
     at_k = aug.decision_k
 
-    def first_round(v: Strategy) -> dict[str, str]:
-        first = first_reached_rows(aug.mdp, v.rows)
+    def first_round(v: Scalarised) -> dict[str, str]:
+        first = aug.finite.first_reached_rows(v.rows)
         return {st.name: names[aug.mdp.row_action[first[aug.state(s, int(at_k[s]))]]]
                 for s, st in enumerate(aug.model.states)
                 if first[aug.state(s, int(at_k[s]))] >= 0}

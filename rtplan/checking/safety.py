@@ -82,7 +82,7 @@ def constrained_optimum(model: PwdModel, reward_set: str | None, text: str) -> C
     assert query.threshold is not None
     from ..pwd.batch import scalarised_solver
     best = scalarised_solver(aug, aug.mdp.reward, cost, aug.mdp.gamma)
-    result = lagrangian(aug.mdp, aug.horizon, aug.mdp.reward, cost, query.threshold, best=best)
+    result = lagrangian(aug.finite, aug.mdp.reward, cost, query.threshold, best=best)
     return Constrained(aug=aug, constraint=query, result=result)
 
 
@@ -90,11 +90,10 @@ def where_they_differ(aug: EpisodicModel, strategies: tuple, weights: tuple) -> 
     """Where the two strategies of a mixed optimum choose different actions, in the states a
     session under either reaches: per (round, state) their actions and the chance that a
     session of the mixture is there, likeliest first."""
-    from ..pwd.evaluate import state_distributions
     mdp, K = aug.mdp, aug.choice_after
     first, second = (st.rows for st in strategies)
-    d_first = state_distributions(mdp, first, aug.horizon)[:aug.horizon]
-    d_second = state_distributions(mdp, second, aug.horizon)[:aug.horizon]
+    d_first = aug.finite.distributions(first)[:aug.horizon]
+    d_second = aug.finite.distributions(second)[:aug.horizon]
     deciding = (aug.pwd >= 0) & (aug.k < K)
     apart = ((mdp.row_action[first] != mdp.row_action[second]) & deciding
              & ((d_first > 0) | (d_second > 0)))

@@ -64,9 +64,9 @@ def run(args: argparse.Namespace) -> int:
     work = progress_total(model, args.samples, not args.no_switching)
     with Progress(work, "sensitivity", enabled=progress_enabled(args), counts=False) as bar:
         if args.samples:
+            from ..mdp.tabular import sweep_many
             from ..output import numba_note
-            from ..pwd.batch import sweep_models
-            note = numba_note.first_call_note((sweep_models,),
+            note = numba_note.first_call_note((sweep_many,),
                                               "the batched solver of the drawn models")
             if note:
                 bar.note(note)

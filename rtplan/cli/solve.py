@@ -174,7 +174,6 @@ def _ranges(values: list[int]) -> str:
 def run_constrained(args: argparse.Namespace, model, policy_out) -> int:
     """``--constraint``: the constrained optimum, a strategy or a mixture of two."""
     from ..checking.safety import constrained_optimum, where_they_differ
-    from ..mdp.constrained import first_reached_rows
     from ..mdp.errors import OptionError
     from ..output.jsonout import dumps
     if args.form != "episodic":
@@ -193,7 +192,7 @@ def run_constrained(args: argparse.Namespace, model, policy_out) -> int:
     names = aug.mdp.action_names
 
     def first_actions(rows) -> dict[str, str]:
-        first = first_reached_rows(aug.mdp, rows)
+        first = aug.finite.first_reached_rows(rows)
         return {name: names[aug.mdp.row_action[first[aug.state(s, at_k[name])]]]
                 for s, name in enumerate(model.state_names)
                 if first[aug.state(s, at_k[name])] >= 0}

@@ -23,27 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core import MDP
+from .horizon import TIE, FiniteHorizon, Scalarised
 from .results import Answer
-
-TIE = 1e-12        # relative: two strategies whose lines meet within this are the same line
-
-
-@dataclass(frozen=True, eq=False)
-class Strategy:
-    """A deterministic time-dependent strategy (``rows[t, state]``) and its exact values."""
-
-    rows: np.ndarray
-    reward: float          # V_R from the initial state (discounted)
-    cost: float            # V_C from the initial state (undiscounted)
-    # the multipliers lam for which it maximises V_R - lam V_C, where the search that found
-    # it knows them (NaN: not known)
-    multipliers: tuple[float, float] = (float("nan"), float("nan"))
-
-    def optimal_at(self, lam: float) -> bool:
-        """Whether it is known to maximise ``V_R - lam V_C``."""
-        lo, hi = self.multipliers
-        return bool(lo <= lam <= hi)
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,7 +40,7 @@ class ConstrainedResult(Answer):
     value, cost : float
         The optimum's reward and cost (for an infeasible budget: those of the strategy of
         least cost).
-    strategies : tuple of Strategy
+    strategies : tuple of Scalarised
         One (deterministic, the budget not binding or met exactly) or two (mixed).
     weights : tuple of float
         The probability of following each strategy, chosen once at the start.
@@ -72,63 +53,10 @@ class ConstrainedResult(Answer):
     feasible: bool
     value: float
     cost: float
-    strategies: tuple[Strategy, ...]
+    strategies: tuple[Scalarised, ...]
     weights: tuple[float, ...]
     multiplier: float
     min_cost: float
-
-
-def _best(mdp: MDP, horizon: int, reward, cost, gamma: float, lam: float | None,
-          active: np.ndarray) -> Strategy:
-    """The optimal strategy of ``max V_R - lam V_C``, ties to the lower cost; with ``lam``
-    None the cheapest strategy, ties to the higher reward (both lexicographic orders). Its
-    two values come out of the same backward pass: the scalarised Q is ``Q_R - lam Q_C``.
-    Round t visits only the states ``active[t]`` (what the start reaches then: closed
-    forward, so nothing outside is ever read). One compiled pass (:mod:`rtplan.mdp.loops`)."""
-    from .loops import scalarised_pass
-    rows, v_r, v_c, lo, hi = scalarised_pass(
-        mdp.row_start, mdp.indptr, mdp.indices, mdp.data, np.asarray(reward, dtype=float),
-        np.asarray(cost, dtype=float), float(gamma), horizon, active,
-        0.0 if lam is None else float(lam), lam is None, TIE, mdp.initial)
-    return Strategy(rows=rows, reward=float(v_r), cost=float(v_c),
-                    multipliers=(float(lo), float(hi)))
-
-
-def _generic(mdp: MDP, horizon: int, reward, cost, gamma: float
-             ) -> Callable[[float | None], Strategy]:
-    """``best(lam)``: :func:`_best` over the states the start reaches in each round."""
-    active = _reached(mdp, horizon)
-    return lambda lam: _best(mdp, horizon, reward, cost, gamma, lam, active)
-
-
-def _reached(mdp: MDP, horizon: int) -> np.ndarray:
-    """``reached[t]``: the states the start reaches in exactly t rounds, t < horizon."""
-    from .graph import forward_layers
-    start = np.zeros(mdp.n_states, dtype=bool)
-    start[mdp.initial] = True
-    return forward_layers(mdp, start, horizon)[:horizon]
-
-
-def first_reached_rows(mdp: MDP, rows: np.ndarray) -> np.ndarray:
-    """Per state, the row a time-dependent strategy ``rows[t, state]`` takes the first time a
-    session from the start can be there (-1 where none can): what the strategy does in the
-    state. (Its rows elsewhere are placeholders: the searches above decide only in the states
-    round t reaches.)"""
-    reached = _reached(mdp, rows.shape[0])
-    first = np.argmax(reached, axis=0)
-    return np.where(reached.any(axis=0), rows[first, np.arange(mdp.n_states)], -1)
-
-
-def evaluate_strategy(mdp: MDP, rows: np.ndarray, reward, cost, gamma: float) -> Strategy:
-    """Exact values of a time-dependent strategy from the initial state."""
-    horizon = rows.shape[0]
-    v = np.zeros(mdp.n_states)
-    c = np.zeros(mdp.n_states)
-    for t in range(horizon - 1, -1, -1):
-        r = rows[t]
-        v = gamma ** t * reward[r] + mdp.expect(v, r)
-        c = cost[r] + mdp.expect(c, r)
-    return Strategy(rows=rows, reward=float(v[mdp.initial]), cost=float(c[mdp.initial]))
 
 
 def _found(steps: int, max_steps: int, method: str = "lagrangian") -> dict:
@@ -139,31 +67,30 @@ def _found(steps: int, max_steps: int, method: str = "lagrangian") -> dict:
                              "adjacent strategies found"}
 
 
-def lagrangian(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray, budget: float,
+def lagrangian(h: FiniteHorizon, reward: np.ndarray, cost: np.ndarray, budget: float,
                gamma: float | None = None, max_steps: int = 200,
-               best: Callable[[float | None], Strategy] | None = None) -> ConstrainedResult:
+               best: Callable[[float | None], Scalarised] | None = None
+               ) -> ConstrainedResult:
     """``max V_R s.t. V_C <= budget`` by the Lagrangian search of the module docstring.
 
     Parameters
     ----------
-    mdp : MDP
-        Its rows are applied in every round (a per-round kernel, or any MDP).
-    horizon : int
+    h : FiniteHorizon
+        The kernel and its rounds.
     reward, cost : ndarray, shape (n_rows,)
         Per row: the reward (discounted by ``gamma`` per round) and the cost (undiscounted).
     budget : float
     gamma : float, optional
-        Default ``mdp.gamma``.
+        Default the kernel's.
     max_steps : int
         At most this many backward inductions (each finds a new strategy or closes the
         bracket; the number of strategies on the front is finite).
     best : callable, optional
-        ``best(lam)``: the backward induction of the scalarised problem, as :func:`_best`
-        computes it, by a solver that knows the MDP's structure
-        (:func:`rtplan.pwd.batch.scalarised_solver` for an episodic PwD kernel).
+        ``best(lam)``: the backward induction of the scalarised problem, as
+        :meth:`FiniteHorizon.scalarised` computes it, by a fast path that knows the kernel's
+        structure (:meth:`rtplan.mdp.tabular.Tabular.scalarised`).
     """
-    gamma = mdp.gamma if gamma is None else gamma
-    solve = _generic(mdp, horizon, reward, cost, gamma) if best is None else best
+    solve = h.scalarised(reward, cost, gamma) if best is None else best
 
     free = solve(0.0)                          # the unconstrained optimum (cheapest of ties)
     cheap = solve(None)                        # the cheapest strategy (best of ties)
@@ -203,10 +130,11 @@ def lagrangian(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray, bud
                                                          "breakpoint)"))
 
 
-def pareto_front(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray,
+def pareto_front(h: FiniteHorizon, reward: np.ndarray, cost: np.ndarray,
                  gamma: float | None = None, max_steps: int = 1000,
                  progress=None, threads: int = 2,
-                 best: Callable[[float | None], Strategy] | None = None) -> list[Strategy]:
+                 best: Callable[[float | None], Scalarised] | None = None
+                 ) -> list[Scalarised]:
     """The vertices of the front of (cost, value) over all strategies, from the cheapest
     strategy to the unconstrained optimum, cost increasing: the deterministic strategies whose
     mixtures make the upper concave envelope (the front's edges). Found by the breakpoint
@@ -214,10 +142,9 @@ def pareto_front(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray,
     ``progress``, if given, has ``__call__(1)`` per backward induction and ``grow(n)`` when
     a split adds edges to try (as :class:`rtplan.output.progress.Progress`); ``threads``
     run the independent splits side by side; ``best`` as in :func:`lagrangian`."""
-    gamma = mdp.gamma if gamma is None else gamma
-    scalarised = _generic(mdp, horizon, reward, cost, gamma) if best is None else best
+    scalarised = h.scalarised(reward, cost, gamma) if best is None else best
 
-    def solve(lam: float | None) -> Strategy:
+    def solve(lam: float | None) -> Scalarised:
         found = scalarised(lam)
         if progress is not None:
             progress(1)
@@ -261,7 +188,7 @@ def pareto_front(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray,
     return sorted(vertices, key=lambda v: v.cost)
 
 
-def occupancy_lp(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray, budget: float,
+def occupancy_lp(h: FiniteHorizon, reward: np.ndarray, cost: np.ndarray, budget: float,
                  gamma: float | None = None) -> tuple[float, float] | None:
     """The same problem as an LP over occupancies ``x[t, row] >= 0`` of the MDP in time:
     ``max sum_t gamma^t reward . x_t`` s.t. the flow of round t+1 is what round t sends and
@@ -271,6 +198,7 @@ def occupancy_lp(mdp: MDP, horizon: int, reward: np.ndarray, cost: np.ndarray, b
     from scipy import sparse
 
     from .lp import solve_with_clarabel
+    mdp, horizon = h.kernel, h.horizon
     gamma = mdp.gamma if gamma is None else gamma
     n, m = mdp.n_states, mdp.n_rows
     x = cp.Variable((horizon, m), nonneg=True)

@@ -24,8 +24,20 @@ from collections.abc import Mapping, Sequence
 from dataclasses import InitVar, dataclass, field
 from functools import cached_property
 from types import MappingProxyType
+from typing import NamedTuple
 
 import numpy as np
+
+
+class CSR(NamedTuple):
+    """An MDP's rows as the compiled loops read them, in one argument: state i owns rows
+    ``row_start[i]:row_start[i+1]``, row r the entries ``indptr[r]:indptr[r+1]`` (targets
+    ``indices``, probabilities ``data``)."""
+
+    row_start: np.ndarray
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,6 +123,11 @@ class MDP:
     def n_rows(self) -> int:
         """Number of rows (state-action pairs)."""
         return self.row_action.shape[0]
+
+    @cached_property
+    def csr_arrays(self) -> CSR:
+        """The rows as the compiled loops take them (:class:`CSR`)."""
+        return CSR(self.row_start, self.indptr, self.indices, self.data)
 
     @cached_property
     def row_state(self) -> np.ndarray:

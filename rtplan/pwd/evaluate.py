@@ -26,7 +26,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..mdp import MDP, backward_induction, evaluate_rows
+from ..mdp import MDP, evaluate_rows
+from ..mdp.horizon import FiniteHorizon
 from .forms import CompiledModel, EpisodicModel
 
 
@@ -67,9 +68,9 @@ def evaluate(aug: CompiledModel, strategy: np.ndarray) -> Evaluation:
 def values_of_strategies(aug: EpisodicModel, policies: np.ndarray) -> np.ndarray:
     """Exact (discounted, undiscounted) values of many stationary strategies at once, shape
     (B, 2): each given per (PwD state, k) as action ids, shape (B, S, K). The numbers are
-    :func:`evaluate`'s (the same forward pass, compiled and parallel over strategies), for
-    the exact-value curves that evaluate hundreds of strategies per learner."""
-    from ..mdp.horizonloops import forward_values
+    :func:`evaluate`'s (the engine's forward pass, compiled and parallel over strategies:
+    :meth:`~rtplan.mdp.horizon.FiniteHorizon.values_of`), for the exact-value curves that
+    evaluate hundreds of strategies per learner."""
     policies = np.asarray(policies)
     mdp, model = aug.mdp, aug.model
     S, K = model.n_states, aug.choice_after
@@ -80,29 +81,13 @@ def values_of_strategies(aug: EpisodicModel, policies: np.ndarray) -> np.ndarray
     rows = np.tile(mdp.row_start[:-1], (len(policies), 1))
     chosen = policies[:, aug.pwd[deciding], aug.k[deciding]]          # (B, deciding)
     rows[:, deciding] = aug.action_rows[deciding[None, :], chosen]
-    return forward_values(mdp.indptr, mdp.indices, mdp.data, mdp.reward, rows,
-                          mdp.initial, aug.horizon, mdp.gamma)
-
-
-def state_distributions(mdp: MDP, rows: np.ndarray, horizon: int) -> np.ndarray:
-    """``d[t]``: the distribution of the augmented state after t rounds from the start, under
-    the strategy ``rows`` (per state, or per round and state); shape (horizon + 1, n)."""
-    targets, probs = mdp.padded_rows
-    d = np.zeros((horizon + 1, mdp.n_states))
-    d[0, mdp.initial] = 1.0
-    for t in range(horizon):
-        held = np.flatnonzero(d[t])        # a session reaches few states in t rounds
-        chosen = (rows[t] if rows.ndim == 2 else rows)[held]
-        d[t + 1] = np.bincount(targets[chosen].ravel(),
-                               weights=(d[t, held][:, None] * probs[chosen]).ravel(),
-                               minlength=mdp.n_states)
-    return d
+    return aug.finite.values_of(rows)
 
 
 def _evaluate_episodic(aug: EpisodicModel, mdp: MDP, rows: np.ndarray, measures) -> Evaluation:
     T, gamma = aug.horizon, mdp.gamma
     live = ~aug.terminal
-    d = state_distributions(mdp, rows, T)
+    d = FiniteHorizon(mdp, T).distributions(rows)
     if rows.ndim == 1:
         per_round = {name: d[:T] @ m[rows] for name, m in measures.items()}
     else:
@@ -161,10 +146,9 @@ def stop_bounds(aug: CompiledModel, progress=None) -> StopBounds:
     if isinstance(aug, EpisodicModel):
         # P(F<=T stop): the rounds' probabilities of entering `stopped`, undiscounted
         step, reached = aug.stop_step, aug.layers[:aug.horizon]   # only the start is asked for
-        hi = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0, active=reached,
-                                progress=progress)
-        lo = backward_induction(mdp, aug.horizon, reward=step, gamma=1.0, minimise=True,
-                                active=reached, progress=progress)
+        rounds = FiniteHorizon(mdp, aug.horizon, active=reached)
+        hi = rounds.optimum(reward=step, gamma=1.0, progress=progress)
+        lo = rounds.optimum(reward=step, gamma=1.0, minimise=True, progress=progress)
         return StopBounds(p_min=float(lo.values[0, mdp.initial]),
                           p_max=float(hi.values[0, mdp.initial]),
                           method="backward-induction (bounded reachability)")

@@ -40,6 +40,7 @@ from ..machine import available_memory
 from ..mdp import MDP
 from ..mdp.errors import ModelError, OptionError
 from ..mdp.graph import closure, layers_from_edges
+from ..mdp.horizon import FiniteHorizon
 from ..model import ChoiceOutcome, PwdModel
 
 ABSORB = -1  # row_action of the self-loop of an absorbing state
@@ -163,6 +164,12 @@ class EpisodicModel(CompiledModel):
     def kernel(self) -> MDP:
         """The per-round kernel (``mdp``)."""
         return self.mdp
+
+    @cached_property
+    def finite(self) -> FiniteHorizon:
+        """The episodic form as the engine's finite-horizon problem: the kernel applied for
+        ``horizon`` rounds, a session still going at the end truncated into ``ended``."""
+        return FiniteHorizon(self.mdp, self.horizon, end=self.ended, final=self.terminal)
 
     @cached_property
     def live(self) -> np.ndarray:

@@ -25,7 +25,6 @@ import numpy as np
 
 from ..mdp import Solution
 from ..model.family import FAMILIES
-from ..pwd.evaluate import state_distributions
 from ..pwd.forms import EpisodicModel
 
 
@@ -40,11 +39,7 @@ class Gradients:
 def stop_values(aug: EpisodicModel, rows: np.ndarray) -> np.ndarray:
     """``W[t]``: probability of stopping within the remaining rounds, under the strategy
     ``rows`` (per round and state); shape (horizon + 1, n)."""
-    mdp, T, step = aug.mdp, aug.horizon, aug.stop_step
-    W = np.zeros((T + 1, mdp.n_states))
-    for t in range(T - 1, -1, -1):
-        W[t] = step[rows[t]] + mdp.expect(W[t + 1], rows[t])
-    return W
+    return aug.finite.evaluate(rows, aug.stop_step, 1.0)
 
 
 def gradients(aug: EpisodicModel, solution: Solution) -> Gradients:
@@ -54,7 +49,7 @@ def gradients(aug: EpisodicModel, solution: Solution) -> Gradients:
     model = aug.model
     A, S = model.n_actions, model.n_states
     rows, V = solution.policy, solution.values
-    d = state_distributions(mdp, rows, T)
+    d = aug.finite.distributions(rows)
     W = stop_values(aug, rows)
     R = model.reward_table(aug.reward_set)[:A]
     dec, succ = aug.decision_states, aug.successor

@@ -2,7 +2,7 @@
 
 C reads as "each row was estimated from C observations". For each drawn model the compiled
 kernel's structure is kept (:class:`rtplan.pwd.batch.Shape`); only P(s' | s, a) changes. One
-backward sweep per model (:func:`rtplan.pwd.batch.sweep_models`, two threads) computes at once:
+backward sweep per model (:meth:`rtplan.mdp.tabular.Tabular.sweep`, two threads) computes at once:
 
 * the optimal value V*_0 and the optimal first-round action of every PwD state (at the k a
   session decides with, trigger 1),
@@ -111,7 +111,7 @@ def sample_models(aug: EpisodicModel, solution: Solution, at_k: dict[str, int], 
             half = (len(drawn) + 1) // 2
             for piece in [pool.submit(solve, drawn[:half]), pool.submit(solve, drawn[half:])]:
                 got = piece.result()
-                parts.append((got.value, got.p_stop, got.nominal_value, got.first_round))
+                parts.append((got.value, got.p_target, got.nominal_value, got.first_round))
             if progress:
                 progress(len(drawn))
     value, p_stop, nominal_value, strategy = (np.concatenate(x) for x in zip(*parts, strict=True))

@@ -155,8 +155,8 @@ def _solve_rows(prepared: list[dict], shapes: Shapes):
         assert got.p_min is not None and got.p_max is not None
         for j, p in enumerate(members):
             yield p["point"], _row(
-                p, "solve", value=float(got.value[j]), p_stop=float(got.p_stop[j]),
-                rounds=float(got.rounds[j]), p_stop_min=float(got.p_min[j]),
+                p, "solve", value=float(got.value[j]), p_stop=float(got.p_target[j]),
+                rounds=float(got.steps[j]), p_stop_min=float(got.p_min[j]),
                 p_stop_max=float(got.p_max[j]), **_first(p["model"], got.first_round[j]))
 
 

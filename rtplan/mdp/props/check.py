@@ -39,6 +39,7 @@ from ..core import MDP
 from ..errors import PropertyError
 from ..explicit import ExplicitModel
 from ..graph import absorbing, depth, prob1a, prob1e, rows_into
+from ..horizon import FiniteHorizon
 from ..reach import (
     AUTO_SWEEPS,
     MAX_SWEEPS,
@@ -51,7 +52,8 @@ from ..reach import (
     verified_values,
 )
 from ..results import Answer
-from ..solve import backward_induction, policy_iteration
+from ..solve import policy_iteration
+from . import finite
 from .ast import (
     And,
     Const,
@@ -221,9 +223,9 @@ def _probability(model, mdp: MDP, query: Query, maximise: bool, numerics: Numeri
         found = _until(model, mdp, reach, query, not maximise, numerics)
         return dataclasses.replace(found, values=1.0 - found.values)
     if isinstance(path, Next):
-        target = states(model, path.operand, query).astype(float)
-        values, rows = mdp.group_max(mdp.expect(target), minimise=not maximise)
-        return _Found(values=values, policy=rows, method="one step (exact)",
+        values, policy = finite.next_step(FiniteHorizon(mdp, 1),
+                                          states(model, path.operand, query), maximise)
+        return _Found(values=values, policy=policy[0], method="one step (exact)",
                       algorithm="one-step", iterations=1)
     if not isinstance(path, Until):                 # pragma: no cover - the grammar's
         raise TypeError(path)
@@ -244,7 +246,7 @@ def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool, numerics:
             bound = steps
     if bound is not None:
         _steps_fit(mdp, bound, query, numerics.memory)
-        values, policy = _bounded_reach(mdp, target, avoid, bound, maximise)
+        values, policy = finite.until(FiniteHorizon(mdp, bound), target, avoid, maximise)
         method = "backward induction"
         if path.bound is None:
             method += (f" over the model's depth ({_steps(bound)}; its only cycles are "
@@ -271,17 +273,6 @@ def _steps_fit(mdp: MDP, steps: int, query: Query, memory: int | None) -> None:
         _fail(query, query.column, f"a bound of {steps} steps needs about "
               f"{need / 2**30:.1f} GiB for a strategy that depends on the step, on "
               f"{mdp.n_states} states; this machine has {have / 2**30:.1f} GiB available")
-
-
-def _bounded_reach(mdp: MDP, target, avoid, k: int, maximise: bool):
-    values = target.astype(float)
-    maybe = ~(target | avoid)
-    policy = np.tile(mdp.row_start[:-1], (k, 1))
-    for t in range(k - 1, -1, -1):
-        best, rows = mdp.group_max(mdp.expect(values), minimise=not maximise)
-        values = np.where(target, 1.0, np.where(maybe, best, 0.0))
-        policy[t] = rows
-    return values, policy
 
 
 def _unbounded_reach(mdp: MDP, reduced: MDP, old_row, target, maximise: bool,
@@ -360,9 +351,9 @@ def _cumulative(mdp: MDP, reward: np.ndarray, bound: int, query: Query, maximise
     else:
         steps = bound
     _steps_fit(mdp, steps, query, memory)
-    sol = backward_induction(mdp, steps, reward=reward, gamma=1.0, minimise=not maximise,
-                             terminal=terminal)
-    return _Found(values=sol.values[0], policy=sol.policy, method=method,
+    values, policy = finite.total(FiniteHorizon(mdp, steps), reward, 1.0, maximise,
+                                  terminal=terminal)
+    return _Found(values=values, policy=policy, method=method,
                   algorithm="backward-induction", iterations=steps)
 
 
@@ -376,9 +367,8 @@ def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool,
     if steps is not None:
         g, _ = mdp.group_max(reward, minimise=not maximise)
         terminal = np.where(absorbing(mdp), g / (1.0 - gamma), 0.0)
-        sol = backward_induction(mdp, max(steps, 1), reward=reward, gamma=gamma,
-                                 minimise=not maximise, terminal=terminal)
-        values = sol.values[0]
+        values, _ = finite.total(FiniteHorizon(mdp, max(steps, 1)), reward, gamma, maximise,
+                                 terminal=terminal)
         _, rows = mdp.group_max(reward + gamma * mdp.expect(values), minimise=not maximise)
         return _Found(values=values, policy=rows, algorithm="backward-induction",
                       iterations=max(steps, 1),
@@ -430,17 +420,11 @@ def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
         return _reach_reward_cyclic(mdp, reward, target, sure, query, maximise, numerics)
     values = np.zeros(mdp.n_states)
     if steps is not None:
-        policy = np.tile(mdp.row_start[:-1], (max(steps, 1), 1))
-        finite_rows = sure[mdp.row_state] & _stays(mdp, sure)
-        for t in range(steps - 1, -1, -1):
-            # a row that may leave the sure states leads to an infinite reward: never chosen
-            q = np.where(finite_rows, reward + mdp.expect(values),
-                         -np.inf if maximise else np.inf)
-            best, rows = mdp.group_max(q, minimise=not maximise)
-            values = np.where(target, 0.0, np.where(sure, best, 0.0))
-            policy[t] = rows
-        method, algorithm, iterations = ("backward induction over the model's depth",
-                                         "backward-induction", max(steps, 1))
+        values, policy = finite.reach_reward(FiniteHorizon(mdp, max(steps, 1)), reward,
+                                             target, maximise)
+        return _Found(values=values, policy=policy, algorithm="backward-induction",
+                      method="backward induction over the model's depth",
+                      iterations=max(steps, 1))
     else:                                         # a DTMC (one row per state)
         from scipy.sparse import identity
         from scipy.sparse.linalg import spsolve
