@@ -153,8 +153,7 @@ class MDP:
         from .graphloops import rows_by_target
         # 32-bit where it fits: half the memory traffic of the searches
         like = np.zeros(0, dtype=np.int32 if self.indices.size < 2**31 else np.int64)
-        return rows_by_target(self.n_states, self.row_state, self.indptr, self.indices,
-                              self.data, like)
+        return rows_by_target(self.n_states, self.row_state, self.csr_arrays, like)
 
     @cached_property
     def _entry_position(self) -> np.ndarray:

@@ -102,8 +102,7 @@ def avoiding(mdp: MDP, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     row)."""
     from . import graphloops
     offsets, into, source = mdp.rows_into_index
-    return graphloops.prob0e(mdp.row_start, mdp.row_state, mdp.indptr, mdp.indices, mdp.data,
-                             offsets, into, source, target)
+    return graphloops.prob0e(mdp.csr_arrays, mdp.row_state, offsets, into, source, target)
 
 
 def prob1a(mdp: MDP, target: np.ndarray, avoidable: np.ndarray | None = None) -> np.ndarray:
@@ -135,8 +134,7 @@ def almost_sure(mdp: MDP, target: np.ndarray,
     if reach is None:
         reach = ~prob0a(mdp, target)
     offsets, into, source = mdp.rows_into_index
-    return graphloops.prob1e(mdp.row_start, mdp.row_state, mdp.indptr, mdp.indices, mdp.data,
-                             offsets, into, source, target, reach)
+    return graphloops.prob1e(mdp.csr_arrays, mdp.row_state, offsets, into, source, target, reach)
 
 
 def end_components(mdp: MDP, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -144,8 +142,7 @@ def end_components(mdp: MDP, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray
     inside): ``(component, internal)``, the MEC of each state numbered from 0 (-1 for a
     state in none) and the rows that stay in their state's MEC."""
     from . import graphloops
-    return graphloops.end_components(mdp.row_start, mdp.row_state, mdp.indptr, mdp.indices,
-                                     mdp.data, inside)
+    return graphloops.end_components(mdp.csr_arrays, mdp.row_state, inside)
 
 
 def downstream_first(mdp: MDP, states: np.ndarray,
@@ -158,8 +155,7 @@ def downstream_first(mdp: MDP, states: np.ndarray,
     from . import graphloops
     if rows is None:
         rows = np.ones(mdp.n_rows, dtype=bool)
-    return graphloops.downstream_first(mdp.row_start, mdp.indptr, mdp.indices, mdp.data,
-                                       states, rows)
+    return graphloops.downstream_first(mdp.csr_arrays, states, rows)
 
 
 def forward_layers(mdp: MDP, start: np.ndarray, horizon: int) -> np.ndarray:
@@ -217,6 +213,5 @@ def depth(mdp: MDP) -> int | None:
     None if it has one."""
     from . import graphloops
     offsets, into, source = mdp.rows_into_index
-    steps = graphloops.depth(mdp.row_start, mdp.indptr, mdp.data, offsets, into, source,
-                             absorbing(mdp))
+    steps = graphloops.depth(mdp.csr_arrays, offsets, into, source, absorbing(mdp))
     return None if steps < 0 else int(steps)

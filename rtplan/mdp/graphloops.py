@@ -18,10 +18,11 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def rows_by_target(n_states, row_state, indptr, indices, data, like):
+def rows_by_target(n_states, row_state, csr, like):
     """``(offsets, into, source)``: the rows with a positive entry into state t are
     ``into[offsets[t]:offsets[t+1]]``, a row once per such entry (a counting sort), and
     ``source`` their states (``row_state[into]``); of the integer type of ``like``."""
+    indptr, indices, data = csr.indptr, csr.indices, csr.data
     counts = np.zeros(n_states + 1, like.dtype)
     for j in range(indices.size):
         if data[j] > 0:
@@ -71,8 +72,9 @@ def backward_search(offsets, into, source, start, blocked, row_ok, row_of):
 
 
 @njit(cache=True, nogil=True)
-def rows_inside(row_state, indptr, indices, data, inside):
+def rows_inside(row_state, csr, inside):
     """The rows of states in ``inside`` whose positive entries all lead into ``inside``."""
+    indptr, indices, data = csr.indptr, csr.indices, csr.data
     ok = np.zeros(row_state.size, np.bool_)
     for r in range(row_state.size):
         if inside[row_state[r]]:
@@ -107,12 +109,13 @@ def _drop(offsets, into, source, u, keep, leaving, allowed, stack, top):
 
 
 @njit(cache=True, nogil=True)
-def _peel(row_state, indptr, indices, data, offsets, into, source, u, keep):
+def _peel(row_state, csr, offsets, into, source, u, keep):
     """Shrink ``u`` (in place) to its greatest subset in which every state outside ``keep``
     has a row that stays in it: a row counts its entries that lead out of ``u``, a state its
     rows with none; states go as their last such row goes, and with them, backwards, what
     relied on them. Returns the counts, ``(leaving, allowed)``, for :func:`_drop` to go on
     with."""
+    indptr, indices, data = csr.indptr, csr.indices, csr.data
     n = u.size
     leaving = np.zeros(row_state.size, np.int64)
     allowed = np.zeros(n, np.int64)
@@ -134,13 +137,13 @@ def _peel(row_state, indptr, indices, data, offsets, into, source, u, keep):
 
 
 @njit(cache=True, nogil=True)
-def prob0e(row_start, row_state, indptr, indices, data, offsets, into, source, target):
+def prob0e(csr, row_state, offsets, into, source, target):
     """``(states, rows)``: the greatest set of non-target states in which every state has a
     row that stays in the set (P_min(reach target) = 0), and the first such row of each of
     them (elsewhere, the state's first row): a strategy that never leaves."""
+    row_start = csr.row_start
     inside = ~target
-    leaving, _ = _peel(row_state, indptr, indices, data, offsets, into, source, inside,
-                       target)
+    leaving, _ = _peel(row_state, csr, offsets, into, source, inside, target)
     rows = row_start[:-1].copy()
     for s in range(inside.size):
         if inside[s]:
@@ -152,8 +155,7 @@ def prob0e(row_start, row_state, indptr, indices, data, offsets, into, source, t
 
 
 @njit(cache=True, nogil=True)
-def prob1e(row_start, row_state, indptr, indices, data, offsets, into, source, target,
-           reach):
+def prob1e(csr, row_state, offsets, into, source, target, reach):
     """``(states, rows)``: the states where some strategy reaches ``target`` almost surely
     (Baier & Katoen, Alg. 47), and such a strategy there: each state's row into a state
     nearer the target that never leaves the set (the target's own states keep their first).
@@ -163,10 +165,10 @@ def prob1e(row_start, row_state, indptr, indices, data, offsets, into, source, t
     reach the target along rows whose every successor is in ``u``. Between rounds, a state
     left without such a row is dropped at once, and so on backwards (no search can keep
     it), so that fewer rounds of searching are needed."""
+    row_start = csr.row_start
     n = target.size
     u = reach.copy()
-    leaving, allowed = _peel(row_state, indptr, indices, data, offsets, into, source, u,
-                             target)
+    leaving, allowed = _peel(row_state, csr, offsets, into, source, u, target)
     stack = np.empty(n, np.int64)
     while True:
         rows = row_start[:-1].copy()
@@ -183,10 +185,11 @@ def prob1e(row_start, row_state, indptr, indices, data, offsets, into, source, t
 
 
 @njit(cache=True, nogil=True)
-def depth(row_start, indptr, data, offsets, into, source, sink):
+def depth(csr, offsets, into, source, sink):
     """The most steps a path takes before it reaches a ``sink`` (an absorbing state), or -1
     if the graph has a cycle other than a sink's self-loop: Kahn's peeling, a state's level
     being one more than its successors' highest."""
+    row_start, indptr, data = csr.row_start, csr.indptr, csr.data
     n = sink.size
     # each state's entries, counted along the rows in order (the index would scatter them)
     out_degree = np.zeros(n, np.int64)
@@ -221,10 +224,11 @@ def depth(row_start, indptr, data, offsets, into, source, sink):
 
 
 @njit(cache=True, nogil=True)
-def _components(row_start, indptr, indices, data, state_ok, row_ok):
+def _components(csr, state_ok, row_ok):
     """Strongly connected components of the graph of ``state_ok`` states along ``row_ok``
     rows (Tarjan's algorithm, with an explicit call stack): a component id per state (-1
     outside), ids in the order the components complete."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     n = state_ok.size
     index = np.full(n, -1, np.int64)
     low = np.zeros(n, np.int64)
@@ -293,13 +297,13 @@ def _components(row_start, indptr, indices, data, state_ok, row_ok):
 
 
 @njit(cache=True, nogil=True)
-def downstream_first(row_start, indptr, indices, data, inside, row_ok):
+def downstream_first(csr, inside, row_ok):
     """``(order, component)``: the ``inside`` states, each strongly connected component (of
     the graph along the ``row_ok`` rows) after every component it can reach (Tarjan
     completes components in that order), the states of a component in index order; and
     each state's component (-1 outside). Solved in this order, component by component, a
     state's successors outside its own component have their final values already."""
-    comp = _components(row_start, indptr, indices, data, inside, row_ok)
+    comp = _components(csr, inside, row_ok)
     counts = np.zeros(inside.size + 1, np.int64)
     for s in range(inside.size):
         if comp[s] >= 0:
@@ -314,17 +318,18 @@ def downstream_first(row_start, indptr, indices, data, inside, row_ok):
 
 
 @njit(cache=True, nogil=True)
-def end_components(row_start, row_state, indptr, indices, data, inside):
+def end_components(csr, row_state, inside):
     """``(component, internal)``: the maximal end components of the sub-MDP on ``inside``
     (de Alfaro's algorithm: split into strongly connected components, drop the rows that
     leave their component and the states left without a row, until nothing changes).
     ``component[s]`` numbers the MEC of s from 0 (-1 for a state in none); ``internal[r]``
     marks the rows that stay in their state's MEC."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     n = inside.size
     state_ok = inside.copy()
-    row_ok = rows_inside(row_state, indptr, indices, data, inside)
+    row_ok = rows_inside(row_state, csr, inside)
     while True:
-        comp = _components(row_start, indptr, indices, data, state_ok, row_ok)
+        comp = _components(csr, state_ok, row_ok)
         changed = False
         for r in range(row_state.size):
             if row_ok[r]:

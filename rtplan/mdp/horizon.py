@@ -212,9 +212,8 @@ class FiniteHorizon:
         over strategies: the curves of the learners evaluate hundreds of strategies)."""
         from .horizonloops import forward_values
         mdp = self.kernel
-        return forward_values(mdp.indptr, mdp.indices, mdp.data, mdp.reward,
-                              np.ascontiguousarray(rows), mdp.initial, self.horizon,
-                              mdp.gamma)
+        return forward_values(mdp.csr_arrays, mdp.reward, np.ascontiguousarray(rows), mdp.initial,
+                              self.horizon, mdp.gamma)
 
     @cached_property
     def reached(self) -> np.ndarray:
@@ -255,9 +254,8 @@ class FiniteHorizon:
 
         def best(lam: float | None) -> Scalarised:
             rows, v_r, v_c, lo, hi = scalarised_pass(
-                mdp.row_start, mdp.indptr, mdp.indices, mdp.data, reward, cost, float(gamma),
-                self.horizon, active, 0.0 if lam is None else float(lam), lam is None, TIE,
-                mdp.initial)
+                mdp.csr_arrays, reward, cost, float(gamma), self.horizon, active,
+                0.0 if lam is None else float(lam), lam is None, TIE, mdp.initial)
             return Scalarised(rows=rows, reward=float(v_r), cost=float(v_c),
                               multipliers=(float(lo), float(hi)))
 

@@ -16,11 +16,11 @@ from numba import njit, prange
 
 
 @njit(parallel=True, cache=True, nogil=True, error_model="numpy")
-def forward_values(indptr, indices, data, row_reward, rows, initial, horizon,
-                   gamma):  # pragma: no cover - compiled
+def forward_values(csr, row_reward, rows, initial, horizon, gamma):  # pragma: no cover - compiled
     """Per strategy b (``rows[b, x]``: its kernel row in state x, every round): the
     discounted and undiscounted expected reward of ``horizon`` rounds from ``initial``, by the
     forward pass of state distributions (parallel over strategies)."""
+    indptr, indices, data = csr.indptr, csr.indices, csr.data
     B, n = rows.shape
     out = np.zeros((B, 2))
     for b in prange(B):
@@ -48,8 +48,8 @@ def forward_values(indptr, indices, data, row_reward, rows, initial, horizon,
 
 
 @njit(cache=True, nogil=True)
-def scalarised_pass(row_start, indptr, indices, data, reward, cost, gamma, horizon, active,
-                    lam, cheapest, tie, initial):  # pragma: no cover - compiled
+def scalarised_pass(csr, reward, cost, gamma, horizon, active, lam, cheapest, tie,
+                    initial):  # pragma: no cover - compiled
     """Backward induction of ``max V_R - lam V_C`` (``cheapest``: of ``max -V_C``) with the
     lexicographic tie-break of :meth:`rtplan.mdp.horizon.FiniteHorizon.scalarised`: among
     the rows within ``tie * max(1, max |best|)`` of the round's best, the lower cost (the
@@ -58,6 +58,7 @@ def scalarised_pass(row_start, indptr, indices, data, reward, cost, gamma, horiz
     for which those rows stay optimal: where each beats the other rows of its state on the
     strategy's own values, in every state of every round the start can reach (whatever the
     strategy; the check of backward induction, so it proves optimality)."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     n = row_start.size - 1
     rows = np.empty((horizon, n), dtype=np.int64)
     for t in range(horizon):

@@ -58,8 +58,7 @@ def absorbing_at(mdp: MDP, stop: np.ndarray) -> tuple[MDP, np.ndarray]:
     the other rows kept in place, rewards dropped (reachability needs none); and each of its
     rows' row in ``mdp`` (-1 for a made-up self-loop)."""
     from .reachloops import absorbing_at as arrays
-    row_start, old_row, indptr, indices, data = arrays(mdp.row_start, mdp.indptr,
-                                                       mdp.indices, mdp.data, stop)
+    row_start, old_row, indptr, indices, data = arrays(mdp.csr_arrays, stop)
     row_action = np.where(old_row < 0, -1, mdp.row_action[old_row])
     reduced = MDP(row_start=row_start, row_action=row_action, indptr=indptr, indices=indices,
                   data=data, entry_reward=np.zeros(indptr[-1]), gamma=1.0,
@@ -179,16 +178,16 @@ def _interval(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, rows
     from .graphloops import backward_search
     groups, members, internal, component, blocks = _groups(mdp, maybe, maximise)
     bounds = np.stack([np.where(one, 1.0, 0.0), np.where(zero, 0.0, 1.0)], axis=1)
-    csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
-    sweeps, width = reachloops.interval_iteration(*csr, groups, members, internal, blocks,
+    csr = mdp.csr_arrays
+    sweeps, width = reachloops.interval_iteration(csr, groups, members, internal, blocks,
                                                   bounds, maximise, precision, max_sweeps)
     if width > 2 * precision and go_on is not None and go_on():
-        more, _ = reachloops.interval_iteration(*csr, groups, members, internal, blocks,
+        more, _ = reachloops.interval_iteration(csr, groups, members, internal, blocks,
                                                 bounds, maximise, precision,
                                                 MAX_SWEEPS - sweeps)
         sweeps += more
     lower, upper = bounds[:, 0].copy(), bounds[:, 1].copy()
-    exits = reachloops.greedy(*csr, 0.5 * (lower + upper), groups, members, internal,
+    exits = reachloops.greedy(csr, 0.5 * (lower + upper), groups, members, internal,
                               maximise, rows)
     collapsed = component[members[groups[:-1]]] >= 0
     if collapsed.any():              # the rest of each end component heads for its exit
@@ -320,12 +319,12 @@ def _improve(mdp: MDP, zero, one, maybe, maximise: bool, rows,
     states change their rows, and only they are evaluated and improved."""
     from . import reachloops
     states = np.flatnonzero(maybe)
-    csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
+    csr = mdp.csr_arrays
     no_reward, every_row = np.zeros(mdp.n_rows), np.ones(mdp.n_rows, dtype=bool)
     for improvements in range(1, IMPROVEMENTS + 1):
         v = np.where(one, 1.0, 0.0)
         v[states] = _evaluate(mdp, rows[states], states, one)
-        best, greedy = reachloops.bellman(*csr, no_reward, 1.0, every_row, maximise, v, states)
+        best, greedy = reachloops.bellman(csr, no_reward, 1.0, every_row, maximise, v, states)
         better = (best > v[states] + CERTIFY) if maximise else (best < v[states] - CERTIFY)
         if not better.any():
             return Reachability(
@@ -421,7 +420,7 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
         If no bound could be proven in the sweeps it had.
     """
     from . import reachloops
-    csr = (mdp.row_start, mdp.indptr, mdp.indices, mdp.data)
+    csr = mdp.csr_arrays
     values = np.zeros(mdp.n_states)
     inside = np.zeros(mdp.n_states, dtype=bool)
     inside[np.asarray(states, dtype=np.int64)] = True
@@ -429,19 +428,19 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     states, scc = downstream_first(mdp, inside, allowed)
     blocks = _runs(scc[states])
     lower, upper, sweeps, proven = reachloops.verified_iteration(
-        *csr, reward, gamma, allowed, maximise, states, blocks, values, precision, max_sweeps)
+        csr, reward, gamma, allowed, maximise, states, blocks, values, precision, max_sweeps)
     if not proven and go_on is not None:
         if not go_on():
             return None
         lower, upper, more, proven = reachloops.verified_iteration(
-            *csr, reward, gamma, allowed, maximise, states, blocks, values, precision,
+            csr, reward, gamma, allowed, maximise, states, blocks, values, precision,
             MAX_SWEEPS - sweeps)
         sweeps += more
     if not proven:
         raise SolverError(f"value iteration proved no bound within {sweeps} sweeps; "
                           "try the exact method")
     rows = mdp.row_start[:-1].copy()
-    rows[states] = reachloops.bellman(*csr, reward, gamma, allowed, maximise, values, states)[1]
+    rows[states] = reachloops.bellman(csr, reward, gamma, allowed, maximise, values, states)[1]
     half = float(np.max((upper - lower)[states], initial=0.0)) / 2
     return Reachability(values=values, lower=lower, upper=upper, rows=rows,
                         method=(f"optimistic value iteration, proven from both sides "

@@ -47,8 +47,7 @@ def _better(q, best, maximise):
 
 
 @njit(cache=True, nogil=True)
-def interval_iteration(row_start, indptr, indices, data, groups, members, skip, blocks,
-                       bounds, maximise, precision, max_sweeps):
+def interval_iteration(csr, groups, members, skip, blocks, bounds, maximise, precision, max_sweeps):
     """Topological Gauss-Seidel interval iteration (Haddad & Monmege 2018; Baier et al.,
     CAV 2017) on the grouped states, in place on ``bounds`` (shape (n_states, 2): side by
     side, one load serves both): the lower bound ``bounds[:, 0]`` rises from below the
@@ -67,6 +66,7 @@ def interval_iteration(row_start, indptr, indices, data, groups, members, skip, 
     Stops when every block has settled, or when the updates have done the work of
     ``max_sweeps`` sweeps over all groups. Returns the work done, in such sweeps (rounded
     up), and the widest gap left."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     n_members = members.size
     budget = max_sweeps * n_members
     work = 0
@@ -76,7 +76,7 @@ def interval_iteration(row_start, indptr, indices, data, groups, members, skip, 
     for b in range(blocks.size - 1):
         last = np.inf
         once = blocks[b + 1] - blocks[b] == 1 and not _returns(
-            row_start, indptr, indices, data, groups, members, skip, blocks[b])
+            csr, groups, members, skip, blocks[b])
         while True:
             width = 0.0
             for g in range(blocks[b], blocks[b + 1]):
@@ -123,8 +123,9 @@ def interval_iteration(row_start, indptr, indices, data, groups, members, skip, 
 
 
 @njit(cache=True, nogil=True)
-def _returns(row_start, indptr, indices, data, groups, members, skip, g):
+def _returns(csr, groups, members, skip, g):
     """Whether a row of group g (not skipped) has an entry back into the group."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     for i in range(groups[g], groups[g + 1]):
         s = members[i]
         for r in range(row_start[s], row_start[s + 1]):
@@ -149,10 +150,11 @@ def _widest(groups, members, bounds, first, last):
 
 
 @njit(cache=True, nogil=True)
-def greedy(row_start, indptr, indices, data, values, groups, members, skip, maximise, rows):
+def greedy(csr, values, groups, members, skip, maximise, rows):
     """Per group, the first best row by ``values`` among its rows that are not skipped,
     written (in place) as ``rows`` of the member that owns it; returns that member per
     group (a MEC's exit state; the others need a way to it)."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     owner = np.empty(groups.size - 1, np.int64)
     for g in range(groups.size - 1):
         best = -np.inf if maximise else np.inf
@@ -172,10 +174,11 @@ def greedy(row_start, indptr, indices, data, values, groups, members, skip, maxi
 
 
 @njit(cache=True, nogil=True)
-def absorbing_at(row_start, indptr, indices, data, stop):
+def absorbing_at(csr, stop):
     """The CSR arrays of the MDP with the ``stop`` states made absorbing (a self-loop each,
     the other rows kept in place): ``(row_start, old_row, indptr, indices, data)``, where
     ``old_row`` is each new row's row in the original (-1 for a self-loop)."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     n = stop.size
     n_rows, n_entries = 0, 0
     for s in range(n):
@@ -213,9 +216,10 @@ def absorbing_at(row_start, indptr, indices, data, stop):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _backup(row_start, indptr, indices, data, reward, gamma, allowed, maximise, v, s):
+def _backup(csr, reward, gamma, allowed, maximise, v, s):
     """The best ``reward[r] + gamma * sum_j P(j | r) v[j]`` over the allowed rows r of s,
     and the first row that attains it (s's first row if none is allowed)."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     best, pick = -np.inf if maximise else np.inf, row_start[s]
     for r in range(row_start[s], row_start[s + 1]):
         if not allowed[r]:
@@ -230,15 +234,13 @@ def _backup(row_start, indptr, indices, data, reward, gamma, allowed, maximise, 
 
 
 @njit(cache=True, nogil=True)
-def bellman(row_start, indptr, indices, data, reward, gamma, allowed, maximise, values,
-            states):
+def bellman(csr, reward, gamma, allowed, maximise, values, states):
     """``(best, rows)``: for each of ``states``, the best ``reward[r] + gamma * (P v)[r]``
     over its ``allowed`` rows and the first row that attains it."""
     best = np.empty(states.size)
     rows = np.empty(states.size, np.int64)
     for i in range(states.size):
-        best[i], rows[i] = _backup(row_start, indptr, indices, data, reward, gamma, allowed,
-                                   maximise, values, states[i])
+        best[i], rows[i] = _backup(csr, reward, gamma, allowed, maximise, values, states[i])
     return best, rows
 
 
@@ -253,8 +255,8 @@ ROUNDING = 2 * 2.220446049250313e-16
 
 
 @njit(cache=True, nogil=True)
-def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed, maximise,
-                       states, blocks, values, precision, max_sweeps):
+def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, values, precision,
+                       max_sweeps):
     """Topological Gauss-Seidel value iteration on ``states`` (in place on ``values``; the
     other states hold theirs), each result proven by a sub- and a super-solution, as
     optimistic value iteration does (Hartmanns & Kaminski, CAV 2020).
@@ -321,17 +323,15 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
         proven = False
         if last - first == 1:                   # both bounds at once, from the successors'
             s = states[first]
-            proven = _lone_bounds(row_start, indptr, indices, data, reward, gamma, allowed,
-                                  sign, s, lower, upper)
+            proven = _lone_bounds(csr, reward, gamma, allowed, sign, s, lower, upper)
             work += 1
             if proven:
                 values[s] = 0.5 * (lower[s] + upper[s])
                 scale = max(scale, abs(values[s]))
                 continue
         while work < budget and not proven:
-            change, _, _, solved = _block_sweep(row_start, indptr, indices, data, reward, gamma,
-                                                allowed, sign, states, first, last, values,
-                                                delta)
+            change, _, _, solved = _block_sweep(csr, reward, gamma, allowed, sign, states, first,
+                                                last, values, delta)
             work += last - first
             rate = change / previous if previous > 0.0 else 0.0
             # the slower of the last two rates (none before the third sweep: the first
@@ -348,12 +348,11 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
                 continue
             spent = work
             if inherited[0] < 0.0:
-                inherited[:] = _inherited(row_start, indptr, indices, data, allowed, states,
-                                          first, last, block_of, lower, upper, values)
-            proven, scale, work = _guess(row_start, indptr, indices, data, reward, gamma,
-                                         allowed, sign, states, first, last, values, delta,
-                                         rate / (1.0 - rate), inherited, lower, upper,
-                                         precision, scale, work, budget)
+                inherited[:] = _inherited(csr, allowed, states, first, last, block_of, lower, upper,
+                                          values)
+            proven, scale, work = _guess(csr, reward, gamma, allowed, sign, states, first, last,
+                                         values, delta, rate / (1.0 - rate), inherited, lower,
+                                         upper, precision, scale, work, budget)
             if not proven and change == 0.0:        # the iterate is still; so is its guess
                 break
             # the next guess not before the iteration has done the work this one took:
@@ -367,9 +366,8 @@ def verified_iteration(row_start, indptr, indices, data, reward, gamma, allowed,
 
 
 @njit(cache=True, nogil=True)
-def _guess(row_start, indptr, indices, data, reward, gamma, allowed, sign, states, first,
-           last, values, delta, ahead, inherited, lower, upper, precision, scale, work,
-           budget):
+def _guess(csr, reward, gamma, allowed, sign, states, first, last, values, delta, ahead, inherited,
+           lower, upper, precision, scale, work, budget):
     """Guesses the bounds of the block ``states[first:last]`` as ``values + ahead * delta``
     plus the width above and minus it below, each no narrower than the ``inherited`` one
     (above, below), and sweeps them (see :func:`verified_iteration`): ``(proven, scale,
@@ -387,13 +385,13 @@ def _guess(row_start, indptr, indices, data, reward, gamma, allowed, sign, state
             if work >= budget:
                 return False, scale, work
             if not up_done:
-                rise = _block_sweep(row_start, indptr, indices, data, reward, gamma, allowed,
-                                    sign, states, first, last, upper, delta)[1]
+                rise = _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, upper,
+                                    delta)[1]
                 up_done = rise <= ROUNDING
                 work += last - first
             if not low_done:
-                fall = _block_sweep(row_start, indptr, indices, data, reward, gamma, allowed,
-                                    sign, states, first, last, lower, delta)[2]
+                fall = _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, lower,
+                                    delta)[2]
                 low_done = fall <= ROUNDING
                 work += last - first
             if up_done and low_done:
@@ -408,11 +406,11 @@ def _guess(row_start, indptr, indices, data, reward, gamma, allowed, sign, state
 
 
 @njit(cache=True, nogil=True)
-def _lone_bounds(row_start, indptr, indices, data, reward, gamma, allowed, sign, s, lower,
-                 upper):
+def _lone_bounds(csr, reward, gamma, allowed, sign, s, lower, upper):
     """The update of :func:`_block_sweep` on the bounds of a state that is a block alone,
     both in one pass over its rows; whether it solved them (no row returns surely, so
     they are the fixpoint from the successors' bounds, and proven as those are)."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     low, high, solved = -np.inf, -np.inf, True
     for r in range(row_start[s], row_start[s + 1]):
         if not allowed[r]:
@@ -437,11 +435,11 @@ def _lone_bounds(row_start, indptr, indices, data, reward, gamma, allowed, sign,
 
 
 @njit(cache=True, nogil=True)
-def _inherited(row_start, indptr, indices, data, allowed, states, first, last, block_of,
-               lower, upper, values):
+def _inherited(csr, allowed, states, first, last, block_of, lower, upper, values):
     """How far the bounds of the successors outside the block ``states[first:last]`` lie
     from their values, above and below, at most: ``(above, below)``. A guess narrower than
     that cannot hold where the block leaks little."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     above, below = 0.0, 0.0
     own = block_of[states[first]]
     for s in states[first:last]:
@@ -457,14 +455,14 @@ def _inherited(row_start, indptr, indices, data, allowed, states, first, last, b
 
 
 @njit(cache=True, nogil=True)
-def _block_sweep(row_start, indptr, indices, data, reward, gamma, allowed, sign, states,
-                 first, last, values, delta):
+def _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, values, delta):
     """One Gauss-Seidel sweep over ``states[first:last]``, each update solving the state's
     self-loops (see :func:`verified_iteration`): ``(change, rise, fall, solved)``, the
     largest change, rise and fall relative to ``max(1, |v|)`` (0 if none; each state's
     change is written to ``delta``), and whether no row returned to its state surely (then
     a block of one state is at its fixpoint after one update). (The update is written out
     here: a call per state to a compiled helper, even inlined, takes ~1.4 times as long.)"""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     rise, fall, solved = 0.0, 0.0, True
     for s in states[first:last]:
         best = -np.inf
