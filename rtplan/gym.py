@@ -85,16 +85,27 @@ class ReminiscenceEnv(gymnasium.Env):
         self.observation_space = (spaces.MultiDiscrete([S, K, M]) if observe_counter
                                   else spaces.Discrete(S))
         self._row = self.aug.action_rows
-        self._cum = np.cumsum(mdp.data)
-        self._before = np.concatenate([[0.0], self._cum])[mdp.indptr[:-1]]
+        self._sampler = self.aug.sampler
+        self._run: int | None = None   # the seed of the run of sessions, and the session
+        self._session, self._stream = 0, 0
         self._x, self._t = mdp.initial, 0
         self._seen = self._x          # the last live state: what a finished session shows
 
     # -- the contract -------------------------------------------------------------------
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-        """Start a session at the model's initial state (trigger 1, no bad moment)."""
+        """Start a session at the model's initial state (trigger 1, no bad moment): session 0
+        of the run with ``seed``, or the run's next session (a run of a seed drawn from
+        ``np_random`` if none was ever given). A run's sessions are those ``rtplan
+        simulate`` draws with its seed (the engine's one sampler)."""
+        from .mdp.sampleloops import session_state
         super().reset(seed=seed)
+        if seed is not None or self._run is None:
+            self._run = seed if seed is not None else int(self.np_random.integers(2**63))
+            self._session = 0
+        else:
+            self._session += 1
+        self._stream = int(session_state(np.uint64(self._run), self._session))
         self._x, self._t = self.aug.mdp.initial, 0
         self._seen = self._x
         return self._observation(), {"action_names": list(self.model.actions),
@@ -136,13 +147,10 @@ class ReminiscenceEnv(gymnasium.Env):
 
     # -- sampling the kernel -------------------------------------------------------------
     def _round(self, row: int) -> float:
-        """Sample ``row``'s entry: move there, one round on, its reward."""
+        """Sample ``row``'s entry from the session's stream: move there, one round on, its
+        reward."""
         mdp = self.aug.mdp
-        last = mdp.indptr[row + 1] - 1
-        u = self.np_random.random()
-        j = int(np.searchsorted(self._cum, self._before[row]
-                                + u * (self._cum[last] - self._before[row]), side="right"))
-        j = min(j, last)
+        j, self._stream = self._sampler.draw(row, self._stream)
         self._x, self._t = int(mdp.indices[j]), self._t + 1
         if not self.aug.terminal[self._x]:
             self._seen = self._x

@@ -4,7 +4,8 @@ one (simulate, fit, compare-ql, sensitivity's draws), on the bundled model and o
 random one, as ``tests/reference/outputs.json`` holds them. A refactor keeps them:
 ``tests/test_reference.py`` runs the same commands and compares.
 
-    python tests/reference.py          # record them anew (only where a change means to)
+    python tests/reference.py            # record them anew (only where a change means to)
+    python tests/reference.py --sampled  # the sampled cases only
 
 The JSON answers are kept whole, less what names a file (``read``, ``wrote``, ``source``);
 a written file is kept as its SHA-256 (less the comment lines it starts with, which name the
@@ -186,10 +187,18 @@ def differences(want, got, where: str = "") -> list[str]:
     return [] if want == got else [f"{where}: {want!r} -> {got!r}"]
 
 
+SAMPLED = ("simulate", "simulate small", "fit", "compare-ql", "sensitivity", "study")
+
+
 if __name__ == "__main__":
+    # python tests/reference.py [--sampled]: every case, or only the sampled ones (where a
+    # change of the sampler means to change them)
     import tempfile
     sys.path.insert(0, str(HERE))
     with tempfile.TemporaryDirectory() as folder:
         recorded = outputs(Path(folder))
+    if "--sampled" in sys.argv:
+        kept = json.loads(STORE.read_text())
+        recorded = {name: recorded[name] if name in SAMPLED else kept[name] for name in kept}
     STORE.write_text(json.dumps(recorded, indent=1, sort_keys=True) + "\n")
     print(f"wrote {STORE}: {len(recorded)} cases")

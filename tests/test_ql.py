@@ -9,6 +9,7 @@ from helpers import random_pwd_model
 
 from rtplan import compile_model, load_model
 from rtplan.mdp.errors import ModelError
+from rtplan.mdp.sampleloops import LANES
 from rtplan.pwd.evaluate import evaluate
 from rtplan.pwd.exact import solve_exact
 from rtplan.ql import contract, loops
@@ -262,7 +263,7 @@ def test_play_checks_the_strategy(bundled):
 
 def test_play_runs_any_number_of_sessions(bundled):
     sim = sim_arrays(bundled)
-    for n in (0, 1, loops.LANES - 1, loops.LANES + 1):
+    for n in (0, 1, LANES - 1, LANES + 1):
         returns, _ = play(sim, None, n, streams(0)[1])
         assert returns.shape == (n, 2)
         assert (returns[:, 0] != 0).all()            # every session ran and was recorded

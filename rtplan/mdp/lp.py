@@ -21,6 +21,7 @@ from .errors import SolverError
 from .solve import Solution, evaluate_rows, require_discount
 
 LP_TOLERANCE = 1e-10   # Clarabel's gap and feasibility tolerances (its defaults are 1e-8)
+LP_FALLBACK_TOLERANCE = 1e-8   # its own default, where 1e-10 ends inaccurate
 # the default of what the LP's answer must meet: ||v - V*||_inf <= this, proven. An
 # interior-point solution is accurate only to about the square root of the solver's
 # tolerances, so the answer is not the LP's values but its greedy strategy evaluated exactly,
@@ -37,17 +38,23 @@ def constraint_matrix(mdp: MDP):
     return (e - mdp.gamma * mdp.csr()).tocsr()
 
 
-def solve_with_clarabel(problem, what: str) -> None:
-    """Solve the cvxpy ``problem`` with Clarabel at :data:`LP_TOLERANCE`; raise
-    :class:`SolverError` (naming ``what``) unless the status is optimal."""
+def solve_with_clarabel(problem, what: str) -> float:
+    """Solve the cvxpy ``problem`` with Clarabel at :data:`LP_TOLERANCE`, and again at
+    :data:`LP_FALLBACK_TOLERANCE` where that ends "optimal_inaccurate" (an interior point
+    that cannot close a gap of 1e-10 in double precision); returns the tolerance met. Any
+    other end is a :class:`SolverError` naming ``what``, never a result."""
     import cvxpy as cp
-    try:
-        problem.solve(solver=cp.CLARABEL, tol_gap_abs=LP_TOLERANCE, tol_gap_rel=LP_TOLERANCE,
-                      tol_feas=LP_TOLERANCE)
-    except cp.error.SolverError as exc:
-        raise SolverError(f"{what}: Clarabel failed ({exc})") from None
+    for tolerance in (LP_TOLERANCE, LP_FALLBACK_TOLERANCE):
+        try:
+            problem.solve(solver=cp.CLARABEL, tol_gap_abs=tolerance, tol_gap_rel=tolerance,
+                          tol_feas=tolerance)
+        except cp.error.SolverError as exc:
+            raise SolverError(f"{what}: Clarabel failed ({exc})") from None
+        if problem.status != cp.OPTIMAL_INACCURATE:
+            break
     if problem.status != cp.OPTIMAL:
         raise SolverError(f"{what}: Clarabel returned status {problem.status!r}, not optimal")
+    return tolerance
 
 
 def linear_program(mdp: MDP, precision: float = LP_VALUE_TOLERANCE) -> Solution:
@@ -83,7 +90,7 @@ def linear_program(mdp: MDP, precision: float = LP_VALUE_TOLERANCE) -> Solution:
     v = cp.Variable(mdp.n_states)
     bellman = a @ v >= mdp.reward
     problem = cp.Problem(cp.Minimize(cp.sum(v)), [bellman])
-    solve_with_clarabel(problem, "primal LP")
+    tolerance = solve_with_clarabel(problem, "primal LP")
     lp_values = np.asarray(v.value, dtype=float)
     y = np.asarray(bellman.dual_value, dtype=float)
     gap = abs(float(lp_values.sum()) - float(mdp.reward @ y))
@@ -97,7 +104,7 @@ def linear_program(mdp: MDP, precision: float = LP_VALUE_TOLERANCE) -> Solution:
                     converged=bound <= precision,
                     iterations=int(problem.solver_stats.num_iters or 0),
                     stopping_rule="the greedy strategy's proven bound <= precision",
-                    extra={"solver": "clarabel", "solver_tolerance": LP_TOLERANCE,
+                    extra={"solver": "clarabel", "solver_tolerance": tolerance,
                            "duality_gap": gap,
                            "lp_vs_strategy": float(np.max(np.abs(lp_values - values),
                                                           initial=0.0))})

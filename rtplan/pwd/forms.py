@@ -41,6 +41,7 @@ from ..mdp import MDP
 from ..mdp.errors import ModelError, OptionError
 from ..mdp.graph import closure, layers_from_edges
 from ..mdp.horizon import FiniteHorizon
+from ..mdp.sampling import Sampler
 from ..model import ChoiceOutcome, PwdModel
 
 ABSORB = -1  # row_action of the self-loop of an absorbing state
@@ -164,6 +165,12 @@ class EpisodicModel(CompiledModel):
     def kernel(self) -> MDP:
         """The per-round kernel (``mdp``)."""
         return self.mdp
+
+    @cached_property
+    def sampler(self) -> Sampler:
+        """The kernel's rows as the one sampler draws them (simulated sessions, the
+        Gymnasium environment, the learners)."""
+        return Sampler.of(self.mdp)
 
     @cached_property
     def finite(self) -> FiniteHorizon:

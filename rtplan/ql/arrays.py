@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..mdp.sampling import Sampler
 from ..pwd.forms import EpisodicModel
 from .contract import ENDED, IDX, LIVE, STOPPED, Env
 
@@ -17,13 +18,14 @@ from .contract import ENDED, IDX, LIVE, STOPPED, Env
 @dataclass(frozen=True, eq=False)
 class SimArrays:
     """The simulator's view of one compiled episodic model: the arrays the loops sample
-    (``env``, a :class:`~rtplan.ql.contract.Env`: the kernel's CSR rows, Walker's alias tables
-    of the rows (:func:`rtplan.ql.loops.alias_tables`, one uniform draw per sample whatever the
-    row's length), the row each action takes in each state, and each state's PwD state, k and
-    kind), and the sizes the Python side needs.
+    (``env``, a :class:`~rtplan.ql.contract.Env`: the kernel's CSR rows and their alias tables
+    as the engine's one sampler holds them (:class:`rtplan.mdp.sampling.Sampler`), the row each
+    action takes in each state, each state's PwD state, k and kind, and the random strategy's
+    alias tables), and the sizes the Python side needs.
     """
 
     env: Env
+    sampler: Sampler
     initial: int
     horizon: int
     gamma: float
@@ -36,13 +38,14 @@ class SimArrays:
 def sim_arrays(aug: EpisodicModel) -> SimArrays:
     """The kernel's arrays of ``aug``. Indices are 32-bit: the session loops run about twice
     as fast on them as on 64-bit ones (measured in ``analyses/bench/ql.py``)."""
-    from .loops import alias_tables
+    from ..mdp.sampleloops import alias_tables
+    from ..strategies.rows import uniform_random
     mdp, model = aug.mdp, aug.model
     if mdp.indptr[-1] >= 2**31:
         raise ValueError(f"the kernel has {mdp.indptr[-1]} entries: more than the simulator's "
                          "32-bit indices hold")
-    indptr = mdp.indptr.astype(np.int64)
-    keep, alias = alias_tables(indptr, mdp.data.astype(np.float64))
+    sampler = aug.sampler
+    random_keep, random_alias = alias_tables(mdp.row_start.astype(np.int64), uniform_random(aug))
     A = model.n_actions
     action_rows = np.full((mdp.n_states, A), -1, dtype=IDX)
     forced_row = np.full(mdp.n_states, -1, dtype=IDX)
@@ -55,10 +58,13 @@ def sim_arrays(aug: EpisodicModel) -> SimArrays:
     kind = np.full(mdp.n_states, LIVE, dtype=IDX)
     kind[aug.stopped], kind[aug.ended] = STOPPED, ENDED
     return SimArrays(
-        env=Env(indptr=indptr.astype(IDX), indices=mdp.indices.astype(IDX), keep=keep,
-                alias=alias.astype(IDX), reward=mdp.entry_reward.astype(np.float64),
+        env=Env(indptr=sampler.indptr.astype(IDX), indices=sampler.indices.astype(IDX),
+                keep=sampler.keep, alias=sampler.alias.astype(IDX), reward=sampler.reward,
                 action_rows=action_rows, forced_row=forced_row,
                 row_action=mdp.row_action.astype(IDX), pwd=np.maximum(aug.pwd, 0).astype(IDX),
-                k=aug.k.astype(IDX), kind=kind),
-        initial=int(mdp.initial), horizon=int(aug.horizon), gamma=float(mdp.gamma),
+                k=aug.k.astype(IDX), kind=kind, row_start=mdp.row_start.astype(IDX),
+                row_state=mdp.row_state.astype(IDX), random_keep=random_keep,
+                random_alias=random_alias.astype(IDX), over=aug.terminal.copy()),
+        sampler=sampler, initial=int(mdp.initial), horizon=int(aug.horizon),
+        gamma=float(mdp.gamma),
         n_pwd=model.n_states, n_actions=A, choice_after=aug.choice_after, reset=model.reset)

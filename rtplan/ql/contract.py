@@ -39,7 +39,8 @@ class Env(NamedTuple):
     indptr, indices : ndarray of IDX
         The kernel's CSR rows.
     keep, alias : ndarray
-        Walker's alias tables of the rows (float64, IDX).
+        Walker's alias tables of the rows (float64, IDX): the engine's sampler's
+        (:class:`rtplan.mdp.sampling.Sampler`).
     reward : ndarray of float64
         The reward of each entry.
     action_rows : ndarray of IDX, shape (n_states, n_actions)
@@ -51,6 +52,15 @@ class Env(NamedTuple):
         Each row's action (``n_actions`` for the forced choice).
     pwd, k, kind : ndarray of IDX, shape (n_states,)
         PwD state index, bad-moment run and kind (LIVE, STOPPED, ENDED) of each state.
+    row_start : ndarray of IDX, shape (n_states + 1,)
+        Each state's rows.
+    row_state : ndarray of IDX, shape (n_rows,)
+        Each row's state.
+    random_keep, random_alias : ndarray
+        The alias tables of the uniformly random strategy over each state's rows (each
+        learnable action alike; the forced choice where it is due).
+    over : ndarray of bool, shape (n_states,)
+        Where a session is over (``stopped``, ``ended``).
     """
 
     indptr: np.ndarray
@@ -64,3 +74,8 @@ class Env(NamedTuple):
     pwd: np.ndarray
     k: np.ndarray
     kind: np.ndarray
+    row_start: np.ndarray
+    row_state: np.ndarray
+    random_keep: np.ndarray
+    random_alias: np.ndarray
+    over: np.ndarray

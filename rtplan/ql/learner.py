@@ -44,7 +44,8 @@ class QLearner:
         self.variant, self.alpha, self.epsilon = variant, alpha, epsilon
         self._env = self.sim.env
         self._rows = q_rows(self.sim, self._code, boot_ended)
-        self._train_rng, self._eval_rng = streams(seed)
+        self._train_rng, self._eval_seed = streams(seed)
+        self._played = 0             # sessions drawn on the evaluation's run so far
         K = self.sim.choice_after
         self.q = np.zeros((self.sim.n_pwd * (K if self._code == COUNTER else 1),
                            self.sim.n_actions))
@@ -69,6 +70,8 @@ class QLearner:
     def play(self, policy: np.ndarray | None, n: int,
              record: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """``n`` sessions of ``policy`` (shape (n_pwd, choice_after); None: uniformly random)
-        on the evaluation stream, so they never change what is learned; as
-        :func:`rtplan.ql.protocol.play`."""
-        return play(self.sim, policy, n, self._eval_rng, record)
+        on the evaluation's run (the next ``n`` sessions of its seed), so they never change
+        what is learned; as :func:`rtplan.ql.protocol.play`."""
+        found = play(self.sim, policy, n, self._eval_seed, self._played, record)
+        self._played += n
+        return found

@@ -20,9 +20,12 @@ that passes arrays costs reference counting). Sessions of a fixed strategy run `
 time over a per-state row table, so the CPU overlaps their chains; that loop runs about twice
 as fast on 32-bit index arrays as on 64-bit ones, hence ``arrays.IDX``.
 
-Random numbers come from splitmix64 streams held in one-element ``uint64`` arrays, so every
-run is reproducible from its seeds, training and evaluation draw from separate streams (an
-evaluation switched on or off never changes what is learned), and threads share no state.
+Random numbers and draws are the engine's one sampler's (:mod:`rtplan.mdp.sampleloops`):
+training draws from its own splitmix64 stream (a one-element ``uint64`` array), and each
+session of a fixed strategy from the stream of its number in the run of the evaluation seed,
+so every run is reproducible from its seeds, an evaluation switched on or off never changes
+what is learned, threads share no state, and a fixed strategy's sessions are the ones
+``rtplan simulate`` draws with that seed.
 
 Variants (``variant``)
 ----------------------
@@ -42,84 +45,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..mdp.sampleloops import draw, run_sessions, uniform
 from .contract import (
     COUNTER,
-    ENDED,
     LIVE,
     N_LOG,
-    OUT_CHANGE,
-    OUT_CONTINUE,
-    OUT_STOP,
     REVISED,
-    STOPPED,
 )
-
-LANES = 8   # fixed-strategy sessions advanced side by side
-
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
-_MIX2 = np.uint64(0x94D049BB133111EB)
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def uniform(rng) -> float:
-    """A uniform draw in [0, 1) from the splitmix64 stream ``rng`` (advanced in place)."""
-    rng[0] += _GOLDEN
-    z = rng[0]
-    z = (z ^ (z >> np.uint64(30))) * _MIX1
-    z = (z ^ (z >> np.uint64(27))) * _MIX2
-    z = z ^ (z >> np.uint64(31))
-    return (z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _push(i, scaled, small, large, ns, nl):
-    """Slot i onto the stack of under-full (``small``) or full (``large``) slots."""
-    if scaled[i] < 1.0:
-        small[ns] = i
-        return ns + 1, nl
-    large[nl] = i
-    return ns, nl + 1
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def alias_tables(indptr, data):
-    """Walker's alias tables of every row (Vose's construction): entry j of a row of n entries
-    is kept with probability ``keep[j]`` when a draw lands on it, else replaced by
-    ``alias[j]``; each of the n slots is drawn with probability 1/n."""
-    keep = np.ones(data.size)
-    alias = np.arange(data.size)
-    for r in range(indptr.size - 1):
-        lo, hi = indptr[r], indptr[r + 1]
-        n = hi - lo
-        scaled = data[lo:hi] * n
-        small = np.empty(n, dtype=np.int64)
-        large = np.empty(n, dtype=np.int64)
-        ns, nl = 0, 0
-        for i in range(n):
-            ns, nl = _push(i, scaled, small, large, ns, nl)
-        while ns > 0 and nl > 0:
-            ns -= 1
-            nl -= 1
-            s, g = small[ns], large[nl]
-            keep[lo + s] = scaled[s]
-            alias[lo + s] = lo + g
-            scaled[g] = scaled[g] + scaled[s] - 1.0
-            ns, nl = _push(g, scaled, small, large, ns, nl)
-        # what is left holds (up to rounding) exactly its slot: keep it always
-    return keep, alias
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _draw(indptr, keep, alias, row, rng) -> int:
-    """An entry of ``row``, drawn by its probabilities (alias method: one uniform, O(1))."""
-    lo = indptr[row]
-    v = uniform(rng) * (indptr[row + 1] - lo)
-    i = int(v)
-    j = lo + i
-    other = alias[j]
-    # a select, not a branch: whether the slot is kept is a coin flip the CPU cannot predict
-    return other + (j - other) * np.int64(v - i < keep[j])
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -163,7 +95,7 @@ def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng,
         while t < horizon and kind[x] == LIVE:
             fr = forced_row[x]
             if fr >= 0:
-                j = _draw(indptr, keep, alias, fr, rng)
+                j = draw(indptr, keep, alias, fr, rng, 0)
                 x2, r = indices[j], rew[j]
                 cq, ca = -1, -1
                 if variant == REVISED and prev_q >= 0:
@@ -178,11 +110,11 @@ def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng,
                 continue
 
             q = q_rows[x]
-            if uniform(rng) < epsilon:
-                a = min(int(uniform(rng) * A), A - 1)
+            if uniform(rng, 0) < epsilon:
+                a = min(int(uniform(rng, 0) * A), A - 1)
             else:
                 a = _best(Q, q)[0]
-            j = _draw(indptr, keep, alias, action_rows[x, a], rng)
+            j = draw(indptr, keep, alias, action_rows[x, a], rng, 0)
             x2, r = indices[j], rew[j]
             if logging:
                 _log_round(log, t, pwd[x], kk[x], a, q, a)
@@ -192,7 +124,7 @@ def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng,
             if variant == COUNTER:
                 # the forced choice belongs to this transition
                 while forced_row[x2] >= 0 and kind[x2] == LIVE and t < horizon:
-                    j = _draw(indptr, keep, alias, forced_row[x2], rng)
+                    j = draw(indptr, keep, alias, forced_row[x2], rng, 0)
                     r2 = rew[j]
                     if logging:
                         _log_round(log, t, pwd[x2], kk[x2], A, -1, -1)
@@ -233,62 +165,23 @@ def policy_rows(env, policy):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def play(env, rows, initial, horizon, gamma, rng, returns, traj):
-    """``len(returns)`` sessions from ``initial`` of the strategy whose row in state x is
-    ``rows[x]`` (:func:`policy_rows`), or, if ``rows`` is None, of the uniformly random
-    strategy. ``returns[i]`` gets session i's (undiscounted, discounted) return; if ``traj``
-    is not None, ``traj[i]`` gets the rounds (contract.TRAJ_FIELDS) of session i < len(traj).
-
-    The sessions run ``LANES`` at a time: each pass advances every open one by a round.
-    ``rows`` and ``traj`` being None is known when numba compiles, so the loop that neither
-    draws actions nor records carries no trace of either."""
-    indptr, indices, keep, alias, rew = env.indptr, env.indices, env.keep, env.alias, env.reward
-    action_rows, row_action, pwd, kk, kind = env.action_rows, env.row_action, env.pwd, env.k, \
-        env.kind
-    A = action_rows.shape[1]
+def play(env, rows, initial, horizon, gamma, seed, first, returns):
+    """Sessions ``first .. first + len(returns) - 1`` of the run with ``seed``, of the
+    strategy whose row in state x is ``rows[x]`` (:func:`policy_rows`), or, if ``rows`` is
+    None, of the uniformly random strategy: the engine's sampler
+    (:func:`rtplan.mdp.sampleloops.run_sessions`). ``returns[i]`` gets session i's
+    (undiscounted, discounted) return."""
     n = returns.shape[0]
-    x = np.full(LANES, initial, dtype=np.int64)
-    t = np.zeros(LANES, dtype=np.int64)
-    G = np.zeros(LANES)
-    Gd = np.zeros(LANES)
-    disc = np.ones(LANES)
-    sid = np.arange(LANES)          # the session each lane runs; >= n: idle
-    started = LANES
-    open_lanes = min(LANES, n)
-    while open_lanes > 0:
-        for lane in range(LANES):
-            s = sid[lane]
-            if s >= n:
-                continue
-            xl = x[lane]
-            if rows is None:
-                row = action_rows[xl, min(int(uniform(rng) * A), A - 1)]
-            else:
-                row = rows[xl]
-            if t[lane] >= horizon or row < 0:       # row -1: the session is over
-                returns[s, 0], returns[s, 1] = G[lane], Gd[lane]
-                sid[lane] = started
-                started += 1
-                if sid[lane] >= n:
-                    open_lanes -= 1
-                x[lane], t[lane], G[lane], Gd[lane], disc[lane] = initial, 0, 0.0, 0.0, 1.0
-                continue
-            j = _draw(indptr, keep, alias, row, rng)
-            r = rew[j]
-            x2 = indices[j]
-            if traj is not None:
-                if s < traj.shape[0]:
-                    act, outcome, tl = row_action[row], -1, t[lane]
-                    if act == A:
-                        outcome = OUT_STOP if kind[x2] == STOPPED else (
-                            OUT_CHANGE if kind[x2] == ENDED or kk[x2] == 0 else OUT_CONTINUE)
-                    traj[s, tl, 0], traj[s, tl, 1], traj[s, tl, 2] = tl, pwd[xl], kk[xl]
-                    traj[s, tl, 3], traj[s, tl, 4] = act, outcome
-            x[lane] = x2
-            t[lane] += 1
-            G[lane] += r
-            Gd[lane] += disc[lane] * r
-            disc[lane] *= gamma
+    steps, last = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    if rows is None:
+        run_sessions(env.indptr, env.indices, env.keep, env.alias, env.reward, None,
+                     env.row_start, env.random_keep, env.random_alias, env.over, initial,
+                     horizon, gamma, seed, first, returns, steps, last, None, None, None)
+    else:
+        run_sessions(env.indptr, env.indices, env.keep, env.alias, env.reward,
+                     rows.reshape((1, rows.size)), env.row_start, env.random_keep,
+                     env.random_alias, env.over, initial, horizon, gamma, seed, first,
+                     returns, steps, last, None, None, None)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -324,15 +217,18 @@ def train_epochs(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamm
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def evaluate_epochs(env, greedy_policies, initial, horizon, gamma, greedy_runs, random_runs,
-                    rng, greedy, random):
-    """The paper's per-epoch evaluations, epoch by epoch: the epoch's greedy strategy run
-    ``greedy_runs`` times, then ``random_runs`` sessions of the random strategy; their mean
-    (undiscounted, discounted) returns into ``greedy`` and ``random``."""
+                    seed, e0, greedy, random):
+    """The paper's per-epoch evaluations of epochs ``e0, e0 + 1, ...``: the epoch's greedy
+    strategy run ``greedy_runs`` times, then ``random_runs`` sessions of the random strategy
+    (epoch e's sessions numbered from ``e * (greedy_runs + random_runs)`` in the run of
+    ``seed``); their mean (undiscounted, discounted) returns into ``greedy`` and
+    ``random``."""
     greedy_out = np.zeros((greedy_runs, 2))
     random_out = np.zeros((random_runs, 2))
-    for e in range(greedy_policies.shape[0]):
-        play(env, policy_rows(env, greedy_policies[e]), initial, horizon, gamma, rng,
-             greedy_out, None)
-        greedy[e, 0], greedy[e, 1] = greedy_out[:, 0].mean(), greedy_out[:, 1].mean()
-        play(env, None, initial, horizon, gamma, rng, random_out, None)
-        random[e, 0], random[e, 1] = random_out[:, 0].mean(), random_out[:, 1].mean()
+    for c in range(greedy_policies.shape[0]):
+        first = (e0 + c) * (greedy_runs + random_runs)
+        play(env, policy_rows(env, greedy_policies[c]), initial, horizon, gamma, seed, first,
+             greedy_out)
+        greedy[c, 0], greedy[c, 1] = greedy_out[:, 0].mean(), greedy_out[:, 1].mean()
+        play(env, None, initial, horizon, gamma, seed, first + greedy_runs, random_out)
+        random[c, 0], random[c, 1] = random_out[:, 0].mean(), random_out[:, 1].mean()

@@ -22,7 +22,18 @@ from ..mdp.parallel import worker_pool
 from ..pwd.forms import EpisodicModel
 from . import loops
 from .arrays import SimArrays, sim_arrays
-from .contract import COUNTER, ENDED, IDX, LIVE, N_TRAJ, VARIANTS
+from .contract import (
+    COUNTER,
+    ENDED,
+    IDX,
+    LIVE,
+    N_TRAJ,
+    OUT_CHANGE,
+    OUT_CONTINUE,
+    OUT_STOP,
+    STOPPED,
+    VARIANTS,
+)
 
 MAX_COUNT = 10**7        # any count setting; larger ones are typos, not studies
 MAX_SESSIONS = 10**8     # training sessions of one run (the paper's protocol has 45,000)
@@ -132,20 +143,21 @@ def check_seed(seed: int) -> int:
     return check_int("seed", seed, 0, 2**63 - 1)
 
 
-def streams(seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Independent training and evaluation stream states for a seed."""
+def streams(seed: int) -> tuple[np.ndarray, int]:
+    """Independent training and evaluation streams for a seed: the training stream's state,
+    and the seed of the evaluation's run (whose session i draws from its own stream)."""
     check_seed(seed)
     train, evaluation = np.random.SeedSequence(seed).spawn(2)
     return (train.generate_state(1, dtype=np.uint64).copy(),
-            evaluation.generate_state(1, dtype=np.uint64).copy())
+            int(evaluation.generate_state(1, dtype=np.uint64)[0]))
 
 
-def play(sim: SimArrays, policy: np.ndarray | None, n: int, rng: np.ndarray,
+def play(sim: SimArrays, policy: np.ndarray | None, n: int, seed: int, first: int = 0,
          record: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` sessions of the strategy ``policy[pwd, k]`` (None: uniformly random) on the
-    evaluation stream ``rng``: their (undiscounted, discounted) returns, shape (n, 2), and the
-    first ``record`` sessions' rounds, shape (record, horizon, N_TRAJ), rows TRAJ_FIELDS,
-    -1 padded."""
+    """Sessions ``first .. first + n - 1`` of the run with ``seed`` of the strategy
+    ``policy[pwd, k]`` (None: uniformly random), by the engine's sampler: their
+    (undiscounted, discounted) returns, shape (n, 2), and the first ``record`` sessions'
+    rounds, shape (record, horizon, N_TRAJ), rows TRAJ_FIELDS, -1 padded."""
     env = sim.env
     if policy is not None:
         policy = np.asarray(policy)
@@ -157,10 +169,38 @@ def play(sim: SimArrays, policy: np.ndarray | None, n: int, rng: np.ndarray,
             raise ValueError(f"a strategy's actions lie in 0..{sim.n_actions - 1}")
     rows = None if policy is None else loops.policy_rows(env, policy.astype(np.int64))
     returns = np.zeros((n, 2))
-    traj = np.full((min(record, n), sim.horizon, N_TRAJ), -1, dtype=np.int64)
-    loops.play(env, rows, sim.initial, sim.horizon, sim.gamma, rng, returns,
-                traj if record else None)
-    return returns, traj
+    loops.play(env, rows, sim.initial, sim.horizon, sim.gamma, np.uint64(seed), first, returns)
+    return returns, _trajectories(sim, policy, min(record, n), seed, first)
+
+
+def _trajectories(sim: SimArrays, policy: np.ndarray | None, n: int, seed: int,
+                  first: int) -> np.ndarray:
+    """The first ``n`` sessions' rounds (the same sessions :func:`play` draws), shape (n,
+    horizon, N_TRAJ), rows TRAJ_FIELDS, -1 padded; the PwD's answer to the choice read off
+    the state it leads to."""
+    env = sim.env
+    traj = np.full((n, sim.horizon, N_TRAJ), -1, dtype=np.int64)
+    if not n:
+        return traj
+    if policy is None:                     # each of a state's rows alike
+        counts = np.diff(env.row_start)
+        strategy = np.repeat(1.0 / counts, counts)
+    else:
+        rows = loops.policy_rows(env, policy.astype(np.int64))
+        strategy = np.where(rows < 0, env.row_start[:-1], rows)
+    got = sim.sampler.runs(strategy, n, seed, sim.initial, env.over, sim.horizon, sim.gamma,
+                           first, record=True)
+    assert got.session is not None and got.step is not None and got.row is not None \
+        and got.entry is not None
+    x, x2, row = env.row_state[got.row], env.indices[got.entry], got.row
+    act = env.row_action[row]
+    A = sim.n_actions
+    outcome = np.where(env.kind[x2] == STOPPED, OUT_STOP,
+                       np.where((env.kind[x2] == ENDED) | (env.k[x2] == 0), OUT_CHANGE,
+                                OUT_CONTINUE))
+    traj[got.session, got.step] = np.stack(
+        [got.step, env.pwd[x], env.k[x], act, np.where(act == A, outcome, -1)], axis=1)
+    return traj
 
 
 CHUNKS = 10   # the protocol's epochs run in this many pieces, to pipeline training and evaluation
@@ -180,7 +220,7 @@ def run_protocol(aug: EpisodicModel, variant: str, seed: int,
     sim = sim_arrays(aug) if sim is None else sim
     v = VARIANTS[variant]
     s = settings
-    train_rng, eval_rng = streams(seed)
+    train_rng, eval_seed = streams(seed)
     K, S, E = sim.choice_after, sim.n_pwd, s.epochs
     env, rows = sim.env, q_rows(sim, v, s.boot_ended)
     q = np.zeros((S * K if v == COUNTER else S, sim.n_actions))
@@ -196,8 +236,8 @@ def run_protocol(aug: EpisodicModel, variant: str, seed: int,
 
     def evaluate(e0, e1):
         loops.evaluate_epochs(env, greedy_policies[e0:e1], sim.initial, sim.horizon,
-                               sim.gamma, s.greedy_runs, s.episodes, eval_rng, greedy[e0:e1],
-                               random[e0:e1])
+                               sim.gamma, s.greedy_runs, s.episodes, np.uint64(eval_seed), e0,
+                               greedy[e0:e1], random[e0:e1])
 
     edges = np.unique(np.linspace(0, E, CHUNKS + 1).astype(int))
     pieces = list(zip(edges[:-1], edges[1:], strict=False))
@@ -206,8 +246,8 @@ def run_protocol(aug: EpisodicModel, variant: str, seed: int,
             learn(e0, e1)
             evaluate(e0, e1)
     else:
-        # one evaluating thread takes the pieces in order: the evaluation stream is read in
-        # the same order as above
+        # one evaluating thread takes the pieces in order (each epoch's sessions have their
+        # numbers in the evaluation's run: any order would draw the same)
         with worker_pool(1) as evaluator:
             done = []
             for e0, e1 in pieces:
@@ -220,14 +260,16 @@ def run_protocol(aug: EpisodicModel, variant: str, seed: int,
     unique, counts = np.unique(flat, axis=0, return_counts=True)
     order = np.lexsort((np.arange(len(counts)), -counts))[:s.top]   # most frequent first
     candidates = []
-    for i in order:
+    after = E * (s.greedy_runs + s.episodes)      # the sessions the epochs' evaluations drew
+    for c, i in enumerate(order):
         policy = unique[i].reshape(S, K)
-        returns, _ = play(sim, policy, s.top_runs, eval_rng)
+        returns, _ = play(sim, policy, s.top_runs, eval_seed, after + c * s.top_runs)
         candidates.append(Candidate(policy=policy, count=int(counts[i]),
                                     mean_return=float(returns[:, 0].mean()),
                                     mean_discounted=float(returns[:, 1].mean())))
     best = max(candidates, key=lambda c: c.mean_return)
-    _, trajectories = play(sim, best.policy, s.trajectories, eval_rng, record=s.trajectories)
+    _, trajectories = play(sim, best.policy, s.trajectories, eval_seed,
+                           after + len(candidates) * s.top_runs, record=s.trajectories)
     return ProtocolResult(variant=variant, seed=seed, settings=settings, q=q,
                           train_returns=train, greedy_returns=greedy, random_returns=random,
                           qsum=sums.mean(axis=1), greedy_policies=greedy_policies,
