@@ -18,7 +18,7 @@ from rtplan.mdp.props.check import check
 from rtplan.mdp.props.parse import parse_multi, parse_property, split_properties
 from rtplan.pwd.evaluate import evaluate
 from rtplan.pwd.exact import solve_exact
-from rtplan.pwd.explicit import explicit_model
+from rtplan.pwd.exported import explicit_model
 from rtplan.strategies.rows import clinician_rule, strategy_rows, uniform_random
 
 STORM = dict(rel=1e-6, abs=1e-8)      # Storm's default engine iterates to 1e-6 (relative)

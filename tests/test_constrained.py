@@ -15,7 +15,7 @@ from rtplan.mdp.constrained import lagrangian, occupancy_lp
 from rtplan.mdp.horizon import FiniteHorizon
 from rtplan.mdp.io.drn import write_drn
 from rtplan.pwd.evaluate import stop_bounds
-from rtplan.pwd.explicit import explicit_model
+from rtplan.pwd.exported import explicit_model
 
 
 @settings(max_examples=8)

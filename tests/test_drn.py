@@ -16,7 +16,7 @@ from rtplan.mdp.props.check import check
 from rtplan.mdp.props.parse import parse_property
 from rtplan.model import to_explicit_toml
 from rtplan.pwd.evaluate import stop_bounds
-from rtplan.pwd.explicit import explicit_model
+from rtplan.pwd.exported import explicit_model
 
 STORM = dict(rel=1e-6, abs=1e-9)
 

@@ -12,7 +12,7 @@ from rtplan.checking.prism import to_prism
 from rtplan.cli.main import main
 from rtplan.mdp.props.check import check
 from rtplan.mdp.props.parse import parse_property
-from rtplan.pwd.explicit import explicit_model
+from rtplan.pwd.exported import explicit_model
 
 QUERIES = ['Pmax=? [F "stopped"]', 'Pmin=? [F "stopped"]', 'Pmax=? [F<=4 "bad"]',
            'Pmin=? [G !"confused"]', 'Pmax=? [F "ended"]', 'R{"bad"}min=? [C<=50]',

@@ -118,7 +118,7 @@ def main(argv=None) -> int:
     from rtplan.mdp.io.drn import write_drn
     from rtplan.mdp.props.check import Numerics, check
     from rtplan.mdp.props.parse import parse_property
-    from rtplan.pwd.explicit import explicit_model
+    from rtplan.pwd.exported import explicit_model
     COARSE = Numerics("auto", 1e-6)      # Storm's default precision, proven here
 
     model = load_model("yuan2021")

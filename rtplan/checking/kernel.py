@@ -1,6 +1,6 @@
 """Properties on the episodic form checked on its per-round kernel, without unrolling it.
 
-The unrolled MDP (what :mod:`rtplan.pwd.explicit` writes and Storm checks) has a state for each
+The unrolled MDP (what :mod:`rtplan.pwd.exported` writes and Storm checks) has a state for each
 (round t, kernel state x) a session reaches, and sends every round-T successor to ``ended``.
 Backward induction over the rounds of the kernel computes the same values at once for every
 (t, x), reached or not, at the cost of the kernel's rows per round instead of the unrolled

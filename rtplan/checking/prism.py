@@ -7,7 +7,7 @@ action and PwD state, and per state for the forced choice. Its semantics is rtpl
 (:mod:`rtplan.pwd.forms`): the action of the last round ends the session (``e'=2``) unless the
 PwD stops; a change of trigger at the last one ends it too. Every number is written so that
 it reads back exactly. Reward structures: each reward set (the expected reward of each action
-in each state), ``rounds``, ``rr`` and ``bad`` (:mod:`rtplan.pwd.explicit`); labels:
+in each state), ``rounds``, ``rr`` and ``bad`` (:mod:`rtplan.pwd.exported`); labels:
 ``stopped``, ``ended``, ``bad``, ``confused``, ``negative``, ``relevant``, ``forced``.
 Building it in Storm and checking a property gives rtplan's numbers (``tests/test_prism.py``).
 """
@@ -84,7 +84,7 @@ def to_prism(model: PwdModel) -> str:
 def _rewards(model: PwdModel) -> list[str]:
     """The reward structures: per action and PwD state, the expected one-step reward (the
     compiled kernel's row of that action at k and trigger 1), as in
-    :mod:`rtplan.pwd.explicit`."""
+    :mod:`rtplan.pwd.exported`."""
     out = []
     K = model.episode.choice_after
     sets = list(model.relevance_reward)

@@ -217,7 +217,7 @@ def _model(args):
         return checked, strategy, model.source
     import dataclasses
 
-    from ..pwd.explicit import explicit_model
+    from ..pwd.exported import explicit_model
     explicit = explicit_model(model, args.form, None)
     explicit = dataclasses.replace(explicit, default=model.reward_set(args.reward))
     strategy = None

@@ -109,7 +109,7 @@ def _source(args):
         from ..machine import available_memory
         from ..mdp.io.drn import load_drn
         return load_drn(args.from_drn, available_memory()), args.from_drn
-    from ..pwd.explicit import explicit_model
+    from ..pwd.exported import explicit_model
     from .common import load
     model = load(args)
     explicit = explicit_model(model, args.form, args.reward)

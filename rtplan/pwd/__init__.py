@@ -5,7 +5,7 @@
 * :mod:`.batch`: many models of one shape solved at once by one compiled sweep each;
 * :mod:`.evaluate`: exact evaluation of a strategy, and P_min / P_max of stopping;
 * :mod:`.exact`: the exact answer ``rtplan solve --exact`` reports;
-* :mod:`.explicit`: a form as an explicit model with its reward structures (for exports and
+* :mod:`.exported`: a form as an explicit model with its reward structures (for exports and
   checkers);
 * :mod:`.simulate`: Monte Carlo sessions from the compiled kernel's rows.
 """

@@ -58,7 +58,7 @@ def read_strategy(path: str | Path, aug: CompiledModel) -> np.ndarray:
     """The strategy in the file as kernel rows of ``aug`` (per state, or per round and state
     for a time-dependent one on the episodic form)."""
     from ..mdp.io.text import read_text
-    from ..strategies.rows import strategy_rows
+    from .rows import strategy_rows
     source = str(path)
 
     def fail(entry: str, fault: str) -> NoReturn:

@@ -1,5 +1,5 @@
 """The strategies a user can name for a PwD model, as rows of its round kernel or of its
-explicit model (:mod:`rtplan.pwd.explicit`), for the checkers.
+explicit model (:mod:`rtplan.pwd.exported`), for the checkers.
 
 Strategies (``--policy``):
 
@@ -17,7 +17,7 @@ from ..mdp import backward_induction, policy_iteration
 from ..mdp.errors import OptionError
 from ..mdp.explicit import ExplicitModel
 from ..pwd.forms import CompiledModel, EpisodicModel
-from ..strategies.rows import strategy_rows
+from .rows import strategy_rows
 
 STRATEGIES = ("optimal", "random", "clinician-rule")
 
@@ -25,7 +25,7 @@ STRATEGIES = ("optimal", "random", "clinician-rule")
 def strategy_on_explicit(aug: CompiledModel, explicit: ExplicitModel,
                          name: str) -> np.ndarray:
     """The named strategy as rows (or row weights, for ``random``) of ``explicit``, the
-    explicit model of ``aug`` (:func:`rtplan.pwd.explicit.explicit_model`, same form)."""
+    explicit model of ``aug`` (:func:`rtplan.pwd.exported.explicit_model`, same form)."""
     kernel = kernel_strategy(aug, name)
     if kernel.dtype.kind == "f":
         mdp = explicit.mdp
@@ -78,13 +78,13 @@ def kernel_strategy(aug: CompiledModel, name: str) -> np.ndarray:
         from .files import read_strategy
         return read_strategy(name, aug)
     if name == "random":
-        from ..strategies.rows import uniform_random
+        from .rows import uniform_random
         return uniform_random(aug)
     if name == "optimal":
         if isinstance(aug, EpisodicModel):
             return backward_induction(aug.mdp, aug.horizon).policy
         return policy_iteration(aug.mdp).policy
-    from ..strategies.rows import clinician_rule
+    from .rows import clinician_rule
     if not {"comfort", "repeat", "easy"} <= set(aug.model.actions):
         raise OptionError("policy", name, "needs the actions comfort, repeat and easy")
     return strategy_rows(aug, clinician_rule(aug.model))
