@@ -11,6 +11,7 @@ import json
 import os
 import random
 import re
+from pathlib import Path
 
 import pytest
 from helpers import random_pwd_model
@@ -54,7 +55,8 @@ def inputs(tmp_path_factory):
 
 @functools.cache
 def _text(path) -> str:
-    return open(path, newline="").read()
+    with open(path, newline="") as f:
+        return f.read()
 
 
 def damaged(text: str, rng: random.Random) -> str:
@@ -220,7 +222,7 @@ def test_harmless_log_variations_fit_the_same_model(capsys, inputs, tmp_path, va
 
     def fitted(path):
         _ran(["fit", str(path), "--model", str(inputs / "m.toml"), "-o", f"{path}.toml"])
-        return open(f"{path}.toml", "rb").read()
+        return Path(f"{path}.toml").read_bytes()
     same_answer(capsys, tmp_path, "log.csv", clean, text, fitted)
 
 
@@ -280,7 +282,7 @@ def test_damaged_drn_files(capsys, inputs, tmp_path_factory, seed):
 def test_harmless_drn_variations_read_the_same(capsys, inputs, tmp_path, variation):
     def exported(path):                 # after its first line, which names the file read
         _ran(["export", "--from-drn", str(path), "-o", f"{path}.out"])
-        return open(f"{path}.out").read().split("\n", 1)[1]
+        return Path(f"{path}.out").read_text().split("\n", 1)[1]
     clean = _text(inputs / "m.drn")
     same_answer(capsys, tmp_path, "m.drn", clean, HARMLESS[variation](clean), exported)
 

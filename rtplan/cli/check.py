@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Iterator
-from contextlib import contextmanager
 from typing import Any
 
 from .common import (
@@ -61,12 +59,11 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Parse every property first (a fault is one line), then check them in turn."""
-    from ..checking.kernel import KernelModel, check_kernel
+    """Parse and validate every property first (a fault is one line), then check them in
+    turn."""
+    from ..checking.queries import check_all, parse_all, validate_all
     from ..mdp.errors import OptionError
     from ..mdp.props.ast import Multi
-    from ..mdp.props.check import Numerics, check, validate
-    from ..mdp.reach import PRECISION
     from ..output.files import OutputFile
     from ..output.jsonout import dumps
     from ..output.progress import Progress
@@ -74,71 +71,71 @@ def run(args: argparse.Namespace) -> int:
     if args.drn:
         refuse_pwd_options(args, "--drn")
     args.form = args.form or "episodic"
-    sources = _properties(args)
-    queries = [_parsed(text, where) for text, where in sources]
+    queries = parse_all(_properties(args))
     policy_out = OutputFile(args.policy_out, "policy_out") if args.policy_out else None
     if policy_out is not None and (args.drn or args.policy):
         raise OptionError("policy_out", args.policy_out, "writes the optimal strategy of a PwD "
                           "model (not with --drn or --policy)")
     model, strategy, source = _model(args)
-    kernel = isinstance(model, KernelModel)
-    _check_numerics(args, kernel)
-    from ..machine import available_memory
-    numerics = Numerics(args.method, PRECISION if args.precision is None else args.precision,
-                        available_memory())
-    explicit = model.explicit() if kernel else model
-    for q, (_, where) in zip(queries, sources, strict=True):     # every fault before any work
-        with _located(where):
-            if isinstance(q, Multi):
-                if not kernel or strategy is not None:
-                    raise OptionError("property", q.text, "a multi-objective query is "
-                                      "answered on a PwD model's episodic form, over all "
-                                      "strategies (not with --drn, --form stationary or "
-                                      "--policy)")
-                for objective in q.objectives:
-                    validate(explicit, objective)
-            else:
-                validate(explicit, q, strategy)
-    results: list[Any] = []
+    numerics = _numerics(args, model)
+    validate_all(model, queries, strategy)           # every fault before any work
     with Progress(len(queries), "checking", enabled=progress_enabled(args)) as bar:
-        if not kernel:
-            from ..mdp import graphloops, reachloops
-            from ..output import numba_note
-            note = numba_note.first_call_note((graphloops.prob1e, graphloops.end_components,
-                                        reachloops.interval_iteration),
-                                       "the graph pre-computation and interval iteration")
-            if note:
-                bar.note(note)
-        for q, (_, where) in zip(queries, sources, strict=True):
-            with _located(where):
-                if isinstance(q, Multi):
-                    from ..checking.multi import check_multi
-                    results.append(check_multi(model, q))
-                else:
-                    results.append(check_kernel(model, q, strategy) if kernel
-                                   else check(model, q, strategy, numerics))
-            bar(1)
+        note = _first_call_note(model)
+        if note:
+            bar.note(note)
+        results = check_all(model, queries, strategy, numerics, bar)
     wrote = []
     if policy_out is not None:
         if isinstance(results[-1].query, Multi):
             raise OptionError("policy_out", args.policy_out, "writes the strategy of a min/max "
                               "property, not of a multi-objective query")
         wrote.append(str(_write_policy(args, model, results[-1], policy_out)))
+    data = _summary(args, model, source, numerics, results, wrote)
+    print(dumps(data) if args.json else render(data))
+    return 0
+
+
+def _numerics(args, model):
+    """The method, precision and memory of the engine's checker (on an explicit model)."""
+    from ..checking.kernel import KernelModel
+    from ..machine import available_memory
+    from ..mdp.props.check import Numerics
+    from ..mdp.reach import PRECISION
+    _check_numerics(args, isinstance(model, KernelModel))
+    return Numerics(args.method, PRECISION if args.precision is None else args.precision,
+                    available_memory())
+
+
+def _first_call_note(model) -> str | None:
+    """What the progress line says while the engine's loops compile (an explicit model)."""
+    from ..checking.kernel import KernelModel
+    if isinstance(model, KernelModel):
+        return None
+    from ..mdp import graphloops, reachloops
+    from ..output import numba_note
+    return numba_note.first_call_note((graphloops.prob1e, graphloops.end_components,
+                                       reachloops.interval_iteration),
+                                      "the graph pre-computation and interval iteration")
+
+
+def _summary(args, model, source: str, numerics, results, wrote: list[str]) -> dict:
+    """What ``check --json`` prints, and :func:`render` shows."""
+    from ..checking.kernel import KernelModel
+    from ..strategies.named import STRATEGIES
+    kernel = isinstance(model, KernelModel)
+    explicit = model.explicit() if kernel else model
     size = model.aug.live.sum() + 2 if kernel else explicit.mdp.n_states
     read = [source]
     if args.file:
         read.append(args.file)
-    from ..strategies.named import STRATEGIES
     if args.policy is not None and args.policy not in STRATEGIES:
         read.append(args.policy)
-    data = {"read": read, "wrote": wrote,
+    return {"read": read, "wrote": wrote,
             "model": (explicit.kind.upper() if args.drn else f"the {args.form} form"),
             "states": int(size), "choices": explicit.mdp.n_rows if not kernel else None,
             "policy": args.policy, "numerics": {"method": numerics.method,
                                                 "precision": numerics.precision},
             "results": [_result(r) for r in results]}
-    print(dumps(data) if args.json else render(data))
-    return 0
 
 
 def _properties(args) -> list[tuple[str, tuple[str, int, int] | None]]:
@@ -160,24 +157,6 @@ def _properties(args) -> list[tuple[str, tuple[str, int, int] | None]]:
     if not found:
         raise OptionError("properties", "", "give at least one property (or --file)")
     return found
-
-
-def _parsed(text: str, where):
-    from ..mdp.props.parse import is_multi, parse_multi, parse_property
-    with _located(where):
-        return parse_multi(text) if is_multi(text) else parse_property(text)
-
-
-@contextmanager
-def _located(where: tuple[str, int, int] | None) -> Iterator[None]:
-    """A property's fault, placed in the file (line, column) it came from."""
-    from ..mdp.errors import PropertyError
-    try:
-        yield
-    except PropertyError as exc:
-        if where is None:
-            raise
-        raise exc.located(*where) from None
 
 
 def _check_numerics(args, kernel: bool) -> None:

@@ -1,12 +1,20 @@
-"""The engine: explicit MDPs and what is computed on them; it knows nothing of PwDs.
+"""The engine: explicit MDPs and what is computed on them; it knows nothing of PwDs and
+imports nothing else of rtplan.
 
 * :mod:`.core`: :class:`MDP`, the state-action-pair structure (sparse rows, labels, rewards)
   and the operators the solvers share;
-* :mod:`.solve`: backward induction, value iteration with certified bounds, policy
-  iteration, exact policy evaluation;
-* :mod:`.lp`: the primal LP and the dual occupancy LP (cvxpy + Clarabel);
+* :mod:`.horizon`: the one finite-horizon engine, a round kernel applied T rounds (optimal
+  and strategy backward induction, forward distributions, the scalarised pass), and
+  :mod:`.tabular`, the same sweep for many kernels of one shape;
+* :mod:`.solve`: value iteration with certified bounds, policy iteration, exact policy
+  evaluation; :mod:`.lp`: the primal LP and the dual occupancy LP (cvxpy + Clarabel);
 * :mod:`.graph`: graph pre-computation (prob0/prob1) and forward reachability layers;
-* :mod:`.reach`: P_min / P_max of reaching a target, absorption in Markov chains.
+  :mod:`.reach`: P_min / P_max of reaching a target, absorption in Markov chains;
+* :mod:`.props`: the property grammar, its AST and the checker; :mod:`.constrained`: the best
+  strategy under a bound, and Pareto fronts;
+* :mod:`.sampling`: the one row sampler of sessions; :mod:`.explicit`: an MDP with named
+  reward structures; :mod:`.io`: DRN, JSON, text files; :mod:`.results`: the fields every
+  answer carries; :mod:`.errors`: the faults a user can cause.
 
 Only numpy is imported here; scipy and cvxpy load where they are used.
 """

@@ -32,9 +32,12 @@ class Fields:
         """Raise the ModelError of ``entry``."""
         raise ModelError(self.path, entry, fault)
 
-    def table(self, parent: dict, key: str, entry: str) -> dict:
-        """The table ``parent[key]``; missing or not a table is a fault."""
+    def table(self, parent: dict, key: str, entry: str, required: bool = True) -> dict:
+        """The table ``parent[key]``; not a table is a fault, and so is missing when
+        ``required`` (otherwise missing is the empty table)."""
         if key not in parent:
+            if not required:
+                return {}
             self.fail(entry, "missing section" if "." not in entry else "missing table")
         value = parent[key]
         if not isinstance(value, dict):
@@ -73,16 +76,24 @@ class Fields:
             self.fail(entry, "missing key")
         return self.number(table[key], entry)
 
-    def integer(self, table: dict, key: str, entry: str, minimum: int) -> int:
-        """The integer ``table[key]``, at least ``minimum``."""
+    def integer(self, table: dict, key: str, entry: str, minimum: int,
+                maximum: int | None = None) -> int:
+        """The integer ``table[key]``, at least ``minimum`` (and at most ``maximum``, if given)."""
         if key not in table:
             self.fail(entry, "missing key")
         value = table[key]
         if isinstance(value, bool) or not isinstance(value, int):
             self.fail(entry, f"must be an integer, not {kind(value)}")
+        if maximum is not None and not minimum <= value <= maximum:
+            self.fail(entry, f"must be from {minimum} to {maximum}, not {value}")
         if value < minimum:
             self.fail(entry, f"must be at least {minimum}, not {value}")
         return value
+
+    def optional_integer(self, table: dict, key: str, entry: str, minimum: int,
+                         maximum: int | None = None) -> int | None:
+        """:meth:`integer`, or None when ``key`` is absent."""
+        return self.integer(table, key, entry, minimum, maximum) if key in table else None
 
     def labelled(self, table: dict, labels: tuple[str, ...], entry: str) -> np.ndarray:
         """The numbers of the inline table ``{label = number, ...}`` with exactly ``labels``,

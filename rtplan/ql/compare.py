@@ -136,6 +136,71 @@ def _curve(cache: _ValueCache, policies: np.ndarray, progress) -> list[tuple[flo
     return values
 
 
+class _Rows:
+    """The table's rows as they are added, each measured against the optimum: its gap, and
+    in how many states its policy differs."""
+
+    def __init__(self, optimum: ExactResult):
+        self.best = optimum.evaluation.value     # every number in the table from one evaluation
+        self.optimum_table = optimum.strategy()
+        self.at_k = optimum.decision_k()
+        self.rows: list[Row] = []
+
+    def add(self, name: str, source: Evaluation | dict[str, float],
+            policy: dict[str, str] | None = None, sd: dict[str, float] | None = None,
+            n_seeds: int | None = None, differs: float | None = None,
+            policy_seeds: Sequence[int] = ()) -> None:
+        metrics = {m: float(source[m] if isinstance(source, dict) else getattr(source, m))
+                   for m in METRICS}
+        best = self.best
+        gap = 100.0 * (best - metrics["value"]) / abs(best) if best else 0.0
+        if differs is None and policy is not None:
+            differs = states_differing(policy, self.optimum_table, self.at_k)
+        self.rows.append(Row(name=name, metrics=metrics, gap_pct=gap, differs=differs,
+                             policy=policy, sd=sd or {}, seeds=n_seeds,
+                             policy_seeds=list(policy_seeds)))
+
+    def learner(self, variant: str, model: PwdModel, results: list[ProtocolResult],
+                cache: _ValueCache) -> None:
+        """A Q-learning variant's row: the mean and sd over seeds of its final strategy's
+        metrics; the policy column is the pi*' that most seeds found."""
+        at_k = self.at_k
+        per_seed = [{**cache(r.best.policy).as_dict(),
+                     "differs": states_differing(policy_table(model, r.best.policy, at_k),
+                                                 self.optimum_table, at_k)}
+                    for r in results]
+        mean = {m: float(np.mean([p[m] for p in per_seed])) for m in (*METRICS, "differs")}
+        sd = {m: float(np.std([p[m] for p in per_seed], ddof=1)) if len(per_seed) > 1 else 0.0
+              for m in (*METRICS, "differs")}
+        keys = [r.best.policy.tobytes() for r in results]
+        most = keys[max(range(len(keys)), key=lambda i: keys.count(keys[i]))]
+        common = results[keys.index(most)].best.policy
+        self.add(variant, mean, policy_table(model, common, at_k), sd, len(results),
+                 mean["differs"], [r.seed for r, k in zip(results, keys, strict=True) if k == most])
+
+    def simple_rules(self, model: PwdModel, aug: EpisodicModel) -> None:
+        """The rows of ``random``, ``always-<action>`` and (with its actions) ``clinician-rule``."""
+        self.add("random", evaluate(aug, uniform_random(aug)))
+        simple = "easy" if "easy" in model.actions else model.actions[0]
+        self.add(f"always-{simple}", evaluate(aug, strategy_rows(aug, [simple] * model.n_states)),
+                 {st.name: simple for st in model.states})
+        if {"comfort", "repeat", "easy"} <= set(model.actions):
+            rule = clinician_rule(model)
+            self.add("clinician-rule", evaluate(aug, strategy_rows(aug, rule)),
+                     {st.name: model.actions[a] for st, a in zip(model.states, rule, strict=True)})
+
+
+def _check_arguments(variants: tuple[str, ...], seeds: Sequence[int],
+                     settings: ProtocolSettings) -> None:
+    settings.validate()
+    for variant in variants:
+        check_variant(variant)
+    if not seeds:
+        raise OptionError("seeds", 0, "must be at least 1")
+    for seed in seeds:
+        check_seed(seed)
+
+
 def compare(model: PwdModel, reward_set: str | None = None,
             variants: tuple[str, ...] = ("revised", "standard", "counter-aware"),
             seeds: Sequence[int] = (0,), settings: ProtocolSettings = DEFAULT_SETTINGS,
@@ -150,31 +215,12 @@ def compare(model: PwdModel, reward_set: str | None = None,
         For settings out of their domain (before any work).
     """
     reward_set = model.reward_set(reward_set)
-    settings.validate()
-    for variant in variants:
-        check_variant(variant)
-    if not seeds:
-        raise OptionError("seeds", 0, "must be at least 1")
-    for seed in seeds:
-        check_seed(seed)
+    _check_arguments(variants, seeds, settings)
     aug = compile_episodic(model, reward_set)
     optimum = solve_compiled(aug)
-    best = optimum.evaluation.value      # every number in the table from one evaluation
-    opt_table = optimum.strategy()
-    at_k = optimum.decision_k()
-    rows: list[Row] = []
-
-    def add(name, source, policy=None, sd=None, n_seeds=None, differs=None, policy_seeds=()):
-        metrics = {m: float(source[m] if isinstance(source, dict) else getattr(source, m))
-                   for m in METRICS}
-        gap = 100.0 * (best - metrics["value"]) / abs(best) if best else 0.0
-        if differs is None and policy is not None:
-            differs = states_differing(policy, opt_table, at_k)
-        rows.append(Row(name=name, metrics=metrics, gap_pct=gap, differs=differs, policy=policy,
-                        sd=sd or {}, seeds=n_seeds, policy_seeds=list(policy_seeds)))
-
+    table = _Rows(optimum)
     notes = []
-    add("optimum", optimum.evaluation, differs=0)   # time-dependent: its table is `solve`'s
+    table.add("optimum", optimum.evaluation, differs=0)   # time-dependent: its table is `solve`'s
     if model.episode.gamma >= 1:
         notes.append("no stationary-optimum row: the stationary form is the discounted "
                      "infinite-horizon problem, and this model has gamma = 1")
@@ -183,40 +229,19 @@ def compare(model: PwdModel, reward_set: str | None = None,
         stat_actions = np.array([[model.actions.index(stationary.action_at(s, k))
                                   for k in range(aug.choice_after)]
                                  for s in range(model.n_states)])
-        add("stationary-optimum", evaluate(aug, strategy_rows(aug, stat_actions)),
-            policy_table(model, stat_actions, at_k))
+        table.add("stationary-optimum", evaluate(aug, strategy_rows(aug, stat_actions)),
+                  policy_table(model, stat_actions, table.at_k))
 
     cache = _ValueCache(aug)
     runs, curves = {}, {}
     curve_epochs = np.unique(np.concatenate([np.arange(0, settings.epochs, curve_every),
                                              [settings.epochs - 1]]))
     for variant in variants:
-        results = run_seeds(aug, variant, list(seeds), settings, threads, progress)
-        runs[variant] = results
-        per_seed = [{**cache(r.best.policy).as_dict(),
-                     "differs": states_differing(policy_table(model, r.best.policy, at_k),
-                                                 opt_table, at_k)}
-                    for r in results]
-        mean = {m: float(np.mean([p[m] for p in per_seed])) for m in (*METRICS, "differs")}
-        sd = {m: float(np.std([p[m] for p in per_seed], ddof=1)) if len(per_seed) > 1 else 0.0
-              for m in (*METRICS, "differs")}
-        # the pi*' found by most seeds stands for the variant in the policy column
-        keys = [r.best.policy.tobytes() for r in results]
-        most = keys[max(range(len(keys)), key=lambda i: keys.count(keys[i]))]
-        common = results[keys.index(most)].best.policy
-        add(variant, mean, policy_table(model, common, at_k), sd, len(results),
-            mean["differs"], [r.seed for r, k in zip(results, keys, strict=True) if k == most])
+        runs[variant] = run_seeds(aug, variant, list(seeds), settings, threads, progress)
+        table.learner(variant, model, runs[variant], cache)
         curves[variant] = np.array([_curve(cache, r.greedy_policies[curve_epochs], progress)
-                                    for r in results])
-
-    add("random", evaluate(aug, uniform_random(aug)))
-    simple = "easy" if "easy" in model.actions else model.actions[0]
-    add(f"always-{simple}", evaluate(aug, strategy_rows(aug, [simple] * model.n_states)),
-        {st.name: simple for st in model.states})
-    if {"comfort", "repeat", "easy"} <= set(model.actions):
-        rule = clinician_rule(model)
-        add("clinician-rule", evaluate(aug, strategy_rows(aug, rule)),
-            {st.name: model.actions[a] for st, a in zip(model.states, rule, strict=True)})
-    return Comparison(model=model, reward_set=reward_set, aug=aug, optimum=optimum, rows=rows,
-                      runs=runs, curves=curves, curve_epochs=curve_epochs, settings=settings,
-                      notes=notes)
+                                    for r in runs[variant]])
+    table.simple_rules(model, aug)
+    return Comparison(model=model, reward_set=reward_set, aug=aug, optimum=optimum,
+                      rows=table.rows, runs=runs, curves=curves, curve_epochs=curve_epochs,
+                      settings=settings, notes=notes)

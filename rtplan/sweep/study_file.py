@@ -42,14 +42,14 @@ import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 
 from ..mdp.errors import ModelError
 from ..mdp.io.text import parse_toml, read_text
 from ..model import CHOICE_OUTCOMES, EpisodeSettings, PwdModel, load_model
-from ..model.fields import kind
+from ..model.fields import Fields, kind
 from ..ql.contract import VARIANTS
 from ..ql.protocol import ProtocolSettings
 from . import params
@@ -187,19 +187,19 @@ def read_study(path: str | Path) -> Study:
     return _Reader(path).study(parse_toml(path, text), text)
 
 
-class _Reader:
-    def __init__(self, path: Path):
-        self.path = path
+class _Reader(Fields):
+    """The study file's sections, read with the model file's typed look-ups."""
 
-    def fail(self, entry: str, fault: str) -> NoReturn:
-        raise ModelError(self.path, entry, fault)
+    def __init__(self, path: Path):
+        super().__init__(path)
+        self.path: Path = path
 
     def study(self, data: dict, text: str) -> Study:
         allowed = {"study", "grid", "ranges", "check", "constrained", "compare-ql"}
         for key in data:
             if key not in allowed:
                 self.fail(key, f"unknown section (expected one of: {', '.join(sorted(allowed))})")
-        head = self.section(data, "study")
+        head = self.table(data, "study", "study")
         self.only(head, {"name", "seeds", "analyses", "design", "samples", "design_seed",
                          "choice_rest"}, "study")
         name = head.get("name", self.path.stem)
@@ -210,13 +210,13 @@ class _Reader:
         design = head.get("design", "grid")
         if design not in DESIGNS:
             self.fail("study.design", f"{design!r} is not a design (use {', '.join(DESIGNS)})")
-        grid = self.grid(self.section(data, "grid", required=False))
-        ranges = self.ranges(self.section(data, "ranges", required=False), design)
-        samples = self.integer(head, "samples", "study.samples", 1, MAX_POINTS,
-                               required=bool(ranges))
+        grid = self.grid(self.table(data, "grid", "grid", required=False))
+        ranges = self.ranges(self.table(data, "ranges", "ranges", required=False), design)
+        samples = (self.integer(head, "samples", "study.samples", 1, MAX_POINTS) if ranges
+                   else self.optional_integer(head, "samples", "study.samples", 1, MAX_POINTS))
         if "samples" in head and not ranges:
             self.fail("study.samples", "needs [ranges] to draw from")
-        design_seed = self.integer(head, "design_seed", "study.design_seed", 0, 2**32 - 1)
+        design_seed = self.optional_integer(head, "design_seed", "study.design_seed", 0, 2**32 - 1)
         rest = head.get("choice_rest", "continue")
         if rest not in CHOICE_OUTCOMES:
             self.fail("study.choice_rest", f"{rest!r} is not a choice outcome (use "
@@ -238,35 +238,6 @@ class _Reader:
         if study.n_points > MAX_POINTS:
             self.fail("grid", f"makes {study.n_points} points; a study has at most {MAX_POINTS}")
         return study
-
-    # --- sections -------------------------------------------------------------------------
-    def section(self, data: dict, key: str, required: bool = True) -> dict:
-        if key not in data:
-            if required:
-                self.fail(key, "missing section")
-            return {}
-        if not isinstance(data[key], dict):
-            self.fail(key, f"must be a table, not {kind(data[key])}")
-        return data[key]
-
-    def only(self, table: dict, allowed: set[str], entry: str) -> None:
-        for key in table:
-            if key not in allowed:
-                self.fail(f"{entry}.{key}", f"unknown key (expected one of: "
-                          f"{', '.join(sorted(allowed))})")
-
-    def integer(self, table: dict, key: str, entry: str, low: int, high: int,
-                required: bool = False) -> int | None:
-        if key not in table:
-            if required:
-                self.fail(entry, "missing key")
-            return None
-        v = table[key]
-        if isinstance(v, bool) or not isinstance(v, int):
-            self.fail(entry, f"must be an integer, not {kind(v)}")
-        if not low <= v <= high:
-            self.fail(entry, f"must be from {low} to {high}, not {v}")
-        return v
 
     def seeds(self, value) -> tuple[int, ...]:
         if isinstance(value, int) and not isinstance(value, bool):
@@ -419,7 +390,7 @@ class _Reader:
                 self.fail(key, f"the study does not run {needs!r} (add it to study.analyses)")
         if "check" in analyses:
             from ..mdp.props.parse import parse_property
-            table = self.section(data, "check")
+            table = self.table(data, "check", "check")
             self.only(table, {"properties"}, "check")
             props = table.get("properties")
             if not isinstance(props, list) or not props:
@@ -434,7 +405,7 @@ class _Reader:
             out["properties"] = tuple(props)
         if "constrained" in analyses:
             from ..mdp.props.parse import parse_property
-            table = self.section(data, "constrained")
+            table = self.table(data, "constrained", "constrained")
             self.only(table, {"constraint"}, "constrained")
             text = table.get("constraint")
             if not isinstance(text, str):
@@ -446,7 +417,7 @@ class _Reader:
                 self.fail("constrained.constraint", f"{exc.entry}: {exc.fault}")
             out["constraint"] = text
         if "compare-ql" in analyses:
-            table = self.section(data, "compare-ql", required=False)
+            table = self.table(data, "compare-ql", "compare-ql", required=False)
             self.only(table, {"variant", *params.QL_SETTINGS}, "compare-ql")
             variant = table.get("variant", "revised")
             if variant not in VARIANTS:

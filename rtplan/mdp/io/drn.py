@@ -33,6 +33,7 @@ back to identical arrays; numbers read from a file are written back as they were
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
 from typing import NoReturn
@@ -154,10 +155,13 @@ def _probability(text: str, number: int, lines: _Lines) -> float:
     value = _read_number(text.strip())
     if value is None:
         lines.fail(number, f"{text.strip()!r} is not a probability (a number or a fraction)")
+    return value
+
+
+def _check_probability(value: float, number: int, lines: _Lines) -> None:
     # a merged entry may exceed 1 by rounding (1.0000000000000002): not by more
     if not 0.0 <= value <= 1.0 + ROW_TOLERANCE:
         lines.fail(number, f"probability {value!r} is not in [0, 1]")
-    return value
 
 
 def _rewards(text: str | None, count: int, number: int, lines: _Lines) -> list[float]:
@@ -201,6 +205,7 @@ def _check_size(n_states: int, n_choices: int, n_rewards: int, line: int, lines:
 _STATE = re.compile(r"^state\s+(\d+)\s*(?:\[([^\]]*)\])?\s*(.*)$")
 _ACTION = re.compile(r"^action\s+(\S+)\s*(?:\[([^\]]*)\])?\s*$")
 _ENTRY = re.compile(r"^(\d+)\s*:\s*(\S+)\s*$")
+_DECIMAL_ENTRY = re.compile(rf"^(\d+)\s*:\s*({_DECIMAL.pattern})\s*$")
 
 
 def _labels(text: str, number: int, lines: _Lines) -> list[str]:
@@ -216,19 +221,22 @@ def _labels(text: str, number: int, lines: _Lines) -> list[str]:
     return out
 
 
-def read_drn(text: str, source: str | Path = "<drn>", memory: int | None = None
-             ) -> ExplicitModel:
-    """Parse DRN text (see the module docstring) into an :class:`ExplicitModel`; counts whose
-    model would need more than ``memory`` bytes (None: no limit) are refused before anything
-    is allocated.
+@dataclass(frozen=True)
+class _Header:
+    """What the header declares, with the line of each declaration (for its faults)."""
 
-    Raises
-    ------
-    ModelError
-        At the first fault, naming ``source`` and the line.
-    """
-    source = str(source)
-    lines = _Lines(text, source)
+    kind: str                       # "mdp" or "dtmc"
+    type_line: int
+    reward_names: list[str]
+    n_states: int
+    states_line: int
+    n_choices: int
+    choices_line: int
+    model_line: int
+
+
+def _read_header(lines: _Lines, memory: int | None) -> _Header:
+    """The sections up to @model, checked: what rtplan reads, and counts that fit ``memory``."""
     header: dict[str, tuple[str, int]] = {}      # section -> (its value, its line)
     first = lines.next()
     while first is not None and first[1].startswith("@") and "model" not in header:
@@ -276,102 +284,155 @@ def read_drn(text: str, source: str | Path = "<drn>", memory: int | None = None
     reward_names = names_line.split(" ") if written else []
     if len(set(reward_names)) != len(reward_names):
         lines.fail(header["reward_models"][1], "a reward structure is named twice")
-    n_states, states_line = int(header["nr_states"][0]), header["nr_states"][1]
-    n_choices, choices_line = int(header["nr_choices"][0]), header["nr_choices"][1]
-    n_rewards = len(reward_names)
-    _check_size(n_states, n_choices, n_rewards, states_line, lines, memory)
+    declared = _Header(kind=kind.lower(), type_line=type_line, reward_names=reward_names,
+                       n_states=int(header["nr_states"][0]), states_line=header["nr_states"][1],
+                       n_choices=int(header["nr_choices"][0]),
+                       choices_line=header["nr_choices"][1], model_line=header["model"][1])
+    _check_size(declared.n_states, declared.n_choices, len(reward_names), declared.states_line,
+                lines, memory)
+    return declared
 
-    state_rewards = np.zeros((n_states, n_rewards))
-    labels: dict[str, np.ndarray] = {}
-    row_state: list[int] = []
-    row_action: list[int] = []
-    row_rewards: list[list[float]] = []
-    entry_row: list[int] = []
-    entry_target: list[int] = []
-    entry_prob: list[float] = []
-    action_ids: dict[str, int] = {}
-    state, row, row_line = -1, -1, 0
-    sums: list[float] = []
-    state_line, state_rows = 0, 0
 
-    def close_row():
-        if row >= 0:
-            if not sums or abs(sum(sums) - 1.0) > ROW_TOLERANCE:
-                lines.fail(row_line, f"the choice's probabilities sum to {sum(sums)!r}, not 1 "
-                           f"(tolerance {ROW_TOLERANCE:g}; rtplan does not renormalise)")
+class _Body:
+    """The states, choices and entries after @model, collected line by line and checked as
+    they come: states in order and declared, every choice's probabilities summing to 1."""
 
-    while (item := lines.next()) is not None:
-        number, raw = item
-        line = raw.strip()
-        if m := _STATE.match(line):
-            close_row()
-            row, sums = -1, []
-            if state >= 0 and state_rows == 0:
-                lines.fail(state_line, f"state {state} has no choice")
-            if int(m[1]) != state + 1:
-                lines.fail(number, f"state {m[1]} out of order (expected state {state + 1}: "
-                           "states are listed 0, 1, 2, ...)")
-            state, state_line, state_rows = int(m[1]), number, 0
-            if state >= n_states:
-                lines.fail(number, f"state {state} is beyond @nr_states {n_states}")
-            state_rewards[state] = _rewards(m[2], n_rewards, number, lines)
-            for name in _labels(m[3], number, lines):
-                labels.setdefault(name, np.zeros(n_states, dtype=bool))[state] = True
-        elif m := _ACTION.match(line):
-            close_row()
-            if state < 0:
-                lines.fail(number, "an action before the first state")
-            label = m[1]
-            if label == NO_LABEL:
-                action = -1
+    def __init__(self, header: _Header, lines: _Lines):
+        self.header, self.lines = header, lines
+        n_states, n_rewards = header.n_states, len(header.reward_names)
+        self.state_rewards = np.zeros((n_states, n_rewards))
+        self.labels: dict[str, np.ndarray] = {}
+        self.row_state: list[int] = []
+        self.row_action: list[int] = []
+        self.row_rewards: list[list[float]] = []
+        self.entry_row: list[int] = []
+        self.entry_target: list[int] = []
+        self.entry_prob: list[float] = []
+        self.action_ids: dict[str, int] = {}
+        self.state, self.state_line, self.state_rows = -1, 0, 0
+        self.row, self.row_line = -1, 0
+        self.sums: list[float] = []
+
+    def read(self) -> None:
+        """Every line of the body, then the checks of the whole."""
+        lines = self.lines
+        while (item := lines.next()) is not None:
+            number, raw = item
+            line = raw.strip()
+            if m := _DECIMAL_ENTRY.match(line):  # most lines: tried first, read directly
+                self.new_entry(int(m[1]), float(m[2]), number)
+            elif m := _ENTRY.match(line):
+                self.new_entry(int(m[1]), _probability(m[2], number, lines), number)
+            elif m := _ACTION.match(line):
+                self.new_choice(m, number)
+            elif m := _STATE.match(line):
+                self.new_state(m, number)
             else:
-                action = action_ids.setdefault(label, len(action_ids))
-            row, row_line, sums = len(row_state), number, []
-            state_rows += 1
-            row_state.append(state)
-            row_action.append(action)
-            row_rewards.append(_rewards(m[2], n_rewards, number, lines))
-        elif m := _ENTRY.match(line):
-            if row < 0:
-                lines.fail(number, "a transition outside a choice")
-            target = int(m[1])
-            if target >= n_states:
-                lines.fail(number, f"target {target} is beyond @nr_states {n_states}")
-            p = _probability(m[2], number, lines)
-            sums.append(p)
-            entry_row.append(row)
-            entry_target.append(target)
-            entry_prob.append(p)
-        else:
-            lines.fail(number, f"cannot read {line[:60]!r} (expected 'state', 'action' or "
-                       "'target : probability')")
-    close_row()
-    if state + 1 != n_states:
-        lines.fail(states_line, f"@nr_states says {n_states}, the model lists {state + 1}")
-    if state >= 0 and state_rows == 0:
-        lines.fail(state_line, f"state {state} has no choice")
-    if len(row_state) != n_choices:
-        lines.fail(choices_line, f"@nr_choices says {n_choices}, the model lists "
-                   f"{len(row_state)}")
-    if "init" not in labels or labels["init"].sum() != 1:
-        lines.fail(header["model"][1], "exactly one state must carry the label init")
-    kind = kind.lower()
-    rows = np.array(row_state, dtype=np.int64)
-    if kind == "dtmc" and np.any(np.bincount(rows, minlength=n_states) != 1):
-        lines.fail(type_line, "a DTMC needs exactly one choice per state")
-    initial = int(np.flatnonzero(labels.pop("init"))[0])
-    mdp = MDP.from_rows(rows, np.array(row_action, dtype=np.int64),
-                        np.array(entry_row, dtype=np.int64),
-                        np.array(entry_target, dtype=np.int64), np.array(entry_prob),
-                        np.zeros(len(entry_prob)), n_states, gamma=1.0, initial=initial,
-                        labels=labels, action_names=tuple(action_ids),
-                        row_tolerance=ROW_TOLERANCE)
-    choice_rewards = np.array(row_rewards).reshape(len(row_state), n_rewards)
-    rewards = {name: RewardStructure(
-        state=state_rewards[:, i] if np.any(state_rewards[:, i]) else None,
-        choice=choice_rewards[:, i] if np.any(choice_rewards[:, i]) else None)
-        for i, name in enumerate(reward_names)}
-    return ExplicitModel(mdp=mdp, rewards=rewards, kind=kind, source=source)
+                lines.fail(number, f"cannot read {line[:60]!r} (expected 'state', 'action' or "
+                           "'target : probability')")
+        self.close_choice()
+        header = self.header
+        if self.state + 1 != header.n_states:
+            lines.fail(header.states_line, f"@nr_states says {header.n_states}, the model lists "
+                       f"{self.state + 1}")
+        self.close_state()
+        if len(self.row_state) != header.n_choices:
+            lines.fail(header.choices_line, f"@nr_choices says {header.n_choices}, the model "
+                       f"lists {len(self.row_state)}")
+        if "init" not in self.labels or self.labels["init"].sum() != 1:
+            lines.fail(header.model_line, "exactly one state must carry the label init")
+        rows = np.bincount(np.array(self.row_state, dtype=np.int64), minlength=header.n_states)
+        if header.kind == "dtmc" and np.any(rows != 1):
+            lines.fail(header.type_line, "a DTMC needs exactly one choice per state")
+
+    def close_choice(self) -> None:
+        if self.row >= 0 and (not self.sums or abs(sum(self.sums) - 1.0) > ROW_TOLERANCE):
+            self.lines.fail(self.row_line, f"the choice's probabilities sum to "
+                            f"{sum(self.sums)!r}, not 1 (tolerance {ROW_TOLERANCE:g}; rtplan "
+                            "does not renormalise)")
+
+    def close_state(self) -> None:
+        if self.state >= 0 and self.state_rows == 0:
+            self.lines.fail(self.state_line, f"state {self.state} has no choice")
+
+    def new_state(self, m: re.Match, number: int) -> None:
+        self.close_choice()
+        self.row, self.sums = -1, []
+        self.close_state()
+        n_states = self.header.n_states
+        if int(m[1]) != self.state + 1:
+            self.lines.fail(number, f"state {m[1]} out of order (expected state "
+                            f"{self.state + 1}: states are listed 0, 1, 2, ...)")
+        self.state, self.state_line, self.state_rows = int(m[1]), number, 0
+        if self.state >= n_states:
+            self.lines.fail(number, f"state {self.state} is beyond @nr_states {n_states}")
+        self.state_rewards[self.state] = _rewards(m[2], len(self.header.reward_names), number,
+                                                  self.lines)
+        for name in _labels(m[3], number, self.lines):
+            self.labels.setdefault(name, np.zeros(n_states, dtype=bool))[self.state] = True
+
+    def new_choice(self, m: re.Match, number: int) -> None:
+        self.close_choice()
+        if self.state < 0:
+            self.lines.fail(number, "an action before the first state")
+        label = m[1]
+        action = -1 if label == NO_LABEL else self.action_ids.setdefault(label,
+                                                                         len(self.action_ids))
+        self.row, self.row_line, self.sums = len(self.row_state), number, []
+        self.state_rows += 1
+        self.row_state.append(self.state)
+        self.row_action.append(action)
+        self.row_rewards.append(_rewards(m[2], len(self.header.reward_names), number,
+                                         self.lines))
+
+    def new_entry(self, target: int, p: float, number: int) -> None:
+        if self.row < 0:
+            self.lines.fail(number, "a transition outside a choice")
+        if target >= self.header.n_states:
+            self.lines.fail(number, f"target {target} is beyond @nr_states "
+                            f"{self.header.n_states}")
+        _check_probability(p, number, self.lines)
+        self.sums.append(p)
+        self.entry_row.append(self.row)
+        self.entry_target.append(target)
+        self.entry_prob.append(p)
+
+    def model(self, source: str) -> ExplicitModel:
+        """The explicit model of what was read."""
+        header = self.header
+        labels = dict(self.labels)
+        initial = int(np.flatnonzero(labels.pop("init"))[0])
+        mdp = MDP.from_rows(np.array(self.row_state, dtype=np.int64),
+                            np.array(self.row_action, dtype=np.int64),
+                            np.array(self.entry_row, dtype=np.int64),
+                            np.array(self.entry_target, dtype=np.int64),
+                            np.array(self.entry_prob), np.zeros(len(self.entry_prob)),
+                            header.n_states, gamma=1.0, initial=initial, labels=labels,
+                            action_names=tuple(self.action_ids), row_tolerance=ROW_TOLERANCE)
+        n_rewards = len(header.reward_names)
+        choice_rewards = np.array(self.row_rewards).reshape(len(self.row_state), n_rewards)
+        rewards = {name: RewardStructure(
+            state=self.state_rewards[:, i] if np.any(self.state_rewards[:, i]) else None,
+            choice=choice_rewards[:, i] if np.any(choice_rewards[:, i]) else None)
+            for i, name in enumerate(header.reward_names)}
+        return ExplicitModel(mdp=mdp, rewards=rewards, kind=header.kind, source=source)
+
+
+def read_drn(text: str, source: str | Path = "<drn>", memory: int | None = None
+             ) -> ExplicitModel:
+    """Parse DRN text (see the module docstring) into an :class:`ExplicitModel`; counts whose
+    model would need more than ``memory`` bytes (None: no limit) are refused before anything
+    is allocated.
+
+    Raises
+    ------
+    ModelError
+        At the first fault, naming ``source`` and the line.
+    """
+    lines = _Lines(text, str(source))
+    body = _Body(_read_header(lines, memory), lines)
+    body.read()
+    return body.model(str(source))
 
 
 def load_drn(path: str | Path, memory: int | None = None) -> ExplicitModel:
