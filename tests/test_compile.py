@@ -11,6 +11,8 @@ from hypothesis import strategies as st
 
 from rtplan import compile_model
 from rtplan.mdp import backward_induction, linear_program, policy_iteration, value_iteration
+from rtplan.mdp.graph import layers_from_edges
+from rtplan.mdp.tabular import Layout, Tabular
 from rtplan.pwd.evaluate import evaluate
 from rtplan.pwd.forms import ABSORB
 from rtplan.pwd.simulate import simulate
@@ -123,6 +125,30 @@ def test_layers_are_exactly_the_states_reached(seed, episode):
     reached = nx.descendants(g, unrolled.initial) | {unrolled.initial}
     live_count = unrolled.n_states - 2
     assert set(range(live_count)) <= reached
+
+
+@given(seeds)
+def test_the_tabular_fast_paths_layers_equal_the_generic_forward_layers(seed):
+    rng = np.random.default_rng(seed)
+    n, S, C = int(rng.integers(3, 40)), int(rng.integers(1, 5)), int(rng.integers(1, 4))
+    states = rng.permutation(n)
+    n_choice = int(rng.integers(0, n - 1))
+    n_fixed = int(rng.integers(0, n - n_choice - 1))
+    choice, fixed = states[:n_choice], states[n_choice:n_choice + n_fixed]
+    absorbing = states[n_choice + n_fixed:]
+    layout = Layout(choice=choice, cls=rng.integers(0, C, n_choice),
+                    succ=rng.integers(0, n, (n_choice, S)), fixed=fixed,
+                    fixed_targets=rng.integers(0, n, (n_fixed, 3)), target=int(absorbing[0]),
+                    n=n, initial=int(states[0]))
+    support, fixed_support = rng.random((C, S)) < 0.6, rng.random((n_fixed, 3)) < 0.6
+    start = rng.random(n) < 0.3
+    horizon = int(rng.integers(1, 12))
+    got = Tabular.layers(layout, start, horizon, support, fixed_support, absorbing)
+    i, j = np.nonzero(support[layout.cls])
+    f, e = np.nonzero(fixed_support)
+    src = np.concatenate([choice[i], fixed[f], absorbing])
+    dst = np.concatenate([layout.succ[i, j], layout.fixed_targets[f, e], absorbing])
+    assert np.array_equal(got, layers_from_edges(n, src, dst, start, horizon))
 
 
 @given(seeds, episodes, st.sampled_from([0.8, 0.95]))

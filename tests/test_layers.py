@@ -95,3 +95,32 @@ def test_the_check_reads_imports_as_they_are(tmp_path):
     above import the engine."""
     found = imports()
     assert {"mdp", "model", "pwd"} <= found["cli"] and "mdp" in found["pwd"]
+
+
+def test_every_name_the_analyses_import_from_rtplan_exists():
+    """The analyses and benchmarks are not run by the suite (they time peers and take
+    minutes); a module moved or a name renamed must still not break them unseen."""
+    import importlib
+    import importlib.util
+
+    def exists(module, name: str) -> bool:
+        if hasattr(module, name):
+            return True
+        try:                                    # a submodule not imported yet
+            return importlib.util.find_spec(f"{module.__name__}.{name}") is not None
+        except ModuleNotFoundError:
+            return False
+
+    missing = []
+    for path in sorted((ROOT / "analyses").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and not node.level and node.module \
+                    and node.module.split(".")[0] == "rtplan":
+                module = importlib.import_module(node.module)
+                missing += [f"{path.name}: {node.module}.{a.name}" for a in node.names
+                            if not exists(module, a.name)]
+            elif isinstance(node, ast.Import):
+                for a in node.names:
+                    if a.name.split(".")[0] == "rtplan":
+                        importlib.import_module(a.name)
+    assert not missing

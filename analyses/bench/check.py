@@ -159,14 +159,14 @@ def main(argv=None) -> int:
     def structured():          # what `rtplan solve --constraint` and `rtplan pareto` use
         return scalarised_solver(aug, aug.mdp.reward, aug.stop_step, 1.0)
 
-    t_ours, c = best(lambda: lagrangian(aug.mdp, aug.horizon, aug.mdp.reward, aug.stop_step,
-                                        0.36, gamma=1.0, best=structured()), args.repeat)
+    t_ours, c = best(lambda: lagrangian(aug.finite, aug.mdp.reward, aug.stop_step, 0.36,
+                                        gamma=1.0, best=structured()), args.repeat)
     t_storm, r = best(lambda: storm_multi(
         'multi(R{"R1"}max=? [C<=50], P<=0.36 [F "stopped"])'), 1)
     rows.append(("constrained optimum (no build)", t_ours, t_storm, c.value,
                  r.get_value(built.initial_states[0])))
-    t_ours, front = best(lambda: pareto_front(aug.mdp, aug.horizon, aug.mdp.reward,
-                                              aug.stop_step, gamma=1.0, best=structured()),
+    t_ours, front = best(lambda: pareto_front(aug.finite, aug.mdp.reward, aug.stop_step,
+                                              gamma=1.0, best=structured()),
                          args.repeat)
     t_storm, _ = best(lambda: storm_multi(
         'multi(R{"R1"}max=? [C<=50], Pmin=? [F "stopped"])'), 1)
