@@ -13,17 +13,21 @@ action_space
     difficult, repeat, explain, comfort`` for the bundled model); their names are in
     ``info["action_names"]`` after :meth:`reset`.
 observation_space
-    ``Discrete(18)``: the PwD state's index in the model's order (names in
-    ``info["state_names"]``); with ``observe_counter=True``, ``MultiDiscrete([18, K, M])``:
-    (PwD state, k = the run of bad moments so far, trigger - 1). A finished session shows
-    the last state it was in (``stopped`` and ``ended`` are no PwD states).
+    ``Discrete(S)``: the PwD state's index in the model's order (S = 18 for the bundled model;
+    names in ``info["state_names"]``); with ``observe_factors=True``,
+    ``MultiDiscrete([levels of each factor])``: the level of each of the model's factors
+    (names in ``info["factors"]``). With ``observe_counter=True`` two more entries follow,
+    k = the run of bad moments so far and trigger - 1: ``MultiDiscrete([S, K, M])`` or
+    ``MultiDiscrete([levels..., K, M])``. A finished session shows the last state it was in
+    (``stopped`` and ``ended`` are no PwD states).
 
 Dynamics
 --------
 A step is the agent's action: the kernel row of (state, k, trigger) for that action is sampled.
 When the choice falls due (``choice_after`` bad moments in a row) it happens inside the same
-:meth:`step`, as the model's next round: its outcome (``stop``, ``continue``, ``change``) and
-reward are in ``info["choice"]``, and the step's reward is the sum of both rounds' rewards.
+:meth:`step`, as the model's next round, and again while it stays due (with ``choice_after = 1``
+a ``continue`` makes it due at once): the last outcome (``stop``, ``continue``, ``change``) and
+its reward are in ``info["choice"]``, and the step's reward is the sum of the rounds' rewards.
 ``terminated``: the PwD stopped, or the triggers ran out; ``truncated``: the round limit
 (``max_rounds``, the choice's rounds counted) was reached. ``info["rounds"]`` counts the
 rounds, ``info["discount"]`` is ``gamma ** rounds`` before the step, so that a discounted
@@ -65,25 +69,31 @@ class ReminiscenceEnv(gymnasium.Env):
         The reward set (default: the model's).
     observe_counter : bool
         Observe (PwD state, k, trigger - 1) instead of the PwD state alone.
+    observe_factors : bool
+        Observe the PwD state as the level of each factor instead of its index.
     render_mode : {"ansi"}, optional
     """
 
     metadata = {"render_modes": ["ansi"], "render_fps": 4}
 
     def __init__(self, model: str | PwdModel = "yuan2021", reward: str | None = None,
-                 observe_counter: bool = False, render_mode: str | None = None):
+                 observe_counter: bool = False, render_mode: str | None = None,
+                 observe_factors: bool = False):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: one of "
                              f"{self.metadata['render_modes']} or None")
         self.model = load_model(model) if isinstance(model, str) else model
         self.aug = compile_episodic(self.model, reward)
         self.observe_counter, self.render_mode = observe_counter, render_mode
+        self.observe_factors = observe_factors
         mdp = self.aug.mdp
         S, A = self.model.n_states, self.model.n_actions
         K, M = self.aug.choice_after, self.model.episode.max_triggers
         self.action_space = spaces.Discrete(A)
-        self.observation_space = (spaces.MultiDiscrete([S, K, M]) if observe_counter
-                                  else spaces.Discrete(S))
+        state = [len(f.levels) for f in self.model.space.factors] if observe_factors else [S]
+        counter = [K, M] if observe_counter else []
+        self.observation_space = (spaces.Discrete(S) if state == [S] and not counter
+                                  else spaces.MultiDiscrete([*state, *counter]))
         self._row = self.aug.action_rows
         self._sampler = self.aug.sampler
         self._run: int | None = None   # the seed of the run of sessions, and the session
@@ -108,8 +118,9 @@ class ReminiscenceEnv(gymnasium.Env):
         self._stream = int(session_state(np.uint64(self._run), self._session))
         self._x, self._t = self.aug.mdp.initial, 0
         self._seen = self._x
-        return self._observation(), {"action_names": list(self.model.actions),
-                                     "state_names": self.model.state_names, "rounds": 0}
+        return self._observation(), {
+            "action_names": list(self.model.actions), "state_names": self.model.state_names,
+            "factors": {f.name: list(f.levels) for f in self.model.space.factors}, "rounds": 0}
 
     def step(self, action) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         """One robot action, and the forced choice after it when it falls due."""
@@ -123,7 +134,7 @@ class ReminiscenceEnv(gymnasium.Env):
             raise ValueError(f"action {self.model.actions[int(action)]!r} is not offered in "
                              f"{self.aug.mdp.state_names[self._x]}")
         reward = self._round(row)
-        if self._forced() and self._t < self.aug.horizon:
+        while self._forced() and self._t < self.aug.horizon:   # again after continue if K = 1
             before = self._x
             got = self._round(int(self._row[self._x, self.model.n_actions]))
             reward += got
@@ -141,9 +152,16 @@ class ReminiscenceEnv(gymnasium.Env):
         if aug.terminal[x]:
             return f"round {self._t}: the session is over ({aug.mdp.state_names[x]})"
         st = self.model.states[aug.pwd[x]]
-        return (f"round {self._t}, trigger {aug.m[x]}: the PwD {_RELEVANCE[st.rel]}, "
-                f"{_EMOTION[st.emo + 1]} and is {'confused' if st.conf else 'not confused'} "
+        return (f"round {self._t}, trigger {aug.m[x]}: {self._in_words(st)} "
                 f"({st.name}; bad moments in a row: {aug.k[x]})")
+
+    def _in_words(self, st) -> str:
+        if self.model.space.is_paper:
+            rel, emo, conf = st.levels
+            return (f"the PwD {_RELEVANCE[rel]}, {_EMOTION[emo]} and is "
+                    f"{'confused' if conf else 'not confused'}")
+        return "the PwD is " + ", ".join(f"{f.name} {f.levels[i]}" for f, i in
+                                         zip(self.model.space.factors, st.levels, strict=True))
 
     # -- sampling the kernel -------------------------------------------------------------
     def _round(self, row: int) -> float:
@@ -171,10 +189,13 @@ class ReminiscenceEnv(gymnasium.Env):
         """The observation of the current state; once the session is over, that of the last
         state it was in (the PwD's last state, with its run and trigger)."""
         aug, x = self.aug, self._seen
-        if not self.observe_counter:
-            return int(aug.pwd[x])
-        k = min(int(aug.k[x]), aug.choice_after - 1)
-        return np.array([aug.pwd[x], k, aug.m[x] - 1], dtype=np.int64)
+        state = list(self.model.states[aug.pwd[x]].levels) if self.observe_factors \
+            else [int(aug.pwd[x])]
+        if not self.observe_counter and not self.observe_factors:
+            return state[0]
+        counter = [min(int(aug.k[x]), aug.choice_after - 1), aug.m[x] - 1] \
+            if self.observe_counter else []
+        return np.array([*state, *counter], dtype=np.int64)
 
 
 if ENV_ID not in gymnasium.registry:

@@ -11,6 +11,7 @@ import numpy as np
 from rtplan import load_model
 from rtplan.mdp import MDP
 from rtplan.model import EpisodeSettings
+from rtplan.model.rewards import RewardTerms
 
 ROOT = Path(__file__).resolve().parent.parent
 BUNDLED = ROOT / "models" / "yuan2021.toml"
@@ -28,6 +29,26 @@ def random_rows(rng: np.random.Generator, shape: tuple, n: int, sparsity: float)
     return p
 
 
+def paper_rewards(emotion, confusion, relevance: dict) -> RewardTerms:
+    """The reward terms of the paper's shape: emotion and confusion per level, relevance per
+    action and level in each set of ``relevance`` (set -> (n_actions + 1, 3))."""
+    arrays = [np.asarray(emotion, float), np.asarray(confusion, float),
+              *(np.asarray(t, float) for t in relevance.values())]
+    for a in arrays:
+        a.setflags(write=False)
+    return RewardTerms(
+        per_level=MappingProxyType({"emotion": arrays[0], "confusion": arrays[1]}),
+        per_action=MappingProxyType({name: MappingProxyType({"relevance": table})
+                                     for name, table in zip(relevance, arrays[2:],
+                                                            strict=True)}),
+        tables=MappingProxyType({}), sets=tuple(relevance))
+
+
+def relevance_of(model) -> dict:
+    """Per reward set, the relevance term of a model of the paper's shape."""
+    return {name: t["relevance"] for name, t in model.reward_terms.per_action.items()}
+
+
 def random_pwd_model(seed: int, max_rounds: int = 8, max_triggers: int = 3,
                      choice_after: int = 2, gamma: float = 0.9, sparsity: float = 0.5,
                      stop_reward: float = 0.0):
@@ -38,14 +59,13 @@ def random_pwd_model(seed: int, max_rounds: int = 8, max_triggers: int = 3,
     transitions = random_rows(rng, (A, S), S, sparsity)
     choice = random_rows(rng, (S,), 3, 0.2)
     relevance = {name: np.round(rng.normal(0, 3, size=(A + 1, 3)), 2)
-                 for name in base.relevance_reward}
-    for a in (transitions, choice, *relevance.values()):
+                 for name in base.reward_sets}
+    for a in (transitions, choice):
         a.setflags(write=False)
+    emotion, confusion = np.round(rng.normal(0, 2, 3), 2), np.round(rng.normal(0, 2, 2), 2)
     return dataclasses.replace(
         base, name=f"random-{seed}", transitions=transitions, choice=choice,
-        emotion_reward=np.round(rng.normal(0, 2, 3), 2),
-        confusion_reward=np.round(rng.normal(0, 2, 2), 2),
-        relevance_reward=MappingProxyType(relevance), stop_reward=stop_reward,
+        reward_terms=paper_rewards(emotion, confusion, relevance), stop_reward=stop_reward,
         episode=EpisodeSettings(max_rounds, max_triggers, choice_after, gamma),
         family=None, knobs=MappingProxyType({}))
 
@@ -124,3 +144,82 @@ def storm_drn_values(path, queries) -> list[float]:
         result = stormpy.model_checking(model, stormpy.parse_properties(q)[0], environment=env)
         out.append(result.get_value(model.initial_states[0]))
     return out
+
+
+def random_factor_model_text(seed: int, max_states: int = 40, max_rounds: int = 5,
+                             csv_path: Path | None = None) -> str:
+    """A model file of a random shape: 1-5 factors of 2-4 levels (at most ``max_states``
+    states), a random subset of their product, random rules, a clinician rule, 2-4 actions,
+    reward terms of every kind (per level, per action, an explicit table) in two sets, random
+    sparse transitions (explicit rows, or a CSV file at ``csv_path``) and choice probabilities
+    per state. The same seed gives the same text."""
+    import itertools
+    rng = np.random.default_rng(seed)
+    while True:
+        sizes = rng.integers(2, 5, size=rng.integers(1, 6))
+        if np.prod(sizes) <= max_states:
+            break
+    factors = [(f"f{i}", [f"L{j}" for j in range(n)]) for i, n in enumerate(sizes)]
+    product = ["-".join(c) for c in itertools.product(*(levels for _, levels in factors))]
+    keep = rng.random(len(product)) < 0.8
+    keep[rng.integers(len(product))] = True
+    if keep.sum() < 2:
+        keep[:2] = True
+    states = [s for s, k in zip(product, keep, strict=True) if k]
+    order = [states[i] for i in rng.permutation(len(states))]   # any order
+    initial, change_to = order[0], order[int(rng.integers(len(order)))]
+    actions = [f"a{i}" for i in range(int(rng.integers(2, 5)))]
+    q = lambda s: f'"{s}"'  # noqa: E731
+
+    def condition() -> str:
+        name, levels = factors[int(rng.integers(len(factors)))]
+        picked = [lv for lv in levels if rng.random() < 0.5] or [levels[0]]
+        text = f"{name} in {{{', '.join(picked)}}}"
+        if len(factors) > 1 and rng.random() < 0.5:
+            other, other_levels = factors[int(rng.integers(len(factors)))]
+            join = "and" if rng.random() < 0.5 else "or"
+            text = f"({text}) {join} not {other} = {other_levels[-1]}"
+        return text
+
+    lines = ["[model]", f'name = "random-shape-{seed}"', "", "[space]",
+             "factors = {" + ", ".join(f"{n} = [{', '.join(map(q, lv))}]"
+                                       for n, lv in factors) + "}",
+             f"states = [{', '.join(map(q, order))}]", f"initial = {q(initial)}",
+             f"change_to = {q(change_to)}", f"actions = [{', '.join(map(q, actions))}]",
+             'forced_action = "choice"', "", "[rules]", f"bad = {q(condition())}",
+             f"good = {q(condition())}",
+             f"listed = [{', '.join(map(q, order[:max(1, len(order) // 3)]))}]",
+             f"clinician = [{{when = {q(condition())}, do = {q(actions[-1])}}}, "
+             f"{{when = \"bad\", do = {q(actions[0])}}}, {{do = {q(actions[1])}}}]", ""]
+    n = len(order)
+    P = random_rows(rng, (len(actions), n), n, 0.5)
+    if csv_path is not None:
+        rows = ["action,state,next_state,prob"]
+        rows += [f"{a},{order[s]},{order[t]},{float(P[i, s, t])!r}" for i, a in enumerate(actions)
+                 for s in range(n) for t in range(n) if P[i, s, t] > 0]
+        csv_path.write_text("\n".join(rows) + "\n")
+        lines += ["[transitions]", f"csv = {q(csv_path.name)}", ""]
+    else:
+        for i, a in enumerate(actions):
+            lines.append(f"[transitions.table.{a}]")
+            lines += [f"{q(order[s])} = [{', '.join(repr(float(p)) for p in P[i, s])}]"
+                      for s in range(n)]
+            lines.append("")
+    choice = random_rows(rng, (n,), 3, 0.2)
+    lines.append("[choice.per_state]")
+    lines += [f"{q(order[s])} = {{stop = {float(choice[s, 0])!r}, continue = "
+              f"{float(choice[s, 1])!r}, change = {float(choice[s, 2])!r}}}" for s in range(n)]
+    first, *rest = factors
+    number = lambda: repr(float(np.round(rng.normal(0, 2), 2)))  # noqa: E731
+    lines += ["", "[rewards]", f"stop_reward = {number()}", 'default = "A"', "",
+              f"[rewards.{first[0]}]", *(f"{lv} = {number()}" for lv in first[1]), ""]
+    for name, levels in [first, *rest[:1]]:
+        lines.append(f"[rewards.{name}.A]")
+        lines += [f"{a} = {{{', '.join(f'{lv} = {number()}' for lv in levels)}}}"
+                  for a in actions[:1]]
+        lines += [f"other = {{{', '.join(f'{lv} = {number()}' for lv in levels)}}}", ""]
+    lines += ["[rewards.table.B]", f"choice = [{', '.join(number() for _ in order)}]",
+              f"other = [{', '.join(number() for _ in order)}]", "",
+              "[episode]", f"max_rounds = {max_rounds}", "max_triggers = 2",
+              f"choice_after = {int(rng.integers(1, 3))}", "gamma = 0.9", ""]
+    return "\n".join(lines)

@@ -21,7 +21,7 @@ def model():
 
 @pytest.fixture(scope="module")
 def optimum(model):
-    return {rs: solve_exact(model, rs) for rs in model.relevance_reward}
+    return {rs: solve_exact(model, rs) for rs in model.reward_sets}
 
 
 @pytest.mark.parametrize("check", sorted(SECTION2))
@@ -46,9 +46,10 @@ def test_the_checks_can_fail(model, a, b, check):
 def test_bad_state_check_can_fail(model):
     # give the confused states the rows of their clear counterparts
     P = np.array(model.transitions)
-    for s, st in enumerate(model.states):
-        if st.conf == 1:
-            clear = model.states.index(st._replace(conf=0))
+    names = model.state_names
+    for s, name in enumerate(names):
+        if name.endswith("-Yes"):
+            clear = names.index(name[:-len("Yes")] + "No")
             P[:, s] = P[:, clear]
     assert section2(dataclasses.replace(model, transitions=P))["bad_state"] != []
 
@@ -137,4 +138,5 @@ def test_decision_margins(optimum):
 
 
 def test_decision_k_of_the_bundled_model(model, optimum):
-    assert optimum["R1"].decision_k() == {st.name: 1 if st.bad else 0 for st in model.states}
+    assert optimum["R1"].decision_k() == {st.name: 1 if bad else 0 for st, bad in
+                                               zip(model.states, model.rules["bad"], strict=True)}

@@ -19,7 +19,7 @@ from rtplan.mdp.props.parse import parse_multi, parse_property, split_properties
 from rtplan.pwd.evaluate import evaluate
 from rtplan.pwd.exact import solve_exact
 from rtplan.pwd.exported import explicit_model
-from rtplan.strategies.rows import clinician_rule, strategy_rows, uniform_random
+from rtplan.strategies.rows import strategy_rows, uniform_random
 
 STORM = dict(rel=1e-6, abs=1e-8)      # Storm's default engine iterates to 1e-6 (relative)
 
@@ -220,7 +220,7 @@ def test_strategies_give_the_evaluations_numbers(capsys):
     aug = compile_episodic(model, "R1")
     want = {"optimal": solve_exact(model, "R1").evaluation,
             "random": evaluate(aug, uniform_random(aug)),
-            "clinician-rule": evaluate(aug, strategy_rows(aug, clinician_rule(model)))}
+            "clinician-rule": evaluate(aug, strategy_rows(aug, model.clinician))}
     for name, ev in want.items():
         assert main(["check", "--policy", name, "--json", 'P=? [F "stopped"]',
                      'R{"rounds"}=? [F "stopped" | "ended"]', 'R{"R1"}=? [Cdiscount=0.95]']) == 0
@@ -368,7 +368,7 @@ def test_multi_objective_queries_against_storm(tmp_path, capsys, seed):
     low, high = solve_exact(model, "R1").bounds.p_min, solve_exact(model, "R1").bounds.p_max
     mid = low + 0.5 * (high - low)
     T = aug.horizon
-    rr, bad, stop = aug.row_measures["rr"], aug.row_measures["bad"], aug.stop_step
+    rr, bad, stop = aug.row_measures["good"], aug.row_measures["bad"], aug.stop_step
     # each query, and the same problem as the occupancy LP: (reward, cost, budget, sign)
     queries = {f'multi(R{{"R1"}}max=? [C<={T}], P<={mid!r} [F "stopped"])':
                (aug.mdp.reward, stop, mid, 1.0),

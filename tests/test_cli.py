@@ -67,7 +67,7 @@ def test_solve_table_shows_the_numbers_and_every_state(capsys):
             "P(stop), min over strategies": exact.bounds.p_min,
             "P(stop), max over strategies": exact.bounds.p_max,
             "expected rounds": exact.evaluation.expected_rounds,
-            "expected relevant responses": exact.evaluation.expected_rr,
+            "expected relevant responses": exact.evaluation.expected_good,
             "share of bad moments": exact.evaluation.bad_share}
     for name, value in want.items():
         assert shown[name] == pytest.approx(value, rel=1e-5)      # printed to 6 digits

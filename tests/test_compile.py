@@ -43,13 +43,13 @@ def expected_rows(model, R, s, k, m, form):
     else:
         stop, cont, change = model.choice[s]
         if form == "episodic":
-            change_to = "ended" if m == M else ("pwd", model.reset, 0, m + 1)
+            change_to = "ended" if m == M else ("pwd", model.change_to, 0, m + 1)
         else:
-            change_to = ("pwd", model.reset, 0, 1)
+            change_to = ("pwd", model.change_to, 0, 1)
         dist = {}
         for target, p, r in (("stopped", stop, model.stop_reward),
                              (("pwd", s, 1, m_next), cont, R[A, s]),
-                             (change_to, change, R[A, model.reset])):
+                             (change_to, change, R[A, model.change_to])):
             if p > 0:
                 dist[target] = (p, r)
         rows[A] = dist
@@ -207,7 +207,7 @@ def test_exact_evaluation_forward_equals_backward(seed, episode, action):
         assert ev.expected_rounds == pytest.approx(backward_evaluation(aug, rows, live, 1.0),
                                                    abs=1e-9)
         assert 0 <= ev.bad_share <= 1 and 0 <= ev.p_stop <= 1
-        assert ev.expected_rr <= ev.expected_rounds + 1e-12
+        assert ev.expected_good <= ev.expected_rounds + 1e-12
 
 
 def test_strategies_over_pwd_states_and_over_k():

@@ -132,7 +132,7 @@ def test_table2_fits_through_the_cli_and_the_file_loads(tmp_path, capsys):
     out = tmp_path / "t2.toml"
     assert main(["fit", str(TABLE2), "-o", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "49 transitions and 1 choice counted" in text
+    assert "49 transitions and 1 outcome of choice counted" in text
     assert "rows without data (kept from the prior): 98 of 108" in text
     assert main(["solve", "--exact", "--model", str(out), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["value"] > 0

@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 import rtplan.gym  # noqa: F401  (registers the environment)
 from rtplan.pwd.evaluate import evaluate
 from rtplan.pwd.exact import solve_exact
-from rtplan.strategies.rows import clinician_rule, strategy_rows
+from rtplan.strategies.rows import strategy_rows
 
 
 @pytest.mark.parametrize("observe_counter", [False, True])
@@ -50,7 +50,7 @@ def run(env, policy, episodes, seed):
 def test_returns_agree_with_exact_evaluation():
     env = gymnasium.make("rtplan/Reminiscence-v0", observe_counter=True).unwrapped
     K = env.aug.choice_after
-    policy = np.repeat(clinician_rule(env.model)[:, None], K, axis=1)
+    policy = np.repeat(env.model.clinician[:, None], K, axis=1)
     returns, choices = run(env, policy, 3000, seed=100)
     exact = evaluate(env.aug, strategy_rows(env.aug, policy)).value_undiscounted
     se = returns.std(ddof=1) / np.sqrt(returns.size)

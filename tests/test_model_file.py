@@ -10,7 +10,7 @@ from helpers import BUNDLED
 
 from rtplan import ModelError, load_model
 from rtplan.cli.main import main
-from rtplan.model import to_explicit_toml
+from rtplan.model import index_form, to_explicit_toml
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +69,7 @@ def test_explicit_form_loads_back_to_identical_tables(tmp_path, bundled, capsys)
     assert frozen.family is None and bundled.family == "yuan2021"
     assert np.array_equal(frozen.transitions, bundled.transitions)
     assert np.array_equal(frozen.choice, bundled.choice)
-    for rs in bundled.relevance_reward:
+    for rs in bundled.reward_sets:
         assert np.array_equal(frozen.reward_table(rs), bundled.reward_table(rs))
     assert frozen.episode == bundled.episode and frozen.states == bundled.states
 
@@ -80,7 +80,7 @@ def test_csv_form_loads_the_same_tables(tmp_path, bundled, explicit_text):
         for s, st in enumerate(bundled.states):
             for t, nx in enumerate(bundled.states):
                 # index form for the next state, to show both spellings are read
-                rows.append(f"{action},{st.name},\"[{nx.rel}, {nx.emo}, {nx.conf}]\","
+                rows.append(f"{action},{st.name},\"{index_form(nx)}\","
                             f"{float(bundled.transitions[a, s, t])!r}")
     (tmp_path / "p.csv").write_text("\n".join(rows) + "\n")
     head, rest = explicit_text.split("[transitions.table.easy]", 1)
@@ -92,7 +92,7 @@ def test_csv_form_loads_the_same_tables(tmp_path, bundled, explicit_text):
 def test_states_in_index_form_and_any_order(tmp_path, bundled, explicit_text):
     order = list(reversed(bundled.states))
     text = re.sub(r"^states = \[.*\]$", "states = [" + ", ".join(
-        f"[{s.rel}, {s.emo}, {s.conf}]" for s in order) + "]", explicit_text, flags=re.M)
+        index_form(s) for s in order) + "]", explicit_text, flags=re.M)
     # rows are given by name, so the table still means the same; columns follow the new order
     for a, action in enumerate(bundled.actions):
         for s, st in enumerate(bundled.states):
@@ -158,10 +158,12 @@ def test_row_of_the_wrong_length(tmp_path, capsys, explicit_text):
     ("gamma = 0.95", "gamma = 1.5", "episode.gamma", "(0, 1]"),
     ("gamma = 0.95", "", "episode.gamma", "missing key"),
     ("[episode]", "[episodes]", "episodes", "unknown key"),
-    ('initial = "NR-Neu-No"', 'initial = "NR-Happy-No"', "space.initial", "not a PwD state"),
+    ('initial = "NR-Neu-No"', 'initial = "NR-Happy-No"', "space.initial",
+     "not a state of the model"),
     ('default = "R1"', 'default = "R9"', "rewards.default", "names no reward set"),
     ("stop_reward = 0.0", "stop_reward = [0]", "rewards.stop_reward", "must be a number"),
-    ("emotion = {Neg = -3.0", "emotion = {Bad = -3.0", "rewards.emotion.Bad", "unknown key"),
+    ("emotion = {Neg = -3.0", "emotion = {Bad = -3.0", "rewards.emotion.Bad",
+     "has no level 'Bad'"),
 ])
 def test_bad_entries(tmp_path, capsys, explicit_text, old, new, entry, needle):
     assert old in explicit_text
@@ -220,7 +222,8 @@ def test_transitions_need_exactly_one_form(tmp_path, capsys):
     (["action,state,next_state,prob", "easy,NR-Neg-No,NR-Neg-No,1.0",
       "easy,NR-Neg-No,NR-Neg-No,0.0"], "repeats the entry"),
     (["action,state,next_state,prob", "shout,NR-Neg-No,NR-Neg-No,1.0"], "unknown action"),
-    (["action,state,next_state,prob", "easy,NR-Neg-No,NR-Neg-Nope,1.0"], "not a PwD state"),
+    (["action,state,next_state,prob", "easy,NR-Neg-No,NR-Neg-Nope,1.0"],
+     "not a state of the model"),
     (["action,state,next_state,prob", "easy,NR-Neg-No,NR-Neg-No,abc"], "not a number"),
     (["action,state,next_state,prob", "easy,NR-Neg-No,NR-Neg-No,0.5"], "sum to"),
     (["action,state,next_state,prob", "easy,NR-Neg-No,NR-Neg-No"], "3 fields"),

@@ -6,7 +6,7 @@ from types import MappingProxyType
 
 import numpy as np
 import pytest
-from helpers import BUNDLED, random_pwd_model
+from helpers import BUNDLED, paper_rewards, random_pwd_model
 
 from rtplan import load_model
 from rtplan.cli.main import main
@@ -26,7 +26,10 @@ def two_action_model():
     P = rng.dirichlet(np.ones(18), size=(2, 18))
     relevance = {"R1": np.array([[-2.0, 0.5, 1.5], [-1.0, 0.2, 0.4], [-2.0, 0.3, 0.75]])}
     return dataclasses.replace(base, name="two-actions", actions=("ask", "wait"),
-                               transitions=P, relevance_reward=MappingProxyType(relevance),
+                               transitions=P,
+                               reward_terms=paper_rewards(
+                                   base.reward_terms.per_level["emotion"],
+                                   base.reward_terms.per_level["confusion"], relevance),
                                default_reward="R1", family=None, knobs=MappingProxyType({}),
                                episode=EpisodeSettings(12, 3, 2, 0.9))
 

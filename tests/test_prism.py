@@ -28,7 +28,7 @@ def agree(model, tmp_path):
     built = stormpy.build_model(program, options=options)
     explicit = explicit_model(model)
     gamma = model.episode.gamma
-    queries = QUERIES + [f'R{{"{n}"}}max=? [Cdiscount={gamma!r}]' for n in model.relevance_reward]
+    queries = QUERIES + [f'R{{"{n}"}}max=? [Cdiscount={gamma!r}]' for n in model.reward_sets]
     for q in queries:
         result = stormpy.model_checking(built, stormpy.parse_properties(q, program)[0],
                                         environment=storm_environment())

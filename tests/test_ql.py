@@ -158,8 +158,8 @@ def test_a_session_that_runs_out_of_triggers_bootstraps_only_when_asked(boot):
     R = model.reward_table("R1")
     after_first = q0.copy()                           # round 0: the ordinary update
     after_first[start, a0] = R[a0, bad] + 0.9 * q0[bad].max()
-    r_end = R[model.n_actions, model.reset]
-    expected = r_end + (0.9 * after_first[model.reset].max() if boot else 0.0)
+    r_end = R[model.n_actions, model.change_to]
+    expected = r_end + (0.9 * after_first[model.change_to].max() if boot else 0.0)
     assert q[start, a0] == pytest.approx(expected)
 
 

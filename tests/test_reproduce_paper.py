@@ -6,7 +6,7 @@ import importlib.util
 
 import numpy as np
 import pytest
-from helpers import BUNDLED, ROOT
+from helpers import BUNDLED, ROOT, paper_rewards, relevance_of
 
 from rtplan import load_model
 from rtplan.paper.fidelity import paper_facts
@@ -58,8 +58,11 @@ def test_the_dependence_sentence_is_computed(by_reward):
     # every action has the same rows and rewards: each strategy is optimal, the solver's
     # ties go to the first action, so the first-round action is the same everywhere
     same = np.repeat(model.transitions[:1], model.n_actions, axis=0)
-    rel = {n: np.repeat(t[:1], len(t), axis=0) for n, t in model.relevance_reward.items()}
-    flat = dataclasses.replace(model, transitions=same, relevance_reward=rel,
+    rel = {n: np.repeat(t[:1], len(t), axis=0) for n, t in relevance_of(model).items()}
+    terms = model.reward_terms
+    flat = dataclasses.replace(model, transitions=same,
+                               reward_terms=paper_rewards(terms.per_level["emotion"],
+                                                          terms.per_level["confusion"], rel),
                                episode=dataclasses.replace(model.episode, max_rounds=6))
     flat_c = compare(flat, "R1", ("revised",), (0,), SETTINGS, threads=1)
     assert mod.optimum_depends_on(flat_c.optimum) == []

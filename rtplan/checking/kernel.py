@@ -37,13 +37,14 @@ from ..mdp.props.ast import (
     Until,
 )
 from ..mdp.props.check import CheckResult, direction, holds, states, validate
-from ..pwd.forms import ABSORB, EpisodicModel, compile_episodic
+from ..pwd.forms import EpisodicModel, compile_episodic
+from ..pwd.structures import structure, structure_names
 
 
 @dataclass(frozen=True, eq=False)
 class KernelModel:
     """The episodic form as the checker sees it: the compiled model and its reward structures
-    per kernel row (each reward set, ``rounds``, ``rr``, ``bad``), built when asked for."""
+    per kernel row (:mod:`rtplan.pwd.structures`), built when asked for."""
 
     aug: EpisodicModel
     default: str
@@ -51,21 +52,14 @@ class KernelModel:
     def explicit(self) -> ExplicitModel:
         """The kernel as an explicit model, for the labels and the validation of queries
         (its rewards are the structures' names; the values come from :meth:`reward`)."""
-        names = (*self.aug.model.relevance_reward, "rounds", "rr", "bad")
+        names = structure_names(self.aug.model)
         zero = RewardStructure()
         return ExplicitModel(mdp=self.aug.mdp, rewards={n: zero for n in names},
                              default=self.default, source=self.aug.model.source)
 
     def reward(self, name: str) -> np.ndarray:
         """The structure ``name`` per kernel row."""
-        aug = self.aug
-        if name == "rounds":
-            return (aug.mdp.row_action != ABSORB).astype(float)
-        if name in ("rr", "bad"):
-            return aug.row_measures[name]
-        if name == aug.reward_set:
-            return aug.mdp.reward
-        return compile_episodic(aug.model, name).mdp.reward
+        return structure(self.aug, name)
 
 
 def check_kernel(model: KernelModel, query: Query, strategy: np.ndarray | None = None

@@ -68,9 +68,8 @@ def front(model: PwdModel, reward_set: str | None, x_text: str,
         markers[name] = (float(h.evaluate(rows, cost, 1.0)[0, mdp.initial]),
                          float(h.evaluate(rows, mdp.reward)[0, mdp.initial]))
 
-    if {"comfort", "repeat", "easy"} <= set(model.actions):
-        from ..strategies.rows import clinician_rule
-        mark("clinician rule", clinician_rule(model))
+    if model.clinician is not None:
+        mark("clinician rule", model.clinician)
     simple = "easy" if "easy" in model.actions else model.actions[0]
     mark(f"always {simple}", [simple] * model.n_states)
     for name, strategy in (marked or {}).items():

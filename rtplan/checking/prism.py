@@ -6,9 +6,10 @@ memory trigger) and ``e`` (0 in session, 1 stopped, 2 ended); one command per le
 action and PwD state, and per state for the forced choice. Its semantics is rtplan's
 (:mod:`rtplan.pwd.forms`): the action of the last round ends the session (``e'=2``) unless the
 PwD stops; a change of trigger at the last one ends it too. Every number is written so that
-it reads back exactly. Reward structures: each reward set (the expected reward of each action
-in each state), ``rounds``, ``rr`` and ``bad`` (:mod:`rtplan.pwd.exported`); labels:
-``stopped``, ``ended``, ``bad``, ``confused``, ``negative``, ``relevant``, ``forced``.
+it reads back exactly. Reward structures: those of :mod:`rtplan.pwd.structures` (each reward set
+and its components: the expected reward of each action in each state; ``rounds``; the
+good-moment count; ``bad``); labels: ``stopped``, ``ended``, the model's rules, ``<factor>_<level>``
+for every level, ``forced``.
 Building it in Storm and checking a property gives rtplan's numbers (``tests/test_prism.py``).
 """
 
@@ -18,6 +19,7 @@ import numpy as np
 
 from ..model import ChoiceOutcome, PwdModel
 from ..pwd.forms import compile_episodic
+from ..pwd.structures import structure, structure_names
 
 
 def _num(x: float) -> str:
@@ -64,16 +66,15 @@ def to_prism(model: PwdModel) -> str:
                 branches.append(f"{_num(cont)}:(k'=1)&(t'=t+1)&{last}")
             if change > 0:
                 branches.append(f"{_num(change)}:(e'=2)&(t'=t+1)" if last_trigger else
-                                f"{_num(change)}:(s'={model.reset})&(k'=0)&(m'=m+1)&(t'=t+1)"
+                                f"{_num(change)}:(s'={model.change_to})&(k'=0)&(m'=m+1)&(t'=t+1)"
                                 f"&{last}")
             guard = "m=TRIGGERS" if last_trigger else "m<TRIGGERS"
             lines.append(f"  [{forced}] e=0 & t<ROUNDS & k=CHOICE_AFTER & {guard} & s={s} -> "
                          + " + ".join(branches) + ";")
     lines += ["  [] e>0 -> true;", "endmodule", "",
               'label "stopped" = e=1;', 'label "ended" = e=2;']
-    masks = model.masks()
-    for name in ("bad", "confused", "negative", "relevant"):
-        held = np.flatnonzero(masks[name])
+    for name, mask in model.masks().items():
+        held = np.flatnonzero(mask)
         states = " | ".join(f"s={i}" for i in held) if held.size else "false"
         lines.append(f'label "{name}" = e=0 & ({states});')
     lines += ['label "forced" = e=0 & k=CHOICE_AFTER;', ""]
@@ -82,34 +83,36 @@ def to_prism(model: PwdModel) -> str:
 
 
 def _rewards(model: PwdModel) -> list[str]:
-    """The reward structures: per action and PwD state, the expected one-step reward (the
+    """The reward structures: per action and PwD state, the expected one-step value (the
     compiled kernel's row of that action at k and trigger 1), as in
     :mod:`rtplan.pwd.exported`."""
     out = []
     K = model.episode.choice_after
-    sets = list(model.relevance_reward)
-    measures = {}
-    for name in sets:
-        aug = compile_episodic(model, name)
-        measures[name] = aug.mdp.reward
-    base = compile_episodic(model, sets[0])
-    measures["rr"] = base.row_measures["rr"]
-    measures["bad"] = base.row_measures["bad"]
+    names = structure_names(model)
+    base = compile_episodic(model, names[0])
     everyone = (*model.actions, model.forced_action)
-    for name in (*sets, "rounds", "rr", "bad"):
+    M = model.episode.max_triggers
+
+    def value(per_row: np.ndarray, a: int, s: int, k: int, m: int) -> float:
+        x = base.state(s, k, m)
+        rows = np.arange(base.mdp.row_start[x], base.mdp.row_start[x + 1])
+        return float(per_row[rows[base.mdp.row_action[rows] == a][0]])
+
+    for name in names:
+        per_row = structure(base, name)
         out.append(f'rewards "{name}"')
+        if not per_row.any():       # PRISM's grammar needs one item; Storm's parser too
+            out.append("  true : 0;")
         for a, action in enumerate(everyone):
-            k = K if a == model.n_actions else 0
+            forced = a == model.n_actions
+            guard = "k=CHOICE_AFTER" if forced else "k<CHOICE_AFTER"
             for s in range(model.n_states):
-                if name == "rounds":
-                    value = 1.0
-                else:
-                    x = base.state(s, k, 1)
-                    rows = np.arange(base.mdp.row_start[x], base.mdp.row_start[x + 1])
-                    row = rows[base.mdp.row_action[rows] == a][0]
-                    value = measures[name][row]
-                if value != 0:
-                    guard = "k=CHOICE_AFTER" if a == model.n_actions else "k<CHOICE_AFTER"
-                    out.append(f"  [{action}] e=0 & {guard} & s={s} : {_num(value)};")
+                here = value(per_row, a, s, K if forced else 0, 1)
+                last = value(per_row, a, s, K, M) if forced else here
+                # the choice at the last trigger ends the session where a change would go on
+                cases = [("", here)] if last == here else \
+                    [(" & m<TRIGGERS", here), (" & m=TRIGGERS", last)]
+                out += [f"  [{action}] e=0 & {guard} & s={s}{trigger} : {_num(v)};"
+                        for trigger, v in cases if v != 0]
         out += ["endrewards", ""]
     return out

@@ -6,7 +6,8 @@ A constraint is a property with a bound from above:
 * ``P<=b [F φ]`` where φ holds only in absorbing states (``"stopped"``, ``"ended"``, or
   both): the probability that the session ends that way;
 * ``R{"x"}<=b [C<=k]`` with k at least the session length: the expected total of a reward
-  structure over the session (``bad``: bad moments, ``rounds``, ``rr``, or a reward set).
+  structure over the session (:mod:`rtplan.pwd.structures`: ``bad`` moments, ``rounds``, the
+  good-moment count, a reward set or one of its components).
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from ..mdp.constrained import ConstrainedResult, lagrangian
 from ..mdp.errors import OptionError, PropertyError
 from ..mdp.props.ast import Const, Cumulative, Query, Until
 from ..model import PwdModel
-from ..pwd.forms import ABSORB, EpisodicModel, compile_episodic
+from ..pwd.forms import EpisodicModel, compile_episodic
+from ..pwd.structures import structure, structure_names
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,15 +61,11 @@ def constraint_cost(aug: EpisodicModel, query: Query, option: str = "constraint"
         refuse(f"a reward constraint is R{{\"x\"}}<=b [C<=k] with k >= {aug.horizon} "
                "(the whole session)")
     name = query.reward or aug.reward_set
-    measures = aug.row_measures
-    if name == "rounds":
-        return (mdp.row_action != ABSORB).astype(float)
-    if name in ("rr", "bad"):
-        return measures[name]
-    if name in aug.model.relevance_reward:
-        return compile_episodic(aug.model, name).mdp.reward
-    refuse(f"no reward structure {name!r} (rounds, rr, bad, "
-           f"{', '.join(aug.model.relevance_reward)})")
+    try:
+        return structure(aug, name)
+    except KeyError:
+        refuse(f"no reward structure {name!r} (the model has "
+               f"{', '.join(structure_names(aug.model))})")
 
 
 def constrained_optimum(model: PwdModel, reward_set: str | None, text: str) -> Constrained:

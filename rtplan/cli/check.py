@@ -25,8 +25,9 @@ def add_parser(sub) -> None:
             "\"bad\"], R{\"R1\"}max=? [C<=50], Rmax=? [Cdiscount=0.95], P<=0.3 [F "
             "\"stopped\"], ...) on a PwD model (the episodic form by default: a step is a "
             "round, F means within the session) or on an MDP or DTMC from a DRN file. Reward "
-            "structures: the model's reward sets, rounds, rr, bad; labels: stopped, ended, "
-            "bad, confused, negative, relevant, forced."))
+            "structures: the model's reward sets and their components, rounds, the "
+            "good-moment count (rr in the paper's model, good otherwise), bad; labels: "
+            "stopped, ended, the model's rules (bad, ...), <factor>_<level>, forced."))
     p.add_argument("properties", nargs="*", metavar="PROPERTY",
                    help="properties, several separated by ';'")
     p.add_argument("--file", metavar="FILE", help="read properties from a file (one a line, "

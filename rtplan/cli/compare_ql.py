@@ -102,7 +102,7 @@ def result_data(c, files) -> dict:
     return {
         "read": [c.model.source], "wrote": [str(f) for f in files],
         "model": c.model.name, "source": c.model.source, "reward": c.reward_set,
-        "settings": vars(c.settings).copy(),
+        "good_measure": c.model.good_measure, "settings": vars(c.settings).copy(),
         "seeds": [r.seed for r in next(iter(c.runs.values()))] if c.runs else [],
         "rows": [r.as_dict() for r in c.rows],
         "within_one_percent_epoch": {v: c.within_one_percent(v) for v in c.curves},
@@ -131,12 +131,13 @@ def render(r: dict) -> str:
 
     rows = [[row["name"], cell(row, "value_undiscounted", ".2f"), cell(row, "value", ".3f"),
              number(row['gap_pct'], ".2f"), cell(row, "p_stop", ".3f"),
-             cell(row, "expected_rounds", ".2f"), cell(row, "expected_rr", ".2f"),
+             cell(row, "expected_rounds", ".2f"), cell(row, f"expected_{r['good_measure']}", ".2f"),
              cell(row, "bad_share", ".3f"),
              cell(row, "differs", ".1f") if row["differs"] is not None else "-"]
             for row in r["rows"]]
     lines = [head, "", table(["strategy", "return", "value (disc.)", "gap %", "P(stop)",
-                              "rounds", "RR", "bad share", "differs"], rows, "lrrrrrrrr")]
+                              "rounds", "RR" if r["good_measure"] == "rr" else "good",
+                              "bad share", "differs"], rows, "lrrrrrrrr")]
     lines.append("")
     for v, epochs in r["within_one_percent_epoch"].items():
         lines.append(f"{v}: the exact value of the greedy strategy first comes within 1 % of "

@@ -26,12 +26,13 @@ def add_parser(sub) -> None:
             "Write the explicit model: the episodic form unrolled (the reachable (round, "
             "state) pairs, stopped, ended) or the stationary form, with its labels, its "
             "choice labels and its reward structures (each reward set, or the one --reward "
-            "names, and rounds, rr, bad). With --policy, the Markov chain (DTMC) that the "
-            "strategy induces instead. --from-drn converts a DRN file instead."))
+            "names, with their components; rounds; the good-moment count; bad). With "
+            "--policy, the Markov chain (DTMC) that the strategy induces instead. --from-drn "
+            "converts a DRN file instead."))
     add_model_option(p)
     p.add_argument("--reward", metavar="SET", default=None,
-                   help="export only this reward set (with rounds, rr, bad); default: every "
-                        "set")
+                   help="export only this reward set (with its components and the measures); "
+                        "default: every set")
     p.add_argument("--form", choices=("episodic", "stationary"), default=None,
                    help="which form (default episodic)")
     p.add_argument("--from-drn", metavar="FILE", default=None,

@@ -81,12 +81,12 @@ def render(d: dict, model) -> str:
     skipped = ", ".join(f"{n} {kind}" for kind, n in d["skipped"].items()) or "none"
     lines = [f"rtplan fit: {read_line(*d['read'])}; prior {d['prior']}, strength "
              f"{d['prior_strength']:g}; "
-             f"{d['transitions']} transitions and {d['choices']} choice"
-             f"{'' if d['choices'] == 1 else 's'} counted; rows "
+             f"{d['transitions']} transitions and {d['choices']} outcome"
+             f"{'' if d['choices'] == 1 else 's'} of {model.forced_action} counted; rows "
              f"skipped: {skipped}",
              f"rows without data (kept from the prior): {d['rows_without_data']} of "
-             f"{len(d['rows'])}; bad states (where the choice can be due) without a logged "
-             f"choice: {d['choice_states_without_data']} of {d['bad_states']}",
+             f"{len(d['rows'])}; bad states (where {model.forced_action} can be due) without "
+             f"a logged outcome: {d['choice_states_without_data']} of {d['bad_states']}",
              ""]
     per_state: dict[str, list[int]] = {}
     for r in d["rows"]:

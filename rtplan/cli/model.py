@@ -36,30 +36,53 @@ def add_parser(sub) -> None:
 
 def model_tables(model) -> dict:
     """Every table of the model, as ``model show --json`` prints it."""
+    import numpy as np
+
+    from ..model import paper_factors
     names = model.state_names
     everyone = (*model.actions, model.forced_action)
-    return {
+    space, terms = model.space, model.reward_terms
+
+    def levels(factor: str) -> tuple[str, ...]:
+        return space.factors[space.factor(factor)].levels
+
+    rewards: dict = {factor: dict(zip(levels(factor), values, strict=True))
+                     for factor, values in terms.per_level.items()}
+    rewards.update({"stop_reward": model.stop_reward, "default": model.default_reward})
+    for rs, by_factor in terms.per_action.items():
+        for factor, table in by_factor.items():
+            rewards.setdefault(factor, {})[rs] = {
+                a: dict(zip(levels(factor), row, strict=True))
+                for a, row in zip(everyone, table, strict=True)}
+    if terms.tables:
+        rewards["explicit"] = {rs: dict(zip(everyone, table, strict=True))
+                               for rs, table in terms.tables.items()}
+    rewards["table"] = {rs: dict(zip(everyone, model.reward_table(rs), strict=True))
+                        for rs in model.reward_sets}
+    out = {
         "read": [model.source], "wrote": [],
         "name": model.name, "source": model.source, "description": model.description,
-        "states": names, "state_index_form": [[s.rel, s.emo, s.conf] for s in model.states],
-        "initial": names[model.initial], "actions": list(model.actions),
-        "forced_action": model.forced_action,
+        "factors": {f.name: list(f.levels) for f in space.factors},
+        "states": names}
+    if space.is_paper:
+        out["state_index_form"] = [[int(r), int(e), int(c)]
+                                   for r, e, c in zip(*paper_factors(space), strict=True)]
+    out.update({
+        "initial": names[model.initial], "change_to": names[model.change_to],
+        "actions": list(model.actions), "forced_action": model.forced_action,
+        "rules": {name: [names[s] for s in np.flatnonzero(mask)]
+                  for name, mask in model.rules.items()},
+        "good_rule": model.good_rule,
+        "clinician": None if model.clinician is None else
+        {n: model.actions[a] for n, a in zip(names, model.clinician, strict=True)},
         "transitions": {a: model.transitions[i] for i, a in enumerate(model.actions)},
         "choice": {n: {"stop": row[0], "continue": row[1], "change": row[2]}
                    for n, row in zip(names, model.choice, strict=True)},
-        "rewards": {
-            "emotion": dict(zip(("Neg", "Neu", "Pos"), model.emotion_reward, strict=True)),
-            "confusion": dict(zip(("No", "Yes"), model.confusion_reward, strict=True)),
-            "stop_reward": model.stop_reward, "default": model.default_reward,
-            "relevance": {rs: {a: dict(zip(("NR", "IR", "RR"), row, strict=True))
-                               for a, row in zip(everyone, table, strict=True)}
-                          for rs, table in model.relevance_reward.items()},
-            "table": {rs: {a: row for a, row in zip(everyone, model.reward_table(rs), strict=True)}
-                      for rs in model.relevance_reward},
-        },
+        "rewards": rewards,
         "episode": vars(model.episode).copy(),
         "family": model.family, "knobs": dict(model.knobs),
-    }
+    })
+    return out
 
 
 def model_summary(model) -> dict:
@@ -73,7 +96,8 @@ def model_summary(model) -> dict:
                      "unrolled": int(episodic.live.sum()) + 2},
         "stationary": {"states": stationary.n_states, "rows": stationary.mdp.n_rows,
                        "reachable": int(stationary.mdp.labels["reachable"].sum())}}}
-    if set(("easy", "moderate", "difficult", "repeat", "explain", "comfort")) <= set(model.actions):
+    paper_actions = {"easy", "moderate", "difficult", "repeat", "explain", "comfort"}
+    if model.space.is_paper and paper_actions <= set(model.actions):
         from ..model.checks import section2
         summary["section2"] = {name: fails for name, fails in section2(model).items()}
     return summary
@@ -97,13 +121,18 @@ def run_show(args: argparse.Namespace) -> int:
              f"{', '.join(model.actions)}; forced {model.forced_action} after "
              f"{ep.choice_after} bad moments in a row",
              f"episode: {ep.max_rounds} rounds, {ep.max_triggers} triggers, gamma {ep.gamma}",
-             f"reward sets: {', '.join(model.relevance_reward)} (default {model.default_reward}); "
+             "factors: " + "; ".join(f"{f.name} {', '.join(f.levels)}" for f in model.space.factors)
+             + f" ({model.n_states} states)",
+             "rules: " + "; ".join(f"{name} ({int(mask.sum())} states)"
+                                   for name, mask in model.rules.items())
+             + f"; a change of trigger leads to {model.states[model.change_to].name}",
+             f"reward sets: {', '.join(model.reward_sets)} (default {model.default_reward}); "
              f"stop reward {model.stop_reward}", ""]
     names = model.state_names
     if (model.choice == model.choice[0]).all():
         stop, cont, change = model.choice[0]
-        lines.append(f"choice (every state): P(stop) {stop:g}, P(continue) {cont:g}, "
-                     f"P(change) {change:g}")
+        lines.append(f"{model.forced_action} (every state): P(stop) {stop:g}, "
+                     f"P(continue) {cont:g}, P(change) {change:g}")
     else:
         lines.append(table(["state", "P(stop)", "P(continue)", "P(change)"],
                            [[n, *row] for n, row in zip(names, model.choice, strict=True)], "lrrr"))

@@ -89,14 +89,21 @@ def result_data(result) -> dict:
         "source": result.model.source, "reward": aug.reward_set,
         "form": aug.form, "value": result.value, "value_undiscounted": ev.value_undiscounted,
         "p_stop": ev.p_stop, "p_stop_min": b.p_min, "p_stop_max": b.p_max,
-        "expected_rounds": ev.expected_rounds, "expected_rr": ev.expected_rr,
-        "bad_share": ev.bad_share, **sol.summary(), "p_stop_bounds_method": b.method,
+        "expected_rounds": ev.expected_rounds,
+        f"expected_{result.model.good_measure}": ev.expected_good,
+        "good_measure": result.model.good_measure, "bad_share": ev.bad_share,
+        **sol.summary(), "p_stop_bounds_method": b.method,
         "states": {"augmented": aug.n_states,
                    "reachable": int(aug.mdp.labels["reachable"].sum())},
         "policy": result.strategy(), "reachable": result.reachable(),
-        "state_index_form": {st.name: [st.rel, st.emo, st.conf] for st in result.model.states},
-        "bad_states": [st.name for st in result.model.states if st.bad],
+        "bad_states": [st.name for st, bad in zip(result.model.states,
+                                                  result.model.rules["bad"], strict=True) if bad],
     }
+    model = result.model
+    if model.space.is_paper:
+        from ..model import paper_factors
+        report["state_index_form"] = {st.name: [int(r), int(e), int(c)] for st, r, e, c in zip(
+            model.states, *paper_factors(model.space), strict=True)}
     if isinstance(aug, EpisodicModel):
         report["horizon"] = aug.horizon
         report["changes"] = result.changes()
@@ -115,7 +122,6 @@ def result_data(result) -> dict:
 
 def render(r: dict) -> str:
     """The report as text tables."""
-    from ..model import PwdState
     from ..output.tables import table
     lines = [f"rtplan solve --exact: {read_line(r['source'])} (model {r['model']}), reward "
              f"{r['reward']}, {r['form']} form"
@@ -139,13 +145,14 @@ def render(r: dict) -> str:
         ["P(stop), min over strategies", r["p_stop_min"]],
         ["P(stop), max over strategies", r["p_stop_max"]],
         ["expected rounds", r["expected_rounds"]],
-        ["expected relevant responses", r["expected_rr"]],
+        ["expected relevant responses" if r["good_measure"] == "rr" else
+         "expected good moments", r[f"expected_{r['good_measure']}"]],
         ["share of bad moments", r["bad_share"]]], "lr"))
     ks = sorted(next(iter(r["policy"].values())))
     rows = []
     for state, by_k in r["policy"].items():
-        st = PwdState.parse(state)
-        cells = [state, st.index_form, "yes" if st.bad else ""]
+        cells = [state, *([str(r["state_index_form"][state])] if "state_index_form" in r else []),
+                 "yes" if state in r["bad_states"] else ""]
         cells += [by_k[k] + ("" if k in r["reachable"][state] else " (unreached)")
                   for k in ks]
         if "changes" in r:
@@ -160,7 +167,8 @@ def render(r: dict) -> str:
         rows.append(cells)
     when = "first round, first trigger" if "horizon" in r else "every round: the stationary form"
     lines += ["", f"Optimal action per PwD state and bad-moment run k ({when}):"]
-    lines.append(table(["state", "[rel, emo, conf]", "bad"] + [f"k={k}" for k in ks]
+    index = ["[rel, emo, conf]"] if "state_index_form" in r else []
+    lines.append(table(["state", *index, "bad"] + [f"k={k}" for k in ks]
                        + (["changes (reachable k)"] if "changes" in r else []), rows))
     return "\n".join(lines + wrote_lines(r["wrote"]))
 

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..mdp.errors import ModelError
-from ..model import CHOICE_OUTCOMES, PwdModel, PwdState
+from ..model import CHOICE_OUTCOMES, PwdModel
 
 COLUMNS = ("session", "step", "trigger", "state", "action", "outcome", "next_state", "reward")
 
@@ -267,15 +267,14 @@ def _columns(model: PwdModel, raw: dict[str, np.ndarray], faults: _Faults) -> di
         codes = _codes(raw[column], {name: i for i, name in enumerate(model.state_names)})
         for v in np.unique(raw[column][codes < 0]):       # the index form, or no state
             try:
-                codes[raw[column] == v] = model.state_names.index(
-                    PwdState.parse(v.decode()).name)
+                codes[raw[column] == v] = model.state_index(v.decode())
             except (ValueError, UnicodeDecodeError):
                 pass
         return codes
 
     state = states("state")
     faults.add("unknown state", state < 0,
-               lambda i: str(_parse_error(_text(raw["state"][i]))))
+               lambda i: _parse_error(model, _text(raw["state"][i])))
     actions = {a: i for i, a in enumerate(model.actions)}
     actions[model.forced_action] = model.n_actions
     action = _codes(raw["action"], actions)
@@ -293,7 +292,7 @@ def _columns(model: PwdModel, raw: dict[str, np.ndarray], faults: _Faults) -> di
     next_given = raw["next_state"] != b""
     next_state = np.where(next_given, states("next_state"), -1)
     faults.add("unknown next_state", next_given & (next_state < 0),
-               lambda i: str(_parse_error(_text(raw["next_state"][i]))))
+               lambda i: _parse_error(model, _text(raw["next_state"][i])))
     reward = np.full(n, np.nan)
     bad_reward = np.zeros(n, dtype=bool)
     given_reward = raw["reward"] != b""
@@ -323,12 +322,12 @@ def _text(value) -> str:
     return bytes(value).decode(errors="replace")
 
 
-def _parse_error(text: str) -> ValueError:
+def _parse_error(model: PwdModel, text: str) -> str:
     try:
-        PwdState.parse(text)
+        model.state_index(text)
     except ValueError as exc:
-        return exc
-    return ValueError(f"{text!r} is not a state of the model")
+        return str(exc)
+    return f"{text!r} is not a state of the model"
 
 
 def _check_sequence(model: PwdModel, c: dict, faults: _Faults) -> None:
@@ -383,8 +382,8 @@ def _check_sequence(model: PwdModel, c: dict, faults: _Faults) -> None:
     faults.add("bad next_state", ended & (next_state >= 0),
                lambda i: "a session that stops has no next state")
     faults.add("bad next_state", forced & (outcome == change) & (next_state >= 0)
-               & (next_state != model.reset),
-               lambda i: f"a change of picture restarts at {model.states[model.reset].name}")
+               & (next_state != model.change_to),
+               lambda i: f"a change of picture restarts at {model.states[model.change_to].name}")
     faults.add("bad next_state", forced & (outcome == keep_on) & (next_state >= 0)
                & (next_state != state),
                lambda i: "continue stays in the same state")

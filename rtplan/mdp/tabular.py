@@ -98,15 +98,17 @@ def tabular_layers(T, n, start, choice, cls, succ, support, fixed, fixed_targets
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz", "arcp"},
       error_model="numpy")
 def sweep_many(layout, P, R, f_probs, f_rewards, gamma, T, active_dec, active_f, nominal,
-               table_idx, bounds):  # pragma: no cover - compiled
+               table_idx, bounds, by_class):  # pragma: no cover - compiled
     """:meth:`Tabular.sweep`: the backward sweep of each model b of the ``layout`` (a
     :class:`Layout`).
 
     ``P`` (B, C, A, S): the rows of one class side by side; ``R`` (B, A, S): the reward of
     action a into the j-th successor; ``f_probs``, ``f_rewards`` (B, F, W): the single-row
     states' entries; ``gamma`` (B,). ``nominal`` (T, n_choice) action ids, or zero rows for
-    none. Returns value, p_target, steps, nominal_value, p_min, p_max (each (B,)) and the
-    first-round actions of the choice states ``table_idx`` (B, len(table_idx))."""
+    none. ``by_class``: the choice states ordered by class, the order a round visits them in
+    (the states of one class read the same table rows, which stay in cache). Returns value,
+    p_target, steps, nominal_value, p_min, p_max (each (B,)) and the first-round actions of
+    the choice states ``table_idx`` (B, len(table_idx))."""
     dec, s_dec, succ = layout.choice, layout.cls, layout.succ
     f_states, f_targets = layout.fixed, layout.fixed_targets
     stopped, n, initial = layout.target, layout.n, layout.initial
@@ -146,7 +148,7 @@ def sweep_many(layout, P, R, f_probs, f_rewards, gamma, T, active_dec, active_f,
                         new[x, 3] += p * (r + gam * old[y, 3])
                         for j in (1, 2, 4, 5):
                             new[x, j] += p * old[y, j]
-            for i in range(dec.size):
+            for i in by_class:
                 if not active_dec[t, i]:
                     continue
                 x, s = dec[i], s_dec[i]
@@ -161,18 +163,21 @@ def sweep_many(layout, P, R, f_probs, f_rewards, gamma, T, active_dec, active_f,
                 hi, lo = 0.0, 0.0
                 for a in range(A):
                     q = 0.0
-                    for s2 in range(S):
-                        q += Pb[s, a, s2] * g[0, s2]
+                    if bounds:      # one pass over the row for all three: it is read once
+                        w_hi, w_lo = 0.0, 0.0
+                        for s2 in range(S):
+                            p = Pb[s, a, s2]
+                            q += p * g[0, s2]
+                            w_hi += p * g[4, s2]
+                            w_lo += p * g[5, s2]
+                        hi = w_hi if a == 0 else max(hi, w_hi)
+                        lo = w_lo if a == 0 else min(lo, w_lo)
+                    else:
+                        for s2 in range(S):
+                            q += Pb[s, a, s2] * g[0, s2]
                     q = r_sa[s, a] + gam * q
                     if best_a < 0 or q > best:
                         best, best_a = q, a
-                    if bounds:
-                        w_hi, w_lo = 0.0, 0.0
-                        for s2 in range(S):
-                            w_hi += Pb[s, a, s2] * g[4, s2]
-                            w_lo += Pb[s, a, s2] * g[5, s2]
-                        hi = w_hi if a == 0 else max(hi, w_hi)
-                        lo = w_lo if a == 0 else min(lo, w_lo)
                 w, rounds = 0.0, 1.0
                 for s2 in range(S):
                     w += Pb[s, best_a, s2] * g[1, s2]
@@ -331,7 +336,8 @@ class Tabular:
             else nominal
         out, first = sweep_many(lay, P, R, fixed_probs, fixed_rewards, gamma, self.horizon,
                                 self.active[:, lay.choice], self.active[:, lay.fixed],
-                                nominal_actions, table, bounds)
+                                nominal_actions, table, bounds,
+                                np.argsort(lay.cls, kind="stable"))
         return TabularSolution(value=out[0], p_target=out[1], steps=out[2],
                                nominal_value=out[3] if nominal is not None else None,
                                p_max=out[4] if bounds else None,

@@ -1,7 +1,8 @@
 """Section 2 of Yuan et al. (2021) as predicates over a model's transition tables.
 
 Each check returns the list of places where a statement fails ("action / state: why"), empty
-when it holds in every state. They apply to any model that has the six actions of the paper.
+when it holds in every state. They apply to any model in the paper's space
+(:func:`~rtplan.model.space.paper_factors`) that has the six actions of the paper.
 
 1. ``difficulty``: "as the difficulty level of the prompt increases ... the probabilities of
    the PwD responding relevantly and showing positive emotion will decrease, and the
@@ -25,14 +26,14 @@ from collections.abc import Callable, Iterator
 import numpy as np
 
 from .pwd_model import PwdModel
-from .space import PwdState
+from .space import paper_factors
 
 PROMPTS = ("easy", "moderate", "difficult")
 Term = tuple[float, str]    # (margin, the place and what fails there when the margin is <= 0)
 
 
 def _marginals(model: PwdModel):
-    rel, emo, conf = model.factors
+    rel, emo, conf = paper_factors(model.space)
     P = model.transitions
     return {
         "rr": P[:, :, rel == 2].sum(-1), "responds": P[:, :, rel > 0].sum(-1),
@@ -59,24 +60,27 @@ def _difficulty(model: PwdModel) -> Iterator[Term]:
 
 def _bad_state(model: PwdModel) -> Iterator[Term]:
     m = _marginals(model)
-    index = {st: i for i, st in enumerate(model.states)}
+    rel, emo, conf = paper_factors(model.space)
+    index = {(int(r), int(e), int(c)): i
+             for i, (r, e, c) in enumerate(zip(rel, emo, conf, strict=True))}
     for s, st in enumerate(model.states):
         others = []
-        if st.emo == -1:
-            others += [PwdState(st.rel, 0, st.conf), PwdState(st.rel, 1, st.conf)]
-        if st.conf == 1:
-            others.append(PwdState(st.rel, st.emo, 0))
+        if emo[s] == -1:
+            others += [index[rel[s], 0, conf[s]], index[rel[s], 1, conf[s]]]
+        if conf[s] == 1:
+            others.append(index[rel[s], emo[s], 0])
         for other in others:
             for a, action in enumerate(model.actions):
-                here, there = m["rr"][a, s], m["rr"][a, index[other]]
+                here, there = m["rr"][a, s], m["rr"][a, other]
                 yield there - here, (f"{action} / {st.name}: P(RR) {here:.4f} is not below "
-                                     f"{there:.4f} in {other.name}")
+                                     f"{there:.4f} in {model.states[other].name}")
 
 
 def _clarify(model: PwdModel) -> Iterator[Term]:
     m = _marginals(model)
+    conf = paper_factors(model.space).conf
     for s, st in enumerate(model.states):
-        if st.conf != 1:
+        if conf[s] != 1:
             continue
         for c in ("repeat", "explain"):
             for p in PROMPTS:
@@ -90,12 +94,13 @@ def _clarify(model: PwdModel) -> Iterator[Term]:
 def _comfort(model: PwdModel) -> Iterator[Term]:
     m = _marginals(model)
     ci = _act(model, "comfort")
+    paper = paper_factors(model.space)
     for s, st in enumerate(model.states):
-        if not st.bad:
+        if not paper.bad[s]:
             continue
         for p in PROMPTS:
             pi = _act(model, p)
-            keys = ["rr", "not_neg"] + (["better"] if st.emo < 1 else [])
+            keys = ["rr", "not_neg"] + (["better"] if paper.emo[s] < 1 else [])
             for key in keys:
                 yield m[key][ci, s] - m[key][pi, s], (
                     f"comfort vs {p} / {st.name}: P({key}) {m[key][ci, s]:.4f} "

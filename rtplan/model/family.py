@@ -38,7 +38,7 @@ from types import MappingProxyType
 import numpy as np
 
 from .pwd_model import PwdModel
-from .space import PwdState, factors
+from .space import Space, paper_factors
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
@@ -81,7 +81,7 @@ class Yuan2021:
     DEFAULTS = {"rel_explain_nr": 0.0, **{f"stay_{a}": 0.0 for a in PROMPTS}}
 
     @classmethod
-    def tables(cls, knobs: Mapping[str, float], states: tuple[PwdState, ...],
+    def tables(cls, knobs: Mapping[str, float], space: Space,
                actions: tuple[str, ...]) -> np.ndarray:
         """``P[a, s, s']`` in the given state and action order. Raises ``ValueError`` for
         knobs outside the family (unordered cuts)."""
@@ -89,7 +89,7 @@ class Yuan2021:
         for low, high in (("rel_cut_ir", "rel_cut_rr"), ("emo_cut_neu", "emo_cut_pos")):
             if not k[low] < k[high]:
                 raise ValueError(f"{low} ({k[low]}) must be below {high} ({k[high]})")
-        f = factors(states)
+        f = paper_factors(space)
         rel, emo, conf = (x.astype(float) for x in f[:3])
         bad = f.bad.astype(float)
         comfort = np.array([a == "comfort" for a in actions], dtype=float)[:, None]
@@ -114,7 +114,7 @@ class Yuan2021:
         p_conf = np.stack([1.0 - yes, yes], axis=-1)                    # (A, S, 2)
 
         drawn = p_rel[:, :, f.rel] * p_emo[:, :, f.emo + 1] * p_conf[:, :, f.conf]
-        return (1.0 - stay) * drawn + stay * np.eye(len(states))[None]
+        return (1.0 - stay) * drawn + stay * np.eye(space.n_states)[None]
 
 
 def _ordered(z: np.ndarray, cut_low: float, cut_high: float) -> np.ndarray:
@@ -134,6 +134,6 @@ def with_knobs(model: PwdModel, knobs: Mapping[str, float]) -> PwdModel:
     if model.family is None:
         raise ValueError(f"model {model.name!r} has no parametric family")
     merged = {**model.knobs, **knobs}
-    tables = FAMILIES[model.family].tables(merged, model.states, model.actions)
+    tables = FAMILIES[model.family].tables(merged, model.space, model.actions)
     tables.setflags(write=False)
     return dataclasses.replace(model, transitions=tables, knobs=MappingProxyType(merged))

@@ -13,7 +13,8 @@ from typing import Any, NoReturn
 import numpy as np
 
 from ..mdp.errors import ModelError
-from .pwd_model import ROW_SUM_TOLERANCE
+
+ROW_SUM_TOLERANCE = 1e-9   # how far a probability row may sum from 1 (nothing is renormalised)
 
 
 def kind(value: Any) -> str:
@@ -101,6 +102,19 @@ class Fields:
         self.only(table, set(labels), entry)
         return np.array([self.required_number(table, label, f"{entry}.{label}")
                          for label in labels])
+
+    def csv_lines(self, relative: str, entry: str) -> tuple[Path, list[list[str]]]:
+        """The path of the CSV file ``relative`` to the model file, and its rows."""
+        import csv  # here: most model files have no CSV, and start-up counts
+        path = Path(self.path).parent / relative
+        try:
+            if not path.is_file():
+                self.fail(entry, f"{str(path)!r} is not a file")
+            with path.open(newline="", encoding="utf-8-sig") as handle:  # spreadsheets add a BOM
+                return path, list(csv.reader(handle))
+        except (OSError, UnicodeDecodeError, csv.Error) as exc:
+            self.fail(entry, f"cannot read {str(path)!r} "
+                      f"({getattr(exc, 'strerror', None) or exc})")
 
     def probability_row(self, values: Any, width: int, entry: str) -> np.ndarray:
         """An array of ``width`` probabilities that sums to 1."""

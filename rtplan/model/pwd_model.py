@@ -9,18 +9,17 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from enum import IntEnum
-from functools import cached_property
 from types import MappingProxyType
 
 import numpy as np
 
 from ..mdp.errors import OptionError
-from .space import RESET, Factors, PwdState, factors
+from .fields import ROW_SUM_TOLERANCE
+from .rewards import RewardTerms
+from .space import Space, State
 
-ROW_SUM_TOLERANCE = 1e-9   # how far a probability row may sum from 1 (nothing is renormalised)
-RELEVANCE_LABELS = ("NR", "IR", "RR")
-EMOTION_LABELS = ("Neg", "Neu", "Pos")
-CONFUSION_LABELS = ("No", "Yes")
+__all__ = ["CHOICE_OUTCOMES", "ROW_SUM_TOLERANCE", "ChoiceOutcome", "EpisodeSettings",
+           "Posterior", "PwdModel"]
 
 
 class ChoiceOutcome(IntEnum):
@@ -99,8 +98,9 @@ class PwdModel:
     ----------
     name, source, description : str
         The model's name, the file it was read from, and its description.
-    states : tuple of PwdState
-        The 18 PwD states in the model's order; every array below is indexed in this order.
+    space : Space
+        The factors and the PwD states in the model's order; every array below is indexed in
+        this order.
     initial : int
         Index of the initial PwD state.
     actions : tuple of str
@@ -108,21 +108,30 @@ class PwdModel:
         ``forced_action`` has index ``n_actions`` wherever actions are indexed.
     forced_action : str
         The choice offered after ``choice_after`` bad moments in a row.
-    transitions : ndarray, shape (n_actions, 18, 18)
+    transitions : ndarray, shape (n_actions, S, S)
         ``transitions[a, s, s'] = P(s' | s, a)``.
-    choice : ndarray, shape (18, 3)
+    choice : ndarray, shape (S, 3)
         ``choice[s, o]``: probability of outcome ``o`` (:class:`ChoiceOutcome`) when the choice
         is offered in state ``s``.
-    emotion_reward, confusion_reward : ndarray, shapes (3,) and (2,)
-        Reward components of the next state's emotion (Neg, Neu, Pos) and confusion (No, Yes).
-    relevance_reward : mapping str -> ndarray, shape (n_actions + 1, 3)
-        Per reward set, the response-relevance component (NR, IR, RR) of each action,
-        the forced action last.
+    reward_terms : RewardTerms
+        The reward's terms per reward set (:mod:`rtplan.model.rewards`).
     default_reward : str
         The reward set used when none is named.
     stop_reward : float
         Reward of the PwD stopping the session.
     episode : EpisodeSettings
+    rules : mapping str -> ndarray of bool, shape (S,)
+        The model's named conditions (:mod:`rtplan.model.rules`), ``bad`` (a bad moment)
+        among them.
+    good_rule : str
+        The rule counted as a good moment after each learnable action (the paper's: a
+        relevant response).
+    good_measure : str
+        The name of that count (``rr`` in the paper's model, ``good`` otherwise).
+    change_to : int
+        Index of the state a change of memory trigger puts the PwD in.
+    clinician : ndarray of int, shape (S,), or None
+        The model's clinician rule: an action index per state.
     family : str or None
         The parametric family the tables come from, if any.
     knobs : mapping str -> float
@@ -134,18 +143,21 @@ class PwdModel:
     name: str
     source: str
     description: str
-    states: tuple[PwdState, ...]
+    space: Space
     initial: int
     actions: tuple[str, ...]
     forced_action: str
     transitions: np.ndarray
     choice: np.ndarray
-    emotion_reward: np.ndarray
-    confusion_reward: np.ndarray
-    relevance_reward: Mapping[str, np.ndarray]
+    reward_terms: RewardTerms
     default_reward: str
     stop_reward: float
     episode: EpisodeSettings
+    rules: Mapping[str, np.ndarray]
+    good_rule: str
+    good_measure: str
+    change_to: int
+    clinician: np.ndarray | None = None
     family: str | None = None
     knobs: Mapping[str, float] = field(default_factory=dict)
     posterior: Posterior | None = None
@@ -155,13 +167,22 @@ class PwdModel:
         # is rebuilt from plain dicts, read-only again
         state = {f.name: getattr(self, f.name) for f in fields(self)}
         state["knobs"] = dict(self.knobs)
-        state["relevance_reward"] = dict(self.relevance_reward)
+        state["rules"] = dict(self.rules)
+        terms = self.reward_terms
+        state["reward_terms"] = (dict(terms.per_level),
+                                 {k: dict(v) for k, v in terms.per_action.items()},
+                                 dict(terms.tables), terms.sets)
         return _rebuild_model, (state,)
 
     @property
+    def states(self) -> tuple[State, ...]:
+        """The PwD states, in the model's order."""
+        return self.space.states
+
+    @property
     def n_states(self) -> int:
-        """Number of PwD states (18)."""
-        return len(self.states)
+        """Number of PwD states."""
+        return self.space.n_states
 
     @property
     def n_actions(self) -> int:
@@ -171,23 +192,22 @@ class PwdModel:
     @property
     def state_names(self) -> list[str]:
         """The states' names, in the model's order."""
-        return [s.name for s in self.states]
+        return self.space.names
 
     @property
-    def reset(self) -> int:
-        """Index of NR-Neu-No, where a change of memory trigger puts the PwD."""
-        return self.states.index(RESET)
-
-    @cached_property
-    def factors(self) -> Factors:
-        """Relevance, emotion and confusion of each state, as arrays in the model's order."""
-        return factors(self.states)
+    def reward_sets(self) -> tuple[str, ...]:
+        """The reward sets, in the file's order."""
+        return self.reward_terms.sets
 
     def masks(self) -> dict[str, np.ndarray]:
-        """Boolean masks over the PwD states: ``bad``, ``negative``, ``confused``, ``relevant``."""
-        f = self.factors
-        return {"bad": f.bad, "negative": f.emo == -1, "confused": f.conf == 1,
-                "relevant": f.rel == 2}
+        """Boolean masks over the PwD states, by label: the model's rules (``bad`` among
+        them), then ``<factor>_<level>`` for every level."""
+        return {**self.rules, **self.space.level_labels()}
+
+    def state_index(self, value) -> int:
+        """The index of a state given by name (or, in the paper's space, index form).
+        Raises ``ValueError`` otherwise."""
+        return self.space.index(value)
 
     def reward_set(self, name: str | None = None) -> str:
         """The reward set ``name`` (default: the model's), checked to exist.
@@ -198,25 +218,34 @@ class PwdModel:
             If the model has no such set.
         """
         name = self.default_reward if name is None else name
-        if name not in self.relevance_reward:
+        if name not in self.reward_sets:
             raise OptionError("reward", name, "the model has no such reward set (it has "
-                              f"{', '.join(self.relevance_reward)})")
+                              f"{', '.join(self.reward_sets)})")
         return name
 
     def reward_table(self, reward_set: str | None = None) -> np.ndarray:
-        """``R[a, s'] = emotion(s') + confusion(s') + relevance(a, s')``, shape (n_actions+1, 18),
-        the forced action last."""
-        name = self.reward_set(reward_set)
-        f = self.factors
-        state_part = self.emotion_reward[f.emo + 1] + self.confusion_reward[f.conf]
-        return state_part[None, :] + self.relevance_reward[name][:, f.rel]
+        """``R[a, s']``, the sum of the reward set's terms, shape (n_actions+1, S), the forced
+        action last."""
+        return self.reward_terms.table(self.space, self.reward_set(reward_set),
+                                       self.n_actions + 1)
+
+    def reward_components(self, reward_set: str | None = None) -> dict[str, np.ndarray]:
+        """The terms of :meth:`reward_table`, each (n_actions+1, S), by component name."""
+        return self.reward_terms.components(self.space, self.reward_set(reward_set),
+                                            self.n_actions + 1)
 
 
 def _rebuild_model(state: dict) -> PwdModel:
     """The model :meth:`PwdModel.__reduce__` took apart."""
-    for table in (state["transitions"], state["choice"], state["emotion_reward"],
-                  state["confusion_reward"], *state["relevance_reward"].values()):
+    per_level, per_action, tables, sets = state["reward_terms"]
+    state["reward_terms"] = RewardTerms(
+        per_level=MappingProxyType(per_level),
+        per_action=MappingProxyType({k: MappingProxyType(v) for k, v in per_action.items()}),
+        tables=MappingProxyType(tables), sets=sets)
+    for table in (state["transitions"], state["choice"], *per_level.values(), *tables.values(),
+                  *(a for t in per_action.values() for a in t.values()), *state["rules"].values(),
+                  *([state["clinician"]] if state["clinician"] is not None else [])):
         table.setflags(write=False)
     state["knobs"] = MappingProxyType(state["knobs"])
-    state["relevance_reward"] = MappingProxyType(state["relevance_reward"])
+    state["rules"] = MappingProxyType(state["rules"])
     return PwdModel(**state)

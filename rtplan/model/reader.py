@@ -4,15 +4,14 @@ section into a :class:`~rtplan.model.pwd_model.PwdModel` (:func:`load_model`).
 A model file (``models/*.toml``) has the sections
 
 ``[model]``        ``name``, optional ``description``;
-``[space]``        ``states`` (the 18 PwD states, by name or index form; this order is the model's
-                   state order), ``initial``, ``actions`` (the learnable robot actions) and
-                   ``forced_action`` (the choice offered after ``choice_after`` bad moments);
+``[space]``        the factors and states, the initial state, the state after a change of
+                   trigger, the learnable actions and the forced action (:mod:`.shape`);
+``[rules]``        the bad and good moments, other named conditions and the clinician rule
+                   (:mod:`.shape`, :mod:`.rules`);
 ``[transitions]``  see :mod:`rtplan.model.transitions`;
 ``[choice]``       ``stop``, ``continue``, ``change`` (constant), or ``[choice.per_state]`` with
                    one such inline table per state;
-``[rewards]``      ``emotion`` {Neg, Neu, Pos}, ``confusion`` {No, Yes}, ``stop_reward``,
-                   ``default`` (a reward-set name) and ``[rewards.relevance.<set>]``: per action
-                   (learnable or forced) or ``other``, the inline table {NR, IR, RR};
+``[rewards]``      the reward terms and sets (:mod:`rtplan.model.rewards`);
 ``[episode]``      ``max_rounds``, ``max_triggers``, ``choice_after``, ``gamma``.
 
 Nothing is filled in or renormalised: every fault is a :class:`~rtplan.mdp.errors.ModelError`
@@ -28,17 +27,11 @@ import numpy as np
 
 from ..mdp.errors import ModelError
 from ..mdp.io.text import parse_toml, read_text
-from .fields import Fields, kind
-from .pwd_model import (
-    CHOICE_OUTCOMES,
-    CONFUSION_LABELS,
-    EMOTION_LABELS,
-    RELEVANCE_LABELS,
-    EpisodeSettings,
-    Posterior,
-    PwdModel,
-)
-from .space import CANONICAL, PwdState
+from .fields import Fields
+from .pwd_model import CHOICE_OUTCOMES, EpisodeSettings, Posterior, PwdModel
+from .rewards import read_rewards
+from .shape import read_rules, read_space
+from .space import Space
 from .transitions import read_transitions
 
 BUNDLED = Path(__file__).resolve().parent / "bundled"
@@ -105,31 +98,45 @@ def load_model(spec: str | Path = "yuan2021") -> PwdModel:
 
 def read_model(f: Fields, data: dict) -> PwdModel:
     """The model from the parsed TOML of a whole file."""
-    f.only(data, {"model", "space", "transitions", "choice", "rewards", "episode", "posterior"},
-           "")
+    f.only(data, {"model", "space", "rules", "transitions", "choice", "rewards", "episode",
+                  "posterior"}, "")
     meta = f.table(data, "model", "model")
     f.only(meta, {"name", "description"}, "model")
     name = f.string(meta, "name", "model.name")
     description = f.string(meta, "description", "model.description", default="")
-    states, initial, actions, forced = read_space(f, f.table(data, "space", "space"))
+    shape = read_space(f, f.table(data, "space", "space"))
+    space, actions = shape["space"], shape["actions"]
+    rules = read_rules(f, f.table(data, "rules", "rules") if "rules" in data else None,
+                       space, actions, shape.pop("paper_defaults"))
     transitions, family, knobs = read_transitions(
-        f, f.table(data, "transitions", "transitions"), states, actions)
-    choice = read_choice(f, f.table(data, "choice", "choice"), states)
-    rewards = read_rewards(f, f.table(data, "rewards", "rewards"), (*actions, forced))
+        f, f.table(data, "transitions", "transitions"), space, actions)
+    choice = read_choice(f, f.table(data, "choice", "choice"), space)
+    rewards = read_rewards(f, f.table(data, "rewards", "rewards"), space,
+                           (*actions, shape["forced_action"]))
+    _check_structure_names(f, rewards["reward_terms"], rules["good_measure"])
     episode = read_episode(f, f.table(data, "episode", "episode"))
-    posterior = read_posterior(f, f.table(data, "posterior", "posterior"), states, actions) \
+    posterior = read_posterior(f, f.table(data, "posterior", "posterior"), space, actions) \
         if "posterior" in data else None
-    for array in (transitions, choice, rewards["emotion_reward"], rewards["confusion_reward"],
-                  *rewards["relevance_reward"].values()):
+    for array in (transitions, choice):
         array.setflags(write=False)
     return PwdModel(
-        name=name, source=str(f.path), description=description,
-        states=states, initial=initial, actions=actions, forced_action=forced,
-        transitions=transitions, choice=choice, episode=episode, family=family,
-        knobs=MappingProxyType(knobs), posterior=posterior, **rewards)
+        name=name, source=str(f.path), description=description, transitions=transitions,
+        choice=choice, episode=episode, family=family, knobs=MappingProxyType(knobs),
+        posterior=posterior, **shape, **rules, **rewards)
 
 
-def read_posterior(f: Fields, table: dict, states, actions) -> Posterior:
+def _check_structure_names(f: Fields, terms, good_measure: str) -> None:
+    """Reward sets and components become reward structures of one namespace, beside the
+    measures ``rounds``, ``bad`` and the good-moment count."""
+    seen = {"rounds": "a measure", "bad": "a measure", good_measure: "a measure"}
+    for name in (*terms.sets, *terms.component_names()):
+        if name in seen:
+            f.fail("rewards", f"the reward structure name {name!r} is taken twice (by "
+                   f"{seen[name]}); rename a reward set")
+        seen[name] = "a reward set or component"
+
+
+def read_posterior(f: Fields, table: dict, space: Space, actions) -> Posterior:
     """``[posterior]`` (written by ``rtplan fit``): the prior's name and strength, the counts
     of transitions per action and state, and the counts of choice outcomes per state."""
     f.only(table, {"prior", "prior_strength", "counts", "choice_counts"}, "posterior")
@@ -138,8 +145,8 @@ def read_posterior(f: Fields, table: dict, states, actions) -> Posterior:
         if "prior_strength" in table else f.fail("posterior.prior_strength", "missing key")
     if strength < 0:
         f.fail("posterior.prior_strength", f"must be at least 0, not {strength}")
-    names = [s.name for s in states]
-    counts = np.zeros((len(actions), len(states), len(states)))
+    names = space.names
+    counts = np.zeros((len(actions), len(names), len(names)))
     by_action = f.table(table, "counts", "posterior.counts")
     f.only(by_action, set(actions), "posterior.counts")
     for a, action in enumerate(actions):
@@ -149,8 +156,8 @@ def read_posterior(f: Fields, table: dict, states, actions) -> Posterior:
             entry = f"posterior.counts.{action}.{name}"
             if name not in rows:
                 f.fail(entry, "missing row")
-            counts[a, s] = _counts(f, rows[name], len(states), entry)
-    choice = np.zeros((len(states), len(CHOICE_OUTCOMES)))
+            counts[a, s] = _counts(f, rows[name], len(names), entry)
+    choice = np.zeros((len(names), len(CHOICE_OUTCOMES)))
     by_state = f.table(table, "choice_counts", "posterior.choice_counts")
     f.only(by_state, set(names), "posterior.choice_counts")
     for s, name in enumerate(names):
@@ -173,55 +180,9 @@ def _counts(f: Fields, values, size: int, entry: str) -> np.ndarray:
     return out
 
 
-def _state(f: Fields, value, entry: str) -> PwdState:
-    try:
-        return PwdState.parse(value)
-    except ValueError as exc:
-        f.fail(entry, str(exc))
-
-
-def read_space(f: Fields, space: dict) -> tuple[tuple[PwdState, ...], int, tuple[str, ...], str]:
-    """``[space]``: the states in the model's order, the initial state's index, the learnable
-    actions and the forced action."""
-    f.only(space, {"states", "initial", "actions", "forced_action"}, "space")
-    raw = space.get("states")
-    if raw is None:
-        f.fail("space.states", "missing key")
-    if not isinstance(raw, list):
-        f.fail("space.states", f"must be an array of states, not {kind(raw)}")
-    states: list[PwdState] = []
-    for i, value in enumerate(raw):
-        state = _state(f, value, f"space.states[{i}]")
-        if state in states:
-            f.fail(f"space.states[{i}]", f"state {state.name} is listed twice")
-        states.append(state)
-    missing = [s.name for s in CANONICAL if s not in states]
-    if missing:
-        f.fail("space.states", f"must list all 18 PwD states; missing {', '.join(missing)}")
-    if "initial" not in space:
-        f.fail("space.initial", "missing key")
-    initial = states.index(_state(f, space["initial"], "space.initial"))
-
-    raw_actions = space.get("actions")
-    if not isinstance(raw_actions, list) or not raw_actions:
-        f.fail("space.actions", "missing key" if raw_actions is None
-               else "must be a non-empty array of action names")
-    forced = f.string(space, "forced_action", "space.forced_action")
-    if not forced.isidentifier():
-        f.fail("space.forced_action", f"{forced!r} is not an action name")
-    actions: list[str] = []
-    for i, a in enumerate(raw_actions):
-        if not isinstance(a, str) or not a.isidentifier():
-            f.fail(f"space.actions[{i}]", f"{a!r} is not an action name (a word like 'easy')")
-        if a in actions or a == forced or a == "other":
-            f.fail(f"space.actions[{i}]", f"action name {a!r} is "
-                   + ("listed twice" if a in actions else "reserved"))
-        actions.append(a)
-    return tuple(states), initial, tuple(actions), forced
-
-
-def read_choice(f: Fields, section: dict, states: tuple[PwdState, ...]) -> np.ndarray:
-    """``[choice]``: the outcome probabilities (stop, continue, change), shape (18, 3)."""
+def read_choice(f: Fields, section: dict, space: Space) -> np.ndarray:
+    """``[choice]``: the outcome probabilities (stop, continue, change), shape (S, 3)."""
+    states = space.states
     def outcome_row(table: dict, entry: str) -> np.ndarray:
         row = f.labelled(table, CHOICE_OUTCOMES, entry)
         f.check_distribution(row, entry)
@@ -234,46 +195,6 @@ def read_choice(f: Fields, section: dict, states: tuple[PwdState, ...]) -> np.nd
     f.only(per_state, {s.name for s in states}, "choice.per_state")
     return np.array([outcome_row(f.table(per_state, s.name, f"choice.per_state.{s.name}"),
                                  f"choice.per_state.{s.name}") for s in states])
-
-
-def read_rewards(f: Fields, section: dict, everyone: tuple[str, ...]) -> dict:
-    """``[rewards]``, as the PwdModel fields emotion_reward, confusion_reward,
-    relevance_reward, default_reward and stop_reward; ``everyone`` lists every action, the
-    forced one last."""
-    f.only(section, {"emotion", "confusion", "stop_reward", "default", "relevance"}, "rewards")
-    emotion = f.labelled(f.table(section, "emotion", "rewards.emotion"), EMOTION_LABELS,
-                         "rewards.emotion")
-    confusion = f.labelled(f.table(section, "confusion", "rewards.confusion"),
-                           CONFUSION_LABELS, "rewards.confusion")
-    stop_reward = f.required_number(section, "stop_reward", "rewards.stop_reward")
-    sets = f.table(section, "relevance", "rewards.relevance")
-    if not sets:
-        f.fail("rewards.relevance", "defines no reward set")
-    relevance = {name: _relevance_set(f, per_action, f"rewards.relevance.{name}", everyone)
-                 for name, per_action in sets.items()}
-    default = f.string(section, "default", "rewards.default")
-    if default not in relevance:
-        f.fail("rewards.default", f"names no reward set (the model has {', '.join(relevance)})")
-    return {"emotion_reward": emotion, "confusion_reward": confusion,
-            "relevance_reward": MappingProxyType(relevance), "default_reward": default,
-            "stop_reward": stop_reward}
-
-
-def _relevance_set(f: Fields, per_action, entry: str, everyone: tuple[str, ...]) -> np.ndarray:
-    """One reward set: the (NR, IR, RR) components of every action, shape (len(everyone), 3)."""
-    if not isinstance(per_action, dict):
-        f.fail(entry, f"must be a table, not {kind(per_action)}")
-    f.only(per_action, {*everyone, "other"}, entry)
-    rows = []
-    for action in everyone:
-        key = action if action in per_action else "other"
-        if key not in per_action:
-            f.fail(f"{entry}.{action}", "missing (and no 'other' entry covers it)")
-        table = per_action[key]
-        if not isinstance(table, dict):
-            f.fail(f"{entry}.{key}", f"must be a table {{NR, IR, RR}}, not {kind(table)}")
-        rows.append(f.labelled(table, RELEVANCE_LABELS, f"{entry}.{key}"))
-    return np.array(rows)
 
 
 def read_episode(f: Fields, section: dict) -> EpisodeSettings:

@@ -1,7 +1,7 @@
 """The ``[transitions]`` section of a model file, in its three forms.
 
 * ``family`` + ``[transitions.knobs]``: a parametric family (:mod:`rtplan.model.family`);
-* ``[transitions.table.<action>]``: one row of 18 probabilities per state, in ``space.states``
+* ``[transitions.table.<action>]``: one row of S probabilities per state, in ``space.states``
   order;
 * ``csv``: a long CSV file ``action,state,next_state,prob`` (relative to the model file;
   absent pairs are 0).
@@ -16,12 +16,12 @@ import numpy as np
 
 from .family import FAMILIES
 from .fields import Fields
-from .space import PwdState
+from .space import Space
 
 Tables = tuple[np.ndarray, str | None, dict[str, float]]   # P[a, s, s'], family, knobs
 
 
-def read_transitions(f: Fields, section: dict, states: tuple[PwdState, ...],
+def read_transitions(f: Fields, section: dict, space: Space,
                      actions: tuple[str, ...]) -> Tables:
     """The tables ``P[a, s, s']``, and the family and knobs they come from (if any)."""
     modes = [k for k in ("family", "table", "csv") if k in section]
@@ -29,14 +29,14 @@ def read_transitions(f: Fields, section: dict, states: tuple[PwdState, ...],
         f.fail("transitions", "needs exactly one of 'family' (parametric), 'table' "
                f"(explicit rows) or 'csv' (a long CSV file); found {modes or 'none'}")
     if modes[0] == "family":
-        return _family(f, section, states, actions)
+        return _family(f, section, space, actions)
     if modes[0] == "table":
-        return _table(f, section, states, actions), None, {}
+        return _table(f, section, space.states, actions), None, {}
     f.only(section, {"csv"}, "transitions")
-    return _csv(f, f.string(section, "csv", "transitions.csv"), states, actions), None, {}
+    return _csv(f, f.string(section, "csv", "transitions.csv"), space, actions), None, {}
 
 
-def _family(f: Fields, section: dict, states, actions) -> Tables:
+def _family(f: Fields, section: dict, space: Space, actions) -> Tables:
     f.only(section, {"family", "knobs"}, "transitions")
     name = f.string(section, "family", "transitions.family")
     if name not in FAMILIES:
@@ -55,12 +55,16 @@ def _family(f: Fields, section: dict, states, actions) -> Tables:
     if sorted(actions) != sorted(family.ACTIONS):
         f.fail("space.actions", f"family {name!r} defines the actions "
                f"{', '.join(family.ACTIONS)}; the model lists {', '.join(actions)}")
+    if not space.is_paper:
+        f.fail("transitions.family", f"family {name!r} is defined on the paper's space "
+               "(relevance x emotion x confusion, all 18 states); give explicit or CSV "
+               "transitions for another space")
     try:
-        tables = family.tables(knobs, states, actions)
+        tables = family.tables(knobs, space, actions)
     except ValueError as exc:
         f.fail("transitions.knobs", str(exc))
     for a, action in enumerate(actions):
-        for s, state in enumerate(states):
+        for s, state in enumerate(space.states):
             entry = f"transitions (family {name}) {action} {state.name}"
             if not np.all(np.isfinite(tables[a, s])):
                 f.fail(entry, "the knobs give a non-finite probability")
@@ -85,22 +89,12 @@ def _table(f: Fields, section: dict, states, actions) -> np.ndarray:
     return tables
 
 
-def _csv(f: Fields, relative: str, states, actions) -> np.ndarray:
-    import csv  # here: most model files have no CSV, and start-up counts
-    from pathlib import Path
-    path = Path(f.path).parent / relative
-    try:
-        if not path.is_file():
-            f.fail("transitions.csv", f"{str(path)!r} is not a file")
-        with path.open(newline="", encoding="utf-8-sig") as handle:   # spreadsheets add a BOM
-            lines = list(csv.reader(handle))
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        f.fail("transitions.csv", f"cannot read {str(path)!r} "
-               f"({getattr(exc, 'strerror', None) or exc})")
+def _csv(f: Fields, relative: str, space: Space, actions) -> np.ndarray:
+    path, lines = f.csv_lines(relative, "transitions.csv")
     where = f"transitions.csv ({path})"
     if not lines or [c.strip() for c in lines[0]] != ["action", "state", "next_state", "prob"]:
         f.fail(f"{where} line 1", "the header must be action,state,next_state,prob")
-    index = {s: i for i, s in enumerate(states)}
+    states = space.states
     action_index = {a: i for i, a in enumerate(actions)}
     n = len(states)
     tables = np.zeros((len(actions), n, n))
@@ -109,7 +103,7 @@ def _csv(f: Fields, relative: str, states, actions) -> np.ndarray:
         if not line or all(not c.strip() for c in line):
             continue
         entry = f"{where} line {number}"
-        a, s, t, value = _csv_entry(f, line, entry, action_index, index)
+        a, s, t, value = _csv_entry(f, line, entry, action_index, space)
         if seen[a, s, t]:
             f.fail(entry, f"repeats the entry {actions[a]},{states[s].name},{states[t].name}")
         seen[a, s, t] = True
@@ -123,7 +117,7 @@ def _csv(f: Fields, relative: str, states, actions) -> np.ndarray:
 
 
 def _csv_entry(f: Fields, line: list[str], entry: str, action_index: Mapping[str, int],
-               index: Mapping[PwdState, int]) -> tuple[int, int, int, float]:
+               space: Space) -> tuple[int, int, int, float]:
     """(action, state, next state, probability) of one CSV line."""
     if len(line) != 4:
         f.fail(entry, f"has {len(line)} fields, expected 4")
@@ -133,7 +127,7 @@ def _csv_entry(f: Fields, line: list[str], entry: str, action_index: Mapping[str
     ids = []
     for label in (state, nxt):
         try:
-            ids.append(index[PwdState.parse(label)])
+            ids.append(space.index(label))
         except ValueError as exc:
             f.fail(entry, str(exc))
     try:

@@ -4,21 +4,32 @@ from __future__ import annotations
 
 import numpy as np
 
-from .pwd_model import CHOICE_OUTCOMES, CONFUSION_LABELS, EMOTION_LABELS, RELEVANCE_LABELS, PwdModel
+from .pwd_model import CHOICE_OUTCOMES, PwdModel
+from .space import PAPER_CHANGE_TO
 
 
 def to_explicit_toml(model: PwdModel) -> str:
     """The model as an explicit-form model file: loads back to identical tables (floats are
-    written with ``repr``, which round-trips exactly)."""
+    written with ``repr``, which round-trips exactly). A model in the paper's implicit space
+    keeps that form; any other writes its factors, and its rules as listed states."""
     q = _toml_string
+    implicit = model.good_measure == "rr"      # read without factors and rules (paper's)
     lines = ["# Explicit form of model " + q(model.name) + ", written by `rtplan model explicit`",
              f"# from {model.source}" + (f" (family {model.family})" if model.family else "") + ".",
              "", "[model]", f"name = {q(model.name)}", f"description = {q(model.description)}",
-             "", "[space]",
-             "states = [" + ", ".join(q(s.name) for s in model.states) + "]",
-             f"initial = {q(model.states[model.initial].name)}",
-             "actions = [" + ", ".join(q(a) for a in model.actions) + "]",
-             f"forced_action = {q(model.forced_action)}", ""]
+             "", "[space]"]
+    if not implicit:
+        lines.append("factors = {" + ", ".join(
+            f"{f.name} = [" + ", ".join(q(level) for level in f.levels) + "]"
+            for f in model.space.factors) + "}")
+    lines += ["states = [" + ", ".join(q(s.name) for s in model.states) + "]",
+              f"initial = {q(model.states[model.initial].name)}"]
+    if not implicit or model.states[model.change_to].name != PAPER_CHANGE_TO:
+        lines.append(f"change_to = {q(model.states[model.change_to].name)}")
+    lines += ["actions = [" + ", ".join(q(a) for a in model.actions) + "]",
+              f"forced_action = {q(model.forced_action)}", ""]
+    if not implicit:
+        lines += _rules_lines(model)
     lines += _rows_by_action(model, "transitions.table", model.transitions,
                              lambda p: repr(float(p)))
     outcomes = CHOICE_OUTCOMES
@@ -26,22 +37,64 @@ def to_explicit_toml(model: PwdModel) -> str:
     for s, state in enumerate(model.states):
         lines.append(f"{q(state.name)} = {{" + ", ".join(
             f"{o} = {float(model.choice[s, i])!r}" for i, o in enumerate(outcomes)) + "}")
-    lines += ["", "[rewards]",
-              f"emotion = {_inline(EMOTION_LABELS, model.emotion_reward)}",
-              f"confusion = {_inline(CONFUSION_LABELS, model.confusion_reward)}",
-              f"stop_reward = {model.stop_reward!r}", f"default = {q(model.default_reward)}", ""]
-    for set_name, table in model.relevance_reward.items():
-        lines.append(f"[rewards.relevance.{q(set_name)}]")
-        for action, row in zip((*model.actions, model.forced_action), table, strict=True):
-            lines.append(f"{action} = {{" + ", ".join(
-                f"{k} = {float(v)!r}" for k, v in zip(RELEVANCE_LABELS, row, strict=True)) + "}")
-        lines.append("")
+    lines += ["", *_reward_lines(model)]
     ep = model.episode
     lines += ["[episode]", f"max_rounds = {ep.max_rounds}", f"max_triggers = {ep.max_triggers}",
               f"choice_after = {ep.choice_after}", f"gamma = {ep.gamma!r}", ""]
     if model.posterior is not None:
         lines += _posterior_lines(model)
     return "\n".join(lines)
+
+
+def _states_array(model: PwdModel, mask: np.ndarray) -> str:
+    return "[" + ", ".join(_toml_string(model.state_names[s]) for s in np.flatnonzero(mask)) + "]"
+
+
+def _rules_lines(model: PwdModel) -> list[str]:
+    """``[rules]`` with every condition as its listed states (exact, whatever it was
+    written as) and the clinician rule as one entry per action."""
+    lines = ["[rules]"]
+    lines += [f"{name} = {_states_array(model, mask)}" for name, mask in model.rules.items()]
+    if model.clinician is not None:
+        used = list(dict.fromkeys(int(a) for a in model.clinician))
+        entries = [f"{{when = {_states_array(model, model.clinician == a)}, "
+                   f"do = {_toml_string(model.actions[a])}}}" for a in used[:-1]]
+        entries.append(f"{{do = {_toml_string(model.actions[used[-1]])}}}")
+        lines.append("clinician = [" + ", ".join(entries) + "]")
+    return lines + [""]
+
+
+def _reward_lines(model: PwdModel) -> list[str]:
+    """``[rewards]``: the per-level terms, then per reward set its per-action terms and its
+    explicit table."""
+    q = _toml_string
+    terms, space = model.reward_terms, model.space
+    everyone = (*model.actions, model.forced_action)
+    with_sets = {f for by_factor in terms.per_action.values() for f in by_factor}
+    lines = ["[rewards]"]
+    for factor, values in terms.per_level.items():
+        levels = space.factors[space.factor(factor)].levels
+        if factor not in with_sets:
+            lines.append(f"{factor} = {_inline(levels, values)}")
+    lines += [f"stop_reward = {model.stop_reward!r}", f"default = {q(model.default_reward)}", ""]
+    for factor, values in terms.per_level.items():
+        if factor in with_sets:     # its levels in its own table, so that its sets can follow
+            levels = space.factors[space.factor(factor)].levels
+            lines += [f"[rewards.{factor}]", *(f"{k} = {float(v)!r}"
+                                               for k, v in zip(levels, values, strict=True)), ""]
+    for set_name, by_factor in terms.per_action.items():
+        for factor, table in by_factor.items():
+            levels = space.factors[space.factor(factor)].levels
+            lines.append(f"[rewards.{factor}.{q(set_name)}]")
+            lines += [f"{action} = {_inline(levels, row)}"
+                      for action, row in zip(everyone, table, strict=True)]
+            lines.append("")
+    for set_name, table in terms.tables.items():
+        lines.append(f"[rewards.table.{q(set_name)}]")
+        lines += [f"{action} = [" + ", ".join(repr(float(v)) for v in row) + "]"
+                  for action, row in zip(everyone, table, strict=True)]
+        lines.append("")
+    return lines
 
 
 def _posterior_lines(model: PwdModel) -> list[str]:

@@ -129,7 +129,7 @@ def fidelity(model: PwdModel, log_path: Path = TABLE2_LOG) -> Fidelity:
     """The three measures for ``model``, which needs the reward sets R1 and R2 and the
     paper's state and action names."""
     from ..data.log import counted_rows, log_likelihood, read_log
-    missing = {"R1", "R2"} - set(model.relevance_reward)
+    missing = {"R1", "R2"} - set(model.reward_sets)
     if missing:
         raise ModelError(model.name, "rewards.relevance", f"fidelity to the paper needs the "
                          f"reward sets R1 and R2 (missing: {', '.join(sorted(missing))})")

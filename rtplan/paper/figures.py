@@ -158,14 +158,16 @@ def trajectory_rows(model, trajectories: np.ndarray) -> list[dict]:
     """The sessions of pi*' as rows: session, step, state (name and [rel, emo, conf]), k,
     action (0-indexed as in the paper: 6 = offer choice) and the PwD's choice."""
     choice = {0: "Stop", 1: "Continue", 2: "Change picture"}
+    from ..model import index_form
     names = (*model.actions, model.forced_action)
+    paper = model.space.is_paper      # only the paper's space has an index form
     out = []
     for i, traj in enumerate(trajectories):
         for step, s, k, a, outcome in traj[traj[:, 0] >= 0]:
             st = model.states[s]
             out.append({"session": i, "step": int(step), "state": st.name,
-                        "index_form": st.index_form, "k": int(k), "action": int(a),
-                        "action_name": names[a],
+                        **({"index_form": index_form(st)} if paper else {}), "k": int(k),
+                        "action": int(a), "action_name": names[a],
                         "choice": choice[outcome] if outcome >= 0 else ""})
     return out
 
@@ -189,7 +191,7 @@ def trajectory_markdown(rows: list[dict], session: int = 0) -> str:
             action = f"{r['action']} ({r['action_name']})"
             if r["choice"]:
                 action += f" ({r['choice']})"
-            lines.append(f"| {r['step']} | {r['state']} {r['index_form']} | {action} |")
+            lines.append(f"| {r['step']} | {r['state']} {r.get('index_form', '')} | {action} |")
     return "\n".join(lines) + "\n"
 
 

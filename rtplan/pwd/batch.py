@@ -155,7 +155,9 @@ def solve_models(shape: Shape, models: Sequence[PwdModel],
     A = models[0].n_actions
     tables = [m.reward_table(r) for m, r in zip(models, reward_sets, strict=True)]
     forced = [forced_entries(m, R, shape.layout) for m, R in zip(models, tables, strict=True)]
-    P = np.stack([m.transitions.transpose(1, 0, 2) for m in models])
+    # one model's tables as a view (no copy of its S x A x S entries)
+    P = models[0].transitions.transpose(1, 0, 2)[None] if len(models) == 1 else \
+        np.stack([m.transitions.transpose(1, 0, 2) for m in models])
     R = np.stack([t[:A] for t in tables])
     f_probs = np.stack([f[2] for f in forced])
     f_rewards = np.stack([f[3] for f in forced])

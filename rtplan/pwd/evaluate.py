@@ -12,8 +12,9 @@ Episodic form (distribution ``d_t`` of the augmented state after t rounds, ``d_0
 * ``value_undiscounted`` = sum_t d_t . r_pi_t
 * ``p_stop``           = d_T(stopped)                  (the PwD stops within the session)
 * ``expected_rounds``  = sum_t d_t(not stopped, not ended)
-* ``expected_rr``      = expected number of rounds in which a learnable action got a relevant
-                         response (next PwD state RR)
+* ``expected_good``    = expected number of rounds in which a learnable action led to a good
+                         moment (the model's ``good_rule``; in the paper's model a relevant
+                         response, reported as ``expected_rr``)
 * ``bad_share``        = E[rounds after which the PwD is in a bad moment] / E[rounds]
 
 Stationary form: the same quantities over the infinite horizon, from linear solves (the
@@ -39,12 +40,16 @@ class Evaluation:
     value_undiscounted: float
     p_stop: float
     expected_rounds: float
-    expected_rr: float
+    expected_good: float
     bad_share: float
+    good_measure: str = "good"     # what the model calls the good-moment count
 
     def as_dict(self) -> dict:
-        """The numbers by name."""
-        return asdict(self)
+        """The numbers by name, the good-moment count as ``expected_<good_measure>``."""
+        numbers = asdict(self)
+        good = numbers.pop("good_measure")
+        return {(f"expected_{good}" if k == "expected_good" else k): v
+                for k, v in numbers.items()}
 
 
 def evaluate(aug: CompiledModel, strategy: np.ndarray) -> Evaluation:
@@ -96,13 +101,15 @@ def _evaluate_episodic(aug: EpisodicModel, mdp: MDP, rows: np.ndarray, measures)
     return Evaluation(value=float(per_round["reward"] @ gamma ** np.arange(T)),
                       value_undiscounted=float(per_round["reward"].sum()),
                       p_stop=float(d[T, aug.stopped]), expected_rounds=rounds,
-                      expected_rr=float(per_round["rr"].sum()),
+                      expected_good=float(per_round["good"].sum()),
+                      good_measure=aug.model.good_measure,
                       bad_share=float(per_round["bad"].sum()) / rounds if rounds else 0.0)
 
 
 def _evaluate_stationary(aug: CompiledModel, mdp: MDP, rows: np.ndarray, measures) -> Evaluation:
     """Linear solves on the strategy's Markov chain. The undiscounted totals are finite only
-    if the PwD stops almost surely; otherwise they are reported as inf (rounds, RR) or nan."""
+    if the PwD stops almost surely; otherwise they are reported as inf (rounds, good moments)
+    or nan."""
     from scipy.sparse import identity
     from scipy.sparse.linalg import spsolve
 
@@ -112,8 +119,8 @@ def _evaluate_stationary(aug: CompiledModel, mdp: MDP, rows: np.ndarray, measure
     p_stop = float(absorption_probability(chain, mdp.labels["stopped"])[mdp.initial])
     if p_stop < 1.0 - 1e-12:
         return Evaluation(value=value, value_undiscounted=float("nan"), p_stop=p_stop,
-                          expected_rounds=float("inf"), expected_rr=float("inf"),
-                          bad_share=float("nan"))
+                          expected_rounds=float("inf"), expected_good=float("inf"),
+                          bad_share=float("nan"), good_measure=aug.model.good_measure)
     # every state the chain reaches stops almost surely too: the expected totals solve
     # (I - P_TT) y = f on the transient states T
     transient = np.flatnonzero(reachable(chain) & ~mdp.labels["stopped"])
@@ -125,8 +132,9 @@ def _evaluate_stationary(aug: CompiledModel, mdp: MDP, rows: np.ndarray, measure
 
     rounds = total(np.ones(mdp.n_rows))
     return Evaluation(value=value, value_undiscounted=total(measures["reward"]), p_stop=p_stop,
-                      expected_rounds=rounds, expected_rr=total(measures["rr"]),
-                      bad_share=total(measures["bad"]) / rounds)
+                      expected_rounds=rounds, expected_good=total(measures["good"]),
+                      bad_share=total(measures["bad"]) / rounds,
+                      good_measure=aug.model.good_measure)
 
 
 @dataclass(frozen=True)

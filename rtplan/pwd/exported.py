@@ -1,14 +1,11 @@
 """A compiled PwD model as an explicit model for outside checkers (:mod:`rtplan.mdp.io`): the
 episodic form unrolled (the reachable (round, state) pairs, ``stopped``, ``ended``), or the
-stationary form as it is, with every reward structure rtplan knows:
+stationary form as it is, with every reward structure of :mod:`rtplan.pwd.structures` (each
+reward set and its components, ``rounds``, the good-moment count, ``bad``).
 
-* each reward set of the model (``R1``, ``R2``, ...): the expected reward of each choice;
-* ``rounds``: 1 for every robot action (every choice of a state that is not absorbing);
-* ``rr``: the probability that a learnable action gets a relevant response;
-* ``bad``: the probability that the next moment is a bad one.
-
-Labels are the compiled model's (``stopped``, ``ended``, ``bad``, ``confused``, ``negative``,
-``relevant``, ``forced``; ``reachable`` on the stationary form), choice labels its actions.
+Labels are the compiled model's: ``stopped``, ``ended``, the model's rules (``bad`` among them),
+``<factor>_<level>`` for every level, ``forced``; ``reachable`` on the stationary form. Choice
+labels are the actions.
 """
 
 from __future__ import annotations
@@ -17,33 +14,21 @@ import numpy as np
 
 from ..mdp.explicit import ExplicitModel, RewardStructure
 from ..model import PwdModel
-from .forms import ABSORB, CompiledModel, EpisodicModel, compile_model
-
-MEASURES = ("rounds", "rr", "bad")
+from .forms import CompiledModel, EpisodicModel, compile_model
+from .structures import structure, structure_names
 
 
 def explicit_model(model: PwdModel, form: str = "episodic",
                    reward_set: str | None = None) -> ExplicitModel:
     """The explicit model of ``model`` in ``form``, with every reward structure (see the
-    module docstring), or with ``reward_set`` as the only reward set; transitions and labels
-    do not depend on the rewards."""
-    # the chosen (or the model's default) set first: it is the nameless R=?'s
-    first = model.reward_set(reward_set)
-    sets = [first] if reward_set is not None else \
-        [first, *(name for name in model.relevance_reward if name != first)]
-    base = compile_model(model, sets[0], form)
+    module docstring), or with ``reward_set`` as the only reward set (and its components);
+    transitions and labels do not depend on the rewards."""
+    names = structure_names(model, reward_set)
+    base = compile_model(model, names[0], form)     # the first set is the nameless R=?'s
     mdp, rows = _explicit(base)
-    rewards = {}
-    for name in sets:
-        aug = base if name == base.reward_set else compile_model(model, name, form)
-        rewards[name] = RewardStructure(choice=aug.mdp.reward[rows])
-    measures = base.row_measures
-    rewards["rounds"] = RewardStructure(
-        choice=(base.mdp.row_action[rows] != ABSORB).astype(float))
-    rewards["rr"] = RewardStructure(choice=measures["rr"][rows])
-    rewards["bad"] = RewardStructure(choice=measures["bad"][rows])
+    rewards = {name: RewardStructure(choice=structure(base, name)[rows]) for name in names}
     return ExplicitModel(mdp=mdp, rewards=rewards, kind="mdp",
-                         source=f"{model.source} ({form} form)", default=sets[0])
+                         source=f"{model.source} ({form} form)", default=names[0])
 
 
 def _explicit(aug: CompiledModel):

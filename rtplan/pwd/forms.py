@@ -2,14 +2,15 @@
 
 An augmented state is (s, k, m): PwD state s, the run k = 0..K of bad moments (K =
 ``choice_after``) and the memory trigger m = 1..M (M = ``max_triggers``), plus the absorbing
-``stopped`` and ``ended``. Whether s is a bad moment is :func:`rtplan.model.space.is_bad`. One
-round is one robot action:
+``stopped`` and ``ended``. Whether s is a bad moment is the model's rule ``bad``
+(:mod:`rtplan.model.rules`). One round is one robot action:
 
 * k < K: the robot picks a learnable action a; s' ~ P(.|s, a); k' = k+1 if bad(s') else 0;
-  m' = m; reward R(a, s') = emotion(s') + confusion(s') + relevance(a, s').
+  m' = m; reward R(a, s') (:mod:`rtplan.model.rewards`: in the paper's model emotion(s') +
+  confusion(s') + relevance(a, s')).
 * k = K: the choice is forced. stop -> ``stopped`` (reward ``stop_reward``); continue -> (s, 1, m)
-  with reward R(choice, s); change -> (NR-Neu-No, 0, m+1) with reward R(choice, NR-Neu-No), or
-  ``ended`` (same reward) when m = M.
+  with reward R(choice, s); change -> (c, 0, m+1) with reward R(choice, c), c the model's
+  ``change_to`` state (NR-Neu-No in the paper's), or ``ended`` (same reward) when m = M.
 
 Forms, each its own type
 ------------------------
@@ -21,7 +22,7 @@ Forms, each its own type
                           explicit time-indexed MDP of the reachable states only (what exports
                           and outside checkers read).
 :class:`StationaryModel`  states (s, k) and ``stopped``: no round or trigger limit (change ->
-                          (NR-Neu-No, 0)); infinite discounted horizon.
+                          (c, 0)); infinite discounted horizon.
 
 Both hold every (s, k[, m]) so that a strategy is defined in each PwD state and k (the reports
 show them all); the label ``reachable`` says which ones the start state can reach.
@@ -102,13 +103,14 @@ class CompiledModel:
     @cached_property
     def row_measures(self) -> dict[str, np.ndarray]:
         """Per row, what an exact evaluation sums: the expected reward ("reward"), P(the next
-        response is RR) after a learnable action ("rr"), and P(the next moment is bad) ("bad").
-        Made once per model: curves evaluate thousands of strategies."""
+        moment is good, the model's ``good_rule``) after a learnable action ("good"), and
+        P(the next moment is bad) ("bad"). Made once per model: curves evaluate thousands of
+        strategies."""
         mdp = self.mdp
         learnable = (mdp.row_action >= 0) & (mdp.row_action < self.model.n_actions)
-        rr = mdp.expect(mdp.labels["relevant"].astype(float)) * learnable
+        good = mdp.expect(mdp.labels[self.model.good_rule].astype(float)) * learnable
         bad = mdp.expect(mdp.labels["bad"].astype(float)) * (mdp.row_action != ABSORB)
-        return {"reward": mdp.reward, "rr": rr, "bad": bad}
+        return {"reward": mdp.reward, "good": good, "bad": bad}
 
     @cached_property
     def stop_step(self) -> np.ndarray:
@@ -363,8 +365,10 @@ def layout(model: PwdModel, M: int, episodic: bool) -> Layout:
     # decision states: every (s, k < K, m); successor[i, s'] is where the session goes when
     # the next PwD state is s' (defined even where P(s'|s,a) = 0: sensitivities need it)
     dec = state_id[k_of < K]
-    k_next = np.where(bad[None, :], k_of[dec][:, None] + 1, 0)              # (dec, S)
-    successor = augmented_index(np.arange(S)[None, :], k_next, m_of[dec][:, None], S, K)
+    # augmented_index(s', k' = k + 1 if bad(s') else 0, m), built in two passes over (dec, S)
+    reset = augmented_index(0, 0, m_of[dec], S, K)
+    successor = np.where(bad[None, :], (reset + (k_of[dec] + 1) * S)[:, None],
+                         reset[:, None]) + np.arange(S)[None, :]
     pad = n - n_aug
     return Layout(n=n, n_aug=n_aug, triggers=M, episodic=episodic, stopped=n_aug,
                   ended=n_aug + 1,
@@ -455,16 +459,16 @@ def forced_entries(model: PwdModel, R: np.ndarray, lay: Layout
     f_s, f_m = lay.pwd[frc], lay.m[frc]
     if lay.episodic:        # a change past the last trigger ends the session
         change_to = np.where(f_m == M, lay.ended,
-                             augmented_index(model.reset, 0, np.minimum(f_m + 1, M), S, K))
+                             augmented_index(model.change_to, 0, np.minimum(f_m + 1, M), S, K))
     else:
-        change_to = np.full(frc.size, augmented_index(model.reset, 0, 1, S, K))
+        change_to = np.full(frc.size, augmented_index(model.change_to, 0, 1, S, K))
     f_target = np.stack([np.full(frc.size, lay.stopped), augmented_index(f_s, 1, f_m, S, K),
                          change_to], axis=1)
     f_prob = model.choice[f_s][:, [ChoiceOutcome.STOP, ChoiceOutcome.CONTINUE,
                                    ChoiceOutcome.CHANGE]]
     A = model.n_actions
     f_reward = np.stack([np.full(frc.size, model.stop_reward), R[A, f_s],
-                         np.full(frc.size, R[A, model.reset])], axis=1)
+                         np.full(frc.size, R[A, model.change_to])], axis=1)
     return frc, f_target, f_prob, f_reward
 
 

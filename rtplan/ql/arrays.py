@@ -67,4 +67,4 @@ def sim_arrays(aug: EpisodicModel) -> SimArrays:
                 random_alias=random_alias.astype(IDX), over=aug.terminal.copy()),
         sampler=sampler, initial=int(mdp.initial), horizon=int(aug.horizon),
         gamma=float(mdp.gamma),
-        n_pwd=model.n_states, n_actions=A, choice_after=aug.choice_after, reset=model.reset)
+        n_pwd=model.n_states, n_actions=A, choice_after=aug.choice_after, reset=model.change_to)

@@ -27,12 +27,16 @@ from ..model import PwdModel
 from ..pwd.evaluate import Evaluation, evaluate, values_of_strategies
 from ..pwd.exact import ExactResult, solve_compiled, solve_exact
 from ..pwd.forms import EpisodicModel, compile_episodic
-from ..strategies.rows import clinician_rule, strategy_rows, uniform_random
+from ..strategies.rows import strategy_rows, uniform_random
 from .protocol import ProtocolResult, ProtocolSettings, check_seed, check_variant, run_seeds
 
 DEFAULT_SETTINGS = ProtocolSettings()     # the paper's
-METRICS = ("value", "value_undiscounted", "p_stop", "expected_rounds", "expected_rr",
-           "bad_share")
+
+
+def metrics(model: PwdModel) -> tuple[str, ...]:
+    """The metrics of a row, by the names :meth:`Evaluation.as_dict` gives them."""
+    return ("value", "value_undiscounted", "p_stop", "expected_rounds",
+            f"expected_{model.good_measure}", "bad_share")
 
 
 @dataclass
@@ -140,7 +144,8 @@ class _Rows:
     """The table's rows as they are added, each measured against the optimum: its gap, and
     in how many states its policy differs."""
 
-    def __init__(self, optimum: ExactResult):
+    def __init__(self, optimum: ExactResult, model: PwdModel):
+        self.metrics = metrics(model)
         self.best = optimum.evaluation.value     # every number in the table from one evaluation
         self.optimum_table = optimum.strategy()
         self.at_k = optimum.decision_k()
@@ -150,8 +155,8 @@ class _Rows:
             policy: dict[str, str] | None = None, sd: dict[str, float] | None = None,
             n_seeds: int | None = None, differs: float | None = None,
             policy_seeds: Sequence[int] = ()) -> None:
-        metrics = {m: float(source[m] if isinstance(source, dict) else getattr(source, m))
-                   for m in METRICS}
+        numbers = source if isinstance(source, dict) else source.as_dict()
+        metrics = {m: float(numbers[m]) for m in self.metrics}
         best = self.best
         gap = 100.0 * (best - metrics["value"]) / abs(best) if best else 0.0
         if differs is None and policy is not None:
@@ -169,9 +174,9 @@ class _Rows:
                      "differs": states_differing(policy_table(model, r.best.policy, at_k),
                                                  self.optimum_table, at_k)}
                     for r in results]
-        mean = {m: float(np.mean([p[m] for p in per_seed])) for m in (*METRICS, "differs")}
+        mean = {m: float(np.mean([p[m] for p in per_seed])) for m in (*self.metrics, "differs")}
         sd = {m: float(np.std([p[m] for p in per_seed], ddof=1)) if len(per_seed) > 1 else 0.0
-              for m in (*METRICS, "differs")}
+              for m in (*self.metrics, "differs")}
         keys = [r.best.policy.tobytes() for r in results]
         most = keys[max(range(len(keys)), key=lambda i: keys.count(keys[i]))]
         common = results[keys.index(most)].best.policy
@@ -179,13 +184,14 @@ class _Rows:
                  mean["differs"], [r.seed for r, k in zip(results, keys, strict=True) if k == most])
 
     def simple_rules(self, model: PwdModel, aug: EpisodicModel) -> None:
-        """The rows of ``random``, ``always-<action>`` and (with its actions) ``clinician-rule``."""
+        """The rows of ``random``, ``always-<action>`` and (if the model has one) its
+        ``clinician-rule``."""
         self.add("random", evaluate(aug, uniform_random(aug)))
         simple = "easy" if "easy" in model.actions else model.actions[0]
         self.add(f"always-{simple}", evaluate(aug, strategy_rows(aug, [simple] * model.n_states)),
                  {st.name: simple for st in model.states})
-        if {"comfort", "repeat", "easy"} <= set(model.actions):
-            rule = clinician_rule(model)
+        if model.clinician is not None:
+            rule = model.clinician
             self.add("clinician-rule", evaluate(aug, strategy_rows(aug, rule)),
                      {st.name: model.actions[a] for st, a in zip(model.states, rule, strict=True)})
 
@@ -218,7 +224,7 @@ def compare(model: PwdModel, reward_set: str | None = None,
     _check_arguments(variants, seeds, settings)
     aug = compile_episodic(model, reward_set)
     optimum = solve_compiled(aug)
-    table = _Rows(optimum)
+    table = _Rows(optimum, model)
     notes = []
     table.add("optimum", optimum.evaluation, differs=0)   # time-dependent: its table is `solve`'s
     if model.episode.gamma >= 1:

@@ -78,8 +78,8 @@ def knob_gradients(aug: EpisodicModel, grads: Gradients, step: float = 1e-6) -> 
     out = {}
     for knob, value in model.knobs.items():
         h = step * max(1.0, abs(value))
-        up = family.tables({**model.knobs, knob: value + h}, model.states, model.actions)
-        down = family.tables({**model.knobs, knob: value - h}, model.states, model.actions)
+        up = family.tables({**model.knobs, knob: value + h}, model.space, model.actions)
+        down = family.tables({**model.knobs, knob: value - h}, model.space, model.actions)
         dP = (up - down) / (2 * h)
         out[knob] = {"value": float((grads.value * dP).sum()),
                      "p_stop": float((grads.p_stop * dP).sum())}

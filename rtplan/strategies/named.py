@@ -5,7 +5,8 @@ Strategies (``--policy``):
 
 * ``optimal``: the exact optimum of the reward set (time-dependent in the episodic form);
 * ``random``: every learnable action with equal probability (a randomised strategy);
-* ``clinician-rule``: comfort if the emotion is negative, repeat if confused, else easy;
+* ``clinician-rule``: the model's clinician rule (``[rules] clinician``; in the paper's model:
+  comfort if the emotion is negative, repeat if confused, else easy);
 * a strategy file (:mod:`rtplan.strategies.files`).
 """
 
@@ -84,7 +85,7 @@ def kernel_strategy(aug: CompiledModel, name: str) -> np.ndarray:
         if isinstance(aug, EpisodicModel):
             return backward_induction(aug.mdp, aug.horizon).policy
         return policy_iteration(aug.mdp).policy
-    from .rows import clinician_rule
-    if not {"comfort", "repeat", "easy"} <= set(aug.model.actions):
-        raise OptionError("policy", name, "needs the actions comfort, repeat and easy")
-    return strategy_rows(aug, clinician_rule(aug.model))
+    if aug.model.clinician is None:
+        raise OptionError("policy", name, f"model {aug.model.name!r} has no clinician rule "
+                          "([rules] clinician in its file)")
+    return strategy_rows(aug, aug.model.clinician)

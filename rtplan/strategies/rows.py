@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model import PwdModel
 from ..pwd.forms import CompiledModel
 
 
@@ -40,11 +39,3 @@ def uniform_random(aug: CompiledModel) -> np.ndarray:
     mdp = aug.mdp
     counts = np.diff(mdp.row_start)
     return 1.0 / counts[mdp.row_state]
-
-
-def clinician_rule(model: PwdModel) -> np.ndarray:
-    """Comfort if the emotion is negative, repeat if confused, else an easy prompt."""
-    out = []
-    for s in model.states:
-        out.append("comfort" if s.emo == -1 else "repeat" if s.conf == 1 else "easy")
-    return np.array([model.actions.index(a) for a in out])

@@ -42,22 +42,26 @@ from collections.abc import Iterable
 from typing import Any
 
 from ..mdp.errors import ModelError
-from ..model import CANONICAL, PwdModel
+from ..model import PwdModel
 from .params import PointError, point_model, ql_settings
 from .study_file import DEFAULT_MODEL, Study
 
-STATE_NAMES = tuple(s.name for s in CANONICAL)
-METRICS = ("value", "p_stop", "rounds", "p_stop_min", "p_stop_max",
-           *(f"first.{s}" for s in STATE_NAMES), "property", "result", "feasible", "gap_pct",
-           "differs", "top_knob", "top_knob_dvalue", "top_direction", "top_direction_dvalue",
-           "min_margin", "min_margin_state")
+METRICS = ("value", "p_stop", "rounds", "p_stop_min", "p_stop_max")
+LATER = ("property", "result", "feasible", "gap_pct", "differs", "top_knob", "top_knob_dvalue",
+         "top_direction", "top_direction_dvalue", "min_margin", "min_margin_state")
 MAX_SHAPES = 32   # compiled structures one process keeps
+
+
+def state_names(study: Study) -> list[str]:
+    """The PwD states of the study's models, in their order (each once)."""
+    return list(dict.fromkeys(name for m in study.models.values() for name in m.state_names))
 
 
 def columns(study: Study) -> list[str]:
     """The results table's columns, in order."""
     return ["point", "seed", "analysis", "model", "reward",
-            *[p for p in study.parameters if p not in ("model", "reward")], "error", *METRICS]
+            *[p for p in study.parameters if p not in ("model", "reward")], "error", *METRICS,
+            *(f"first.{s}" for s in state_names(study)), *LATER]
 
 
 class Shapes:

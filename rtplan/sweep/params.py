@@ -9,12 +9,15 @@ A parameter is named by a dotted path, most of them the model file's own entries
 ``choice.<stop|continue|change>``   that outcome's probability in every state; the outcome
                                     the study names in ``study.choice_rest`` (default
                                     ``continue``) takes what the others leave
-``rewards.emotion.<Neg|Neu|Pos>``   a reward component, as in the model file
-``rewards.confusion.<No|Yes>``
+``rewards.<factor>.<level>``        a per-level reward term, as in the model file
+                                    (``rewards.emotion.Neg``)
 ``rewards.stop_reward``
-``rewards.relevance.<set>.<action>.<NR|IR|RR>``
-                                    one action's relevance reward in a reward set (an action
-                                    of the model, or its forced action)
+``rewards.<factor>.<set>.<action>.<level>``
+                                    one action's per-level term in a reward set (an action
+                                    of the model, or its forced action):
+                                    ``rewards.relevance.R1.easy.RR``
+``rewards.table.<set>.<action>.<state>``
+                                    one entry of a reward set's explicit table
 ``episode.<setting>``               ``gamma``, ``max_rounds``, ``max_triggers``, ``choice_after``
 ``ql.<setting>``                    a Q-learning protocol setting (``alpha``, ``epsilon``,
                                     ``epochs``, ...) for ``compare-ql``
@@ -29,14 +32,13 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
 from ..model import CHOICE_OUTCOMES, EpisodeSettings, PwdModel
 from ..model.family import FAMILIES, with_knobs
-from ..model.pwd_model import CONFUSION_LABELS, EMOTION_LABELS, RELEVANCE_LABELS, ROW_SUM_TOLERANCE
+from ..model.pwd_model import ROW_SUM_TOLERANCE
 from ..ql.protocol import ProtocolSettings
 
 CATEGORICAL = ("model", "reward")
@@ -61,17 +63,10 @@ def kind_of(name: str) -> str | None:
         return None if parts[1] in CHOICE_OUTCOMES else \
             f"no choice outcome {parts[1]!r} (use {', '.join(CHOICE_OUTCOMES)})"
     if head == "rewards":
-        labels = {"emotion": EMOTION_LABELS, "confusion": CONFUSION_LABELS}
-        if len(parts) == 3 and parts[1] in labels:
-            return None if parts[2] in labels[parts[1]] else \
-                f"no level {parts[2]!r} (use {', '.join(labels[parts[1]])})"
-        if len(parts) == 2 and parts[1] == "stop_reward":
+        if (len(parts) == 2 and parts[1] == "stop_reward") or len(parts) in (3, 5):
             return None
-        if len(parts) == 5 and parts[1] == "relevance":
-            return None if parts[4] in RELEVANCE_LABELS else \
-                f"no relevance level {parts[4]!r} (use {', '.join(RELEVANCE_LABELS)})"
-        return ("a reward parameter is rewards.emotion.<level>, rewards.confusion.<level>, "
-                "rewards.stop_reward or rewards.relevance.<set>.<action>.<level>")
+        return ("a reward parameter is rewards.<factor>.<level>, rewards.stop_reward, "
+                "rewards.<factor>.<set>.<action>.<level> or rewards.table.<set>.<action>.<state>")
     if head == "episode" and len(parts) == 2:
         return None if parts[1] in EPISODE_SETTINGS else \
             f"no episode setting {parts[1]!r} (use {', '.join(EPISODE_SETTINGS)})"
@@ -101,13 +96,48 @@ def check_names(model: PwdModel, names: list[str]) -> tuple[str, str] | None:
                 return name, f"model {model.name!r} has no parametric family, so no knobs"
             if parts[1] not in FAMILIES[model.family].KNOBS:
                 return name, f"family {model.family!r} has no knob {parts[1]!r}"
-        if parts[0] == "rewards" and parts[1] == "relevance":
-            if parts[2] not in model.relevance_reward:
-                return name, (f"model {model.name!r} has no reward set {parts[2]!r} (it has "
-                              f"{', '.join(model.relevance_reward)})")
-            if parts[3] not in (*model.actions, model.forced_action):
-                return name, f"model {model.name!r} has no action {parts[3]!r}"
+        if parts[0] == "rewards" and parts[1] != "stop_reward":
+            fault = _reward_fault(model, parts[1:])
+            if fault:
+                return name, f"model {model.name!r} {fault}"
     return None
+
+
+def _reward_fault(model: PwdModel, parts: list[str]) -> str | None:
+    """What ``model`` lacks for the reward parameter ``rewards.<parts>``, or None."""
+    terms, space = model.reward_terms, model.space
+    if parts[0] == "table":
+        if parts[1] not in terms.tables:
+            return (f"has no explicit reward table {parts[1]!r}"
+                    + (f" (it has {', '.join(terms.tables)})" if terms.tables else ""))
+        fault = None
+        try:
+            space.index(parts[3])
+        except ValueError:
+            fault = f"has no state {parts[3]!r}"
+        return _action_fault(model, parts[2]) or fault
+    try:
+        levels = space.factors[space.factor(parts[0])].levels
+    except KeyError:
+        return f"has no factor {parts[0]!r} (it has {', '.join(f.name for f in space.factors)})"
+    if len(parts) == 2:
+        if parts[0] not in terms.per_level:
+            return f"has no per-level reward term of {parts[0]!r}"
+    else:
+        by_set = terms.per_action.get(parts[1], {})
+        if parts[0] not in by_set:
+            return f"has no per-action reward term of {parts[0]!r} in a reward set {parts[1]!r}"
+        fault = _action_fault(model, parts[2])
+        if fault:
+            return fault
+    level = parts[-1]
+    return None if level in levels else \
+        f"has no level {level!r} of {parts[0]!r} (it has {', '.join(levels)})"
+
+
+def _action_fault(model: PwdModel, action: str) -> str | None:
+    return None if action in (*model.actions, model.forced_action) else \
+        f"has no action {action!r}"
 
 
 def point_model(base: PwdModel, values: Mapping[str, Any], choice_rest: str) -> PwdModel:
@@ -163,24 +193,27 @@ def _row(row: np.ndarray) -> str:
 
 
 def _rewards(model: PwdModel, values: dict[str, float]) -> dict[str, Any]:
-    emotion, confusion = model.emotion_reward.copy(), model.confusion_reward.copy()
-    relevance = {name: table.copy() for name, table in model.relevance_reward.items()}
+    terms, space = model.reward_terms, model.space
+    per_level = {f: v.copy() for f, v in terms.per_level.items()}
+    per_action = {s: {f: v.copy() for f, v in t.items()} for s, t in terms.per_action.items()}
+    tables = {s: v.copy() for s, v in terms.tables.items()}
     stop = model.stop_reward
     actions = (*model.actions, model.forced_action)
+
+    def level(factor: str, name: str) -> int:
+        return space.factors[space.factor(factor)].levels.index(name)
+
     for name, v in values.items():
-        parts = name.split(".")
-        if parts[1] == "emotion":
-            emotion[EMOTION_LABELS.index(parts[2])] = v
-        elif parts[1] == "confusion":
-            confusion[CONFUSION_LABELS.index(parts[2])] = v
-        elif parts[1] == "stop_reward":
+        parts = name.split(".")[1:]
+        if parts == ["stop_reward"]:
             stop = v
+        elif parts[0] == "table":
+            tables[parts[1]][actions.index(parts[2]), space.index(parts[3])] = v
+        elif len(parts) == 2:
+            per_level[parts[0]][level(parts[0], parts[1])] = v
         else:
-            relevance[parts[2]][actions.index(parts[3]), RELEVANCE_LABELS.index(parts[4])] = v
-    for array in (emotion, confusion, *relevance.values()):
-        array.setflags(write=False)
-    return {"emotion_reward": emotion, "confusion_reward": confusion, "stop_reward": stop,
-            "relevance_reward": MappingProxyType(relevance)}
+            per_action[parts[1]][parts[0]][actions.index(parts[2]), level(parts[0], parts[3])] = v
+    return {"reward_terms": terms.replaced(per_level, per_action, tables), "stop_reward": stop}
 
 
 def ql_settings(base: ProtocolSettings, values: Mapping[str, Any]) -> ProtocolSettings:

@@ -356,9 +356,9 @@ class _Reader(Fields):
                 self.fail(f"grid.{found[0]}" if found[0] in dict(grid) else f"ranges.{found[0]}",
                           found[1])
             for i, r in enumerate(dict(grid).get("reward", ())):
-                if r not in model.relevance_reward:
+                if r not in model.reward_sets:
                     self.fail(f"grid.reward[{i}]", f"model {spec!r} has no reward set {r!r} "
-                              f"(it has {', '.join(model.relevance_reward)})")
+                              f"(it has {', '.join(model.reward_sets)})")
 
     def fit_queries(self, models: dict[str, PwdModel], properties, constraint) -> None:
         """Each property and the constraint must make sense on each model (its labels and

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..output.tables import number
-from .analyses import STATE_NAMES
+from .analyses import state_names
 from .study_file import Study
 
 BINS = 12
@@ -90,7 +90,7 @@ def _metric_figure(study: Study, rows: list[dict], param: str) -> bytes | None:
     return data
 
 
-def strategy_map(rows: list[dict], param: str) -> tuple[np.ndarray, list]:
+def strategy_map(rows: list[dict], param: str, names: list[str]) -> tuple[np.ndarray, list]:
     """Per group of ``param`` (x) and PwD state: the most common first-round optimal action
     (``solve`` rows), shape (states, groups); and the groups' x."""
     solved = [r for r in rows if r["analysis"] == "solve" and r.get("value") is not None]
@@ -98,11 +98,11 @@ def strategy_map(rows: list[dict], param: str) -> tuple[np.ndarray, list]:
         return np.empty((0, 0), dtype=object), []
     x = np.array([r[param] for r in solved], dtype=float)
     group, centres = _groups(x)
-    table = np.empty((len(STATE_NAMES), centres.size), dtype=object)
+    table = np.empty((len(names), centres.size), dtype=object)
     for g in range(centres.size):
         members = [solved[i] for i in np.flatnonzero(group == g)]
-        for s, name in enumerate(STATE_NAMES):
-            counts = Counter(r[f"first.{name}"] for r in members)
+        for s, name in enumerate(names):
+            counts = Counter(r[f"first.{name}"] for r in members if r.get(f"first.{name}"))
             table[s, g] = counts.most_common(1)[0][0] if counts else None
     return table, list(centres)
 
@@ -119,7 +119,8 @@ def _strategy_figure(table: np.ndarray, centres: list, param: str, study: Study)
     fig, ax = plt.subplots(figsize=(max(5.0, 0.5 * len(centres) + 3), 6.0))
     ax.imshow(grid, aspect="auto", cmap=cmap, vmin=-0.5, vmax=len(actions) - 0.5,
               interpolation="nearest")
-    ax.set_yticks(range(len(STATE_NAMES)), STATE_NAMES, fontsize=7)
+    names = state_names(study)
+    ax.set_yticks(range(len(names)), names, fontsize=7)
     ax.set_xticks(range(len(centres)), [f"{c:.3g}" for c in centres], fontsize=7, rotation=45)
     ax.set_xlabel(param)
     shown = {a for a in table.ravel() if a is not None}
@@ -134,9 +135,9 @@ def _strategy_figure(table: np.ndarray, centres: list, param: str, study: Study)
     return data
 
 
-def _changes(table: np.ndarray, centres: list) -> list[str]:
+def _changes(table: np.ndarray, centres: list, names: list[str]) -> list[str]:
     out = []
-    for s, name in enumerate(STATE_NAMES):
+    for s, name in enumerate(names):
         line = table[s]
         for g in range(1, len(centres)):
             if line[g] != line[g - 1]:
@@ -183,11 +184,11 @@ def summary(study: Study, rows: list[dict[str, Any]], table_name: str,
         if metric_png is not None:
             figures[f"metrics_{slug}.png"] = metric_png
             lines += [f"![metrics against {param}](metrics_{slug}.png)", ""]
-        table, centres = strategy_map(rows, param)
+        table, centres = strategy_map(rows, param, state_names(study))
         if len(centres):
             figures[f"strategy_{slug}.png"] = _strategy_figure(table, centres, param, study)
             lines += [f"![first-round strategy against {param}](strategy_{slug}.png)", ""]
-            changes = _changes(table, centres)
+            changes = _changes(table, centres, state_names(study))
             if changes:
                 lines += ["Where the most common first-round action changes:", "",
                           "| PwD state | between | action |", "|---|---|---|", *changes]
