@@ -11,7 +11,10 @@ Spaces
 action_space
     ``Discrete(n_actions)``: the model's learnable actions in its order (``easy, moderate,
     difficult, repeat, explain, comfort`` for the bundled model); their names are in
-    ``info["action_names"]`` after :meth:`reset`.
+    ``info["action_names"]`` after :meth:`reset`. Where the robot chooses the trigger kind it
+    offers with the choice (``[kinds] next = "robot"``), ``MultiDiscrete([n_actions, kinds])``:
+    the prompt, and the kind offered should the choice fall due after it (names in
+    ``info["offers"]``).
 observation_space
     ``Discrete(S)``: the PwD state's index in the model's order (S = 18 for the bundled model;
     names in ``info["state_names"]``); with ``observe_factors=True``,
@@ -89,7 +92,11 @@ class ReminiscenceEnv(gymnasium.Env):
         mdp = self.aug.mdp
         S, A = self.model.n_states, self.model.n_actions
         K, M = self.aug.choice_after, self.model.episode.max_triggers
-        self.action_space = spaces.Discrete(A)
+        # where the robot chooses the trigger kind it offers with the choice, an action is
+        # (prompt, the kind offered should the choice fall due after it)
+        self._offers = len(self.model.offers)
+        self.action_space = spaces.Discrete(A) if self._offers == 1 else \
+            spaces.MultiDiscrete([A, self._offers])
         state = [len(f.levels) for f in self.model.space.factors] if observe_factors else [S]
         counter = [K, M] if observe_counter else []
         self.observation_space = (spaces.Discrete(S) if state == [S] and not counter
@@ -119,13 +126,17 @@ class ReminiscenceEnv(gymnasium.Env):
         self._x, self._t = self.aug.mdp.initial, 0
         self._seen = self._x
         return self._observation(), {
-            "action_names": list(self.model.actions), "state_names": self.model.state_names,
+            "action_names": list(self.model.actions), "offers": list(self.model.offers),
+            "state_names": self.model.state_names,
             "factors": {f.name: list(f.levels) for f in self.model.space.factors}, "rounds": 0}
 
     def step(self, action) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         """One robot action, and the forced choice after it when it falls due."""
         if not self.action_space.contains(action):
             raise ValueError(f"action {action!r} is not in {self.action_space}")
+        offer = 0
+        if self._offers > 1:
+            action, offer = int(action[0]), int(action[1])
         if self.aug.terminal[self._x] or self._t >= self.aug.horizon:
             raise RuntimeError("the session is over: call reset()")
         info: dict[str, Any] = {"discount": self.aug.mdp.gamma ** self._t}
@@ -136,7 +147,7 @@ class ReminiscenceEnv(gymnasium.Env):
         reward = self._round(row)
         while self._forced() and self._t < self.aug.horizon:   # again after continue if K = 1
             before = self._x
-            got = self._round(int(self._row[self._x, self.model.n_actions]))
+            got = self._round(int(self._row[self._x, self.model.n_actions]) + offer)
             reward += got
             info["choice"] = {"outcome": self._outcome(before, self._x), "reward": got}
         info["rounds"] = self._t

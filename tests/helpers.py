@@ -147,7 +147,7 @@ def storm_drn_values(path, queries) -> list[float]:
 
 
 def random_factor_model_text(seed: int, max_states: int = 40, max_rounds: int = 5,
-                             csv_path: Path | None = None) -> str:
+                             csv_path: Path | None = None, max_triggers: int = 2) -> str:
     """A model file of a random shape: 1-5 factors of 2-4 levels (at most ``max_states``
     states), a random subset of their product, random rules, a clinician rule, 2-4 actions,
     reward terms of every kind (per level, per action, an explicit table) in two sets, random
@@ -220,6 +220,56 @@ def random_factor_model_text(seed: int, max_states: int = 40, max_rounds: int = 
         lines += [f"other = {{{', '.join(f'{lv} = {number()}' for lv in levels)}}}", ""]
     lines += ["[rewards.table.B]", f"choice = [{', '.join(number() for _ in order)}]",
               f"other = [{', '.join(number() for _ in order)}]", "",
-              "[episode]", f"max_rounds = {max_rounds}", "max_triggers = 2",
+              "[episode]", f"max_rounds = {max_rounds}", f"max_triggers = {max_triggers}",
               f"choice_after = {int(rng.integers(1, 3))}", "gamma = 0.9", ""]
     return "\n".join(lines)
+
+
+def random_kinds_model_text(seed: int, n_kinds: int, next_kind: str, max_states: int = 12,
+                            max_rounds: int = 5, same: bool = False,
+                            max_triggers: int = 2) -> str:
+    """A random-shape model (:func:`random_factor_model_text`) whose transitions are given per
+    trigger kind: ``n_kinds`` kinds, the next one by ``next_kind`` (cycle or drawn), each with
+    its own tables (or, with ``same``, the same tables, change state and rewards for all), its
+    own state after a change and, for the last kind, reward terms of its own."""
+    import re
+    rng = np.random.default_rng(seed + 7919)
+    base = random_factor_model_text(seed, max_states=max_states, max_rounds=max_rounds,
+                                    max_triggers=max_triggers)
+    head, rest = base.split("[transitions.table.", 1)
+    tail = rest[rest.index("[choice.per_state]"):]
+    actions = re.search(r"^actions = \[(.*)\]$", head, re.M)[1].replace('"', "").split(", ")
+    states = re.search(r"^states = \[(.*)\]$", head, re.M)[1].replace('"', "").split(", ")
+    kinds = [f"k{j}" for j in range(n_kinds)]
+    q = lambda s: f'"{s}"'  # noqa: E731
+    n = len(states)
+    P_same = random_rows(rng, (len(actions), n), n, 0.4)      # first: the same for any kinds
+    lines = ["[kinds]", f"names = [{', '.join(map(q, kinds))}]", f"next = {q(next_kind)}",
+             f"first = {q(kinds[int(rng.integers(n_kinds))] if not same else kinds[0])}"]
+    if next_kind == "drawn":
+        p = random_rows(rng, (), n_kinds, 0.0)
+        lines.append("probabilities = {" + ", ".join(f"{k} = {float(x)!r}"
+                                                      for k, x in zip(kinds, p)) + "}")
+    lines.append("")
+    for j, k in enumerate(kinds):
+        P = P_same if same else random_rows(rng, (len(actions), n), n, 0.4)
+        if not same:
+            lines += [f"[kinds.{k}]", f"change_to = {q(states[int(rng.integers(n))])}", ""]
+        for i, a in enumerate(actions):
+            lines.append(f"[kinds.{k}.transitions.table.{a}]")
+            lines += [f"{q(states[s])} = [{', '.join(repr(float(x)) for x in P[i, s])}]"
+                      for s in range(n)]
+            lines.append("")
+        if not same and j == n_kinds - 1:
+            first = re.search(r"^\[rewards\.(f0)\]$", tail, re.M)[1]
+            levels = re.search(rf"^factors = .*?{first} = \[(.*?)\]", head, re.M)[1]
+            levels = levels.replace('"', "").split(", ")
+            lines += [f"[kinds.{k}.rewards]",
+                      f"{first} = {{{', '.join(f'{lv} = {float(rng.normal()):.3f}' for lv in levels)}}}",
+                      ""]
+    # the change state is the kinds'; the choice rows are over the whole space, so constant
+    head = re.sub(r"^change_to = .*$\n", "", head, flags=re.M)
+    tail = re.sub(r"\[choice\.per_state\]\n(?:.*\n)*?\n", "[choice]\nstop = 0.25\ncontinue = 0.45\n"
+                  "change = 0.3\n\n", tail, count=1)
+    tail = re.sub(r"^\[rewards\.table\.B\]\n(?:.*\n)*?\n", "", tail, flags=re.M)
+    return head + "\n".join(lines) + "\n" + tail

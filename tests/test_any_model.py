@@ -309,6 +309,8 @@ def test_a_one_factor_model_through_every_subcommand(tmp_path, capsys):
             ["check", *m, 'multi(R{"calm"}max=? [C<=12], Pmin=? [F "stopped"])'],
             ["export", *m, "-o", str(tmp_path / "m.drn")],
             ["export", *m, "--format", "prism", "-o", str(tmp_path / "m.prism")],
+            ["export", *m, "--format", "json", "--form", "stationary", "-o",
+             str(tmp_path / "m.json")],
             ["export", *m, "--format", "dot", "--policy", "clinician-rule", "--form",
              "stationary", "-o", str(tmp_path / "m.dot")],
             ["pareto", *m, "--out", str(out / "pareto")],
@@ -325,7 +327,7 @@ def test_a_one_factor_model_through_every_subcommand(tmp_path, capsys):
         assert code == 0, (argv, captured.err)
         found = PAPER_WORDS.findall(captured.out)
         assert not found, (argv, sorted(set(found)))
-    for written in ("m.drn", "m.prism", "explicit.toml", "fit.toml", "log.csv"):
+    for written in ("m.drn", "m.prism", "m.json", "explicit.toml", "fit.toml", "log.csv"):
         text = (tmp_path / written).read_text()
         assert not PAPER_WORDS.findall(text.split("\n", 2)[-1]), written
     assert load_model(tmp_path / "explicit.toml").reward_sets == ("calm",)

@@ -153,3 +153,35 @@ def test_export(capsys, tmp_path_factory, seed, fmt, form, damage, round_trip):
         (folder / "back.drn").write_text(damaged(text, seed) if damage else text)
         check(capsys, ["export", "--from-drn", str(folder / "back.drn"), "-o",
                        str(folder / "again")])
+
+
+@functools.cache
+def factor_model_text(seed: int) -> str:
+    from helpers import random_factor_model_text
+    return random_factor_model_text(seed, max_rounds=4)
+
+
+RULE_DAMAGE = ["f0 = ", "f0 in {", "f0 in {L0, L9}", "f9 = L0", "not", "(f0 = L0", "bad and",
+               "f0 = L0 or", "{L0-L0}", "f0 != L0 and f1 = L1", "true", "listed or bad", "a0",
+               "in", "L0", "f0 = L0)", "f0 == L0", "f0 = L0 & f1 = L0"]
+
+
+@FUZZ
+@given(st.integers(0, 10**6), st.integers(0, 40), st.booleans(), st.sampled_from(RULE_DAMAGE),
+       st.sampled_from(["show", "solve", "check", "explicit"]))
+def test_models_of_any_shape_damaged(capsys, tmp_path_factory, seed, shape, damage_rule, rule,
+                                     command):
+    """A random-shape model with one fault in it, or a damaged rule: exit 0 or one line."""
+    folder = tmp_path_factory.mktemp("f")
+    text = factor_model_text(shape)
+    if damage_rule:
+        text = re.sub(r'^(bad|good) = ".*"$', lambda m: f'{m[1]} = "{rule}"', text, count=1,
+                      flags=re.M)
+    else:
+        text = damaged(text, seed)
+    path = folder / "m.toml"
+    path.write_text(text)
+    argv = {"show": ["model", "show"], "solve": ["solve", "--quiet"],
+            "check": ["check", 'Pmax=? [F "bad"]', 'R{"A"}max=? [C<=3]', "--quiet"],
+            "explicit": ["model", "explicit", "-o", str(folder / "x.toml")]}[command]
+    check(capsys, [*argv, "--model", str(path)])

@@ -52,25 +52,11 @@ def to_prism(model: PwdModel) -> str:
                                 f"&(t'=t+1)&{last}")
             lines.append(f"  [{action}] e=0 & t<ROUNDS & k<CHOICE_AFTER & s={s} -> "
                          + " + ".join(branches) + f";   // {names[s]}")
-    forced = model.forced_action
-    lines.append(f"  // {forced}: stop, continue, or change the memory trigger")
-    for s in range(S):
-        stop, cont, change = (model.choice[s, o] for o in (ChoiceOutcome.STOP,
-                                                          ChoiceOutcome.CONTINUE,
-                                                          ChoiceOutcome.CHANGE))
-        for last_trigger in (False, True):
-            branches = []
-            if stop > 0:
-                branches.append(f"{_num(stop)}:(e'=1)&(t'=t+1)")
-            if cont > 0:
-                branches.append(f"{_num(cont)}:(k'=1)&(t'=t+1)&{last}")
-            if change > 0:
-                branches.append(f"{_num(change)}:(e'=2)&(t'=t+1)" if last_trigger else
-                                f"{_num(change)}:(s'={model.change_to})&(k'=0)&(m'=m+1)&(t'=t+1)"
-                                f"&{last}")
-            guard = "m=TRIGGERS" if last_trigger else "m<TRIGGERS"
-            lines.append(f"  [{forced}] e=0 & t<ROUNDS & k=CHOICE_AFTER & {guard} & s={s} -> "
-                         + " + ".join(branches) + ";")
+    offers = model.offers
+    lines.append(f"  // {model.forced_action}: stop, continue, or change the memory trigger"
+                 + ("; the robot offers a trigger kind with it" if len(offers) > 1 else ""))
+    for offered, forced in enumerate(offers):
+        lines += _forced_commands(model, forced, offered if len(offers) > 1 else None, last)
     lines += ["  [] e>0 -> true;", "endmodule", "",
               'label "stopped" = e=1;', 'label "ended" = e=2;']
     for name, mask in model.masks().items():
@@ -82,6 +68,32 @@ def to_prism(model: PwdModel) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _forced_commands(model: PwdModel, forced: str, offered: int | None, last: str) -> list[str]:
+    """The commands of the forced choice (of one offer, where the robot chooses the kind)."""
+    lines = []
+    to_pwd, to_prob = model.change_distribution(offered)
+    for s in range(model.n_states):
+        stop, cont, change = (model.choice[s, o] for o in (ChoiceOutcome.STOP,
+                                                          ChoiceOutcome.CONTINUE,
+                                                          ChoiceOutcome.CHANGE))
+        for last_trigger in (False, True):
+            branches = []
+            if stop > 0:
+                branches.append(f"{_num(stop)}:(e'=1)&(t'=t+1)")
+            if cont > 0:
+                branches.append(f"{_num(cont)}:(k'=1)&(t'=t+1)&{last}")
+            if change > 0 and last_trigger:
+                branches.append(f"{_num(change)}:(e'=2)&(t'=t+1)")
+            elif change > 0:        # where a change leads (one state, or one per kind drawn)
+                branches += [f"{_num(change * q)}:(s'={target})&(k'=0)&(m'=m+1)&(t'=t+1)"
+                             f"&{last}" for target, q in zip(to_pwd[s], to_prob[s], strict=True)
+                             if change * q > 0]
+            guard = "m=TRIGGERS" if last_trigger else "m<TRIGGERS"
+            lines.append(f"  [{forced}] e=0 & t<ROUNDS & k=CHOICE_AFTER & {guard} & s={s} -> "
+                         + " + ".join(branches) + ";")
+    return lines
+
+
 def _rewards(model: PwdModel) -> list[str]:
     """The reward structures: per action and PwD state, the expected one-step value (the
     compiled kernel's row of that action at k and trigger 1), as in
@@ -90,7 +102,7 @@ def _rewards(model: PwdModel) -> list[str]:
     K = model.episode.choice_after
     names = structure_names(model)
     base = compile_episodic(model, names[0])
-    everyone = (*model.actions, model.forced_action)
+    everyone = (*model.actions, *model.offers)         # the row actions, in order
     M = model.episode.max_triggers
 
     def value(per_row: np.ndarray, a: int, s: int, k: int, m: int) -> float:
@@ -104,7 +116,7 @@ def _rewards(model: PwdModel) -> list[str]:
         if not per_row.any():       # PRISM's grammar needs one item; Storm's parser too
             out.append("  true : 0;")
         for a, action in enumerate(everyone):
-            forced = a == model.n_actions
+            forced = a >= model.n_actions
             guard = "k=CHOICE_AFTER" if forced else "k<CHOICE_AFTER"
             for s in range(model.n_states):
                 here = value(per_row, a, s, K if forced else 0, 1)

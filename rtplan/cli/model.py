@@ -82,7 +82,31 @@ def model_tables(model) -> dict:
         "episode": vars(model.episode).copy(),
         "family": model.family, "knobs": dict(model.knobs),
     })
+    if model.kinds is not None:
+        kinds = model.kinds
+        out["kinds"] = {
+            "names": list(kinds.names), "next": kinds.next, "first": kinds.names[kinds.first],
+            "probabilities": None if kinds.probabilities is None else
+            dict(zip(kinds.names, kinds.probabilities, strict=True)),
+            "change_to": {k: names[c] for k, c in zip(kinds.names, kinds.change_to,
+                                                       strict=True)},
+            "families": {k: {"family": fam, "knobs": dict(knobs)}
+                         for k, (fam, knobs) in zip(kinds.names, kinds.families, strict=True)}}
     return out
+
+
+def _kind_lines(model) -> list[str]:
+    """The trigger kinds in words (none for a model of one kind)."""
+    kinds = model.kinds
+    if kinds is None:
+        return []
+    how = {"cycle": "the next name in turn", "robot": "the robot chooses which to offer"}.get(
+        kinds.next) or "drawn: " + ", ".join(
+        f"{k} {p:g}" for k, p in zip(kinds.names, kinds.probabilities, strict=True))
+    leads = ", ".join(f"{k} to {model.states[c].name}"
+                      for k, c in zip(kinds.names, kinds.change_to, strict=True))
+    return [f"trigger kinds: {', '.join(kinds.names)}; the first {kinds.names[kinds.first]}; "
+            f"at a change, {how}; a change leads {leads}"]
 
 
 def model_summary(model) -> dict:
@@ -125,7 +149,9 @@ def run_show(args: argparse.Namespace) -> int:
              + f" ({model.n_states} states)",
              "rules: " + "; ".join(f"{name} ({int(mask.sum())} states)"
                                    for name, mask in model.rules.items())
-             + f"; a change of trigger leads to {model.states[model.change_to].name}",
+             + ("" if model.kinds else
+                f"; a change of trigger leads to {model.states[model.change_to].name}"),
+             *_kind_lines(model),
              f"reward sets: {', '.join(model.reward_sets)} (default {model.default_reward}); "
              f"stop reward {model.stop_reward}", ""]
     names = model.state_names

@@ -100,6 +100,9 @@ def result_data(result) -> dict:
                                                   result.model.rules["bad"], strict=True) if bad],
     }
     model = result.model
+    offers = result.offers()
+    if offers is not None:      # where the robot chooses the trigger kind it offers
+        report["offers"] = offers
     if model.space.is_paper:
         from ..model import paper_factors
         report["state_index_form"] = {st.name: [int(r), int(e), int(c)] for st, r, e, c in zip(
@@ -155,6 +158,8 @@ def render(r: dict) -> str:
                  "yes" if state in r["bad_states"] else ""]
         cells += [by_k[k] + ("" if k in r["reachable"][state] else " (unreached)")
                   for k in ks]
+        if "offers" in r:
+            cells.append(r["offers"][state])
         if "changes" in r:
             notes = []
             for k in ks:
@@ -168,7 +173,8 @@ def render(r: dict) -> str:
     when = "first round, first trigger" if "horizon" in r else "every round: the stationary form"
     lines += ["", f"Optimal action per PwD state and bad-moment run k ({when}):"]
     index = ["[rel, emo, conf]"] if "state_index_form" in r else []
-    lines.append(table(["state", *index, "bad"] + [f"k={k}" for k in ks]
+    offer = ["offer at the choice"] if "offers" in r else []
+    lines.append(table(["state", *index, "bad"] + [f"k={k}" for k in ks] + offer
                        + (["changes (reachable k)"] if "changes" in r else []), rows))
     return "\n".join(lines + wrote_lines(r["wrote"]))
 

@@ -71,7 +71,9 @@ def fit(log: SessionLog, prior: PwdModel, strength: float, name: str | None = No
         prior, name=name or f"{prior.name}-fitted", source="(fitted)",
         description=f"{prior.name} fitted to {int(counts.sum())} logged transitions and "
                     f"{int(choice_counts.sum())} choices (prior strength {strength:g})",
-        transitions=tables, choice=choice, family=None, knobs={}, posterior=posterior)
+        transitions=tables, choice=choice, family=None, knobs={}, posterior=posterior,
+        kinds=None if prior.kinds is None else dataclasses.replace(
+            prior.kinds, families=tuple((None, ()) for _ in prior.kinds.names)))
     return Fit(model=model, prior=prior, unobserved=unobserved,
                choice_unobserved=choice_unobserved, transitions=int(counts.sum()),
                choices=int(choice_counts.sum()))

@@ -381,9 +381,16 @@ def _check_sequence(model: PwdModel, c: dict, faults: _Faults) -> None:
                          f"{k[i]}")
     faults.add("bad next_state", ended & (next_state >= 0),
                lambda i: "a session that stops has no next state")
-    faults.add("bad next_state", forced & (outcome == change) & (next_state >= 0)
-               & (next_state != model.change_to),
-               lambda i: f"a change of picture restarts at {model.states[model.change_to].name}")
+    to_pwd, to_prob = model.change_distribution()            # where a change may lead
+    allowed = np.zeros((model.n_states, model.n_states), dtype=bool)
+    allowed[np.repeat(np.arange(model.n_states), to_pwd.shape[1]), to_pwd.ravel()] = \
+        to_prob.ravel() > 0
+    changed = forced & (outcome == change) & (next_state >= 0)
+    faults.add("bad next_state", changed & ~allowed[np.maximum(state, 0),
+                                                     np.maximum(next_state, 0)],
+               lambda i: "a change of picture restarts at " + " or ".join(
+                   model.states[t].name for t, p in zip(to_pwd[state[i]], to_prob[state[i]],
+                                                        strict=True) if p > 0))
     faults.add("bad next_state", forced & (outcome == keep_on) & (next_state >= 0)
                & (next_state != state),
                lambda i: "continue stays in the same state")

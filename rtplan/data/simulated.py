@@ -16,7 +16,8 @@ def _columns(aug: EpisodicModel, rounds: Rounds) -> dict[str, np.ndarray]:
     """The log's columns as codes: the forced choice's outcome read off the state it leads
     to, the next PwD state -1 past the end of a session."""
     model, mdp = aug.model, aug.mdp
-    action = mdp.row_action[rounds.row]                      # the forced choice: n_actions
+    # the forced choice is n_actions, whichever trigger kind the robot offered with it
+    action = np.minimum(mdp.row_action[rounds.row], model.n_actions)
     forced = action == model.n_actions
     after = rounds.next_state
     stop, keep_on, change = (CHOICE_OUTCOMES.index(o) for o in ("stop", "continue", "change"))

@@ -128,12 +128,52 @@ def _ordered(z: np.ndarray, cut_low: float, cut_high: float) -> np.ndarray:
 FAMILIES = {"yuan2021": Yuan2021}
 
 
+def knobs_of(model: PwdModel) -> dict[str, tuple[str, int | None, str, float]]:
+    """Every knob of the model by the name a study and the sensitivity report give it
+    (``rel_easy``; ``<kind>.rel_easy`` per trigger kind of a model with kinds): its family,
+    kind (None without kinds), knob and value."""
+    if model.kinds is None:
+        return {} if model.family is None else \
+            {k: (model.family, None, k, v) for k, v in model.knobs.items()}
+    return {f"{kind}.{k}": (family, j, k, v)
+            for j, (kind, (family, knobs)) in enumerate(zip(model.kinds.names,
+                                                             model.kinds.families, strict=True))
+            if family is not None for k, v in knobs}
+
+
 def with_knobs(model: PwdModel, knobs: Mapping[str, float]) -> PwdModel:
     """``model`` (of a parametric family) with some knobs changed and its tables recomputed by
-    the family. Raises ``ValueError`` where the knobs leave the family (unordered cuts)."""
+    the family (per trigger kind, knobs named ``<kind>.<knob>``). Raises ``ValueError`` where
+    the knobs leave the family (unordered cuts)."""
+    if model.kinds is not None:
+        return _kind_knobs(model, knobs)
     if model.family is None:
         raise ValueError(f"model {model.name!r} has no parametric family")
     merged = {**model.knobs, **knobs}
     tables = FAMILIES[model.family].tables(merged, model.space, model.actions)
     tables.setflags(write=False)
     return dataclasses.replace(model, transitions=tables, knobs=MappingProxyType(merged))
+
+
+def _kind_knobs(model: PwdModel, knobs: Mapping[str, float]) -> PwdModel:
+    kinds = model.kinds
+    assert kinds is not None
+    known = knobs_of(model)
+    unknown = [k for k in knobs if k not in known]
+    if unknown:
+        raise ValueError(f"model {model.name!r} has no knob {unknown[0]!r}")
+    S = kinds.base.n_states
+    tables = np.array(model.transitions)
+    families = list(kinds.families)
+    for j, (family, own) in enumerate(kinds.families):
+        given = {known[k][2]: v for k, v in knobs.items() if known[k][1] == j}
+        if not given:
+            continue
+        merged = {**dict(own), **given}
+        assert family is not None
+        block = slice(j * S, (j + 1) * S)
+        tables[:, block, block] = FAMILIES[family].tables(merged, kinds.base, model.actions)
+        families[j] = (family, tuple(merged.items()))
+    tables.setflags(write=False)
+    return dataclasses.replace(model, transitions=tables,
+                               kinds=dataclasses.replace(kinds, families=tuple(families)))

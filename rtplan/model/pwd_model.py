@@ -15,6 +15,7 @@ import numpy as np
 
 from ..mdp.errors import OptionError
 from .fields import ROW_SUM_TOLERANCE
+from .kinds import Kinds
 from .rewards import RewardTerms
 from .space import Space, State
 
@@ -132,6 +133,9 @@ class PwdModel:
         Index of the state a change of memory trigger puts the PwD in.
     clinician : ndarray of int, shape (S,), or None
         The model's clinician rule: an action index per state.
+    kinds : Kinds or None
+        The memory-trigger kinds (:mod:`rtplan.model.kinds`), if the model has several: the
+        space then holds the kind as its last factor ``trigger``.
     family : str or None
         The parametric family the tables come from, if any.
     knobs : mapping str -> float
@@ -158,6 +162,7 @@ class PwdModel:
     good_measure: str
     change_to: int
     clinician: np.ndarray | None = None
+    kinds: Kinds | None = None
     family: str | None = None
     knobs: Mapping[str, float] = field(default_factory=dict)
     posterior: Posterior | None = None
@@ -198,6 +203,24 @@ class PwdModel:
     def reward_sets(self) -> tuple[str, ...]:
         """The reward sets, in the file's order."""
         return self.reward_terms.sets
+
+    def change_distribution(self, offered: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Per PwD state, where a change of memory trigger leads: the target states and their
+        probabilities, each shape (S, W): ``change_to`` (W = 1), or with trigger kinds the
+        next kind's (:meth:`~rtplan.model.kinds.Kinds.change_distribution`; ``offered``: the
+        kind the robot offers, where it chooses)."""
+        if self.kinds is None:
+            return np.full((self.n_states, 1), self.change_to), np.ones((self.n_states, 1))
+        return self.kinds.change_distribution(offered)
+
+    @property
+    def offers(self) -> tuple[str, ...]:
+        """The robot's choices at the forced choice: ``(forced_action,)``, or, where it
+        chooses the trigger kind it offers, ``<forced_action>_<kind>`` per kind (the choice
+        labels of the forced rows, actions ``n_actions`` onwards)."""
+        if self.kinds is None or not self.kinds.robot_chooses:
+            return (self.forced_action,)
+        return tuple(f"{self.forced_action}_{k}" for k in self.kinds.names)
 
     def masks(self) -> dict[str, np.ndarray]:
         """Boolean masks over the PwD states, by label: the model's rules (``bad`` among

@@ -28,10 +28,12 @@ import numpy as np
 from ..mdp.errors import ModelError
 from ..mdp.io.text import parse_toml, read_text
 from .fields import Fields
+from .kind_reader import kind_rewards, read_kinds
+from .kinds import Kinds
 from .pwd_model import CHOICE_OUTCOMES, EpisodeSettings, Posterior, PwdModel
 from .rewards import read_rewards
 from .shape import read_rules, read_space
-from .space import Space
+from .space import NAME, Space
 from .transitions import read_transitions
 
 BUNDLED = Path(__file__).resolve().parent / "bundled"
@@ -98,23 +100,45 @@ def load_model(spec: str | Path = "yuan2021") -> PwdModel:
 
 def read_model(f: Fields, data: dict) -> PwdModel:
     """The model from the parsed TOML of a whole file."""
-    f.only(data, {"model", "space", "rules", "transitions", "choice", "rewards", "episode",
-                  "posterior"}, "")
+    f.only(data, {"model", "space", "rules", "transitions", "kinds", "choice", "rewards",
+                  "episode", "posterior"}, "")
     meta = f.table(data, "model", "model")
     f.only(meta, {"name", "description"}, "model")
     name = f.string(meta, "name", "model.name")
     description = f.string(meta, "description", "model.description", default="")
     shape = read_space(f, f.table(data, "space", "space"))
     space, actions = shape["space"], shape["actions"]
+    kinds: Kinds | None = None
+    extra: dict[str, dict] = {}
+    if "kinds" in data:
+        if "transitions" in data:
+            f.fail("transitions", "a model with [kinds] gives each kind its own transitions "
+                   "([kinds.<kind>.transitions]), not [transitions]")
+        kinds, space, transitions, extra = read_kinds(
+            f, f.table(data, "kinds", "kinds"), space, actions, shape["change_to"])
+        S = kinds.base.n_states
+        shape.update(space=space, initial=kinds.first * S + shape["initial"],
+                     change_to=int(kinds.change_to[kinds.first]))
+        family, knobs = None, dict[str, float]()
     rules = read_rules(f, f.table(data, "rules", "rules") if "rules" in data else None,
                        space, actions, shape.pop("paper_defaults"))
-    transitions, family, knobs = read_transitions(
-        f, f.table(data, "transitions", "transitions"), space, actions)
+    if kinds is None:
+        transitions, family, knobs = read_transitions(
+            f, f.table(data, "transitions", "transitions"), space, actions)
     choice = read_choice(f, f.table(data, "choice", "choice"), space)
-    rewards = read_rewards(f, f.table(data, "rewards", "rewards"), space,
-                           (*actions, shape["forced_action"]))
+    everyone = (*actions, shape["forced_action"])
+    rewards = read_rewards(f, f.table(data, "rewards", "rewards"), space, everyone)
+    if kinds is not None and extra:
+        terms = rewards["reward_terms"]
+        added = kind_rewards(f, extra, kinds, space, everyone, terms.sets)
+        rewards["reward_terms"] = terms.replaced(tables={
+            name: terms.tables[name] + added[name] if name in terms.tables else added[name]
+            for name in terms.sets})
     _check_structure_names(f, rewards["reward_terms"], rules["good_measure"])
     episode = read_episode(f, f.table(data, "episode", "episode"))
+    if kinds is not None and kinds.robot_chooses and episode.max_triggers < 2:
+        f.fail("kinds.next", "the robot chooses the next kind, but the episode never changes "
+               f"trigger (episode.max_triggers = {episode.max_triggers})")
     posterior = read_posterior(f, f.table(data, "posterior", "posterior"), space, actions) \
         if "posterior" in data else None
     for array in (transitions, choice):
@@ -122,13 +146,18 @@ def read_model(f: Fields, data: dict) -> PwdModel:
     return PwdModel(
         name=name, source=str(f.path), description=description, transitions=transitions,
         choice=choice, episode=episode, family=family, knobs=MappingProxyType(knobs),
-        posterior=posterior, **shape, **rules, **rewards)
+        posterior=posterior, kinds=kinds, **shape, **rules, **rewards)
 
 
 def _check_structure_names(f: Fields, terms, good_measure: str) -> None:
     """Reward sets and components become reward structures of one namespace, beside the
     measures ``rounds``, ``bad`` and the good-moment count."""
     seen = {"rounds": "a measure", "bad": "a measure", good_measure: "a measure"}
+    for name in terms.sets:
+        if not NAME.match(name):
+            f.fail("rewards", f"the reward set name {name!r} is not a word of letters, digits "
+                   "and _ starting with a letter (it names a reward structure in PRISM and "
+                   "Storm properties)")
     for name in (*terms.sets, *terms.component_names()):
         if name in seen:
             f.fail("rewards", f"the reward structure name {name!r} is taken twice (by "

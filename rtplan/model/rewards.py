@@ -113,14 +113,33 @@ class RewardTerms:
 def read_rewards(f: Fields, section: dict, space: Space, everyone: tuple[str, ...]) -> dict:
     """``[rewards]``: the PwdModel fields ``reward_terms``, ``default_reward`` and
     ``stop_reward``; ``everyone`` lists every action, the forced one last."""
+    f.only(section, {*RESERVED, *(x.name for x in space.factors)}, "rewards")
+    terms = read_terms(f, {k: v for k, v in section.items() if k not in ("stop_reward",
+                                                                        "default")},
+                       space, everyone, "rewards")
+    sets = terms.sets
+    stop_reward = f.required_number(section, "stop_reward", "rewards.stop_reward")
+    if "default" in section or len(sets) > 1:
+        default = f.string(section, "default", "rewards.default")
+        if default not in sets:
+            f.fail("rewards.default", f"names no reward set (the model has {', '.join(sets)})")
+    else:
+        default = sets[0]
+    return {"reward_terms": terms, "default_reward": default, "stop_reward": stop_reward}
+
+
+def read_terms(f: Fields, section: dict, space: Space, everyone: tuple[str, ...],
+               at: str) -> RewardTerms:
+    """The reward terms of a section (``[rewards]`` less its stop reward and default, or a
+    trigger kind's own); ``at`` is its entry in the file."""
     factors = {x.name: x for x in space.factors}
-    f.only(section, {*RESERVED, *factors}, "rewards")
+    f.only(section, {"table", *factors}, at)
     per_level: dict[str, np.ndarray] = {}
     per_action: dict[str, dict[str, np.ndarray]] = {}
     for name, value in section.items():
-        if name in RESERVED:
+        if name == "table":
             continue
-        entry = f"rewards.{name}"
+        entry = f"{at}.{name}"
         if not isinstance(value, dict) or not value:
             f.fail(entry, f"must be a table {{level = number}} or of reward sets, not "
                    f"{kind(value) if value != {} else 'an empty table'}")
@@ -140,21 +159,14 @@ def read_rewards(f: Fields, section: dict, space: Space, everyone: tuple[str, ..
                 f, by_action, where, everyone,
                 lambda table, e, levels=levels: f.labelled(table, levels, e))
     tables = {}
-    for set_name, value in f.table(section, "table", "rewards.table", required=False).items():
-        where = f"rewards.table.{set_name}"
+    for set_name, value in f.table(section, "table", f"{at}.table", required=False).items():
+        where = f"{at}.table.{set_name}"
         if isinstance(value, str):
             tables[set_name] = _csv(f, value, where, space, everyone)
         else:
             tables[set_name] = _per_action(f, value, where, everyone,
                                            lambda row, e: _row(f, row, space, e))
     sets = tuple(dict.fromkeys([*per_action, *tables])) or (ONLY_SET,)
-    stop_reward = f.required_number(section, "stop_reward", "rewards.stop_reward")
-    if "default" in section or len(sets) > 1:
-        default = f.string(section, "default", "rewards.default")
-        if default not in sets:
-            f.fail("rewards.default", f"names no reward set (the model has {', '.join(sets)})")
-    else:
-        default = sets[0]
     terms = RewardTerms(per_level=MappingProxyType(per_level),
                         per_action=MappingProxyType({s: MappingProxyType(t)
                                                      for s, t in per_action.items()}),
@@ -162,7 +174,7 @@ def read_rewards(f: Fields, section: dict, space: Space, everyone: tuple[str, ..
     for array in [*per_level.values(), *tables.values(),
                   *(a for t in per_action.values() for a in t.values())]:
         array.setflags(write=False)
-    return {"reward_terms": terms, "default_reward": default, "stop_reward": stop_reward}
+    return terms
 
 
 def _per_action(f: Fields, by_action, entry: str, everyone: tuple[str, ...], read) -> np.ndarray:

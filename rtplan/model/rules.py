@@ -9,7 +9,8 @@ A *condition* names a set of states::
     atom      := FACTOR "=" LEVEL | FACTOR "!=" LEVEL | FACTOR "in" "{" LEVEL ("," LEVEL)* "}"
                | "{" STATE ("," STATE)* "}" | RULE | "true" | "false"
 
-``FACTOR`` and ``LEVEL`` are the model's own names, ``STATE`` a state's name (``NR-Neu-No``),
+``FACTOR`` and ``LEVEL`` are the model's own names, ``STATE`` a state's name (``NR-Neu-No``;
+it may leave out trailing factors: in a model with trigger kinds, every kind of that state),
 ``RULE`` the name of a condition defined before it (``bad``). In a model file a condition is
 a string (``"emotion = Neg or confusion = Yes"``) or an array of state names.
 
@@ -94,12 +95,29 @@ def decide(entries, space: Space, actions: tuple[str, ...],
 
 
 def _listed(names: list, space: Space) -> np.ndarray:
+    """The listed states; a name may leave out trailing factors (``NR-Neu-No`` in a model
+    with trigger kinds is that PwD state under every kind)."""
     mask = np.zeros(space.n_states, dtype=bool)
     for i, name in enumerate(names):
-        if not isinstance(name, str) or name not in space.names:
+        held = _matching(name, space) if isinstance(name, str) else None
+        if held is None:
             raise RuleError(0, f"[{i}]: {name!r} is not a state of the model")
-        mask[space.names.index(name)] = True
+        mask |= held
     return mask
+
+
+def _matching(name: str, space: Space) -> np.ndarray | None:
+    """The states ``name`` names (itself, or all with those leading levels), or None."""
+    parts = name.split("-")
+    if len(parts) > len(space.factors):
+        return None
+    index = []
+    for part, factor in zip(parts, space.factors, strict=False):
+        if part not in factor.levels:
+            return None
+        index.append(factor.levels.index(part))
+    held = np.all(space.levels[:, :len(index)] == np.array(index), axis=1)
+    return held if held.any() else None
 
 
 class _Parser:
@@ -174,7 +192,7 @@ class _Parser:
         if self.peek() == "{":
             self.take()
             names = self.listed()
-            missing = [n for n, _ in names if n not in self.space.names]
+            missing = [n for n, _ in names if _matching(n, self.space) is None]
             if missing:
                 raise RuleError(dict(names)[missing[0]],
                                 f"{missing[0]!r} is not a state of the model")

@@ -31,6 +31,7 @@ from types import MappingProxyType
 import numpy as np
 
 from .fields import Fields, kind
+from .rewards import RESERVED as REWARD_KEYS
 from .rules import KEYWORDS, RuleError, condition_mask, decide
 from .space import (
     LEVEL,
@@ -45,7 +46,7 @@ from .space import (
 
 MAX_FACTORS = 8
 MAX_STATES = 5000
-BUILT_IN_LABELS = ("init", "stopped", "ended", "deadlock")
+BUILT_IN_LABELS = ("init", "stopped", "ended", "deadlock", "forced", "reachable")
 DECISIONS = ("clinician",)
 
 
@@ -152,10 +153,10 @@ def _factors(f: Fields, table) -> tuple[Factor, ...]:
     factors = []
     for name, levels in table.items():
         entry = f"space.factors.{name}"
-        if not NAME.match(name) or name in KEYWORDS:
+        if not NAME.match(name) or name in KEYWORDS or name in REWARD_KEYS:
             f.fail(entry, f"{name!r} cannot name a factor (a word of letters, digits and _, "
-                   "starting with a letter, not a keyword; a '-' would make state names "
-                   "ambiguous)")
+                   "starting with a letter, not a keyword or one of "
+                   f"{', '.join(REWARD_KEYS)}; a '-' would make state names ambiguous)")
         if not isinstance(levels, list) or not levels:
             f.fail(entry, "must be a non-empty array of level names" if isinstance(levels, list)
                    else f"must be an array of level names, not {kind(levels)}")

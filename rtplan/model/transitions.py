@@ -22,76 +22,77 @@ Tables = tuple[np.ndarray, str | None, dict[str, float]]   # P[a, s, s'], family
 
 
 def read_transitions(f: Fields, section: dict, space: Space,
-                     actions: tuple[str, ...]) -> Tables:
-    """The tables ``P[a, s, s']``, and the family and knobs they come from (if any)."""
+                     actions: tuple[str, ...], at: str = "transitions") -> Tables:
+    """The tables ``P[a, s, s']``, and the family and knobs they come from (if any); ``at``
+    is the section's entry in the file (``transitions``, or a trigger kind's)."""
     modes = [k for k in ("family", "table", "csv") if k in section]
     if len(modes) != 1:
-        f.fail("transitions", "needs exactly one of 'family' (parametric), 'table' "
+        f.fail(at, "needs exactly one of 'family' (parametric), 'table' "
                f"(explicit rows) or 'csv' (a long CSV file); found {modes or 'none'}")
     if modes[0] == "family":
-        return _family(f, section, space, actions)
+        return _family(f, section, space, actions, at)
     if modes[0] == "table":
-        return _table(f, section, space.states, actions), None, {}
-    f.only(section, {"csv"}, "transitions")
-    return _csv(f, f.string(section, "csv", "transitions.csv"), space, actions), None, {}
+        return _table(f, section, space.states, actions, at), None, {}
+    f.only(section, {"csv"}, at)
+    return _csv(f, f.string(section, "csv", f"{at}.csv"), space, actions, at), None, {}
 
 
-def _family(f: Fields, section: dict, space: Space, actions) -> Tables:
-    f.only(section, {"family", "knobs"}, "transitions")
-    name = f.string(section, "family", "transitions.family")
+def _family(f: Fields, section: dict, space: Space, actions, at: str) -> Tables:
+    f.only(section, {"family", "knobs"}, at)
+    name = f.string(section, "family", f"{at}.family")
     if name not in FAMILIES:
-        f.fail("transitions.family", f"unknown family {name!r} (known: {', '.join(FAMILIES)})")
+        f.fail(f"{at}.family", f"unknown family {name!r} (known: {', '.join(FAMILIES)})")
     family = FAMILIES[name]
-    table = f.table(section, "knobs", "transitions.knobs")
-    f.only(table, set(family.KNOBS), "transitions.knobs")
+    table = f.table(section, "knobs", f"{at}.knobs")
+    f.only(table, set(family.KNOBS), f"{at}.knobs")
     knobs = {}
     for knob in family.KNOBS:
         if knob in table:
-            knobs[knob] = f.number(table[knob], f"transitions.knobs.{knob}")
+            knobs[knob] = f.number(table[knob], f"{at}.knobs.{knob}")
         elif knob in family.DEFAULTS:       # documented in the family: its earlier form
             knobs[knob] = family.DEFAULTS[knob]
         else:
-            f.fail(f"transitions.knobs.{knob}", "missing knob")
+            f.fail(f"{at}.knobs.{knob}", "missing knob")
     if sorted(actions) != sorted(family.ACTIONS):
         f.fail("space.actions", f"family {name!r} defines the actions "
                f"{', '.join(family.ACTIONS)}; the model lists {', '.join(actions)}")
     if not space.is_paper:
-        f.fail("transitions.family", f"family {name!r} is defined on the paper's space "
+        f.fail(f"{at}.family", f"family {name!r} is defined on the paper's space "
                "(relevance x emotion x confusion, all 18 states); give explicit or CSV "
                "transitions for another space")
     try:
         tables = family.tables(knobs, space, actions)
     except ValueError as exc:
-        f.fail("transitions.knobs", str(exc))
+        f.fail(f"{at}.knobs", str(exc))
     for a, action in enumerate(actions):
         for s, state in enumerate(space.states):
-            entry = f"transitions (family {name}) {action} {state.name}"
+            entry = f"{at} (family {name}) {action} {state.name}"
             if not np.all(np.isfinite(tables[a, s])):
                 f.fail(entry, "the knobs give a non-finite probability")
             f.check_distribution(tables[a, s], entry)
     return tables, name, knobs
 
 
-def _table(f: Fields, section: dict, states, actions) -> np.ndarray:
-    f.only(section, {"table"}, "transitions")
-    table = f.table(section, "table", "transitions.table")
-    f.only(table, set(actions), "transitions.table")
+def _table(f: Fields, section: dict, states, actions, at: str) -> np.ndarray:
+    f.only(section, {"table"}, at)
+    table = f.table(section, "table", f"{at}.table")
+    f.only(table, set(actions), f"{at}.table")
     n = len(states)
     tables = np.zeros((len(actions), n, n))
     for a, action in enumerate(actions):
-        rows = f.table(table, action, f"transitions.table.{action}")
-        f.only(rows, {s.name for s in states}, f"transitions.table.{action}")
+        rows = f.table(table, action, f"{at}.table.{action}")
+        f.only(rows, {s.name for s in states}, f"{at}.table.{action}")
         for s, state in enumerate(states):
-            entry = f"transitions.table.{action}.{state.name}"
+            entry = f"{at}.table.{action}.{state.name}"
             if state.name not in rows:
                 f.fail(entry, "missing row")
             tables[a, s] = f.probability_row(rows[state.name], n, entry)
     return tables
 
 
-def _csv(f: Fields, relative: str, space: Space, actions) -> np.ndarray:
-    path, lines = f.csv_lines(relative, "transitions.csv")
-    where = f"transitions.csv ({path})"
+def _csv(f: Fields, relative: str, space: Space, actions, at: str) -> np.ndarray:
+    path, lines = f.csv_lines(relative, f"{at}.csv")
+    where = f"{at}.csv ({path})"
     if not lines or [c.strip() for c in lines[0]] != ["action", "state", "next_state", "prob"]:
         f.fail(f"{where} line 1", "the header must be action,state,next_state,prob")
     states = space.states

@@ -14,6 +14,9 @@ def to_explicit_toml(model: PwdModel) -> str:
     keeps that form; any other writes its factors, and its rules as listed states."""
     q = _toml_string
     implicit = model.good_measure == "rr"      # read without factors and rules (paper's)
+    kinds = model.kinds
+    base = kinds.base if kinds is not None else model.space     # the space the file lists
+    offset = kinds.first * base.n_states if kinds is not None else 0
     lines = ["# Explicit form of model " + q(model.name) + ", written by `rtplan model explicit`",
              f"# from {model.source}" + (f" (family {model.family})" if model.family else "") + ".",
              "", "[model]", f"name = {q(model.name)}", f"description = {q(model.description)}",
@@ -21,17 +24,21 @@ def to_explicit_toml(model: PwdModel) -> str:
     if not implicit:
         lines.append("factors = {" + ", ".join(
             f"{f.name} = [" + ", ".join(q(level) for level in f.levels) + "]"
-            for f in model.space.factors) + "}")
-    lines += ["states = [" + ", ".join(q(s.name) for s in model.states) + "]",
-              f"initial = {q(model.states[model.initial].name)}"]
-    if not implicit or model.states[model.change_to].name != PAPER_CHANGE_TO:
-        lines.append(f"change_to = {q(model.states[model.change_to].name)}")
+            for f in base.factors) + "}")
+    change_to = base.states[model.change_to - offset].name
+    lines += ["states = [" + ", ".join(q(s.name) for s in base.states) + "]",
+              f"initial = {q(base.states[model.initial - offset].name)}"]
+    if not implicit or change_to != PAPER_CHANGE_TO:
+        lines.append(f"change_to = {q(change_to)}")
     lines += ["actions = [" + ", ".join(q(a) for a in model.actions) + "]",
               f"forced_action = {q(model.forced_action)}", ""]
     if not implicit:
         lines += _rules_lines(model)
-    lines += _rows_by_action(model, "transitions.table", model.transitions,
-                             lambda p: repr(float(p)))
+    if kinds is None:
+        lines += _rows_by_action(model, "transitions.table", model.transitions,
+                                 lambda p: repr(float(p)))
+    else:
+        lines += _kind_lines(model)
     outcomes = CHOICE_OUTCOMES
     lines.append("[choice.per_state]")
     for s, state in enumerate(model.states):
@@ -44,6 +51,31 @@ def to_explicit_toml(model: PwdModel) -> str:
     if model.posterior is not None:
         lines += _posterior_lines(model)
     return "\n".join(lines)
+
+
+def _kind_lines(model: PwdModel) -> list[str]:
+    """``[kinds]``, and each kind's own tables (its block of the model's) and the state a
+    change to it leads to (its own reward terms are in the model's explicit tables)."""
+    kinds = model.kinds
+    assert kinds is not None
+    q, S = _toml_string, kinds.base.n_states
+    lines = ["[kinds]", "names = [" + ", ".join(q(k) for k in kinds.names) + "]",
+             f"next = {q(kinds.next)}", f"first = {q(kinds.names[kinds.first])}"]
+    if kinds.probabilities is not None:
+        lines.append("probabilities = {" + ", ".join(
+            f"{k} = {float(p)!r}" for k, p in zip(kinds.names, kinds.probabilities,
+                                                  strict=True)) + "}")
+    lines.append("")
+    for j, name in enumerate(kinds.names):
+        block = model.transitions[:, j * S:(j + 1) * S, j * S:(j + 1) * S]
+        lines += [f"[kinds.{name}]",
+                  f"change_to = {q(kinds.base.states[kinds.change_to[j] - j * S].name)}", ""]
+        for a, action in enumerate(model.actions):
+            lines.append(f"[kinds.{name}.transitions.table.{action}]")
+            lines += [f"{q(state.name)} = [" + ", ".join(repr(float(p)) for p in block[a, s])
+                      + "]" for s, state in enumerate(kinds.base.states)]
+            lines.append("")
+    return lines
 
 
 def _states_array(model: PwdModel, mask: np.ndarray) -> str:

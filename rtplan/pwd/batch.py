@@ -46,6 +46,12 @@ from .forms import (
 )
 
 
+def fits(model: PwdModel) -> bool:
+    """Whether the structured kernel takes ``model``: it lays out one forced row per state,
+    so not a model whose robot chooses the trigger kind it offers (the generic engine does)."""
+    return len(model.offers) == 1
+
+
 def shape_key(model: PwdModel) -> tuple:
     """What must be equal for two models to share a :class:`Shape`: their space, their episode
     sizes and where their tables are zero (which decides what a session can reach)."""
@@ -95,7 +101,17 @@ class Shape:
     @classmethod
     def of_model(cls, model: PwdModel, at_k: np.ndarray | None = None) -> Shape:
         """The shape of ``model``'s episodic form; its strategy table is read at ``at_k`` (per
-        PwD state; default :attr:`decision_k`)."""
+        PwD state; default :attr:`decision_k`).
+
+        Raises
+        ------
+        ValueError
+            For a model the structured kernel does not take (:func:`fits`).
+        """
+        if not fits(model):
+            raise ValueError(f"model {model.name!r}: the robot chooses the trigger kind it "
+                             "offers, and the structured kernel lays out one forced row per "
+                             "state")
         ep = model.episode
         S, K, T, M = model.n_states, ep.choice_after, ep.max_rounds, ep.max_triggers
         lay = layout(model, M, True)
@@ -170,7 +186,10 @@ def scalarised_solver(aug: EpisodicModel, reward: np.ndarray, cost: np.ndarray,
     """The ``best(lam)`` of :func:`rtplan.mdp.constrained.lagrangian` and
     :func:`~rtplan.mdp.constrained.pareto_front` on the episodic kernel ``aug`` (per-row
     ``reward`` discounted by ``gamma``, ``cost`` undiscounted), by the engine's tabular fast
-    path over the states the start reaches in each round."""
+    path over the states the start reaches in each round; None where the structured kernel
+    does not take the model (:func:`fits`: the engine's generic pass then)."""
+    if not fits(aug.model):
+        return None
     lay = layout(aug.model, aug.model.episode.max_triggers, True)
     forced, targets, _, _ = forced_entries(aug.model, aug.model.reward_table(aug.reward_set),
                                            lay)

@@ -84,6 +84,14 @@ class ExactResult:
         return {st.name: {k: self.action_at(s, k) for k in range(K)}
                 for s, st in enumerate(self.model.states)}
 
+    def offers(self) -> dict[str, str] | None:
+        """Where the robot chooses the trigger kind it offers: the optimal offer per PwD state
+        when the choice falls due there in the first round, trigger 1; None otherwise."""
+        if len(self.model.offers) == 1:
+            return None
+        K = self.aug.choice_after
+        return {st.name: self.action_at(s, K) for s, st in enumerate(self.model.states)}
+
     def first_round(self) -> dict[str, str]:
         """Per PwD state, the optimal first-round action at the k a session decides there
         with (:meth:`decision_k`): what stands for the state in a table of strategies."""

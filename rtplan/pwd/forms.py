@@ -123,11 +123,13 @@ class CompiledModel:
     def action_rows(self) -> np.ndarray:
         """``rows[x, a]``: the row of learnable action a in state x (shape (n_states,
         n_actions + 1)); column ``n_actions`` is the row of a state whose move is not the
-        robot's (the forced choice, an absorbing self-loop), and -1 marks what a state lacks."""
+        robot's (the forced choice, an absorbing self-loop; where the robot chooses the kind it
+        offers, the first offer's), and -1 marks what a state lacks."""
         mdp, A = self.mdp, self.model.n_actions
         rows = np.full((mdp.n_states, A + 1), -1, dtype=np.int64)
         column = np.where((mdp.row_action >= 0) & (mdp.row_action < A), mdp.row_action, A)
-        rows[mdp.row_state, column] = np.arange(mdp.n_rows)
+        # written last to first: where the robot offers one of several kinds, the first offer
+        rows[mdp.row_state[::-1], column[::-1]] = np.arange(mdp.n_rows)[::-1]
         return rows
 
     @cached_property
@@ -394,8 +396,17 @@ def _compile(model: PwdModel, reward_set: str, M: int, episodic: bool) -> dict:
     d_target = np.repeat(successor, A, axis=0)
     d_prob = model.transitions[d_action, s_of[d_state]]                     # (rows, S)
     d_reward = R[d_action]                                                   # R(a, s')
+    if model.kinds is not None:     # a trigger kind's rows stay in its block: only its s'
+        n_base = model.kinds.base.n_states
+        block = (s_of[d_state] // n_base * n_base)[:, None] + np.arange(n_base)
+        d_target, d_prob, d_reward = (np.take_along_axis(x, block, axis=1)
+                                      for x in (d_target, d_prob, d_reward))
 
-    frc, f_target, f_prob, f_reward = forced_entries(model, R, lay)
+    # the forced rows: one per state, or one per trigger kind the robot may offer
+    offers = range(len(model.offers)) if len(model.offers) > 1 else [None]
+    parts = [forced_entries(model, R, lay, j) for j in offers]
+    frc, f_target, f_prob, f_reward = (np.concatenate(p) for p in zip(*parts, strict=True))
+    f_action = A + np.repeat(np.arange(len(parts)), parts[0][0].size)
 
     # each row's entries in target order (what model checkers expect): sort within rows
     for arrays in ((d_target, d_prob, d_reward), (f_target, f_prob, f_reward)):
@@ -405,8 +416,9 @@ def _compile(model: PwdModel, reward_set: str, M: int, episodic: bool) -> dict:
 
     terminals = np.array([stopped, ended] if episodic else [stopped])
     row_state = np.concatenate([d_state, frc, terminals])
-    row_action = np.concatenate([d_action, np.full(frc.size, A), np.full(terminals.size, ABSORB)])
-    widths = [S] * d_state.size + [3] * frc.size + [1] * terminals.size
+    row_action = np.concatenate([d_action, f_action, np.full(terminals.size, ABSORB)])
+    widths = [d_target.shape[1]] * d_state.size + [f_target.shape[1]] * frc.size \
+        + [1] * terminals.size
     entry_target = np.concatenate([d_target.ravel(), f_target.ravel(), terminals])
     entry_prob = np.concatenate([d_prob.ravel(), f_prob.ravel(), np.ones(terminals.size)])
     entry_reward = np.concatenate([d_reward.ravel(), f_reward.ravel(), np.zeros(terminals.size)])
@@ -435,13 +447,13 @@ def _compile(model: PwdModel, reward_set: str, M: int, episodic: bool) -> dict:
                         ("stopped", "ended") if episodic else ("stopped",))
     mdp = MDP.from_rows(row_state, row_action, entry_row, entry_target, entry_prob, entry_reward,
                         n, gamma=ep.gamma, initial=initial, labels=labels, state_names=names,
-                        action_names=(*model.actions, model.forced_action))
+                        action_names=(*model.actions, *model.offers))
     return {"model": model, "reward_set": reward_set, "mdp": mdp, "pwd": pwd, "k": k, "m": m,
             "stopped": stopped, "ended": ended, "layers": layers, "decision_states": dec,
             "successor": successor}
 
 
-def forced_entries(model: PwdModel, R: np.ndarray, lay: Layout
+def forced_entries(model: PwdModel, R: np.ndarray, lay: Layout, offered: int | None = None
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The forced rows of the layout ``lay``: every (s, K, m), with its entries in the order
     of :class:`~rtplan.model.ChoiceOutcome` (stop, continue, change).
@@ -450,25 +462,31 @@ def forced_entries(model: PwdModel, R: np.ndarray, lay: Layout
     -------
     states : ndarray of int, shape (F,)
         The forced states.
-    targets, probs, rewards : ndarray, shape (F, 3)
+    targets, probs, rewards : ndarray, shape (F, 2 + W)
         Per outcome: the next state, its probability (``model.choice``) and its reward
-        (``R``: the reward table of a reward set, shape (n_actions + 1, S)).
+        (``R``: the reward table of a reward set, shape (n_actions + 1, S)); a change has W
+        entries, one per state it may lead to (:meth:`~rtplan.model.PwdModel.change_distribution`:
+        one, or one per trigger kind when the next kind is drawn; where the robot chooses the
+        kind, the rows of offering kind ``offered``).
     """
     S, K, M = model.n_states, model.episode.choice_after, lay.triggers
     frc = np.flatnonzero(lay.k[:lay.n_aug] == K)
     f_s, f_m = lay.pwd[frc], lay.m[frc]
+    to_pwd, to_prob = (a[f_s] for a in model.change_distribution(offered))   # (F, W)
     if lay.episodic:        # a change past the last trigger ends the session
-        change_to = np.where(f_m == M, lay.ended,
-                             augmented_index(model.change_to, 0, np.minimum(f_m + 1, M), S, K))
+        next_m = np.minimum(f_m + 1, M)[:, None]
+        change_to = np.where((f_m == M)[:, None], lay.ended,
+                             augmented_index(to_pwd, 0, next_m, S, K))
     else:
-        change_to = np.full(frc.size, augmented_index(model.change_to, 0, 1, S, K))
-    f_target = np.stack([np.full(frc.size, lay.stopped), augmented_index(f_s, 1, f_m, S, K),
-                         change_to], axis=1)
-    f_prob = model.choice[f_s][:, [ChoiceOutcome.STOP, ChoiceOutcome.CONTINUE,
-                                   ChoiceOutcome.CHANGE]]
+        change_to = augmented_index(to_pwd, 0, 1, S, K)
+    f_target = np.concatenate([np.full((frc.size, 1), lay.stopped),
+                               augmented_index(f_s, 1, f_m, S, K)[:, None], change_to], axis=1)
+    p = model.choice[f_s]
+    f_prob = np.concatenate([p[:, [ChoiceOutcome.STOP, ChoiceOutcome.CONTINUE]],
+                             p[:, [ChoiceOutcome.CHANGE]] * to_prob], axis=1)
     A = model.n_actions
-    f_reward = np.stack([np.full(frc.size, model.stop_reward), R[A, f_s],
-                         np.full(frc.size, R[A, model.change_to])], axis=1)
+    f_reward = np.concatenate([np.full((frc.size, 1), model.stop_reward), R[A, f_s][:, None],
+                               R[A, to_pwd]], axis=1)
     return frc, f_target, f_prob, f_reward
 
 

@@ -41,6 +41,10 @@ def sim_arrays(aug: EpisodicModel) -> SimArrays:
     from ..mdp.sampleloops import alias_tables
     from ..strategies.rows import uniform_random
     mdp, model = aug.mdp, aug.model
+    if len(model.offers) > 1:
+        from ..mdp.errors import OptionError
+        raise OptionError("model", model.source, "the robot chooses the trigger kind it "
+                          "offers; the learners (compare-ql) do not choose it yet")
     if mdp.indptr[-1] >= 2**31:
         raise ValueError(f"the kernel has {mdp.indptr[-1]} entries: more than the simulator's "
                          "32-bit indices hold")

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..mdp import Solution
-from ..model.family import FAMILIES
+from ..model.family import knobs_of, with_knobs
 from ..pwd.forms import EpisodicModel
 
 
@@ -72,16 +72,13 @@ def gradients(aug: EpisodicModel, solution: Solution) -> Gradients:
 def knob_gradients(aug: EpisodicModel, grads: Gradients, step: float = 1e-6) -> dict:
     """dV/dtheta and dP(stop)/dtheta for every knob of a parametric model."""
     model = aug.model
-    if model.family is None:
-        return {}
-    family = FAMILIES[model.family]
     out = {}
-    for knob, value in model.knobs.items():
+    for name, (_, _, _, value) in knobs_of(model).items():
         h = step * max(1.0, abs(value))
-        up = family.tables({**model.knobs, knob: value + h}, model.space, model.actions)
-        down = family.tables({**model.knobs, knob: value - h}, model.space, model.actions)
+        up = with_knobs(model, {name: value + h}).transitions
+        down = with_knobs(model, {name: value - h}).transitions
         dP = (up - down) / (2 * h)
-        out[knob] = {"value": float((grads.value * dP).sum()),
+        out[name] = {"value": float((grads.value * dP).sum()),
                      "p_stop": float((grads.p_stop * dP).sum())}
     return out
 

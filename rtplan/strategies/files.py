@@ -14,7 +14,9 @@ Time-dependent (the episodic optimum: the action in round t, PwD state, k and tr
 Every PwD state and every k below ``choice_after`` (and, time-dependent, every round and
 trigger) must be given, with a learnable action of the model; anything else is a one-line
 :class:`~rtplan.mdp.errors.ModelError` naming the file and the entry. The forced choice is taken
-wherever it is due, as always.
+wherever it is due, as always. Where the robot chooses the trigger kind it offers with the
+choice, ``offers`` (stationary: ``{state: offer}``; time-dependent: one ``{state: {m: offer}}``
+per round) says which (an offer is ``<forced action>_<kind>``); without it, the first kind.
 """
 
 from __future__ import annotations
@@ -44,6 +46,9 @@ def strategy_data(aug: CompiledModel, rows: np.ndarray) -> dict:
         data["kind"] = "stationary"
         data["policy"] = {st.name: {str(k): action(rows, aug.state(s, k)) for k in range(K)}
                           for s, st in enumerate(model.states)}
+        if len(model.offers) > 1:
+            data["offers"] = {st.name: action(rows, aug.state(s, K))
+                              for s, st in enumerate(model.states)}
         return data
     assert isinstance(aug, EpisodicModel)
     M = model.episode.max_triggers
@@ -51,6 +56,10 @@ def strategy_data(aug: CompiledModel, rows: np.ndarray) -> dict:
     data["rounds"] = [{st.name: {str(k): {str(m): action(rows[t], aug.state(s, k, m))
                                           for m in range(1, M + 1)} for k in range(K)}
                        for s, st in enumerate(model.states)} for t in range(aug.horizon)]
+    if len(model.offers) > 1:
+        data["offers"] = [{st.name: {str(m): action(rows[t], aug.state(s, K, m))
+                                     for m in range(1, M + 1)}
+                           for s, st in enumerate(model.states)} for t in range(aug.horizon)]
     return data
 
 
@@ -95,9 +104,29 @@ def read_strategy(path: str | Path, aug: CompiledModel) -> np.ndarray:
                 out[s, k] = ids[a]
         return out
 
+    offer_ids = {o: i for i, o in enumerate(model.offers)}
+
+    def offers(entry: str, per_state) -> np.ndarray:
+        """Offer ids per PwD state from {state: offer}."""
+        if not isinstance(per_state, dict):
+            fail(entry, "must be an object {state: offer}")
+        unknown = sorted(set(per_state) - set(model.state_names))
+        if unknown:
+            fail(f"{entry}.{unknown[0]}", "is not a PwD state")
+        out = np.zeros(model.n_states, dtype=np.int64)
+        for s, name in enumerate(model.state_names):
+            o = per_state.get(name, model.offers[0])
+            if o not in offer_ids:
+                fail(f"{entry}.{name}", f"{o!r} is not an offer ({', '.join(model.offers)})")
+            out[s] = offer_ids[o]
+        return out
+
+    if "offers" in data and len(model.offers) == 1:
+        fail("offers", f"model {model.name!r} offers no choice of trigger kind")
     kind = data.get("kind")
     if kind == "stationary":
-        return strategy_rows(aug, table("policy", data.get("policy")))
+        return strategy_rows(aug, table("policy", data.get("policy")),
+                             offers("offers", data["offers"]) if "offers" in data else None)
     if kind != "time-dependent":
         fail("kind", "must be \"stationary\" or \"time-dependent\"")
     if not isinstance(aug, EpisodicModel):
@@ -119,5 +148,17 @@ def read_strategy(path: str | Path, aug: CompiledModel) -> np.ndarray:
         actions = np.full(aug.n_states, -1)
         deciding = (aug.pwd >= 0) & (aug.k < K)
         actions[deciding] = per_m[aug.m[deciding] - 1, aug.pwd[deciding], aug.k[deciding]]
+        if "offers" in data:
+            given = data["offers"]
+            if not isinstance(given, list) or len(given) != aug.horizon:
+                fail("offers", f"must list the {aug.horizon} rounds of a session")
+            per_round = given[t] if isinstance(given[t], dict) else {}
+            forced = (aug.pwd >= 0) & (aug.k == K)
+            for m in range(1, M + 1):
+                chosen = offers(f"offers[{t}]", {
+                    name: (v.get(str(m), model.offers[0]) if isinstance(v, dict) else v)
+                    for name, v in per_round.items()})
+                here = forced & (aug.m == m)
+                actions[here] = model.n_actions + chosen[aug.pwd[here]]
         rows[t] = aug.mdp.policy_rows(actions)
     return rows

@@ -8,9 +8,11 @@ import numpy as np
 from ..pwd.forms import CompiledModel
 
 
-def strategy_rows(aug: CompiledModel, actions) -> np.ndarray:
+def strategy_rows(aug: CompiledModel, actions, offers=None) -> np.ndarray:
     """Kernel rows of a stationary strategy given per PwD state (shape (S,)) or per (PwD
-    state, k) (shape (S, K)), as action ids or action names."""
+    state, k) (shape (S, K)), as action ids or action names. Where the robot chooses the
+    trigger kind it offers with the choice, ``offers`` gives it per PwD state (indices into
+    ``model.offers``; default: the first kind everywhere)."""
     model = aug.model
     actions = np.asarray(actions)
     if actions.dtype.kind in "US":
@@ -30,6 +32,12 @@ def strategy_rows(aug: CompiledModel, actions) -> np.ndarray:
     per_state = np.full(aug.n_states, -1)
     deciding = (aug.pwd >= 0) & (aug.k < K)
     per_state[deciding] = actions[aug.pwd[deciding], aug.k[deciding]]
+    if offers is not None:
+        offers = np.asarray(offers)
+        if offers.shape != (S,) or offers.min() < 0 or offers.max() >= len(model.offers):
+            raise ValueError(f"offers are one of 0..{len(model.offers) - 1} per PwD state")
+        forced = (aug.pwd >= 0) & (aug.k == K)
+        per_state[forced] = model.n_actions + offers[aug.pwd[forced]]
     return aug.mdp.policy_rows(per_state)
 
 

@@ -6,6 +6,7 @@ A parameter is named by a dotted path, most of them the model file's own entries
 ``model``                           a model file or bundled name (values: strings)
 ``reward``                          the reward set (values: strings)
 ``knobs.<knob>``                    a knob of the model's parametric family
+``knobs.<kind>.<knob>``             a knob of a trigger kind's family
 ``choice.<stop|continue|change>``   that outcome's probability in every state; the outcome
                                     the study names in ``study.choice_rest`` (default
                                     ``continue``) takes what the others leave
@@ -37,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from ..model import CHOICE_OUTCOMES, EpisodeSettings, PwdModel
-from ..model.family import FAMILIES, with_knobs
+from ..model.family import knobs_of, with_knobs
 from ..model.pwd_model import ROW_SUM_TOLERANCE
 from ..ql.protocol import ProtocolSettings
 
@@ -57,7 +58,7 @@ def kind_of(name: str) -> str | None:
     head = parts[0]
     if name in CATEGORICAL:
         return None
-    if head == "knobs" and len(parts) == 2:
+    if head == "knobs" and len(parts) in (2, 3):
         return None
     if head == "choice" and len(parts) == 2:
         return None if parts[1] in CHOICE_OUTCOMES else \
@@ -92,10 +93,14 @@ def check_names(model: PwdModel, names: list[str]) -> tuple[str, str] | None:
     for name in names:
         parts = name.split(".")
         if parts[0] == "knobs":
-            if model.family is None:
+            known = knobs_of(model)
+            if not known:
                 return name, f"model {model.name!r} has no parametric family, so no knobs"
-            if parts[1] not in FAMILIES[model.family].KNOBS:
-                return name, f"family {model.family!r} has no knob {parts[1]!r}"
+            if name.split(".", 1)[1] not in known:
+                return name, (f"model {model.name!r} has no knob {name.split('.', 1)[1]!r}"
+                              + (" (a trigger kind's knob is knobs.<kind>.<knob>)"
+                                 if model.kinds is not None else
+                                 f" (family {model.family!r})"))
         if parts[0] == "rewards" and parts[1] != "stop_reward":
             fault = _reward_fault(model, parts[1:])
             if fault:

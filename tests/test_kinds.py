@@ -1,0 +1,272 @@
+"""Memory-trigger kinds: random models of 1-3 kinds, the next kind in turn or drawn, against
+Storm on the exports, Monte Carlo and a fit; identical kinds give the one-kind model's answers;
+the model file's faults."""
+
+import dataclasses
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import random_factor_model_text, random_kinds_model_text, storm_drn_values
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rtplan import compile_episodic, load_model
+from rtplan.checking.kernel import check_kernel, kernel_model
+from rtplan.cli.main import main
+from rtplan.mdp.props.check import check
+from rtplan.mdp.props.parse import parse_property
+from rtplan.model import to_explicit_toml
+from rtplan.pwd.evaluate import evaluate, stop_bounds
+from rtplan.pwd.exact import solve_exact
+from rtplan.pwd.exported import explicit_model
+from rtplan.strategies.rows import strategy_rows
+
+WAYS = [(1, "cycle"), (2, "cycle"), (2, "drawn"), (3, "cycle"), (3, "drawn"), (2, "robot"),
+        (3, "robot")]
+
+
+def kinds_model(tmp: Path, seed: int, n_kinds: int, next_kind: str, **kw):
+    path = tmp / f"kinds-{seed}-{n_kinds}-{next_kind}.toml"
+    path.write_text(random_kinds_model_text(seed, n_kinds, next_kind, **kw))
+    return load_model(path), path
+
+
+def queries(model) -> list[str]:
+    kinds = model.kinds    # the kind after the first: reached in an export (Storm drops a
+    last = kinds.names[(kinds.first + 1) % kinds.n_kinds]     # label that holds nowhere)
+    return ['Pmax=? [F "stopped"]', 'Pmin=? [F "stopped"]', f'Pmax=? [F "trigger_{last}"]',
+            f'Pmin=? [!"trigger_{last}" U "stopped"]', 'R{"A"}max=? [C<=5]',
+            'R{"A"}min=? [C<=5]', 'R{"bad"}max=? [C<=5]', 'Pmax=? [F<=3 "bad"]']
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 10**6), st.sampled_from(WAYS))
+def test_the_kernel_checker_equals_the_generic_engine_on_the_unrolled_export(
+        tmp_path_factory, seed, way):
+    model, _ = kinds_model(tmp_path_factory.mktemp("k"), seed, *way)
+    kernel, explicit = kernel_model(model, "A"), explicit_model(model)
+    for q in queries(model):
+        assert check_kernel(kernel, parse_property(q)).value == \
+            pytest.approx(check(explicit, parse_property(q)).value, abs=1e-9), q
+
+
+@pytest.mark.oracle("stormpy")
+@pytest.mark.parametrize("seed, way", [(1, WAYS[2]), (2, WAYS[3]), (3, WAYS[4]), (4, WAYS[1]),
+                                       (8, WAYS[5]), (9, WAYS[6])])
+def test_against_storm_on_the_drn_and_prism_exports(tmp_path, capsys, seed, way):
+    import stormpy
+
+    from helpers import storm_environment
+    model, path = kinds_model(tmp_path, seed, *way)
+    qs = queries(model)
+    ours = [check_kernel(kernel_model(model, "A"), parse_property(q)).value for q in qs]
+    drn, prism = tmp_path / "m.drn", tmp_path / "m.prism"
+    for fmt, out in (("drn", drn), ("prism", prism)):
+        assert main(["export", "--model", str(path), "--format", fmt, "-o", str(out),
+                     "--quiet"]) == 0
+    capsys.readouterr()
+    assert storm_drn_values(drn, qs) == pytest.approx(ours, abs=1e-6)
+    program = stormpy.parse_prism_program(str(prism))
+    built = stormpy.build_model(program, options=stormpy.BuilderOptions(build_full=True))
+    theirs = [stormpy.model_checking(built, stormpy.parse_properties(q, program)[0],
+                                     environment=storm_environment())
+              .get_value(built.initial_states[0]) for q in qs]
+    assert theirs == pytest.approx(ours, abs=1e-6)
+
+
+@pytest.mark.parametrize("seed, way", [(5, WAYS[2]), (6, WAYS[3]), (7, WAYS[4]), (8, WAYS[6])])
+def test_exact_values_agree_with_monte_carlo(tmp_path, seed, way):
+    from rtplan.pwd.simulate import simulate
+    model, _ = kinds_model(tmp_path, seed, *way)
+    aug = compile_episodic(model)
+    rows = strategy_rows(aug, model.clinician)
+    exact = evaluate(aug, rows)
+    sessions = simulate(aug, rows, 4000, seed=seed)
+    for sample, value in ((sessions.returns, exact.value), (sessions.rounds,
+                                                             exact.expected_rounds)):
+        se = sample.std(ddof=1) / np.sqrt(sample.size)
+        assert abs(sample.mean() - value) <= 4 * se + 1e-12
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.integers(0, 10**6), st.sampled_from(WAYS[1:]))
+def test_identical_kinds_give_the_one_kind_models_answers(tmp_path_factory, seed, way):
+    folder = tmp_path_factory.mktemp("k")
+    many, _ = kinds_model(folder, seed, *way, same=True)
+    one, _ = kinds_model(folder, seed, 1, "cycle", same=True)
+    a, b = solve_exact(many, "A"), solve_exact(one, "A")
+    assert a.value == pytest.approx(b.value, abs=1e-9)
+    assert (a.bounds.p_min, a.bounds.p_max) == pytest.approx((b.bounds.p_min, b.bounds.p_max),
+                                                             abs=1e-9)
+    km, ko = kernel_model(many, "A"), kernel_model(one, "A")
+    for q in ['Pmax=? [F<=4 "bad"]', 'R{"good"}min=? [C<=5]', 'Pmin=? [F "stopped"]']:
+        assert check_kernel(km, parse_property(q)).value == \
+            pytest.approx(check_kernel(ko, parse_property(q)).value, abs=1e-9)
+
+
+@settings(max_examples=6, deadline=None)
+@given(st.integers(0, 10**6), st.sampled_from(WAYS))
+def test_a_model_with_kinds_round_trips_exactly(tmp_path_factory, seed, way):
+    folder = tmp_path_factory.mktemp("k")
+    model, _ = kinds_model(folder, seed, *way)
+    again_path = folder / "again.toml"
+    again_path.write_text(to_explicit_toml(model))
+    again = load_model(again_path)
+    assert again.states == model.states and again.initial == model.initial
+    assert np.array_equal(again.transitions, model.transitions)
+    assert np.array_equal(again.kinds.change_to, model.kinds.change_to)
+    assert again.kinds.next == model.kinds.next and again.kinds.first == model.kinds.first
+    assert np.array_equal(again.reward_table("A"), model.reward_table("A"))
+    assert all(np.array_equal(again.rules[n], model.rules[n]) for n in model.rules)
+
+
+def test_simulate_then_fit_recovers_each_kinds_rows(tmp_path, capsys):
+    model, path = kinds_model(tmp_path, 11, 3, "cycle", max_rounds=30, max_states=6,
+                              max_triggers=10)
+    log, fitted = tmp_path / "log.csv", tmp_path / "fitted.toml"
+    assert main(["simulate", "--model", str(path), "--policy", "random", "--sessions", "8000",
+                 "--seed", "2", "-o", str(log), "--quiet"]) == 0
+    assert main(["fit", str(log), "--model", str(path), "--prior-strength", "0", "-o",
+                 str(fitted), "--quiet"]) == 0
+    capsys.readouterr()
+    fit = load_model(fitted)
+    counts = fit.posterior.counts.sum(-1)
+    often = counts >= 1000
+    kinds_seen = {model.kinds.names[s // model.kinds.base.n_states]
+                  for s in np.flatnonzero(often.any(axis=0))}
+    assert kinds_seen == set(model.kinds.names)        # every kind has rows seen that often
+    p, p_hat, n = model.transitions[often], fit.transitions[often], counts[often][:, None]
+    assert np.all(np.abs(p_hat - p) <= 5 * np.sqrt(p * (1 - p) / n) + 1e-9)
+    # the fit keeps the kinds' blocks: nothing moves between kinds
+    S = model.kinds.base.n_states
+    for j in range(3):
+        block = fit.transitions[:, j * S:(j + 1) * S]
+        assert np.allclose(block.sum(-1), 1.0)
+        assert np.all(np.delete(block, np.s_[j * S:(j + 1) * S], axis=2) == 0)
+
+
+def test_a_kinds_family_knobs_move_only_its_block_and_their_gradients(tmp_path):
+    from rtplan.model.family import knobs_of, with_knobs
+    from rtplan.sensitivity.gradient import gradients, knob_gradients
+    text = Path("models/yuan2021.toml").read_text()
+    knobs = text[text.index("[transitions.knobs]") + len("[transitions.knobs]"):
+                 text.index("[choice]")]
+    body = re.sub(r"\[transitions\]\nfamily = \"yuan2021\"\n\n\[transitions\.knobs\]\n.*?"
+                  r"(?=\[choice\])", "", text, flags=re.S)
+    kinds = ('[kinds]\nnames = ["photo", "music"]\nnext = "cycle"\n\n'
+             '[kinds.photo.transitions]\nfamily = "yuan2021"\n[kinds.photo.transitions.knobs]'
+             + knobs + '[kinds.music]\nchange_to = "NR-Pos-No"\n[kinds.music.transitions]\n'
+             'family = "yuan2021"\n[kinds.music.transitions.knobs]'
+             + knobs.replace("rel_easy = 0.4765", "rel_easy = 1.2") + "\n")
+    path = tmp_path / "kinds.toml"
+    path.write_text(body.replace("[choice]", kinds + "[choice]", 1).replace(
+        "max_rounds = 50", "max_rounds = 12").replace("max_triggers = 15", "max_triggers = 3"))
+    model = load_model(path)
+    assert model.n_states == 36 and "music.rel_easy" in knobs_of(model)
+    moved = with_knobs(model, {"music.rel_easy": 0.7})
+    assert np.array_equal(moved.transitions[:, :18], model.transitions[:, :18])
+    assert not np.array_equal(moved.transitions[:, 18:], model.transitions[:, 18:])
+    aug = compile_episodic(model)
+    from rtplan.mdp import backward_induction
+    sol = backward_induction(aug.mdp, aug.horizon)
+    grads = knob_gradients(aug, gradients(aug, sol))
+    h = 1e-5
+    values = [solve_exact(with_knobs(model, {"music.rel_easy": 1.2 + d})).value for d in (h, -h)]
+    assert grads["music.rel_easy"]["value"] == pytest.approx((values[0] - values[1]) / (2 * h),
+                                                             rel=1e-4, abs=1e-6)
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.integers(0, 10**6), st.integers(2, 3))
+def test_the_robots_choice_of_kind_is_worth_at_least_every_order_and_draw(tmp_path_factory,
+                                                                         seed, n_kinds):
+    folder = tmp_path_factory.mktemp("k")
+    robot, _ = kinds_model(folder, seed, n_kinds, "robot", max_triggers=3)
+    cycle, _ = kinds_model(folder, seed, n_kinds, "cycle", max_triggers=3)
+    rng = np.random.default_rng(seed)
+    drawn = dataclasses.replace(robot, kinds=dataclasses.replace(
+        robot.kinds, next="drawn", probabilities=rng.dirichlet(np.ones(n_kinds))))
+    best = solve_exact(robot, "A")
+    for other in (cycle, drawn):
+        assert solve_exact(other, "A").value <= best.value + 1e-9
+    assert set(best.offers().values()) <= set(robot.offers)
+    # with identical kinds the choice is worth nothing
+    same, _ = kinds_model(folder, seed, n_kinds, "robot", same=True, max_triggers=3)
+    one, _ = kinds_model(folder, seed, 1, "cycle", same=True, max_triggers=3)
+    assert solve_exact(same, "A").value == pytest.approx(solve_exact(one, "A").value, abs=1e-9)
+
+
+def test_a_strategy_file_keeps_the_robots_offers(tmp_path, capsys):
+    import json
+    model, path = kinds_model(tmp_path, 12, 3, "robot", max_triggers=3)
+    policy = tmp_path / "p.json"
+    assert main(["solve", "--model", str(path), "--reward", "A", "--json", "--policy-out",
+                 str(policy)]) == 0
+    solved = json.loads(capsys.readouterr().out)
+    assert set(solved["offers"]) == set(model.state_names)
+    assert "offers" in json.loads(policy.read_text())
+    assert main(["check", "--model", str(path), "--reward", "A", "--policy", str(policy),
+                 "R=? [C<=5]", "--json"]) == 0
+    checked = json.loads(capsys.readouterr().out)
+    assert checked["results"][0]["value"] == pytest.approx(
+        solve_exact(model, "A").evaluation.value_undiscounted, abs=1e-9)
+
+
+def test_the_environment_takes_the_kind_offered_with_each_prompt(tmp_path):
+    pytest.importorskip("gymnasium")
+    from gymnasium.utils.env_checker import check_env
+
+    from rtplan.gym import ReminiscenceEnv
+    model, _ = kinds_model(tmp_path, 13, 3, "robot", max_rounds=30, max_triggers=4)
+    env = ReminiscenceEnv(model, observe_factors=True)
+    check_env(env, skip_render_check=True)
+    obs, info = env.reset(seed=1)
+    assert info["offers"] == list(model.offers) and len(obs) == len(model.space.factors)
+    done, seen = False, set()
+    while not done:
+        obs, _, terminated, truncated, step = env.step(np.array([0, 2]))
+        done = terminated or truncated
+        if step.get("choice", {}).get("outcome") == "change":
+            seen.add(model.space.factors[-1].levels[obs[-1]])
+    assert seen <= {"k2"}          # every change led to the kind offered
+
+
+# -- bad input -------------------------------------------------------------------------------
+
+def _base(tmp_path: Path) -> str:
+    text = random_kinds_model_text(3, 2, "drawn")
+    return text
+
+
+@pytest.mark.parametrize("change, entry, fault", [
+    (lambda t: t.replace('names = ["k0", "k1"]', 'names = ["k0"]'), "kinds.k1", "unknown key"),
+    (lambda t: re.sub(r"\[kinds\.k1\.transitions\.table\.(\w+)\]\n(?:.*\n)*?\n", "", t),
+     "kinds.k1.transitions", "missing"),
+    (lambda t: re.sub(r"probabilities = \{k0 = [^,]*,", "probabilities = {k0 = 0.9,", t),
+     "kinds.probabilities", "sum to"),
+    (lambda t: t.replace('next = "drawn"', 'next = "magic"'), "kinds.next", "must be one of"),
+    (lambda t: re.sub(r"probabilities = .*\n", "", t.replace('next = "drawn"', 'next = "robot"'))
+     .replace("max_triggers = 2", "max_triggers = 1"), "kinds.next", "never changes trigger"),
+    (lambda t: t.replace('names = ["k0", "k1"]', 'names = ["k0", "k0"]'), "kinds.names[1]",
+     "listed twice"),
+    (lambda t: t.replace("[kinds]", '[transitions]\ncsv = "x.csv"\n\n[kinds]'), "transitions",
+     "its own transitions"),
+])
+def test_bad_kinds_are_one_line_naming_the_entry(tmp_path, capsys, change, entry, fault):
+    text = change(_base(tmp_path))
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    code = main(["model", "show", "--model", str(path)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert str(path) in err and entry in err and fault in err, err
+
+
+def test_the_one_kind_base_is_a_model_of_its_own(tmp_path):
+    # the generator's base model, without kinds, loads too (the tests above rely on it)
+    (tmp_path / "b.toml").write_text(random_factor_model_text(3))
+    assert load_model(tmp_path / "b.toml").kinds is None
+    assert dataclasses.is_dataclass(load_model(tmp_path / "b.toml"))
+    assert stop_bounds(compile_episodic(load_model(tmp_path / "b.toml"))).p_min >= 0
