@@ -264,9 +264,8 @@ def random_kinds_model_text(seed: int, n_kinds: int, next_kind: str, max_states:
             first = re.search(r"^\[rewards\.(f0)\]$", tail, re.M)[1]
             levels = re.search(rf"^factors = .*?{first} = \[(.*?)\]", head, re.M)[1]
             levels = levels.replace('"', "").split(", ")
-            lines += [f"[kinds.{k}.rewards]",
-                      f"{first} = {{{', '.join(f'{lv} = {float(rng.normal()):.3f}' for lv in levels)}}}",
-                      ""]
+            terms = ", ".join(f"{lv} = {float(rng.normal()):.3f}" for lv in levels)
+            lines += [f"[kinds.{k}.rewards]", f"{first} = {{{terms}}}", ""]
     # the change state is the kinds'; the choice rows are over the whole space, so constant
     head = re.sub(r"^change_to = .*$\n", "", head, flags=re.M)
     tail = re.sub(r"\[choice\.per_state\]\n(?:.*\n)*?\n", "[choice]\nstop = 0.25\ncontinue = 0.45\n"

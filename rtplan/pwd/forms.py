@@ -385,7 +385,7 @@ def _compile(model: PwdModel, reward_set: str, M: int, episodic: bool) -> dict:
     """The rows of the rules above for triggers 1..M, and the fields both forms share."""
     R = model.reward_table(reward_set)                          # (A+1, S), forced last
     ep = model.episode
-    S, A = model.n_states, model.n_actions
+    A = model.n_actions
     lay = layout(model, M, episodic)
     n, n_aug, stopped, ended = lay.n, lay.n_aug, lay.stopped, lay.ended
     s_of, k_of, m_of = lay.pwd[:n_aug], lay.k[:n_aug], lay.m[:n_aug]
