@@ -57,7 +57,6 @@ def test_the_kernel_checker_equals_the_generic_engine_on_the_unrolled_export(
                                        (8, WAYS[5]), (9, WAYS[6])])
 def test_against_storm_on_the_drn_and_prism_exports(tmp_path, capsys, seed, way):
     import stormpy
-
     from helpers import storm_environment
     model, path = kinds_model(tmp_path, seed, *way)
     qs = queries(model)
