@@ -269,3 +269,54 @@ def test_the_one_kind_base_is_a_model_of_its_own(tmp_path):
     assert load_model(tmp_path / "b.toml").kinds is None
     assert dataclasses.is_dataclass(load_model(tmp_path / "b.toml"))
     assert stop_bounds(compile_episodic(load_model(tmp_path / "b.toml"))).p_min >= 0
+
+
+@pytest.mark.parametrize("next_kind", ["drawn", "robot"])
+def test_a_model_with_kinds_through_every_subcommand(tmp_path, capsys, next_kind):
+    model, path = kinds_model(tmp_path, 14, 2, next_kind, max_rounds=8, max_triggers=3)
+    m, out = ["--model", str(path), "--quiet"], tmp_path / "out"
+    out.mkdir()
+    runs = [["solve"], ["solve", "--method", "lp"], ["solve", "--form", "stationary"],
+            ["solve", "--constraint", 'P<=0.9 [F "stopped"]'],
+            ["check", 'Pmax=? [F "trigger_k1"]', 'R{"A"}min=? [C<=8]'],
+            ["check", "--policy", "clinician-rule", 'P=? [F "stopped"]'],
+            ["export", "-o", str(out / "m.drn")],
+            ["export", "--format", "prism", "-o", str(out / "m.prism")],
+            ["export", "--format", "json", "-o", str(out / "m.json")],
+            ["pareto", "--out", str(out / "pf")],
+            ["simulate", "--sessions", "200", "--seed", "1", "-o", str(out / "log.csv")],
+            ["fit", str(out / "log.csv"), "-o", str(out / "fit.toml")],
+            ["study", "--sessions", "20", "--replicates", "2"],
+            ["model", "show"], ["model", "explicit", "-o", str(out / "x.toml")],
+            ["compare-ql", "--epochs", "3", "--seeds", "1", "--out", str(out / "cq")],
+            ["sensitivity", "--samples", "10", "--out", str(out / "sens")]]
+    refused = {"sensitivity"} if next_kind == "robot" else set()
+    for argv in runs:
+        code = main([*argv, *m] if argv[0] != "model" else [*argv, *m[:2]])
+        err = capsys.readouterr().err
+        if argv[0] in refused:           # not yet: one line, exit 2
+            assert code == 2 and err.count("\n") == 1 and "robot chooses" in err, err
+        else:
+            assert code == 0, (argv, err)
+
+
+def test_the_learners_choose_the_offer_and_their_rows_are_exact_evaluations(tmp_path):
+    from rtplan.ql.compare import compare
+    from rtplan.ql.protocol import ProtocolSettings
+    model, _ = kinds_model(tmp_path, 15, 3, "robot", max_rounds=12, max_triggers=4)
+    settings = ProtocolSettings(epochs=60, episodes=20, last_n=50, top=3, top_runs=20,
+                                greedy_runs=5, trajectories=2)
+    c = compare(model, "A", ("revised", "counter-aware"), (0,), settings, threads=1)
+    aug = c.aug
+    K = aug.choice_after
+    for variant in ("revised", "counter-aware"):
+        policy = c.runs[variant][0].best.policy
+        assert policy.shape == (model.n_states, K + 1)       # the offer in the last column
+        assert set(policy[:, K]) <= set(range(3))
+        row = next(r for r in c.rows if r.name == variant)
+        exact = evaluate(aug, strategy_rows(aug, policy))
+        assert row.metrics["value"] == pytest.approx(exact.value, abs=1e-12)
+        assert row.offers == {s: model.offers[o] for s, o in zip(model.state_names,
+                                                                 policy[:, K], strict=True)}
+    optimum = next(r for r in c.rows if r.name == "optimum")
+    assert optimum.offers == solve_exact(model, "A").offers()

@@ -48,7 +48,8 @@ def session_log(aug, variant, seed, epsilon=0.3):
     before = q.copy()
     log = np.full((sim.horizon, len(contract.LOG_FIELDS)), -1, dtype=np.int64)
     rng, _ = streams(seed)
-    loops.learn(sim.env, q_rows(sim, variant), variant, q, 0.5, epsilon, sim.initial,
+    offers = np.zeros((sim.n_pwd, 1))   # one forced row per state
+    loops.learn(sim.env, q_rows(sim, variant), variant, q, offers, 0.5, epsilon, sim.initial,
                  sim.horizon, sim.gamma, rng, np.zeros((1, 2)), np.zeros(1), log)
     rounds = int((log[:, 0] >= 0).sum())
     assert (log[:rounds, 0] == np.arange(rounds)).all()
@@ -116,7 +117,8 @@ def test_revised_update_arithmetic_on_a_scripted_session():
     log = np.full((2, len(contract.LOG_FIELDS)), -1, dtype=np.int64)
     returns = np.zeros((1, 2))
     q0 = q.copy()
-    loops.learn(sim.env, q_rows(sim, contract.REVISED), contract.REVISED, q, 1.0, 0.0,
+    offers = np.zeros((sim.n_pwd, 1))   # one forced row per state
+    loops.learn(sim.env, q_rows(sim, contract.REVISED), contract.REVISED, q, offers, 1.0, 0.0,
                  sim.initial, 2, 0.9, rng, returns, np.zeros(1), log)
     a0 = int(np.argmax(q0[start]))
     assert log[0, 3] == a0 and log[1, 3] == sim.n_actions
@@ -150,7 +152,8 @@ def test_a_session_that_runs_out_of_triggers_bootstraps_only_when_asked(boot):
     q = np.random.default_rng(0).normal(size=(sim.n_pwd, sim.n_actions))
     q0 = q.copy()
     log = np.full((sim.horizon, len(contract.LOG_FIELDS)), -1, dtype=np.int64)
-    loops.learn(sim.env, q_rows(sim, contract.REVISED, boot), contract.REVISED, q, 1.0,
+    offers = np.zeros((sim.n_pwd, 1))   # one forced row per state
+    loops.learn(sim.env, q_rows(sim, contract.REVISED, boot), contract.REVISED, q, offers, 1.0,
                  0.0, sim.initial, sim.horizon, 0.9, streams(0)[0], np.zeros((1, 2)),
                  np.zeros(1), log)
     assert (log[:, 0] >= 0).sum() == 2                # the session ended after the choice

@@ -104,7 +104,8 @@ def test_the_kernel_learns_as_the_rules_say(seed, rounds, triggers, choice_after
     returns = np.zeros((n, 2))
     rng = streams(seed)[0]
     stream = Stream(rng)
-    loops.learn(sim.env, q_rows(sim, variant, boot), variant, q_kernel, 0.3, 0.2,
+    offers = np.zeros((sim.n_pwd, 1))   # one forced row per state
+    loops.learn(sim.env, q_rows(sim, variant, boot), variant, q_kernel, offers, 0.3, 0.2,
                  sim.initial, sim.horizon, sim.gamma, rng, returns, np.zeros(n),
                  np.zeros((0, 6), dtype=np.int64))
     expected = [reference_session(sim, variant, q_reference, 0.3, 0.2, stream, boot)
@@ -146,7 +147,8 @@ def test_these_models_do_run_out_of_triggers(variant):
     for boot in (False, True):
         q = np.zeros((sim.n_pwd * (sim.choice_after if variant == contract.COUNTER else 1),
                       sim.n_actions))
-        loops.learn(sim.env, q_rows(sim, variant, boot), variant, q, 0.3, 0.2,
+        offers = np.zeros((sim.n_pwd, 1))   # one forced row per state
+        loops.learn(sim.env, q_rows(sim, variant, boot), variant, q, offers, 0.3, 0.2,
                      sim.initial, sim.horizon, sim.gamma, streams(1)[0], np.zeros((60, 2)),
                      np.zeros(60), np.zeros((0, 6), dtype=np.int64))
         learned.append(q)

@@ -381,7 +381,10 @@ def _check_sequence(model: PwdModel, c: dict, faults: _Faults) -> None:
                          f"{k[i]}")
     faults.add("bad next_state", ended & (next_state >= 0),
                lambda i: "a session that stops has no next state")
-    to_pwd, to_prob = model.change_distribution()            # where a change may lead
+    # where a change may lead (under any kind the robot may offer)
+    offers = range(len(model.offers)) if len(model.offers) > 1 else [None]
+    to_pwd, to_prob = (np.concatenate(a, axis=1) for a in
+                       zip(*(model.change_distribution(o) for o in offers), strict=True))
     allowed = np.zeros((model.n_states, model.n_states), dtype=bool)
     allowed[np.repeat(np.arange(model.n_states), to_pwd.shape[1]), to_pwd.ravel()] = \
         to_prob.ravel() > 0

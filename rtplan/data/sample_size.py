@@ -77,7 +77,8 @@ class Study:
 def uniform_prior(model: PwdModel) -> PwdModel:
     """The model with every transition row uniform: a prior that knows the states, actions,
     rewards and rules, and nothing of the dynamics."""
-    rows = np.full_like(model.transitions, 1.0 / model.n_states)
+    can = model.can_move()
+    rows = np.broadcast_to(can / can.sum(axis=1, keepdims=True), model.transitions.shape).copy()
     rows.setflags(write=False)
     return dataclasses.replace(model, name=f"{model.name}-uniform", transitions=rows,
                                family=None, knobs={}, posterior=None)

@@ -213,6 +213,15 @@ class PwdModel:
             return np.full((self.n_states, 1), self.change_to), np.ones((self.n_states, 1))
         return self.kinds.change_distribution(offered)
 
+    def can_move(self) -> np.ndarray:
+        """``can_move[s, s']``: whether a transition row may put mass on s' from s (shape
+        (S, S)): everywhere, or with trigger kinds within the kind (the kind lasts as long as
+        its trigger)."""
+        if self.kinds is None:
+            return np.ones((self.n_states, self.n_states), dtype=bool)
+        kind = self.kinds.of_states(self.kinds.base.n_states)
+        return kind[:, None] == kind[None, :]
+
     @property
     def offers(self) -> tuple[str, ...]:
         """The robot's choices at the forced choice: ``(forced_action,)``, or, where it

@@ -79,13 +79,18 @@ def values_of_strategies(aug: EpisodicModel, policies: np.ndarray) -> np.ndarray
     policies = np.asarray(policies)
     mdp, model = aug.mdp, aug.model
     S, K = model.n_states, aug.choice_after
-    if policies.ndim != 3 or policies.shape[1:] != (S, K):
-        raise ValueError(f"strategies need shape (B, {S}, {K}), not {policies.shape}")
-    # the chosen row in every deciding state; other states have one row, their first
+    width = K + (1 if len(model.offers) > 1 else 0)     # and the offer, where there are several
+    if policies.ndim != 3 or policies.shape[1:] not in ((S, K), (S, width)):
+        raise ValueError(f"strategies need shape (B, {S}, {width}), not {policies.shape}")
+    # the chosen row in every deciding state; other states have one row, their first (the
+    # forced choice's first offer, unless the strategies say which)
     deciding = np.flatnonzero((aug.pwd >= 0) & (aug.k < K))
     rows = np.tile(mdp.row_start[:-1], (len(policies), 1))
     chosen = policies[:, aug.pwd[deciding], aug.k[deciding]]          # (B, deciding)
     rows[:, deciding] = aug.action_rows[deciding[None, :], chosen]
+    if policies.shape[2] > K:
+        forced = np.flatnonzero((aug.pwd >= 0) & (aug.k == K))
+        rows[:, forced] = mdp.row_start[forced][None, :] + policies[:, aug.pwd[forced], K]
     return aug.finite.values_of(rows)
 
 

@@ -33,6 +33,13 @@ class SimArrays:
     n_actions: int
     choice_after: int
     reset: int
+    n_offers: int = 1               # the forced choice's rows: one per trigger kind offered
+
+    @property
+    def policy_width(self) -> int:
+        """Columns of a strategy table: k < choice_after, and the offer where there are
+        several (:mod:`rtplan.ql.loops`)."""
+        return self.choice_after + (1 if self.n_offers > 1 else 0)
 
 
 def sim_arrays(aug: EpisodicModel) -> SimArrays:
@@ -41,10 +48,6 @@ def sim_arrays(aug: EpisodicModel) -> SimArrays:
     from ..mdp.sampleloops import alias_tables
     from ..strategies.rows import uniform_random
     mdp, model = aug.mdp, aug.model
-    if len(model.offers) > 1:
-        from ..mdp.errors import OptionError
-        raise OptionError("model", model.source, "the robot chooses the trigger kind it "
-                          "offers; the learners (compare-ql) do not choose it yet")
     if mdp.indptr[-1] >= 2**31:
         raise ValueError(f"the kernel has {mdp.indptr[-1]} entries: more than the simulator's "
                          "32-bit indices hold")
@@ -56,7 +59,7 @@ def sim_arrays(aug: EpisodicModel) -> SimArrays:
     rows = np.arange(mdp.n_rows)
     learnable = (mdp.row_action >= 0) & (mdp.row_action < A)
     action_rows[mdp.row_state[learnable], mdp.row_action[learnable]] = rows[learnable]
-    forced = mdp.row_action == A
+    forced = mdp.row_action == A            # the first offer's row, where there are several
     forced_row[mdp.row_state[forced]] = rows[forced]
     action_rows[mdp.row_state[forced]] = rows[forced, None]
     kind = np.full(mdp.n_states, LIVE, dtype=IDX)
@@ -71,4 +74,5 @@ def sim_arrays(aug: EpisodicModel) -> SimArrays:
                 random_alias=random_alias.astype(IDX), over=aug.terminal.copy()),
         sampler=sampler, initial=int(mdp.initial), horizon=int(aug.horizon),
         gamma=float(mdp.gamma),
-        n_pwd=model.n_states, n_actions=A, choice_after=aug.choice_after, reset=model.change_to)
+        n_pwd=model.n_states, n_actions=A, choice_after=aug.choice_after, reset=model.change_to,
+        n_offers=len(model.offers))

@@ -52,6 +52,7 @@ class Row:
     sd: dict[str, float] = field(default_factory=dict)
     seeds: int | None = None
     policy_seeds: list[int] = field(default_factory=list)   # a learner's: whose pi*' policy is
+    offers: dict[str, str] | None = None   # where the robot chooses the kind: its offer per state
 
     def as_dict(self) -> dict:
         """The row as ``compare-ql --json`` prints it."""
@@ -59,6 +60,8 @@ class Row:
                "differs": self.differs}
         if self.policy is not None:
             out["policy"] = self.policy
+        if self.offers is not None:
+            out["offers"] = self.offers
         if self.seeds is not None:
             out["seeds"] = self.seeds
             out["sd"] = self.sd
@@ -154,7 +157,7 @@ class _Rows:
     def add(self, name: str, source: Evaluation | dict[str, float],
             policy: dict[str, str] | None = None, sd: dict[str, float] | None = None,
             n_seeds: int | None = None, differs: float | None = None,
-            policy_seeds: Sequence[int] = ()) -> None:
+            policy_seeds: Sequence[int] = (), offers: dict[str, str] | None = None) -> None:
         numbers = source if isinstance(source, dict) else source.as_dict()
         metrics = {m: float(numbers[m]) for m in self.metrics}
         best = self.best
@@ -163,7 +166,7 @@ class _Rows:
             differs = states_differing(policy, self.optimum_table, self.at_k)
         self.rows.append(Row(name=name, metrics=metrics, gap_pct=gap, differs=differs,
                              policy=policy, sd=sd or {}, seeds=n_seeds,
-                             policy_seeds=list(policy_seeds)))
+                             policy_seeds=list(policy_seeds), offers=offers))
 
     def learner(self, variant: str, model: PwdModel, results: list[ProtocolResult],
                 cache: _ValueCache) -> None:
@@ -180,8 +183,12 @@ class _Rows:
         keys = [r.best.policy.tobytes() for r in results]
         most = keys[max(range(len(keys)), key=lambda i: keys.count(keys[i]))]
         common = results[keys.index(most)].best.policy
+        K = len(next(iter(self.optimum_table.values())))
+        offers = {st.name: model.offers[common[s, K]] for s, st in enumerate(model.states)} \
+            if common.shape[1] > K else None
         self.add(variant, mean, policy_table(model, common, at_k), sd, len(results),
-                 mean["differs"], [r.seed for r, k in zip(results, keys, strict=True) if k == most])
+                 mean["differs"], [r.seed for r, k in zip(results, keys, strict=True) if k == most],
+                 offers)
 
     def simple_rules(self, model: PwdModel, aug: EpisodicModel) -> None:
         """The rows of ``random``, ``always-<action>`` and (if the model has one) its
@@ -226,7 +233,8 @@ def compare(model: PwdModel, reward_set: str | None = None,
     optimum = solve_compiled(aug)
     table = _Rows(optimum, model)
     notes = []
-    table.add("optimum", optimum.evaluation, differs=0)   # time-dependent: its table is `solve`'s
+    table.add("optimum", optimum.evaluation, differs=0,   # time-dependent: its table is solve's
+              offers=optimum.offers())
     if model.episode.gamma >= 1:
         notes.append("no stationary-optimum row: the stationary form is the discounted "
                      "infinite-horizon problem, and this model has gamma = 1")
@@ -235,8 +243,12 @@ def compare(model: PwdModel, reward_set: str | None = None,
         stat_actions = np.array([[model.actions.index(stationary.action_at(s, k))
                                   for k in range(aug.choice_after)]
                                  for s in range(model.n_states)])
-        table.add("stationary-optimum", evaluate(aug, strategy_rows(aug, stat_actions)),
-                  policy_table(model, stat_actions, table.at_k))
+        found = stationary.offers()
+        offers = None if found is None else \
+            np.array([model.offers.index(found[name]) for name in model.state_names])
+        table.add("stationary-optimum",
+                  evaluate(aug, strategy_rows(aug, stat_actions, offers)),
+                  policy_table(model, stat_actions, table.at_k), offers=found)
 
     cache = _ValueCache(aug)
     runs, curves = {}, {}

@@ -49,23 +49,26 @@ class QLearner:
         K = self.sim.choice_after
         self.q = np.zeros((self.sim.n_pwd * (K if self._code == COUNTER else 1),
                            self.sim.n_actions))
-        self.sessions = 0
+        self.offers = np.zeros((self.sim.n_pwd, self.sim.n_offers))   # where the robot
+        self.sessions = 0                                             # chooses the kind
 
     def train(self, n: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """Run ``n`` training sessions; returns their (undiscounted, discounted) returns,
         shape (n, 2), and the sum of Q after each, shape (n,)."""
         sim = self.sim
         returns, qsum = np.zeros((n, 2)), np.zeros(n)
-        loops.learn(self._env, self._rows, self._code, self.q, self.alpha, self.epsilon,
-                     sim.initial, sim.horizon, sim.gamma, self._train_rng, returns, qsum,
-                     np.zeros((0, N_LOG), dtype=np.int64))
+        loops.learn(self._env, self._rows, self._code, self.q, self.offers, self.alpha,
+                    self.epsilon, sim.initial, sim.horizon, sim.gamma, self._train_rng,
+                    returns, qsum, np.zeros((0, N_LOG), dtype=np.int64))
         self.sessions += n
         return returns, qsum
 
     def greedy_policy(self) -> np.ndarray:
         """The greedy strategy, shape (n_pwd, choice_after): the action taken in PwD state s
-        with bad-moment run k (the first of equal Q values)."""
-        return loops.greedy_policy(self.q, self._code, self.sim.n_pwd, self.sim.choice_after)
+        with bad-moment run k (the first of equal Q values); where the robot chooses the
+        trigger kind, a column more: the offer when the choice falls due in s."""
+        return loops.greedy_policy(self.q, self.offers, self._code, self.sim.n_pwd,
+                                   self.sim.choice_after)
 
     def play(self, policy: np.ndarray | None, n: int,
              record: int = 0) -> tuple[np.ndarray, np.ndarray]:

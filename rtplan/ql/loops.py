@@ -38,6 +38,12 @@ COUNTER  Q over (PwD state, k < choice_after); a forced choice that follows an a
          of that action's transition (its reward discounted once more, the bootstrap after it).
 
 At truncation (the round limit) the target bootstraps.
+
+Where the robot chooses the trigger kind it offers with the choice (``Qo.shape[1] > 1``, one
+forced row per offer), every variant picks the offer epsilon-greedily from ``Qo`` (PwD state x
+offer) and learns it by the ordinary one-step update of the forced row,
+``Qo(s, o) += alpha [r + gamma max_a Q(s', a) - Qo(s, o)]``; a strategy table then has a
+column more, ``k = choice_after``: the offer where the choice falls due.
 """
 
 from __future__ import annotations
@@ -72,17 +78,30 @@ def _max(Q, q) -> float:
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _offer(Qo, s, epsilon, rng) -> int:
+    """The offer at a forced choice in PwD state ``s``: epsilon-greedy on ``Qo`` (0 where
+    there is one offer, with no draw)."""
+    n = Qo.shape[1]
+    if n == 1:
+        return 0
+    if uniform(rng, 0) < epsilon:
+        return min(int(uniform(rng, 0) * n), n - 1)
+    return _best(Qo, s)[0]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _log_round(log, t, pwd, k, action, q, a):
     log[t, 0], log[t, 1], log[t, 2], log[t, 3], log[t, 4], log[t, 5] = t, pwd, k, action, q, a
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng, returns,
+def learn(env, q_rows, variant, Q, Qo, alpha, epsilon, initial, horizon, gamma, rng, returns,
           qsum, log):
-    """``len(returns)`` epsilon-greedy training sessions from ``initial``, updating Q in
-    place. ``returns[i]`` gets session i's (undiscounted, discounted) return and ``qsum[i]``
-    the sum of Q after it. ``log``, when it has rows, gets one row per round
-    (contract.LOG_FIELDS) of the last session."""
+    """``len(returns)`` epsilon-greedy training sessions from ``initial``, updating Q (and
+    ``Qo``, the offers', where the robot chooses the trigger kind) in place. ``returns[i]``
+    gets session i's (undiscounted, discounted) return and ``qsum[i]`` the sum of Q after it.
+    ``log``, when it has rows, gets one row per round (contract.LOG_FIELDS) of the last
+    session."""
     indptr, indices, keep, alias, rew = env.indptr, env.indices, env.keep, env.alias, env.reward
     action_rows, forced_row, pwd, kk, kind = env.action_rows, env.forced_row, env.pwd, env.k, \
         env.kind
@@ -95,8 +114,12 @@ def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng,
         while t < horizon and kind[x] == LIVE:
             fr = forced_row[x]
             if fr >= 0:
-                j = draw(indptr, keep, alias, fr, rng, 0)
+                o = _offer(Qo, pwd[x], epsilon, rng)
+                j = draw(indptr, keep, alias, fr + o, rng, 0)
                 x2, r = indices[j], rew[j]
+                if Qo.shape[1] > 1:
+                    target = r + gamma * _max(Q, q_rows[x2])
+                    Qo[pwd[x], o] += alpha * (target - Qo[pwd[x], o])
                 cq, ca = -1, -1
                 if variant == REVISED and prev_q >= 0:
                     target = r + gamma * _max(Q, q_rows[x2])
@@ -124,8 +147,12 @@ def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng,
             if variant == COUNTER:
                 # the forced choice belongs to this transition
                 while forced_row[x2] >= 0 and kind[x2] == LIVE and t < horizon:
-                    j = draw(indptr, keep, alias, forced_row[x2], rng, 0)
+                    o = _offer(Qo, pwd[x2], epsilon, rng)
+                    j = draw(indptr, keep, alias, forced_row[x2] + o, rng, 0)
                     r2 = rew[j]
+                    if Qo.shape[1] > 1:
+                        target = r2 + gamma * _max(Q, q_rows[indices[j]])
+                        Qo[pwd[x2], o] += alpha * (target - Qo[pwd[x2], o])
                     if logging:
                         _log_round(log, t, pwd[x2], kk[x2], A, -1, -1)
                     t += 1
@@ -141,26 +168,34 @@ def learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng,
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def greedy_policy(Q, variant, S, K):
-    """The greedy strategy per (PwD state, k)."""
-    out = np.zeros((S, K), dtype=np.int64)
+def greedy_policy(Q, Qo, variant, S, K):
+    """The greedy strategy per (PwD state, k), and where the robot chooses the trigger kind
+    (``Qo`` has several columns) its greedy offer per PwD state in a column ``k = K``."""
+    offers = Qo.shape[1] > 1
+    out = np.zeros((S, K + 1 if offers else K), dtype=np.int64)
     for s in range(S):
         for k in range(K):
             out[s, k] = _best(Q, s * K + k if variant == COUNTER else s)[0]
+        if offers:
+            out[s, K] = _best(Qo, s)[0]
     return out
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def policy_rows(env, policy):
     """The kernel row a fixed strategy ``policy[pwd, k]`` samples in each state: the forced
-    choice's row where it is due, -1 where the session is over."""
+    choice's row where it is due (the offer ``policy[pwd, choice_after]`` where the table
+    has that column), -1 where the session is over."""
     action_rows, forced_row, pwd, kk, kind = env.action_rows, env.forced_row, env.pwd, env.k, \
         env.kind
     rows = np.full_like(forced_row, -1)
     for x in range(kind.size):
         if kind[x] == LIVE:
-            rows[x] = forced_row[x] if forced_row[x] >= 0 else \
-                action_rows[x, policy[pwd[x], kk[x]]]
+            if forced_row[x] >= 0:
+                offer = policy[pwd[x], kk[x]] if kk[x] < policy.shape[1] else 0
+                rows[x] = forced_row[x] + offer
+            else:
+                rows[x] = action_rows[x, policy[pwd[x], kk[x]]]
     return rows
 
 
@@ -185,7 +220,7 @@ def play(env, rows, initial, horizon, gamma, seed, first, returns):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def train_epochs(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma,
+def train_epochs(env, q_rows, variant, Q, Qo, alpha, epsilon, initial, horizon, gamma,
                  greedy_after, first_kept, e0, rng, train, sums, greedy_policies, last):
     """Epochs ``e0, e0 + 1, ...`` of the paper's training (Section 3.3), as many as ``train``
     (shape (epochs, episodes, 2)) holds. Per epoch: ``episodes`` epsilon-greedy sessions, each
@@ -193,7 +228,8 @@ def train_epochs(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamm
     after the ``greedy_after``-th into ``greedy_policies``. The greedy strategy after each
     session from number ``first_kept`` on (counting from epoch 0) goes to
     ``last[number - first_kept]``."""
-    S, K = greedy_policies.shape[1], greedy_policies.shape[2]
+    S = greedy_policies.shape[1]
+    K = greedy_policies.shape[2] - (1 if Qo.shape[1] > 1 else 0)
     episodes = train.shape[1]
     no_log = np.zeros((0, N_LOG), dtype=np.int64)
     for c in range(train.shape[0]):
@@ -206,12 +242,12 @@ def train_epochs(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamm
                 end = i + 1
             else:
                 end = min(greedy_after if i < greedy_after else episodes, i + first_kept - n)
-            learn(env, q_rows, variant, Q, alpha, epsilon, initial, horizon, gamma, rng,
+            learn(env, q_rows, variant, Q, Qo, alpha, epsilon, initial, horizon, gamma, rng,
                   train[c, i:end], sums[c, i:end], no_log)
             if end == greedy_after:
-                greedy_policies[c] = greedy_policy(Q, variant, S, K)
+                greedy_policies[c] = greedy_policy(Q, Qo, variant, S, K)
             if n + end - i > first_kept:              # the session just finished is kept
-                last[n + end - i - 1 - first_kept] = greedy_policy(Q, variant, S, K)
+                last[n + end - i - 1 - first_kept] = greedy_policy(Q, Qo, variant, S, K)
             i = end
 
 

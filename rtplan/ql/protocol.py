@@ -73,7 +73,7 @@ class ProtocolSettings:
 class Candidate:
     """One of the strategies most often greedy at the end, and its Monte Carlo returns."""
 
-    policy: np.ndarray            # (S, K) action ids
+    policy: np.ndarray            # (S, K) action ids (and a column of offers, if any)
     count: int                    # how often it was greedy in the last sessions
     mean_return: float
     mean_discounted: float
@@ -82,12 +82,14 @@ class Candidate:
 @dataclass(frozen=True, eq=False)
 class ProtocolResult:
     """One seed's run. Arrays over epochs have length ``settings.epochs``; strategies are
-    (PwD state, k) arrays of learnable action ids."""
+    (PwD state, k) arrays of learnable action ids, with a column ``k = choice_after`` of
+    offers where the robot chooses the trigger kind (``SimArrays.policy_width``)."""
 
     variant: str
     seed: int
     settings: ProtocolSettings
     q: np.ndarray
+    offers: np.ndarray              # (S, offers): the learned values of the offers
     train_returns: np.ndarray       # (epochs, episodes, 2): undiscounted, discounted
     greedy_returns: np.ndarray      # (epochs, 2)
     random_returns: np.ndarray      # (epochs, 2)
@@ -161,12 +163,18 @@ def play(sim: SimArrays, policy: np.ndarray | None, n: int, seed: int, first: in
     env = sim.env
     if policy is not None:
         policy = np.asarray(policy)
-        shape = (sim.n_pwd, sim.choice_after)
+        shape = (sim.n_pwd, sim.policy_width)
         if policy.shape != shape or policy.dtype.kind not in "iu":
-            raise ValueError(f"a strategy is an integer array of shape {shape} (PwD state, k), "
-                             f"not {policy.dtype} {policy.shape}")
-        if policy.size and not (0 <= policy.min() and policy.max() < sim.n_actions):
-            raise ValueError(f"a strategy's actions lie in 0..{sim.n_actions - 1}")
+            raise ValueError(f"a strategy is an integer array of shape {shape} (PwD state, k"
+                             + (", and the offer)" if sim.n_offers > 1 else ")")
+                             + f", not {policy.dtype} {policy.shape}")
+        K = sim.choice_after
+        if policy.size and not (0 <= policy[:, :K].min() and policy[:, :K].max() < sim.n_actions
+                                and 0 <= policy[:, K:].min(initial=0)
+                                and policy[:, K:].max(initial=0) < sim.n_offers):
+            raise ValueError(f"a strategy's actions lie in 0..{sim.n_actions - 1}"
+                             + (f", its offers in 0..{sim.n_offers - 1}" if sim.n_offers > 1
+                                else ""))
     rows = None if policy is None else loops.policy_rows(env, policy.astype(np.int64))
     returns = np.zeros((n, 2))
     loops.play(env, rows, sim.initial, sim.horizon, sim.gamma, np.uint64(seed), first, returns)
@@ -193,8 +201,8 @@ def _trajectories(sim: SimArrays, policy: np.ndarray | None, n: int, seed: int,
     assert got.session is not None and got.step is not None and got.row is not None \
         and got.entry is not None
     x, x2, row = env.row_state[got.row], env.indices[got.entry], got.row
-    act = env.row_action[row]
     A = sim.n_actions
+    act = np.minimum(env.row_action[row], A)       # the forced choice, whatever was offered
     outcome = np.where(env.kind[x2] == STOPPED, OUT_STOP,
                        np.where((env.kind[x2] == ENDED) | (env.k[x2] == 0), OUT_CHANGE,
                                 OUT_CONTINUE))
@@ -224,13 +232,15 @@ def run_protocol(aug: EpisodicModel, variant: str, seed: int,
     K, S, E = sim.choice_after, sim.n_pwd, s.epochs
     env, rows = sim.env, q_rows(sim, v, s.boot_ended)
     q = np.zeros((S * K if v == COUNTER else S, sim.n_actions))
+    offers = np.zeros((S, sim.n_offers))           # the offers' values, per PwD state
     train, sums = np.zeros((E, s.episodes, 2)), np.zeros((E, s.episodes))
-    greedy_policies = np.zeros((E, S, K), dtype=np.int64)
-    last = np.zeros((s.last_n, S, K), dtype=np.int64)
+    W = sim.policy_width
+    greedy_policies = np.zeros((E, S, W), dtype=np.int64)
+    last = np.zeros((s.last_n, S, W), dtype=np.int64)
     greedy, random = np.zeros((E, 2)), np.zeros((E, 2))
 
     def learn(e0, e1):
-        loops.train_epochs(env, rows, v, q, s.alpha, s.epsilon, sim.initial, sim.horizon,
+        loops.train_epochs(env, rows, v, q, offers, s.alpha, s.epsilon, sim.initial, sim.horizon,
                             sim.gamma, s.greedy_after, E * s.episodes - s.last_n, e0,
                             train_rng, train[e0:e1], sums[e0:e1], greedy_policies[e0:e1], last)
 
@@ -262,7 +272,7 @@ def run_protocol(aug: EpisodicModel, variant: str, seed: int,
     candidates = []
     after = E * (s.greedy_runs + s.episodes)      # the sessions the epochs' evaluations drew
     for c, i in enumerate(order):
-        policy = unique[i].reshape(S, K)
+        policy = unique[i].reshape(S, W)
         returns, _ = play(sim, policy, s.top_runs, eval_seed, after + c * s.top_runs)
         candidates.append(Candidate(policy=policy, count=int(counts[i]),
                                     mean_return=float(returns[:, 0].mean()),
@@ -270,7 +280,7 @@ def run_protocol(aug: EpisodicModel, variant: str, seed: int,
     best = max(candidates, key=lambda c: c.mean_return)
     _, trajectories = play(sim, best.policy, s.trajectories, eval_seed,
                            after + len(candidates) * s.top_runs, record=s.trajectories)
-    return ProtocolResult(variant=variant, seed=seed, settings=settings, q=q,
+    return ProtocolResult(variant=variant, seed=seed, settings=settings, q=q, offers=offers,
                           train_returns=train, greedy_returns=greedy, random_returns=random,
                           qsum=sums.mean(axis=1), greedy_policies=greedy_policies,
                           last_policies=last, candidates=candidates, best=best,

@@ -12,7 +12,8 @@ def strategy_rows(aug: CompiledModel, actions, offers=None) -> np.ndarray:
     """Kernel rows of a stationary strategy given per PwD state (shape (S,)) or per (PwD
     state, k) (shape (S, K)), as action ids or action names. Where the robot chooses the
     trigger kind it offers with the choice, ``offers`` gives it per PwD state (indices into
-    ``model.offers``; default: the first kind everywhere)."""
+    ``model.offers``; default: the first kind everywhere), or a last column of ``actions``
+    (shape (S, K + 1), as the learners' tables have it)."""
     model = aug.model
     actions = np.asarray(actions)
     if actions.dtype.kind in "US":
@@ -22,6 +23,8 @@ def strategy_rows(aug: CompiledModel, actions, offers=None) -> np.ndarray:
             raise ValueError(f"unknown action {unknown[0]!r} (actions: {', '.join(model.actions)})")
         actions = np.vectorize(ids.__getitem__)(actions)
     S, K = model.n_states, aug.choice_after
+    if actions.shape == (S, K + 1) and len(model.offers) > 1 and offers is None:
+        actions, offers = actions[:, :K], actions[:, K]    # a learner's table: offers last
     if actions.shape == (S,):
         actions = np.repeat(actions[:, None], K, axis=1)
     if actions.shape != (S, K):
