@@ -30,23 +30,30 @@ DRIVE = {"open_question": 0.9, "yes_no_question": 0.3, "show_photo": 0.4, "prais
 EFFORT = {"open_question": 0.7, "yes_no_question": 0.3, "show_photo": 0.4, "praise": 0.1,
           "pause": -1.2}
 CARRY, TIRED_DRAG, CUT = 1.2, 0.7, 1.0
+# memory-trigger kinds: what each adds to the engagement drive (when disengaged, and when not)
+# and to every action's effort; a photograph is the reference
+KINDS = {"photo": (0.0, 0.0, 0.0), "music": (0.8, -0.2, -0.3), "video": (-0.4, 0.5, 0.35)}
+CHANGE_TO = {"photo": "Mid-Tiring", "music": "Mid-Fresh", "video": "High-Tiring"}
 
 
 def sigmoid(z: float) -> float:
     return 1.0 / (1.0 + np.exp(-z))
 
 
-def engagement_row(action: str, e: int, f: int) -> np.ndarray:
+def engagement_row(action: str, e: int, f: int, kind: str) -> np.ndarray:
     """Ordered logit over Low < Mid < High with drive z."""
-    z = CARRY * (e - 1) + (DRIVE_LOW if e == 0 else DRIVE)[action] - TIRED_DRAG * f
+    low, other, _ = KINDS[kind]
+    z = CARRY * (e - 1) + (DRIVE_LOW if e == 0 else DRIVE)[action] - TIRED_DRAG * f \
+        + (low if e == 0 else other)
     at_least_mid, high = sigmoid(z + CUT), sigmoid(z - CUT)
     return np.array([1.0 - at_least_mid, at_least_mid - high, high])
 
 
-def fatigue_row(action: str, f: int) -> np.ndarray:
+def fatigue_row(action: str, f: int, kind: str) -> np.ndarray:
     """One level up with sigmoid(2 effort - 1.5), one down with sigmoid(-2 effort - 1.5); at the
     ends the move that cannot happen stays."""
-    up, down = sigmoid(2 * EFFORT[action] - 1.5), sigmoid(-2 * EFFORT[action] - 1.5)
+    effort = EFFORT[action] + KINDS[kind][2]
+    up, down = sigmoid(2 * effort - 1.5), sigmoid(-2 * effort - 1.5)
     row = np.zeros(3)
     row[min(f + 1, 2)] += up
     row[max(f - 1, 0)] += down
@@ -54,13 +61,13 @@ def fatigue_row(action: str, f: int) -> np.ndarray:
     return row
 
 
-def tables() -> dict[str, list[list[float]]]:
+def tables(kind: str) -> dict[str, list[list[float]]]:
     out = {}
     for a in ACTIONS:
         rows = []
         for e in range(3):
             for f in range(3):
-                joint = np.outer(engagement_row(a, e, f), fatigue_row(a, f)).ravel()
+                joint = np.outer(engagement_row(a, e, f, kind), fatigue_row(a, f, kind)).ravel()
                 joint = joint / joint.sum()     # exact to the last bit where the sum drifts
                 rows.append([float(p) for p in joint])
         out[a] = rows
@@ -75,7 +82,9 @@ HEADER = '''# A second bundled model, of another shape than the paper's: a PwD o
 # depends on the action, on whether the PwD is disengaged and on fatigue; fatigue one level up
 # or down with the action's effort; a pause rests).
 #
-# What it shows: factors and their levels ([space]); rules over them ([rules]: the bad moments,
+# What it shows: factors and their levels ([space]); memory triggers of three kinds, the robot
+# choosing which to offer ([kinds]: music engages a disengaged PwD and tires less, a video
+# engages an engaged one and tires more); rules over the factors ([rules]: the bad moments,
 # the good ones, a named condition and the clinician rule); reward terms of the three kinds
 # ([rewards]: per level, per action and level, an explicit table).
 '''
@@ -84,6 +93,7 @@ HEADER = '''# A second bundled model, of another shape than the paper's: a PwD o
 def model_text() -> str:
     q = lambda s: f'"{s}"'  # noqa: E731
     states = [f"{e}-{f}" for e in ENGAGEMENT for f in FATIGUE]
+    whole = [f"{s}-{k}" for k in KINDS for s in states]
     lines = [HEADER, "[model]", 'name = "engagement_fatigue"',
              'description = "Illustration: a PwD seen through engagement and fatigue, five '
              'robot actions (assumed numbers, not a clinical claim)"', "",
@@ -92,9 +102,7 @@ def model_text() -> str:
              f"factors = {{engagement = [{', '.join(map(q, ENGAGEMENT))}], "
              f"fatigue = [{', '.join(map(q, FATIGUE))}]}}",
              'initial = "Mid-Fresh"',
-             "# after a change of photo the PwD restarts at Mid-Tiring (one state for every",
-             "# change: an assumption)",
-             'change_to = "Mid-Tiring"',
+             "# after a change of trigger the PwD restarts at the kind's change_to ([kinds])",
              f"actions = [{', '.join(map(q, ACTIONS))}]",
              'forced_action = "choice"', "",
              "[rules]",
@@ -109,11 +117,16 @@ def model_text() -> str:
              'clinician = [{when = "fatigue = Exhausted", do = "pause"},',
              '             {when = "engagement = Low", do = "show_photo"},',
              '             {do = "open_question"}]', ""]
-    for a, rows in tables().items():
-        lines.append(f"[transitions.table.{a}]")
-        lines += [f"{q(s)} = [" + ", ".join(repr(p) for p in row) + "]"
-                  for s, row in zip(states, rows, strict=True)]
-        lines.append("")
+    lines += ["[kinds]", f"names = [{', '.join(map(q, KINDS))}]",
+              "# at a change the robot chooses which kind to offer with the choice",
+              'next = "robot"', 'first = "photo"', ""]
+    for kind in KINDS:
+        lines += [f"[kinds.{kind}]", f"change_to = {q(CHANGE_TO[kind])}", ""]
+        for a, rows in tables(kind).items():
+            lines.append(f"[kinds.{kind}.transitions.table.{a}]")
+            lines += [f"{q(s)} = [" + ", ".join(repr(p) for p in row) + "]"
+                      for s, row in zip(states, rows, strict=True)]
+            lines.append("")
     lines += ["[choice]", "stop = 0.25", "continue = 0.5", "change = 0.25", "",
               "[rewards]",
               "# per level of the next state, in every reward set",
@@ -129,8 +142,9 @@ def model_text() -> str:
               "other = {Low = 0.0, Mid = 0.0, High = 0.5}", "",
               "# an explicit R(action, next state) table: a gentler set that rewards rest",
               "[rewards.table.gentle]",
-              "pause = [" + ", ".join("0.5" for _ in states) + "]",
-              "other = [" + ", ".join("0.0" for _ in states) + "]", "",
+              "# (one number per state of the model: the factors' states under each kind)",
+              "pause = [" + ", ".join("0.5" for _ in whole) + "]",
+              "other = [" + ", ".join("0.0" for _ in whole) + "]", "",
               "[episode]", "max_rounds = 30", "max_triggers = 5", "choice_after = 2",
               "gamma = 0.95", ""]
     return "\n".join(lines)

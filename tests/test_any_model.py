@@ -407,8 +407,9 @@ def test_the_second_bundled_model_is_what_its_script_writes_and_keeps_its_own_na
     assert script.main(["--check"]) == 0
     assert "as written" in capsys.readouterr().out
     model = load_model("engagement_fatigue")
-    assert [f.name for f in model.space.factors] == ["engagement", "fatigue"]
-    assert model.n_states == 9 and model.reward_sets == ("standard", "gentle")
+    assert [f.name for f in model.space.factors] == ["engagement", "fatigue", "trigger"]
+    assert model.n_states == 27 and model.reward_sets == ("standard", "gentle")
+    assert model.kinds.names == ("photo", "music", "video") and model.kinds.robot_chooses
     assert main(["solve", "--model", "engagement_fatigue", "--json"]) == 0
     out = capsys.readouterr().out
     assert not PAPER_WORDS.findall(out)

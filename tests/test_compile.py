@@ -138,8 +138,9 @@ def test_the_tabular_fast_paths_layers_equal_the_generic_forward_layers(seed):
     absorbing = states[n_choice + n_fixed:]
     layout = Layout(choice=choice, cls=rng.integers(0, C, n_choice),
                     succ=rng.integers(0, n, (n_choice, S)), fixed=fixed,
-                    fixed_targets=rng.integers(0, n, (n_fixed, 3)), target=int(absorbing[0]),
-                    n=n, initial=int(states[0]))
+                    fixed_targets=rng.integers(0, n, (n_fixed, 3)),
+                    fixed_first=np.ones(n_fixed, dtype=bool), rgroup=np.zeros(C, dtype=int),
+                    target=int(absorbing[0]), n=n, initial=int(states[0]))
     support, fixed_support = rng.random((C, S)) < 0.6, rng.random((n_fixed, 3)) < 0.6
     start = rng.random(n) < 0.3
     horizon = int(rng.integers(1, 12))

@@ -290,14 +290,10 @@ def test_a_model_with_kinds_through_every_subcommand(tmp_path, capsys, next_kind
             ["model", "show"], ["model", "explicit", "-o", str(out / "x.toml")],
             ["compare-ql", "--epochs", "3", "--seeds", "1", "--out", str(out / "cq")],
             ["sensitivity", "--samples", "10", "--out", str(out / "sens")]]
-    refused = {"sensitivity"} if next_kind == "robot" else set()
     for argv in runs:
         code = main([*argv, *m] if argv[0] != "model" else [*argv, *m[:2]])
         err = capsys.readouterr().err
-        if argv[0] in refused:           # not yet: one line, exit 2
-            assert code == 2 and err.count("\n") == 1 and "robot chooses" in err, err
-        else:
-            assert code == 0, (argv, err)
+        assert code == 0, (argv, err)
 
 
 def test_the_learners_choose_the_offer_and_their_rows_are_exact_evaluations(tmp_path):
@@ -320,3 +316,62 @@ def test_the_learners_choose_the_offer_and_their_rows_are_exact_evaluations(tmp_
                                                                  policy[:, K], strict=True)}
     optimum = next(r for r in c.rows if r.name == "optimum")
     assert optimum.offers == solve_exact(model, "A").offers()
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 10**6), st.sampled_from(WAYS))
+def test_the_structured_kernel_equals_the_generic_engine(tmp_path_factory, seed, way):
+    from rtplan.pwd.batch import Shape, scalarised_solver, solve_models
+    model, _ = kinds_model(tmp_path_factory.mktemp("k"), seed, *way, max_triggers=3)
+    exact = solve_exact(model, "A")
+    got = solve_models(Shape.of_model(model), [model], ["A"])
+    assert got.value[0] == pytest.approx(exact.value, abs=1e-9)
+    assert got.p_target[0] == pytest.approx(exact.evaluation.p_stop, abs=1e-9)
+    assert (got.p_min[0], got.p_max[0]) == pytest.approx((exact.bounds.p_min,
+                                                          exact.bounds.p_max), abs=1e-9)
+    first = exact.first_round()
+    assert [model.actions[a] for a in got.first_round[0]] == [first[s]
+                                                               for s in model.state_names]
+    aug = compile_episodic(model, "A")
+    best = scalarised_solver(aug, aug.mdp.reward, aug.stop_step, aug.mdp.gamma)
+    if best is not None:            # the constrained search's pass, where it takes the model
+        generic = aug.finite.scalarised(aug.mdp.reward, aug.stop_step, aug.mdp.gamma)
+        for lam in (None, 0.0, 3.0):
+            a, b = best(lam), generic(lam)
+            assert (a.reward, a.cost) == pytest.approx((b.reward, b.cost), abs=1e-9)
+
+
+@pytest.mark.parametrize("way", [WAYS[4], WAYS[6]])
+def test_drawn_models_around_a_kinds_model_at_infinite_concentration_are_it(tmp_path, way):
+    from rtplan.mdp import backward_induction
+    from rtplan.sensitivity.sampling import sample_models
+    # seed 18: offering the first kind instead of the optimum's costs 0.33 here, so a nominal
+    # value that ignored the offers would show a regret
+    model, _ = kinds_model(tmp_path, 18, *way, max_triggers=4, max_rounds=12)
+    exact = solve_exact(model, "A")
+    aug = compile_episodic(model, "A")
+    solution = backward_induction(aug.mdp, aug.horizon)
+    got = sample_models(aug, solution, exact.decision_k(), 4, 1e14, seed=1)
+    assert np.allclose(got.value, exact.value, rtol=1e-6, atol=1e-9)
+    assert np.abs(got.regret).max() < 1e-6      # the nominal strategy, its offers too
+
+
+def test_the_bundled_kinds_are_worth_what_the_readme_says(capsys):
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "kinds_worth", Path(__file__).resolve().parent.parent / "analyses" / "kinds_worth.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    model = load_model("engagement_fatigue")
+    values = {name: solve_exact(m).value for name, m in script.variants(model).items()}
+    robot = values.pop("the robot chooses")
+    assert all(v <= robot + 1e-9 for v in values.values())       # a choice never hurts
+    # the README's walkthrough states these numbers: they are this model's
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    said = re.search(r"The optimum \(value ([\d.]+), P\(stop\) ([\d.]+)", readme)
+    assert float(said[1]) == round(robot, 3)
+    for name, text in (("always photo", "over always photographs"),
+                       ("always video", "over always videos"), ("drawn uniformly",
+                                                                "over a uniform draw")):
+        worth = re.search(rf"([\d.]+) {text}", readme)
+        assert float(worth[1]) == round(robot - values[name], 3), name

@@ -3,10 +3,10 @@ beside Storm on the same DRN, in one run.
 
 A random 72-state model (factors 3 x 3 x 2 x 4, dense rows, six actions), 50 rounds and
 ``--triggers`` triggers: once with one kind, once with three kinds of their own tables and the
-robot choosing the kind it offers with the choice. For each: rtplan's compile + backward
-induction + P_min/P_max of stopping (the generic engine: the structured kernel lays out one
-forced row per state), best of ``--repeat``; and for the three-kind model Storm's build of the
-unrolled DRN + the same queries (Pmax/Pmin F "stopped", Rmax discounted).
+robot choosing the kind it offers with the choice. For each, best of ``--repeat``: rtplan's
+structured kernel (compile the structure + one sweep: V*, P(stop), P_min, P_max) and its generic
+engine (compile + backward induction + P_min/P_max); and for the three-kind model Storm's build
+of the unrolled DRN + the same queries (Pmax/Pmin F "stopped", Rmax discounted).
 
     python analyses/bench/kinds.py [--repeat 5] [--triggers 4] [--no-storm]
 """
@@ -56,6 +56,11 @@ def with_kinds(model, n_kinds: int, seed: int):
                                  tables=terms.tables, sets=terms.sets))
 
 
+def structured(model):
+    from rtplan.pwd.batch import Shape, solve_models
+    return solve_models(Shape.of_model(model), [model])
+
+
 def solve(model):
     from rtplan.mdp import backward_induction
     from rtplan.pwd.evaluate import stop_bounds
@@ -73,17 +78,23 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     one = random_model((3, 3, 2, 4), 50, args.triggers, seed=4)
     three = with_kinds(one, 3, seed=5)
-    solve(one)                                   # warm the compiled loops
+    solve(one), structured(one), structured(three)         # warm the compiled loops
     t_one, _, (aug1, v1, b1) = timed(args.repeat, lambda: solve(one))
     t_three, _, (aug3, v3, b3) = timed(args.repeat, lambda: solve(three))
+    s_one, _, f1 = timed(args.repeat, lambda: structured(one))
+    s_three, _, f3 = timed(args.repeat, lambda: structured(three))
     print(f"72 PwD states, 50 rounds, {args.triggers} triggers; best of {args.repeat}")
-    print(f"{'model':34s} {'kernel states':>13s} {'entries':>10s} {'rtplan s':>9s}  value, "
-          "P_min, P_max")
-    for name, aug, t, v, b in (("one kind", aug1, t_one, v1, b1),
-                               ("three kinds, robot-chosen", aug3, t_three, v3, b3)):
-        print(f"{name:34s} {aug.n_states:13d} {aug.mdp.indices.size:10d} {t:9.3f}  "
-              f"{v:.6f}, {b.p_min:.6f}, {b.p_max:.6f}")
-    print(f"three kinds / one kind: {t_three / t_one:.2f}x (target <= 3.5x)")
+    print(f"{'model':28s} {'kernel states':>13s} {'entries':>10s} {'structured ms':>13s} "
+          f"{'generic ms':>10s}  value, P_min, P_max (both paths agree)")
+    for name, aug, s, t, v, b, f in (("one kind", aug1, s_one, t_one, v1, b1, f1),
+                                     ("three kinds, robot-chosen", aug3, s_three, t_three, v3,
+                                      b3, f3)):
+        same = np.allclose([f.value[0], f.p_min[0], f.p_max[0]], [v, b.p_min, b.p_max],
+                           atol=1e-9)
+        print(f"{name:28s} {aug.n_states:13d} {aug.mdp.indices.size:10d} {1e3 * s:13.2f} "
+              f"{1e3 * t:10.1f}  {v:.6f}, {b.p_min:.6f}, {b.p_max:.6f} ({same})")
+    print(f"three kinds / one kind: structured {s_three / s_one:.2f}x, generic "
+          f"{t_three / t_one:.2f}x (target <= 3.5x)")
     if args.no_storm:
         return 0
     import stormpy
@@ -107,8 +118,9 @@ def main(argv: list[str] | None = None) -> int:
 
         t_storm, _, values = timed(max(1, args.repeat // 2), build_and_check)
     agree = np.allclose(values, [b3.p_max, b3.p_min, v3], atol=1e-5)
-    print(f"Storm build + check: {t_storm:.2f} s, {t_storm / t_three:.0f}x rtplan's "
-          f"(target >= 30x); values agree to 1e-5: {agree}")
+    print(f"Storm build + check: {t_storm:.2f} s, {t_storm / s_three:.0f}x rtplan's structured "
+          f"kernel, {t_storm / t_three:.0f}x its generic engine (target >= 30x); values agree "
+          f"to 1e-5: {agree}")
     return 0
 
 

@@ -58,12 +58,6 @@ def run(args: argparse.Namespace) -> int:
     from ..sensitivity import render as report
     from ..sensitivity.analysis import analyse, check_settings, progress_total
     model = load(args)
-    from ..pwd.batch import fits
-    if not fits(model):
-        from ..mdp.errors import OptionError
-        raise OptionError("model", model.source, "the robot chooses the trigger kind it offers; "
-                          "rtplan sensitivity's drawn models and switching points use the "
-                          "structured kernel, which does not take such a model yet")
     radii = tuple(args.radius)
     check_settings(args.samples, args.concentration, radii, args.seed)
     out = OutputFolder(args.out, report.FILES)

@@ -48,9 +48,15 @@ class Layout(NamedTuple):
     succ : ndarray of int, shape (n_choice, S)
         Each one's successors: the j-th outcome of a row goes to ``succ[i, j]``.
     fixed : ndarray of int, shape (F,)
-        The single-row states that are not absorbing.
+        The rows of the states that are no choice states and not absorbing, each by its
+        state; a state with several such rows has them one after the other, and the sweep
+        takes the best (the forced choice where the robot picks among offers).
     fixed_targets : ndarray of int, shape (F, W)
         Their rows' targets.
+    fixed_first : ndarray of bool, shape (F,)
+        Whether a row is its state's first.
+    rgroup : ndarray of int, shape (C,)
+        Each class's reward table (``R[b, rgroup[c]]``).
     target : int
         The absorbing state whose reachability is counted.
     n : int
@@ -63,6 +69,8 @@ class Layout(NamedTuple):
     succ: np.ndarray
     fixed: np.ndarray
     fixed_targets: np.ndarray
+    fixed_first: np.ndarray
+    rgroup: np.ndarray
     target: int
     n: int
     initial: int
@@ -71,7 +79,7 @@ class Layout(NamedTuple):
 # reassociation lets the 18-term dot products vectorise; no flag that assumes finite values
 @njit(cache=True, nogil=True)
 def tabular_layers(T, n, start, choice, cls, succ, support, fixed, fixed_targets,
-                   fixed_support, absorbing):
+                   fixed_support, absorbing):  # pragma: no cover - compiled
     """:meth:`Tabular.layers`, compiled: ``layers[t]`` (bool, shape (T + 1, n))."""
     layers = np.zeros((T + 1, n), dtype=np.bool_)
     layers[0] = start
@@ -98,21 +106,26 @@ def tabular_layers(T, n, start, choice, cls, succ, support, fixed, fixed_targets
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz", "arcp"},
       error_model="numpy")
 def sweep_many(layout, P, R, f_probs, f_rewards, gamma, T, active_dec, active_f, nominal,
-               table_idx, bounds, by_class):  # pragma: no cover - compiled
+               nominal_f, table_idx, bounds, by_class):  # pragma: no cover - compiled
     """:meth:`Tabular.sweep`: the backward sweep of each model b of the ``layout`` (a
     :class:`Layout`).
 
-    ``P`` (B, C, A, S): the rows of one class side by side; ``R`` (B, A, S): the reward of
-    action a into the j-th successor; ``f_probs``, ``f_rewards`` (B, F, W): the single-row
-    states' entries; ``gamma`` (B,). ``nominal`` (T, n_choice) action ids, or zero rows for
-    none. ``by_class``: the choice states ordered by class, the order a round visits them in
-    (the states of one class read the same table rows, which stay in cache). Returns value,
-    p_target, steps, nominal_value, p_min, p_max (each (B,)) and the first-round actions of
-    the choice states ``table_idx`` (B, len(table_idx))."""
+    ``P`` (B, C, A, S): the rows of one class side by side; ``R`` (B, G, A, S): the reward
+    of action a into the j-th successor, per reward group (``layout.rgroup``); ``f_probs``,
+    ``f_rewards`` (B, F, W): the fixed rows' entries; ``gamma`` (B,). ``nominal`` (T,
+    n_choice) action ids, or zero rows for none; ``nominal_f`` (T, F): whether the nominal
+    strategy takes a fixed row (every row of a single-row state). ``by_class``: the choice
+    states ordered by class, the order a round visits them in (the states of one class read
+    the same table rows, which stay in cache). Returns value, p_target, steps,
+    nominal_value, p_min, p_max (each (B,)) and the first-round actions of the choice states
+    ``table_idx`` (B, len(table_idx))."""
     dec, s_dec, succ = layout.choice, layout.cls, layout.succ
-    f_states, f_targets = layout.fixed, layout.fixed_targets
+    f_states, f_targets, f_first = layout.fixed, layout.fixed_targets, layout.fixed_first
+    rgroup = layout.rgroup
     stopped, n, initial = layout.target, layout.n, layout.initial
-    B, A, S = P.shape[0], R.shape[1], R.shape[2]
+    B, A, S = P.shape[0], R.shape[2], R.shape[3]
+    C = P.shape[1]
+    cand = np.empty(6)
     with_nominal = nominal.shape[0] > 0
     out = np.zeros((6, B))
     table = np.empty((B, table_idx.size), dtype=np.int64)
@@ -121,7 +134,7 @@ def sweep_many(layout, P, R, f_probs, f_rewards, gamma, T, active_dec, active_f,
     # line per successor); "old" is round t + 1, "new" round t
     old, new = np.zeros((n, 6)), np.zeros((n, 6))
     g = np.empty((6, S))
-    r_sa = np.empty((S, A))
+    r_sa = np.empty((C, A))
     for b in range(B):
         Pb, gam = P[b], gamma[b]
         old[:] = 0.0
@@ -129,25 +142,36 @@ def sweep_many(layout, P, R, f_probs, f_rewards, gamma, T, active_dec, active_f,
         for j in (1, 4, 5):          # P(stop) is 1 in `stopped`, whatever the round
             old[stopped, j] = 1.0
             new[stopped, j] = 1.0
-        for s in range(S):           # expected immediate reward: the same every round
+        for s in range(C):           # expected immediate reward: the same every round
+            Rg = R[b, rgroup[s]]
             for a in range(A):
                 acc = 0.0
                 for s2 in range(S):
-                    acc += Pb[s, a, s2] * R[b, a, s2]
+                    acc += Pb[s, a, s2] * Rg[a, s2]
                 r_sa[s, a] = acc
         for t in range(T - 1, -1, -1):
             for f in range(f_states.size):
                 if active_f[t, f]:
                     x = f_states[f]
                     for j in range(6):
-                        new[x, j] = 0.0
-                    new[x, 2] = 1.0
+                        cand[j] = 0.0
+                    cand[2] = 1.0
                     for e in range(f_targets.shape[1]):
                         p, y, r = f_probs[b, f, e], f_targets[f, e], f_rewards[b, f, e]
-                        new[x, 0] += p * (r + gam * old[y, 0])
-                        new[x, 3] += p * (r + gam * old[y, 3])
+                        cand[0] += p * (r + gam * old[y, 0])
+                        cand[3] += p * (r + gam * old[y, 3])
                         for j in (1, 2, 4, 5):
-                            new[x, j] += p * old[y, j]
+                            cand[j] += p * old[y, j]
+                    if f_first[f]:
+                        for j in range(6):
+                            new[x, j] = cand[j]
+                    else:                # another row of the same state: keep the best
+                        if cand[0] > new[x, 0]:
+                            new[x, 0], new[x, 1], new[x, 2] = cand[0], cand[1], cand[2]
+                        new[x, 4] = max(new[x, 4], cand[4])
+                        new[x, 5] = min(new[x, 5], cand[5])
+                    if with_nominal and nominal_f[t, f]:
+                        new[x, 3] = cand[3]
             for i in by_class:
                 if not active_dec[t, i]:
                     continue
@@ -325,18 +349,24 @@ class Tabular:
 
     def sweep(self, P: np.ndarray, R: np.ndarray, fixed_probs: np.ndarray,
               fixed_rewards: np.ndarray, gamma: np.ndarray, table: np.ndarray,
-              bounds: bool = True, nominal: np.ndarray | None = None) -> TabularSolution:
-        """:func:`sweep_many` for models given as arrays: ``P`` (B, C, A, S), ``R`` (B, A,
+              bounds: bool = True, nominal: np.ndarray | None = None,
+              nominal_fixed: np.ndarray | None = None) -> TabularSolution:
+        """:func:`sweep_many` for models given as arrays: ``P`` (B, C, A, S), ``R`` (B, G, A,
         S), ``fixed_probs``/``fixed_rewards`` (B, F, W) and ``gamma`` (B,); ``table`` the
         choice states (indices into ``layout.choice``) whose first-round action is wanted;
         ``nominal`` the action of a time-dependent strategy in every round and choice state
-        (shape (horizon, n_choice)), whose value in each model is wanted."""
+        (shape (horizon, n_choice)), whose value in each model is wanted, and ``nominal_fixed``
+        which fixed rows it takes (shape (horizon, F); default every one: single rows)."""
         lay = self.layout
         nominal_actions = np.zeros((0, lay.choice.size), dtype=np.int64) if nominal is None \
             else nominal
+        if nominal is None:
+            nominal_fixed = np.zeros((0, lay.fixed.size), dtype=np.bool_)
+        elif nominal_fixed is None:
+            nominal_fixed = np.ones((self.horizon, lay.fixed.size), dtype=np.bool_)
         out, first = sweep_many(lay, P, R, fixed_probs, fixed_rewards, gamma, self.horizon,
                                 self.active[:, lay.choice], self.active[:, lay.fixed],
-                                nominal_actions, table, bounds,
+                                nominal_actions, nominal_fixed, table, bounds,
                                 np.argsort(lay.cls, kind="stable"))
         return TabularSolution(value=out[0], p_target=out[1], steps=out[2],
                                nominal_value=out[3] if nominal is not None else None,

@@ -47,9 +47,33 @@ from .forms import (
 
 
 def fits(model: PwdModel) -> bool:
-    """Whether the structured kernel takes ``model``: it lays out one forced row per state,
-    so not a model whose robot chooses the trigger kind it offers (the generic engine does)."""
+    """Whether the structured kernel's scalarised pass (the constrained search) takes
+    ``model``: it reads one row per state outside the decision states, so not a model whose
+    robot chooses the trigger kind it offers (the sweep itself takes every model)."""
     return len(model.offers) == 1
+
+
+def class_columns(model: PwdModel) -> np.ndarray | None:
+    """Per PwD state (a decision state's class), the states its rows can reach, shape (S,
+    S_b): with trigger kinds the states of its own kind (a kind's rows stay in its block);
+    None for a model without kinds (every state)."""
+    if model.kinds is None:
+        return None
+    n = model.kinds.base.n_states
+    return model.kinds.of_states(n)[:, None] * n + np.arange(n)[None, :]
+
+
+def forced_rows(model: PwdModel, R: np.ndarray, lay: Layout
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The forced rows of every offer (:func:`~rtplan.pwd.forms.forced_entries`), the rows of
+    one state together in offer order: their states, targets, probabilities, rewards and
+    offers."""
+    offers = range(len(model.offers)) if len(model.offers) > 1 else [None]
+    parts = [forced_entries(model, R, lay, o) for o in offers]
+    states, targets, probs, rewards = (np.concatenate(p) for p in zip(*parts, strict=True))
+    offer = np.repeat(np.arange(len(parts)), parts[0][0].size)
+    order = np.argsort(states, kind="stable")
+    return states[order], targets[order], probs[order], rewards[order], offer[order]
 
 
 def shape_key(model: PwdModel) -> tuple:
@@ -87,6 +111,8 @@ class Shape:
     horizon: int
     forced: np.ndarray
     forced_targets: np.ndarray
+    forced_offer: np.ndarray
+    columns: np.ndarray | None
     decision_k: np.ndarray
     table_states: np.ndarray
     active: np.ndarray
@@ -94,32 +120,25 @@ class Shape:
     @property
     def tabular(self) -> Tabular:
         """The kernel as the engine's tabular fast path reads it: the decision states of each
-        PwD state's class, the forced rows single, ``stopped`` the target."""
-        return Tabular(tabular_layout(self.layout, self.forced, self.forced_targets),
-                       self.horizon, self.active)
+        PwD state's class, the forced rows fixed (several per state where the robot chooses
+        an offer), ``stopped`` the target."""
+        return Tabular(tabular_layout(self.layout, self.forced, self.forced_targets,
+                                      self.columns), self.horizon, self.active)
 
     @classmethod
     def of_model(cls, model: PwdModel, at_k: np.ndarray | None = None) -> Shape:
         """The shape of ``model``'s episodic form; its strategy table is read at ``at_k`` (per
-        PwD state; default :attr:`decision_k`).
-
-        Raises
-        ------
-        ValueError
-            For a model the structured kernel does not take (:func:`fits`).
-        """
-        if not fits(model):
-            raise ValueError(f"model {model.name!r}: the robot chooses the trigger kind it "
-                             "offers, and the structured kernel lays out one forced row per "
-                             "state")
+        PwD state; default :attr:`decision_k`)."""
         ep = model.episode
         S, K, T, M = model.n_states, ep.choice_after, ep.max_rounds, ep.max_triggers
         lay = layout(model, M, True)
-        forced, targets, probs, _ = forced_entries(model, model.reward_table(), lay)
-        support = np.asarray((model.transitions > 0).any(axis=0))   # some action reaches s'
-
-
-        structure = tabular_layout(lay, forced, targets)
+        forced, targets, probs, _, offer = forced_rows(model, model.reward_table(), lay)
+        columns = class_columns(model)
+        reaches = model.transitions > 0                             # (A, S, S)
+        support = np.asarray(reaches.any(axis=0))                   # some action reaches s'
+        if columns is not None:
+            support = np.take_along_axis(support, columns, axis=1)
+        structure = tabular_layout(lay, forced, targets, columns)
 
         def reach(start: np.ndarray) -> np.ndarray:
             return Tabular.layers(structure, start, T, support, probs > 0,
@@ -133,33 +152,62 @@ class Shape:
         table_states = augmented_index(np.arange(S), at_k, 1, S, K)
         start[table_states] = True
         return cls(layout=lay, horizon=T, forced=forced, forced_targets=targets,
-                   decision_k=decision_k, table_states=table_states,
-                   active=reach(start)[:T])
+                   forced_offer=offer, columns=columns, decision_k=decision_k,
+                   table_states=table_states, active=reach(start)[:T])
 
 
-def tabular_layout(lay: Layout, forced: np.ndarray, targets: np.ndarray) -> TabularLayout:
+def tabular_layout(lay: Layout, forced: np.ndarray, targets: np.ndarray,
+                   columns: np.ndarray | None = None) -> TabularLayout:
     """The compile's layout as a tabular kernel: decision state i of PwD state s is of class
-    s, its j-th successor the state after the PwD moves to s_j; the forced states single."""
+    s, its j-th successor the state after the PwD moves to s_j (with trigger kinds, the j-th
+    state of its kind: ``columns``); the forced rows fixed."""
     dec = lay.decision_states
-    return TabularLayout(choice=dec, cls=lay.pwd[dec], succ=lay.successor, fixed=forced,
-                         fixed_targets=targets, target=lay.stopped, n=lay.n,
-                         initial=lay.initial)
+    succ = lay.successor if columns is None else \
+        np.take_along_axis(lay.successor, columns[lay.pwd[dec]], axis=1)
+    first = np.concatenate([[True], forced[1:] != forced[:-1]]) if forced.size else \
+        np.zeros(0, dtype=bool)
+    n_pwd = columns.shape[0] if columns is not None else lay.successor.shape[1]
+    group = np.zeros(n_pwd, dtype=np.int64) if columns is None else columns[:, 0] // \
+        columns.shape[1]
+    return TabularLayout(choice=dec, cls=lay.pwd[dec], succ=np.ascontiguousarray(succ),
+                         fixed=forced, fixed_targets=targets, fixed_first=first, rgroup=group,
+                         target=lay.stopped, n=lay.n, initial=lay.initial)
+
+
+def class_tables(shape: Shape, P: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Models' arrays in the tabular kernel's terms: ``P`` (B, S, A, S) to each class's
+    columns (B, S, A, S_b), ``R`` (B, A, S) to the reward groups (B, G, A, S_b): one group,
+    or one per trigger kind (the space lists the states kind by kind)."""
+    if shape.columns is None:
+        return P, R[:, None]
+    B, A, n = R.shape[0], R.shape[1], shape.columns.shape[1]
+    P = np.take_along_axis(P, shape.columns[None, :, None, :], axis=3)
+    return P, np.ascontiguousarray(R.reshape(B, A, -1, n).transpose(0, 2, 1, 3))
 
 
 def solve_arrays(shape: Shape, P: np.ndarray, R: np.ndarray, f_probs: np.ndarray,
                  f_rewards: np.ndarray, gamma: np.ndarray, bounds: bool = True,
-                 nominal: np.ndarray | None = None) -> TabularSolution:
+                 nominal: np.ndarray | None = None,
+                 nominal_offers: np.ndarray | None = None) -> TabularSolution:
     """The tabular sweep of ``shape`` for models given as arrays: ``P`` (B, S, A, S'), ``R``
-    (B, A, S') the learnable actions' rewards, ``f_probs``/``f_rewards`` (B, F, 3) and
-    ``gamma`` (B,); ``p_target`` is P(stop), ``steps`` the expected rounds, ``first_round``
-    the action per PwD state. ``nominal``: the action id of a time-dependent strategy in
-    every round and decision state (shape (horizon, n_decision)), whose value in each model
-    is wanted."""
+    (B, A, S') the learnable actions' rewards, ``f_probs``/``f_rewards`` (B, F, W) of the
+    shape's forced rows (:func:`forced_rows`) and ``gamma`` (B,); ``p_target`` is P(stop),
+    ``steps`` the expected rounds, ``first_round`` the action per PwD state. ``nominal``: the
+    action id of a time-dependent strategy in every round and decision state (shape
+    (horizon, n_decision)), whose value in each model is wanted; ``nominal_offers`` its offer
+    in every round and forced state where the robot chooses (shape (horizon, n)), default
+    the first."""
     lay = shape.layout
     index_of = np.full(lay.n, -1)
     index_of[lay.decision_states] = np.arange(lay.decision_states.size)
+    P, R = class_tables(shape, P, R)
+    picked = None
+    if nominal is not None:
+        offer = np.zeros((shape.horizon, lay.n), dtype=np.int64) if nominal_offers is None \
+            else nominal_offers
+        picked = offer[:, shape.forced] == shape.forced_offer[None, :]
     return shape.tabular.sweep(P, R, f_probs, f_rewards, gamma, index_of[shape.table_states],
-                               bounds, nominal)
+                               bounds, nominal, picked)
 
 
 def solve_models(shape: Shape, models: Sequence[PwdModel],
@@ -170,7 +218,7 @@ def solve_models(shape: Shape, models: Sequence[PwdModel],
     reward_sets = [None] * len(models) if reward_sets is None else reward_sets
     A = models[0].n_actions
     tables = [m.reward_table(r) for m, r in zip(models, reward_sets, strict=True)]
-    forced = [forced_entries(m, R, shape.layout) for m, R in zip(models, tables, strict=True)]
+    forced = [forced_rows(m, R, shape.layout) for m, R in zip(models, tables, strict=True)]
     # one model's tables as a view (no copy of its S x A x S entries)
     P = models[0].transitions.transpose(1, 0, 2)[None] if len(models) == 1 else \
         np.stack([m.transitions.transpose(1, 0, 2) for m in models])
@@ -188,12 +236,15 @@ def scalarised_solver(aug: EpisodicModel, reward: np.ndarray, cost: np.ndarray,
     ``reward`` discounted by ``gamma``, ``cost`` undiscounted), by the engine's tabular fast
     path over the states the start reaches in each round; None where the structured kernel
     does not take the model (:func:`fits`: the engine's generic pass then)."""
-    if not fits(aug.model):
+    model = aug.model
+    if not fits(model):
         return None
-    lay = layout(aug.model, aug.model.episode.max_triggers, True)
-    forced, targets, _, _ = forced_entries(aug.model, aug.model.reward_table(aug.reward_set),
-                                           lay)
-    kernel = Tabular(tabular_layout(lay, forced, targets), aug.horizon,
+    lay = layout(model, model.episode.max_triggers, True)
+    forced, targets, _, _, _ = forced_rows(model, model.reward_table(aug.reward_set), lay)
+    columns = class_columns(model)
+    kernel = Tabular(tabular_layout(lay, forced, targets, columns), aug.horizon,
                      aug.layers[:aug.horizon])
-    return kernel.scalarised(aug.mdp, aug.model.transitions.transpose(1, 0, 2), reward, cost,
-                             gamma)
+    P = model.transitions.transpose(1, 0, 2)
+    if columns is not None:
+        P = np.take_along_axis(P, columns[:, None, :], axis=2)
+    return kernel.scalarised(aug.mdp, P, reward, cost, gamma)

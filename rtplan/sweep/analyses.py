@@ -132,31 +132,13 @@ def _first(model: PwdModel, actions) -> dict[str, str]:
                                                                      strict=True)}
 
 
-def _generic_solve(p: dict) -> dict[str, Any]:
-    """A ``solve`` row by the generic exact path (a model the structured kernel does not
-    take)."""
-    from ..pwd.exact import solve_exact
-    try:
-        found = solve_exact(p["model"], p["head"]["reward"])
-    except (ModelError, ValueError) as exc:
-        return _row(p, "solve", error=str(exc))
-    ev, b = found.evaluation, found.bounds
-    first = found.first_round()
-    return _row(p, "solve", value=found.value, p_stop=ev.p_stop, rounds=ev.expected_rounds,
-                p_stop_min=b.p_min, p_stop_max=b.p_max,
-                **{f"first.{name}": action for name, action in first.items()})
-
-
 def _solve_rows(prepared: list[dict], shapes: Shapes):
     """``solve`` for the chunk: its points grouped by shape, each group solved at once."""
-    from ..pwd.batch import fits, shape_key, solve_models
+    from ..pwd.batch import shape_key, solve_models
     groups: dict[tuple, list[dict]] = {}
     for p in prepared:
         if p["model"] is None:
             yield p["point"], _row(p, "solve")
-            continue
-        if not fits(p["model"]):        # the generic engine, one point at a time
-            yield p["point"], _generic_solve(p)
             continue
         try:
             p["model"].reward_set(p["head"]["reward"])
