@@ -151,7 +151,7 @@ def main(argv=None) -> int:
               "pymdptoolbox value": (mt_value, value),
               "structured value": (float(fast.value[0]), value),
               "structured Pmax": (float(fast.p_max[0]), bounds.p_max),
-              "structured P(stop)": (float(fast.p_stop[0]), ev.p_stop)}
+              "structured P(stop)": (float(fast.p_target[0]), ev.p_stop)}
     print()
     ok = True
     for name, (theirs, ours) in checks.items():
