@@ -375,3 +375,23 @@ def test_the_bundled_kinds_are_worth_what_the_readme_says(capsys):
                                                                 "over a uniform draw")):
         worth = re.search(rf"([\d.]+) {text}", readme)
         assert float(worth[1]) == round(robot - values[name], 3), name
+
+
+@pytest.mark.parametrize("bench", ["kinds", "shapes"])
+def test_the_shape_benchmarks_run_and_their_paths_agree(capsys, bench):
+    import importlib.util
+    import sys
+    folder = Path(__file__).resolve().parent.parent / "analyses" / "bench"
+    sys.path.insert(0, str(folder))
+    try:
+        spec = importlib.util.spec_from_file_location(bench, folder / f"{bench}.py")
+        script = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(script)
+        if bench == "shapes":      # the two smallest shapes only: a smoke test, not a timing
+            script.SIZES = script.SIZES[:2]
+        assert script.main(["--repeat", "1", "--no-storm"]) == 0
+    finally:
+        sys.path.remove(str(folder))
+    out = capsys.readouterr().out
+    assert "(False)" not in out          # the structured and generic paths agree (kinds)
+    assert ("three kinds / one kind" if bench == "kinds" else "targets:") in out
