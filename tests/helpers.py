@@ -134,6 +134,18 @@ def storm_value(model, query: str, state: int | None = None) -> float:
     return result.get_value(model.initial_states[0] if state is None else state)
 
 
+def storm_prism_values(path, queries) -> list[float]:
+    """Storm's value at the initial state of each query, on the PRISM program ``path`` built
+    whole (every variable's range, as rtplan's export declares it)."""
+    import stormpy
+    program = stormpy.parse_prism_program(str(path))
+    built = stormpy.build_model(program, options=stormpy.BuilderOptions(build_full=True))
+    env = storm_environment()
+    return [stormpy.model_checking(built, stormpy.parse_properties(q, program)[0],
+                                   environment=env).get_value(built.initial_states[0])
+            for q in queries]
+
+
 def storm_drn_values(path, queries) -> list[float]:
     """Storm's value at the initial state of each query, on the DRN file ``path``."""
     import stormpy

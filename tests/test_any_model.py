@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import random_factor_model_text, storm_drn_values
+from helpers import random_factor_model_text, storm_drn_values, storm_prism_values
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -58,9 +58,6 @@ def test_random_shapes_check_as_the_generic_engine_on_the_unrolled_export(tmp_pa
 @pytest.mark.oracle("stormpy")
 @pytest.mark.parametrize("seed", [3, 8, 16, 28])
 def test_random_shapes_against_storm_on_the_drn_and_prism_exports(tmp_path, capsys, seed):
-    import stormpy
-    from helpers import storm_environment
-
     from rtplan.pwd.structures import structure
     model, path = random_model(tmp_path, seed)
     aug = compile_episodic(model, "A")
@@ -74,12 +71,7 @@ def test_random_shapes_against_storm_on_the_drn_and_prism_exports(tmp_path, caps
                  "--quiet"]) == 0
     capsys.readouterr()
     assert storm_drn_values(drn, qs) == pytest.approx(ours, abs=1e-6)
-    program = stormpy.parse_prism_program(str(prism))
-    built = stormpy.build_model(program, options=stormpy.BuilderOptions(build_full=True))
-    theirs = [stormpy.model_checking(built, stormpy.parse_properties(q, program)[0],
-                                     environment=storm_environment())
-              .get_value(built.initial_states[0]) for q in qs]
-    assert theirs == pytest.approx(ours, abs=1e-6)
+    assert storm_prism_values(prism, qs) == pytest.approx(ours, abs=1e-6)
 
 
 @settings(max_examples=6, deadline=None)

@@ -8,7 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import random_factor_model_text, random_kinds_model_text, storm_drn_values
+from helpers import (
+    random_factor_model_text,
+    random_kinds_model_text,
+    storm_drn_values,
+    storm_prism_values,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -56,8 +61,6 @@ def test_the_kernel_checker_equals_the_generic_engine_on_the_unrolled_export(
 @pytest.mark.parametrize("seed, way", [(1, WAYS[2]), (2, WAYS[3]), (3, WAYS[4]), (4, WAYS[1]),
                                        (8, WAYS[5]), (9, WAYS[6])])
 def test_against_storm_on_the_drn_and_prism_exports(tmp_path, capsys, seed, way):
-    import stormpy
-    from helpers import storm_environment
     model, path = kinds_model(tmp_path, seed, *way)
     qs = queries(model)
     ours = [check_kernel(kernel_model(model, "A"), parse_property(q)).value for q in qs]
@@ -67,12 +70,7 @@ def test_against_storm_on_the_drn_and_prism_exports(tmp_path, capsys, seed, way)
                      "--quiet"]) == 0
     capsys.readouterr()
     assert storm_drn_values(drn, qs) == pytest.approx(ours, abs=1e-6)
-    program = stormpy.parse_prism_program(str(prism))
-    built = stormpy.build_model(program, options=stormpy.BuilderOptions(build_full=True))
-    theirs = [stormpy.model_checking(built, stormpy.parse_properties(q, program)[0],
-                                     environment=storm_environment())
-              .get_value(built.initial_states[0]) for q in qs]
-    assert theirs == pytest.approx(ours, abs=1e-6)
+    assert storm_prism_values(prism, qs) == pytest.approx(ours, abs=1e-6)
 
 
 @pytest.mark.parametrize("seed, way", [(5, WAYS[2]), (6, WAYS[3]), (7, WAYS[4]), (8, WAYS[6])])

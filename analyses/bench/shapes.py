@@ -30,29 +30,21 @@ Prints the table, the ratios and whether the values agree.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from solve import best_of as timed  # noqa: E402  (min, median, last answer of a few runs)
 
 # (levels per factor, rounds, triggers): the episode shrinks as the rows grow, so that every
 # unrolled DRN holds a few million entries (the largest some 150 MB for Storm to read)
 SIZES = (((3, 3, 2), 50, 15), ((3, 3, 2, 4), 20, 4), ((3, 3, 2, 4, 3), 10, 2),
          ((3, 3, 2, 4, 3, 3), 4, 1))
 ACTIONS = ("easy", "moderate", "difficult", "repeat", "explain", "comfort")
-
-
-def timed(repeat: int, fn):
-    times, out = [], None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-    return min(times), statistics.median(times), out
 
 
 def random_model(sizes: tuple[int, ...], rounds: int, triggers: int, seed: int):
