@@ -284,3 +284,24 @@ def random_kinds_model_text(seed: int, n_kinds: int, next_kind: str, max_states:
                   "change = 0.3\n\n", tail, count=1)
     tail = re.sub(r"^\[rewards\.table\.B\]\n(?:.*\n)*?\n", "", tail, flags=re.M)
     return head + "\n".join(lines) + "\n" + tail
+
+
+def simulated_fit(folder: Path, model_path: Path, sessions: int, seed: int):
+    """``rtplan simulate`` (the random strategy) then ``rtplan fit`` with prior strength 0, as
+    a user runs them: the fitted model, and per (action, state) row how often it was seen."""
+    from rtplan.cli.main import main
+    log, fitted = folder / "log.csv", folder / "fitted.toml"
+    assert main(["simulate", "--model", str(model_path), "--policy", "random", "--sessions",
+                 str(sessions), "--seed", str(seed), "-o", str(log), "--quiet"]) == 0
+    assert main(["fit", str(log), "--model", str(model_path), "--prior-strength", "0", "-o",
+                 str(fitted), "--quiet"]) == 0
+    fit = load_model(fitted)
+    return fit, fit.posterior.counts.sum(-1)
+
+
+def recovered_within(model, fit, counts: np.ndarray, at_least: int, se: float = 5.0) -> bool:
+    """Whether every entry of every row seen ``at_least`` times is within ``se`` standard
+    errors sqrt(p(1-p)/n) of the true table (plus 1e-9)."""
+    often = counts >= at_least
+    p, p_hat, n = model.transitions[often], fit.transitions[often], counts[often][:, None]
+    return bool(np.all(np.abs(p_hat - p) <= se * np.sqrt(p * (1 - p) / n) + 1e-9))

@@ -9,7 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import random_factor_model_text, storm_drn_values, storm_prism_values
+from helpers import (
+    random_factor_model_text,
+    recovered_within,
+    simulated_fit,
+    storm_drn_values,
+    storm_prism_values,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -141,20 +147,10 @@ def test_exact_values_agree_with_monte_carlo(tmp_path, seed):
 @pytest.mark.parametrize("seed", [4, 15])
 def test_simulate_then_fit_recovers_the_rows_visited_often(tmp_path, capsys, seed):
     model, path = random_model(tmp_path, seed, max_rounds=20)
-    log, fitted = tmp_path / "log.csv", tmp_path / "fitted.toml"
-    assert main(["simulate", "--model", str(path), "--policy", "random", "--sessions", "3000",
-                 "--seed", "1", "-o", str(log), "--quiet"]) == 0
-    assert main(["fit", str(log), "--model", str(path), "--prior-strength", "0", "-o",
-                 str(fitted), "--quiet"]) == 0
+    fit, counts = simulated_fit(tmp_path, path, 3000, 1)
     capsys.readouterr()
-    fit = load_model(fitted)
-    counts = fit.posterior.counts.sum(-1)
-    often = counts >= 1000
-    assert often.any()
-    # each entry of a row seen n times within 5 standard errors sqrt(p(1-p)/n) (plus 1e-9)
-    p, p_hat = model.transitions[often], fit.transitions[often]
-    n = counts[often][:, None]
-    assert np.all(np.abs(p_hat - p) <= 5 * np.sqrt(p * (1 - p) / n) + 1e-9)
+    assert (counts >= 1000).any()
+    assert recovered_within(model, fit, counts, 1000)       # within 5 standard errors
 
 
 def test_sweep_rows_equal_per_point_solves(tmp_path, capsys):

@@ -11,6 +11,8 @@ import pytest
 from helpers import (
     random_factor_model_text,
     random_kinds_model_text,
+    recovered_within,
+    simulated_fit,
     storm_drn_values,
     storm_prism_values,
 )
@@ -122,20 +124,13 @@ def test_a_model_with_kinds_round_trips_exactly(tmp_path_factory, seed, way):
 def test_simulate_then_fit_recovers_each_kinds_rows(tmp_path, capsys):
     model, path = kinds_model(tmp_path, 11, 3, "cycle", max_rounds=30, max_states=6,
                               max_triggers=10)
-    log, fitted = tmp_path / "log.csv", tmp_path / "fitted.toml"
-    assert main(["simulate", "--model", str(path), "--policy", "random", "--sessions", "8000",
-                 "--seed", "2", "-o", str(log), "--quiet"]) == 0
-    assert main(["fit", str(log), "--model", str(path), "--prior-strength", "0", "-o",
-                 str(fitted), "--quiet"]) == 0
+    fit, counts = simulated_fit(tmp_path, path, 8000, 2)
     capsys.readouterr()
-    fit = load_model(fitted)
-    counts = fit.posterior.counts.sum(-1)
     often = counts >= 1000
     kinds_seen = {model.kinds.names[s // model.kinds.base.n_states]
                   for s in np.flatnonzero(often.any(axis=0))}
     assert kinds_seen == set(model.kinds.names)        # every kind has rows seen that often
-    p, p_hat, n = model.transitions[often], fit.transitions[often], counts[often][:, None]
-    assert np.all(np.abs(p_hat - p) <= 5 * np.sqrt(p * (1 - p) / n) + 1e-9)
+    assert recovered_within(model, fit, counts, 1000)       # within 5 standard errors
     # the fit keeps the kinds' blocks: nothing moves between kinds
     S = model.kinds.base.n_states
     for j in range(3):
