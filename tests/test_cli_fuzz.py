@@ -157,8 +157,12 @@ def test_export(capsys, tmp_path_factory, seed, fmt, form, damage, round_trip):
 
 @functools.cache
 def factor_model_text(seed: int) -> str:
-    from helpers import random_factor_model_text
-    return random_factor_model_text(seed, max_rounds=4)
+    """A random shape; every third one with trigger kinds (in turn, drawn or robot-chosen)."""
+    from helpers import random_factor_model_text, random_kinds_model_text
+    if seed % 3:
+        return random_factor_model_text(seed, max_rounds=4)
+    return random_kinds_model_text(seed, 1 + seed % 3 + seed % 2,
+                                   ("cycle", "drawn", "robot")[seed % 9 // 3], max_rounds=4)
 
 
 RULE_DAMAGE = ["f0 = ", "f0 in {", "f0 in {L0, L9}", "f9 = L0", "not", "(f0 = L0", "bad and",

@@ -92,6 +92,8 @@ class Kinds:
         J, n = self.n_kinds, self.base.n_states
         current = self.of_states(n)
         if self.next == "robot":
+            if offered is None and J == 1:      # a choice of one: that kind
+                offered = 0
             if offered is None:
                 raise ValueError("the robot chooses the kind: say which is offered")
             return np.full((J * n, 1), self.change_to[offered]), np.ones((J * n, 1))
