@@ -95,6 +95,16 @@ def model_tables(model) -> dict:
     return out
 
 
+def _transitions_line(model) -> str:
+    """Where the tables come from: a family and its knobs, or explicit tables (per kind)."""
+    def one(family, knobs) -> str:
+        return f"parametric family {family}, {len(knobs)} knobs" if family else "explicit tables"
+    if model.kinds is None:
+        return one(model.family, model.knobs)
+    return "; ".join(f"{name}: {one(family, knobs)}" for name, (family, knobs)
+                     in zip(model.kinds.names, model.kinds.families, strict=True))
+
+
 def _kind_lines(model) -> list[str]:
     """The trigger kinds in words (none for a model of one kind)."""
     kinds = model.kinds
@@ -139,8 +149,7 @@ def run_show(args: argparse.Namespace) -> int:
     ep = model.episode
     lines = [f"rtplan model show: {read_line(model.source)} (model {model.name})",
              model.description,
-             "transitions: " + (f"parametric family {model.family}, {len(model.knobs)} knobs"
-                                 if model.family else "explicit tables"),
+             "transitions: " + _transitions_line(model),
              f"initial state {model.states[model.initial].name}; actions "
              f"{', '.join(model.actions)}; forced {model.forced_action} after "
              f"{ep.choice_after} bad moments in a row",
