@@ -388,3 +388,32 @@ def test_the_shape_benchmarks_run_and_their_paths_agree(capsys, bench):
     out = capsys.readouterr().out
     assert "(False)" not in out          # the structured and generic paths agree (kinds)
     assert ("three kinds / one kind" if bench == "kinds" else "targets:") in out
+
+
+def test_a_kinds_csv_names_the_factors_states_and_its_choice_rows_the_models(tmp_path, capsys):
+    model, path = kinds_model(tmp_path, 19, 2, "robot", max_triggers=3)
+    S = model.kinds.base.n_states
+    base = model.kinds.base.names
+    block = model.transitions[:, S:, S:]                   # k1's own table
+    lines = ["action,state,next_state,prob"]
+    lines += [f"{a},{base[s]},{base[t]},{float(block[i, s, t])!r}"
+              for i, a in enumerate(model.actions) for s in range(S) for t in range(S)
+              if block[i, s, t] > 0]
+    (tmp_path / "k1.csv").write_text("\n".join(lines) + "\n")
+    text = path.read_text()
+    text = re.sub(r"(\[kinds\.k1\.transitions\.table\.\w+\]\n(?:.*\n)*?\n)+",
+                  '[kinds.k1.transitions]\ncsv = "k1.csv"\n\n', text, count=1)
+    rows = "".join(f'"{n}" = {{stop = 0.2, continue = 0.5, change = 0.3}}\n'
+                   for n in model.state_names)
+    text = text.replace("[choice]\nstop = 0.25\ncontinue = 0.45\nchange = 0.3\n",
+                        "[choice.per_state]\n" + rows)
+    (tmp_path / "csv.toml").write_text(text)
+    again = load_model(tmp_path / "csv.toml")
+    assert np.array_equal(again.transitions, model.transitions)
+    assert np.all(again.choice == [0.2, 0.5, 0.3])
+    # a kind's CSV names the factors' states, not the model's (kind and all)
+    (tmp_path / "k1.csv").write_text("\n".join(lines).replace(
+        f",{base[0]},", f",{model.state_names[S]},", 1) + "\n")
+    assert main(["model", "show", "--model", str(tmp_path / "csv.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "kinds.k1.transitions.csv" in err and "is not a state of the model" in err, err
