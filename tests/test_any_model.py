@@ -403,3 +403,24 @@ def test_the_second_bundled_model_is_what_its_script_writes_and_keeps_its_own_na
     assert not PAPER_WORDS.findall(out)
     assert json.loads(out)["bad_states"] == [s for s, bad in zip(
         model.state_names, model.rules["bad"], strict=True) if bad]
+
+
+def test_a_model_of_four_factors_and_72_states_through_the_command_line(tmp_path, capsys):
+    import sys
+    sys.path.insert(0, str(ROOT / "analyses" / "bench"))
+    try:
+        from shapes import random_model as bench_model
+    finally:
+        sys.path.remove(str(ROOT / "analyses" / "bench"))
+    model = bench_model((3, 3, 2, 4), 6, 2, seed=3)
+    path = tmp_path / "72.toml"
+    path.write_text(to_explicit_toml(model))
+    again = load_model(path)
+    assert again.n_states == 72 and len(again.space.factors) == 4
+    assert np.array_equal(again.transitions, model.transitions)
+    m = ["--model", str(path), "--quiet"]
+    for argv in (["solve", "--json"], ["check", 'Pmax=? [F "f3_L3"]', "--json"],
+                 ["export", "-o", str(tmp_path / "72.drn")]):
+        assert main([*argv, *m]) == 0, argv
+    out = capsys.readouterr().out
+    assert '"value"' in out
