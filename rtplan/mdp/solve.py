@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from .core import MDP
-from .results import EXACT, Answer
+from .results import Answer
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,26 +100,9 @@ def backward_induction(mdp: MDP, horizon: int, reward: np.ndarray | None = None,
     Solution
         ``values`` of shape (horizon + 1, n_states), ``policy`` of shape (horizon, n_states).
     """
-    reward = mdp.reward if reward is None else reward
-    gamma = mdp.gamma if gamma is None else gamma
-    values = np.zeros((horizon + 1, mdp.n_states))
-    if terminal is not None:
-        values[horizon] = terminal
-    policy = np.tile(mdp.row_start[:-1], (horizon, 1))
-    for t in range(horizon - 1, -1, -1):
-        if active is None:
-            q = reward + gamma * mdp.expect(values[t + 1])
-            values[t], policy[t] = mdp.group_max(q, minimise)
-        else:
-            states = np.flatnonzero(active[t])
-            rows = mdp.rows_of(states)
-            q = reward[rows] + gamma * mdp.expect(values[t + 1], rows)
-            values[t, states], policy[t, states] = mdp.group_max(q, minimise, states)
-        if progress is not None:
-            progress(1)
-    return Solution(values=values, policy=policy, method="backward-induction",
-                    algorithm="backward-induction", gamma=gamma, precision=None,
-                    iterations=horizon, stopping_rule=EXACT)
+    from .horizon import FiniteHorizon  # the one engine (it imports Solution from here)
+    return FiniteHorizon(mdp, horizon, active).optimum(reward, gamma, minimise, terminal,
+                                                        progress)
 
 
 def require_discount(mdp: MDP, method: str) -> None:
