@@ -417,3 +417,22 @@ def test_a_kinds_csv_names_the_factors_states_and_its_choice_rows_the_models(tmp
     assert main(["model", "show", "--model", str(tmp_path / "csv.toml")]) == 2
     err = capsys.readouterr().err
     assert "kinds.k1.transitions.csv" in err and "is not a state of the model" in err, err
+
+
+def test_robust_values_at_radius_0_are_the_optimum_with_the_robots_offers(tmp_path):
+    from rtplan.mdp import backward_induction
+    from rtplan.sensitivity.robust import (
+        nominal_actions,
+        nominal_offers,
+        robust_backward_induction,
+    )
+    # seed 18: offering the first kind instead of the optimum's costs 0.33 here
+    model, _ = kinds_model(tmp_path, 18, 3, "robot", max_triggers=4, max_rounds=12)
+    aug = compile_episodic(model, "A")
+    sol = backward_induction(aug.mdp, aug.horizon)
+    start, best = aug.mdp.initial, sol.values[0, aug.mdp.initial]
+    assert robust_backward_induction(aug, 0.0)[0][0, start] == pytest.approx(best, abs=1e-9)
+    fixed = robust_backward_induction(aug, 0.0, nominal_actions(aug, sol.policy),
+                                      nominal_offers(aug, sol.policy))[0][0, start]
+    assert fixed == pytest.approx(best, abs=1e-9)
+    assert robust_backward_induction(aug, 0.3)[0][0, start] <= best + 1e-12

@@ -12,7 +12,7 @@ from ..model import PwdModel
 from ..pwd.exact import solve_compiled
 from ..pwd.forms import compile_episodic
 from .gradient import gradients, knob_gradients, top_directions
-from .robust import nominal_actions, robust_backward_induction
+from .robust import nominal_actions, nominal_offers, robust_backward_induction
 from .sampling import MAX_CONCENTRATION, MAX_SAMPLES, Samples, sample_models
 from .switching import direction_intervals, knob_intervals
 
@@ -128,7 +128,8 @@ def analyse(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
     table = [position[aug.state(s, at_k[n], 1)] for s, n in enumerate(names)]
     robust = []
     for rho in radii:
-        worst = robust_backward_induction(aug, rho, nominal_dec)[0][0, aug.mdp.initial]
+        worst = robust_backward_induction(aug, rho, nominal_dec,
+                                          nominal_offers(aug, sol.policy))[0][0, aug.mdp.initial]
         values, chosen = robust_backward_induction(aug, rho)
         robust.append({"radius": rho, "nominal_worst_case": float(worst),
                        "robust_optimum": float(values[0, aug.mdp.initial]),

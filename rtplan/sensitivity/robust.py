@@ -39,10 +39,14 @@ def worst_case(p: np.ndarray, z: np.ndarray, rho: float) -> tuple[np.ndarray, np
 
 
 def robust_backward_induction(aug: EpisodicModel, rho: float,
-                              actions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                              actions: np.ndarray | None = None,
+                              offers: np.ndarray | None = None
+                              ) -> tuple[np.ndarray, np.ndarray]:
     """Robust values ``V[t]`` (shape (horizon + 1, n)) and the robust-optimal learnable
     action per round and decision state (shape (horizon, n_decision)); with ``actions`` (per
-    round and decision state) the worst case of that fixed strategy instead."""
+    round and decision state) and ``offers`` (the forced row per round and forced state,
+    :func:`nominal_offers`) the worst case of that fixed strategy instead. Where the robot
+    chooses the trigger kind it offers, the robust optimum takes the best offer."""
     if rho < 0:
         raise ValueError("the radius must be non-negative")
     mdp, T, gamma = aug.mdp, aug.horizon, aug.mdp.gamma
@@ -52,7 +56,7 @@ def robust_backward_induction(aug: EpisodicModel, rho: float,
     dec, succ = aug.decision_states, aug.successor
     P = model.transitions[:, aug.pwd[dec], :].transpose(1, 0, 2)      # (n_dec, A, S)
     forced = np.flatnonzero(mdp.labels["forced"])
-    forced_rows = mdp.row_start[forced]
+    forced_rows = mdp.rows_of(forced)            # one per state, or one per offer
     V = np.zeros((T + 1, mdp.n_states))
     chosen = np.zeros((T, dec.size), dtype=np.int64)
     for t in range(T - 1, -1, -1):
@@ -63,8 +67,19 @@ def robust_backward_induction(aug: EpisodicModel, rho: float,
         else:
             chosen[t] = actions[t]
         V[t, dec] = q[np.arange(dec.size), chosen[t]]
-        V[t, forced] = mdp.reward[forced_rows] + gamma * mdp.expect(V[t + 1], forced_rows)
+        if offers is None:
+            q_f = mdp.reward[forced_rows] + gamma * mdp.expect(V[t + 1], forced_rows)
+            V[t, forced] = mdp.group_max(q_f, False, forced)[0]
+        else:
+            rows = offers[t]
+            V[t, forced] = mdp.reward[rows] + gamma * mdp.expect(V[t + 1], rows)
     return V, chosen
+
+
+def nominal_offers(aug: EpisodicModel, policy_rows: np.ndarray) -> np.ndarray:
+    """A backward-induction policy's forced row per round and forced state (its offer where
+    the robot chooses the trigger kind)."""
+    return policy_rows[:, np.flatnonzero(aug.mdp.labels["forced"])]
 
 
 def nominal_actions(aug: EpisodicModel, policy_rows: np.ndarray) -> np.ndarray:
