@@ -55,8 +55,8 @@ def to_prism(model: PwdModel) -> str:
     offers = model.offers
     lines.append(f"  // {model.forced_action}: stop, continue, or change the memory trigger"
                  + ("; the robot offers a trigger kind with it" if len(offers) > 1 else ""))
-    for offered, forced in enumerate(offers):
-        lines += _forced_commands(model, forced, offered if len(offers) > 1 else None, last)
+    for forced, offered in zip(offers, model.offered(), strict=True):
+        lines += _forced_commands(model, forced, offered, last)
     lines += ["  [] e>0 -> true;", "endmodule", "",
               'label "stopped" = e=1;', 'label "ended" = e=2;']
     for name, mask in model.masks().items():

@@ -382,9 +382,9 @@ def _check_sequence(model: PwdModel, c: dict, faults: _Faults) -> None:
     faults.add("bad next_state", ended & (next_state >= 0),
                lambda i: "a session that stops has no next state")
     # where a change may lead (under any kind the robot may offer)
-    offers = range(len(model.offers)) if len(model.offers) > 1 else [None]
     to_pwd, to_prob = (np.concatenate(a, axis=1) for a in
-                       zip(*(model.change_distribution(o) for o in offers), strict=True))
+                       zip(*(model.change_distribution(o) for o in model.offered()),
+                           strict=True))
     allowed = np.zeros((model.n_states, model.n_states), dtype=bool)
     allowed[np.repeat(np.arange(model.n_states), to_pwd.shape[1]), to_pwd.ravel()] = \
         to_prob.ravel() > 0

@@ -222,6 +222,11 @@ class PwdModel:
         kind = self.kinds.of_states(self.kinds.base.n_states)
         return kind[:, None] == kind[None, :]
 
+    def offered(self) -> tuple[int | None, ...]:
+        """The ``offered`` argument of :meth:`change_distribution` for each forced row of a
+        state: ``(None,)``, or each kind's index where the robot chooses the kind."""
+        return tuple(range(len(self.offers))) if len(self.offers) > 1 else (None,)
+
     @property
     def offers(self) -> tuple[str, ...]:
         """The robot's choices at the forced choice: ``(forced_action,)``, or, where it

@@ -97,10 +97,6 @@ class Space:
                 return i
         raise KeyError(name)
 
-    def level_mask(self, factor: int, level: int) -> np.ndarray:
-        """Which states have ``level`` in ``factor``."""
-        return self.levels[:, factor] == level
-
     def level_labels(self) -> dict[str, np.ndarray]:
         """One label per factor level, ``<factor>_<level>`` (PRISM and Storm labels are
         identifiers, so not ``factor=level``), in factor then level order."""
@@ -135,7 +131,6 @@ class Space:
 PAPER_FACTORS = (Factor("relevance", ("NR", "IR", "RR")),
                  Factor("emotion", ("Neg", "Neu", "Pos")),
                  Factor("confusion", ("No", "Yes")))
-PAPER_SPACE = Space.product(PAPER_FACTORS)
 # the paper's implicit rules (Sec. 2), written in the rule language (rtplan.model.rules)
 PAPER_RULES = {"bad": "emotion = Neg or confusion = Yes", "negative": "emotion = Neg",
                "confused": "confusion = Yes", "relevant": "relevance = RR"}

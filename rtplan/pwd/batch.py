@@ -6,7 +6,7 @@ table; only the probabilities and rewards on the rows differ. So the structure i
 once (:class:`Shape`: the compile's :func:`~rtplan.pwd.forms.layout` and forced rows, and what
 each round can reach; no row is built) and every model contributes only its arrays: its
 tables ``P[a, s, s']``, its reward table and the probabilities and rewards of its forced rows
-(:func:`~rtplan.pwd.forms.forced_entries`, the compile's own rule). A decision state's round is
+(:func:`~rtplan.pwd.forms.forced_rows`, the compile's own rule). A decision state's round is
 then a few dense 18-term products.
 
 One backward sweep per model (numba, serial and without the GIL: callers parallelise over
@@ -41,7 +41,7 @@ from .forms import (
     Layout,
     augmented_index,
     first_decision_k,
-    forced_entries,
+    forced_rows,
     layout,
 )
 
@@ -61,19 +61,6 @@ def class_columns(model: PwdModel) -> np.ndarray | None:
         return None
     n = model.kinds.base.n_states
     return model.kinds.of_states(n)[:, None] * n + np.arange(n)[None, :]
-
-
-def forced_rows(model: PwdModel, R: np.ndarray, lay: Layout
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The forced rows of every offer (:func:`~rtplan.pwd.forms.forced_entries`), the rows of
-    one state together in offer order: their states, targets, probabilities, rewards and
-    offers."""
-    offers = range(len(model.offers)) if len(model.offers) > 1 else [None]
-    parts = [forced_entries(model, R, lay, o) for o in offers]
-    states, targets, probs, rewards = (np.concatenate(p) for p in zip(*parts, strict=True))
-    offer = np.repeat(np.arange(len(parts)), parts[0][0].size)
-    order = np.argsort(states, kind="stable")
-    return states[order], targets[order], probs[order], rewards[order], offer[order]
 
 
 def shape_key(model: PwdModel) -> tuple:
@@ -97,7 +84,7 @@ class Shape:
     layout : Layout
     horizon : int
     forced, forced_targets : ndarray
-        The forced states and their outcomes' targets (:func:`~rtplan.pwd.forms.forced_entries`).
+        The forced rows' states and their outcomes' targets (:func:`~rtplan.pwd.forms.forced_rows`).
     decision_k : ndarray of int, shape (S,)
         Per PwD state, the first k < K a session can decide there with (0 where none does), as
         :attr:`~rtplan.pwd.forms.CompiledModel.decision_k`.
@@ -191,7 +178,8 @@ def solve_arrays(shape: Shape, P: np.ndarray, R: np.ndarray, f_probs: np.ndarray
                  nominal_offers: np.ndarray | None = None) -> TabularSolution:
     """The tabular sweep of ``shape`` for models given as arrays: ``P`` (B, S, A, S'), ``R``
     (B, A, S') the learnable actions' rewards, ``f_probs``/``f_rewards`` (B, F, W) of the
-    shape's forced rows (:func:`forced_rows`) and ``gamma`` (B,); ``p_target`` is P(stop),
+    shape's forced rows (:func:`~rtplan.pwd.forms.forced_rows`) and ``gamma`` (B,);
+    ``p_target`` is P(stop),
     ``steps`` the expected rounds, ``first_round`` the action per PwD state. ``nominal``: the
     action id of a time-dependent strategy in every round and decision state (shape
     (horizon, n_decision)), whose value in each model is wanted; ``nominal_offers`` its offer

@@ -402,11 +402,8 @@ def _compile(model: PwdModel, reward_set: str, M: int, episodic: bool) -> dict:
         d_target, d_prob, d_reward = (np.take_along_axis(x, block, axis=1)
                                       for x in (d_target, d_prob, d_reward))
 
-    # the forced rows: one per state, or one per trigger kind the robot may offer
-    offers = range(len(model.offers)) if len(model.offers) > 1 else [None]
-    parts = [forced_entries(model, R, lay, j) for j in offers]
-    frc, f_target, f_prob, f_reward = (np.concatenate(p) for p in zip(*parts, strict=True))
-    f_action = A + np.repeat(np.arange(len(parts)), parts[0][0].size)
+    frc, f_target, f_prob, f_reward, f_offer = forced_rows(model, R, lay)
+    f_action = A + f_offer
 
     # each row's entries in target order (what model checkers expect): sort within rows
     for arrays in ((d_target, d_prob, d_reward), (f_target, f_prob, f_reward)):
@@ -451,6 +448,18 @@ def _compile(model: PwdModel, reward_set: str, M: int, episodic: bool) -> dict:
     return {"model": model, "reward_set": reward_set, "mdp": mdp, "pwd": pwd, "k": k, "m": m,
             "stopped": stopped, "ended": ended, "layers": layers, "decision_states": dec,
             "successor": successor}
+
+
+def forced_rows(model: PwdModel, R: np.ndarray, lay: Layout
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The forced rows of every offer (:func:`forced_entries`), the rows of one state together
+    in offer order: their states, targets, probabilities, rewards and offers (0 where the
+    robot offers no choice of kind)."""
+    parts = [forced_entries(model, R, lay, o) for o in model.offered()]
+    states, targets, probs, rewards = (np.concatenate(p) for p in zip(*parts, strict=True))
+    offer = np.repeat(np.arange(len(parts)), parts[0][0].size)
+    order = np.argsort(states, kind="stable")
+    return states[order], targets[order], probs[order], rewards[order], offer[order]
 
 
 def forced_entries(model: PwdModel, R: np.ndarray, lay: Layout, offered: int | None = None

@@ -19,8 +19,8 @@ import numpy as np
 from ..mdp import Solution
 from ..mdp.errors import OptionError, check_float, check_int
 from ..mdp.parallel import worker_pool
-from ..pwd.batch import Shape, forced_rows, solve_arrays
-from ..pwd.forms import EpisodicModel
+from ..pwd.batch import Shape, solve_arrays
+from ..pwd.forms import EpisodicModel, forced_rows
 
 MAX_SAMPLES = 10**7          # drawn models; each costs ~1 ms
 # beyond this a Dirichlet draw is the nominal row to double precision (and inf gives NaN)
