@@ -25,7 +25,7 @@ from rtplan.cli.main import main
 from rtplan.mdp.props.check import check
 from rtplan.mdp.props.parse import parse_property
 from rtplan.model import to_explicit_toml
-from rtplan.pwd.evaluate import evaluate, stop_bounds
+from rtplan.pwd.evaluate import evaluate
 from rtplan.pwd.exact import solve_exact
 from rtplan.pwd.exported import explicit_model
 from rtplan.strategies.rows import strategy_rows
@@ -256,12 +256,27 @@ def test_bad_kinds_are_one_line_naming_the_entry(tmp_path, capsys, change, entry
     assert str(path) in err and entry in err and fault in err, err
 
 
-def test_the_one_kind_base_is_a_model_of_its_own(tmp_path):
-    # the generator's base model, without kinds, loads too (the tests above rely on it)
-    (tmp_path / "b.toml").write_text(random_factor_model_text(3))
-    assert load_model(tmp_path / "b.toml").kinds is None
-    assert dataclasses.is_dataclass(load_model(tmp_path / "b.toml"))
-    assert stop_bounds(compile_episodic(load_model(tmp_path / "b.toml"))).p_min >= 0
+@pytest.mark.parametrize("seed", [3, 8, 21])
+def test_a_model_of_one_declared_kind_is_the_model_without_kinds(tmp_path, seed):
+    text = random_factor_model_text(seed)
+    plain = tmp_path / "plain.toml"
+    plain.write_text(text)
+    base = load_model(plain)
+    assert base.kinds is None
+    # the same tables as the one kind "only" (its states named with the kind)
+    one = text.replace("[transitions.table.", "[kinds.only.transitions.table.")
+    one = one.replace("[rules]", '[kinds]\nnames = ["only"]\n\n[rules]', 1)
+    head, choice = one.split("[choice.per_state]\n", 1)
+    rows, rest = choice.split("\n\n", 1)
+    rows = re.sub(r'^"([^"]+)"', r'"\1-only"', rows, flags=re.M)
+    (tmp_path / "one.toml").write_text(head + "[choice.per_state]\n" + rows + "\n\n" + rest)
+    kinds = load_model(tmp_path / "one.toml")
+    assert kinds.kinds.names == ("only",) and kinds.n_states == base.n_states
+    for reward_set in base.reward_sets:
+        a, b = solve_exact(base, reward_set), solve_exact(kinds, reward_set)
+        assert a.value == pytest.approx(b.value, abs=1e-12)
+        assert (a.bounds.p_min, a.bounds.p_max) == pytest.approx(
+            (b.bounds.p_min, b.bounds.p_max), abs=1e-12)
 
 
 @pytest.mark.parametrize("next_kind", ["drawn", "robot"])
