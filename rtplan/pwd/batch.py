@@ -46,13 +46,6 @@ from .forms import (
 )
 
 
-def fits(model: PwdModel) -> bool:
-    """Whether the structured kernel's scalarised pass (the constrained search) takes
-    ``model``: it reads one row per state outside the decision states, so not a model whose
-    robot chooses the trigger kind it offers (the sweep itself takes every model)."""
-    return len(model.offers) == 1
-
-
 def class_columns(model: PwdModel) -> np.ndarray | None:
     """Per PwD state (a decision state's class), the states its rows can reach, shape (S,
     S_b): with trigger kinds the states of its own kind (a kind's rows stay in its block);
@@ -222,10 +215,11 @@ def scalarised_solver(aug: EpisodicModel, reward: np.ndarray, cost: np.ndarray,
     """The ``best(lam)`` of :func:`rtplan.mdp.constrained.lagrangian` and
     :func:`~rtplan.mdp.constrained.pareto_front` on the episodic kernel ``aug`` (per-row
     ``reward`` discounted by ``gamma``, ``cost`` undiscounted), by the engine's tabular fast
-    path over the states the start reaches in each round; None where the structured kernel
-    does not take the model (:func:`fits`: the engine's generic pass then)."""
+    path over the states the start reaches in each round; None where the robot chooses among
+    offers (the pass reads one row per state outside the decision states; the engine's
+    generic pass serves then)."""
     model = aug.model
-    if not fits(model):
+    if len(model.offers) > 1:
         return None
     lay = layout(model, model.episode.max_triggers, True)
     forced, targets, _, _, _ = forced_rows(model, model.reward_table(aug.reward_set), lay)
