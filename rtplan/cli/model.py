@@ -130,8 +130,8 @@ def model_summary(model) -> dict:
                      "unrolled": int(episodic.live.sum()) + 2},
         "stationary": {"states": stationary.n_states, "rows": stationary.mdp.n_rows,
                        "reachable": int(stationary.mdp.labels["reachable"].sum())}}}
-    paper_actions = {"easy", "moderate", "difficult", "repeat", "explain", "comfort"}
-    if model.space.is_paper and paper_actions <= set(model.actions):
+    from ..model.family import Yuan2021
+    if model.space.is_paper and set(Yuan2021.ACTIONS) <= set(model.actions):
         from ..model.checks import section2
         summary["section2"] = {name: fails for name, fails in section2(model).items()}
     return summary
