@@ -1,7 +1,8 @@
 """What the robot's choice of trigger kind is worth: a model whose robot chooses the kind it
 offers, against the same model with the kind fixed in advance (in turn, always the same one,
-or drawn uniformly). Every value is the exact optimum of that model (the prompts optimised
-in each).
+or drawn uniformly); and the first trigger's kind chosen by the robot with its first prompt,
+against each kind given as the first and a uniform draw. Every value is the exact optimum of
+that model (the prompts optimised in each).
 
     python analyses/kinds_worth.py [--model engagement_fatigue] [--reward SET] [--json]
 """
@@ -36,6 +37,23 @@ def variants(model) -> dict[str, object]:
     return out
 
 
+def first_variants(model) -> dict[str, object]:
+    """The model with each way of finding the first kind (the next kind as the model has it)."""
+    kinds = model.kinds
+    n, J = kinds.base.n_states, kinds.n_kinds
+    start = model.initial - kinds.first * n           # the initial state of the first name
+
+    def opening(how: str | None, first: int = 0, p=None):
+        return dataclasses.replace(
+            model, initial=start + first * n, change_to=int(kinds.change_to[first]),
+            kinds=dataclasses.replace(kinds, opening=how, first=first, first_probabilities=p))
+
+    out = {"the robot chooses the first": opening("robot")}
+    out.update({f"first always {name}": opening(None, j) for j, name in enumerate(kinds.names)})
+    out["first drawn uniformly"] = opening("drawn", p=np.full(J, 1 / J))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default="engagement_fatigue")
@@ -53,6 +71,10 @@ def main(argv: list[str] | None = None) -> int:
                      "offers": found.offers()})
     best = rows[0]["value"]
     if args.json:
+        rows += [{"how": name, "value": found.value, "p_stop": found.evaluation.p_stop,
+                  "first": found.first_kind()}
+                 for name, found in ((n, solve_exact(v, args.reward))
+                                     for n, v in first_variants(model).items())]
         print(json.dumps(rows, indent=1))
         return 0
     print(f"{model.name}: the exact optimum with each way of finding the next trigger kind")
@@ -64,6 +86,14 @@ def main(argv: list[str] | None = None) -> int:
     print("the optimum's offer where the choice falls due (first round, first trigger):")
     for offer, states in sorted(chosen.items()):
         print(f"  {offer}: {', '.join(states)}")
+    print("and with each way of finding the first trigger's kind:")
+    firsts = [(name, solve_exact(variant, args.reward))
+              for name, variant in first_variants(model).items()]
+    top = firsts[0][1].value
+    for name, found in firsts:
+        print(f"  {name:32s} value {found.value:9.4f}  P(stop) {found.evaluation.p_stop:.4f}  "
+              f"choice worth {top - found.value:+.4f}")
+    print(f"the optimum opens with {firsts[0][1].first_kind()}")
     return 0
 
 

@@ -12,9 +12,10 @@ action_space
     ``Discrete(n_actions)``: the model's learnable actions in its order (``easy, moderate,
     difficult, repeat, explain, comfort`` for the bundled model); their names are in
     ``info["action_names"]`` after :meth:`reset`. Where the robot chooses the trigger kind it
-    offers with the choice (``[kinds] next = "robot"``), ``MultiDiscrete([n_actions, kinds])``:
-    the prompt, and the kind offered should the choice fall due after it (names in
-    ``info["offers"]``).
+    offers with the choice (``[kinds] next = "robot"``) or the first trigger's kind (``first =
+    "robot"``), ``MultiDiscrete([n_actions, kinds])``: the prompt, and the kind offered should
+    the choice fall due after it (names in ``info["offers"]``), or, in a session's first
+    step where the robot chooses the first kind, the kind it opens with.
 observation_space
     ``Discrete(S)``: the PwD state's index in the model's order (S = 18 for the bundled model;
     names in ``info["state_names"]``); with ``observe_factors=True``,
@@ -22,7 +23,11 @@ observation_space
     (names in ``info["factors"]``). With ``observe_counter=True`` two more entries follow,
     k = the run of bad moments so far and trigger - 1: ``MultiDiscrete([S, K, M])`` or
     ``MultiDiscrete([levels..., K, M])``. A finished session shows the last state it was in
-    (``stopped`` and ``ended`` are no PwD states).
+    (``stopped`` and ``ended`` are no PwD states). Where the robot chooses the first kind, a
+    session starts before any kind is chosen: that observation is ``S`` (``Discrete(S + 1)``),
+    or, by factors, the initial state's levels with the trigger's level ``kinds`` (one level
+    more than it has). Where the first kind is drawn, :meth:`reset` draws it, and the first
+    observation shows it.
 
 Dynamics
 --------
@@ -95,9 +100,15 @@ class ReminiscenceEnv(gymnasium.Env):
         # where the robot chooses the trigger kind it offers with the choice, an action is
         # (prompt, the kind offered should the choice fall due after it)
         self._offers = len(self.model.offers)
-        self.action_space = spaces.Discrete(A) if self._offers == 1 else \
-            spaces.MultiDiscrete([A, self._offers])
+        opening = self.aug.opening
+        self._opening = opening.state if opening is not None and not opening.drawn else -1
+        kinds = self.model.kinds.n_kinds if self.model.kinds is not None else 1
+        choices = max(self._offers, kinds if self._opening >= 0 else 1)
+        self.action_space = spaces.Discrete(A) if choices == 1 else \
+            spaces.MultiDiscrete([A, choices])
+        opens = 1 if self._opening >= 0 else 0     # the observation before the first kind
         state = [len(f.levels) for f in self.model.space.factors] if observe_factors else [S]
+        state[-1] += opens
         counter = [K, M] if observe_counter else []
         self.observation_space = (spaces.Discrete(S) if state == [S] and not counter
                                   else spaces.MultiDiscrete([*state, *counter]))
@@ -115,7 +126,7 @@ class ReminiscenceEnv(gymnasium.Env):
         of the run with ``seed``, or the run's next session (a run of a seed drawn from
         ``np_random`` if none was ever given). A run's sessions are those ``rtplan
         simulate`` draws with its seed (the engine's one sampler)."""
-        from .mdp.sampleloops import session_state
+        from .mdp.sampleloops import draw_one, session_state
         super().reset(seed=seed)
         if seed is not None or self._run is None:
             self._run = seed if seed is not None else int(self.np_random.integers(2**63))
@@ -124,6 +135,12 @@ class ReminiscenceEnv(gymnasium.Env):
             self._session += 1
         self._stream = int(session_state(np.uint64(self._run), self._session))
         self._x, self._t = self.aug.mdp.initial, 0
+        opening = self.aug.opening
+        if opening is not None and opening.drawn:      # the first kind, drawn as the sampler
+            stand = self.aug.stand_ins                  # draws it: before the first entry
+            j, self._stream = draw_one(stand.indptr, stand.keep, stand.alias, 0,
+                                       np.uint64(self._stream))
+            self._x, self._stream = int(opening.starts[j]), int(self._stream)
         self._seen = self._x
         return self._observation(), {
             "action_names": list(self.model.actions), "offers": list(self.model.offers),
@@ -135,11 +152,16 @@ class ReminiscenceEnv(gymnasium.Env):
         if not self.action_space.contains(action):
             raise ValueError(f"action {action!r} is not in {self.action_space}")
         offer = 0
-        if self._offers > 1:
+        if not isinstance(self.action_space, spaces.Discrete):
             action, offer = int(action[0]), int(action[1])
         if self.aug.terminal[self._x] or self._t >= self.aug.horizon:
             raise RuntimeError("the session is over: call reset()")
         info: dict[str, Any] = {"discount": self.aug.mdp.gamma ** self._t}
+        if self._x == self._opening:                # open with the kind chosen
+            assert self.aug.opening is not None
+            self._x = int(self.aug.opening.starts[offer])
+        elif self._offers == 1:       # the kind component chooses only the first kind
+            offer = 0
         row = int(self._row[self._x, int(action)])
         if row < 0:
             raise ValueError(f"action {self.model.actions[int(action)]!r} is not offered in "
@@ -162,6 +184,8 @@ class ReminiscenceEnv(gymnasium.Env):
         aug, x = self.aug, self._x
         if aug.terminal[x]:
             return f"round {self._t}: the session is over ({aug.mdp.state_names[x]})"
+        if x == self._opening:
+            return "round 0: the session opens; the robot chooses the first trigger's kind"
         st = self.model.states[aug.pwd[x]]
         return (f"round {self._t}, trigger {aug.m[x]}: {self._in_words(st)} "
                 f"({st.name}; bad moments in a row: {aug.k[x]})")
@@ -202,6 +226,10 @@ class ReminiscenceEnv(gymnasium.Env):
         aug, x = self.aug, self._seen
         state = list(self.model.states[aug.pwd[x]].levels) if self.observe_factors \
             else [int(aug.pwd[x])]
+        if x == self._opening:        # no kind yet: the trigger's (last) level one past its own
+            assert self.model.kinds is not None
+            state[-1] = self.model.kinds.n_kinds if self.observe_factors else \
+                self.model.n_states
         if not self.observe_counter and not self.observe_factors:
             return state[0]
         counter = [min(int(aug.k[x]), aug.choice_after - 1), aug.m[x] - 1] \

@@ -239,9 +239,10 @@ def random_factor_model_text(seed: int, max_states: int = 40, max_rounds: int = 
 
 def random_kinds_model_text(seed: int, n_kinds: int, next_kind: str, max_states: int = 12,
                             max_rounds: int = 5, same: bool = False,
-                            max_triggers: int = 2) -> str:
+                            max_triggers: int = 2, first: str | None = None) -> str:
     """A random-shape model (:func:`random_factor_model_text`) whose transitions are given per
-    trigger kind: ``n_kinds`` kinds, the next one by ``next_kind`` (cycle or drawn), each with
+    trigger kind: ``n_kinds`` kinds, the next one by ``next_kind`` (cycle or drawn), the first
+    ``first`` (a random kind by default; "robot" or "drawn" with random probabilities), each with
     its own tables (or, with ``same``, the same tables, change state and rewards for all), its
     own state after a change and, for the last kind, reward terms of its own."""
     import re
@@ -256,12 +257,16 @@ def random_kinds_model_text(seed: int, n_kinds: int, next_kind: str, max_states:
     q = lambda s: f'"{s}"'  # noqa: E731
     n = len(states)
     P_same = random_rows(rng, (len(actions), n), n, 0.4)      # first: the same for any kinds
+    given = kinds[int(rng.integers(n_kinds))] if not same else kinds[0]
     lines = ["[kinds]", f"names = [{', '.join(map(q, kinds))}]", f"next = {q(next_kind)}",
-             f"first = {q(kinds[int(rng.integers(n_kinds))] if not same else kinds[0])}"]
-    if next_kind == "drawn":
-        p = random_rows(rng, (), n_kinds, 0.0)
-        lines.append("probabilities = {" + ", ".join(f"{k} = {float(x)!r}"
-                                                      for k, x in zip(kinds, p)) + "}")
+             f"first = {q(first or given)}"]
+    # the first kind's draw from a stream of its own: the tables are the same whatever first is
+    for key, wanted, draws in (("probabilities", next_kind, rng),
+                               ("first_probabilities", first, np.random.default_rng(seed + 1))):
+        if wanted == "drawn":
+            p = random_rows(draws, (), n_kinds, 0.0)
+            lines.append(f"{key} = {{" + ", ".join(f"{k} = {float(x)!r}"
+                                                   for k, x in zip(kinds, p)) + "}")
     lines.append("")
     for j, k in enumerate(kinds):
         P = P_same if same else random_rows(rng, (len(actions), n), n, 0.4)

@@ -383,6 +383,17 @@ def test_the_bundled_kinds_are_worth_what_the_readme_says(capsys):
                                                                 "over a uniform draw")):
         worth = re.search(rf"([\d.]+) {text}", readme)
         assert float(worth[1]) == round(robot - values[name], 3), name
+    # and the first kind chosen, against each given and a draw
+    firsts = {name: solve_exact(m) for name, m in script.first_variants(model).items()}
+    chosen = firsts.pop("the robot chooses the first")
+    said = re.search(r"the optimum opens with (\w+), value ([\d.]+): ([\d.]+) over opening "
+                     r"with photographs, ([\d.]+) over\s+videos and ([\d.]+) over a uniform",
+                     readme)
+    assert said[1] == chosen.first_kind() and float(said[2]) == round(chosen.value, 3)
+    for got, name in zip(said.groups()[2:], ("first always photo", "first always video",
+                                             "first drawn uniformly"), strict=True):
+        assert float(got) == round(chosen.value - firsts[name].value, 3), name
+    assert all(f.value <= chosen.value + 1e-9 for f in firsts.values())
 
 
 @pytest.mark.parametrize("bench", ["kinds", "shapes"])

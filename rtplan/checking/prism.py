@@ -9,7 +9,9 @@ PwD stops; a change of trigger at the last one ends it too. Every number is writ
 it reads back exactly. Reward structures: those of :mod:`rtplan.pwd.structures` (each reward set
 and its components: the expected reward of each action in each state; ``rounds``; the
 good-moment count; ``bad``); labels: ``stopped``, ``ended``, the model's rules, ``<factor>_<level>``
-for every level, ``forced``.
+for every level, ``forced``. Where the first trigger's kind is drawn or chosen, a variable ``o``
+is 1 in the opening (:class:`rtplan.pwd.forms.Opening`): ``s`` is then the first kind's initial
+state, and the opening's commands (``first_...``) take the first round (label ``opening``).
 Building it in Storm and checking a property gives rtplan's numbers (``tests/test_prism.py``).
 """
 
@@ -41,7 +43,12 @@ def to_prism(model: PwdModel) -> str:
              f"const int TRIGGERS = {M};   // memory triggers", "", "module session",
              "  t : [0..ROUNDS] init 0;", f"  s : [0..{S - 1}] init {model.initial};",
              "  k : [0..CHOICE_AFTER] init 0;", "  m : [1..TRIGGERS] init 1;",
-             "  e : [0..2] init 0;   // 0 in session, 1 stopped, 2 ended", ""]
+             "  e : [0..2] init 0;   // 0 in session, 1 stopped, 2 ended"]
+    opening = model.kinds is not None and model.kinds.opening is not None
+    if opening:
+        lines.append("  o : [0..1] init 1;   // 1 in the opening, before the first kind")
+    lines.append("")
+    after = " & o=0" if opening else ""
     for a, action in enumerate(model.actions):
         lines.append(f"  // {action}")
         for s in range(S):
@@ -50,20 +57,28 @@ def to_prism(model: PwdModel) -> str:
                 k_next = "k+1" if bad[j] else "0"
                 branches.append(f"{_num(model.transitions[a, s, j])}:(s'={j})&(k'={k_next})"
                                 f"&(t'=t+1)&{last}")
-            lines.append(f"  [{action}] e=0 & t<ROUNDS & k<CHOICE_AFTER & s={s} -> "
+            lines.append(f"  [{action}] e=0 & t<ROUNDS & k<CHOICE_AFTER{after} & s={s} -> "
                          + " + ".join(branches) + f";   // {names[s]}")
     offers = model.offers
     lines.append(f"  // {model.forced_action}: stop, continue, or change the memory trigger"
                  + ("; the robot offers a trigger kind with it" if len(offers) > 1 else ""))
     for forced, offered in zip(offers, model.offered(), strict=True):
         lines += _forced_commands(model, forced, offered, last)
+    if opening:
+        lines += _opening_commands(model, last)
     lines += ["  [] e>0 -> true;", "endmodule", "",
               'label "stopped" = e=1;', 'label "ended" = e=2;']
+    starts = model.kinds.starts(model.initial) if opening and model.kinds is not None else None
     for name, mask in model.masks().items():
         held = np.flatnonzero(mask)
         states = " | ".join(f"s={i}" for i in held) if held.size else "false"
-        lines.append(f'label "{name}" = e=0 & ({states});')
-    lines += ['label "forced" = e=0 & k=CHOICE_AFTER;', ""]
+        # the opening has a label where every kind's start has it (its s is the first's)
+        apart = starts is not None and mask[model.initial] and not mask[starts].all()
+        lines.append(f'label "{name}" = e=0 & ({states}){" & o=0" if apart else ""};')
+    lines.append('label "forced" = e=0 & k=CHOICE_AFTER;')
+    if opening:
+        lines.append('label "opening" = o=1;')
+    lines += [""]
     lines += _rewards(model)
     return "\n".join(lines) + "\n"
 
@@ -91,6 +106,23 @@ def _forced_commands(model: PwdModel, forced: str, offered: int | None, last: st
             guard = "m=TRIGGERS" if last_trigger else "m<TRIGGERS"
             lines.append(f"  [{forced}] e=0 & t<ROUNDS & k=CHOICE_AFTER & {guard} & s={s} -> "
                          + " + ".join(branches) + ";")
+    return lines
+
+
+def _opening_commands(model: PwdModel, last: str) -> list[str]:
+    """The opening's commands: each of its rows (:class:`rtplan.pwd.forms.Opening`) as the
+    compiled kernel has it, its targets written as the variables they set."""
+    aug = compile_episodic(model)
+    mdp, opening = aug.mdp, aug.opening
+    assert opening is not None
+    lines = ["  // the opening: the first round, with the first kind "
+             + ("drawn" if opening.drawn else "chosen")]
+    for r in range(mdp.row_start[opening.state], mdp.row_start[opening.state + 1]):
+        lo, hi = mdp.indptr[r], mdp.indptr[r + 1]
+        branches = [f"{_num(p)}:(s'={aug.pwd[y]})&(k'={aug.k[y]})&(t'=t+1)&(o'=0)&{last}"
+                    for y, p in zip(mdp.indices[lo:hi], mdp.data[lo:hi], strict=True) if p > 0]
+        lines.append(f"  [{mdp.action_names[mdp.row_action[r]]}] o=1 -> "
+                     + " + ".join(branches) + ";")
     return lines
 
 
@@ -126,5 +158,11 @@ def _rewards(model: PwdModel) -> list[str]:
                     [(" & m<TRIGGERS", here), (" & m=TRIGGERS", last)]
                 out += [f"  [{action}] e=0 & {guard} & s={s}{trigger} : {_num(v)};"
                         for trigger, v in cases if v != 0]
+        if base.opening is not None:
+            op = base.opening.state
+            for r in range(base.mdp.row_start[op], base.mdp.row_start[op + 1]):
+                if per_row[r] != 0:
+                    out.append(f"  [{base.mdp.action_names[base.mdp.row_action[r]]}] o=1 : "
+                               f"{_num(per_row[r])};")
         out += ["endrewards", ""]
     return out

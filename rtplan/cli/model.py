@@ -85,14 +85,26 @@ def model_tables(model) -> dict:
     if model.kinds is not None:
         kinds = model.kinds
         out["kinds"] = {
-            "names": list(kinds.names), "next": kinds.next, "first": kinds.names[kinds.first],
+            "names": list(kinds.names), "next": kinds.next,
+            "first": kinds.opening or kinds.names[kinds.first],
             "probabilities": None if kinds.probabilities is None else
             dict(zip(kinds.names, kinds.probabilities, strict=True)),
+            "first_probabilities": None if kinds.first_probabilities is None else
+            dict(zip(kinds.names, kinds.first_probabilities, strict=True)),
             "change_to": {k: names[c] for k, c in zip(kinds.names, kinds.change_to,
                                                        strict=True)},
             "families": {k: {"family": fam, "knobs": dict(knobs)}
                          for k, (fam, knobs) in zip(kinds.names, kinds.families, strict=True)}}
     return out
+
+
+def _initial_name(model) -> str:
+    """The initial state's name; where the first kind is drawn or chosen, its factors' part
+    (the session opens under each kind)."""
+    kinds = model.kinds
+    if kinds is None or kinds.opening is None:
+        return model.states[model.initial].name
+    return f"{kinds.base.states[model.initial].name} under the first kind"
 
 
 def _transitions_line(model) -> str:
@@ -110,12 +122,15 @@ def _kind_lines(model) -> list[str]:
     kinds = model.kinds
     if kinds is None:
         return []
+    def drawn(p) -> str:
+        return "drawn: " + ", ".join(f"{k} {x:g}" for k, x in zip(kinds.names, p, strict=True))
     how = {"cycle": "the next name in turn", "robot": "the robot chooses which to offer"}.get(
-        kinds.next) or "drawn: " + ", ".join(
-        f"{k} {p:g}" for k, p in zip(kinds.names, kinds.probabilities, strict=True))
+        kinds.next) or drawn(kinds.probabilities)
+    first = {None: kinds.names[kinds.first], "robot": "chosen by the robot with its first "
+             "prompt"}.get(kinds.opening) or drawn(kinds.first_probabilities)
     leads = ", ".join(f"{k} to {model.states[c].name}"
                       for k, c in zip(kinds.names, kinds.change_to, strict=True))
-    return [f"trigger kinds: {', '.join(kinds.names)}; the first {kinds.names[kinds.first]}; "
+    return [f"trigger kinds: {', '.join(kinds.names)}; the first {first}; "
             f"at a change, {how}; a change leads {leads}"]
 
 
@@ -150,7 +165,7 @@ def run_show(args: argparse.Namespace) -> int:
     lines = [f"rtplan model show: {read_line(model.source)} (model {model.name})",
              model.description,
              "transitions: " + _transitions_line(model),
-             f"initial state {model.states[model.initial].name}; actions "
+             f"initial state {_initial_name(model)}; actions "
              f"{', '.join(model.actions)}; forced {model.forced_action} after "
              f"{ep.choice_after} bad moments in a row",
              f"episode: {ep.max_rounds} rounds, {ep.max_triggers} triggers, gamma {ep.gamma}",

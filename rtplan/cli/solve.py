@@ -103,6 +103,9 @@ def result_data(result) -> dict:
     offers = result.offers()
     if offers is not None:      # where the robot chooses the trigger kind it offers
         report["offers"] = offers
+    first = result.first_kind()
+    if first is not None:       # where it chooses the first trigger's kind
+        report["first"] = first
     if model.space.is_paper:
         from ..model import paper_factors
         report["state_index_form"] = {st.name: [int(r), int(e), int(c)] for st, r, e, c in zip(
@@ -171,6 +174,9 @@ def render(r: dict) -> str:
             cells.append("; ".join(notes))
         rows.append(cells)
     when = "first round, first trigger" if "horizon" in r else "every round: the stationary form"
+    if "first" in r:
+        lines += ["", f"The robot opens with the kind {r['first']} (its first prompt: the "
+                  "action below in that kind's initial state, k=0)."]
     lines += ["", f"Optimal action per PwD state and bad-moment run k ({when}):"]
     index = ["[rel, emo, conf]"] if "state_index_form" in r else []
     offer = ["offer at the choice"] if "offers" in r else []

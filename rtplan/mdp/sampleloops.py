@@ -11,8 +11,9 @@ next entries here, from the same tables and the same kind of random stream.
   O(1), branch-free. A randomised strategy's row is drawn the same way from the alias tables
   of its weights over each state's rows, one uniform before the entry's.
 
-Per round a session draws, in this order: its row (a randomised strategy only), then the
-row's entry.
+Per round a session draws, in this order: its row (a randomised strategy only), the kind a
+stand-in row takes where it is drawn (:class:`~rtplan.mdp.sampling.StandIns`), then the row's
+entry.
 """
 
 from __future__ import annotations
@@ -108,10 +109,24 @@ def draw_one(indptr, keep, alias, row, state):
     return j, states[0]
 
 
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def resolve(stand, row, states, i) -> int:
+    """The row that ``row`` stands for (itself unless it is one of the stand-ins ``stand``, a
+    :class:`~rtplan.mdp.sampling.StandIns`): the row of the kind it chooses, or of a kind drawn
+    from the stream ``states[i]``."""
+    k = row - stand.first
+    if stand.first < 0 or k < 0 or k >= stand.chosen.size:
+        return row
+    j = stand.chosen[k]
+    if j < 0:
+        j = draw(stand.indptr, stand.keep, stand.alias, 0, states, i)
+    return stand.rows[k, j]
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def run_sessions(indptr, indices, keep, alias, reward, rows, row_start, row_keep, row_alias,
                  over, initial, horizon, gamma, seed, first, returns, steps, last, offsets,
-                 rec_row, rec_entry):  # pragma: no cover - compiled
+                 rec_row, rec_entry, stand):  # pragma: no cover - compiled
     """Sessions ``first .. first + len(steps) - 1`` of the run with seed ``seed`` from
     ``initial``: each round t the row ``rows[t, x]`` (``rows`` of one line: the same every
     round; -1 where the session is over), or, ``rows`` None, a row drawn from the alias
@@ -124,7 +139,8 @@ def run_sessions(indptr, indices, keep, alias, reward, rows, row_start, row_keep
     the sessions' rounds' places, from a run without them), the rounds' rows and entries go
     to ``rec_row``/``rec_entry`` at ``offsets[s] + t``, session after session. Whether
     ``rows`` and ``offsets`` are None is known when numba compiles, so the loop of a given
-    strategy that records nothing carries no trace of either."""
+    strategy that records nothing carries no trace of either. A stand-in row (``stand``) is
+    resolved to the row it stands for before its entry is drawn, and recorded so."""
     n = steps.shape[0]
     per_round = rows is not None and rows.shape[0] > 1
     x = np.full(LANES, initial, dtype=np.int64)
@@ -162,6 +178,7 @@ def run_sessions(indptr, indices, keep, alias, reward, rows, row_start, row_keep
                 continue
             if rows is None:
                 row = draw(row_start, row_keep, row_alias, xl, streams, lane)
+            row = resolve(stand, row, streams, lane)
             j = draw(indptr, keep, alias, row, streams, lane)
             if offsets is not None:
                 at = offsets[s] + t[lane]

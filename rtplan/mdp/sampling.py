@@ -6,10 +6,43 @@ own stream of the run's seed (see there for the stream discipline and the order 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from .core import MDP
+
+
+class StandIns(NamedTuple):
+    """Rows that stand for rows of other states, resolved before their round is drawn (the
+    compiled loops read it): row ``first + i`` takes row ``rows[i, j]``, j the kind
+    ``chosen[i]`` or, where that is -1, one drawn by the alias tables ``keep``/``alias`` (a
+    one-row CSR, ``indptr``) of the kinds' probabilities. ``first`` is -1 where there are
+    none (:meth:`none`). rtplan's stand-ins are the opening's rows
+    (:class:`rtplan.pwd.forms.Opening`), so a session's first round is drawn, and
+    recorded, in the start state of its kind."""
+
+    first: int
+    rows: np.ndarray
+    chosen: np.ndarray
+    indptr: np.ndarray
+    keep: np.ndarray
+    alias: np.ndarray
+
+    @classmethod
+    def none(cls) -> StandIns:
+        return cls.of(-1, np.zeros((0, 1), dtype=np.int64), np.zeros(0, dtype=np.int64),
+                      np.ones(1))
+
+    @classmethod
+    def of(cls, first: int, rows: np.ndarray, chosen: np.ndarray,
+           probabilities: np.ndarray) -> StandIns:
+        from .sampleloops import alias_tables
+        indptr = np.array([0, probabilities.size], dtype=np.int64)
+        keep, alias = alias_tables(indptr, np.asarray(probabilities, dtype=np.float64))
+        return cls(first=int(first), rows=np.ascontiguousarray(rows, dtype=np.int64),
+                   chosen=np.asarray(chosen, dtype=np.int64), indptr=indptr, keep=keep,
+                   alias=alias)
 
 
 @dataclass(frozen=True)
@@ -82,10 +115,11 @@ class Sampler:
 
     def runs(self, strategy: np.ndarray, n: int, seed: int, initial: int,
              over: np.ndarray, horizon: int, gamma: float, first: int = 0,
-             record: bool = False) -> Runs:
+             record: bool = False, stand: StandIns | None = None) -> Runs:
         """Sessions ``first .. first + n - 1`` of the run with ``seed`` from ``initial``, of
         ``strategy`` (a row per state, a row per round and state, or a weight per row),
-        each until an ``over`` state or ``horizon`` rounds; with ``record``, every round."""
+        each until an ``over`` state or ``horizon`` rounds; with ``record``, every round
+        (a stand-in row, ``stand``, as the row it stood for)."""
         from .sampleloops import alias_tables, run_sessions
         strategy = np.asarray(strategy)
         over = np.asarray(over, dtype=bool)
@@ -101,13 +135,14 @@ class Sampler:
         args = (self.indptr, self.indices, self.keep, self.alias, self.reward, rows,
                 self.row_start.astype(np.int64), row_keep, row_alias, over, initial, horizon,
                 gamma, np.uint64(seed), first, returns, steps, last)
-        run_sessions(*args, None, None, None)
+        stand = StandIns.none() if stand is None else stand
+        run_sessions(*args, None, None, None, stand)
         if not record:
             return Runs(returns=returns, steps=steps, last=last)
         # the same sessions again, their rounds written where the first run says they go
         offsets = np.concatenate([[0], np.cumsum(steps)])
         row, entry = np.zeros(offsets[-1], dtype=np.int64), np.zeros(offsets[-1], dtype=np.int64)
-        run_sessions(*args, offsets, row, entry)
+        run_sessions(*args, offsets, row, entry, stand)
         session = np.repeat(np.arange(n), steps)
         return Runs(returns=returns, steps=steps, last=last, session=session,
                     step=np.arange(offsets[-1]) - offsets[session], row=row, entry=entry)

@@ -6,10 +6,13 @@ from __future__ import annotations
 import numpy as np
 
 from .fields import Fields, kind
-from .kinds import NEXT, TRIGGER, Kinds, whole_space
+from .kinds import NEXT, OPENINGS, TRIGGER, Kinds, whole_space
 from .rewards import read_terms
 from .space import NAME, Space
 from .transitions import read_transitions
+
+KEYS = ("names", "next", "first", "probabilities", "first_probabilities")
+RESERVED = (*KEYS, *OPENINGS)     # what a kind may not be called
 
 
 def read_kinds(f: Fields, section: dict, base: Space, actions: tuple[str, ...],
@@ -17,21 +20,27 @@ def read_kinds(f: Fields, section: dict, base: Space, actions: tuple[str, ...],
     """``[kinds]``: the kinds, the whole space, the block-diagonal tables ``P[a, s, s']``
     over it, and each kind's extra reward section (raw, read once the rewards are)."""
     names = _names(f, section, base)
-    f.only(section, {"names", "next", "first", "probabilities", *names}, "kinds")
+    f.only(section, {*KEYS, *names}, "kinds")
     next_kind = f.string(section, "next", "kinds.next", default="cycle")
     if next_kind not in NEXT:
         f.fail("kinds.next", f"must be one of {', '.join(NEXT)}, not {next_kind!r}")
     first_name = f.string(section, "first", "kinds.first", default=names[0])
-    if first_name not in names:
-        f.fail("kinds.first", f"{first_name!r} is not one of the kinds ({', '.join(names)})")
+    if first_name not in (*names, *OPENINGS):
+        f.fail("kinds.first", f"{first_name!r} is not one of the kinds ({', '.join(names)}), "
+               "\"robot\" or \"drawn\"")
     probabilities = None
     if next_kind == "drawn":
-        table = f.table(section, "probabilities", "kinds.probabilities")
-        probabilities = f.labelled(table, names, "kinds.probabilities")
-        f.check_distribution(probabilities, "kinds.probabilities")
-        probabilities.setflags(write=False)
-    elif "probabilities" in section:
-        f.fail("kinds.probabilities", "is for next = \"drawn\" only")
+        probabilities = _distribution(f, section, "probabilities", names)
+    elif "probabilities" in section and first_name != "drawn":
+        f.fail("kinds.probabilities", "is for next = \"drawn\" or first = \"drawn\" only")
+    opening = first_name if first_name in OPENINGS else None
+    first_probabilities = None
+    if opening == "drawn":
+        key = "first_probabilities" if "first_probabilities" in section or \
+            "probabilities" not in section else "probabilities"
+        first_probabilities = _distribution(f, section, key, names)
+    elif "first_probabilities" in section:
+        f.fail("kinds.first_probabilities", "is for first = \"drawn\" only")
     space = whole_space(base, names)
     S, J = base.n_states, len(names)
     tables = np.zeros((len(actions), J * S, J * S))
@@ -58,9 +67,11 @@ def read_kinds(f: Fields, section: dict, base: Space, actions: tuple[str, ...],
             extra[name] = f.table(own, "rewards", f"{entry}.rewards")
     change = np.array(targets)
     change.setflags(write=False)
-    kinds = Kinds(names=names, next=next_kind, first=names.index(first_name),
+    kinds = Kinds(names=names, next=next_kind,
+                  first=0 if opening else names.index(first_name),
                   probabilities=probabilities, change_to=change, base=base,
-                  families=tuple(families))
+                  families=tuple(families), opening=opening,
+                  first_probabilities=first_probabilities)
     return kinds, space, tables, extra
 
 
@@ -84,6 +95,15 @@ def kind_rewards(f: Fields, extra: dict, kinds: Kinds, space: Space,
     return added
 
 
+def _distribution(f: Fields, section: dict, key: str, names: tuple[str, ...]) -> np.ndarray:
+    """A probability per kind, ``{kind = p, ...}``, summing to 1."""
+    table = f.table(section, key, f"kinds.{key}")
+    p = f.labelled(table, names, f"kinds.{key}")
+    f.check_distribution(p, f"kinds.{key}")
+    p.setflags(write=False)
+    return p
+
+
 def _names(f: Fields, section: dict, base: Space) -> tuple[str, ...]:
     raw = section.get("names")
     if not isinstance(raw, list) or not raw:
@@ -91,12 +111,9 @@ def _names(f: Fields, section: dict, base: Space) -> tuple[str, ...]:
                f"must be a non-empty array of kind names, not {kind(raw)}")
     names: list[str] = []
     for i, name in enumerate(raw):
-        if not isinstance(name, str) or not NAME.match(name) or name in ("names", "next",
-                                                                        "first",
-                                                                        "probabilities"):
+        if not isinstance(name, str) or not NAME.match(name) or name in RESERVED:
             f.fail(f"kinds.names[{i}]", f"{name!r} cannot name a kind (a word of letters, "
-                   "digits and _, starting with a letter; not names, next, first or "
-                   "probabilities)")
+                   f"digits and _, starting with a letter; not {', '.join(RESERVED)})")
         if name in names:
             f.fail(f"kinds.names[{i}]", f"kind {name!r} is listed twice")
         names.append(name)

@@ -29,7 +29,7 @@ from ..mdp.errors import ModelError
 from ..mdp.io.text import parse_toml, read_text
 from .fields import Fields
 from .kind_reader import kind_rewards, read_kinds
-from .kinds import Kinds
+from .kinds import OPENING_PREFIX, Kinds
 from .pwd_model import CHOICE_OUTCOMES, EpisodeSettings, Posterior, PwdModel
 from .rewards import read_rewards
 from .shape import read_rules, read_space
@@ -116,6 +116,11 @@ def read_model(f: Fields, data: dict) -> PwdModel:
                    "([kinds.<kind>.transitions]), not [transitions]")
         kinds, space, transitions, extra = read_kinds(
             f, f.table(data, "kinds", "kinds"), space, actions, shape["change_to"])
+        clash = [a for a in (*actions, shape["forced_action"]) if a.startswith(OPENING_PREFIX)]
+        if kinds.opening is not None and clash:
+            f.fail("space.actions", f"action {clash[0]!r}: names starting {OPENING_PREFIX!r} "
+                   "are the choices of the session's opening (kinds.first = "
+                   f"\"{kinds.opening}\")")
         S = kinds.base.n_states
         shape.update(space=space, initial=kinds.first * S + shape["initial"],
                      change_to=int(kinds.change_to[kinds.first]))

@@ -46,7 +46,7 @@ from .space import (
 
 MAX_FACTORS = 8
 MAX_STATES = 5000
-BUILT_IN_LABELS = ("init", "stopped", "ended", "deadlock", "forced", "reachable")
+BUILT_IN_LABELS = ("init", "stopped", "ended", "deadlock", "forced", "reachable", "opening")
 DECISIONS = ("clinician",)
 
 

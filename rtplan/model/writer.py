@@ -60,11 +60,13 @@ def _kind_lines(model: PwdModel) -> list[str]:
     assert kinds is not None
     q, S = _toml_string, kinds.base.n_states
     lines = ["[kinds]", "names = [" + ", ".join(q(k) for k in kinds.names) + "]",
-             f"next = {q(kinds.next)}", f"first = {q(kinds.names[kinds.first])}"]
-    if kinds.probabilities is not None:
-        lines.append("probabilities = {" + ", ".join(
-            f"{k} = {float(p)!r}" for k, p in zip(kinds.names, kinds.probabilities,
-                                                  strict=True)) + "}")
+             f"next = {q(kinds.next)}",
+             f"first = {q(kinds.opening or kinds.names[kinds.first])}"]
+    for key, per_kind in (("probabilities", kinds.probabilities),
+                          ("first_probabilities", kinds.first_probabilities)):
+        if per_kind is not None:
+            lines.append(f"{key} = {{" + ", ".join(
+                f"{k} = {float(p)!r}" for k, p in zip(kinds.names, per_kind, strict=True)) + "}")
     lines.append("")
     for j, name in enumerate(kinds.names):
         block = model.transitions[:, j * S:(j + 1) * S, j * S:(j + 1) * S]

@@ -6,7 +6,8 @@ table; only the probabilities and rewards on the rows differ. So the structure i
 once (:class:`Shape`: the compile's :func:`~rtplan.pwd.forms.layout` and forced rows, and what
 each round can reach; no row is built) and every model contributes only its arrays: its
 tables ``P[a, s, s']``, its reward table and the probabilities and rewards of its forced rows
-(:func:`~rtplan.pwd.forms.forced_rows`, the compile's own rule). A decision state's round is
+and the opening where the first kind is drawn or chosen (:func:`~rtplan.pwd.forms.fixed_rows`,
+the compile's own rules). A decision state's round is
 then a few dense 18-term products.
 
 One backward sweep per model (numba, serial and without the GIL: callers parallelise over
@@ -41,8 +42,9 @@ from .forms import (
     Layout,
     augmented_index,
     first_decision_k,
-    forced_rows,
+    fixed_rows,
     layout,
+    opening_entries,
 )
 
 
@@ -60,9 +62,12 @@ def shape_key(model: PwdModel) -> tuple:
     """What must be equal for two models to share a :class:`Shape`: their space, their episode
     sizes and where their tables are zero (which decides what a session can reach)."""
     ep = model.episode
+    kinds = model.kinds
+    opening = (kinds.opening, None if kinds.first_probabilities is None else
+               (kinds.first_probabilities > 0).tobytes()) if kinds is not None else None
     return (tuple(model.state_names), model.initial, model.actions, model.forced_action,
             ep.max_rounds, ep.max_triggers, ep.choice_after, (model.transitions > 0).tobytes(),
-            (model.choice > 0).tobytes())
+            (model.choice > 0).tobytes(), opening)
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,7 +82,10 @@ class Shape:
     layout : Layout
     horizon : int
     forced, forced_targets : ndarray
-        The forced rows' states and their outcomes' targets (:func:`~rtplan.pwd.forms.forced_rows`).
+        The fixed rows' states and their targets (:func:`~rtplan.pwd.forms.fixed_rows`: the
+        forced rows, then the opening's).
+    forced_offer : ndarray of int
+        Per fixed row, its action less ``n_actions``.
     decision_k : ndarray of int, shape (S,)
         Per PwD state, the first k < K a session can decide there with (0 where none does), as
         :attr:`~rtplan.pwd.forms.CompiledModel.decision_k`.
@@ -100,8 +108,8 @@ class Shape:
     @property
     def tabular(self) -> Tabular:
         """The kernel as the engine's tabular fast path reads it: the decision states of each
-        PwD state's class, the forced rows fixed (several per state where the robot chooses
-        an offer), ``stopped`` the target."""
+        PwD state's class, the forced rows and the opening's fixed (several per state where
+        the robot chooses), ``stopped`` the target."""
         return Tabular(tabular_layout(self.layout, self.forced, self.forced_targets,
                                       self.columns), self.horizon, self.active)
 
@@ -112,7 +120,7 @@ class Shape:
         ep = model.episode
         S, K, T, M = model.n_states, ep.choice_after, ep.max_rounds, ep.max_triggers
         lay = layout(model, M, True)
-        forced, targets, probs, _, offer = forced_rows(model, model.reward_table(), lay)
+        forced, targets, probs, _, offer = fixed_rows(model, model.reward_table(), lay)
         columns = class_columns(model)
         reaches = model.transitions > 0                             # (A, S, S)
         support = np.asarray(reaches.any(axis=0))                   # some action reaches s'
@@ -171,13 +179,13 @@ def solve_arrays(shape: Shape, P: np.ndarray, R: np.ndarray, f_probs: np.ndarray
                  nominal_offers: np.ndarray | None = None) -> TabularSolution:
     """The tabular sweep of ``shape`` for models given as arrays: ``P`` (B, S, A, S'), ``R``
     (B, A, S') the learnable actions' rewards, ``f_probs``/``f_rewards`` (B, F, W) of the
-    shape's forced rows (:func:`~rtplan.pwd.forms.forced_rows`) and ``gamma`` (B,);
+    shape's fixed rows (:func:`~rtplan.pwd.forms.fixed_rows`) and ``gamma`` (B,);
     ``p_target`` is P(stop),
     ``steps`` the expected rounds, ``first_round`` the action per PwD state. ``nominal``: the
     action id of a time-dependent strategy in every round and decision state (shape
     (horizon, n_decision)), whose value in each model is wanted; ``nominal_offers`` its offer
-    in every round and forced state where the robot chooses (shape (horizon, n)), default
-    the first."""
+    in every round and forced state where the robot chooses, and its opening row (its action
+    less ``n_actions``, shape (horizon, n)), default the first."""
     lay = shape.layout
     index_of = np.full(lay.n, -1)
     index_of[lay.decision_states] = np.arange(lay.decision_states.size)
@@ -191,6 +199,22 @@ def solve_arrays(shape: Shape, P: np.ndarray, R: np.ndarray, f_probs: np.ndarray
                                bounds, nominal, picked)
 
 
+def opening_probs(shape: Shape, model: PwdModel, P: np.ndarray, f_probs: np.ndarray
+                  ) -> np.ndarray:
+    """The fixed rows' probabilities ``f_probs`` (F, W) of one model
+    (:func:`~rtplan.pwd.forms.fixed_rows`) for each of B models that differ from it in their
+    tables ``P`` (B, S, A, S') only: the opening's rows copy the start states' rows, so they
+    follow P; shape (B, F, W)."""
+    lay = shape.layout
+    if lay.opening < 0:
+        return np.broadcast_to(f_probs, (P.shape[0], *f_probs.shape))
+    entries = opening_entries(model, lay)
+    got = entries.probs(P.transpose(0, 2, 1, 3))                     # (B, O, W_o)
+    out = np.array(np.broadcast_to(f_probs, (P.shape[0], *f_probs.shape)))
+    out[:, -got.shape[1]:, :got.shape[2]] = got
+    return out
+
+
 def solve_models(shape: Shape, models: Sequence[PwdModel],
                  reward_sets: Sequence[str | None] | None = None,
                  bounds: bool = True) -> TabularSolution:
@@ -199,7 +223,7 @@ def solve_models(shape: Shape, models: Sequence[PwdModel],
     reward_sets = [None] * len(models) if reward_sets is None else reward_sets
     A = models[0].n_actions
     tables = [m.reward_table(r) for m, r in zip(models, reward_sets, strict=True)]
-    forced = [forced_rows(m, R, shape.layout) for m, R in zip(models, tables, strict=True)]
+    forced = [fixed_rows(m, R, shape.layout) for m, R in zip(models, tables, strict=True)]
     # one model's tables as a view (no copy of its S x A x S entries)
     P = models[0].transitions.transpose(1, 0, 2)[None] if len(models) == 1 else \
         np.stack([m.transitions.transpose(1, 0, 2) for m in models])
@@ -216,13 +240,13 @@ def scalarised_solver(aug: EpisodicModel, reward: np.ndarray, cost: np.ndarray,
     :func:`~rtplan.mdp.constrained.pareto_front` on the episodic kernel ``aug`` (per-row
     ``reward`` discounted by ``gamma``, ``cost`` undiscounted), by the engine's tabular fast
     path over the states the start reaches in each round; None where the robot chooses among
-    offers (the pass reads one row per state outside the decision states; the engine's
-    generic pass serves then)."""
+    offers or the first kind (the pass reads one row per state outside the decision states;
+    the engine's generic pass serves then)."""
     model = aug.model
-    if len(model.offers) > 1:
+    if len(model.offers) > 1 or aug.opening is not None:
         return None
     lay = layout(model, model.episode.max_triggers, True)
-    forced, targets, _, _, _ = forced_rows(model, model.reward_table(aug.reward_set), lay)
+    forced, targets, _, _, _ = fixed_rows(model, model.reward_table(aug.reward_set), lay)
     columns = class_columns(model)
     kernel = Tabular(tabular_layout(lay, forced, targets, columns), aug.horizon,
                      aug.layers[:aug.horizon])

@@ -79,7 +79,9 @@ def values_of_strategies(aug: EpisodicModel, policies: np.ndarray) -> np.ndarray
     policies = np.asarray(policies)
     mdp, model = aug.mdp, aug.model
     S, K = model.n_states, aug.choice_after
-    width = K + (1 if len(model.offers) > 1 else 0)     # and the offer, where there are several
+    opening = aug.opening
+    offers = 1 if len(model.offers) > 1 else 0          # the offer's column, where it has one
+    width = K + offers + (1 if opening is not None and not opening.drawn else 0)
     if policies.ndim != 3 or policies.shape[1:] not in ((S, K), (S, width)):
         raise ValueError(f"strategies need shape (B, {S}, {width}), not {policies.shape}")
     # the chosen row in every deciding state; other states have one row, their first (the
@@ -88,9 +90,15 @@ def values_of_strategies(aug: EpisodicModel, policies: np.ndarray) -> np.ndarray
     rows = np.tile(mdp.row_start[:-1], (len(policies), 1))
     chosen = policies[:, aug.pwd[deciding], aug.k[deciding]]          # (B, deciding)
     rows[:, deciding] = aug.action_rows[deciding[None, :], chosen]
-    if policies.shape[2] > K:
+    full = policies.shape[2] == width
+    if full and offers:
         forced = np.flatnonzero((aug.pwd >= 0) & (aug.k == K))
         rows[:, forced] = mdp.row_start[forced][None, :] + policies[:, aug.pwd[forced], K]
+    if opening is not None:         # the row the first kind and the starts' prompts make
+        first = None if opening.drawn else policies[:, 0, -1] if full else \
+            np.zeros(len(policies), dtype=np.int64)
+        local = opening.rows_for(policies[:, aug.pwd[opening.starts], 0], first)
+        rows[:, opening.state] = mdp.row_start[opening.state] + local
     return aug.finite.values_of(rows)
 
 

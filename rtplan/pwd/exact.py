@@ -92,6 +92,17 @@ class ExactResult:
         K = self.aug.choice_after
         return {st.name: self.action_at(s, K) for s, st in enumerate(self.model.states)}
 
+    def first_kind(self) -> str | None:
+        """Where the robot chooses the first trigger's kind: the kind the optimum opens with
+        (with its first prompt, the strategy's in that kind's initial state); None
+        otherwise."""
+        opening = self.aug.opening
+        if opening is None or opening.drawn or self.model.kinds is None:
+            return None
+        row = self.kernel_rows(0)[opening.state]
+        i = self.aug.mdp.row_action[row] - opening.first_action
+        return self.model.kinds.names[opening.kind_chosen()[i]]
+
     def first_round(self) -> dict[str, str]:
         """Per PwD state, the optimal first-round action at the k a session decides there
         with (:meth:`decision_k`): what stands for the state in a table of strategies."""

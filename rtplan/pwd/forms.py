@@ -26,6 +26,12 @@ Forms, each its own type
 
 Both hold every (s, k[, m]) so that a strategy is defined in each PwD state and k (the reports
 show them all); the label ``reachable`` says which ones the start state can reach.
+
+Where the first trigger's kind is drawn or chosen by the robot (``[kinds] first``), a session
+starts in one more state, the *opening* (:class:`Opening`), whose rows are those of the initial
+state under each kind: chosen with the kind, or, drawn, mixed over the kinds (a row per plan
+of one action per kind, since the robot knows the kind before it prompts). Its round is the
+session's first, so no round or discount passes before it.
 """
 
 from __future__ import annotations
@@ -42,10 +48,78 @@ from ..mdp import MDP
 from ..mdp.errors import ModelError, OptionError
 from ..mdp.graph import closure, layers_from_edges
 from ..mdp.horizon import FiniteHorizon
-from ..mdp.sampling import Sampler
+from ..mdp.sampling import Sampler, StandIns
 from ..model import ChoiceOutcome, PwdModel
 
 ABSORB = -1  # row_action of the self-loop of an absorbing state
+
+
+@dataclass(frozen=True, eq=False)
+class Opening:
+    """The state a session opens in where the first trigger's kind is drawn or chosen (see the
+    module docstring). Row i of the opening takes, under kind j with probability
+    ``weights[i, j]``, the learnable action ``actions[i, j]`` in the start state
+    ``starts[j]``: its entries are those rows' entries, weighted. Exact methods read its rows
+    as any others; a sampler resolves a row to one start state and that state's row first
+    (:meth:`start_rows`), so a session's first round is logged in the state it was in.
+
+    Attributes
+    ----------
+    state : int
+        The opening's augmented state.
+    starts : ndarray of int, shape (J,)
+        Each kind's start state (the initial PwD state of that kind, k = 0, trigger 1).
+    actions : ndarray of int, shape (O, J)
+        Per row, the action under each kind; -1 where a row does not take the kind.
+    weights : ndarray, shape (O, J)
+        Per row, each kind's probability: 1 for the kind chosen, or the first probabilities.
+    drawn : bool
+        Whether the kind is drawn (else the robot chooses it).
+    first_action : int
+        The action id (choice label) of its first row; row i's is ``first_action + i``.
+    """
+
+    state: int
+    starts: np.ndarray
+    actions: np.ndarray
+    weights: np.ndarray
+    drawn: bool
+    first_action: int
+
+    @property
+    def n_rows(self) -> int:
+        return self.actions.shape[0]
+
+    def start_rows(self, action_rows: np.ndarray) -> np.ndarray:
+        """Per opening row and kind, the row of the start state it takes (shape (O, J), -1
+        where the row does not take the kind); ``action_rows`` as
+        :attr:`CompiledModel.action_rows`."""
+        picked = action_rows[self.starts[None, :], np.maximum(self.actions, 0)]
+        return np.where(self.actions >= 0, picked, -1)
+
+    def kind_chosen(self) -> np.ndarray:
+        """Per opening row, the kind it chooses (-1 where the kind is drawn)."""
+        return np.full(self.n_rows, -1) if self.drawn else (self.actions >= 0).argmax(axis=1)
+
+    def rows_for(self, at_start: np.ndarray, first=None) -> np.ndarray:
+        """The opening rows (0-based among its rows) of strategies that take ``at_start[b,
+        j]`` in the start state of kind j (shape (B, J)) and, where the robot chooses, open
+        with the kind ``first[b]`` (shape (B,))."""
+        want = np.array(at_start, dtype=np.int64, ndmin=2)
+        if not self.drawn:
+            if first is None:
+                raise ValueError("the robot chooses the first kind: say which")
+            keep = np.arange(self.starts.size)[None, :] == np.asarray(first)[:, None]
+            want = np.where(keep, want, -1)
+        # each row's actions as one number (-1 shifted to 0), looked up in the table's
+        key = self._key(self.actions)
+        order = np.argsort(key)
+        found = np.searchsorted(key[order], self._key(want))
+        return order[np.minimum(found, order.size - 1)]
+
+    def _key(self, actions: np.ndarray) -> np.ndarray:
+        base = int(self.actions.max()) + 2
+        return ((actions + 1) * base ** np.arange(actions.shape[1])[::-1]).sum(axis=1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,6 +145,10 @@ class CompiledModel:
         ``successor[i, s']``: the augmented state after a learnable action in
         ``decision_states[i]`` when the PwD moves to s' (the rows of ``mdp`` are built from it;
         it is defined for every s', also where P(s'|s,a) = 0).
+    opening : Opening or None
+        Where the first trigger's kind is drawn or chosen: the state a session opens in (the
+        MDP's initial state); its PwD state is the first kind's start, k = choice_after + 1
+        (neither deciding nor forced).
     """
 
     form: ClassVar[str]
@@ -84,6 +162,7 @@ class CompiledModel:
     stopped: int
     decision_states: np.ndarray
     successor: np.ndarray
+    opening: Opening | None
 
     @property
     def n_states(self) -> int:
@@ -107,10 +186,18 @@ class CompiledModel:
         P(the next moment is bad) ("bad"). Made once per model: curves evaluate thousands of
         strategies."""
         mdp = self.mdp
-        learnable = (mdp.row_action >= 0) & (mdp.row_action < self.model.n_actions)
-        good = mdp.expect(mdp.labels[self.model.good_rule].astype(float)) * learnable
+        good = mdp.expect(mdp.labels[self.model.good_rule].astype(float)) * self.prompts
         bad = mdp.expect(mdp.labels["bad"].astype(float)) * (mdp.row_action != ABSORB)
         return {"reward": mdp.reward, "good": good, "bad": bad}
+
+    @cached_property
+    def prompts(self) -> np.ndarray:
+        """Per row, whether it is a learnable action (a prompt): the decision rows and the
+        opening's (each a prompt in a start state), not the forced choice or a self-loop."""
+        mdp = self.mdp
+        opening = -1 if self.opening is None else self.opening.state
+        return ((mdp.row_action >= 0) & (mdp.row_action < self.model.n_actions)) \
+            | (mdp.row_state == opening)
 
     @cached_property
     def stop_step(self) -> np.ndarray:
@@ -128,8 +215,9 @@ class CompiledModel:
         mdp, A = self.mdp, self.model.n_actions
         rows = np.full((mdp.n_states, A + 1), -1, dtype=np.int64)
         column = np.where((mdp.row_action >= 0) & (mdp.row_action < A), mdp.row_action, A)
-        # written last to first: where the robot offers one of several kinds, the first offer
-        rows[mdp.row_state[::-1], column[::-1]] = np.arange(mdp.n_rows)[::-1]
+        # the first row of each (state, column): the first offer where there are several
+        cell, first = np.unique(mdp.row_state * (A + 1) + column, return_index=True)
+        rows.flat[cell] = first
         return rows
 
     @cached_property
@@ -175,6 +263,17 @@ class EpisodicModel(CompiledModel):
         """The kernel's rows as the one sampler draws them (simulated sessions, the
         Gymnasium environment, the learners)."""
         return Sampler.of(self.mdp)
+
+    @cached_property
+    def stand_ins(self) -> StandIns:
+        """The opening's rows as the sampler resolves them, each to the row of the start
+        state of its kind (chosen, or drawn from the session's stream); none where the first
+        kind is given."""
+        op = self.opening
+        if op is None:
+            return StandIns.none()
+        return StandIns.of(int(self.mdp.row_start[op.state]), op.start_rows(self.action_rows),
+                           op.kind_chosen(), op.weights[0])
 
     @cached_property
     def finite(self) -> FiniteHorizon:
@@ -283,6 +382,13 @@ def memory_needed(model: PwdModel, episodic: bool = True) -> tuple[int, str]:
     per_round = (ep.max_rounds + 1) * (S * (K + 1) * M + 2) * BYTES_PER_ROUND_STATE \
         if episodic else 0
     entry = "episode.max_rounds" if per_round > per_entry else "episode.max_triggers"
+    kinds = model.kinds
+    if kinds is not None and kinds.opening is not None:      # A**J rows where drawn
+        width = kinds.base.n_states * (kinds.n_kinds if kinds.opening == "drawn" else 1)
+        opening = kinds.opening_rows(A) * width * BYTES_PER_ENTRY
+        if opening > max(per_entry, per_round):
+            entry = "kinds.first"
+        per_entry += opening
     return per_entry + per_round, entry
 
 
@@ -348,7 +454,9 @@ class Layout:
     episodic: bool
     stopped: int
     ended: int
+    opening: int
     initial: int
+    starts: np.ndarray
     pwd: np.ndarray
     k: np.ndarray
     m: np.ndarray
@@ -372,13 +480,20 @@ def layout(model: PwdModel, M: int, episodic: bool) -> Layout:
     successor = np.where(bad[None, :], (reset + (k_of[dec] + 1) * S)[:, None],
                          reset[:, None]) + np.arange(S)[None, :]
     pad = n - n_aug
+    pwd, k, m = (np.concatenate([a, np.full(pad, fill)])
+                 for a, fill in ((s_of, -1), (k_of, 0), (m_of, 0)))
+    initial = int(augmented_index(model.initial, 0, 1, S, K))
+    starts = np.array([initial])
+    opening = -1
+    kinds = model.kinds
+    if kinds is not None and kinds.opening is not None:
+        starts = augmented_index(kinds.starts(model.initial), 0, 1, S, K)
+        opening, n = n, n + 1
+        pwd, k, m = (np.append(a, v) for a, v in ((pwd, model.initial), (k, K + 1), (m, 1)))
     return Layout(n=n, n_aug=n_aug, triggers=M, episodic=episodic, stopped=n_aug,
-                  ended=n_aug + 1,
-                  initial=int(augmented_index(model.initial, 0, 1, S, K)),
-                  pwd=np.concatenate([s_of, np.full(pad, -1)]),
-                  k=np.concatenate([k_of, np.zeros(pad, int)]),
-                  m=np.concatenate([m_of, np.zeros(pad, int)]),
-                  decision_states=dec, successor=successor)
+                  ended=n_aug + 1, opening=opening,
+                  initial=opening if opening >= 0 else initial, starts=starts,
+                  pwd=pwd, k=k, m=m, decision_states=dec, successor=successor)
 
 
 def _compile(model: PwdModel, reward_set: str, M: int, episodic: bool) -> dict:
@@ -404,21 +519,32 @@ def _compile(model: PwdModel, reward_set: str, M: int, episodic: bool) -> dict:
 
     frc, f_target, f_prob, f_reward, f_offer = forced_rows(model, R, lay)
     f_action = A + f_offer
+    groups = [(d_state, d_action, d_target, d_prob, d_reward),
+              (frc, f_action, f_target, f_prob, f_reward)]
+    opening = opening_of(model, lay)
+    action_names = (*model.actions, *model.offers)
+    if opening is not None:
+        assert model.kinds is not None
+        entries = opening_entries(model, lay)
+        n_open = opening.n_rows
+        groups.append((np.full(n_open, opening.state), opening.first_action + np.arange(n_open),
+                       entries.targets.copy(), entries.probs(model.transitions),
+                       entries.rewards(R)))
+        action_names += model.kinds.opening_names(model.actions)
 
     # each row's entries in target order (what model checkers expect): sort within rows
-    for arrays in ((d_target, d_prob, d_reward), (f_target, f_prob, f_reward)):
+    for _, _, *arrays in groups:
         by_target = np.argsort(arrays[0], axis=1)
         for a in arrays:
             a[...] = np.take_along_axis(a, by_target, axis=1)
 
     terminals = np.array([stopped, ended] if episodic else [stopped])
-    row_state = np.concatenate([d_state, frc, terminals])
-    row_action = np.concatenate([d_action, f_action, np.full(terminals.size, ABSORB)])
-    widths = [d_target.shape[1]] * d_state.size + [f_target.shape[1]] * frc.size \
-        + [1] * terminals.size
-    entry_target = np.concatenate([d_target.ravel(), f_target.ravel(), terminals])
-    entry_prob = np.concatenate([d_prob.ravel(), f_prob.ravel(), np.ones(terminals.size)])
-    entry_reward = np.concatenate([d_reward.ravel(), f_reward.ravel(), np.zeros(terminals.size)])
+    groups.append((terminals, np.full(terminals.size, ABSORB), terminals[:, None],
+                   np.ones((terminals.size, 1)), np.zeros((terminals.size, 1))))
+    row_state, row_action = (np.concatenate([g[i] for g in groups]) for i in (0, 1))
+    widths = np.concatenate([np.full(g[0].size, g[2].shape[1]) for g in groups])
+    entry_target, entry_prob, entry_reward = (np.concatenate([g[i].ravel() for g in groups])
+                                              for i in (2, 3, 4))
     entry_row = np.repeat(np.arange(row_state.size), widths)
 
     order = np.argsort(row_state, kind="stable")              # rows grouped by state
@@ -437,17 +563,120 @@ def _compile(model: PwdModel, reward_set: str, M: int, episodic: bool) -> dict:
     src, dst = row_state[entry_row[positive]], entry_target[positive]
     start = np.arange(n) == initial
     layers = layers_from_edges(n, src, dst, start, ep.max_rounds) if episodic else None
-    labels = _labels(model, pwd, k, stopped, ended if episodic else -1, n)
+    labels = _labels(model, pwd, k, stopped, ended if episodic else -1, n, lay)
     labels["reachable"] = np.asarray(layers.any(axis=0) if layers is not None
                                      else closure(n, src, dst, start))
+    if opening is not None:     # a session prompts in the starts it opens in (in the opening)
+        labels["reachable"][opening.starts[(opening.weights > 0).any(axis=0)]] = True
     names = _StateNames(model, s_of, k_of, m_of if episodic else None,
-                        ("stopped", "ended") if episodic else ("stopped",))
+                        ("stopped", "ended") if episodic else ("stopped",)
+                        + (("opening",) if opening is not None else ()))
     mdp = MDP.from_rows(row_state, row_action, entry_row, entry_target, entry_prob, entry_reward,
                         n, gamma=ep.gamma, initial=initial, labels=labels, state_names=names,
-                        action_names=(*model.actions, *model.offers))
+                        action_names=action_names)
     return {"model": model, "reward_set": reward_set, "mdp": mdp, "pwd": pwd, "k": k, "m": m,
             "stopped": stopped, "ended": ended, "layers": layers, "decision_states": dec,
-            "successor": successor}
+            "successor": successor, "opening": opening}
+
+
+def opening_of(model: PwdModel, lay: Layout) -> Opening | None:
+    """The :class:`Opening` of the layout ``lay`` (None where the first kind is given)."""
+    kinds = model.kinds
+    if lay.opening < 0 or kinds is None:
+        return None
+    actions, weights = kinds.opening_choices(model.n_actions)
+    for a in (actions, weights):
+        a.setflags(write=False)
+    return Opening(state=lay.opening, starts=lay.starts, actions=actions, weights=weights,
+                   drawn=kinds.opening == "drawn",
+                   first_action=model.n_actions + len(model.offers))
+
+
+@dataclass(frozen=True, eq=False)
+class OpeningEntries:
+    """Where the opening's rows' entries come from (:func:`opening_entries`): entry block c of
+    row i is the row of learnable action ``action[i, c]`` in PwD state ``start[i, c]`` over
+    the states ``block[i, c]`` (that start's kind), weighted ``weight[i, c]``; one block per
+    row where the robot chooses the kind, one per kind where it is drawn.
+
+    Attributes
+    ----------
+    targets : ndarray of int, shape (O, W)
+        The rows' targets (W = blocks x states of a kind).
+    action, start : ndarray of int, shape (O, C)
+    weight : ndarray, shape (O, C)
+    block : ndarray of int, shape (O, C, n)
+    """
+
+    targets: np.ndarray
+    action: np.ndarray
+    start: np.ndarray
+    weight: np.ndarray
+    block: np.ndarray
+
+    def probs(self, transitions: np.ndarray) -> np.ndarray:
+        """The rows' probabilities (..., O, W) under the tables ``transitions[..., a, s,
+        s']`` (one model's, or a batch's)."""
+        got = transitions[..., self.action[..., None], self.start[..., None], self.block]
+        return (self.weight[..., None] * got).reshape(*transitions.shape[:-3],
+                                                      *self.targets.shape)
+
+    def rewards(self, R: np.ndarray) -> np.ndarray:
+        """The rows' rewards (O, W) under the reward table ``R[a, s']``."""
+        return R[self.action[..., None], self.block].reshape(self.targets.shape)
+
+
+def opening_entries(model: PwdModel, lay: Layout) -> OpeningEntries:
+    """The opening's rows (:func:`opening_of`) as weighted copies of the start states' rows:
+    each takes its kind's block of them (every kind's, weighted by the first probabilities,
+    where the kind is drawn)."""
+    opening = opening_of(model, lay)
+    assert opening is not None and model.kinds is not None
+    n = model.kinds.base.n_states
+    pos = np.searchsorted(lay.decision_states, opening.starts)        # (J,)
+    if opening.drawn:
+        kinds = np.broadcast_to(np.arange(opening.starts.size), opening.actions.shape)
+    else:                            # the one kind each row takes
+        kinds = opening.kind_chosen()[:, None]
+    block = kinds[..., None] * n + np.arange(n)                         # (O, C, n)
+    targets = lay.successor[pos[kinds][..., None], block]
+    return OpeningEntries(targets=targets.reshape(opening.n_rows, -1),
+                          action=np.take_along_axis(opening.actions, kinds, axis=1),
+                          start=lay.pwd[opening.starts][kinds],
+                          weight=np.take_along_axis(opening.weights, kinds, axis=1),
+                          block=block)
+
+
+def fixed_rows(model: PwdModel, R: np.ndarray, lay: Layout
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The rows of the states that are neither deciding nor absorbing, as the engine's
+    tabular fast path reads them: the forced rows (:func:`forced_rows`), then the opening's
+    (:func:`opening_entries`), padded to one width (entries of probability 0 into
+    ``stopped``). Their states, targets, probabilities, rewards, and per row its action less
+    ``n_actions`` (the offer, or for the opening's rows the number of offers plus the row)."""
+    states, targets, probs, rewards, offer = forced_rows(model, R, lay)
+    opening = opening_of(model, lay)
+    if opening is None:
+        return states, targets, probs, rewards, offer
+    entries = opening_entries(model, lay)
+    o_probs = entries.probs(model.transitions)
+    width = max(targets.shape[1], o_probs.shape[1])
+
+    def both(forced: np.ndarray, of_opening: np.ndarray, pad) -> np.ndarray:
+        return np.concatenate([pad_columns(forced, width, pad), pad_columns(of_opening, width,
+                                                                            pad)])
+
+    return (np.concatenate([states, np.full(opening.n_rows, opening.state)]),
+            both(targets, entries.targets, lay.stopped), both(probs, o_probs, 0.0),
+            both(rewards, entries.rewards(R), 0.0),
+            np.concatenate([offer, len(model.offers) + np.arange(opening.n_rows)]))
+
+
+def pad_columns(a: np.ndarray, width: int, value) -> np.ndarray:
+    """``a`` (..., W) with columns of ``value`` appended up to ``width``."""
+    extra = width - a.shape[-1]
+    return a if extra == 0 else np.concatenate(
+        [a, np.full((*a.shape[:-1], extra), value, dtype=a.dtype)], axis=-1)
 
 
 def forced_rows(model: PwdModel, R: np.ndarray, lay: Layout
@@ -499,12 +728,20 @@ def forced_entries(model: PwdModel, R: np.ndarray, lay: Layout, offered: int | N
     return frc, f_target, f_prob, f_reward
 
 
-def _labels(model: PwdModel, pwd, k, stopped: int, ended: int, n: int) -> dict[str, np.ndarray]:
+def _labels(model: PwdModel, pwd, k, stopped: int, ended: int, n: int,
+            lay: Layout) -> dict[str, np.ndarray]:
+    """The compiled labels; the opening has those its start states all have (a label of the
+    trigger kind, not yet known there, is off)."""
     labels = {name: np.where(pwd >= 0, mask[np.maximum(pwd, 0)], False)
               for name, mask in model.masks().items()}
+    if lay.opening >= 0:
+        for name, mask in model.masks().items():
+            labels[name][lay.opening] = bool(mask[lay.pwd[lay.starts]].all())
     labels["stopped"] = np.arange(n) == stopped
     labels["ended"] = np.arange(n) == ended
     labels["forced"] = (pwd >= 0) & (k == model.episode.choice_after)
+    if lay.opening >= 0:
+        labels["opening"] = np.arange(n) == lay.opening
     return labels
 
 

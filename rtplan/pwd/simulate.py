@@ -60,7 +60,7 @@ def _runs(aug: EpisodicModel, strategy: np.ndarray, n: int, seed: int,
     if strategy.dtype.kind == "f" and strategy.shape != (mdp.n_rows,):
         raise ValueError(f"row weights need shape ({mdp.n_rows},), not {strategy.shape}")
     return aug.sampler.runs(strategy, n, seed, mdp.initial, aug.terminal, aug.horizon,
-                            mdp.gamma, record=record)
+                            mdp.gamma, record=record, stand=aug.stand_ins)
 
 
 def simulate(aug: EpisodicModel, rows: np.ndarray, n: int, seed: int) -> Sessions:

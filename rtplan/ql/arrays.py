@@ -34,12 +34,14 @@ class SimArrays:
     choice_after: int
     reset: int
     n_offers: int = 1               # the forced choice's rows: one per trigger kind offered
+    n_first: int = 1                # the kinds the robot may open with (1: none to choose)
 
     @property
     def policy_width(self) -> int:
-        """Columns of a strategy table: k < choice_after, and the offer where there are
-        several (:mod:`rtplan.ql.loops`)."""
-        return self.choice_after + (1 if self.n_offers > 1 else 0)
+        """Columns of a strategy table: k < choice_after, the offer where there are several,
+        and the first kind where the robot chooses it (:mod:`rtplan.ql.loops`)."""
+        return self.choice_after + (1 if self.n_offers > 1 else 0) + \
+            (1 if self.n_first > 1 else 0)
 
 
 def sim_arrays(aug: EpisodicModel) -> SimArrays:
@@ -64,6 +66,8 @@ def sim_arrays(aug: EpisodicModel) -> SimArrays:
     action_rows[mdp.row_state[forced]] = rows[forced, None]
     kind = np.full(mdp.n_states, LIVE, dtype=IDX)
     kind[aug.stopped], kind[aug.ended] = STOPPED, ENDED
+    opening = aug.opening
+    chooses_first = opening is not None and not opening.drawn
     return SimArrays(
         env=Env(indptr=sampler.indptr.astype(IDX), indices=sampler.indices.astype(IDX),
                 keep=sampler.keep, alias=sampler.alias.astype(IDX), reward=sampler.reward,
@@ -71,8 +75,15 @@ def sim_arrays(aug: EpisodicModel) -> SimArrays:
                 row_action=mdp.row_action.astype(IDX), pwd=np.maximum(aug.pwd, 0).astype(IDX),
                 k=aug.k.astype(IDX), kind=kind, row_start=mdp.row_start.astype(IDX),
                 row_state=mdp.row_state.astype(IDX), random_keep=random_keep,
-                random_alias=random_alias.astype(IDX), over=aug.terminal.copy()),
+                random_alias=random_alias.astype(IDX), over=aug.terminal.copy(),
+                opening=-1 if opening is None else opening.state,
+                starts=(np.array([mdp.initial]) if opening is None else opening.starts
+                        ).astype(IDX),
+                open_actions=np.zeros((0, 1), dtype=np.int64) if opening is None else
+                opening.actions.astype(np.int64), chooses_first=chooses_first,
+                stand=aug.stand_ins),
         sampler=sampler, initial=int(mdp.initial), horizon=int(aug.horizon),
         gamma=float(mdp.gamma),
         n_pwd=model.n_states, n_actions=A, choice_after=aug.choice_after, reset=model.change_to,
-        n_offers=len(model.offers))
+        n_offers=len(model.offers),
+        n_first=opening.starts.size if chooses_first and opening is not None else 1)

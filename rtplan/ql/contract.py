@@ -9,6 +9,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..mdp.sampling import StandIns
 from ..model import ChoiceOutcome
 
 IDX = np.int32          # the dtype of every index array the loops read
@@ -61,6 +62,17 @@ class Env(NamedTuple):
         learnable action alike; the forced choice where it is due).
     over : ndarray of bool, shape (n_states,)
         Where a session is over (``stopped``, ``ended``).
+    opening : int
+        The opening state where the first trigger's kind is drawn or chosen
+        (:class:`rtplan.pwd.forms.Opening`), else -1.
+    starts : ndarray of IDX, shape (J,)
+        The opening's start state per kind (the initial state where there is no opening).
+    open_actions : ndarray of int64, shape (O, J)
+        Per opening row, its action under each kind (-1: a kind it does not take).
+    chooses_first : bool
+        Whether the robot chooses the first kind (else it is drawn, or given).
+    stand : StandIns
+        The opening's rows as the sampler resolves them (:class:`rtplan.mdp.sampling.StandIns`).
     """
 
     indptr: np.ndarray
@@ -79,3 +91,8 @@ class Env(NamedTuple):
     random_keep: np.ndarray
     random_alias: np.ndarray
     over: np.ndarray
+    opening: int
+    starts: np.ndarray
+    open_actions: np.ndarray
+    chooses_first: bool
+    stand: StandIns

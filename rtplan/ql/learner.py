@@ -66,9 +66,10 @@ class QLearner:
     def greedy_policy(self) -> np.ndarray:
         """The greedy strategy, shape (n_pwd, choice_after): the action taken in PwD state s
         with bad-moment run k (the first of equal Q values); where the robot chooses the
-        trigger kind, a column more: the offer when the choice falls due in s."""
+        trigger kind, a column more: the offer when the choice falls due in s; where it
+        chooses the first kind, a last column: that kind."""
         return loops.greedy_policy(self.q, self.offers, self._code, self.sim.n_pwd,
-                                   self.sim.choice_after)
+                                   self.sim.choice_after, loops.first_pwd(self._env))
 
     def play(self, policy: np.ndarray | None, n: int,
              record: int = 0) -> tuple[np.ndarray, np.ndarray]:

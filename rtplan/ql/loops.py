@@ -44,6 +44,12 @@ forced row per offer), every variant picks the offer epsilon-greedily from ``Qo`
 offer) and learns it by the ordinary one-step update of the forced row,
 ``Qo(s, o) += alpha [r + gamma max_a Q(s', a) - Qo(s, o)]``; a strategy table then has a
 column more, ``k = choice_after``: the offer where the choice falls due.
+
+Where the session opens with the first kind drawn or chosen (``env.opening``), a training
+session starts in the start state of its kind: drawn from the training stream, or chosen with
+the first prompt epsilon-greedily over every (kind, action) by Q at the kinds' start states
+(learned there as any other state's). The greedy first kind is the one whose start state has
+the largest Q; a strategy table then has a last column, the same in every row: that kind.
 """
 
 from __future__ import annotations
@@ -90,6 +96,28 @@ def _offer(Qo, s, epsilon, rng) -> int:
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _open(env, Q, q_rows, epsilon, rng):
+    """Where a training session starts and the first prompt where the robot chooses it with
+    the kind (-1: the action is chosen as in any state): the opening resolved (see the module
+    docstring), or the initial state where there is none."""
+    starts = env.starts
+    if env.opening < 0:
+        return starts[0], -1
+    if not env.chooses_first:
+        return starts[draw(env.stand.indptr, env.stand.keep, env.stand.alias, 0, rng, 0)], -1
+    J, A = starts.size, Q.shape[1]
+    if uniform(rng, 0) < epsilon:
+        c = min(int(uniform(rng, 0) * J * A), J * A - 1)
+        return starts[c // A], c % A
+    best_j, best_a, best = 0, 0, 0.0
+    for j in range(J):
+        a, v = _best(Q, q_rows[starts[j]])
+        if j == 0 or v > best:
+            best_j, best_a, best = j, a, v
+    return starts[best_j], best_a
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _log_round(log, t, pwd, k, action, q, a):
     log[t, 0], log[t, 1], log[t, 2], log[t, 3], log[t, 4], log[t, 5] = t, pwd, k, action, q, a
 
@@ -108,7 +136,8 @@ def learn(env, q_rows, variant, Q, Qo, alpha, epsilon, initial, horizon, gamma, 
     A = Q.shape[1]
     logging = log.shape[0] > 0
     for i in range(returns.shape[0]):
-        x, t = initial, 0
+        x, opened = _open(env, Q, q_rows, epsilon, rng)
+        t = 0
         G, Gd, disc = 0.0, 0.0, 1.0
         prev_q, prev_a = -1, -1
         while t < horizon and kind[x] == LIVE:
@@ -133,7 +162,9 @@ def learn(env, q_rows, variant, Q, Qo, alpha, epsilon, initial, horizon, gamma, 
                 continue
 
             q = q_rows[x]
-            if uniform(rng, 0) < epsilon:
+            if opened >= 0:             # the first prompt, chosen with the first kind
+                a, opened = opened, -1
+            elif uniform(rng, 0) < epsilon:
                 a = min(int(uniform(rng, 0) * A), A - 1)
             else:
                 a = _best(Q, q)[0]
@@ -168,17 +199,57 @@ def learn(env, q_rows, variant, Q, Qo, alpha, epsilon, initial, horizon, gamma, 
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def greedy_policy(Q, Qo, variant, S, K):
+def greedy_policy(Q, Qo, variant, S, K, first_pwd):
     """The greedy strategy per (PwD state, k), and where the robot chooses the trigger kind
-    (``Qo`` has several columns) its greedy offer per PwD state in a column ``k = K``."""
+    (``Qo`` has several columns) its greedy offer per PwD state in a column ``k = K``; where
+    it chooses the first kind (``first_pwd``: the PwD state each kind starts in, else empty)
+    a last column, that kind."""
     offers = Qo.shape[1] > 1
-    out = np.zeros((S, K + 1 if offers else K), dtype=np.int64)
+    width = K + (1 if offers else 0) + (1 if first_pwd.size > 0 else 0)
+    out = np.zeros((S, width), dtype=np.int64)
     for s in range(S):
         for k in range(K):
             out[s, k] = _best(Q, s * K + k if variant == COUNTER else s)[0]
         if offers:
             out[s, K] = _best(Qo, s)[0]
+    best_j, best = 0, 0.0
+    for j in range(first_pwd.size):
+        s = first_pwd[j]
+        v = _best(Q, s * K if variant == COUNTER else s)[1]
+        if j == 0 or v > best:
+            best_j, best = j, v
+    if first_pwd.size > 0:
+        out[:, width - 1] = best_j
     return out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def first_pwd(env):
+    """The PwD state each kind starts in where the robot chooses the first kind (empty
+    otherwise): :func:`greedy_policy`'s argument."""
+    if env.opening < 0 or not env.chooses_first:
+        return np.zeros(0, dtype=np.int64)
+    return env.pwd[env.starts].astype(np.int64)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _opening_row(env, policy):
+    """The opening row of a strategy table: the row whose action under each kind it takes is
+    the table's at that kind's start (k = 0), and, where the robot chooses the first kind,
+    that takes only the kind in the table's last column."""
+    starts, acts = env.starts, env.open_actions
+    J = starts.size
+    first = policy[0, policy.shape[1] - 1] if env.chooses_first else -1
+    for i in range(acts.shape[0]):
+        match = True
+        for j in range(J):
+            want = policy[env.pwd[starts[j]], 0] if first < 0 or j == first else -1
+            if acts[i, j] != want:
+                match = False
+                break
+        if match:
+            return env.stand.first + i
+    return -1
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -190,9 +261,12 @@ def policy_rows(env, policy):
         env.kind
     rows = np.full_like(forced_row, -1)
     for x in range(kind.size):
-        if kind[x] == LIVE:
+        if x == env.opening:
+            rows[x] = _opening_row(env, policy)
+        elif kind[x] == LIVE:
             if forced_row[x] >= 0:
-                offer = policy[pwd[x], kk[x]] if kk[x] < policy.shape[1] else 0
+                several = env.row_start[x + 1] - env.row_start[x] > 1      # one per offer
+                offer = policy[pwd[x], kk[x]] if several else 0
                 rows[x] = forced_row[x] + offer
             else:
                 rows[x] = action_rows[x, policy[pwd[x], kk[x]]]
@@ -211,12 +285,13 @@ def play(env, rows, initial, horizon, gamma, seed, first, returns):
     if rows is None:
         run_sessions(env.indptr, env.indices, env.keep, env.alias, env.reward, None,
                      env.row_start, env.random_keep, env.random_alias, env.over, initial,
-                     horizon, gamma, seed, first, returns, steps, last, None, None, None)
+                     horizon, gamma, seed, first, returns, steps, last, None, None, None,
+                     env.stand)
     else:
         run_sessions(env.indptr, env.indices, env.keep, env.alias, env.reward,
                      rows.reshape((1, rows.size)), env.row_start, env.random_keep,
                      env.random_alias, env.over, initial, horizon, gamma, seed, first,
-                     returns, steps, last, None, None, None)
+                     returns, steps, last, None, None, None, env.stand)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -229,7 +304,8 @@ def train_epochs(env, q_rows, variant, Q, Qo, alpha, epsilon, initial, horizon, 
     session from number ``first_kept`` on (counting from epoch 0) goes to
     ``last[number - first_kept]``."""
     S = greedy_policies.shape[1]
-    K = greedy_policies.shape[2] - (1 if Qo.shape[1] > 1 else 0)
+    firsts = first_pwd(env)
+    K = greedy_policies.shape[2] - (1 if Qo.shape[1] > 1 else 0) - (1 if firsts.size else 0)
     episodes = train.shape[1]
     no_log = np.zeros((0, N_LOG), dtype=np.int64)
     for c in range(train.shape[0]):
@@ -245,9 +321,9 @@ def train_epochs(env, q_rows, variant, Q, Qo, alpha, epsilon, initial, horizon, 
             learn(env, q_rows, variant, Q, Qo, alpha, epsilon, initial, horizon, gamma, rng,
                   train[c, i:end], sums[c, i:end], no_log)
             if end == greedy_after:
-                greedy_policies[c] = greedy_policy(Q, Qo, variant, S, K)
+                greedy_policies[c] = greedy_policy(Q, Qo, variant, S, K, firsts)
             if n + end - i > first_kept:              # the session just finished is kept
-                last[n + end - i - 1 - first_kept] = greedy_policy(Q, Qo, variant, S, K)
+                last[n + end - i - 1 - first_kept] = greedy_policy(Q, Qo, variant, S, K, firsts)
             i = end
 
 

@@ -166,15 +166,22 @@ def play(sim: SimArrays, policy: np.ndarray | None, n: int, seed: int, first: in
         shape = (sim.n_pwd, sim.policy_width)
         if policy.shape != shape or policy.dtype.kind not in "iu":
             raise ValueError(f"a strategy is an integer array of shape {shape} (PwD state, k"
-                             + (", and the offer)" if sim.n_offers > 1 else ")")
+                             + (", the offer" if sim.n_offers > 1 else "")
+                             + (", the first kind" if sim.n_first > 1 else "") + ")"
                              + f", not {policy.dtype} {policy.shape}")
         K = sim.choice_after
+        offers = policy[:, K:K + (1 if sim.n_offers > 1 else 0)]
+        firsts = policy[:, sim.policy_width - 1] if sim.n_first > 1 else np.zeros(1, int)
         if policy.size and not (0 <= policy[:, :K].min() and policy[:, :K].max() < sim.n_actions
-                                and 0 <= policy[:, K:].min(initial=0)
-                                and policy[:, K:].max(initial=0) < sim.n_offers):
+                                and 0 <= offers.min(initial=0)
+                                and offers.max(initial=0) < sim.n_offers
+                                and 0 <= firsts.min() and firsts.max() < sim.n_first
+                                and (firsts == firsts[0]).all()):
             raise ValueError(f"a strategy's actions lie in 0..{sim.n_actions - 1}"
                              + (f", its offers in 0..{sim.n_offers - 1}" if sim.n_offers > 1
-                                else ""))
+                                else "")
+                             + (f", its first kind in 0..{sim.n_first - 1} (the same in every "
+                                "row)" if sim.n_first > 1 else ""))
     rows = None if policy is None else loops.policy_rows(env, policy.astype(np.int64))
     returns = np.zeros((n, 2))
     loops.play(env, rows, sim.initial, sim.horizon, sim.gamma, np.uint64(seed), first, returns)
@@ -197,7 +204,7 @@ def _trajectories(sim: SimArrays, policy: np.ndarray | None, n: int, seed: int,
         rows = loops.policy_rows(env, policy.astype(np.int64))
         strategy = np.where(rows < 0, env.row_start[:-1], rows)
     got = sim.sampler.runs(strategy, n, seed, sim.initial, env.over, sim.horizon, sim.gamma,
-                           first, record=True)
+                           first, record=True, stand=env.stand)
     assert got.session is not None and got.step is not None and got.row is not None \
         and got.entry is not None
     x, x2, row = env.row_state[got.row], env.indices[got.entry], got.row

@@ -9,11 +9,13 @@ entry P(s' | s, a) of the PwD model, all other entries held fixed, are
                                    (R(a, s') + gamma V_{t+1}(succ(x, s')))
     dP(stop) / dP(s'|s,a) = sum_t sum_x d_t(x) [pi_t(x) = a, pwd(x) = s] W_{t+1}(succ(x, s'))
 
-where succ(x, s') is the augmented state the rules lead to. The first is the derivative of
-the *optimal* value wherever the optimal action is unique (envelope theorem); the second is
-that of P(stop) under the optimal strategy held fixed. A direction that keeps rows
-stochastic (mass moved from s1 to s2 in the row (s, a)) has derivative G[a, s, s2] - G[a, s, s1].
-A knob theta of a parametric family acts through all entries:
+where succ(x, s') is the augmented state the rules lead to. A row of the session's opening
+(where the first kind is drawn or chosen: :class:`rtplan.pwd.forms.Opening`) counts as the
+prompt it takes in each kind's start state x, weighted by that kind's probability. The first
+is the derivative of the *optimal* value wherever the optimal action is unique (envelope
+theorem); the second is that of P(stop) under the optimal strategy held fixed. A direction
+that keeps rows stochastic (mass moved from s1 to s2 in the row (s, a)) has derivative
+G[a, s, s2] - G[a, s, s1]. A knob theta of a parametric family acts through all entries:
 dV/dtheta = sum G * dP/dtheta, with dP/dtheta from central differences of the family's tables.
 """
 
@@ -66,6 +68,16 @@ def gradients(aug: EpisodicModel, solution: Solution) -> Gradients:
         np.add.at(G, (a, s_dec[on]), (gamma ** t * w[on])[:, None]
                   * (R[a] + gamma * V[t + 1][nxt]))
         np.add.at(Gs, (a, s_dec[on]), w[on][:, None] * W[t + 1][nxt])
+    opening = aug.opening
+    if opening is not None:         # its prompts, in the start states (round 0 only)
+        mass = d[0, opening.state]
+        i = mdp.row_action[rows[0, opening.state]] - opening.first_action
+        on = opening.weights[i] > 0
+        x, a = opening.starts[on], opening.actions[i, on]
+        w = mass * opening.weights[i, on]
+        nxt = succ[np.searchsorted(dec, x)]
+        np.add.at(G, (a, aug.pwd[x]), w[:, None] * (R[a] + gamma * V[1][nxt]))
+        np.add.at(Gs, (a, aug.pwd[x]), w[:, None] * W[1][nxt])
     return Gradients(value=G, p_stop=Gs)
 
 

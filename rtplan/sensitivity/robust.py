@@ -46,7 +46,9 @@ def robust_backward_induction(aug: EpisodicModel, rho: float,
     action per round and decision state (shape (horizon, n_decision)); with ``actions`` (per
     round and decision state) and ``offers`` (the forced row per round and forced state,
     :func:`nominal_offers`) the worst case of that fixed strategy instead. Where the robot
-    chooses the trigger kind it offers, the robust optimum takes the best offer."""
+    chooses the trigger kind it offers, the robust optimum takes the best offer; in the
+    session's opening, the best row (each row's worst case is the weighted sum of its
+    prompts' in the start states: the kinds' rows vary apart)."""
     if rho < 0:
         raise ValueError("the radius must be non-negative")
     mdp, T, gamma = aug.mdp, aug.horizon, aug.mdp.gamma
@@ -71,15 +73,25 @@ def robust_backward_induction(aug: EpisodicModel, rho: float,
             q_f = mdp.reward[forced_rows] + gamma * mdp.expect(V[t + 1], forced_rows)
             V[t, forced] = mdp.group_max(q_f, False, forced)[0]
         else:
-            rows = offers[t]
+            rows = offers[t, :forced.size]
             V[t, forced] = mdp.reward[rows] + gamma * mdp.expect(V[t + 1], rows)
+    opening = aug.opening
+    if opening is not None:         # each row a weighted sum of its prompts' worst cases
+        q0 = q[np.searchsorted(dec, opening.starts)[None, :], np.maximum(opening.actions, 0)]
+        per_row = (opening.weights * q0).sum(axis=1)
+        V[0, opening.state] = per_row.max() if offers is None else \
+            per_row[mdp.row_action[offers[0, -1]] - opening.first_action]
     return V, chosen
 
 
 def nominal_offers(aug: EpisodicModel, policy_rows: np.ndarray) -> np.ndarray:
     """A backward-induction policy's forced row per round and forced state (its offer where
-    the robot chooses the trigger kind)."""
-    return policy_rows[:, np.flatnonzero(aug.mdp.labels["forced"])]
+    the robot chooses the trigger kind), then, where the session has an opening, its row
+    there."""
+    fixed = np.flatnonzero(aug.mdp.labels["forced"])
+    if aug.opening is not None:
+        fixed = np.append(fixed, aug.opening.state)
+    return policy_rows[:, fixed]
 
 
 def nominal_actions(aug: EpisodicModel, policy_rows: np.ndarray) -> np.ndarray:

@@ -19,8 +19,8 @@ import numpy as np
 from ..mdp import Solution
 from ..mdp.errors import OptionError, check_float, check_int
 from ..mdp.parallel import worker_pool
-from ..pwd.batch import Shape, solve_arrays
-from ..pwd.forms import EpisodicModel, forced_rows
+from ..pwd.batch import Shape, opening_probs, solve_arrays
+from ..pwd.forms import EpisodicModel, fixed_rows
 
 MAX_SAMPLES = 10**7          # drawn models; each costs ~1 ms
 # beyond this a Dirichlet draw is the nominal row to double precision (and inf gives NaN)
@@ -81,7 +81,7 @@ def sample_models(aug: EpisodicModel, solution: Solution, at_k: dict[str, int], 
     model = aug.model
     shape = Shape.of_model(model, np.array([at_k[st.name] for st in model.states]))
     table = model.reward_table(aug.reward_set)
-    _, _, f_probs, f_rewards, _ = forced_rows(model, table, shape.layout)
+    _, _, f_probs, f_rewards, _ = fixed_rows(model, table, shape.layout)
     nominal_strategy = aug.mdp.row_action[solution.policy[0, shape.table_states]]
     nominal = aug.mdp.row_action[solution.policy[:, aug.decision_states]]
     # the nominal strategy's offer where the robot chooses the kind (0: the first, or none)
@@ -91,7 +91,7 @@ def sample_models(aug: EpisodicModel, solution: Solution, at_k: dict[str, int], 
         B = len(drawn)
         return solve_arrays(
             shape, drawn, np.broadcast_to(table[:model.n_actions], (B, *table[:-1].shape)),
-            np.broadcast_to(f_probs, (B, *f_probs.shape)),
+            opening_probs(shape, model, drawn, f_probs),
             np.broadcast_to(f_rewards, (B, *f_rewards.shape)),
             np.full(B, aug.mdp.gamma), bounds=False, nominal=nominal,
             nominal_offers=nominal_offers)

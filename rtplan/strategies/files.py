@@ -17,6 +17,8 @@ trigger) must be given, with a learnable action of the model; anything else is a
 wherever it is due, as always. Where the robot chooses the trigger kind it offers with the
 choice, ``offers`` (stationary: ``{state: offer}``; time-dependent: one ``{state: {m: offer}}``
 per round) says which (an offer is ``<forced action>_<kind>``); without it, the first kind.
+Where the robot chooses the first trigger's kind, ``"first": kind`` says which (default: the
+first kind); its first prompt is the strategy's in that kind's initial state.
 """
 
 from __future__ import annotations
@@ -42,6 +44,12 @@ def strategy_data(aug: CompiledModel, rows: np.ndarray) -> dict:
         return names[mdp.row_action[r[x]]]
 
     data: dict = {"format": FORMAT, "version": VERSION, "model": model.name}
+    opening = aug.opening
+    if opening is not None and not opening.drawn:
+        assert model.kinds is not None
+        row = (rows if rows.ndim == 1 else rows[0])[opening.state]
+        chosen = opening.kind_chosen()[mdp.row_action[row] - opening.first_action]
+        data["first"] = model.kinds.names[chosen]
     if rows.ndim == 1:
         data["kind"] = "stationary"
         data["policy"] = {st.name: {str(k): action(rows, aug.state(s, k)) for k in range(K)}
@@ -123,10 +131,20 @@ def read_strategy(path: str | Path, aug: CompiledModel) -> np.ndarray:
 
     if "offers" in data and len(model.offers) == 1:
         fail("offers", f"model {model.name!r} offers no choice of trigger kind")
+    first = None
+    opening = aug.opening
+    if "first" in data:
+        kinds = model.kinds
+        if opening is None or opening.drawn or kinds is None:
+            fail("first", f"model {model.name!r}: the robot does not choose the first kind")
+        if data["first"] not in kinds.names:
+            fail("first", f"{data['first']!r} is not a kind ({', '.join(kinds.names)})")
+        first = kinds.names.index(data["first"])
     kind = data.get("kind")
     if kind == "stationary":
         return strategy_rows(aug, table("policy", data.get("policy")),
-                             offers("offers", data["offers"]) if "offers" in data else None)
+                             offers("offers", data["offers"]) if "offers" in data else None,
+                             first)
     if kind != "time-dependent":
         fail("kind", "must be \"stationary\" or \"time-dependent\"")
     if not isinstance(aug, EpisodicModel):
@@ -160,5 +178,9 @@ def read_strategy(path: str | Path, aug: CompiledModel) -> np.ndarray:
                     for name, v in per_round.items()})
                 here = forced & (aug.m == m)
                 actions[here] = model.n_actions + chosen[aug.pwd[here]]
+        if opening is not None:     # the session's first round: round 0's actions at the starts
+            at_start = per_m[0, aug.pwd[opening.starts], 0]
+            row = opening.rows_for(at_start[None], None if opening.drawn else [first or 0])[0]
+            actions[opening.state] = opening.first_action + row
         rows[t] = aug.mdp.policy_rows(actions)
     return rows

@@ -8,12 +8,16 @@ import numpy as np
 from ..pwd.forms import CompiledModel
 
 
-def strategy_rows(aug: CompiledModel, actions, offers=None) -> np.ndarray:
+def strategy_rows(aug: CompiledModel, actions, offers=None, first: int | None = None
+                  ) -> np.ndarray:
     """Kernel rows of a stationary strategy given per PwD state (shape (S,)) or per (PwD
     state, k) (shape (S, K)), as action ids or action names. Where the robot chooses the
     trigger kind it offers with the choice, ``offers`` gives it per PwD state (indices into
-    ``model.offers``; default: the first kind everywhere), or a last column of ``actions``
-    (shape (S, K + 1), as the learners' tables have it)."""
+    ``model.offers``; default: the first kind everywhere), or a column of ``actions`` after
+    the K (as the learners' tables have it). Where the robot chooses the first trigger's kind,
+    ``first`` is it (default: the first kind), or a last column of ``actions`` (the same in
+    every row). In the opening the strategy takes the action of the start state of the kind
+    (drawn or chosen)."""
     model = aug.model
     actions = np.asarray(actions)
     if actions.dtype.kind in "US":
@@ -23,8 +27,17 @@ def strategy_rows(aug: CompiledModel, actions, offers=None) -> np.ndarray:
             raise ValueError(f"unknown action {unknown[0]!r} (actions: {', '.join(model.actions)})")
         actions = np.vectorize(ids.__getitem__)(actions)
     S, K = model.n_states, aug.choice_after
-    if actions.shape == (S, K + 1) and len(model.offers) > 1 and offers is None:
-        actions, offers = actions[:, :K], actions[:, K]    # a learner's table: offers last
+    opening = aug.opening
+    chooses_first = opening is not None and not opening.drawn
+    if actions.ndim == 2 and actions.shape[1] > K:        # a learner's table: extra columns
+        extra = [len(model.offers) > 1 and offers is None, chooses_first and first is None]
+        if actions.shape == (S, K + sum(extra)):
+            column = K
+            if extra[0]:
+                offers, column = actions[:, K], K + 1
+            if extra[1]:
+                first = int(actions[0, column])
+            actions = actions[:, :K]
     if actions.shape == (S,):
         actions = np.repeat(actions[:, None], K, axis=1)
     if actions.shape != (S, K):
@@ -41,6 +54,14 @@ def strategy_rows(aug: CompiledModel, actions, offers=None) -> np.ndarray:
             raise ValueError(f"offers are one of 0..{len(model.offers) - 1} per PwD state")
         forced = (aug.pwd >= 0) & (aug.k == K)
         per_state[forced] = model.n_actions + offers[aug.pwd[forced]]
+    if first is not None and not chooses_first:
+        raise ValueError(f"model {model.name!r}: the robot does not choose the first kind")
+    if opening is not None:
+        if first is not None and not 0 <= first < opening.starts.size:
+            raise ValueError(f"the first kind is one of 0..{opening.starts.size - 1}")
+        at_start = actions[aug.pwd[opening.starts], 0]
+        row = opening.rows_for(at_start[None], None if opening.drawn else [first or 0])[0]
+        per_state[opening.state] = opening.first_action + row
     return aug.mdp.policy_rows(per_state)
 
 
