@@ -310,3 +310,40 @@ def recovered_within(model, fit, counts: np.ndarray, at_least: int, se: float = 
     often = counts >= at_least
     p, p_hat, n = model.transitions[often], fit.transitions[often], counts[often][:, None]
     return bool(np.all(np.abs(p_hat - p) <= se * np.sqrt(p * (1 - p) / n) + 1e-9))
+
+
+def storm_on_both_exports(model_path: Path, folder: Path, queries) -> tuple[list, list]:
+    """``rtplan export`` of the model file to DRN and PRISM, as a user runs it, and Storm's
+    value of each query on each export: (drn values, prism values)."""
+    from rtplan.cli.main import main
+    drn, prism = folder / "m.drn", folder / "m.prism"
+    for fmt, out in (("drn", drn), ("prism", prism)):
+        assert main(["export", "--model", str(model_path), "--format", fmt, "-o", str(out),
+                     "--quiet"]) == 0
+    return storm_drn_values(drn, queries), storm_prism_values(prism, queries)
+
+
+def every_subcommand(model_path: Path, out: Path, capsys, check: tuple[str, ...] = ()) -> None:
+    """Each subcommand once on the model file (small sizes), each must exit 0; ``check``: the
+    properties ``rtplan check`` is given."""
+    from rtplan.cli.main import main
+    m = ["--model", str(model_path), "--quiet"]
+    out.mkdir()
+    runs = [["solve"], ["solve", "--method", "lp"], ["solve", "--form", "stationary"],
+            ["solve", "--constraint", 'P<=0.9 [F "stopped"]'],
+            ["check", *check],
+            ["check", "--policy", "clinician-rule", 'P=? [F "stopped"]'],
+            ["export", "-o", str(out / "m.drn")],
+            ["export", "--format", "prism", "-o", str(out / "m.prism")],
+            ["export", "--format", "json", "-o", str(out / "m.json")],
+            ["pareto", "--out", str(out / "pf")],
+            ["simulate", "--sessions", "200", "--seed", "1", "-o", str(out / "log.csv")],
+            ["fit", str(out / "log.csv"), "-o", str(out / "fit.toml")],
+            ["study", "--sessions", "20", "--replicates", "2"],
+            ["model", "show"], ["model", "explicit", "-o", str(out / "x.toml")],
+            ["compare-ql", "--epochs", "3", "--seeds", "1", "--out", str(out / "cq")],
+            ["sensitivity", "--samples", "10", "--out", str(out / "sens")]]
+    for argv in runs:
+        code = main([*argv, *m] if argv[0] != "model" else [*argv, *m[:2]])
+        err = capsys.readouterr().err
+        assert code == 0, (argv, err)

@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from helpers import (
+    every_subcommand,
     random_factor_model_text,
     random_kinds_model_text,
     recovered_within,
     simulated_fit,
-    storm_drn_values,
-    storm_prism_values,
+    storm_on_both_exports,
 )
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -66,13 +66,10 @@ def test_against_storm_on_the_drn_and_prism_exports(tmp_path, capsys, seed, way)
     model, path = kinds_model(tmp_path, seed, *way)
     qs = queries(model)
     ours = [check_kernel(kernel_model(model, "A"), parse_property(q)).value for q in qs]
-    drn, prism = tmp_path / "m.drn", tmp_path / "m.prism"
-    for fmt, out in (("drn", drn), ("prism", prism)):
-        assert main(["export", "--model", str(path), "--format", fmt, "-o", str(out),
-                     "--quiet"]) == 0
+    drn, prism = storm_on_both_exports(path, tmp_path, qs)
     capsys.readouterr()
-    assert storm_drn_values(drn, qs) == pytest.approx(ours, abs=1e-6)
-    assert storm_prism_values(prism, qs) == pytest.approx(ours, abs=1e-6)
+    assert drn == pytest.approx(ours, abs=1e-6)
+    assert prism == pytest.approx(ours, abs=1e-6)
 
 
 @pytest.mark.parametrize("seed, way", [(5, WAYS[2]), (6, WAYS[3]), (7, WAYS[4]), (8, WAYS[6])])
@@ -281,27 +278,9 @@ def test_a_model_of_one_declared_kind_is_the_model_without_kinds(tmp_path, seed)
 
 @pytest.mark.parametrize("next_kind", ["drawn", "robot"])
 def test_a_model_with_kinds_through_every_subcommand(tmp_path, capsys, next_kind):
-    model, path = kinds_model(tmp_path, 14, 2, next_kind, max_rounds=8, max_triggers=3)
-    m, out = ["--model", str(path), "--quiet"], tmp_path / "out"
-    out.mkdir()
-    runs = [["solve"], ["solve", "--method", "lp"], ["solve", "--form", "stationary"],
-            ["solve", "--constraint", 'P<=0.9 [F "stopped"]'],
-            ["check", 'Pmax=? [F "trigger_k1"]', 'R{"A"}min=? [C<=8]'],
-            ["check", "--policy", "clinician-rule", 'P=? [F "stopped"]'],
-            ["export", "-o", str(out / "m.drn")],
-            ["export", "--format", "prism", "-o", str(out / "m.prism")],
-            ["export", "--format", "json", "-o", str(out / "m.json")],
-            ["pareto", "--out", str(out / "pf")],
-            ["simulate", "--sessions", "200", "--seed", "1", "-o", str(out / "log.csv")],
-            ["fit", str(out / "log.csv"), "-o", str(out / "fit.toml")],
-            ["study", "--sessions", "20", "--replicates", "2"],
-            ["model", "show"], ["model", "explicit", "-o", str(out / "x.toml")],
-            ["compare-ql", "--epochs", "3", "--seeds", "1", "--out", str(out / "cq")],
-            ["sensitivity", "--samples", "10", "--out", str(out / "sens")]]
-    for argv in runs:
-        code = main([*argv, *m] if argv[0] != "model" else [*argv, *m[:2]])
-        err = capsys.readouterr().err
-        assert code == 0, (argv, err)
+    _, path = kinds_model(tmp_path, 14, 2, next_kind, max_rounds=8, max_triggers=3)
+    every_subcommand(path, tmp_path / "out", capsys,
+                     ('Pmax=? [F "trigger_k1"]', 'R{"A"}min=? [C<=8]'))
 
 
 def test_the_learners_choose_the_offer_and_their_rows_are_exact_evaluations(tmp_path):

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import random_kinds_model_text, storm_drn_values, storm_prism_values
+from helpers import every_subcommand, random_kinds_model_text, storm_on_both_exports
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -75,13 +75,10 @@ def test_against_storm_on_the_drn_and_prism_exports(tmp_path, capsys, seed, way)
     # (no bad moment) is asked the rest
     queries = [q for q in QUERIES if "bad" not in q or model.masks()["bad"].any()]
     ours = [check_kernel(kernel_model(model, "A"), parse_property(q)).value for q in queries]
-    drn, prism = tmp_path / "m.drn", tmp_path / "m.prism"
-    for fmt, out in (("drn", drn), ("prism", prism)):
-        assert main(["export", "--model", str(path), "--format", fmt, "-o", str(out),
-                     "--quiet"]) == 0
+    drn, prism = storm_on_both_exports(path, tmp_path, queries)
     capsys.readouterr()
-    assert storm_drn_values(drn, queries) == pytest.approx(ours, abs=1e-6)
-    assert storm_prism_values(prism, queries) == pytest.approx(ours, abs=1e-6)
+    assert drn == pytest.approx(ours, abs=1e-6)
+    assert prism == pytest.approx(ours, abs=1e-6)
 
 
 @pytest.mark.parametrize("seed, way", [(5, WAYS[0]), (6, WAYS[2]), (7, WAYS[3]), (8, WAYS[5])])
@@ -303,27 +300,10 @@ def test_a_model_with_an_opening_round_trips_exactly(tmp_path_factory, seed, way
 @pytest.mark.parametrize("way", [WAYS[2], WAYS[3]])
 def test_a_model_with_an_opening_through_every_subcommand(tmp_path, capsys, way):
     model, path = opening_model(tmp_path, 14, *way, max_rounds=8, max_triggers=3)
-    m, out = ["--model", str(path), "--quiet"], tmp_path / "out"
-    out.mkdir()
-    runs = [["solve"], ["solve", "--method", "lp"], ["solve", "--form", "stationary"],
-            ["solve", "--constraint", 'P<=0.9 [F "stopped"]'],
-            ["check", 'Pmax=? [F "trigger_k1"]', 'R{"A"}min=? [C<=8]', 'Pmin=? [F "opening"]'],
-            ["check", "--policy", "clinician-rule", 'P=? [F "stopped"]'],
-            ["export", "-o", str(out / "m.drn")],
-            ["export", "--format", "prism", "-o", str(out / "m.prism")],
-            ["export", "--format", "json", "-o", str(out / "m.json")],
-            ["pareto", "--out", str(out / "pf")],
-            ["simulate", "--sessions", "200", "--seed", "1", "-o", str(out / "log.csv")],
-            ["fit", str(out / "log.csv"), "-o", str(out / "fit.toml")],
-            ["study", "--sessions", "20", "--replicates", "2"],
-            ["model", "show"], ["model", "explicit", "-o", str(out / "x.toml")],
-            ["compare-ql", "--epochs", "3", "--seeds", "1", "--out", str(out / "cq")],
-            ["sensitivity", "--samples", "10", "--out", str(out / "sens")]]
-    for argv in runs:
-        code = main([*argv, *m] if argv[0] != "model" else [*argv, *m[:2]])
-        err = capsys.readouterr().err
-        assert code == 0, (argv, err)
-    fitted = load_model(out / "fit.toml")
+    every_subcommand(path, tmp_path / "out", capsys, ('Pmax=? [F "trigger_k1"]',
+                                                      'R{"A"}min=? [C<=8]',
+                                                      'Pmin=? [F "opening"]'))
+    fitted = load_model(tmp_path / "out" / "fit.toml")
     assert fitted.kinds.opening == model.kinds.opening
 
 
