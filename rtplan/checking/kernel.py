@@ -16,11 +16,15 @@ the unrolled one (a test compares the two on random models, every property form)
 * ``R [F φ]``: infinite where φ may be missed (a Boolean backward induction of "every path
   reaches φ" for max, "some strategy makes every path reach φ" for min), elsewhere the
   reward until φ, over the rows that keep φ sure.
+
+The other forms (nested queries, ``S``/``LRA``, ``I=k``, ``C``, ``filter``) are checked on the
+unrolled form itself (:meth:`KernelModel.unrolled`) by the engine's checker.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -29,6 +33,7 @@ from ..mdp.props.ast import (
     Const,
     Cumulative,
     Discounted,
+    Filter,
     Globally,
     Next,
     Not,
@@ -36,7 +41,7 @@ from ..mdp.props.ast import (
     ReachReward,
     Until,
 )
-from ..mdp.props.check import CheckResult, direction, holds, states, validate
+from ..mdp.props.check import CheckResult, bounded_in, check, direction, holds, states, validate
 from ..pwd.forms import EpisodicModel, compile_episodic
 from ..pwd.structures import structure, structure_names
 
@@ -61,6 +66,37 @@ class KernelModel:
         """The structure ``name`` per kernel row."""
         return structure(self.aug, name)
 
+    @cached_property
+    def unrolled(self) -> tuple[ExplicitModel, np.ndarray]:
+        """The unrolled episodic form with every reward structure (what the exports write),
+        and the kernel row each of its rows copies."""
+        import dataclasses
+
+        from ..pwd.exported import explicit_model
+        explicit = explicit_model(self.aug.model, "episodic")
+        _, kernel_row = self.aug.unroll_with_rows()
+        return dataclasses.replace(explicit, default=self.default), kernel_row
+
+    def on_unrolled(self, strategy: np.ndarray | None) -> np.ndarray | None:
+        """A kernel strategy (rows per state or per round and state, or row weights) as one
+        of the unrolled form."""
+        if strategy is None:
+            return None
+        from ..strategies.named import rows_on_explicit
+        explicit, kernel_row = self.unrolled
+        strategy = np.asarray(strategy)
+        if strategy.dtype.kind == "f":
+            return strategy[kernel_row]
+        return rows_on_explicit(self.aug, explicit, strategy)
+
+
+def on_unrolled(query: Query) -> bool:
+    """Whether a query is checked on the unrolled form rather than the kernel: a nested
+    query, a long-run, instantaneous or unbounded total reward."""
+    from ..mdp.props.ast import Instantaneous, LongRun, Total
+    return (query.kind == "S" or isinstance(query.path, (Instantaneous, Total, LongRun))
+            or bool(bounded_in(query.path)))
+
 
 def check_kernel(model: KernelModel, query: Query, strategy: np.ndarray | None = None
                  ) -> CheckResult:
@@ -69,6 +105,15 @@ def check_kernel(model: KernelModel, query: Query, strategy: np.ndarray | None =
     ``strategy``: kernel rows per state or per round and state, or row weights."""
     from ..mdp.props import finite
     h, aug = model.aug.finite, model.aug
+    if on_unrolled(query):
+        import dataclasses
+
+        from ..strategies.named import kernel_policy
+        unrolled, _ = model.unrolled
+        found = check(unrolled, query, model.on_unrolled(strategy))
+        policy = None if found.policy is None or strategy is not None else \
+            kernel_policy(aug, unrolled, found.policy)
+        return dataclasses.replace(found, policy=policy)
     explicit = model.explicit()
     validate(explicit, query, strategy)
     if strategy is not None:
@@ -115,3 +160,11 @@ def kernel_model(model, reward_set: str | None = None) -> KernelModel:
     name = model.reward_set(reward_set)
     return KernelModel(aug=compile_episodic(model, name), default=name)
 
+
+
+def check_kernel_filter(model: KernelModel, flt: Filter, strategy: np.ndarray | None = None):
+    """A filter on the episodic form: on its unrolled form (its states are the reachable
+    (round, state) pairs; the initial state is round 0's)."""
+    from ..mdp.props.filters import check_filter
+    unrolled, _ = model.unrolled
+    return check_filter(unrolled, flt, model.on_unrolled(strategy))

@@ -3,7 +3,8 @@ the file it came from, before any is checked.
 
 A PwD model's episodic form is checked on its round kernel (:mod:`.kernel`); an explicit model
 (a DRN file, the stationary form) by the engine's checker (:mod:`rtplan.mdp.props.check`);
-a multi-objective query by :mod:`.multi`, over all strategies of the episodic form.
+a multi-objective query by :mod:`.multi`, over all strategies of the episodic form; a filter
+by :mod:`rtplan.mdp.props.filters` (on the episodic form, its unrolled form).
 """
 
 from __future__ import annotations
@@ -17,10 +18,11 @@ import numpy as np
 
 from ..mdp.errors import OptionError, PropertyError
 from ..mdp.explicit import ExplicitModel
-from ..mdp.props.ast import Multi, Query
+from ..mdp.props.ast import Filter, Multi, Query
 from ..mdp.props.check import Numerics, check, validate
-from ..mdp.props.parse import is_multi, parse_multi, parse_property
-from .kernel import KernelModel, check_kernel
+from ..mdp.props.filters import check_filter, validate_filter
+from ..mdp.props.parse import parse_any
+from .kernel import KernelModel, check_kernel, check_kernel_filter
 from .multi import check_multi
 
 Where = tuple[str, int, int] | None      # (file, line, column); None: the command line
@@ -30,7 +32,7 @@ Where = tuple[str, int, int] | None      # (file, line, column); None: the comma
 class Located:
     """A parsed property and where its text stands."""
 
-    query: Query | Multi
+    query: Query | Multi | Filter
     where: Where
 
 
@@ -46,13 +48,12 @@ def located(where: Where) -> Iterator[None]:
 
 
 def parse_all(sources: Sequence[tuple[str, Where]]) -> list[Located]:
-    """Each property text parsed (``multi(...)`` as a multi-objective query); the first fault
-    raised, located."""
+    """Each property text parsed (``multi(...)`` as a multi-objective query, ``filter(...)``
+    as a filter); the first fault raised, located."""
     out = []
     for text, where in sources:
         with located(where):
-            out.append(Located(parse_multi(text) if is_multi(text) else parse_property(text),
-                               where))
+            out.append(Located(parse_any(text), where))
     return out
 
 
@@ -72,6 +73,11 @@ def validate_all(model: KernelModel | ExplicitModel, queries: Sequence[Located],
                                       "--policy)")
                 for objective in q.query.objectives:
                     validate(explicit, objective)
+            elif isinstance(q.query, Filter):
+                if isinstance(model, KernelModel):
+                    validate_filter(model.unrolled[0], q.query, model.on_unrolled(strategy))
+                else:
+                    validate_filter(explicit, q.query, strategy)
             else:
                 validate(explicit, q.query, strategy)
 
@@ -87,6 +93,10 @@ def check_all(model: KernelModel | ExplicitModel, queries: Sequence[Located],
             if isinstance(q.query, Multi):
                 assert isinstance(model, KernelModel)    # validate_all saw to it
                 results.append(check_multi(model, q.query))
+            elif isinstance(q.query, Filter):
+                results.append(check_kernel_filter(model, q.query, strategy)
+                               if isinstance(model, KernelModel) else
+                               check_filter(model, q.query, strategy, numerics))
             elif isinstance(model, KernelModel):
                 results.append(check_kernel(model, q.query, strategy))
             else:

@@ -235,8 +235,11 @@ def _result(r) -> dict:
         if r.points is not None:
             out["points"] = [list(p) for p in r.points]
         return out
-    return {"property": r.query.text, "value": r.value, "holds": r.holds, "method": r.method,
-            "residual": r.residual, "bound": r.bound, "lower": r.lower, "upper": r.upper}
+    out = {"property": r.query.text, "value": r.value, "holds": r.holds, "method": r.method,
+           "residual": r.residual, "bound": r.bound, "lower": r.lower, "upper": r.upper}
+    if getattr(r, "printed", None) is not None:     # filter(print, ...): every state's value
+        out["printed"] = r.printed
+    return out
 
 
 def render(data: dict) -> str:
@@ -259,6 +262,10 @@ def render(data: dict) -> str:
     head = (f"rtplan check: {read_line(*data['read'])}: {data['model']}, {size}"
             + (f", under the {data['policy']} strategy" if data["policy"] else ""))
     lines = [head, "", table(["property", "value", "method", "bound"], rows, "lrlr")]
+    for r in data["results"]:
+        if "printed" in r:
+            lines += ["", f"{r['property']}:", table(["state", "value"], [
+                [state, number(v, ".10g")] for state, v in r["printed"].items()], "lr")]
     for r in fronts:
         first, second = (q.strip() for q in _objectives(r["property"]))
         lines += ["", f"Pareto front of {r['property']}:",

@@ -137,12 +137,41 @@ def almost_sure(mdp: MDP, target: np.ndarray,
     return graphloops.prob1e(mdp.csr_arrays, mdp.row_state, offsets, into, source, target, reach)
 
 
-def end_components(mdp: MDP, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def end_components(mdp: MDP, inside: np.ndarray,
+                   rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The maximal end components of the sub-MDP on the states ``inside`` (its rows that stay
-    inside): ``(component, internal)``, the MEC of each state numbered from 0 (-1 for a
-    state in none) and the rows that stay in their state's MEC."""
+    inside, among ``rows``: bool per row, all by default): ``(component, internal)``, the
+    MEC of each state numbered from 0 (-1 for a state in none) and the rows that stay in
+    their state's MEC."""
     from . import graphloops
-    return graphloops.end_components(mdp.csr_arrays, mdp.row_state, inside)
+    if rows is None:
+        rows = np.ones(mdp.n_rows, dtype=bool)
+    return graphloops.end_components(mdp.csr_arrays, mdp.row_state,
+                                     np.asarray(inside, dtype=bool),
+                                     np.asarray(rows, dtype=bool))
+
+
+def attractor(mdp: MDP, target: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+    """Per state, a row that moves towards ``target`` with positive probability among the
+    ``allowed`` rows, layer by layer (a strategy that reaches ``target`` almost surely from
+    every state it can, while it takes allowed rows); the first row elsewhere."""
+    rows = mdp.row_start[:-1].copy()
+    reached = np.asarray(target, dtype=bool).copy()
+    while True:
+        hits = rows_into(mdp, reached)
+        candidate = hits & allowed & ~reached[mdp.row_state]
+        if not candidate.any():
+            return rows
+        first = np.minimum.reduceat(np.where(candidate, np.arange(mdp.n_rows), mdp.n_rows),
+                                    mdp.row_start[:-1])
+        new = first < mdp.n_rows
+        rows[new] = first[new]
+        reached |= new
+
+
+def stays(mdp: MDP, inside: np.ndarray) -> np.ndarray:
+    """Rows all of whose successors are ``inside``."""
+    return ~rows_into(mdp, ~inside)
 
 
 def downstream_first(mdp: MDP, states: np.ndarray,

@@ -318,16 +318,16 @@ def downstream_first(csr, inside, row_ok):
 
 
 @njit(cache=True, nogil=True)
-def end_components(csr, row_state, inside):
+def end_components(csr, row_state, inside, rows):
     """``(component, internal)``: the maximal end components of the sub-MDP on ``inside``
-    (de Alfaro's algorithm: split into strongly connected components, drop the rows that
-    leave their component and the states left without a row, until nothing changes).
-    ``component[s]`` numbers the MEC of s from 0 (-1 for a state in none); ``internal[r]``
-    marks the rows that stay in their state's MEC."""
+    along the ``rows`` (de Alfaro's algorithm: split into strongly connected components,
+    drop the rows that leave their component and the states left without a row, until
+    nothing changes). ``component[s]`` numbers the MEC of s from 0 (-1 for a state in none);
+    ``internal[r]`` marks the rows that stay in their state's MEC."""
     row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     n = inside.size
     state_ok = inside.copy()
-    row_ok = rows_inside(row_state, csr, inside)
+    row_ok = rows_inside(row_state, csr, inside) & rows
     while True:
         comp = _components(csr, state_ok, row_ok)
         changed = False

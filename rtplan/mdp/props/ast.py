@@ -1,10 +1,14 @@
 """The parsed property: plain data (what :mod:`.parse` builds and :mod:`.check` reads).
 
-State formulas are :class:`Label`, :class:`Const`, :class:`Not`, :class:`And`, :class:`Or`;
-path formulas :class:`Until` (``F φ`` is ``true U φ``), :class:`Globally` and :class:`Next`;
-reward objectives :class:`Cumulative`, :class:`Discounted`, :class:`ReachReward`. A
-:class:`Query` is ``P`` or ``R`` with its optimisation direction and either ``=?`` or a bound.
-``column`` is where the piece starts in the property text (1-based), for messages.
+State formulas are :class:`Label`, :class:`Const`, :class:`Not`, :class:`And`, :class:`Or`
+and :class:`Bounded` (a query with a bound, nested: ``P>=0.9 [F "done"]``); path formulas
+:class:`Until` (``F φ`` is ``true U φ``), :class:`Globally` and :class:`Next`; reward
+objectives :class:`Cumulative`, :class:`Discounted`, :class:`ReachReward`,
+:class:`Instantaneous`, :class:`Total` and :class:`LongRun`. A :class:`Query` is ``P``, ``R``
+or ``S`` (the long-run fraction of time in a state formula; Storm's ``LRA``) with its
+optimisation direction and either ``=?`` or a bound; a :class:`Filter` reduces a query's (or
+a state formula's) values over a set of states. ``column`` is where the piece starts in the
+property text (1-based), for messages.
 """
 
 from __future__ import annotations
@@ -40,7 +44,14 @@ class Or:
     right: State
 
 
-State = Label | Const | Not | And | Or
+@dataclass(frozen=True)
+class Bounded:
+    """A query with a bound used as a state formula: the states where it holds."""
+
+    query: Query
+
+
+State = Label | Const | Not | And | Or | Bounded
 
 
 @dataclass(frozen=True)
@@ -89,7 +100,24 @@ class ReachReward:
     target: State
 
 
-Objective = Cumulative | Discounted | ReachReward
+@dataclass(frozen=True)
+class Instantaneous:
+    """``I=k``: the state reward of the state after k steps."""
+
+    step: int
+
+
+@dataclass(frozen=True)
+class Total:
+    """``C``: the total reward, unbounded (infinite where it diverges)."""
+
+
+@dataclass(frozen=True)
+class LongRun:
+    """``S`` or ``LRA``: the long-run average reward per step."""
+
+
+Objective = Cumulative | Discounted | ReachReward | Instantaneous | Total | LongRun
 
 
 @dataclass(frozen=True)
@@ -98,11 +126,11 @@ class Query:
     ``comparison`` is None, else ``comparison`` ("<", "<=", ">", ">=") and ``threshold``."""
 
     text: str
-    kind: str                     # "P" or "R"
+    kind: str                     # "P", "R" or "S" (long-run fraction of time; LRA)
     direction: str | None
     comparison: str | None
     threshold: float | None
-    path: Path | Objective
+    path: Path | Objective | State      # S's: the state formula
     reward: str | None = None     # R's structure name; None: the default one
     column: int = 1
 
@@ -114,4 +142,20 @@ class Multi:
 
     text: str
     objectives: tuple[Query, ...]
+    column: int = 1
+
+
+FILTERS = ("min", "max", "avg", "sum", "count", "forall", "exists", "print")
+
+
+@dataclass(frozen=True)
+class Filter:
+    """``filter(op, prop, states)``: ``op`` (one of :data:`FILTERS`) over the values of
+    ``prop`` (a query, or a state formula: its truth values) in the ``states`` (default: the
+    initial state)."""
+
+    text: str
+    op: str
+    prop: Query | State
+    states: State | None
     column: int = 1

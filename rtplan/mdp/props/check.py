@@ -21,7 +21,12 @@ The methods, and why each answer is exact:
   probability (for ``max``: under some strategy; ``min``: under every one; from the graph),
   as Storm reports it; elsewhere backward induction on acyclic models, a linear solve on a
   DTMC or under a strategy, and policy iteration with exact solves on other MDPs (``Rmin``
-  there needs rewards above 0 outside the target; see :func:`_reach_reward_cyclic`).
+  there with the end components of reward 0 collapsed: :mod:`.endcomp`).
+* **instantaneous** ``R [I=k]``: backward induction from the state rewards, k steps.
+* **total** ``R [C]`` and **long-run** ``S``/``LRA``/``R [S]``: end components
+  (:mod:`.endcomp`).
+* **nested** bounds are checked first, in every state (:func:`nested_states`), and read as
+  the states where they hold; ``filter`` is :mod:`.filters`.
 
 A model with several choices in a state needs ``Pmax``/``Pmin`` (or a strategy) for ``P=?``,
 as in Storm; on a DTMC ``P=?`` is the probability.
@@ -38,7 +43,7 @@ import numpy as np
 from ..core import MDP
 from ..errors import PropertyError
 from ..explicit import ExplicitModel
-from ..graph import absorbing, depth, prob1a, prob1e, rows_into
+from ..graph import absorbing, attractor, depth, prob1a, prob1e, stays
 from ..horizon import FiniteHorizon
 from ..reach import (
     AUTO_SWEEPS,
@@ -56,17 +61,21 @@ from ..solve import policy_iteration
 from . import finite
 from .ast import (
     And,
+    Bounded,
     Const,
     Cumulative,
     Discounted,
     Globally,
+    Instantaneous,
     Label,
+    LongRun,
     Next,
     Not,
     Or,
     Query,
     ReachReward,
     State,
+    Total,
     Until,
 )
 
@@ -93,6 +102,8 @@ class CheckResult(Answer):
         The strategy that attains the value: rows per state, or per (step, state) for
         bounded properties (``policy[t]``: with t steps done). None for a DTMC or under a
         given strategy.
+    half : ndarray or float
+        The proven half-width of ``values`` in every state (one number: the same in all).
     """
 
     query: Query
@@ -102,6 +113,7 @@ class CheckResult(Answer):
     policy: np.ndarray | None
     lower: float
     upper: float
+    half: np.ndarray | float = 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,9 +143,18 @@ def _fail(query: Query, column: int, fault: str) -> NoReturn:
     raise PropertyError(query.text, column, fault)
 
 
-def states(model: ExplicitModel, formula: State, query: Query) -> np.ndarray:
-    """The states that satisfy a state formula."""
+Nested = dict[Bounded, np.ndarray]     # a nested query's states, found before the query's
+
+
+def states(model: ExplicitModel, formula: State, query: Query,
+           nested: Nested | None = None) -> np.ndarray:
+    """The states that satisfy a state formula (a nested query's from ``nested``, as
+    :func:`nested_states` finds them)."""
     n = model.mdp.n_states
+    if isinstance(formula, Bounded):
+        if nested is None or formula not in nested:
+            raise ValueError(f"the nested query {formula.query.text!r} was not checked first")
+        return nested[formula]
     if isinstance(formula, Const):
         return np.full(n, formula.value)
     if isinstance(formula, Label):
@@ -147,12 +168,42 @@ def states(model: ExplicitModel, formula: State, query: Query) -> np.ndarray:
                   f"{', '.join(names)})")
         return np.asarray(model.mdp.labels[formula.name])
     if isinstance(formula, Not):
-        return ~states(model, formula.operand, query)
+        return ~states(model, formula.operand, query, nested)
     if isinstance(formula, And):
-        return states(model, formula.left, query) & states(model, formula.right, query)
+        return states(model, formula.left, query, nested) & \
+            states(model, formula.right, query, nested)
     if isinstance(formula, Or):
-        return states(model, formula.left, query) | states(model, formula.right, query)
+        return states(model, formula.left, query, nested) | \
+            states(model, formula.right, query, nested)
     raise TypeError(formula)                    # pragma: no cover
+
+
+def bounded_in(formula) -> list[Bounded]:
+    """The nested queries of a formula (not those inside them), in the order written."""
+    if isinstance(formula, Bounded):
+        return [formula]
+    return [b for child in ("operand", "left", "right", "target")
+            if hasattr(formula, child) for b in bounded_in(getattr(formula, child))]
+
+
+def nested_states(model: ExplicitModel, formula, strategy: np.ndarray | None = None,
+                  numerics: Numerics | None = None) -> Nested:
+    """Each nested query of ``formula`` checked in every state (under ``strategy`` where
+    one is given), and the states where its bound holds."""
+    out: Nested = {}
+    for b in bounded_in(formula):
+        if b not in out:
+            found = check(model, b.query, strategy, numerics or Numerics())
+            out[b] = holds_everywhere(b.query, found.values)
+    return out
+
+
+def holds_everywhere(query: Query, values: np.ndarray) -> np.ndarray:
+    """Where ``values`` meet the bound of ``query``."""
+    t, comparison = query.threshold, query.comparison
+    assert t is not None and comparison is not None
+    return {"<": values < t, "<=": values <= t, ">": values > t,
+            ">=": values >= t}[comparison]
 
 
 def direction(query: Query) -> str | None:
@@ -178,16 +229,24 @@ def validate(model: ExplicitModel, query: Query, strategy: np.ndarray | None = N
     def walk(formula):
         if isinstance(formula, Label):
             states(model, formula, query)
+        if isinstance(formula, Bounded):
+            validate(model, formula.query, strategy)
         for child in ("operand", "left", "right", "target"):
             if hasattr(formula, child):
                 walk(getattr(formula, child))
     walk(query.path)
     if query.kind == "R":
-        _structure(model, query)
+        name = _structure(model, query)
+        if isinstance(query.path, Instantaneous) and model.rewards[name].state is None:
+            _fail(query, query.column, f"reward structure {name!r} has no state rewards: an "
+                  "instantaneous reward (I=k) is the reward of the state after k steps, as "
+                  "in Storm")
     mdp = model.mdp
     if strategy is None and direction(query) is None and np.any(np.diff(mdp.row_start) > 1):
-        _fail(query, query.column, "the model has choices: write Pmax=?/Pmin=? (Rmax/Rmin), "
-              "or check it under a strategy")
+        how = "LRAmax=?/LRAmin=? (Smax/Smin)" if query.kind == "S" else \
+            "Pmax=?/Pmin=? (Rmax/Rmin)"
+        _fail(query, query.column, f"the model has choices: write {how}, or check it under "
+              "a strategy")
 
 
 def check(model: ExplicitModel, query: Query, strategy: np.ndarray | None = None,
@@ -197,11 +256,19 @@ def check(model: ExplicitModel, query: Query, strategy: np.ndarray | None = None
     weight per row (float, shape (n_rows,), summing to 1 in each state: a randomised one).
     ``numerics`` chooses the method of unbounded reachability on cyclic models."""
     validate(model, query, strategy)
+    nested = nested_states(model, query.path, strategy, numerics)
     mdp, mix = _under(model.mdp, strategy)
     choices = bool(np.any(np.diff(mdp.row_start) > 1))
     maximise = direction(query) != "min"
-    found = (_probability(model, mdp, query, maximise, numerics) if query.kind == "P"
-             else _reward(model, mdp, mix, query, maximise, numerics))
+    if query.kind == "P":
+        found = _probability(model, mdp, query, maximise, numerics, nested)
+    elif query.kind == "S":
+        formula = query.path
+        assert isinstance(formula, (Label, Const, Not, And, Or, Bounded))
+        inside = states(model, formula, query, nested).astype(float)
+        found = _long_run(mdp, inside[mdp.row_state], maximise)
+    else:
+        found = _reward(model, mdp, mix, query, maximise, numerics, nested)
     value = float(found.values[mdp.initial])
     at_initial = float(np.broadcast_to(found.half, found.values.shape)[mdp.initial])
     return CheckResult(query=query, value=value, holds=holds(query, value),
@@ -210,31 +277,33 @@ def check(model: ExplicitModel, query: Query, strategy: np.ndarray | None = None
                        method=found.method, algorithm=found.algorithm,
                        iterations=found.iterations, converged=found.converged,
                        stopping_rule=found.stopping_rule, residual=found.residual,
-                       bound=at_initial, tried=found.tried)
+                       bound=at_initial, tried=found.tried, half=found.half)
 
 
 # -- probabilities -----------------------------------------------------------------------------
 
-def _probability(model, mdp: MDP, query: Query, maximise: bool, numerics: Numerics):
+def _probability(model, mdp: MDP, query: Query, maximise: bool, numerics: Numerics,
+                 nested: Nested):
     path = query.path
     if isinstance(path, Globally):
         # G φ = not F not φ: its optimum is one minus the opposite optimum of F not φ
         reach = Until(Const(True), Not(path.operand), path.bound)
-        found = _until(model, mdp, reach, query, not maximise, numerics)
+        found = _until(model, mdp, reach, query, not maximise, numerics, nested)
         return dataclasses.replace(found, values=1.0 - found.values)
     if isinstance(path, Next):
         values, policy = finite.next_step(FiniteHorizon(mdp, 1),
-                                          states(model, path.operand, query), maximise)
+                                          states(model, path.operand, query, nested), maximise)
         return _Found(values=values, policy=policy[0], method="one step (exact)",
                       algorithm="one-step", iterations=1)
     if not isinstance(path, Until):                 # pragma: no cover - the grammar's
         raise TypeError(path)
-    return _until(model, mdp, path, query, maximise, numerics)
+    return _until(model, mdp, path, query, maximise, numerics, nested)
 
 
-def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool, numerics: Numerics):
-    target = states(model, path.right, query)
-    avoid = ~states(model, path.left, query) & ~target
+def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool, numerics: Numerics,
+           nested: Nested):
+    target = states(model, path.right, query, nested)
+    avoid = ~states(model, path.left, query, nested) & ~target
     bound = path.bound
     reduced = None
     if bound is None or bound >= mdp.n_states:
@@ -322,16 +391,69 @@ def _structure(model: ExplicitModel, query: Query) -> str:
 
 
 def _reward(model: ExplicitModel, mdp: MDP, mix, query: Query, maximise: bool,
-            numerics: Numerics):
-    reward = mix(model.rewards[_structure(model, query)].per_row(model.mdp))
+            numerics: Numerics, nested: Nested):
+    structure = model.rewards[_structure(model, query)]
+    reward = mix(structure.per_row(model.mdp))
     objective = query.path
     if isinstance(objective, Cumulative):
         return _cumulative(mdp, reward, objective.bound, query, maximise, numerics.memory)
     if isinstance(objective, Discounted):
         return _discounted(mdp, reward, objective.gamma, maximise, numerics)
+    if isinstance(objective, Instantaneous):
+        assert structure.state is not None        # validate saw to it
+        return _instantaneous(mdp, structure.state, objective.step, query, maximise,
+                              numerics.memory)
+    if isinstance(objective, Total):
+        return _total(mdp, reward, query, maximise)
+    if isinstance(objective, LongRun):
+        return _long_run(mdp, reward, maximise)
     if not isinstance(objective, ReachReward):       # pragma: no cover - the grammar's
         raise TypeError(objective)
-    return _reach_reward(model, mdp, reward, objective, query, maximise, numerics)
+    return _reach_reward(model, mdp, reward, objective, query, maximise, numerics, nested)
+
+
+def _instantaneous(mdp: MDP, state_reward: np.ndarray, step: int, query: Query,
+                   maximise: bool, memory: int | None):
+    """``R [I=k]``: the expected state reward after k steps, by backward induction from
+    ``V_k = r`` (exact up to rounding)."""
+    _steps_fit(mdp, step, query, memory)
+    values, policy = finite.total(FiniteHorizon(mdp, step), np.zeros(mdp.n_rows), 1.0,
+                                  maximise, terminal=np.asarray(state_reward, dtype=float))
+    return _Found(values=values, policy=policy, method="backward induction",
+                  algorithm="backward-induction", iterations=step)
+
+
+def _total(mdp: MDP, reward: np.ndarray, query: Query, maximise: bool):
+    """``R [C]``: the total reward, infinite where it diverges (rewards of one sign: the
+    sum of rewards of both signs may have no value)."""
+    from .endcomp import total_reward
+    sign = 1.0
+    if np.any(reward < 0):
+        if np.any(reward > 0):
+            _fail(query, query.column, "a total reward R [C] needs rewards of one sign (with "
+                  "both, the sum over an infinite run may have no value)")
+        sign, maximise = -1.0, not maximise
+    found = total_reward(mdp, sign * reward, maximise)
+    return _Found(values=sign * found.values, policy=found.rows,
+                  method=("end components of reward 0 collapsed "
+                          f"({found.collapsed}), then policy iteration (exact solves)"),
+                  algorithm="exact", iterations=found.iterations, converged=found.converged,
+                  stopping_rule="no state can improve", residual=found.residual,
+                  half=found.residual, bound=found.residual)
+
+
+def _long_run(mdp: MDP, reward: np.ndarray, maximise: bool):
+    """The long-run average of the per-row ``reward``: ``S``/``LRA`` (:mod:`.endcomp`)."""
+    from .endcomp import long_run
+    found = long_run(mdp, reward, maximise)
+    half = found.half + found.residual
+    return _Found(values=found.values, policy=found.rows,
+                  method=(f"the gain of each of the {found.collapsed} maximal end components "
+                          "(a stationary distribution, or a linear program proven by its "
+                          "span bound), then policy iteration (exact solves) to the best"),
+                  algorithm="exact", iterations=found.iterations, converged=found.converged,
+                  stopping_rule="no state can improve", residual=found.residual, half=half,
+                  bound=half)
 
 
 def _cumulative(mdp: MDP, reward: np.ndarray, bound: int, query: Query, maximise: bool,
@@ -409,8 +531,8 @@ def _verified(mdp: MDP, reward, gamma: float, states_, allowed, maximise: bool,
 
 
 def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
-                  maximise: bool, numerics: Numerics):
-    target = states(model, objective.target, query)
+                  maximise: bool, numerics: Numerics, nested: Nested):
+    target = states(model, objective.target, query, nested)
     reduced, _ = absorbing_at(mdp, target)
     # infinite where the target may be missed: under some strategy (max) or all (min)
     sure = (prob1a if maximise else prob1e)(reduced, target) | target
@@ -446,65 +568,39 @@ def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
 def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise: bool,
                          numerics: Numerics):
     """``R [F φ]`` on a cyclic MDP: policy iteration with exact solves over the rows that keep
-    φ sure. For max, every strategy there reaches φ almost surely (prob1A), so the fixpoint
-    is unique. For min, the iteration starts from a strategy that reaches φ almost surely
-    (an attractor of φ inside prob1E) and, with every reward outside φ positive, Howard's
-    rule keeps it so (a strategy that avoided φ would cost infinitely much); a zero or
-    negative reward there could hide a cycle worth less than reaching φ, and is refused."""
-    from scipy.sparse import identity
-    from scipy.sparse.linalg import spsolve
+    φ sure (:func:`.endcomp.ssp_iteration`). For max, every strategy there reaches φ almost
+    surely (prob1A), so the fixpoint is unique. For min, the iteration starts from a strategy
+    that reaches φ almost surely (an attractor of φ inside prob1E), with the end components
+    of reward 0 outside φ collapsed first (:func:`.endcomp.min_reach_reward`): a strategy
+    that stays out of φ then costs infinitely much, so Howard's rule keeps it reaching φ.
+    A negative reward there could make a cycle worth less than reaching φ, and is refused."""
+    from .endcomp import min_reach_reward, ssp_iteration, zero_components
     rest = np.flatnonzero(sure & ~target)
-    allowed = sure[mdp.row_state] & _stays(mdp, sure) & ~target[mdp.row_state]
-    if not maximise and np.any(reward[allowed] <= 0):
-        _fail(query, query.column, "Rmin until a target on a cyclic MDP needs rewards above 0 "
-              "outside the target (a cycle of reward 0 or less could beat reaching it)")
-    found = None if exact_here(numerics.method, rest.size) else _verified(
+    allowed = sure[mdp.row_state] & stays(mdp, sure) & ~target[mdp.row_state]
+    zero = None
+    if not maximise:
+        if np.any(reward[allowed] < 0):
+            _fail(query, query.column, "Rmin until a target on a cyclic MDP needs rewards of 0 "
+                  "or more outside the target (a cycle of negative reward could beat reaching "
+                  "it)")
+        zero = zero_components(mdp, reward, sure & ~target, allowed)
+    # value iteration from both sides, where no end component of reward 0 can stall it
+    iterate = maximise or zero is None or zero[0].max(initial=-1) < 0
+    found = None if exact_here(numerics.method, rest.size) or not iterate else _verified(
         mdp, reward, 1.0, rest, allowed, maximise, numerics)
     if found is not None:
         return dataclasses.replace(found, values=np.where(sure, found.values, np.inf),
                                    method=found.method + " over the rows that keep φ sure")
-    rows = _attractor(mdp, target, allowed)
-    values = np.zeros(mdp.n_states)
-    residual = 0.0
-    scale = 1e-12
-    for improvements in range(1, 10_001):  # noqa: B007 (the count is reported)
-        if rest.size:
-            p = mdp.csr(rows)[rest][:, rest].tocsc()
-            values[rest] = np.atleast_1d(spsolve(identity(rest.size, format="csc") - p,
-                                                 reward[rows][rest]))
-        q = np.where(allowed, reward + mdp.expect(values), -np.inf if maximise else np.inf)
-        best, greedy = mdp.group_max(q, minimise=not maximise)
-        tol = scale * max(1.0, float(np.max(np.abs(values), initial=0.0)))
-        better = (best > values + tol) if maximise else (best < values - tol)
-        better &= sure & ~target
-        if not better.any():
-            residual = float(np.max(np.abs(best - values)[rest], initial=0.0))
-            break
-        rows = np.where(better, greedy, rows)
-    return _Found(values=np.where(sure, values, np.inf), policy=rows,
-                  method="policy iteration (exact solves) over the rows that keep φ sure",
-                  algorithm="exact", iterations=improvements, converged=not better.any(),
-                  stopping_rule="no state can improve", residual=residual, half=residual,
-                  bound=residual)
-
-
-def _attractor(mdp: MDP, target: np.ndarray, allowed: np.ndarray) -> np.ndarray:
-    """Per state, a row that moves towards ``target`` with positive probability while
-    staying where it is sure (``allowed``), layer by layer; the first row elsewhere."""
-    rows = mdp.row_start[:-1].copy()
-    reached = target.copy()
-    while True:
-        hits = rows_into(mdp, reached)
-        candidate = hits & allowed & ~reached[mdp.row_state]
-        if not candidate.any():
-            return rows
-        first = np.minimum.reduceat(np.where(candidate, np.arange(mdp.n_rows), mdp.n_rows),
-                                    mdp.row_start[:-1])
-        new = first < mdp.n_rows
-        rows[new] = first[new]
-        reached |= new
-
-
-def _stays(mdp: MDP, inside: np.ndarray) -> np.ndarray:
-    """Rows all of whose successors are ``inside``."""
-    return ~rows_into(mdp, ~inside)
+    method = "policy iteration (exact solves) over the rows that keep φ sure"
+    if maximise:
+        solved = ssp_iteration(mdp, reward, rest, allowed, attractor(mdp, target, allowed),
+                               True)
+    else:
+        solved = min_reach_reward(mdp, reward, target, sure, allowed, zero)
+        if solved.collapsed:
+            method = (f"the {solved.collapsed} end components of reward 0 outside φ "
+                      f"collapsed, then {method}")
+    return _Found(values=np.where(sure, solved.values, np.inf), policy=solved.rows,
+                  method=method, algorithm="exact", iterations=solved.iterations,
+                  converged=solved.converged, stopping_rule="no state can improve",
+                  residual=solved.residual, half=solved.residual, bound=solved.residual)

@@ -7,28 +7,35 @@ Supported (as in PRISM and Storm)::
     P=? [F "stopped"]     Pmax=? [F<=10 "bad"]     Pmin=? [G !"confused"]
     P=? ["relevant" U<=5 "stopped"]    P=? [X "bad"]    P<=0.3 [F "stopped"]
     R{"R1"}max=? [C<=50]    R=? [C<=5]    Rmax=? [Cdiscount=0.95]    R{"rounds"}=? [F "ended"]
+    R=? [I=5]    Rmin=? [C]    Rmax=? [S]    R{"r"}max=? [LRA]    S=? ["up"]    LRAmax=? ["up"]
+    Pmax=? [F P>=0.9 [F "done"]]    filter(max, Pmin=? [F "goal"], "start")    filter(count, "a")
 
 The grammar::
 
-    property   := query | multi
+    property   := query | multi | filter
     multi      := "multi" "(" query ("," query)+ ")"
+    filter     := "filter" "(" op "," (query | state) ("," state)? ")"
+    op         := "min" | "max" | "avg" | "sum" | "count" | "forall" | "exists" | "print"
     query      := "P" minmax? comparison "[" path "]"
                 | "R" ("{" STRING "}")? minmax? comparison "[" objective "]"
+                | ("S" | "LRA") minmax? comparison "[" state "]"
     minmax     := "max" | "min"
     comparison := "=?" | ("<=" | ">=" | "<" | ">") NUMBER
     path       := "F" time? state | "G" time? state | "X" state | state "U" time? state
     time       := ("<=" | "<") INT
-    objective  := "C" "<=" INT | "Cdiscount" "=" NUMBER | "F" state
+    objective  := "C" "<=" INT | "C" | "Cdiscount" "=" NUMBER | "F" state | "I" "=" INT
+                | "S" | "LRA"
     state      := conj ("|" conj)*
     conj       := neg ("&" neg)*
-    neg        := "!" neg | STRING | "true" | "false" | "(" state ")"
+    neg        := "!" neg | STRING | "true" | "false" | "(" state ")" | query
 
 STRING is a double-quoted label with ``\"`` escapes, INT digits, NUMBER a signed decimal
 with an optional exponent; white space separates tokens and is otherwise ignored. A word is
 read as the longest keyword it starts with (``Pmax`` is ``P`` then ``max``). ``!`` binds
-tightest, then ``&``, then ``|``. Several properties are separated by ``;``. Not supported:
-nested probabilistic operators, LTL beyond one temporal operator, ``S``/``I``/``C`` without
-a bound, ``filter``, time bounds other than ``<=``/``<`` (an integer), and named properties.
+tightest, then ``&``, then ``|``. A query inside a state formula (nested) must carry a bound;
+``filter``'s states default to the initial state. Several properties are separated by ``;``.
+Not supported: LTL beyond one temporal operator, time bounds other than ``<=``/``<`` (an
+integer), and named properties.
 Multi-objective queries ``multi(q1, q2)`` parse with :func:`parse_multi` (what they mean:
 :mod:`rtplan.checking.multi`). A property that does not parse is a
 :class:`~rtplan.mdp.errors.ModelError` naming the property and the column: ``unexpected 'x'``
@@ -42,12 +49,17 @@ import re
 
 from ..errors import PropertyError
 from .ast import (
+    FILTERS,
     And,
+    Bounded,
     Const,
     Cumulative,
     Discounted,
+    Filter,
     Globally,
+    Instantaneous,
     Label,
+    LongRun,
     Multi,
     Next,
     Not,
@@ -57,15 +69,18 @@ from .ast import (
     Query,
     ReachReward,
     State,
+    Total,
     Until,
 )
 
 # the tokens, longest keyword first (a word is read as the longest keyword it starts with)
 STRING = r'"(?:.*?(?<!\\)(?:\\\\)*?)"'
 NUMBER = r"[+-]?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+)(?:[eE][+-]?[0-9]+)?"
-KEYWORDS = ("Cdiscount", "multi", "false", "true", "max", "min", "=?", "<=", ">=", "<", ">",
-            "=", "[", "]", "{", "}", "(", ")", "!", "&", "|", ",", "P", "R", "F", "G", "X",
-            "U", "C")
+KEYWORDS = ("Cdiscount", "exists", "filter", "forall", "count", "multi", "print", "false",
+            "true", "avg", "sum", "max", "min", "LRA", "=?", "<=", ">=", "<", ">", "=", "[",
+            "]", "{", "}", "(", ")", "!", "&", "|", ",", "P", "R", "S", "F", "G", "X", "U",
+            "C", "I")
+QUERIES = ("P", "R", "S", "LRA")
 _TOKEN = re.compile(r"(?:(?P<string>" + STRING + r")|(?P<number>" + NUMBER + r")|(?P<word>"
                     + "|".join(re.escape(k) for k in KEYWORDS) + r"))")
 SPACE = " \t\f\r\n"                # ASCII white space only
@@ -119,10 +134,32 @@ class _Parser:
 
     # -- the grammar -----------------------------------------------------------------------
 
-    def whole(self, start: str) -> Query | Multi:
-        built = self.multi() if start == "multi" else self.query(whole=True)
+    def whole(self, start: str) -> Query | Multi | Filter:
+        if start == "multi":
+            built: Query | Multi | Filter = self.multi()
+        elif self.peek()[0] == "filter":
+            built = self.filter()
+        else:
+            built = self.query(whole=True)
         self.take("end")
         return built
+
+    def filter(self) -> Filter:
+        first = self.take("filter")
+        self.take("(")
+        op = self.take(*FILTERS)[1]
+        self.take(",")
+        prop: Query | State | None = None
+        if self.peek()[0] in QUERIES:       # a query =? is the prop; one with a bound a state
+            mark = self.pos
+            prop = self.query()
+            if prop.comparison is not None:
+                self.pos, prop = mark, None
+        if prop is None:
+            prop = self.state()
+        where = self.state() if self.accept(",") else None
+        self.take(")")
+        return Filter(text=self.text, op=op, prop=prop, states=where, column=first[2] + 1)
 
     def multi(self) -> Multi:
         first = self.take("multi")
@@ -136,7 +173,8 @@ class _Parser:
         return Multi(text=self.text, objectives=tuple(objectives), column=first[2] + 1)
 
     def query(self, whole: bool = False) -> Query:
-        kind, _, start, _ = self.take("P", "R")
+        kind, _, start, _ = self.take(*QUERIES)
+        kind = "S" if kind == "LRA" else kind
         reward = None
         if kind == "R" and self.accept("{"):
             reward = _unquote(self.take("string")[1])
@@ -147,7 +185,8 @@ class _Parser:
             comparison = self.take("<=", ">=", "<", ">")[1]
             threshold = float(self.take("number")[1])
         self.take("[")
-        path: Path | Objective = self.path() if kind == "P" else self.objective()
+        path: Path | Objective | State = (self.path() if kind == "P" else self.objective()
+                                          if kind == "R" else self.state())
         end = self.take("]")[3]
         return Query(text=self.text if whole else self.text[start:end], kind=kind,
                      direction=direction[1] if direction else None, comparison=comparison,
@@ -175,8 +214,14 @@ class _Parser:
 
     def objective(self) -> Objective:
         if self.accept("C"):
-            self.take("<=")
-            return Cumulative(self.integer())
+            if self.accept("<="):
+                return Cumulative(self.integer())
+            return Total()
+        if self.accept("I"):
+            self.take("=")
+            return Instantaneous(self.integer())
+        if self.accept("S", "LRA"):
+            return LongRun()
         if self.accept("Cdiscount"):
             self.take("=")
             return Discounted(float(self.take("number")[1]))
@@ -196,15 +241,21 @@ class _Parser:
         return out
 
     def negation(self) -> State:
+        if self.peek()[0] in QUERIES:          # a nested query: the states where it holds
+            inner = self.query()
+            if inner.comparison is None:
+                raise PropertyError(self.text, inner.column, "a query inside a state formula "
+                                    "needs a bound (P>=0.9 [...], not P=? [...])")
+            return Bounded(inner)
         kind, value, start, _ = self.take("!", "string", "true", "false", "(")
         if kind == "!":
             return Not(self.negation())
         if kind == "string":
             return Label(_unquote(value), start + 1)
         if kind == "(":
-            inner = self.state()
+            grouped = self.state()
             self.take(")")
-            return inner
+            return grouped
         return Const(kind == "true")
 
 
@@ -224,8 +275,14 @@ def split_properties(text: str) -> list[tuple[str, int, int]]:
 def parse_property(text: str) -> Query:
     """One property as a :class:`~rtplan.mdp.props.ast.Query`."""
     query = _parse(text, "start")
-    assert isinstance(query, Query)
+    if not isinstance(query, Query):
+        raise PropertyError(text, 1, "a filter is a property of its own (parse_any reads it)")
     return query
+
+
+def parse_any(text: str) -> Query | Multi | Filter:
+    """One property of any form: a query, ``multi(...)`` or ``filter(...)``."""
+    return _parse(text, "multi" if is_multi(text) else "start")
 
 
 def is_multi(text: str) -> bool:
@@ -241,11 +298,25 @@ def parse_multi(text: str) -> Multi:
     return multi
 
 
-def _parse(text: str, start: str) -> Query | Multi:
+def _parse(text: str, start: str) -> Query | Multi | Filter:
     built = _Parser(text).whole(start)
-    for query in built.objectives if isinstance(built, Multi) else (built,):
+    for query in _queries(built):
         _check(query)
     return built
+
+
+def _queries(built) -> list[Query]:
+    """Every query in a parsed property, nested ones too."""
+    if isinstance(built, Multi):
+        return [q for o in built.objectives for q in _queries(o)]
+    if isinstance(built, Filter):
+        return [*_queries(built.prop), *(_queries(built.states) if built.states else [])]
+    if isinstance(built, Query):
+        return [built, *_queries(built.path)]
+    if isinstance(built, Bounded):
+        return _queries(built.query)
+    return [q for child in ("operand", "left", "right", "target")
+            if hasattr(built, child) for q in _queries(getattr(built, child))]
 
 
 def _unquote(token: str) -> str:
@@ -254,8 +325,9 @@ def _unquote(token: str) -> str:
 
 def _check(q: Query) -> None:
     """What the grammar cannot say: probability bounds in [0, 1], a discount in (0, 1)."""
-    if q.kind == "P" and q.threshold is not None and not 0.0 <= q.threshold <= 1.0:
-        raise PropertyError(q.text, q.column, "a probability bound must lie in [0, 1]")
+    if q.kind in ("P", "S") and q.threshold is not None and not 0.0 <= q.threshold <= 1.0:
+        what = "probability" if q.kind == "P" else "long-run fraction"
+        raise PropertyError(q.text, q.column, f"a {what} bound must lie in [0, 1]")
     if isinstance(q.path, Discounted) and not 0.0 < q.path.gamma < 1.0:
         raise PropertyError(q.text, q.column, "the discount must lie in (0, 1)")
     bound = getattr(q.path, "bound", None)

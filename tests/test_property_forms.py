@@ -1,0 +1,245 @@
+"""The property forms beyond reachability and bounded rewards: ``R [I=k]``, ``R [C]``,
+long-run averages (``S``, ``LRA``, ``R [S]``), ``Rmin [F φ]`` with end components of reward 0,
+nested queries and ``filter``, each against Storm's sound engine on random models with end
+components (MDPs, DTMCs with several bottom components, periodic ones), in every state."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rtplan.cli.main import main
+from rtplan.mdp import MDP
+from rtplan.mdp.explicit import ExplicitModel, RewardStructure
+from rtplan.mdp.io.drn import read_drn, write_drn
+from rtplan.mdp.props.check import check
+from rtplan.mdp.props.filters import check_filter
+from rtplan.mdp.props.parse import parse_any, parse_property
+
+MDP_QUERIES = ['Rmax=? [I=3]', 'Rmin=? [I=4]', 'Rmax=? [C]', 'Rmin=? [C]', 'LRAmax=? ["a"]',
+               'LRAmin=? ["a"]', 'Rmax=? [LRA]', 'Rmin=? [LRA]', 'Rmin=? [F "a"]',
+               'Rmax=? [F "a"]', 'Pmax=? [F Pmin>=0.5 [F "a"]]',
+               'Pmin=? ["b" U Pmax<0.3 [X "a"]]', 'Rmin=? [F Pmax>=0.9 [G "b"]]']
+DTMC_QUERIES = ['S=? ["a"]', 'R=? [S]', 'R=? [C]', 'R=? [I=5]', 'P=? [F P>=0.5 [F "a"]]',
+                'R=? [F "a"]', 'P=? [G P<0.4 [X "b"]]']
+
+
+def ec_model(seed: int, n: int, kind: str = "mdp", zero_share: float = 0.5) -> ExplicitModel:
+    """A random model with end components: states in clusters that mostly move among
+    themselves (some absorbing, some periodic cycles), rewards of 0 in ``zero_share`` of
+    the states and choices, labels ``a`` and ``b``."""
+    rng = np.random.default_rng(seed)
+    cluster = np.sort(rng.integers(0, max(1, n // 3), size=n))
+    rows_per = np.ones(n, dtype=int) if kind == "dtmc" else rng.integers(1, 4, size=n)
+    row_state = np.repeat(np.arange(n), rows_per)
+    entry_row, target, prob = [], [], []
+    for r, s in enumerate(row_state):
+        kind_of_row = rng.random()
+        if kind_of_row < 0.1:                               # absorbing
+            succ = np.array([s])
+        elif kind_of_row < 0.25:                            # a step of a periodic cycle
+            mates = np.flatnonzero(cluster == cluster[s])
+            succ = np.array([mates[(np.searchsorted(mates, s) + 1) % mates.size]])
+        else:
+            mates = np.flatnonzero(cluster == cluster[s])
+            pool = mates if rng.random() < 0.8 else np.arange(n)
+            succ = np.unique(rng.choice(pool, size=rng.integers(1, 4)))
+        p = rng.dirichlet(np.ones(succ.size))
+        entry_row += [r] * succ.size
+        target += succ.tolist()
+        prob += p.tolist()
+    reward = np.zeros(len(target))
+    labels = {"a": rng.random(n) < 0.3, "b": rng.random(n) < 0.4}
+    for mask in labels.values():        # each holds somewhere (DRN keeps only those)
+        mask[rng.integers(n)] = True
+    mdp = MDP.from_rows(row_state, np.zeros(row_state.size, dtype=np.int64), np.array(entry_row),
+                        np.array(target), np.array(prob), reward, n, gamma=1.0, initial=0,
+                        labels=labels)
+    state = np.where(rng.random(n) < zero_share, 0.0, np.round(rng.random(n) * 3, 2))
+    state[rng.integers(n)] = 1.0        # some state reward (DRN writes none of zeros)
+    choice = np.where(rng.random(mdp.n_rows) < zero_share, 0.0,
+                      np.round(rng.random(mdp.n_rows) * 2, 2))
+    model = ExplicitModel(mdp=mdp, rewards={"r": RewardStructure(state=state, choice=choice)},
+                          kind=kind, source=f"ec-{seed}", default="r")
+    # through DRN text and back: the model Storm reads is the one checked
+    return read_drn(write_drn(model), f"ec-{seed}.drn")
+
+
+def storm_lp_environment():
+    """Storm's sound engine with linear programming as its min-max method at 1e-10: with its
+    default sound method (optimistic value iteration), interval iteration and policy
+    iteration it did not terminate on some of these models' long-run queries (seed 6 of 8
+    states; seed 0 of 15, ``Rmin=? [LRA]``; seed 1 of 8), and its exact environment gave
+    other long-run values than a brute force over every strategy (1.40 where the best
+    strategy earns 1.655); the LP gave the brute force's."""
+    import stormpy
+    from stormpy import environments
+    env = environments.sound()
+    env.solver().min_max().method = environments.MinMaxMethod.LINEAR_PROGRAMMING
+    env.solver().min_max().precision = stormpy.Rational(1e-10)
+    env.solver().native().precision = stormpy.Rational(1e-10)
+    return env
+
+
+def storm_all(path: Path, text: str) -> np.ndarray:
+    """Storm's (sound engine) value of a query in every state: numbers, or truth values."""
+    import stormpy
+    model = stormpy.build_model_from_drn(str(path))
+    result = stormpy.model_checking(model, stormpy.parse_properties(text)[0],
+                                    environment=storm_lp_environment())
+    if result.is_qualitative():          # its truth values as the states that hold
+        out = np.zeros(model.nr_states, dtype=bool)
+        out[list(result.get_truth_values_vector())] = True
+        return out
+    return np.array([result.get_value(i) for i in range(model.nr_states)], dtype=float)
+
+
+def agree(ours: np.ndarray, storm: np.ndarray) -> bool:
+    both_inf = np.isinf(ours) & np.isinf(storm)
+    return bool(np.all(both_inf | np.isclose(ours, storm, atol=1e-6, rtol=1e-6)))
+
+
+@pytest.mark.oracle("stormpy")
+@settings(max_examples=12, deadline=None)
+@given(st.integers(0, 10**6), st.integers(3, 24), st.sampled_from(["mdp", "dtmc"]))
+def test_every_new_form_equals_storm_in_every_state(tmp_path_factory, seed, n, kind):
+    model = ec_model(seed, n, kind)
+    path = tmp_path_factory.mktemp("ec") / "m.drn"
+    path.write_text(write_drn(model))
+    for text in MDP_QUERIES if kind == "mdp" else DTMC_QUERIES:
+        ours = check(model, parse_property(text))
+        storm = storm_all(path, text)
+        assert agree(ours.values, storm), (text, ours.values, storm)
+        assert ours.lower <= ours.value <= ours.upper
+
+
+@pytest.mark.oracle("stormpy")
+@settings(max_examples=8, deadline=None)
+@given(st.integers(0, 10**6), st.integers(3, 20))
+def test_filters_reduce_storms_values(tmp_path_factory, seed, n):
+    model = ec_model(seed, n, "mdp")
+    path = tmp_path_factory.mktemp("ec") / "m.drn"
+    path.write_text(write_drn(model))
+    labels = model.mdp.labels
+    cases = [("max", 'Pmax=? [F "a"]', labels["b"]), ("avg", 'Rmin=? [C<=3]', None),
+             ("sum", 'LRAmax=? ["b"]', ~labels["a"]), ("min", 'Rmin=? [F "a"]',
+                                                       labels["a"] | labels["b"])]
+    for op, inner, where in cases:
+        mask = np.ones(n, dtype=bool) if where is None else where
+        if not mask.any():
+            continue
+        states = '"b"' if op == "max" else "true" if where is None else \
+            '!"a"' if op == "sum" else '"a" | "b"'
+        got = check_filter(model, parse_any(f"filter({op}, {inner}, {states})"))
+        values = storm_all(path, inner)[mask]
+        want = {"max": np.max, "avg": np.mean, "sum": np.sum, "min": np.min}[op](values)
+        # Storm's values are within 1e-6 relative each: a sum of them within that
+        assert got.value == pytest.approx(want, rel=1e-5, abs=1e-6) or (
+            np.isinf(want) and got.value == want)
+    holds = storm_all(path, 'Pmax>=0.5 [F "a"]')
+    got = check_filter(model, parse_any('filter(count, Pmax>=0.5 [F "a"], true)'))
+    assert got.value == holds.sum()
+    got = check_filter(model, parse_any('filter(forall, Pmax>=0.5 [F "a"], "b")'))
+    assert got.holds == bool(np.all(holds[labels["b"]]))
+    got = check_filter(model, parse_any('filter(exists, "a" & "b")'))     # default: initial
+    assert got.holds == bool(labels["a"][0] and labels["b"][0])
+
+
+def test_rmin_collapses_end_components_of_reward_0(tmp_path):
+    # state 0 can loop for nothing (b) or gamble towards the goal (a); the loop must not win
+    text = """@type: MDP
+@parameters
+
+@reward_models
+r
+@nr_states
+4
+@nr_choices
+6
+@model
+state 0 [0] init
+\taction a [1]
+\t\t1 : 0.5
+\t\t2 : 0.5
+\taction b [0]
+\t\t0 : 1
+state 1 [2] goal
+\taction a [0]
+\t\t1 : 1
+state 2 [0]
+\taction a [3]
+\t\t3 : 1
+\taction b [1]
+\t\t0 : 1
+state 3 [1] goal
+\taction a [0]
+\t\t2 : 1
+"""
+    model = read_drn(text)
+    found = check(model, parse_property('Rmin=? [F "goal"]'))
+    assert list(found.values) == pytest.approx([2.5, 0.0, 3.0, 0.0])
+    assert "collapsed" in found.method
+    # the strategy it gives reaches the goal: state 0 gambles, state 2 returns
+    assert model.mdp.row_action[found.policy[0]] == 0
+    total = check(model, parse_property('Rmin=? [C]'))
+    assert list(total.values) == pytest.approx([0.0, np.inf, 1.0, 2.0])
+
+
+def test_a_periodic_chain_has_the_cesaro_limit():
+    # 0 -> 1 -> 2 -> 0 deterministically: a third of the time in each
+    mdp = MDP.from_rows(np.arange(3), np.zeros(3, dtype=np.int64), np.arange(3),
+                        np.array([1, 2, 0]), np.ones(3), np.zeros(3), 3, gamma=1.0, initial=0,
+                        labels={"a": np.array([True, False, False])})
+    model = ExplicitModel(mdp=mdp, rewards={"r": RewardStructure(state=np.array([3.0, 0, 0]))},
+                          kind="dtmc", source="cycle", default="r")
+    assert check(model, parse_property('S=? ["a"]')).value == pytest.approx(1 / 3)
+    assert check(model, parse_property('R=? [S]')).value == pytest.approx(1.0)
+    assert check(model, parse_property('R=? [C]')).value == np.inf
+    assert check(model, parse_property('R=? [I=3]')).value == 3.0
+
+
+@pytest.mark.parametrize("text, fault", [
+    ('Rmax=? [I=2]', "no state rewards"),
+    ('Pmax=? [F P=? [F "a"]]', "needs a bound"),
+    ('S=? ["a"]', "LRAmax=?/LRAmin=?"),
+    ('filter(count, Pmax=? [F "a"])', "not a value"),
+    ('filter(magic, "a")', "column 8: 'filter(magic, \"a\")': unexpected"),
+    ('S>=1.5 ["a"]', "must lie in [0, 1]"),
+])
+def test_bad_new_forms_are_one_line_naming_the_column(tmp_path, capsys, text, fault):
+    model = ec_model(1, 6, "mdp")
+    only_choice = ExplicitModel(mdp=model.mdp, rewards={"r": RewardStructure(
+        choice=model.rewards["r"].per_row(model.mdp))}, kind="mdp", source="m", default="r")
+    path = tmp_path / "m.drn"
+    path.write_text(write_drn(only_choice))
+    code = main(["check", "--drn", str(path), text])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and fault in err, err
+
+
+def test_the_new_forms_on_a_pwd_model_are_the_unrolled_forms(capsys):
+    import json
+
+    from rtplan import load_model
+    from rtplan.pwd.exported import explicit_model
+    model = load_model("yuan2021")
+    unrolled = explicit_model(model)
+    queries = ['R{"rounds"}max=? [C]', 'Rmin=? [LRA]', 'Smax=? ["bad"]',
+               'Pmax=? [F Pmin>=0.3 [F "stopped"]]', 'filter(max, Pmax=? [F "stopped"], "init")']
+    assert main(["check", "--json", *queries]) == 0
+    got = json.loads(capsys.readouterr().out)["results"]
+    for text, result in zip(queries, got, strict=True):
+        parsed = parse_any(text)
+        want = check_filter(unrolled, parsed).value if text.startswith("filter") else \
+            check(unrolled, parsed).value
+        assert result["value"] == pytest.approx(want, abs=1e-12), text
+    assert main(["check", "--policy", "clinician-rule", "--json", 'R{"rounds"}=? [C]']) == 0
+    rounds = json.loads(capsys.readouterr().out)["results"][0]["value"]
+    from rtplan.pwd.evaluate import evaluate
+    from rtplan.pwd.forms import compile_episodic
+    from rtplan.strategies.rows import strategy_rows
+    aug = compile_episodic(model)
+    assert rounds == pytest.approx(evaluate(aug, strategy_rows(aug, model.clinician))
+                                   .expected_rounds, abs=1e-9)
