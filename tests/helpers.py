@@ -347,3 +347,18 @@ def every_subcommand(model_path: Path, out: Path, capsys, check: tuple[str, ...]
         code = main([*argv, *m] if argv[0] != "model" else [*argv, *m[:2]])
         err = capsys.readouterr().err
         assert code == 0, (argv, err)
+
+
+def assert_kernel_is_unrolled(model, queries, reward_set: str = "A") -> None:
+    """Each query on the episodic form's round kernel equals the engine's checker on the
+    unrolled export, to 1e-9."""
+    import pytest
+
+    from rtplan.checking.kernel import check_kernel, kernel_model
+    from rtplan.mdp.props.check import check
+    from rtplan.mdp.props.parse import parse_property
+    from rtplan.pwd.exported import explicit_model
+    kernel, explicit = kernel_model(model, reward_set), explicit_model(model)
+    for q in queries:
+        assert check_kernel(kernel, parse_property(q)).value == \
+            pytest.approx(check(explicit, parse_property(q)).value, abs=1e-9), q

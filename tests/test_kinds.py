@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from helpers import (
+    assert_kernel_is_unrolled,
     every_subcommand,
     random_factor_model_text,
     random_kinds_model_text,
@@ -22,12 +23,10 @@ from hypothesis import strategies as st
 from rtplan import compile_episodic, load_model
 from rtplan.checking.kernel import check_kernel, kernel_model
 from rtplan.cli.main import main
-from rtplan.mdp.props.check import check
 from rtplan.mdp.props.parse import parse_property
 from rtplan.model import to_explicit_toml
 from rtplan.pwd.evaluate import evaluate
 from rtplan.pwd.exact import solve_exact
-from rtplan.pwd.exported import explicit_model
 from rtplan.strategies.rows import strategy_rows
 
 WAYS = [(1, "cycle"), (2, "cycle"), (2, "drawn"), (3, "cycle"), (3, "drawn"), (2, "robot"),
@@ -53,10 +52,7 @@ def queries(model) -> list[str]:
 def test_the_kernel_checker_equals_the_generic_engine_on_the_unrolled_export(
         tmp_path_factory, seed, way):
     model, _ = kinds_model(tmp_path_factory.mktemp("k"), seed, *way)
-    kernel, explicit = kernel_model(model, "A"), explicit_model(model)
-    for q in queries(model):
-        assert check_kernel(kernel, parse_property(q)).value == \
-            pytest.approx(check(explicit, parse_property(q)).value, abs=1e-9), q
+    assert_kernel_is_unrolled(model, queries(model))
 
 
 @pytest.mark.oracle("stormpy")

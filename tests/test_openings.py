@@ -10,19 +10,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import every_subcommand, random_kinds_model_text, storm_on_both_exports
+from helpers import (
+    assert_kernel_is_unrolled,
+    every_subcommand,
+    random_kinds_model_text,
+    storm_on_both_exports,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rtplan import compile_episodic, load_model
 from rtplan.checking.kernel import check_kernel, kernel_model
 from rtplan.cli.main import main
-from rtplan.mdp.props.check import check
 from rtplan.mdp.props.parse import parse_property
 from rtplan.model import to_explicit_toml
 from rtplan.pwd.evaluate import evaluate
 from rtplan.pwd.exact import solve_exact
-from rtplan.pwd.exported import explicit_model
 from rtplan.strategies.rows import strategy_rows
 
 # (kinds, next kind, first kind)
@@ -61,10 +64,7 @@ def test_the_opening_is_one_state_whose_rows_copy_the_start_states(tmp_path):
 def test_the_kernel_checker_equals_the_generic_engine_on_the_unrolled_export(
         tmp_path_factory, seed, way):
     model, _ = opening_model(tmp_path_factory.mktemp("o"), seed, *way)
-    kernel, explicit = kernel_model(model, "A"), explicit_model(model)
-    for q in QUERIES:
-        assert check_kernel(kernel, parse_property(q)).value == \
-            pytest.approx(check(explicit, parse_property(q)).value, abs=1e-9), q
+    assert_kernel_is_unrolled(model, QUERIES)
 
 
 @pytest.mark.oracle("stormpy")

@@ -118,14 +118,9 @@ def min_reach_reward(mdp: MDP, reward: np.ndarray, target: np.ndarray, sure: np.
     rows = old_row[found.rows]
     rows = np.where(rows >= 0, rows, mdp.row_start[:-1])
     members = np.flatnonzero(component >= 0)
-    for c in np.unique(component[members]):            # walk to the member whose row leaves
+    for c in np.unique(component[members]):
         here = component == c
-        leaving = rows[rep[np.flatnonzero(here)[0]]]
-        owner = np.zeros(mdp.n_states, dtype=bool)
-        owner[mdp.row_state[leaving]] = True
-        walk = attractor(mdp, owner, internal & here[mdp.row_state])
-        rows = np.where(here & ~owner, walk, rows)
-        rows[mdp.row_state[leaving]] = leaving
+        rows = _walk_out(mdp, rows, here, rows[rep[np.flatnonzero(here)[0]]], internal)
     return Solved(values=values, rows=rows, iterations=found.iterations,
                   converged=found.converged, residual=found.residual,
                   collapsed=int(component.max()) + 1)
@@ -260,15 +255,23 @@ def _stay_or_leave(mdp: MDP, reward: np.ndarray, component: np.ndarray, internal
         if is_stay[r]:
             rows = np.where(here, inner, rows)
             continue
-        leaving = source[r]
-        owner = np.zeros(n, dtype=bool)
-        owner[mdp.row_state[leaving]] = True
-        walk = attractor(mdp, owner, internal & here[mdp.row_state])
-        rows = np.where(here & ~owner, walk, rows)
-        rows[mdp.row_state[leaving]] = leaving
+        rows = _walk_out(mdp, rows, here, source[r], internal)
     return Solved(values=values, rows=rows, iterations=found.iterations,
                   converged=found.converged, residual=found.residual,
                   collapsed=int(reps.size))
+
+
+def _walk_out(mdp: MDP, rows: np.ndarray, here: np.ndarray, leaving: int,
+              internal: np.ndarray) -> np.ndarray:
+    """``rows`` with the strategy of a collapsed component (``here``) that leaves it by the
+    row ``leaving``: its owner takes it, the other members walk to the owner along the
+    component's own rows (an attractor: almost surely, as they communicate)."""
+    owner = np.zeros(mdp.n_states, dtype=bool)
+    owner[mdp.row_state[leaving]] = True
+    walk = attractor(mdp, owner, internal & here[mdp.row_state])
+    rows = np.where(here & ~owner, walk, rows)
+    rows[mdp.row_state[leaving]] = leaving
+    return rows
 
 
 def mec_gain(mdp: MDP, reward: np.ndarray, members: np.ndarray, internal: np.ndarray,
