@@ -446,7 +446,7 @@ def _long_run(mdp: MDP, reward: np.ndarray, maximise: bool):
     """The long-run average of the per-row ``reward``: ``S``/``LRA`` (:mod:`.endcomp`)."""
     from .endcomp import long_run
     found = long_run(mdp, reward, maximise)
-    half = found.half + found.residual
+    half = found.half if found.half else found.residual
     return _Found(values=found.values, policy=found.rows,
                   method=(f"the gain of each of the {found.collapsed} maximal end components "
                           "(a stationary distribution, or a linear program proven by its "

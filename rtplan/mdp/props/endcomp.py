@@ -94,6 +94,24 @@ def zero_components(mdp: MDP, reward: np.ndarray, inside: np.ndarray,
     return end_components(mdp, inside, allowed & (reward == 0))
 
 
+def solve_proper(mdp: MDP, reward: np.ndarray, rest: np.ndarray, allowed: np.ndarray,
+                 rows: np.ndarray, maximise: bool) -> Solved:
+    """:func:`ssp_iteration` where every allowed strategy reaches the states outside
+    ``rest``: by exact solves up to :data:`rtplan.mdp.reach.EXACT_LIMIT` states (a sparse LU
+    of a graph without structure fills in), else by value iteration proven from both sides
+    (:func:`rtplan.mdp.reach.verified_values`), back to the exact solves where it proves
+    nothing and the LU is affordable."""
+    from ..reach import EXACT_LIMIT, lu_affordable, verified_values
+    if rest.size > EXACT_LIMIT:
+        found = verified_values(mdp, reward, 1.0, rest, allowed, maximise,
+                                go_on=lambda: not lu_affordable(mdp, rest))
+        if found is not None:
+            return Solved(values=found.values, rows=found.rows, iterations=found.iterations,
+                          converged=found.converged, residual=found.residual,
+                          half=found.bound)
+    return ssp_iteration(mdp, reward, rest, allowed, rows, maximise)
+
+
 def min_reach_reward(mdp: MDP, reward: np.ndarray, target: np.ndarray, sure: np.ndarray,
                      allowed: np.ndarray,
                      zero: tuple[np.ndarray, np.ndarray] | None = None) -> Solved:
@@ -117,10 +135,8 @@ def min_reach_reward(mdp: MDP, reward: np.ndarray, target: np.ndarray, sure: np.
     values = found.values[rep]
     rows = old_row[found.rows]
     rows = np.where(rows >= 0, rows, mdp.row_start[:-1])
-    members = np.flatnonzero(component >= 0)
-    for c in np.unique(component[members]):
-        here = component == c
-        rows = _walk_out(mdp, rows, here, rows[rep[np.flatnonzero(here)[0]]], internal)
+    members = component >= 0
+    rows = _walk_out(mdp, rows, members, rows[rep[members]], internal)
     return Solved(values=values, rows=rows, iterations=found.iterations,
                   converged=found.converged, residual=found.residual,
                   collapsed=int(component.max()) + 1)
@@ -179,14 +195,26 @@ def long_run(mdp: MDP, reward: np.ndarray, maximise: bool) -> Solved:
     n_mec = int(component.max(initial=-1)) + 1
     gains, half = np.zeros(n_mec), np.zeros(n_mec)
     inner = np.full(mdp.n_states, -1)          # each member's row in its component's optimum
-    for c in range(n_mec):
-        gains[c], half[c], rows_c = mec_gain(mdp, reward, component == c, internal, maximise)
-        inner[component == c] = rows_c
+    size = np.bincount(component[component >= 0], minlength=n_mec)
+    # a component of one state: its rows inside are self-loops, the best of them its gain
+    single = (component >= 0) & (size[np.maximum(component, 0)] == 1)
+    if single.any():
+        q = np.where(internal & single[mdp.row_state], reward, -np.inf if maximise else np.inf)
+        best, rows = mdp.group_max(q, minimise=not maximise)
+        gains[component[single]] = best[single]
+        inner[single] = rows[single]
+    order = np.argsort(component, kind="stable")
+    bounds = np.searchsorted(component[order], np.arange(n_mec + 1))
+    for c in np.flatnonzero(size > 1):
+        here = np.zeros(mdp.n_states, dtype=bool)
+        here[order[bounds[c]:bounds[c + 1]]] = True
+        gains[c], half[c], rows_c = mec_gain(mdp, reward, here, internal, maximise)
+        inner[here] = rows_c
     found = _stay_or_leave(mdp, np.zeros(mdp.n_rows), component, internal, gains, maximise,
                            np.ones(mdp.n_states, dtype=bool), inner)
     return Solved(values=found.values, rows=found.rows, iterations=found.iterations,
                   converged=found.converged, residual=found.residual,
-                  half=float(half.max(initial=0.0)), collapsed=n_mec)
+                  half=float(half.max(initial=0.0)) + found.half, collapsed=n_mec)
 
 
 def _stay_or_leave(mdp: MDP, reward: np.ndarray, component: np.ndarray, internal: np.ndarray,
@@ -240,8 +268,8 @@ def _stay_or_leave(mdp: MDP, reward: np.ndarray, component: np.ndarray, internal
     start = model.row_start[:-1].copy()
     stay_at = np.flatnonzero(is_stay)
     start[state[stay_at]] = stay_at
-    found = ssp_iteration(model, row_reward, np.flatnonzero(live),
-                          np.ones(model.n_rows, dtype=bool), start, maximise)
+    found = solve_proper(model, row_reward, np.flatnonzero(live),
+                         np.ones(model.n_rows, dtype=bool), start, maximise)
     values = found.values[:n][rep]
     chosen = found.rows[:n][rep]
     rows = np.where(source[chosen] >= 0, source[chosen], mdp.row_start[:-1])
@@ -249,27 +277,29 @@ def _stay_or_leave(mdp: MDP, reward: np.ndarray, component: np.ndarray, internal
         inner = np.minimum.reduceat(np.where(internal, np.arange(mdp.n_rows), mdp.n_rows),
                                     mdp.row_start[:-1])
         inner = np.where(inner < mdp.n_rows, inner, mdp.row_start[:-1])
-    for c in np.unique(component[component >= 0]):
-        here = component == c
-        r = chosen[np.flatnonzero(here)[0]]
-        if is_stay[r]:
-            rows = np.where(here, inner, rows)
-            continue
-        rows = _walk_out(mdp, rows, here, source[r], internal)
+    members = component >= 0
+    staying = members & is_stay[chosen]
+    rows = np.where(staying, inner, rows)
+    leaving = members & ~staying
+    rows = _walk_out(mdp, rows, leaving, source[chosen[leaving]], internal)
     return Solved(values=values, rows=rows, iterations=found.iterations,
-                  converged=found.converged, residual=found.residual,
+                  converged=found.converged, residual=found.residual, half=found.half,
                   collapsed=int(reps.size))
 
 
-def _walk_out(mdp: MDP, rows: np.ndarray, here: np.ndarray, leaving: int,
+def _walk_out(mdp: MDP, rows: np.ndarray, members: np.ndarray, leaving: np.ndarray,
               internal: np.ndarray) -> np.ndarray:
-    """``rows`` with the strategy of a collapsed component (``here``) that leaves it by the
-    row ``leaving``: its owner takes it, the other members walk to the owner along the
-    component's own rows (an attractor: almost surely, as they communicate)."""
+    """``rows`` with the strategy of the collapsed components whose ``members`` (bool per
+    state) leave them, each by its row (``leaving``: per member, its component's leaving
+    row): the owner takes it, the other members walk to the owner along the component's own
+    rows (an attractor, almost surely: they communicate, and internal rows stay in their
+    component, so one attractor serves every component at once)."""
+    if not members.any():
+        return rows
     owner = np.zeros(mdp.n_states, dtype=bool)
     owner[mdp.row_state[leaving]] = True
-    walk = attractor(mdp, owner, internal & here[mdp.row_state])
-    rows = np.where(here & ~owner, walk, rows)
+    walk = attractor(mdp, owner, internal & members[mdp.row_state])
+    rows = np.where(members & ~owner, walk, rows)
     rows[mdp.row_state[leaving]] = leaving
     return rows
 
@@ -283,7 +313,7 @@ def mec_gain(mdp: MDP, reward: np.ndarray, members: np.ndarray, internal: np.nda
     rows = np.flatnonzero(internal & members[mdp.row_state])
     local = np.full(mdp.n_states, -1)
     local[states] = np.arange(states.size)
-    p = mdp.csr()[rows][:, states].tocsr()
+    p = _local_rows(mdp, rows, local, states.size)
     at = local[mdp.row_state[rows]]
     sign = 1.0 if maximise else -1.0
     r = sign * reward[rows]                     # the maximum of sign * reward, throughout
@@ -329,6 +359,20 @@ def mec_gain(mdp: MDP, reward: np.ndarray, members: np.ndarray, internal: np.nda
     out[states[bottom]] = rows[choice[bottom]]
     lower = gain
     return sign * lower, max(0.0, upper - lower), out[members]
+
+
+def _local_rows(mdp: MDP, rows: np.ndarray, local: np.ndarray, n: int):
+    """The ``rows`` as a CSR matrix over a component's own states (``local``: each state's
+    number there, -1 outside; the rows' positive entries all stay inside), without touching
+    the rest of the model."""
+    from scipy.sparse import csr_matrix
+    counts = np.diff(mdp.indptr)[rows]
+    at = np.repeat(mdp.indptr[rows], counts) + _ranges(counts)
+    column = local[mdp.indices[at]]
+    keep = column >= 0
+    entry_row = np.repeat(np.arange(rows.size), counts)
+    return csr_matrix((mdp.data[at][keep], (entry_row[keep], column[keep])),
+                      shape=(rows.size, n))
 
 
 def _chain_gain(p, r: np.ndarray, best_class: bool = False):
