@@ -40,12 +40,12 @@ def variants(model) -> dict[str, object]:
 def first_variants(model) -> dict[str, object]:
     """The model with each way of finding the first kind (the next kind as the model has it)."""
     kinds = model.kinds
-    n, J = kinds.base.n_states, kinds.n_kinds
-    start = model.initial - kinds.first * n           # the initial state of the first name
+    J = kinds.n_kinds
+    starts = kinds.starts(model.initial)               # the initial state under each kind
 
     def opening(how: str | None, first: int = 0, p=None):
         return dataclasses.replace(
-            model, initial=start + first * n, change_to=int(kinds.change_to[first]),
+            model, initial=int(starts[first]), change_to=int(kinds.change_to[first]),
             kinds=dataclasses.replace(kinds, opening=how, first=first, first_probabilities=p))
 
     out = {"the robot chooses the first": opening("robot")}

@@ -168,6 +168,8 @@ def test_the_structured_kernel_equals_the_generic_engine(tmp_path_factory, seed,
 @pytest.mark.parametrize("way", [WAYS[2], WAYS[4]])
 def test_drawn_models_at_infinite_concentration_are_the_model_and_gradients_are_exact(
         tmp_path, way):
+    import dataclasses
+
     from rtplan.mdp import backward_induction
     from rtplan.sensitivity.gradient import gradients
     from rtplan.sensitivity.sampling import sample_models
@@ -195,19 +197,18 @@ def test_drawn_models_at_infinite_concentration_are_the_model_and_gradients_are_
     start = aug.pwd[aug.opening.starts[-1]]
     a = int(np.argmax(np.abs(grads.value[:, start]).sum(axis=1)))
     nz = np.flatnonzero(model.transitions[a, start] > 0)
-    if nz.size >= 2:
-        h, (i, j) = 1e-6, nz[:2]
-        values = []
-        for d in (h, -h):
-            P = model.transitions.copy()
-            P[a, start, i] += d
-            P[a, start, j] -= d
-            import dataclasses
-            moved = dataclasses.replace(model, transitions=P)
-            values.append(solve_exact(moved, "A").value)
-        quotient = (values[0] - values[1]) / (2 * h)
-        assert grads.value[a, start, i] - grads.value[a, start, j] == pytest.approx(
-            quotient, rel=1e-4, abs=1e-6)
+    assert nz.size >= 2          # a direction within the row to move mass along
+    h, (i, j) = 1e-6, nz[:2]
+    values = []
+    for d in (h, -h):
+        P = model.transitions.copy()
+        P[a, start, i] += d
+        P[a, start, j] -= d
+        moved = dataclasses.replace(model, transitions=P)
+        values.append(solve_exact(moved, "A").value)
+    quotient = (values[0] - values[1]) / (2 * h)
+    assert grads.value[a, start, i] - grads.value[a, start, j] == pytest.approx(
+        quotient, rel=1e-4, abs=1e-6)
 
 
 def test_the_learners_choose_the_first_kind_and_their_strategies_are_exact(tmp_path):

@@ -434,9 +434,11 @@ def _total(mdp: MDP, reward: np.ndarray, query: Query, maximise: bool):
                   "both, the sum over an infinite run may have no value)")
         sign, maximise = -1.0, not maximise
     found = total_reward(mdp, sign * reward, maximise)
+    how = (f"infinite where an end component of positive reward is reached; the "
+           f"{found.collapsed} of reward 0 collapsed, with a choice to stay" if maximise else
+           "the least reward to reach an end component of reward 0")
     return _Found(values=sign * found.values, policy=found.rows,
-                  method=("end components of reward 0 collapsed "
-                          f"({found.collapsed}), then policy iteration (exact solves)"),
+                  method=f"total reward: {how}, then policy iteration (exact solves)",
                   algorithm="exact", iterations=found.iterations, converged=found.converged,
                   stopping_rule="no state can improve", residual=found.residual,
                   half=found.residual, bound=found.residual)

@@ -159,34 +159,26 @@ def total_reward(mdp: MDP, reward: np.ndarray, maximise: bool) -> Solved:
                       residual=found.residual, collapsed=found.collapsed)
     from ..graph import prob1e
     from ..reach import absorbing_at
-    zero, _ = end_components(mdp, everywhere, reward == 0)
+    zero, free = end_components(mdp, everywhere, reward == 0)
     target = zero >= 0
     reduced, _ = absorbing_at(mdp, target)
     sure = prob1e(reduced, target) | target
     allowed = sure[mdp.row_state] & stays(mdp, sure) & ~target[mdp.row_state]
     found = min_reach_reward(mdp, np.where(target[mdp.row_state], 0.0, reward), target, sure,
                              allowed)
-    # in Z, stay in the end component of reward 0 (its own rows, each of reward 0)
-    staying = attractor(mdp, np.zeros(mdp.n_states, dtype=bool), np.zeros(mdp.n_rows, bool))
-    inside_rows = (reward == 0) & (zero >= 0)[mdp.row_state]
-    first_inside = np.minimum.reduceat(np.where(inside_rows & _stays_in(mdp, zero),
-                                                np.arange(mdp.n_rows), mdp.n_rows),
-                                       mdp.row_start[:-1])
-    staying = np.where(first_inside < mdp.n_rows, first_inside, staying)
-    rows = np.where(target, staying, found.rows)
+    # in Z, stay in the end component of reward 0 by its own rows (each of reward 0)
+    rows = np.where(target, first_row(mdp, free), found.rows)
     return Solved(values=np.where(sure, np.where(target, 0.0, found.values), np.inf),
                   rows=rows, iterations=found.iterations, converged=found.converged,
                   residual=found.residual, collapsed=found.collapsed)
 
 
-def _stays_in(mdp: MDP, component: np.ndarray) -> np.ndarray:
-    """Rows whose positive entries all stay in their state's component (-1: none)."""
-    entry_row = np.repeat(np.arange(mdp.n_rows), np.diff(mdp.indptr))
-    mine = component[mdp.row_state][entry_row]
-    leaves = (component[mdp.indices] != mine) & (mdp.data > 0)
-    out = np.ones(mdp.n_rows, dtype=bool)
-    out[entry_row[leaves]] = False
-    return out & (component[mdp.row_state] >= 0)
+def first_row(mdp: MDP, rows: np.ndarray) -> np.ndarray:
+    """Per state, its first row among ``rows`` (bool per row), or its first row if it has
+    none there."""
+    first = np.minimum.reduceat(np.where(rows, np.arange(mdp.n_rows), mdp.n_rows),
+                                mdp.row_start[:-1])
+    return np.where(first < mdp.n_rows, first, mdp.row_start[:-1])
 
 
 def long_run(mdp: MDP, reward: np.ndarray, maximise: bool) -> Solved:
@@ -274,9 +266,7 @@ def _stay_or_leave(mdp: MDP, reward: np.ndarray, component: np.ndarray, internal
     chosen = found.rows[:n][rep]
     rows = np.where(source[chosen] >= 0, source[chosen], mdp.row_start[:-1])
     if inner is None:
-        inner = np.minimum.reduceat(np.where(internal, np.arange(mdp.n_rows), mdp.n_rows),
-                                    mdp.row_start[:-1])
-        inner = np.where(inner < mdp.n_rows, inner, mdp.row_start[:-1])
+        inner = first_row(mdp, internal)
     members = component >= 0
     staying = members & is_stay[chosen]
     rows = np.where(staying, inner, rows)
