@@ -15,7 +15,7 @@ LAYERS = [
     {"pwd"},                                        # its semantics
     {"strategies"},                                 # the strategies a user can name
     {"checking", "data", "ql", "sensitivity", "gym"},
-    {"paper"},
+    {"paper", "explain"},                           # readable rules use the checkers
     {"sweep"},
     {"__init__"},                                   # rtplan itself: its version, its names
     {"cli", "__main__"},

@@ -13,7 +13,7 @@ Two exact methods that must agree:
   that breakpoint: follow A with probability ``w`` and B otherwise (chosen once, at the
   start), ``w = (V_C(B) - budget) / (V_C(B) - V_C(A))``; by LP duality nothing does better.
 * :func:`occupancy_lp`: the same problem as an LP over the occupancy measures of the MDP
-  unrolled in time (cvxpy + Clarabel), a cross-check.
+  unrolled in time (HiGHS, through scipy), a cross-check.
 """
 
 from __future__ import annotations
@@ -194,28 +194,32 @@ def occupancy_lp(h: FiniteHorizon, reward: np.ndarray, cost: np.ndarray, budget:
     ``max sum_t gamma^t reward . x_t`` s.t. the flow of round t+1 is what round t sends and
     ``sum_t cost . x_t <= budget``; returns (value, cost), or None if infeasible. Variables:
     horizon x rows, so it is a cross-check for small models."""
-    import cvxpy as cp
     from scipy import sparse
+    from scipy.optimize import linprog
 
-    from .lp import solve_with_clarabel
+    from .errors import SolverError
     mdp, horizon = h.kernel, h.horizon
     gamma = mdp.gamma if gamma is None else gamma
     n, m = mdp.n_states, mdp.n_rows
-    x = cp.Variable((horizon, m), nonneg=True)
+    # x flattened round by round: x[t * m + r]
     own = sparse.csr_array((np.ones(m), (mdp.row_state, np.arange(m))), shape=(n, m))
     into = mdp.csr().T.tocsr()                      # (n, m): what each row sends to a state
     start = np.zeros(n)
     start[mdp.initial] = 1.0
-    flows = [own @ x[0] == start]
-    flows += [own @ x[t + 1] == into @ x[t] for t in range(horizon - 1)]
-    weights = gamma ** np.arange(horizon)
-    objective = cp.sum(cp.multiply(weights[:, None] * reward[None, :], x))
-    spent = cp.sum(x @ cost)
-    problem = cp.Problem(cp.Maximize(objective), [*flows, spent <= budget])
-    try:
-        solve_with_clarabel(problem, "constrained occupancy LP")
-    except Exception:
-        if problem.status in ("infeasible", "infeasible_inaccurate"):
-            return None
-        raise
-    return float(objective.value), float(spent.value)
+    first = sparse.hstack([own, sparse.csr_array((n, (horizon - 1) * m))])
+    later = sparse.kron(sparse.eye(horizon - 1, horizon, k=1), own) \
+        - sparse.kron(sparse.eye(horizon - 1, horizon), into)
+    flows = sparse.vstack([first, later]).tocsr()
+    weights = np.repeat(gamma ** np.arange(horizon), m) * np.tile(reward, horizon)
+    spent = np.tile(cost, horizon)
+    # HiGHS: simplex with crossover, so "optimal" is an optimal basis (no interior point's
+    # inaccurate end)
+    found = linprog(-weights, A_ub=spent[None, :], b_ub=[budget], A_eq=flows,
+                    b_eq=np.concatenate([start, np.zeros((horizon - 1) * n)]),
+                    bounds=(0, None), method="highs")
+    if found.status == 2:
+        return None
+    if found.status != 0:
+        raise SolverError(f"constrained occupancy LP: HiGHS ended with status {found.status} "
+                          f"({found.message})")
+    return float(weights @ found.x), float(spent @ found.x)

@@ -215,6 +215,42 @@ class FiniteHorizon:
         return forward_values(mdp.csr_arrays, mdp.reward, np.ascontiguousarray(rows), mdp.initial,
                               self.horizon, mdp.gamma)
 
+    def optimum_within(self, fixed: np.ndarray, cost: np.ndarray | None = None,
+                       lam: float = 0.0) -> np.ndarray:
+        """The optimum of each of many partly fixed strategies, from the initial state.
+
+        Strategy b imposes the row ``fixed[b, t, x]`` where it is >= 0 and leaves every other
+        (t, x) free; the backward induction of ``max V_R - lam V_C`` over what is free
+        (``V_R`` the kernel's reward discounted, ``V_C`` the per-row ``cost`` undiscounted, 0
+        without one) bounds from above every strategy that agrees with the fixed rows, and
+        equals the value of a strategy fixed in every (t, x) where it has a choice. Round t
+        visits the states :attr:`reached` marks (compiled, parallel over strategies).
+
+        Parameters
+        ----------
+        fixed : ndarray of int, shape (B, horizon, n_states)
+            A row of the state, or -1 (free).
+        cost : ndarray, shape (n_rows,), optional
+        lam : float
+            The multiplier of ``V_C`` (>= 0 gives an upper bound of ``V_R`` over the strategies
+            with ``V_C <= c`` once ``lam * c`` is added).
+
+        Returns
+        -------
+        ndarray, shape (B, 2)
+            ``V_R`` and ``V_C`` of each scalarised optimum (ties to the first row).
+        """
+        from .horizonloops import fixed_pass
+        mdp = self.kernel
+        fixed = np.asarray(fixed)
+        if fixed.ndim != 3 or fixed.shape[1:] != (self.horizon, mdp.n_states):
+            raise ValueError(f"fixed rows need shape (B, {self.horizon}, {mdp.n_states}), "
+                             f"not {fixed.shape}")
+        cost = np.zeros(mdp.n_rows) if cost is None else np.asarray(cost, dtype=float)
+        return fixed_pass(mdp.csr_arrays, mdp.reward, cost, float(mdp.gamma), self.horizon,
+                          self.reached, float(lam), np.ascontiguousarray(fixed, dtype=np.int64),
+                          mdp.initial)
+
     @cached_property
     def reached(self) -> np.ndarray:
         """``reached[t]``: the states the initial state reaches in exactly t rounds,

@@ -6,6 +6,8 @@ numpy computation of :class:`~rtplan.mdp.horizon.FiniteHorizon`, which documents
   strategies;
 * :func:`scalarised_pass`: :meth:`FiniteHorizon.scalarised`, the backward induction of
   ``V_R - lam V_C`` with its tie-break and the range of multipliers it proves;
+* :func:`fixed_pass`: :meth:`FiniteHorizon.optimum_within`, the backward induction of many
+  partly fixed strategies (the bounds and exact values of the rule search);
 * :func:`multiplier_range`, shared with the tabular fast path (:mod:`rtplan.mdp.tabular`).
 """
 
@@ -125,3 +127,40 @@ def multiplier_range(q_r, q_c, r, c):  # pragma: no cover - compiled
         elif dr > 0:
             lo = np.inf
     return lo, hi
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def fixed_pass(csr, reward, cost, gamma, horizon, active, lam, fixed,
+               initial):  # pragma: no cover - compiled
+    """Per strategy b, the backward induction of ``max V_R - lam V_C`` in which the rows
+    ``fixed[b, t, x] >= 0`` are imposed and every other (t, x) is free (parallel over b).
+    Returns (B, 2): V_R and V_C at ``initial`` of the scalarised optimum (ties to the first
+    row). With every deciding (t, x) fixed it is the exact evaluation of that strategy."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
+    n = row_start.size - 1
+    B = fixed.shape[0]
+    out = np.zeros((B, 2))
+    for b in prange(B):
+        # this round's and the next round's values, by parity (see forward_values)
+        v_r, v_c = np.zeros((2, n)), np.zeros((2, n))
+        for t in range(horizon - 1, -1, -1):
+            g = gamma ** t
+            now, nxt = t % 2, (t + 1) % 2
+            for x in range(n):
+                if not active[t, x]:
+                    continue
+                first, last = row_start[x], row_start[x + 1]
+                if fixed[b, t, x] >= 0:
+                    first, last = fixed[b, t, x], fixed[b, t, x] + 1
+                best, best_r, best_c = -np.inf, 0.0, 0.0
+                for r in range(first, last):
+                    a, c = g * reward[r], cost[r]
+                    for e in range(indptr[r], indptr[r + 1]):
+                        a += data[e] * v_r[nxt, indices[e]]
+                        c += data[e] * v_c[nxt, indices[e]]
+                    q = a - lam * c
+                    if q > best:
+                        best, best_r, best_c = q, a, c
+                v_r[now, x], v_c[now, x] = best_r, best_c
+        out[b, 0], out[b, 1] = v_r[0, initial], v_c[0, initial]
+    return out

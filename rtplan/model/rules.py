@@ -6,13 +6,16 @@ A *condition* names a set of states::
     condition := either ("or" either)*
     either    := negated ("and" negated)*
     negated   := "not" negated | "(" condition ")" | atom
-    atom      := FACTOR "=" LEVEL | FACTOR "!=" LEVEL | FACTOR "in" "{" LEVEL ("," LEVEL)* "}"
+    atom      := FACTOR ("=" | "!=" | "<" | "<=" | ">" | ">=") LEVEL
+               | FACTOR "in" "{" LEVEL ("," LEVEL)* "}"
                | "{" STATE ("," STATE)* "}" | RULE | "true" | "false"
 
 ``FACTOR`` and ``LEVEL`` are the model's own names, ``STATE`` a state's name (``NR-Neu-No``;
 it may leave out trailing factors: in a model with trigger kinds, every kind of that state),
-``RULE`` the name of a condition defined before it (``bad``). In a model file a condition is
-a string (``"emotion = Neg or confusion = Yes"``) or an array of state names.
+``RULE`` the name of a condition defined before it (``bad``). A factor's levels are ordered
+(lowest first, as the model lists them), so ``emotion >= Neu`` is ``emotion in {Neu, Pos}``.
+In a model file a condition is a string (``"emotion = Neg or confusion = Yes"``) or an array
+of state names.
 
 A *decision* picks one action per state: an ordered list of ``{when = condition, do =
 action}``, the first that holds wins, and a last entry ``{do = action}`` without ``when``
@@ -28,10 +31,12 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .space import Space
+from .space import Factored
 
-_TOKEN = re.compile(r"\s*(?:(!=|[=(){},])|([A-Za-z0-9_]+(?:-[A-Za-z0-9_]+)*))")
+_TOKEN = re.compile(r"\s*(?:(!=|<=|>=|[<>=(){},])|([A-Za-z0-9_]+(?:-[A-Za-z0-9_]+)*))")
 KEYWORDS = ("and", "or", "not", "in", "true", "false")
+_ORDER = {"<": np.less, "<=": np.less_equal, ">": np.greater, ">=": np.greater_equal}
+_TESTS = ("=", "!=", "in", *_ORDER)
 
 
 class RuleError(ValueError):
@@ -43,7 +48,7 @@ class RuleError(ValueError):
         self.fault = fault
 
 
-def condition_mask(rule, space: Space, named: Mapping[str, np.ndarray] | None = None
+def condition_mask(rule, space: Factored, named: Mapping[str, np.ndarray] | None = None
                    ) -> np.ndarray:
     """The states where ``rule`` holds, a boolean array over ``space``'s states.
 
@@ -62,7 +67,7 @@ def condition_mask(rule, space: Space, named: Mapping[str, np.ndarray] | None = 
     return _Parser(rule, space, dict(named or {})).parse()
 
 
-def decide(entries, space: Space, actions: tuple[str, ...],
+def decide(entries, space: Factored, actions: tuple[str, ...],
            named: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
     """The action index per state of a decision (a list of ``{when, do}`` tables).
 
@@ -87,14 +92,15 @@ def decide(entries, space: Space, actions: tuple[str, ...],
             holds = np.ones(space.n_states, dtype=bool)
         choice[(choice < 0) & holds] = actions.index(entry["do"])
     if (choice < 0).any():
-        missing = [space.names[s] for s in np.flatnonzero(choice < 0)]
-        raise RuleError(0, f"covers no action in {', '.join(missing[:4])}"
-                        + (", ..." if len(missing) > 4 else "")
+        uncovered = np.flatnonzero(choice < 0)
+        names = space.names
+        raise RuleError(0, f"covers no action in {', '.join(names[s] for s in uncovered[:4])}"
+                        + (", ..." if uncovered.size > 4 else "")
                         + " (end with an entry {do = action} for the rest)")
     return choice
 
 
-def _listed(names: list, space: Space) -> np.ndarray:
+def _listed(names: list, space: Factored) -> np.ndarray:
     """The listed states; a name may leave out trailing factors (``NR-Neu-No`` in a model
     with trigger kinds is that PwD state under every kind)."""
     mask = np.zeros(space.n_states, dtype=bool)
@@ -106,7 +112,7 @@ def _listed(names: list, space: Space) -> np.ndarray:
     return mask
 
 
-def _matching(name: str, space: Space) -> np.ndarray | None:
+def _matching(name: str, space: Factored) -> np.ndarray | None:
     """The states ``name`` names (itself, or all with those leading levels), or None."""
     parts = name.split("-")
     if len(parts) > len(space.factors):
@@ -123,7 +129,7 @@ def _matching(name: str, space: Space) -> np.ndarray | None:
 class _Parser:
     """Recursive descent over the tokens of one condition."""
 
-    def __init__(self, text: str, space: Space, named: dict[str, np.ndarray]):
+    def __init__(self, text: str, space: Factored, named: dict[str, np.ndarray]):
         self.space, self.named = space, named
         self.tokens: list[tuple[str, int]] = []     # (token, column)
         pos = 0
@@ -202,7 +208,7 @@ class _Parser:
             raise RuleError(column, f"expected a factor or a rule, found {name!r}")
         if name in ("true", "false"):
             return np.full(self.space.n_states, name == "true")
-        if self.peek() in ("=", "!=", "in"):
+        if self.peek() in _TESTS:
             return self.level_test(name, column)
         if name in self.named:
             return self.named[name].copy()
@@ -229,6 +235,8 @@ class _Parser:
                 raise RuleError(where, f"factor {name!r} has no level {level!r} (it has "
                                 f"{', '.join(levels)})")
             picked[levels.index(level)] = True
+        if op in _ORDER:
+            picked = _ORDER[op](np.arange(len(levels)), levels.index(wanted[0][0]))
         mask = picked[self.space.levels[:, i]]
         return ~mask if op == "!=" else mask
 

@@ -16,7 +16,7 @@ import itertools
 import re
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -41,6 +41,21 @@ class State(NamedTuple):
 def join(factors: tuple[Factor, ...], levels: tuple[int, ...]) -> str:
     """The name of the state with these level indices (``NR-Neu-No``)."""
     return "-".join(f.levels[i] for f, i in zip(factors, levels, strict=True))
+
+
+class Factored(Protocol):
+    """What the rule language reads of a space: its factors, each state's level indices, the
+    states' names (a :class:`Space`, or the decision cells of a rule search)."""
+
+    @property
+    def factors(self) -> tuple[Factor, ...]: ...
+    @property
+    def levels(self) -> np.ndarray: ...
+    @property
+    def n_states(self) -> int: ...
+    @property
+    def names(self) -> list[str]: ...
+    def factor(self, name: str) -> int: ...
 
 
 @dataclass(frozen=True, eq=False)

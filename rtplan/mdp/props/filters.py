@@ -67,7 +67,7 @@ def check_filter(model: ExplicitModel, flt: Filter, strategy: np.ndarray | None 
     if not where.any():
         raise PropertyError(flt.text, flt.column, "the filter's states are empty: no value to "
                             "reduce")
-    half = np.zeros(model.mdp.n_states)
+    half: np.ndarray = np.zeros(model.mdp.n_states)
     method, algorithm = "the state formula's truth values", "graph"
     if isinstance(flt.prop, Query):
         found = check(model, flt.prop, strategy, numerics)
