@@ -17,6 +17,7 @@ LAYERS = [
     {"checking", "data", "ql", "sensitivity", "gym"},
     {"paper", "explain"},                           # readable rules use the checkers
     {"sweep"},
+    {"explore"},                                    # the web page reads a study's parameters
     {"__init__"},                                   # rtplan itself: its version, its names
     {"cli", "__main__"},
 ]

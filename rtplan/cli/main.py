@@ -54,7 +54,8 @@ def _interrupted(exc: BaseException) -> NoReturn:
     os._exit(code)
 
 
-COMMANDS = ("solve", "compare-ql", "sensitivity", "model", "check", "pareto", "explain", "export",
+COMMANDS = ("solve", "compare-ql", "sensitivity", "model", "check", "pareto", "explain",
+            "explore", "export",
             "simulate", "fit", "study", "sweep")
 """The subcommands, in ``--help``'s order; each is the module of its name (``-`` as ``_``)."""
 

@@ -8,6 +8,8 @@ numpy computation of :class:`~rtplan.mdp.horizon.FiniteHorizon`, which documents
   ``V_R - lam V_C`` with its tie-break and the range of multipliers it proves;
 * :func:`fixed_pass`: :meth:`FiniteHorizon.optimum_within`, the backward induction of many
   partly fixed strategies (the bounds and exact values of the rule search);
+* :func:`total_pass`: the optimum of a reward over k steps from a terminal value (the
+  properties ``R [C<=k]``, ``R [I=k]``);
 * :func:`multiplier_range`, shared with the tabular fast path (:mod:`rtplan.mdp.tabular`).
 """
 
@@ -164,3 +166,29 @@ def fixed_pass(csr, reward, cost, gamma, horizon, active, lam, fixed,
                 v_r[now, x], v_c[now, x] = best_r, best_c
         out[b, 0], out[b, 1] = v_r[0, initial], v_c[0, initial]
     return out
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def total_pass(csr, reward, gamma, steps, terminal, maximise, policy):  # pragma: no cover
+    """``steps`` rounds of ``v <- opt_r reward[r] + gamma * sum_j P(j | r) v(j)`` from
+    ``terminal``, the first best row of each state in each round written into ``policy``
+    (shape (>= steps, n)); returns the values after them (:func:`rtplan.mdp.props.finite.total`
+    without a strategy: ``R [C<=k]``, ``R [Cdiscount=g]``, ``R [I=k]``)."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
+    n = row_start.size - 1
+    v = terminal.copy()
+    nxt = np.empty(n)
+    for t in range(steps - 1, -1, -1):
+        for x in prange(n):
+            best, pick = -np.inf if maximise else np.inf, row_start[x]
+            for r in range(row_start[x], row_start[x + 1]):
+                q = 0.0
+                for e in range(indptr[r], indptr[r + 1]):
+                    q += data[e] * v[indices[e]]
+                q = reward[r] + gamma * q
+                if (q > best) if maximise else (q < best):
+                    best, pick = q, r
+            nxt[x] = best
+            policy[t, x] = pick
+        v, nxt = nxt, v
+    return v

@@ -68,6 +68,11 @@ def total(h: FiniteHorizon, reward: np.ndarray, gamma: float, maximise: bool,
     H = h.horizon if steps is None else min(steps, h.horizon)
     v = np.zeros(mdp.n_states) if terminal is None else terminal
     policy = _policy(h)
+    if strategy is None and h.active is None:
+        from ..horizonloops import total_pass
+        v = total_pass(mdp.csr_arrays, np.asarray(reward, dtype=float), float(gamma), H,
+                       np.asarray(v, dtype=float), maximise, policy)
+        return v, policy
     for t in range(H - 1, -1, -1):
         v, rows = h.step(reward + gamma * mdp.expect(v), t, strategy, not maximise)
         if rows is not None:
