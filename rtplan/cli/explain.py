@@ -174,6 +174,7 @@ def _write(policy_out, folder, cells, rule, model, what: str) -> list[str]:
 def _score(args: argparse.Namespace, model, policy_out) -> int:
     """``--rule FILE``: the rule's exact numbers, loss and departures from the optimum."""
     from ..explain.cells import Cells
+    from ..explain.report import loss_share, reference_values
     from ..explain.rule import rule_rows
     from ..explain.rulefile import read_rule
     from ..explain.why import departures
@@ -185,8 +186,7 @@ def _score(args: argparse.Namespace, model, policy_out) -> int:
     per_cell, offer, first = read_rule(args.rule, cells)
     rows = rule_rows(cells, per_cell[None], offer, first)[0]
     evaluation = evaluate(aug, rows)
-    optimum = float(aug.finite.optimum().values[0, aug.mdp.initial])
-    worst = float(aug.finite.optimum(minimise=True).values[0, aug.mdp.initial])
+    optimum, worst = reference_values(aug)
     apart = departures(aug, rows)
     wrote = []
     if policy_out is not None:
@@ -195,7 +195,7 @@ def _score(args: argparse.Namespace, model, policy_out) -> int:
         from ..strategies.files import strategy_data
         wrote.append(str(policy_out.write(json.dumps(strategy_data(aug, rows), indent=1))))
     lost = optimum - evaluation.value
-    share = lost / (optimum - worst) if optimum > worst else 0.0
+    share = loss_share(lost, optimum, worst)
     d = {"read": [model.source, args.rule], "wrote": wrote, "model": model.name,
          "reward": aug.reward_set, **evaluation.as_dict(), "optimum": optimum, "worst": worst,
          "loss": lost, "loss_share": share, "departures": apart}

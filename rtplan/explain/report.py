@@ -90,8 +90,8 @@ def explain(model: PwdModel, reward_set: str | None = None, loss: float = 0.01,
     aug = compile_episodic(model, reward_set)
     cells = Cells.of(aug)
     tests = candidate_tests(cells, features, round_step)
-    objective, optimum = _objective(model, reward_set, aug, constraint)
-    worst = float(aug.finite.optimum(minimise=True).values[0, aug.mdp.initial])
+    best, worst = reference_values(aug)
+    objective, optimum = _objective(model, reward_set, aug, constraint, best)
     search = Search(cells, tests, objective)
     target, weight = _optimal_cells(cells)
     out = Explanation(aug=aug, cells=cells, tests=tests, optimum=optimum, worst=worst,
@@ -105,10 +105,9 @@ def explain(model: PwdModel, reward_set: str | None = None, loss: float = 0.01,
                                             for t in previous]]
         found = search.best_of_depth(d, start, time_limit)
         evaluation = evaluate(aug, found.rule.rows(cells))
-        spread = optimum - worst
         lost = optimum - found.value
         out.sizes.append(Sized(found=found, evaluation=evaluation, loss=lost,
-                               share=lost / spread if spread > 0 else 0.0,
+                               share=loss_share(lost, optimum, worst),
                                greedy_value=search.score(greedy)[0]))
         previous = [found.rule.tree]
         if not all_depths and out.sizes[-1].share <= loss:
@@ -116,11 +115,25 @@ def explain(model: PwdModel, reward_set: str | None = None, loss: float = 0.01,
     return out
 
 
+def reference_values(aug: EpisodicModel) -> tuple[float, float]:
+    """The values of the best and the worst strategy from the start: what a loss is measured
+    against."""
+    start = aug.mdp.initial
+    return (float(aug.finite.optimum().values[0, start]),
+            float(aug.finite.optimum(minimise=True).values[0, start]))
+
+
+def loss_share(lost: float, optimum: float, worst: float) -> float:
+    """``lost`` as a share of the range from the worst strategy to the best (0 if none)."""
+    return lost / (optimum - worst) if optimum > worst else 0.0
+
+
 def _objective(model: PwdModel, reward_set: str | None, aug: EpisodicModel,
-               constraint: str | None) -> tuple[Objective, float]:
-    """What rules are scored by, and the optimum they are measured against."""
+               constraint: str | None, best: float) -> tuple[Objective, float]:
+    """What rules are scored by, and the optimum they are measured against (``best``, the
+    unconstrained one, without a constraint)."""
     if constraint is None:
-        return Objective(), float(aug.finite.optimum().values[0, aug.mdp.initial])
+        return Objective(), best
     from ..checking.safety import constrained_optimum, constraint_cost
     found = constrained_optimum(model, reward_set, constraint)
     result = found.result

@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import itertools
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -217,8 +216,7 @@ class Search:
             if g not in used and (on & test.holds).any() and (on & ~test.holds).any():
                 yield g, region & test.holds, region & ~test.holds
 
-    def best_of_depth(self, d: int, start: list[Node], time_limit: float = np.inf,
-                      progress: Callable[[float], None] | None = None) -> Found:
+    def best_of_depth(self, d: int, start: list[Node], time_limit: float = np.inf) -> Found:
         """The best rule of depth ``d``, starting from the best of the trees ``start``."""
         began = time.perf_counter()
         deadline = self.deadline = began + time_limit
@@ -280,8 +278,6 @@ class Search:
                 except _TimeUp as stop:
                     remaining = [b for b, _, _ in options[i + 1:] if incumbent.beaten_by(b)]
                     raise _TimeUp(max([stop.bound, *remaining])) from None
-                if progress is not None and not decided:
-                    progress(1)
 
         root: tuple[frozenset, np.ndarray, int] = (frozenset(), np.ones(n, dtype=bool), d)
         proven = True
