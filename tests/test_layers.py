@@ -14,7 +14,7 @@ LAYERS = [
     {"model"},                                      # a PwD model as data
     {"pwd"},                                        # its semantics
     {"strategies"},                                 # the strategies a user can name
-    {"checking", "data", "ql", "sensitivity", "gym"},
+    {"checking", "data", "ql", "sensitivity", "gym", "perception"},
     {"paper", "explain"},                           # readable rules use the checkers
     {"sweep"},
     {"explore"},                                    # the web page reads a study's parameters

@@ -12,7 +12,7 @@ from helpers import ROOT
 from rtplan.cli.main import build_parser, main
 
 README = (ROOT / "README.md").read_text()
-SLOW = ("compare-ql", "sensitivity", "study", "sweep", "explain", "explore")
+SLOW = ("compare-ql", "sensitivity", "study", "sweep", "explain", "explore", "perception")
 
 
 def _commands(block: str) -> list[list[str]]:

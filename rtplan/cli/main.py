@@ -55,7 +55,7 @@ def _interrupted(exc: BaseException) -> NoReturn:
 
 
 COMMANDS = ("solve", "compare-ql", "sensitivity", "model", "check", "pareto", "explain",
-            "explore", "export",
+            "explore", "export", "perception",
             "simulate", "fit", "study", "sweep")
 """The subcommands, in ``--help``'s order; each is the module of its name (``-`` as ``_``)."""
 

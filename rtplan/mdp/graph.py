@@ -207,17 +207,18 @@ def forward_layers(mdp: MDP, start: np.ndarray, horizon: int) -> np.ndarray:
 def layers_from_edges(n: int, src: np.ndarray, dst: np.ndarray, start: np.ndarray,
                       horizon: int) -> np.ndarray:
     """:func:`forward_layers` on the graph with edges ``src -> dst`` (repeats allowed) over
-    ``n`` nodes: a sweep per step, numpy only. Once a layer repeats the previous one it is a
-    fixed point, and the remaining layers are copies."""
+    ``n`` nodes: a sweep per step. Once a layer repeats the previous one it is a fixed point,
+    and the remaining layers are copies."""
     # each edge once: a layer's sweep then costs one gather over distinct edges
-    codes = src.astype(np.int64) * n + dst
     if n * n <= DENSE_MARKS:         # marking is several times faster than sorting
         marks = np.zeros(n * n, dtype=bool)
-        marks[codes] = True
+        marks[src.astype(np.int64) * n + dst] = True
         edges = np.flatnonzero(marks)
-    else:
-        edges = np.unique(codes)
-    src, dst = edges // n, edges % n
+        src, dst = edges // n, edges % n
+    else:       # a source's edges are mostly together: one pass with a mark per target
+        from .graphloops import distinct_grouped_edges
+        src, dst = distinct_grouped_edges(np.ascontiguousarray(src, dtype=np.int64),
+                                          np.ascontiguousarray(dst, dtype=np.int64), n)
     layers = np.zeros((horizon + 1, n), dtype=bool)
     layers[0] = start
     for t in range(horizon):

@@ -18,6 +18,24 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
+def distinct_grouped_edges(src, dst, n):
+    """The edges ``src -> dst`` with the repeats within each run of one source dropped
+    (``mark[d]``: the last source that reached d); a source whose edges are in several runs
+    keeps a repeat per run, which a sweep over the edges does not mind."""
+    mark = np.full(n, -1, np.int64)
+    out_src = np.empty(src.size, np.int64)
+    out_dst = np.empty(src.size, np.int64)
+    k = 0
+    for e in range(src.size):
+        s, d = src[e], dst[e]
+        if mark[d] != s:
+            mark[d] = s
+            out_src[k], out_dst[k] = s, d
+            k += 1
+    return out_src[:k], out_dst[:k]
+
+
+@njit(cache=True, nogil=True)
 def rows_by_target(n_states, row_state, csr, like):
     """``(offsets, into, source)``: the rows with a positive entry into state t are
     ``into[offsets[t]:offsets[t+1]]``, a row once per such entry (a counting sort), and

@@ -16,6 +16,7 @@ import numpy as np
 from ..mdp.errors import OptionError
 from .fields import ROW_SUM_TOLERANCE
 from .kinds import Kinds
+from .perception import Perception
 from .rewards import RewardTerms
 from .space import Space, State
 
@@ -142,6 +143,9 @@ class PwdModel:
         Its knob values.
     posterior : Posterior or None
         For a model fitted to logs: the counts behind its tables.
+    perception : Perception or None
+        How the robot perceives the PwD (:mod:`rtplan.model.perception`), if the model file
+        says; None is a robot that sees the state exactly.
     """
 
     name: str
@@ -166,6 +170,7 @@ class PwdModel:
     family: str | None = None
     knobs: Mapping[str, float] = field(default_factory=dict)
     posterior: Posterior | None = None
+    perception: Perception | None = None
 
     def __reduce__(self):
         # the read-only views (mappingproxy) do not pickle; a model sent to a worker process
@@ -177,6 +182,8 @@ class PwdModel:
         state["reward_terms"] = (dict(terms.per_level),
                                  {k: dict(v) for k, v in terms.per_action.items()},
                                  dict(terms.tables), terms.sets)
+        if self.perception is not None:
+            state["perception"] = (self.perception.matrix, dict(self.perception.factors))
         return _rebuild_model, (state,)
 
     @property
@@ -284,5 +291,8 @@ def _rebuild_model(state: dict) -> PwdModel:
                   *([state["clinician"]] if state["clinician"] is not None else [])):
         table.setflags(write=False)
     state["knobs"] = MappingProxyType(state["knobs"])
+    if state.get("perception") is not None:
+        matrix, factors = state["perception"]
+        state["perception"] = Perception(matrix=matrix, factors=MappingProxyType(factors))
     state["rules"] = MappingProxyType(state["rules"])
     return PwdModel(**state)

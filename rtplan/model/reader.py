@@ -12,7 +12,8 @@ A model file (``models/*.toml``) has the sections
 ``[choice]``       ``stop``, ``continue``, ``change`` (constant), or ``[choice.per_state]`` with
                    one such inline table per state;
 ``[rewards]``      the reward terms and sets (:mod:`rtplan.model.rewards`);
-``[episode]``      ``max_rounds``, ``max_triggers``, ``choice_after``, ``gamma``.
+``[episode]``      ``max_rounds``, ``max_triggers``, ``choice_after``, ``gamma``;
+``[perception]``   optional: how the robot perceives the PwD (:mod:`.perception`).
 
 Nothing is filled in or renormalised: every fault is a :class:`~rtplan.mdp.errors.ModelError`
 naming the file, the entry and what is wrong.
@@ -30,6 +31,7 @@ from ..mdp.io.text import parse_toml, read_text
 from .fields import Fields
 from .kind_reader import kind_rewards, read_kinds
 from .kinds import OPENING_PREFIX, Kinds
+from .perception import read_perception
 from .pwd_model import CHOICE_OUTCOMES, EpisodeSettings, Posterior, PwdModel
 from .rewards import read_rewards
 from .shape import read_rules, read_space
@@ -101,7 +103,7 @@ def load_model(spec: str | Path = "yuan2021") -> PwdModel:
 def read_model(f: Fields, data: dict) -> PwdModel:
     """The model from the parsed TOML of a whole file."""
     f.only(data, {"model", "space", "rules", "transitions", "kinds", "choice", "rewards",
-                  "episode", "posterior"}, "")
+                  "episode", "posterior", "perception"}, "")
     meta = f.table(data, "model", "model")
     f.only(meta, {"name", "description"}, "model")
     name = f.string(meta, "name", "model.name")
@@ -146,12 +148,15 @@ def read_model(f: Fields, data: dict) -> PwdModel:
                f"trigger (episode.max_triggers = {episode.max_triggers})")
     posterior = read_posterior(f, f.table(data, "posterior", "posterior"), space, actions) \
         if "posterior" in data else None
+    perception = read_perception(f, f.table(data, "perception", "perception"),
+                                 kinds.base if kinds is not None else space) \
+        if "perception" in data else None
     for array in (transitions, choice):
         array.setflags(write=False)
     return PwdModel(
         name=name, source=str(f.path), description=description, transitions=transitions,
         choice=choice, episode=episode, family=family, knobs=MappingProxyType(knobs),
-        posterior=posterior, kinds=kinds, **shape, **rules, **rewards)
+        posterior=posterior, kinds=kinds, perception=perception, **shape, **rules, **rewards)
 
 
 def _check_structure_names(f: Fields, terms, good_measure: str) -> None:

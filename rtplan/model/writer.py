@@ -50,7 +50,21 @@ def to_explicit_toml(model: PwdModel) -> str:
               f"choice_after = {ep.choice_after}", f"gamma = {ep.gamma!r}", ""]
     if model.posterior is not None:
         lines += _posterior_lines(model)
+    if model.perception is not None:
+        lines += _perception_lines(model.perception, base)
     return "\n".join(lines)
+
+
+def _perception_lines(perception, base) -> list[str]:
+    """``[perception]``: each factor's matrix, or the matrix over states."""
+    def row(values) -> str:
+        return "[" + ", ".join(repr(float(p)) for p in values) + "]"
+
+    if perception.factors:
+        return ["[perception]", *(f"{name} = [" + ", ".join(row(r) for r in matrix) + "]"
+                                  for name, matrix in perception.factors.items()), ""]
+    return ["[perception.states]", *(f"{_toml_string(state.name)} = {row(perception.matrix[s])}"
+                                     for s, state in enumerate(base.states)), ""]
 
 
 def _kind_lines(model: PwdModel) -> list[str]:

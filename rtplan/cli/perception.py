@@ -1,0 +1,182 @@
+"""``rtplan perception``: what noisy perception costs — the exact value of strategies that act
+on what the robot perceives, and proven bounds on the best such strategy."""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import (
+    add_model_option,
+    add_output_options,
+    add_reward_option,
+    load,
+    progress_enabled,
+    read_line,
+)
+
+
+def add_parser(sub) -> None:
+    """Add the subcommand to the subparsers ``sub``."""
+    p = sub.add_parser(
+        "perception", help="the exact cost of noisy perception, and bounds on the best "
+                           "strategy under it",
+        description=(
+            "The robot perceives the PwD through classifiers that are wrong some of the time "
+            "(the model's [perception] section, or --accuracy). Rewards follow the true "
+            "state; the bad-moment run, the forced choice and the strategy follow the "
+            "perceived one. Reports, exactly (the product chain of true and perceived "
+            "states), the optimum of perfect perception applied to perceptions (naive) and "
+            "any --policy; and a lower bound that a finite-state controller attains and an "
+            "upper bound on every strategy that acts on perceptions, refined until --gap or "
+            "--time-limit. Episodic form."),
+        epilog=("--accuracy emotion=0.8,confusion=0.75 gives each named factor one accuracy "
+                "(the error spread evenly over its other levels), replacing the model's "
+                "matrix for that factor."))
+    add_model_option(p)
+    add_reward_option(p)
+    p.add_argument("--accuracy", metavar="FACTOR=A,...", default=None,
+                   help="per factor, the share of levels perceived right (0..1)")
+    p.add_argument("--policy", metavar="STRATEGY", action="append", default=[],
+                   help="also score this strategy acting on perceptions (repeatable): "
+                        "optimal, random, clinician-rule, or a strategy file (optimal is "
+                        "scored always, as naive)")
+    p.add_argument("--gap", type=float, default=0.01, metavar="SHARE",
+                   help="refine the bounds until upper - lower <= SHARE * |upper| "
+                        "(default 0.01)")
+    p.add_argument("--time-limit", type=float, default=10.0, metavar="SECONDS",
+                   help="stop refining after this long; both bounds hold (default 10)")
+    p.add_argument("--no-bounds", action="store_true",
+                   help="score the strategies only")
+    add_output_options(p)
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Read the model and the accuracies, score, bound, print."""
+    from ..mdp.errors import OptionError
+    model = load(args)
+    perception = _perception(args, model)
+    if not 0.0 <= args.gap < 1.0:
+        raise OptionError("gap", args.gap, "must lie in [0, 1)")
+    if not args.time_limit > 0:
+        raise OptionError("time-limit", args.time_limit, "must be positive")
+    from ..strategies.named import kernel_strategy
+    strategies = {}
+    for name in args.policy:
+        strategies[name] = (lambda aug, n=name: kernel_strategy(aug, n))
+    from ..output.progress import Progress
+    from ..perception.report import perception_report
+    with Progress(args.time_limit, "perception: seconds of bound refinement",
+                  enabled=progress_enabled(args) and not args.no_bounds, counts=False) as bar:
+        import time
+        began = [time.monotonic()]
+
+        def tick(lower: float, upper: float) -> None:
+            now = time.monotonic()
+            bar(now - began[0])
+            began[0] = now
+
+        report = perception_report(model, perception, args.reward, strategies,
+                                   bounds=not args.no_bounds, gap=args.gap,
+                                   time_limit=args.time_limit, progress=tick)
+    d = _data(model, report)
+    if args.json:
+        from ..output.jsonout import dumps
+        print(dumps(d))
+        return 0
+    print("\n".join(_table(d)))
+    return 0
+
+
+def _perception(args: argparse.Namespace, model):
+    """The model's perception with ``--accuracy`` applied (None: the model's own)."""
+    from ..mdp.errors import OptionError
+    from ..model.perception import accuracy_matrix, exact_perception, per_factor
+    if args.accuracy is None:
+        return None
+    base = model.kinds.base if model.kinds is not None else model.space
+    names = {f.name: len(f.levels) for f in base.factors}
+    given = model.perception or exact_perception(base)
+    matrices = {}
+    for part in args.accuracy.split(","):
+        name, eq, value = part.partition("=")
+        name = name.strip()
+        if not eq or name not in names:
+            raise OptionError("accuracy", args.accuracy, f"{part.strip()!r}: give FACTOR=A "
+                              f"with a factor of the model ({', '.join(names)})")
+        try:
+            matrices[name] = accuracy_matrix(names[name], float(value))
+        except ValueError as exc:
+            raise OptionError("accuracy", args.accuracy, f"{name}: {exc}") from None
+    if not given.factors:
+        raise OptionError("accuracy", args.accuracy, "the model's perception is a matrix "
+                          "over states ([perception.states]), not per factor")
+    try:
+        return per_factor(base, {**given.factors, **matrices})
+    except ValueError as exc:
+        raise OptionError("accuracy", args.accuracy, str(exc)) from None
+
+
+def _data(model, report) -> dict:
+    session = report.session
+    perception = session.perception
+    d = {"read": [model.source], "model": model.name, "reward": session.seen.reward_set,
+         "perception": {"accuracy": perception.accuracy(), "exact": perception.exact,
+                        "matrix": perception.matrix.tolist()},
+         "optimum": report.optimum,
+         "strategies": [{"name": s.name, "perfect": s.perfect.as_dict(),
+                         "perceived": s.perceived.as_dict(),
+                         "difference": s.perceived.value - s.perfect.value}
+                        for s in report.scored],
+         "product": {"states": session.product.n_states,
+                     "transitions": int(session.product.mdp.indices.size)}}
+    b = report.bounds
+    if b is not None:
+        d["bounds"] = {"lower": b.lower, "upper": b.upper, "gap": b.gap,
+                       "relative_gap": b.gap / abs(b.upper) if b.upper else 0.0,
+                       "target": b.target, "converged": b.converged,
+                       "fully_observed_upper": b.mdp_upper, "informed_upper": b.informed_upper,
+                       "seed": b.seed,
+                       "trials": b.trials, "backups": b.backups, "seconds": b.seconds,
+                       "method": b.method, "controller": {
+                           "nodes": b.controller.n_nodes, **report.controller}}
+    return d
+
+
+def _table(d: dict) -> list[str]:
+    from ..output.tables import number, table
+    acc = d["perception"]["accuracy"]
+    seen = ("exact" if d["perception"]["exact"] else
+            ", ".join(f"{k} {100 * v:.0f} %" for k, v in acc.items()) if acc
+            else "a matrix over states")
+    lines = [f"rtplan perception: {read_line(d['read'][0])} (model {d['model']}, reward "
+             f"{d['reward']}); perception: {seen}",
+             f"product chain of true and perceived states: {d['product']['states']} states, "
+             f"{d['product']['transitions']} transitions", ""]
+    rows = []
+    for s in d["strategies"]:
+        good = next(k for k in s["perceived"] if k.startswith("expected_") and
+                    k != "expected_rounds")
+        for how in ("perfect", "perceived"):
+            e = s[how]
+            rows.append([s["name"], how, number(e["value"]), number(e["p_stop"], ".4f"),
+                         number(e["expected_rounds"], ".4g"), number(e[good], ".4g")])
+    lines += [table(["strategy", "perception", "value", "P(stop)", "E[rounds]",
+                     "E[" + good.removeprefix("expected_") + "]"], rows, "llrrrr"), ""]
+    b = d.get("bounds")
+    if b is not None:
+        c = b["controller"]
+        lines += [f"Best strategy acting on perceptions: value in [{b['lower']:.6g}, "
+                  f"{b['upper']:.6g}] (gap {b['gap']:.4g}, {100 * b['relative_gap']:.2f} % of "
+                  f"the upper bound; {'within' if b['converged'] else 'not within'} the target "
+                  f"{b['target']:.4g}) after {b['seconds']:.1f} s",
+                  f"  lower: a controller of {c['nodes']} nodes, evaluated exactly: value "
+                  f"{c['value']:.6g}, P(stop) {c['p_stop']:.4f}, E[rounds] "
+                  f"{c['expected_rounds']:.4g}",
+                  f"  upper: from the fast informed bound {b['informed_upper']:.6g} (the robot "
+                  f"seeing the true state: {b['fully_observed_upper']:.6g}; perfect perception: "
+                  f"{d['optimum']:.6g})",
+                  f"  the lower bound's strategy started from the naive one improved by PSDP: "
+                  f"{b['seed']:.6g}",
+                  f"  ({b['method']})"]
+    return lines

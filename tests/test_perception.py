@@ -1,0 +1,378 @@
+"""Noisy perception: the [perception] section, the product chain of true and perceived states
+(exact, against perfect perception and against a simulator written from the semantics), and
+the bounds on the best strategy acting on perceptions (against brute force over beliefs)."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+from helpers import BUNDLED, random_factor_model_text, random_kinds_model_text, random_pwd_model
+
+from rtplan import ModelError, load_model
+from rtplan.cli.main import main
+from rtplan.mdp.beliefs import belief_bounds
+from rtplan.mdp.horizon import FiniteHorizon
+from rtplan.mdp.pomdp import FinitePOMDP, evaluate_controller, improved_positions
+from rtplan.model import to_explicit_toml
+from rtplan.model.perception import Perception, accuracy_matrix, per_factor
+from rtplan.perception.product import perceived_session
+from rtplan.perception.report import observed_pomdp
+from rtplan.pwd.evaluate import evaluate
+from rtplan.strategies.rows import strategy_rows
+
+NUMBERS = ("value", "value_undiscounted", "p_stop", "expected_rounds", "expected_good")
+
+
+def base_space(model):
+    return model.kinds.base if model.kinds is not None else model.space
+
+
+def random_perception(model, rng, diagonal=3.0) -> Perception:
+    """Per factor, rows drawn around the true level (some factors exact)."""
+    matrices = {}
+    for f in base_space(model).factors:
+        if rng.random() < 0.25:
+            continue
+        L = len(f.levels)
+        matrices[f.name] = rng.dirichlet(np.ones(L) + diagonal * np.eye(L)[0], size=L)
+        matrices[f.name] = np.array([np.roll(r, i) for i, r in enumerate(matrices[f.name])])
+    try:
+        return per_factor(base_space(model), matrices)
+    except ValueError:          # a listed subset the errors lead out of: a matrix over states
+        S = base_space(model).n_states
+        rows = rng.dirichlet(np.ones(S), size=S) + diagonal * np.eye(S)
+        return Perception(matrix=rows / rows.sum(axis=1, keepdims=True), factors={})
+
+
+def models(tmp_path):
+    """The bundled model shortened, random models of the paper's shape and of random shapes,
+    and a model with trigger kinds."""
+    bundled = load_model(BUNDLED)
+    yield dataclasses.replace(bundled, episode=dataclasses.replace(
+        bundled.episode, max_rounds=6, max_triggers=2))
+    yield random_pwd_model(3, max_rounds=5, max_triggers=2)
+    for seed in (11, 12):
+        path = tmp_path / f"shape-{seed}.toml"
+        path.write_text(random_factor_model_text(seed, max_states=10, max_rounds=5))
+        yield load_model(path)
+    path = tmp_path / "kinds.toml"
+    path.write_text(random_kinds_model_text(4, 2, "drawn", max_states=6, max_rounds=5))
+    yield load_model(path)
+
+
+# -- the model file ------------------------------------------------------------------------
+
+SECTION = """
+[perception]
+emotion = 0.8
+confusion = [[0.9, 0.1], [0.25, 0.75]]
+relevance = {NR = [0.9, 0.1, 0.0], IR = [0.1, 0.8, 0.1], RR = [0.0, 0.1, 0.9]}
+"""
+
+
+def test_the_section_reads_accuracies_matrices_and_named_rows(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text(BUNDLED.read_text() + SECTION)
+    model = load_model(path)
+    p = model.perception
+    assert p.factors["emotion"] == pytest.approx(accuracy_matrix(3, 0.8))
+    assert p.factors["emotion"][0] == pytest.approx([0.8, 0.1, 0.1])
+    assert p.factors["confusion"] == pytest.approx(np.array([[0.9, 0.1], [0.25, 0.75]]))
+    s, o = model.state_index("IR-Neg-Yes"), model.state_index("RR-Neu-No")
+    assert p.matrix[s, o] == pytest.approx(0.1 * 0.1 * 0.25)
+    assert p.matrix.sum(axis=1) == pytest.approx(np.ones(18))
+    again = tmp_path / "again.toml"
+    again.write_text(to_explicit_toml(model))
+    assert np.array_equal(load_model(again).perception.matrix, p.matrix)
+
+
+@pytest.mark.parametrize("section, entry, needle", [
+    ("emotion = [[0.9, 0.2, 0.0], [0, 1, 0], [0, 0, 1]]", "perception.emotion[0]", "sum to"),
+    ("mood = 0.8", "perception.mood", "unknown key"),
+    ("emotion = {Neg = [1, 0, 0], Neu = [0, 1, 0], Happy = [0, 0, 1]}",
+     "perception.emotion.Happy", "unknown key"),
+    ("emotion = 1.2", "perception.emotion", "[0, 1]"),
+    ("confusion = [[1, 0]]", "perception.confusion", "1 rows, expected 2"),
+    ("emotion = \"high\"", "perception.emotion", "an accuracy"),
+    ("emotion = 0.8\n[perception.states]\nNR-Neu-No = [1.0]", "perception.emotion", "not both"),
+])
+def test_bad_perception_is_one_line_naming_the_entry(tmp_path, capsys, section, entry, needle):
+    path = tmp_path / "m.toml"
+    path.write_text(BUNDLED.read_text() + "\n[perception]\n" + section + "\n")
+    with pytest.raises(ModelError) as got:
+        load_model(path)
+    assert got.value.entry == entry and needle in str(got.value)
+    code = main(["perception", "--model", str(path), "--no-bounds"])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert str(path) in err and entry in err
+
+
+def test_a_kinds_model_refuses_an_error_on_the_trigger(tmp_path):
+    path = tmp_path / "k.toml"
+    path.write_text(random_kinds_model_text(4, 2, "drawn", max_states=6)
+                    + "\n[perception]\ntrigger = 0.9\n")
+    with pytest.raises(ModelError, match="known to the robot"):
+        load_model(path)
+
+
+@pytest.mark.parametrize("value, needle", [("mood=0.8", "a factor of the model"),
+                                           ("emotion=1.5", "[0, 1]"),
+                                           ("emotion", "FACTOR=A")])
+def test_bad_accuracy_options_are_one_line(capsys, value, needle):
+    code = main(["perception", "--accuracy", value, "--no-bounds"])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and needle in err
+
+
+# -- the product chain ---------------------------------------------------------------------
+
+def test_perfect_perception_gives_todays_numbers_bit_for_bit(tmp_path):
+    for model in models(tmp_path):
+        session = perceived_session(model)
+        seen = session.seen
+        rows = seen.finite.optimum().policy
+        plain, product = evaluate(seen, rows), evaluate(session.product,
+                                                        session.product_rows(rows))
+        for name in NUMBERS:
+            assert getattr(product, name) == getattr(plain, name), (model.name, name)
+        assert session.product.finite.optimum().values[0, session.product.mdp.initial] == \
+            seen.finite.optimum().values[0, seen.mdp.initial]
+
+
+@pytest.mark.parametrize("off", [1e-9, 1e-12])
+def test_near_identity_perception_moves_the_numbers_by_the_error_mass(tmp_path, off):
+    """The product chain is built (no shortcut for the identity), and its numbers move from
+    perfect perception's by at most what the misperceived mass can change: with ``off`` the
+    probability of each wrong state, a session misperceives with probability at most T (S-1)
+    off, and a return moves by at most 2 T max|R| then; at 1e-12 that is below 1e-8."""
+    for model in models(tmp_path):
+        S = base_space(model).n_states
+        near = (1 - off * (S - 1)) * np.eye(S) + off * (1 - np.eye(S))
+        session = perceived_session(model, Perception(matrix=near, factors={}))
+        seen = session.seen
+        assert session.product is not seen
+        assert session.product.mdp.indices.size > seen.mdp.indices.size * S / 2
+        rows = seen.finite.optimum().policy
+        plain, product = evaluate(seen, rows), evaluate(session.product,
+                                                        session.product_rows(rows))
+        T = model.episode.max_rounds
+        largest = max(np.abs(model.reward_table()).max(), abs(model.stop_reward))
+        moved = T * (S - 1) * off
+        for name, scale in (("value", 2 * T * largest), ("expected_rounds", T), ("p_stop", 1)):
+            bound = moved * scale + 1e-12
+            assert abs(getattr(product, name) - getattr(plain, name)) <= bound, name
+            if off <= 1e-12:
+                assert bound < 1e-8
+
+
+def simulate_semantics(model, perception, rows_of_seen, seen, n, seed):
+    """Sessions drawn from the model's tables and the perception matrix as the README states
+    the semantics, independent of the product chain: returns and rounds per session."""
+    rng = np.random.default_rng(seed)
+    P, C, bad = model.transitions, perception.matrix, model.rules["bad"]
+    R, A, K = model.reward_table(), model.n_actions, model.episode.choice_after
+    M, T, gamma = model.episode.max_triggers, model.episode.max_rounds, model.episode.gamma
+    to, to_p = model.change_distribution()
+    returns, rounds = np.zeros(n), np.zeros(n)
+    for i in range(n):
+        s = o = model.initial
+        k, m, disc = 0, 1, 1.0
+        for t in range(T):
+            rounds[i] += 1
+            if k < K:
+                a = int(seen.mdp.row_action[rows_of_seen[t, seen.state(o, k, m)]])
+                s = int(rng.choice(len(P[a, s]), p=P[a, s]))
+                o = int(rng.choice(len(C[s]), p=C[s]))
+                returns[i] += disc * R[a, s]
+                k = k + 1 if bad[o] else 0
+            else:
+                outcome = int(rng.choice(3, p=model.choice[s]))
+                if outcome == 0:
+                    returns[i] += disc * model.stop_reward
+                    break
+                if outcome == 1:
+                    returns[i] += disc * R[A, s]
+                    k = 1
+                else:
+                    c = int(rng.choice(to[s], p=to_p[s]))
+                    returns[i] += disc * R[A, c]
+                    if m == M:
+                        break
+                    s = o = c
+                    k, m = 0, m + 1
+            disc *= gamma
+    return returns, rounds
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_product_chain_equals_simulation_of_the_semantics(tmp_path, seed):
+    rng = np.random.default_rng(seed)
+    model = [m for m in models(tmp_path) if m.kinds is None][seed + 1]
+    perception = random_perception(model, rng)
+    session = perceived_session(model, perception)
+    seen = session.seen
+    rows = strategy_rows(seen, model.clinician) if model.clinician is not None else \
+        seen.finite.optimum().policy
+    rows = np.broadcast_to(rows, (seen.horizon, seen.n_states))
+    exact = evaluate(session.product, session.product_rows(rows))
+    returns, rounds = simulate_semantics(model, perception, rows, seen, 3000, seed)
+    for sample, value in ((returns, exact.value), (rounds, exact.expected_rounds)):
+        se = sample.std(ddof=1) / np.sqrt(sample.size)
+        assert abs(sample.mean() - value) <= 4 * se + 1e-12
+
+
+# -- the bounds ----------------------------------------------------------------------------
+
+def belief_tree_optimum(pomdp: FinitePOMDP) -> float:
+    """The best observation-based value by enumerating every belief a history reaches."""
+    fin, obs = pomdp.finite, pomdp.observation
+    mdp = fin.kernel
+    members, slot = pomdp.classes
+
+    def value(t, y, b):
+        if t == fin.horizon:
+            return 0.0
+        mem = members[y]
+        on = np.flatnonzero(b > 0)
+        best = -np.inf
+        for j in range(int(mdp.row_start[mem[0] + 1] - mdp.row_start[mem[0]])):
+            total, tau = 0.0, {}
+            for c in on:
+                r = mdp.row_start[mem[c]] + j
+                total += b[c] * mdp.reward[r]
+                for e in range(mdp.indptr[r], mdp.indptr[r + 1]):
+                    x2 = mdp.indices[e]
+                    tau.setdefault(obs[x2], np.zeros(members.shape[1]))[slot[x2]] += \
+                        b[c] * mdp.data[e]
+            for y2, v in tau.items():
+                if v.sum() > 0:
+                    total += mdp.gamma * v.sum() * value(t + 1, y2, v / v.sum())
+            best = max(best, total)
+        return best
+
+    x0 = mdp.initial
+    b0 = np.zeros(members.shape[1])
+    b0[slot[x0]] = 1.0
+    return value(0, obs[x0], b0)
+
+
+def tiny_models(tmp_path):
+    for seed in (21, 22, 23):
+        path = tmp_path / f"tiny-{seed}.toml"
+        path.write_text(random_factor_model_text(seed, max_states=4, max_rounds=3,
+                                                 max_triggers=2))
+        yield seed, load_model(path)
+
+
+def test_bounds_are_ordered_and_meet_the_belief_tree_optimum(tmp_path):
+    for seed, model in tiny_models(tmp_path):
+        rng = np.random.default_rng(seed)
+        session = perceived_session(model, random_perception(model, rng, diagonal=1.0))
+        pomdp = observed_pomdp(session)
+        seen = session.seen
+        positions = seen.finite.optimum().policy - seen.mdp.row_start[:-1]
+        naive = evaluate(session.product, session.product_rows(seen.finite.optimum().policy))
+        exact = belief_tree_optimum(pomdp)
+        quick = belief_bounds(pomdp, positions, gap=0.0, time_limit=0.05)
+        full = belief_bounds(pomdp, positions, gap=0.0, time_limit=30.0)
+        for b in (quick, full):
+            assert naive.value - 1e-9 <= b.seed <= b.lower + 1e-12
+            assert b.lower <= exact + 1e-9 and exact <= b.upper + 1e-9
+            assert b.upper <= b.mdp_upper + 1e-12
+            assert evaluate_controller(pomdp, b.controller)["value"] == \
+                pytest.approx(b.lower, abs=1e-9)
+        assert full.converged and full.lower == pytest.approx(exact, abs=1e-9)
+        assert exact <= full.informed_upper + 1e-9 <= full.mdp_upper + 2e-9
+
+
+def test_lumping_by_groups_is_exact(tmp_path):
+    """Observations whose classes have the same rows share a group; the fully observed
+    optimum solved on the groups' representatives equals the product's own, and the fast
+    informed bound lies between the POMDP's values and it."""
+    for model in list(models(tmp_path))[:3]:
+        rng = np.random.default_rng(7)
+        session = perceived_session(model, random_perception(model, rng))
+        pomdp = observed_pomdp(session)
+        assert pomdp.groups.max() + 1 < pomdp.n_observations
+        direct = session.product.finite.optimum().values
+        assert np.array_equal(pomdp.corner_values(), direct)
+        informed = pomdp.informed_values().max(axis=2)
+        assert np.all(informed <= direct + 1e-9)
+        seen = session.seen
+        naive = pomdp.values(seen.finite.optimum().policy - seen.mdp.row_start[:-1])
+        assert np.all(naive <= informed + 1e-9)
+
+
+def random_pomdp(seed: int, n: int = 12, horizon: int = 4):
+    """A random MDP, states grouped into observations of equal row counts."""
+    from helpers import random_mdp
+    mdp, *_ = random_mdp(seed, n, 3, 0.9)
+    rng = np.random.default_rng(seed)
+    counts = np.diff(mdp.row_start)
+    obs = np.empty(n, dtype=np.int64)
+    next_id = 0
+    for c in np.unique(counts):
+        at = np.flatnonzero(counts == c)
+        labels = rng.integers(0, max(1, at.size // 2), size=at.size)
+        _, labels = np.unique(labels, return_inverse=True)
+        obs[at] = next_id + labels
+        next_id += labels.max() + 1
+    return FinitePOMDP(FiniteHorizon(mdp, horizon), obs)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_bounds_on_random_pomdps(seed):
+    pomdp = random_pomdp(seed)
+    zero = np.zeros((pomdp.finite.horizon, pomdp.n_observations), dtype=np.int64)
+    improved, value = improved_positions(pomdp, zero)
+    assert value == pytest.approx(pomdp.finite.evaluate(pomdp.strategy_rows(improved))[
+        0, pomdp.finite.kernel.initial], abs=1e-12)
+    exact = belief_tree_optimum(pomdp)
+    b = belief_bounds(pomdp, zero, gap=0.0, time_limit=20.0)
+    assert b.lower <= exact + 1e-9 <= b.upper + 2e-9
+    assert exact <= b.informed_upper + 1e-9 <= b.mdp_upper + 2e-9
+    assert b.converged and b.upper - b.lower <= 1e-9
+    assert evaluate_controller(pomdp, b.controller)["value"] == pytest.approx(b.lower, abs=1e-9)
+
+
+def test_a_controller_simulated_attains_its_value():
+    pomdp = random_pomdp(5, n=10, horizon=5)
+    zero = np.zeros((pomdp.finite.horizon, pomdp.n_observations), dtype=np.int64)
+    b = belief_bounds(pomdp, zero, gap=0.0, time_limit=5.0)
+    c, mdp, obs = b.controller, pomdp.finite.kernel, pomdp.observation
+    rng = np.random.default_rng(0)
+    returns = np.zeros(4000)
+    for i in range(returns.size):
+        x, g = mdp.initial, c.start
+        for t in range(pomdp.finite.horizon):
+            r = mdp.row_start[x] + c.position[g]
+            returns[i] += mdp.gamma ** t * mdp.reward[r]
+            lo, hi = mdp.indptr[r], mdp.indptr[r + 1]
+            x = int(rng.choice(mdp.indices[lo:hi], p=mdp.data[lo:hi]))
+            g = int(c.next_node(np.array([g]), np.array([obs[x]]))[0])
+    se = returns.std(ddof=1) / np.sqrt(returns.size)
+    assert abs(returns.mean() - b.lower) <= 4 * se
+
+
+def test_the_command_reports_ordered_bounds(tmp_path, capsys):
+    path = tmp_path / "m.toml"
+    text = BUNDLED.read_text().replace("max_rounds = 50", "max_rounds = 8").replace(
+        "max_triggers = 15", "max_triggers = 3")
+    path.write_text(text + SECTION)
+    code = main(["perception", "--model", str(path), "--policy", "clinician-rule",
+                 "--time-limit", "2", "--json"])
+    out, _ = capsys.readouterr()
+    assert code == 0
+    d = json.loads(out)
+    naive, clinician = d["strategies"]
+    assert clinician["name"] == "clinician-rule"
+    b = d["bounds"]
+    assert naive["perceived"]["value"] <= b["seed"] + 1e-9 <= b["lower"] + 2e-9
+    assert b["lower"] <= b["upper"] <= b["fully_observed_upper"] + 1e-12
+    assert b["controller"]["value"] == pytest.approx(b["lower"], abs=1e-9)
+    assert naive["perfect"]["value"] == pytest.approx(d["optimum"], abs=1e-12)
+    code = main(["perception", "--model", str(path), "--time-limit", "1"])
+    out, _ = capsys.readouterr()
+    assert code == 0 and "Best strategy acting on perceptions: value in [" in out
