@@ -376,3 +376,128 @@ def test_the_command_reports_ordered_bounds(tmp_path, capsys):
     code = main(["perception", "--model", str(path), "--time-limit", "1"])
     out, _ = capsys.readouterr()
     assert code == 0 and "Best strategy acting on perceptions: value in [" in out
+
+
+# -- exports -------------------------------------------------------------------------------
+
+def undiscounted_session(tmp_path, seed):
+    path = tmp_path / f"undiscounted-{seed}.toml"
+    path.write_text(random_factor_model_text(seed, max_states=4, max_rounds=3, max_triggers=2)
+                    .replace("gamma = 0.9", "gamma = 1.0"))
+    model = load_model(path)
+    rng = np.random.default_rng(seed)
+    return perceived_session(model, random_perception(model, rng, diagonal=1.0))
+
+
+@pytest.mark.parametrize("seed", [21, 22, 23])
+def test_storms_belief_exploration_on_the_drn_agrees(tmp_path, seed):
+    """Storm's interval (belief unfolding below, discretisation above) and ours intersect,
+    and ours is no wider, on the exported POMDP (undiscounted, the round in the state)."""
+    import stormpy
+    import stormpy.io
+    import stormpy.pomdp
+
+    from rtplan.perception.exports import drn_text, unrolled_pomdp
+    session = undiscounted_session(tmp_path, seed)
+    path = tmp_path / "pomdp.drn"
+    path.write_text(drn_text(unrolled_pomdp(session)))
+    options = stormpy.io.DirectEncodingParserOptions()
+    options.build_choice_labeling = True
+    pomdp = stormpy.pomdp.make_canonic(stormpy.build_model_from_drn(path, options=options))
+    query = stormpy.parse_properties('R{"reward"}max=? [F "done"]')[0]
+    low = stormpy.pomdp.verify_with_belief_unfolding(pomdp, query).value
+    high = stormpy.pomdp.verify_with_belief_discretization(pomdp, query, resolution=4).value
+    seen = session.seen
+    ours = belief_bounds(observed_pomdp(session),
+                         seen.finite.optimum().policy - seen.mdp.row_start[:-1], gap=0.0,
+                         time_limit=10.0)
+    tol = 1e-6 * max(1.0, abs(high))           # Storm's own precision
+    assert ours.lower <= high + tol and low <= ours.upper + tol
+    assert ours.upper - ours.lower <= (high - low) + tol
+
+
+def read_cassandra(text: str):
+    """A reader of the lines write_cassandra writes, as an oracle: T, O and R by (action,
+    state), the start distribution."""
+    lines = [line for line in text.splitlines() if line and not line.startswith("#")]
+    head = dict(line.split(": ", 1) for line in lines[:6])
+    n, A = int(head["states"]), int(head["actions"])
+    T = np.zeros((A, n, n))
+    R = np.zeros((A, n))
+    obs = np.full(n, -1)
+    for line in lines[6:]:
+        kind, rest = line.split(": ", 1)
+        parts = [p.strip() for p in rest.split(":")]
+        if kind == "T":
+            a, s = int(parts[0]), int(parts[1])
+            to, p = parts[2].split()
+            T[a, s, int(to)] += float(p)
+        elif kind == "R":
+            R[int(parts[0]), int(parts[1])] = float(parts[3].split()[1])
+        else:
+            obs[int(parts[1])] = int(parts[2].split()[0])
+    start = np.array([float(x) for x in head["start"].split()])
+    return float(head["discount"]), T, R, obs, start
+
+
+def test_the_cassandra_file_holds_the_pomdp(tmp_path):
+    from rtplan.perception.exports import cassandra_text, unrolled_pomdp
+    session = undiscounted_session(tmp_path, 22)
+    pomdp = unrolled_pomdp(session)
+    discount, T, R, obs, start = read_cassandra(cassandra_text(pomdp, "a comment\nand more"))
+    mdp = pomdp.mdp
+    assert discount == mdp.gamma and np.array_equal(obs, pomdp.observations)
+    assert start[mdp.initial] == 1.0 and start.sum() == 1.0
+    dense = mdp.csr().toarray()
+    reward = pomdp.model.rewards["reward"].choice
+    for s in range(mdp.n_states):
+        rows = np.arange(mdp.row_start[s], mdp.row_start[s + 1])
+        for a in range(T.shape[0]):
+            r = rows[a] if a < rows.size else rows[0]
+            assert np.array_equal(T[a, s], dense[r]) and R[a, s] == reward[r]
+    # observations are canonic: one observation's states have the same rounds and choices
+    for o in np.unique(obs):
+        counts = np.diff(mdp.row_start)[obs == o]
+        assert np.all(counts == counts[0])
+
+
+def test_the_command_writes_the_exports_all_or_none(tmp_path, capsys):
+    path = tmp_path / "m.toml"
+    text = random_factor_model_text(21, max_states=4, max_rounds=3, max_triggers=2)
+    path.write_text(text)
+    names = load_model(path).space.factors
+    path.write_text(text + f"\n[perception]\n{names[0].name} = 0.8\n")
+    out = tmp_path / "out"
+    code = main(["perception", "--model", str(path), "--time-limit", "1", "--out", str(out)])
+    printed, _ = capsys.readouterr()
+    assert code == 0 and sorted(p.name for p in out.iterdir()) == ["pomdp.drn", "session.pomdp"]
+    assert f"wrote {out / 'pomdp.drn'}" in printed
+    assert "@type: POMDP" in (out / "pomdp.drn").read_text().splitlines()
+
+
+def test_the_sweep_reaches_perfect_perception_at_accuracy_one(tmp_path, capsys):
+    path = tmp_path / "m.toml"
+    path.write_text(random_factor_model_text(22, max_states=4, max_rounds=3, max_triggers=2))
+    factor = load_model(path).space.factors[0].name
+    out = tmp_path / "fig"
+    code = main(["perception", "--model", str(path), "--sweep", f"{factor}=0.5:1.0:3",
+                 "--time-limit", "1", "--json", "--quiet", "--out", str(out)])
+    printed, _ = capsys.readouterr()
+    assert code == 0
+    d = json.loads(printed)
+    points = d["points"]
+    assert [p["accuracy"] for p in points] == [0.5, 0.75, 1.0]
+    last = points[-1]              # only that factor was noisy: exact perception again
+    assert last["naive"] == d["perfect"] and last["naive_difference"] == 0.0
+    assert last["lower"] <= d["perfect"] + 1e-9 <= last["upper"] + 2e-9
+    for p in points:
+        assert p["naive"] <= p["lower"] + 1e-9 <= p["upper"] + 2e-9
+    assert d["naive_within"]["1 %"] is not None and d["naive_within"]["1 %"] <= 1.0
+    assert (out / "perception.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("value", ["f9=0.5:1", "emotion=0.5", "emotion=0.9:0.5", "x"])
+def test_bad_sweeps_are_one_line(capsys, value):
+    code = main(["perception", "--sweep", value])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and "sweep" in err

@@ -7,11 +7,13 @@ import argparse
 
 from .common import (
     add_model_option,
+    add_output_folder,
     add_output_options,
     add_reward_option,
     load,
     progress_enabled,
     read_line,
+    wrote_lines,
 )
 
 
@@ -47,6 +49,15 @@ def add_parser(sub) -> None:
                    help="stop refining after this long; both bounds hold (default 10)")
     p.add_argument("--no-bounds", action="store_true",
                    help="score the strategies only")
+    p.add_argument("--sweep", metavar="FACTOR=LO:HI[:N]", default=None,
+                   help="the value of perception: for N accuracies of FACTOR from LO to HI "
+                        "(default 6), the naive deployment and the bounded best strategy "
+                        "against perfect perception (--time-limit each); with --out, "
+                        "perception.png")
+    add_output_folder(p, "write the POMDP into this folder, unrolled with the round in the "
+                         "state: pomdp.drn (Storm's DRN, @type: POMDP; reward structure "
+                         "\"reward\", label \"done\") and session.pomdp (Cassandra's format); "
+                         "with --sweep, perception.png (the figure) instead")
     add_output_options(p)
     p.set_defaults(run=run)
 
@@ -56,6 +67,10 @@ def run(args: argparse.Namespace) -> int:
     from ..mdp.errors import OptionError
     model = load(args)
     perception = _perception(args, model)
+    from ..output.files import OutputFolder
+    if args.sweep is not None:
+        return _sweep(args, model, perception)
+    folder = OutputFolder(args.out, FILES) if args.out is not None else None
     if not 0.0 <= args.gap < 1.0:
         raise OptionError("gap", args.gap, "must lie in [0, 1)")
     if not args.time_limit > 0:
@@ -80,12 +95,97 @@ def run(args: argparse.Namespace) -> int:
                                    bounds=not args.no_bounds, gap=args.gap,
                                    time_limit=args.time_limit, progress=tick)
     d = _data(model, report)
+    d["wrote"] = _write(folder, report.session, model) if folder is not None else []
     if args.json:
         from ..output.jsonout import dumps
         print(dumps(d))
         return 0
     print("\n".join(_table(d)))
     return 0
+
+
+FILES = ("pomdp.drn", "session.pomdp")
+SWEEP_FILES = ("perception.png",)
+
+
+def _sweep(args: argparse.Namespace, model, perception) -> int:
+    """``--sweep``: the value of perception over one factor's accuracies."""
+    from ..mdp.errors import OptionError
+    from ..output.files import OutputFolder
+    from ..output.progress import Progress
+    from ..perception.value import parse_sweep, sweep_png, value_of_perception
+    if args.policy or args.no_bounds:
+        raise OptionError("sweep", args.sweep, "takes no --policy or --no-bounds (it scores "
+                          "the naive deployment and bounds the best strategy)")
+    base = model.kinds.base if model.kinds is not None else model.space
+    factor, accuracies = parse_sweep(args.sweep, tuple(f.name for f in base.factors))
+    folder = OutputFolder(args.out, SWEEP_FILES) if args.out is not None else None
+    with Progress(accuracies.size, "perception: accuracies", enabled=progress_enabled(args)) \
+            as bar:
+        sweep = value_of_perception(model, factor, accuracies, perception, args.reward,
+                                    args.gap, args.time_limit, progress=bar)
+    d = {"read": [model.source], "wrote": [], "model": model.name, "factor": factor,
+         "perfect": sweep.perfect,
+         "points": [_point(p, sweep.perfect) for p in sweep.points],
+         "naive_within": {f"{100 * k:g} %": v for k, v in sweep.naive_within.items()},
+         "best_within": {f"{100 * k:g} %": v for k, v in sweep.best_within.items()}}
+    if folder is not None:
+        with folder:
+            folder.add("perception.png", sweep_png(sweep, f"{model.name}: the value of "
+                                                          f"perceiving {factor}"))
+            d["wrote"] = [str(p) for p in folder.commit()]
+    if args.json:
+        from ..output.jsonout import dumps
+        print(dumps(d))
+        return 0
+    print("\n".join(_sweep_table(d)))
+    return 0
+
+
+def _point(p, perfect: float) -> dict:
+    b, naive = p.report.bounds, p.report.scored[0].perceived
+    return {"accuracy": p.accuracy, "naive": naive.value, "naive_p_stop": naive.p_stop,
+            "lower": b.lower, "upper": b.upper, "converged": b.converged,
+            "controller_p_stop": p.report.controller["p_stop"],
+            "naive_difference": naive.value - perfect, "lower_difference": b.lower - perfect,
+            "upper_difference": b.upper - perfect}
+
+
+def _sweep_table(d: dict) -> list[str]:
+    from ..output.tables import number, table
+    rows = [[f"{p['accuracy']:.3g}", number(p["naive"]), number(p["naive_p_stop"], ".4f"),
+             number(p["naive_difference"], "+.4g"), number(p["lower"]), number(p["upper"]),
+             number(p["controller_p_stop"], ".4f"),
+             f"[{p['lower_difference']:+.4g}, {p['upper_difference']:+.4g}]"]
+            for p in d["points"]]
+
+    def shown(v) -> str:
+        return "no accuracy swept" if v is None else f"{v:.3g}"
+
+    return [f"rtplan perception --sweep: {read_line(d['read'][0])} (model {d['model']}); "
+            f"perfect perception scores {d['perfect']:.6g}", "",
+            table([f"{d['factor']} accuracy", "naive", "P(stop)", "vs perfect", "best: lower",
+                   "upper", "P(stop)", "vs perfect"], rows, "rrrrrrrl"), "",
+            *(f"within {k} of perfect perception from accuracy: naive {shown(v)}, best "
+              f"(proven) {shown(d['best_within'][k])}" for k, v in d["naive_within"].items()),
+            "(differences are signed: noise can skip a forced choice; the best strategy's "
+            "bounds are proven at the time limit per point)",
+            *(["", *wrote_lines(d["wrote"])] if d["wrote"] else [])]
+
+
+
+
+def _write(folder, session, model) -> list[str]:
+    """The POMDP's exports, all or none."""
+    from ..perception.exports import cassandra_text, drn_text, unrolled_pomdp
+    pomdp = unrolled_pomdp(session)
+    about = (f"rtplan perception: model {model.name} ({model.source}) under noisy "
+             f"perception, unrolled ({pomdp.mdp.n_states} states); observation = perceived "
+             "state, run, trigger and round")
+    with folder:
+        folder.add("pomdp.drn", drn_text(pomdp, about))
+        folder.add("session.pomdp", cassandra_text(pomdp, about))
+        return [str(p) for p in folder.commit()]
 
 
 def _perception(args: argparse.Namespace, model):
@@ -120,7 +220,8 @@ def _perception(args: argparse.Namespace, model):
 def _data(model, report) -> dict:
     session = report.session
     perception = session.perception
-    d = {"read": [model.source], "model": model.name, "reward": session.seen.reward_set,
+    d = {"read": [model.source], "wrote": [], "model": model.name,
+         "reward": session.seen.reward_set,
          "perception": {"accuracy": perception.accuracy(), "exact": perception.exact,
                         "matrix": perception.matrix.tolist()},
          "optimum": report.optimum,
@@ -179,4 +280,4 @@ def _table(d: dict) -> list[str]:
                   f"  the lower bound's strategy started from the naive one improved by PSDP: "
                   f"{b['seed']:.6g}",
                   f"  ({b['method']})"]
-    return lines
+    return lines + (["", *wrote_lines(d["wrote"])] if d["wrote"] else [])

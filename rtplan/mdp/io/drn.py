@@ -62,11 +62,16 @@ def _label(name: str) -> str:
     return f'"{name}"' if _SPACE.search(name) else name
 
 
-def write_drn(model: ExplicitModel, header: str = "") -> str:
+def write_drn(model: ExplicitModel, header: str = "",
+              observations: np.ndarray | None = None) -> str:
     """The model as DRN text. Labels are the MDP's, with ``init`` on the initial state; as
     Storm writes them, a label with white space in it is quoted, and one with a quotation
-    mark cannot be written; reward-structure names and choice labels hold no white space."""
+    mark cannot be written; reward-structure names and choice labels hold no white space.
+    With ``observations`` (an id per state) it is a POMDP (``@type: POMDP``), each state's
+    observation in braces after its id (``state 3 {2} [...]``), as Storm reads it."""
     mdp = model.mdp
+    if observations is not None and np.shape(observations) != (mdp.n_states,):
+        raise ValueError("a POMDP's observations are one id per state")
     for name in mdp.labels:
         if '"' in name or not name.strip():
             raise ValueError(f"label {name!r} cannot be written in DRN")
@@ -85,13 +90,16 @@ def write_drn(model: ExplicitModel, header: str = "") -> str:
     choice_rewards = np.array([s.choice if s.choice is not None else np.zeros(mdp.n_rows)
                                for s in structures]).T.reshape(mdp.n_rows, len(structures))
     out = [f"// {line}" for line in header.splitlines()]
-    out += [f"@type: {model.kind.upper()}", "@value_type: double", "@parameters", "",
+    kind = "POMDP" if observations is not None else model.kind.upper()
+    out += [f"@type: {kind}", "@value_type: double", "@parameters", "",
             "@reward_models", "".join(f"{name} " for name in model.rewards),
             "@nr_states", str(mdp.n_states),
             "@nr_choices", str(mdp.n_rows), "@model"]
     has_rewards = bool(structures)
     for s in range(mdp.n_states):
         line = f"state {s}"
+        if observations is not None:
+            line += f" {{{int(observations[s])}}}"
         if has_rewards:
             line += " [" + ", ".join(map(_number, state_rewards[s])) + "]"
         held = [_label(names[i]) for i in np.flatnonzero(marks[s])]
