@@ -501,3 +501,38 @@ def test_bad_sweeps_are_one_line(capsys, value):
     code = main(["perception", "--sweep", value])
     out, err = capsys.readouterr()
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and "sweep" in err
+
+
+def test_learners_trained_on_perceptions_are_scored_under_them(tmp_path):
+    from rtplan.ql.compare import compare
+    from rtplan.ql.protocol import ProtocolSettings
+    from rtplan.strategies.rows import strategy_rows
+    model = load_model(BUNDLED)
+    model = dataclasses.replace(model, episode=dataclasses.replace(
+        model.episode, max_rounds=6, max_triggers=2))
+    perception = per_factor(model.space, {"emotion": accuracy_matrix(3, 0.7),
+                                          "confusion": accuracy_matrix(2, 0.8)})
+    settings = ProtocolSettings(epochs=40, episodes=10, last_n=100, greedy_after=5)
+    c = compare(model, variants=("revised",), seeds=(0, 1), settings=settings,
+                perception=perception, time_limit=2.0)
+    rows = {r.name: r for r in c.rows}
+    session = perceived_session(model, perception)
+    naive = evaluate(session.product, session.product_rows(c.optimum.solution.policy))
+    assert rows["optimum"].metrics["value"] == naive.value
+    lower, upper = rows["best-lower-bound"].metrics["value"], rows["best-upper-bound"].metrics[
+        "value"]
+    assert naive.value <= lower + 1e-9 <= upper + 2e-9
+    for run in c.runs["revised"]:
+        scored = evaluate(session.product, session.product_rows(
+            strategy_rows(session.seen, run.best.policy)))
+        assert scored.value <= upper + 1e-9
+    mean = np.mean([evaluate(session.product, session.product_rows(
+        strategy_rows(session.seen, r.best.policy))).value for r in c.runs["revised"]])
+    assert rows["revised"].metrics["value"] == pytest.approx(mean, abs=1e-12)
+    assert rows["best-upper-bound"].gap_pct == 0.0
+
+
+def test_compare_ql_refuses_accuracy_without_perception(capsys):
+    code = main(["compare-ql", "--accuracy", "emotion=0.8", "--epochs", "2"])
+    out, err = capsys.readouterr()
+    assert code == 2 and "needs --perception" in err and len(err.strip().splitlines()) == 1

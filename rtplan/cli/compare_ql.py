@@ -41,6 +41,15 @@ def add_parser(sub) -> None:
     p.add_argument("--epochs", type=int, default=1500, help="epochs (default 1500)")
     p.add_argument("--episodes", type=int, default=30, help="episodes per epoch (default 30)")
     p.add_argument("--threads", type=int, default=2, help="seeds run in parallel (default 2)")
+    p.add_argument("--perception", action="store_true",
+                   help="the robot perceives through the model's [perception] section: the "
+                        "learners train on what it perceives, every row is scored acting on "
+                        "perceptions, beside bounds on the best such strategy")
+    p.add_argument("--accuracy", metavar="FACTOR=A,...", default=None,
+                   help="with --perception: these factors perceived with one accuracy each "
+                        "(replacing the model's matrix for them)")
+    p.add_argument("--time-limit", type=float, default=10.0, metavar="SECONDS",
+                   help="with --perception: seconds to refine the bounds (default 10)")
     p.add_argument("--bootstrap-ended", action="store_true",
                    help="bootstrap the target when the triggers run out, as at the round limit "
                         "(default: it is terminal, like a stop)")
@@ -65,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
                                 boot_ended=args.bootstrap_ended)
     settings.validate()
     seeds = seed_range(args.seed, args.seeds)
+    perception = _perception(args, model)
     out = OutputFolder(args.out, output_names(variants)) if args.out is not None else None
     with Progress(2 * len(variants) * len(seeds), "Q-learning runs and exact curves",
                   enabled=progress_enabled(args)) as bar:
@@ -75,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
         if note:
             bar.note(note)
         comparison = compare(model, args.reward, variants, seeds, settings,
-                             threads=args.threads, progress=bar)
+                             threads=args.threads, progress=bar, perception=perception,
+                             time_limit=args.time_limit)
     files = []
     if out is not None:
         with out:
@@ -85,6 +96,26 @@ def run(args: argparse.Namespace) -> int:
     report = result_data(comparison, files)
     print(dumps(report) if args.json else render(report))
     return 0
+
+
+def _perception(args: argparse.Namespace, model):
+    """``--perception`` (with ``--accuracy``): the perception the learners act under, or
+    None."""
+    from ..mdp.errors import OptionError
+    from ..model.perception import with_accuracies
+    if not args.perception:
+        if args.accuracy is not None:
+            raise OptionError("accuracy", args.accuracy, "needs --perception")
+        return None
+    if not args.time_limit > 0:
+        raise OptionError("time-limit", args.time_limit, "must be positive")
+    base = model.kinds.base if model.kinds is not None else model.space
+    if args.accuracy is not None:
+        return with_accuracies(base, model.perception, args.accuracy)
+    if model.perception is None:
+        raise OptionError("perception", model.source, "the model has no [perception] "
+                          "section; give --accuracy FACTOR=A,...")
+    return model.perception
 
 
 def seed_range(first: int, count: int) -> list[int]:

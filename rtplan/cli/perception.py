@@ -190,31 +190,11 @@ def _write(folder, session, model) -> list[str]:
 
 def _perception(args: argparse.Namespace, model):
     """The model's perception with ``--accuracy`` applied (None: the model's own)."""
-    from ..mdp.errors import OptionError
-    from ..model.perception import accuracy_matrix, exact_perception, per_factor
+    from ..model.perception import with_accuracies
     if args.accuracy is None:
         return None
     base = model.kinds.base if model.kinds is not None else model.space
-    names = {f.name: len(f.levels) for f in base.factors}
-    given = model.perception or exact_perception(base)
-    matrices = {}
-    for part in args.accuracy.split(","):
-        name, eq, value = part.partition("=")
-        name = name.strip()
-        if not eq or name not in names:
-            raise OptionError("accuracy", args.accuracy, f"{part.strip()!r}: give FACTOR=A "
-                              f"with a factor of the model ({', '.join(names)})")
-        try:
-            matrices[name] = accuracy_matrix(names[name], float(value))
-        except ValueError as exc:
-            raise OptionError("accuracy", args.accuracy, f"{name}: {exc}") from None
-    if not given.factors:
-        raise OptionError("accuracy", args.accuracy, "the model's perception is a matrix "
-                          "over states ([perception.states]), not per factor")
-    try:
-        return per_factor(base, {**given.factors, **matrices})
-    except ValueError as exc:
-        raise OptionError("accuracy", args.accuracy, str(exc)) from None
+    return with_accuracies(base, model.perception, args.accuracy)
 
 
 def _data(model, report) -> dict:

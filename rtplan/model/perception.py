@@ -77,6 +77,33 @@ class Perception:
         return per_factor(space, {**self.factors, **matrices})
 
 
+def with_accuracies(space: Space, given: Perception | None, text: str,
+                    option: str = "accuracy") -> Perception:
+    """``given`` (default: exact) with each factor of ``text`` (``FACTOR=A,...``) perceived
+    with accuracy A (:func:`accuracy_matrix`). Raises OptionError naming the fault."""
+    from ..mdp.errors import OptionError
+    names = {f.name: len(f.levels) for f in space.factors}
+    given = given or exact_perception(space)
+    matrices = {}
+    for part in text.split(","):
+        name, eq, value = part.partition("=")
+        name = name.strip()
+        if not eq or name not in names:
+            raise OptionError(option, text, f"{part.strip()!r}: give FACTOR=A with a factor "
+                              f"of the model ({', '.join(names)})")
+        try:
+            matrices[name] = accuracy_matrix(names[name], float(value))
+        except ValueError as exc:
+            raise OptionError(option, text, f"{name}: {exc}") from None
+    if not given.factors:
+        raise OptionError(option, text, "the model's perception is a matrix over states "
+                          "([perception.states]), not per factor")
+    try:
+        return per_factor(space, {**given.factors, **matrices})
+    except ValueError as exc:
+        raise OptionError(option, text, str(exc)) from None
+
+
 def accuracy_matrix(n_levels: int, accuracy: float) -> np.ndarray:
     """The confusion matrix of one accuracy: ``accuracy`` on the diagonal, the rest spread
     evenly over the other levels. Raises ``ValueError`` outside [0, 1] (or below 1 for a

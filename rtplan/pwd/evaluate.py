@@ -76,6 +76,13 @@ def values_of_strategies(aug: EpisodicModel, policies: np.ndarray) -> np.ndarray
     :func:`evaluate`'s (the engine's forward pass, compiled and parallel over strategies:
     :meth:`~rtplan.mdp.horizon.FiniteHorizon.values_of`), for the exact-value curves that
     evaluate hundreds of strategies per learner."""
+    return aug.finite.values_of(batch_rows(aug, policies))
+
+
+def batch_rows(aug: EpisodicModel, policies: np.ndarray) -> np.ndarray:
+    """The chosen rows (shape (B, n_states)) of many stationary strategies given per (PwD
+    state, k) as action ids (shape (B, S, K), or with the offer's and the first kind's
+    columns as the learners' tables have them)."""
     policies = np.asarray(policies)
     mdp, model = aug.mdp, aug.model
     S, K = model.n_states, aug.choice_after
@@ -99,7 +106,7 @@ def values_of_strategies(aug: EpisodicModel, policies: np.ndarray) -> np.ndarray
             np.zeros(len(policies), dtype=np.int64)
         local = opening.rows_for(policies[:, aug.pwd[opening.starts], 0], first)
         rows[:, opening.state] = mdp.row_start[opening.state] + local
-    return aug.finite.values_of(rows)
+    return rows
 
 
 def _evaluate_episodic(aug: EpisodicModel, mdp: MDP, rows: np.ndarray, measures) -> Evaluation:

@@ -6,7 +6,7 @@ Everything the learners need is derived here from the :class:`~rtplan.pwd.forms.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -87,3 +87,13 @@ def sim_arrays(aug: EpisodicModel) -> SimArrays:
         n_pwd=model.n_states, n_actions=A, choice_after=aug.choice_after, reset=model.change_to,
         n_offers=len(model.offers),
         n_first=opening.starts.size if chooses_first and opening is not None else 1)
+
+
+def perceived_arrays(product: SimArrays, perceived: np.ndarray, n_pwd: int,
+                     reset: int) -> SimArrays:
+    """The arrays of a product chain of true and perceived states
+    (:mod:`rtplan.perception.product`) as a learner that acts on what it perceives samples
+    them: the sessions follow the product, the learner's tables are indexed by the perceived
+    PwD state ``perceived[x]`` (one of ``n_pwd``) and the perceived run."""
+    env = product.env._replace(pwd=np.maximum(perceived, 0).astype(IDX))
+    return replace(product, env=env, n_pwd=n_pwd, reset=reset)

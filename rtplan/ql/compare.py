@@ -12,11 +12,19 @@ Every row is the exact evaluation, on the episodic model, of one strategy:
 ``gap_pct`` is the shortfall in discounted value relative to the optimum, in percent;
 ``differs`` counts the PwD states where the strategy's action (at the first k with which a
 session decides in the state) differs from the optimum's first-round action.
+
+Under noisy perception (``perception``), the learners train on what the robot perceives
+(the sessions follow the product chain of :mod:`rtplan.perception.product`, their tables are
+indexed by the perceived state and run) and every row is the exact evaluation of its strategy
+acting on perceptions; ``optimum`` is then perfect perception's optimum acting on
+perceptions (the naive deployment), the rows ``best-lower-bound`` and ``best-upper-bound``
+bound the best strategy acting on perceptions (:mod:`rtplan.mdp.beliefs`; the lower one is a
+controller's exact evaluation), and ``gap_pct`` is measured against the upper bound.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -24,7 +32,8 @@ import numpy as np
 
 from ..mdp.errors import OptionError
 from ..model import PwdModel
-from ..pwd.evaluate import Evaluation, evaluate, values_of_strategies
+from ..model.perception import Perception
+from ..pwd.evaluate import Evaluation, batch_rows, evaluate
 from ..pwd.exact import ExactResult, solve_compiled, solve_exact
 from ..pwd.forms import EpisodicModel, compile_episodic
 from ..strategies.rows import strategy_rows, uniform_random
@@ -45,7 +54,7 @@ class Row:
     its gap to the optimum, how many states' actions differ from the optimum's."""
 
     name: str
-    metrics: dict[str, float]
+    metrics: dict[str, float | None]
     gap_pct: float
     differs: float | None
     policy: dict[str, str] | None = None         # {state: action} while no choice is due
@@ -108,20 +117,41 @@ def states_differing(policy: dict[str, str], optimum: dict[str, dict[int, str]],
     return sum(policy[state] != optimum[state][at_k[state]] for state in policy)
 
 
+class _Judge:
+    """Exact evaluation of strategies on the model's rows (chosen rows, or row weights):
+    seen exactly, or, with a perceived session, acting on perceptions (its product chain)."""
+
+    def __init__(self, aug: EpisodicModel, session=None):
+        self.aug, self.session = aug, session
+
+    def __call__(self, rows: np.ndarray) -> Evaluation:
+        if self.session is None:
+            return evaluate(self.aug, rows)
+        return evaluate(self.session.product, self.session.product_rows(rows))
+
+    def values(self, rows: np.ndarray) -> np.ndarray:
+        """(discounted, undiscounted) values of many strategies' rows, shape (B, 2)."""
+        if self.session is None:
+            return self.aug.finite.values_of(rows)
+        product = self.session.product
+        return product.finite.values_of(self.session.product_rows(rows))
+
+
 class _ValueCache:
     """Exact values of stationary (S, K) strategies, computed once per distinct strategy:
     every metric for the rows of the table (:meth:`__call__`), the two values of the curves
     in batches (:meth:`values`)."""
 
-    def __init__(self, aug: EpisodicModel):
+    def __init__(self, aug: EpisodicModel, judge: _Judge):
         self.aug = aug
+        self.judge = judge
         self.seen: dict[bytes, Evaluation] = {}
         self.valued: dict[bytes, tuple[float, float]] = {}
 
     def __call__(self, actions: np.ndarray) -> Evaluation:
         key = actions.tobytes()
         if key not in self.seen:
-            self.seen[key] = evaluate(self.aug, strategy_rows(self.aug, actions))
+            self.seen[key] = self.judge(strategy_rows(self.aug, actions))
         return self.seen[key]
 
     def values(self, policies: np.ndarray) -> list[tuple[float, float]]:
@@ -129,7 +159,7 @@ class _ValueCache:
         keys = [p.tobytes() for p in policies]
         fresh = {k: i for i, k in enumerate(keys) if k not in self.valued}
         if fresh:
-            found = values_of_strategies(self.aug, policies[list(fresh.values())])
+            found = self.judge.values(batch_rows(self.aug, policies[list(fresh.values())]))
             self.valued.update({k: (float(v[0]), float(v[1]))
                                 for k, v in zip(fresh, found, strict=True)})
         return [self.valued[k] for k in keys]
@@ -147,21 +177,24 @@ class _Rows:
     """The table's rows as they are added, each measured against the optimum: its gap, and
     in how many states its policy differs."""
 
-    def __init__(self, optimum: ExactResult, model: PwdModel):
+    def __init__(self, optimum: ExactResult, model: PwdModel, best: float | None = None):
         self.metrics = metrics(model)
-        self.best = optimum.evaluation.value     # every number in the table from one evaluation
+        # every number in the table from one evaluation (or the proven bound under noise)
+        self.best = optimum.evaluation.value if best is None else best
         self.optimum_table = optimum.strategy()
         self.at_k = optimum.decision_k()
         self.rows: list[Row] = []
 
-    def add(self, name: str, source: Evaluation | dict[str, float],
+    def add(self, name: str, source: Evaluation | Mapping[str, float | None],
             policy: dict[str, str] | None = None, sd: dict[str, float] | None = None,
             n_seeds: int | None = None, differs: float | None = None,
             policy_seeds: Sequence[int] = (), offers: dict[str, str] | None = None) -> None:
-        numbers = source if isinstance(source, dict) else source.as_dict()
-        metrics = {m: float(numbers[m]) for m in self.metrics}
-        best = self.best
-        gap = 100.0 * (best - metrics["value"]) / abs(best) if best else 0.0
+        numbers = source.as_dict() if isinstance(source, Evaluation) else source
+        metrics: dict[str, float | None] = {
+            m: None if (v := numbers[m]) is None else float(v) for m in self.metrics}
+        best, value = self.best, metrics["value"]
+        assert value is not None            # every row has a value
+        gap = 100.0 * (best - value) / abs(best) if best else 0.0
         if differs is None and policy is not None:
             differs = states_differing(policy, self.optimum_table, self.at_k)
         self.rows.append(Row(name=name, metrics=metrics, gap_pct=gap, differs=differs,
@@ -190,17 +223,50 @@ class _Rows:
                  mean["differs"], [r.seed for r, k in zip(results, keys, strict=True) if k == most],
                  offers)
 
-    def simple_rules(self, model: PwdModel, aug: EpisodicModel) -> None:
+    def simple_rules(self, model: PwdModel, aug: EpisodicModel, judge: _Judge) -> None:
         """The rows of ``random``, ``always-<action>`` and (if the model has one) its
         ``clinician-rule``."""
-        self.add("random", evaluate(aug, uniform_random(aug)))
+        self.add("random", judge(uniform_random(aug)))
         simple = "easy" if "easy" in model.actions else model.actions[0]
-        self.add(f"always-{simple}", evaluate(aug, strategy_rows(aug, [simple] * model.n_states)),
+        self.add(f"always-{simple}", judge(strategy_rows(aug, [simple] * model.n_states)),
                  {st.name: simple for st in model.states})
         if model.clinician is not None:
             rule = model.clinician
-            self.add("clinician-rule", evaluate(aug, strategy_rows(aug, rule)),
+            self.add("clinician-rule", judge(strategy_rows(aug, rule)),
                      {st.name: model.actions[a] for st, a in zip(model.states, rule, strict=True)})
+
+
+@dataclass(frozen=True)
+class _Bounds:
+    lower: float
+    upper: float
+    method: str
+    controller_numbers: dict[str, float]
+
+
+def _perceived(model: PwdModel, perception: Perception, reward_set: str,
+               optimum: ExactResult, time_limit: float):
+    """The perceived session, the arrays its learners sample, and the bounds on the best
+    strategy acting on perceptions (seeded by the optimum acting on them)."""
+    from ..mdp.beliefs import belief_bounds
+    from ..mdp.pomdp import evaluate_controller
+    from ..perception.product import perceived_session
+    from ..perception.report import observed_pomdp
+    from .arrays import perceived_arrays, sim_arrays
+    session = perceived_session(model, perception, reward_set)
+    seen, product = session.seen, session.product
+    perceived = seen.pwd[session.observation]
+    sim = perceived_arrays(sim_arrays(product), perceived, model.n_states, model.change_to)
+    pomdp = observed_pomdp(session)
+    found = belief_bounds(pomdp, optimum.solution.policy - seen.mdp.row_start[:-1],
+                          time_limit=time_limit)
+    mdp = product.mdp
+    numbers = evaluate_controller(pomdp, found.controller, {
+        "value_undiscounted": mdp.reward, "p_stop": product.stop_step,
+        "expected_rounds": (~product.terminal[mdp.row_state]).astype(float),
+        f"expected_{model.good_measure}": product.row_measures["good"]})
+    return session, sim, _Bounds(lower=found.lower, upper=found.upper, method=found.method,
+                                 controller_numbers=numbers)
 
 
 def _check_arguments(variants: tuple[str, ...], seeds: Sequence[int],
@@ -217,10 +283,13 @@ def _check_arguments(variants: tuple[str, ...], seeds: Sequence[int],
 def compare(model: PwdModel, reward_set: str | None = None,
             variants: tuple[str, ...] = ("revised", "standard", "counter-aware"),
             seeds: Sequence[int] = (0,), settings: ProtocolSettings = DEFAULT_SETTINGS,
-            curve_every: int = 10, threads: int = 2, progress=None) -> Comparison:
+            curve_every: int = 10, threads: int = 2, progress=None,
+            perception: Perception | None = None, time_limit: float = 10.0) -> Comparison:
     """Every row of the comparison table, each an exact evaluation. ``progress``, if given, is
     called with 1 twice per Q-learning run: when the run ends and when its exact-value curve
-    (every ``curve_every``-th epoch's greedy strategy) is evaluated.
+    (every ``curve_every``-th epoch's greedy strategy) is evaluated. With ``perception``, the
+    learners act on what the robot perceives (see the module docstring); the bounds on the
+    best strategy are refined for ``time_limit`` seconds.
 
     Raises
     ------
@@ -231,10 +300,24 @@ def compare(model: PwdModel, reward_set: str | None = None,
     _check_arguments(variants, seeds, settings)
     aug = compile_episodic(model, reward_set)
     optimum = solve_compiled(aug)
-    table = _Rows(optimum, model)
+    session = sim = bounds = None
     notes = []
-    table.add("optimum", optimum.evaluation, differs=0,   # time-dependent: its table is solve's
-              offers=optimum.offers())
+    if perception is not None:
+        session, sim, bounds = _perceived(model, perception, reward_set, optimum, time_limit)
+        notes.append(f"noisy perception: every row acts on what the robot perceives; the best "
+                     f"strategy acting on perceptions lies in [{bounds.lower:.6g}, "
+                     f"{bounds.upper:.6g}] ({bounds.method}); gap_pct is against the upper "
+                     "bound")
+    judge = _Judge(aug, session)
+    table = _Rows(optimum, model, None if bounds is None else bounds.upper)
+    table.add("optimum", judge(optimum.solution.policy), differs=0,   # time-dependent: its
+              offers=optimum.offers())                                  # table is solve's
+    if bounds is not None:
+        # what a bound does not say is None: the upper bound is a value only
+        table.add("best-lower-bound", {m: bounds.controller_numbers.get(m)
+                                       for m in table.metrics})
+        table.add("best-upper-bound", {m: bounds.upper if m == "value" else None
+                                       for m in table.metrics})
     if model.episode.gamma >= 1:
         notes.append("no stationary-optimum row: the stationary form is the discounted "
                      "infinite-horizon problem, and this model has gamma = 1")
@@ -246,20 +329,19 @@ def compare(model: PwdModel, reward_set: str | None = None,
         found = stationary.offers()
         offers = None if found is None else \
             np.array([model.offers.index(found[name]) for name in model.state_names])
-        table.add("stationary-optimum",
-                  evaluate(aug, strategy_rows(aug, stat_actions, offers)),
+        table.add("stationary-optimum", judge(strategy_rows(aug, stat_actions, offers)),
                   policy_table(model, stat_actions, table.at_k), offers=found)
 
-    cache = _ValueCache(aug)
+    cache = _ValueCache(aug, judge)
     runs, curves = {}, {}
     curve_epochs = np.unique(np.concatenate([np.arange(0, settings.epochs, curve_every),
                                              [settings.epochs - 1]]))
     for variant in variants:
-        runs[variant] = run_seeds(aug, variant, list(seeds), settings, threads, progress)
+        runs[variant] = run_seeds(aug, variant, list(seeds), settings, threads, progress, sim)
         table.learner(variant, model, runs[variant], cache)
         curves[variant] = np.array([_curve(cache, r.greedy_policies[curve_epochs], progress)
                                     for r in runs[variant]])
-    table.simple_rules(model, aug)
+    table.simple_rules(model, aug, judge)
     return Comparison(model=model, reward_set=reward_set, aug=aug, optimum=optimum,
                       rows=table.rows, runs=runs, curves=curves, curve_epochs=curve_epochs,
                       settings=settings, notes=notes)

@@ -296,15 +296,17 @@ def run_protocol(aug: EpisodicModel, variant: str, seed: int,
 
 def run_seeds(aug: EpisodicModel, variant: str, seeds: list[int],
               settings: ProtocolSettings = ProtocolSettings(), threads: int = 2,
-              progress=None) -> list[ProtocolResult]:
+              progress=None, sim: SimArrays | None = None) -> list[ProtocolResult]:
     """The protocol for several seeds, in parallel threads (the loops release the GIL); with
-    fewer seeds than threads, each seed pipelines its training and evaluation."""
+    fewer seeds than threads, each seed pipelines its training and evaluation. ``sim``: the
+    arrays the sessions sample (default: ``aug``'s; :func:`~rtplan.ql.arrays.perceived_arrays`
+    for a learner that acts on perceptions)."""
     settings.validate()
     check_variant(variant)
     check_int("threads", threads, 1, 1024)
     for seed in seeds:
         check_seed(seed)
-    sim = sim_arrays(aug)
+    sim = sim_arrays(aug) if sim is None else sim
     inner = 2 if len(seeds) < threads else 1
     with worker_pool(threads) as pool:
         futures = [pool.submit(run_protocol, aug, variant, s, settings, sim, inner)
