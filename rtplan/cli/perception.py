@@ -199,6 +199,7 @@ def _perception(args: argparse.Namespace, model):
 
 def _data(model, report) -> dict:
     session = report.session
+    assert session is not None          # a single report keeps its session
     perception = session.perception
     d = {"read": [model.source], "wrote": [], "model": model.name,
          "reward": session.seen.reward_set,

@@ -32,7 +32,8 @@ class PerceptionReport:
 
     Attributes
     ----------
-    session : PerceivedSession
+    session : PerceivedSession or None
+        The compiled session (None where only the numbers are kept).
     optimum : float
         The value of the best strategy when the robot sees the state exactly.
     scored : tuple of Scored
@@ -44,7 +45,7 @@ class PerceptionReport:
         ``p_stop``, ``expected_rounds``): its value is the lower bound.
     """
 
-    session: PerceivedSession
+    session: PerceivedSession | None
     optimum: float
     scored: tuple[Scored, ...]
     bounds: BeliefBounds | None

@@ -4,7 +4,7 @@ the bounded optimum against perfect perception (:func:`value_of_perception`)."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -19,7 +19,8 @@ SHARES = (0.01, 0.05)       # "within 1 % / 5 % of perfect perception"
 @dataclass(frozen=True)
 class SweepPoint:
     """One accuracy's numbers (signed differences from perfect perception: noise need not
-    cost, since it can skip a forced choice)."""
+    cost, since it can skip a forced choice): its report without the compiled session (a
+    sweep keeps the numbers, not every product chain)."""
 
     accuracy: float
     report: PerceptionReport
@@ -95,8 +96,9 @@ def value_of_perception(model: PwdModel, factor: str, accuracies: np.ndarray,
     points = []
     for a in accuracies:
         perception = per_factor(space, {**given.factors, factor: accuracy_matrix(levels, a)})
-        points.append(SweepPoint(accuracy=float(a), report=perception_report(
-            model, perception, reward_set, gap=gap, time_limit=time_limit)))
+        report = perception_report(model, perception, reward_set, gap=gap,
+                                   time_limit=time_limit)
+        points.append(SweepPoint(accuracy=float(a), report=replace(report, session=None)))
         if progress is not None:
             progress()
     perfect = points[0].report.optimum
