@@ -47,13 +47,14 @@ def located(where: Where) -> Iterator[None]:
         raise exc.located(*where) from None
 
 
-def parse_all(sources: Sequence[tuple[str, Where]]) -> list[Located]:
+def parse_all(sources: Sequence[tuple[str, Where]], expression=None) -> list[Located]:
     """Each property text parsed (``multi(...)`` as a multi-objective query, ``filter(...)``
-    as a filter); the first fault raised, located."""
+    as a filter); the first fault raised, located. ``expression``: a PRISM program's hook
+    for state formulas over its variables (:class:`rtplan.mdp.prism.properties.Expressions`)."""
     out = []
     for text, where in sources:
         with located(where):
-            out.append(Located(parse_any(text), where))
+            out.append(Located(parse_any(text, expression), where))
     return out
 
 

@@ -37,6 +37,12 @@ def add_parser(sub) -> None:
     p.add_argument("--form", choices=("episodic", "stationary"), default=None,
                    help="which form of a PwD model (default episodic)")
     p.add_argument("--drn", metavar="FILE", help="check an MDP or DTMC from a DRN file")
+    p.add_argument("--prism", metavar="FILE",
+                   help="check a DTMC or MDP written in the PRISM language (built by "
+                        "exploration from its initial states, as Storm builds it); "
+                        "properties may use its variables, constants and formulas")
+    p.add_argument("--const", metavar="NAME=VALUE,...", default=None,
+                   help="with --prism: values of the constants the program leaves open")
     add_policy_option(p, None, "check P=?/R=? under this strategy (PwD models)")
     p.add_argument("--policy-out", metavar="FILE", default=None,
                    help="write the strategy that attains the (last) min/max property, as "
@@ -71,13 +77,25 @@ def run(args: argparse.Namespace) -> int:
     from .common import progress_enabled
     if args.drn:
         refuse_pwd_options(args, "--drn")
+    if args.prism:
+        refuse_pwd_options(args, "--prism")
+        if args.drn:
+            raise OptionError("prism", args.prism, "checks one model: --prism or --drn")
+    elif args.const is not None:
+        raise OptionError("const", args.const, "gives a PRISM program's constants (--prism)")
     args.form = args.form or "episodic"
-    queries = parse_all(_properties(args))
+    program = _prism(args) if args.prism else None
+    properties, names = _named(_properties(args))
+    queries = parse_all(properties, None if program is None else program.expressions)
     policy_out = OutputFile(args.policy_out, "policy_out") if args.policy_out else None
-    if policy_out is not None and (args.drn or args.policy):
+    if policy_out is not None and (args.drn or args.prism or args.policy):
         raise OptionError("policy_out", args.policy_out, "writes the optimal strategy of a PwD "
-                          "model (not with --drn or --policy)")
-    model, strategy, source = _model(args)
+                          "model (not with --drn, --prism or --policy)")
+    if program is not None:
+        program.check_labels(queries)        # before any state is built
+        model, strategy, source = program.build(), None, args.prism
+    else:
+        model, strategy, source = _model(args)
     numerics = _numerics(args, model)
     validate_all(model, queries, strategy)           # every fault before any work
     with Progress(len(queries), "checking", enabled=progress_enabled(args)) as bar:
@@ -92,8 +110,38 @@ def run(args: argparse.Namespace) -> int:
                               "property, not of a multi-objective query")
         wrote.append(str(_write_policy(args, model, results[-1], policy_out)))
     data = _summary(args, model, source, numerics, results, wrote)
+    for r, name in zip(data["results"], names, strict=True):
+        if name is not None:
+            r["name"] = name
+    if program is not None:
+        data["deadlocks"] = program.built.deadlocks
+        data["constants"] = program.resolved.constants
     print(dumps(data) if args.json else render(data))
     return 0
+
+
+def _named(found):
+    """Named properties (``"c2": Pmin=? [...]``, as in PRISM's property files): the texts
+    without their names, and the names (None where unnamed)."""
+    from ..mdp.prism.properties import split_name
+    texts, names = [], []
+    for text, where in found:
+        name, rest = split_name(text)
+        if name is not None and where is not None:
+            where = (where[0], where[1], where[2] + len(text) - len(rest))
+        texts.append((rest, where))
+        names.append(name)
+    return texts, names
+
+
+def _prism(args):
+    """The program of ``--prism`` (with ``--const``), parsed and resolved: every fault in it
+    found before any state is built."""
+    from ..checking.prismfile import PrismProgram
+    from ..machine import available_memory
+    from ..mdp.prism.properties import parse_constants
+    constants = parse_constants(args.const) if args.const is not None else {}
+    return PrismProgram.read(args.prism, constants, available_memory())
 
 
 def _numerics(args, model):
@@ -132,7 +180,8 @@ def _summary(args, model, source: str, numerics, results, wrote: list[str]) -> d
     if args.policy is not None and args.policy not in STRATEGIES:
         read.append(args.policy)
     return {"read": read, "wrote": wrote,
-            "model": (explicit.kind.upper() if args.drn else f"the {args.form} form"),
+            "model": (explicit.kind.upper() if args.drn or args.prism
+                      else f"the {args.form} form"),
             "states": int(size), "choices": explicit.mdp.n_rows if not kernel else None,
             "policy": args.policy, "numerics": {"method": numerics.method,
                                                 "precision": numerics.precision},
@@ -256,11 +305,15 @@ def render(data: dict) -> str:
             value = "true" if r["holds"] else "false"
         else:
             value = number(r["value"], ".10g") if r["value"] is not None else "inf"
-        rows.append([r["property"], value, r["method"], number(r["bound"], ".2g")])
+        shown = f"\"{r['name']}\": {r['property']}" if r.get("name") else r["property"]
+        rows.append([shown, value, r["method"], number(r["bound"], ".2g")])
     size = f"{data['states']} states" + (f", {data['choices']} choices" if data["choices"]
                                          else " unrolled, checked on the round kernel")
     head = (f"rtplan check: {read_line(*data['read'])}: {data['model']}, {size}"
             + (f", under the {data['policy']} strategy" if data["policy"] else ""))
+    if data.get("deadlocks"):
+        head += (f"; {data['deadlocks']} deadlock state(s) given a self-loop (label "
+                 "\"deadlock\"), as PRISM and Storm do")
     lines = [head, "", table(["property", "value", "method", "bound"], rows, "lrlr")]
     for r in data["results"]:
         if "printed" in r:

@@ -37,6 +37,11 @@ def add_parser(sub) -> None:
                    help="which form (default episodic)")
     p.add_argument("--from-drn", metavar="FILE", default=None,
                    help="convert this DRN file (an MDP or DTMC) instead of a PwD model")
+    p.add_argument("--from-prism", metavar="FILE", default=None,
+                   help="build this PRISM program (a DTMC or MDP) as Storm builds it and "
+                        "write its explicit model (drn or json)")
+    p.add_argument("--const", metavar="NAME=VALUE,...", default=None,
+                   help="with --from-prism: values of the constants the program leaves open")
     p.add_argument("--format", choices=FORMATS, default="drn",
                    help="drn (default), prism (a PRISM-language program of the episodic form, "
                         "which PRISM and Storm build), json, or dot (the chain a strategy "
@@ -61,6 +66,17 @@ def run(args: argparse.Namespace) -> int:
     out = OutputFile(args.output)
     if args.from_drn is not None:
         refuse_pwd_options(args, "--from-drn")
+    if args.from_prism is not None:
+        refuse_pwd_options(args, "--from-prism")
+        if args.from_drn is not None:
+            raise OptionError("from_prism", args.from_prism, "converts one model: --from-prism "
+                              "or --from-drn")
+        if args.format not in ("drn", "json"):
+            raise OptionError("format", args.format, "writes a built PRISM program as drn or "
+                              "json")
+    elif args.const is not None:
+        raise OptionError("const", args.const, "gives a PRISM program's constants "
+                          "(--from-prism)")
     args.form = args.form or "episodic"
     if args.format == "dot":
         data = _dot(args, out)
@@ -110,6 +126,13 @@ def _source(args):
         from ..machine import available_memory
         from ..mdp.io.drn import load_drn
         return load_drn(args.from_drn, available_memory()), args.from_drn
+    if args.from_prism is not None:
+        from ..checking.prismfile import PrismProgram
+        from ..machine import available_memory
+        from ..mdp.prism.properties import parse_constants
+        constants = parse_constants(args.const) if args.const is not None else {}
+        program = PrismProgram.read(args.from_prism, constants, available_memory())
+        return program.build(), args.from_prism
     from ..pwd.exported import explicit_model
     from .common import load
     model = load(args)

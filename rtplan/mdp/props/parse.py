@@ -46,6 +46,7 @@ property``.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 
 from ..errors import PropertyError
 from .ast import (
@@ -87,13 +88,26 @@ SPACE = " \t\f\r\n"                # ASCII white space only
 _INT = re.compile(f"[{SPACE}]*([0-9]+)")
 
 
+# where a state formula may hold an expression over a program's variables: a name (that is
+# not a word of the grammar by itself), a number or a minus sign
+_EXPRESSION_START = re.compile(r"[A-Za-z_][A-Za-z0-9_]*|[0-9.]|-")
+_GRAMMAR_WORDS = {"true", "false", "P", "R", "S", "LRA", "F", "G", "X", "U", "C", "I"}
+
+# (text, position) -> (the label standing for the expression there, the position after it)
+ExpressionHook = Callable[[str, int], tuple[str, int]]
+
+
 class _Parser:
     """One property's text, read token by token: ``peek`` looks at the next token (its kind
-    is "string", "number", the keyword itself, or "end"), ``take`` consumes it."""
+    is "string", "number", the keyword itself, or "end"), ``take`` consumes it. With an
+    ``expression`` hook (a PRISM program's, :mod:`rtplan.mdp.prism.properties`), a state
+    formula may also be an expression over the program's variables and constants
+    (``s=5 & srep=2``): the hook reads it and names the label that stands for it."""
 
-    def __init__(self, text: str):
+    def __init__(self, text: str, expression: ExpressionHook | None = None):
         self.text = text
         self.pos = 0
+        self.expression = expression
 
     def peek(self) -> tuple[str, str, int, int]:
         """``(kind, text, start, end)`` of the next token."""
@@ -247,6 +261,22 @@ class _Parser:
                 raise PropertyError(self.text, inner.column, "a query inside a state formula "
                                     "needs a bound (P>=0.9 [...], not P=? [...])")
             return Bounded(inner)
+        if self.expression is not None and self._expression_here():
+            start = self.peek()[2]
+            name, self.pos = self.expression(self.text, start)
+            return Label(name, start + 1)
+        if self.expression is not None and self.peek()[0] == "(":
+            saved = self.pos           # a group of state formulas, or an expression's brackets
+            try:
+                self.take("(")
+                grouped = self.state()
+                self.take(")")
+                return grouped
+            except PropertyError:
+                self.pos = saved
+                start = self.peek()[2]
+                name, self.pos = self.expression(self.text, start)
+                return Label(name, start + 1)
         kind, value, start, _ = self.take("!", "string", "true", "false", "(")
         if kind == "!":
             return Not(self.negation())
@@ -257,6 +287,19 @@ class _Parser:
             self.take(")")
             return grouped
         return Const(kind == "true")
+
+    def _expression_here(self) -> bool:
+        start = self.peek()[2]
+        found = _EXPRESSION_START.match(self.text, start)
+        if found is None:
+            return False
+        word = found.group()
+        if word in _GRAMMAR_WORDS:
+            return False
+        if word in QUERIES or any(word.startswith(q) and word[len(q):] in ("max", "min")
+                                  for q in QUERIES):
+            return False
+        return True
 
 
 def split_properties(text: str) -> list[tuple[str, int, int]]:
@@ -280,9 +323,10 @@ def parse_property(text: str) -> Query:
     return query
 
 
-def parse_any(text: str) -> Query | Multi | Filter:
-    """One property of any form: a query, ``multi(...)`` or ``filter(...)``."""
-    return _parse(text, "multi" if is_multi(text) else "start")
+def parse_any(text: str, expression: ExpressionHook | None = None) -> Query | Multi | Filter:
+    """One property of any form: a query, ``multi(...)`` or ``filter(...)``; ``expression``:
+    a PRISM program's hook for state formulas over its variables (see :class:`_Parser`)."""
+    return _parse(text, "multi" if is_multi(text) else "start", expression)
 
 
 def is_multi(text: str) -> bool:
@@ -298,8 +342,9 @@ def parse_multi(text: str) -> Multi:
     return multi
 
 
-def _parse(text: str, start: str) -> Query | Multi | Filter:
-    built = _Parser(text).whole(start)
+def _parse(text: str, start: str, expression: ExpressionHook | None = None
+           ) -> Query | Multi | Filter:
+    built = _Parser(text, expression).whole(start)
     for query in _queries(built):
         _check(query)
     return built

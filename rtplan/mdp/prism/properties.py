@@ -1,0 +1,88 @@
+"""Properties over a PRISM program's variables, as PRISM's property files write them
+(``F s=5 & srep=2``, ``F z/N<0.1``, ``!(l=4 & ip=2) U t>=deadline``): each expression in a
+state formula becomes a label of the built model, named by its text (:class:`Expressions`),
+and named properties (``"c2": Pmin=? [...]``) keep their names (:func:`split_name`)."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from ..errors import ModelError, PropertyError
+from .build import Built
+from .parser import parse_expression_at
+from .resolve import Resolved
+
+_NAMED = re.compile(r'^\s*"([^"]*)"\s*:\s*')
+
+
+class Expressions:
+    """The hook of the property parser (:func:`rtplan.mdp.props.parse.parse_any`) for one
+    program: it reads the expression at a position, compiles it against the program (its
+    constants, formulas, variables and labels) and names the label that stands for it."""
+
+    def __init__(self, resolved: Resolved):
+        self.resolved = resolved
+        self.found: dict[str, int] = {}        # label name -> compiled expression
+
+    def __call__(self, text: str, start: int) -> tuple[str, int]:
+        try:
+            expr, end = parse_expression_at(text, start)
+            compiled = self.resolved.compile(expr)
+        except ModelError as exc:
+            column = _column(exc.entry, start)
+            raise PropertyError(text, column, exc.fault) from None
+        name = " ".join(text[start:end].split())
+        self.found.setdefault(name, compiled)
+        return name, end
+
+    def labels(self, built: Built) -> dict[str, np.ndarray]:
+        """Each expression's states in ``built`` (the program's model)."""
+        from .build import evaluator
+        evaluate_all = evaluator()
+        if not self.found:
+            return {}
+        r = self.resolved
+        code = r.code.arrays()
+        depth = int(max(1, (code[4] - code[3]).max(initial=1) + 1))
+        low = np.array([v.low for v in r.variables], dtype=np.int64)
+        size = np.array([v.high - v.low + 1 for v in r.variables], dtype=np.int64)
+        states = np.zeros(built.values.shape[0], dtype=np.int64)
+        for v in range(low.size):
+            states = states * size[v] + (built.values[:, v] - low[v])
+        held = evaluate_all(np.array(list(self.found.values()), dtype=np.int64), states, low,
+                            size, *code, depth) != 0.0
+        return {name: held[i] for i, name in enumerate(self.found)}
+
+
+def _column(entry: str, start: int) -> int:
+    """The property's column of a fault at ``entry`` ("column N", "line L, column N")."""
+    found = re.search(r"column (\d+)", entry)
+    return int(found.group(1)) if found else start + 1
+
+
+def split_name(text: str) -> tuple[str | None, str]:
+    """A named property's name and its text (``"c2": Pmin=? [...]``); None where unnamed."""
+    found = _NAMED.match(text)
+    return (found.group(1), text[found.end():]) if found else (None, text)
+
+
+def parse_constants(text: str) -> dict[str, float]:
+    """``--const N=3,p=0.4,b=true`` as values. Raises OptionError naming the fault."""
+    from ..errors import OptionError
+    out: dict[str, float] = {}
+    for part in text.split(","):
+        name, eq, value = (x.strip() for x in part.partition("="))
+        if not eq or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name) or name in out:
+            raise OptionError("const", text, f"{part.strip()!r}: give NAME=VALUE, each name "
+                              "once")
+        if value in ("true", "false"):
+            out[name] = float(value == "true")
+            continue
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise OptionError("const", text, f"{name}: {value!r} is not a number, true or "
+                              "false") from None
+    return out
