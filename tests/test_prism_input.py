@@ -229,3 +229,22 @@ def test_export_from_prism_writes_the_drn_storm_builds(tmp_path, capsys):
     program, direct = storm_model(source, {})
     assert (theirs.nr_states, theirs.nr_choices, theirs.nr_transitions) == \
         (direct.nr_states, direct.nr_choices, direct.nr_transitions)
+
+
+def test_several_initial_states_are_reported_as_storm_reports(tmp_path, capsys):
+    path = tmp_path / "several.prism"
+    path.write_text("dtmc\nmodule m\n  x : [0..3];\n  [] x<3 -> 0.5 : (x'=x+1) + 0.5 : (x'=0);\n"
+                    "  [] x=3 -> true;\nendmodule\ninit x<=1 endinit\nlabel \"top\" = x=3;\n")
+    code = main(["check", "--prism", str(path), 'P=? [F<=3 "top"]', 'P>=0.2 [F<=3 "top"]',
+                 "--json"])
+    out, _ = capsys.readouterr()
+    assert code == 0
+    d = json.loads(out)
+    program, theirs = storm_model(path, {})
+    prop = stormpy.parse_properties('P=? [F<=3 "top"]', program)[0]
+    found = stormpy.model_checking(theirs, prop)
+    values = [found.get_value(s) for s in theirs.initial_states]
+    assert d["initial_states"] == len(values) == 2
+    assert d["results"][0]["initial"] == pytest.approx({"min": min(values),
+                                                        "max": max(values)})
+    assert d["results"][1]["holds"] is (min(values) >= 0.2)

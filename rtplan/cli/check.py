@@ -116,8 +116,28 @@ def run(args: argparse.Namespace) -> int:
     if program is not None:
         data["deadlocks"] = program.built.deadlocks
         data["constants"] = program.resolved.constants
+        _over_initial_states(data, results, program.built.initial)
     print(dumps(data) if args.json else render(data))
     return 0
+
+
+def _over_initial_states(data: dict, results, initial) -> None:
+    """Where a program has several initial states (init ... endinit), each answer over all
+    of them, as Storm reports it: the range of the values, and whether a bound holds in
+    every one."""
+    import numpy as np
+    data["initial_states"] = int(initial.size)
+    if initial.size < 2:
+        return
+    for shown, r in zip(data["results"], results, strict=True):
+        values = getattr(r, "values", None)
+        if values is None:
+            continue
+        at = np.asarray(values)[initial]
+        shown["initial"] = {"min": float(at.min()), "max": float(at.max())}
+        if shown["holds"] is not None and r.query.comparison is not None:
+            from ..mdp.props.check import holds_everywhere
+            shown["holds"] = bool(holds_everywhere(r.query, at).all())
 
 
 def _named(found):
@@ -305,12 +325,18 @@ def render(data: dict) -> str:
             value = "true" if r["holds"] else "false"
         else:
             value = number(r["value"], ".10g") if r["value"] is not None else "inf"
+        if "initial" in r and r["holds"] is None:
+            low, high = (number(r["initial"][k], ".10g") for k in ("min", "max"))
+            value = f"[{low}, {high}]"
         shown = f"\"{r['name']}\": {r['property']}" if r.get("name") else r["property"]
         rows.append([shown, value, r["method"], number(r["bound"], ".2g")])
     size = f"{data['states']} states" + (f", {data['choices']} choices" if data["choices"]
                                          else " unrolled, checked on the round kernel")
     head = (f"rtplan check: {read_line(*data['read'])}: {data['model']}, {size}"
             + (f", under the {data['policy']} strategy" if data["policy"] else ""))
+    if data.get("initial_states", 1) > 1:
+        head += (f"; {data['initial_states']} initial states (each value: its range over "
+                 "them; a bound: whether it holds in all)")
     if data.get("deadlocks"):
         head += (f"; {data['deadlocks']} deadlock state(s) given a self-loop (label "
                  "\"deadlock\"), as PRISM and Storm do")

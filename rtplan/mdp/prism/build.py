@@ -14,6 +14,7 @@ labelled and rewarded as Storm builds it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,7 +25,7 @@ from ..core import MDP
 from ..errors import ModelError
 from ..explicit import ExplicitModel, RewardStructure
 from .parser import parse_program
-from .resolve import Resolved, resolve
+from .resolve import Resolved, evaluate_columns, resolve
 
 DEFAULT_MAX_STATES = 50_000_000
 
@@ -65,6 +66,48 @@ def load_prism(path: str | Path, constants: dict[str, float] | None = None,
     return build_prism(resolve(parse_program(text, path), constants), max_states)
 
 
+def _intervals(r: Resolved, e: int) -> list[tuple[int, float, float]] | None:
+    """A guard that is a conjunction of comparisons of a variable with a constant
+    (``pc1=1 & counter>0``: most guards) as per-variable ranges [low, high], which the
+    exploration tests without running the expression's code; None for any other guard."""
+    from .resolve import AND, EQ, GE, GT, LE, LOAD, LT, PUSH
+    code = r.code
+    ops = [(code.op[i], code.var[i], code.value[i]) for i in range(code.start[e], code.end[e])]
+    if ops == [(PUSH, 0, 1.0)]:
+        return []
+    flip = {LT: GT, LE: GE, GT: LT, GE: LE, EQ: EQ}
+
+    def comparison(i: int) -> tuple[int, float, float] | None:
+        if i + 3 > len(ops):
+            return None
+        (a, va, ca), (b, vb, cb), (rel, _, _) = ops[i:i + 3]
+        if rel not in flip:
+            return None
+        if a == LOAD and b == PUSH:
+            var, c = va, cb
+        elif a == PUSH and b == LOAD:
+            var, c, rel = vb, ca, flip[rel]
+        else:
+            return None
+        # the variables are integers: a strict bound is the next integer in
+        low = {EQ: c, GE: c, GT: math.floor(c) + 1}.get(rel, -math.inf)
+        high = {EQ: c, LE: c, LT: math.ceil(c) - 1}.get(rel, math.inf)
+        return var, float(low), float(high)
+
+    # postfix of c1 & c2 & c3: c1 c2 AND c3 AND
+    first = comparison(0)
+    if first is None:
+        return None
+    out, i = [first], 3
+    while i < len(ops):
+        more = comparison(i)
+        if more is None or i + 3 >= len(ops) or ops[i + 3][0] != AND:
+            return None
+        out.append(more)
+        i += 4
+    return out
+
+
 def _tables(r: Resolved) -> dict[str, np.ndarray]:
     """The commands, updates and synchronisation as the loops read them."""
     n_actions, n_modules = len(r.actions), len(r.modules)
@@ -84,6 +127,14 @@ def _tables(r: Resolved) -> dict[str, np.ndarray]:
         if a > 0:
             sync += [m for m in range(n_modules) if a in alphabet[m]]
         sync_start.append(len(sync))
+    ranges = [_intervals(r, c.guard) for c in r.commands]
+    fast_start, fast_var, fast_low, fast_high = [0], [], [], []
+    for found in ranges:
+        for var, lo, hi in found or []:
+            fast_var.append(var)
+            fast_low.append(lo)
+            fast_high.append(hi)
+        fast_start.append(len(fast_var))
     slots = [c.module * n_actions + c.action for c in r.commands]
     order = np.argsort(slots, kind="stable")
     by_start = np.searchsorted(np.array(slots, dtype=np.int64)[order],
@@ -96,11 +147,15 @@ def _tables(r: Resolved) -> dict[str, np.ndarray]:
             "upd_prob": np.array(probs, dtype=i64), "upd_first_asg": np.array(first_asg, i64),
             "asg_var": np.array(asg_var, dtype=i64), "asg_expr": np.array(asg_expr, dtype=i64),
             "sync": np.array(sync, dtype=i64), "sync_start": np.array(sync_start, dtype=i64),
-            "by_module_action": order.astype(i64), "by_start": by_start.astype(i64)}
+            "by_module_action": order.astype(i64), "by_start": by_start.astype(i64),
+            "fast": np.array([x is not None for x in ranges], dtype=bool),
+            "fast_start": np.array(fast_start, dtype=i64),
+            "fast_var": np.array(fast_var, dtype=i64),
+            "fast_low": np.array(fast_low, dtype=np.float64),
+            "fast_high": np.array(fast_high, dtype=np.float64)}
 
 
-def _initial_codes(r: Resolved, low, size, code_arrays, depth) -> np.ndarray:
-    evaluate_all = evaluator()
+def _initial_codes(r: Resolved, low, size) -> np.ndarray:
     if r.init is None:
         offset = np.array([v.init - v.low for v in r.variables], dtype=np.int64)
         return np.array([_encode(offset, size)], dtype=np.int64)
@@ -109,8 +164,7 @@ def _initial_codes(r: Resolved, low, size, code_arrays, depth) -> np.ndarray:
         raise ModelError(r.source, "init", f"the init ... endinit block ranges over {total} "
                          "valuations; rtplan enumerates up to 10,000,000")
     codes = np.arange(total, dtype=np.int64)
-    holds = evaluate_all(np.array([r.init], dtype=np.int64), codes, low, size, *code_arrays,
-                         depth)[0] != 0.0
+    holds = evaluate_columns(r.code, r.init, _valuations(codes, low, size)) != 0.0
     if not holds.any():
         raise ModelError(r.source, "init", "no state satisfies the init ... endinit block")
     return codes[holds]
@@ -136,7 +190,7 @@ def build_prism(r: Resolved, max_states: int = DEFAULT_MAX_STATES) -> Built:
                          "more than rtplan's state codes hold")
     code_arrays = r.code.arrays()
     depth = int(max(1, (code_arrays[4] - code_arrays[3]).max(initial=1) + 1))
-    initial = _initial_codes(r, low, size, code_arrays, depth)
+    initial = _initial_codes(r, low, size)
     tables = _tables(r)
     (status, detail, states, choice_state, choice_action, entry_choice, entry_target,
      entry_prob, deadlocks, part_choice, part_action) = explore(
@@ -144,20 +198,17 @@ def build_prism(r: Resolved, max_states: int = DEFAULT_MAX_STATES) -> Built:
         tables["cmd_guard"], tables["cmd_first_update"], tables["upd_prob"],
         tables["upd_first_asg"], tables["asg_var"], tables["asg_expr"], tables["sync"],
         tables["sync_start"], tables["by_module_action"], tables["by_start"], len(r.modules),
-        len(r.actions), r.kind == "dtmc", max_states, depth)
+        len(r.actions), r.kind == "dtmc", max_states, depth, tables["fast"],
+        tables["fast_start"], tables["fast_var"], tables["fast_low"], tables["fast_high"])
     if status != loops.OK:
         _fail(r, status, detail, low, size, states.size, max_states)
     n = states.size
     values = _valuations(states, low, size)
-    labels = {}
-    if r.labels:
-        held = evaluator()(np.array([e for _, e in r.labels], dtype=np.int64), states,
-                                  low, size, *code_arrays, depth) != 0.0
-        labels = {name: held[i] for i, (name, _) in enumerate(r.labels)}
+    labels = {name: evaluate_columns(r.code, e, values) != 0.0 for name, e in r.labels}
     labels["init"] = np.isin(states, initial)
     labels["deadlock"] = np.bincount(choice_state[choice_action == -2], minlength=n) > 0
-    rewards = {name: _reward(r, items, states, choice_state, part_choice, part_action, low,
-                             size, code_arrays, depth) for name, items in r.rewards}
+    rewards = {name: _reward(r, items, values, choice_state, part_choice, part_action)
+                for name, items in r.rewards}
     n_choices = choice_state.size
     row_action = np.where(choice_action >= 0, choice_action, -1)
     first_initial = int(np.flatnonzero(labels["init"])[0])
@@ -175,32 +226,21 @@ def build_prism(r: Resolved, max_states: int = DEFAULT_MAX_STATES) -> Built:
                  variables=tuple(v.name for v in r.variables), values=values)
 
 
-def evaluator() -> Any:
-    """The compiled evaluation of expressions on states (numba's dispatcher)."""
-    from .exploreloops import evaluate_all
-    return evaluate_all
-
-
 def _valuations(states: np.ndarray, low: np.ndarray, size: np.ndarray) -> np.ndarray:
-    out = np.empty((states.size, low.size), dtype=np.int64)
-    code = states.copy()
-    for v in range(low.size - 1, -1, -1):
-        out[:, v] = low[v] + code % size[v]
-        code //= size[v]
-    return out
+    from .exploreloops import valuations
+    decode: Any = valuations                 # numba's dispatcher
+    return decode(states, low, size)
 
 
-def _reward(r: Resolved, items, states, choice_state, part_choice, part_action, low, size,
-            code_arrays, depth) -> RewardStructure:
-    evaluate_all = evaluator()
-    state = np.zeros(states.size)
+def _reward(r: Resolved, items, values, choice_state, part_choice, part_action
+            ) -> RewardStructure:
+    state = np.zeros(values.shape[0])
     choice = np.zeros(choice_state.size)
     has_state = has_choice = False
     parts = np.bincount(part_choice, minlength=choice_state.size)
     for action, guard, value in items:
-        both = evaluate_all(np.array([guard, value], dtype=np.int64), states, low, size,
-                            *code_arrays, depth)
-        earned = np.where(both[0] != 0.0, both[1], 0.0)
+        earned = np.where(evaluate_columns(r.code, guard, values) != 0.0,
+                          evaluate_columns(r.code, value, values), 0.0)
         if action is None:
             state += earned
             has_state = True

@@ -150,7 +150,8 @@ def _done(status, detail, states, n_states, choice_state, choice_action, n_choic
 @njit(cache=True, nogil=True)
 def explore(initial, low, size, op, var, value, start, end, cmd_module, cmd_action, cmd_guard,
             cmd_first_update, upd_prob, upd_first_asg, asg_var, asg_expr, sync, sync_start,
-            by_module_action, by_start, n_modules, n_actions, dtmc, max_states, depth):
+            by_module_action, by_start, n_modules, n_actions, dtmc, max_states, depth, fast,
+            fast_start, fast_var, fast_low, fast_high):
     """Explore from the ``initial`` codes (see the module docstring).
 
     Returns (status, detail, states, choice_state, choice_action, entry_choice, entry_target,
@@ -158,7 +159,9 @@ def explore(initial, low, size, op, var, value, start, end, cmd_module, cmd_acti
     choice its state and action (-1 for a DTMC's merged choice, -2 for a deadlock's loop); per
     entry its choice, target index and probability; per part (a choice before a DTMC's merge)
     the choice it went into and its action. ``detail`` names the fault: (command, update,
-    variable, state code). ``depth``: the deepest stack an expression needs."""
+    variable, state code). ``depth``: the deepest stack an expression needs. A ``fast``
+    command's guard is the ranges ``fast_low[i] <= values[fast_var[i]] <= fast_high[i]``
+    for i in ``fast_start[c]:fast_start[c + 1]``, tested without its code."""
     n_vars = low.size
     detail = np.full(4, -1, np.int64)
     capacity = 1024
@@ -201,7 +204,17 @@ def explore(initial, low, size, op, var, value, start, end, cmd_module, cmd_acti
         code = states[at]
         decode(code, low, size, values)
         for c in range(n_cmd):
-            enabled[c] = evaluate(cmd_guard[c], values, op, var, value, start, end, stack) != 0.0
+            if fast[c]:
+                on = True
+                for i in range(fast_start[c], fast_start[c + 1]):
+                    x = values[fast_var[i]]
+                    if x < fast_low[i] or x > fast_high[i]:
+                        on = False
+                        break
+                enabled[c] = on
+            else:
+                enabled[c] = evaluate(cmd_guard[c], values, op, var, value, start, end,
+                                      stack) != 0.0
         first_choice = n_choices
         # the choices: unlabelled commands alone, then each action's combinations
         for a in range(n_actions):
@@ -399,13 +412,12 @@ def explore(initial, low, size, op, var, value, start, end, cmd_module, cmd_acti
 
 
 @njit(cache=True, nogil=True)
-def evaluate_all(exprs, states, low, size, op, var, value, start, end, depth):
-    """Each expression of ``exprs`` on every state (codes), shape (len(exprs), n)."""
-    out = np.empty((exprs.size, states.size))
-    values = np.empty(low.size)
-    stack = np.empty(depth, np.float64)
+def valuations(states, low, size):
+    """Each state's variables' values (shape (n, n_variables)), decoded from its code."""
+    out = np.empty((states.size, low.size), np.int64)
     for s in range(states.size):
-        decode(states[s], low, size, values)
-        for i in range(exprs.size):
-            out[i, s] = evaluate(exprs[i], values, op, var, value, start, end, stack)
+        code = states[s]
+        for v in range(low.size - 1, -1, -1):
+            out[s, v] = low[v] + code % size[v]
+            code //= size[v]
     return out

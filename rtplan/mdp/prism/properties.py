@@ -12,7 +12,7 @@ import numpy as np
 from ..errors import ModelError, PropertyError
 from .build import Built
 from .parser import parse_expression_at
-from .resolve import Resolved
+from .resolve import Resolved, evaluate_columns
 
 _NAMED = re.compile(r'^\s*"([^"]*)"\s*:\s*')
 
@@ -39,21 +39,8 @@ class Expressions:
 
     def labels(self, built: Built) -> dict[str, np.ndarray]:
         """Each expression's states in ``built`` (the program's model)."""
-        from .build import evaluator
-        evaluate_all = evaluator()
-        if not self.found:
-            return {}
-        r = self.resolved
-        code = r.code.arrays()
-        depth = int(max(1, (code[4] - code[3]).max(initial=1) + 1))
-        low = np.array([v.low for v in r.variables], dtype=np.int64)
-        size = np.array([v.high - v.low + 1 for v in r.variables], dtype=np.int64)
-        states = np.zeros(built.values.shape[0], dtype=np.int64)
-        for v in range(low.size):
-            states = states * size[v] + (built.values[:, v] - low[v])
-        held = evaluate_all(np.array(list(self.found.values()), dtype=np.int64), states, low,
-                            size, *code, depth) != 0.0
-        return {name: held[i] for i, name in enumerate(self.found)}
+        return {name: evaluate_columns(self.resolved.code, e, built.values) != 0.0
+                for name, e in self.found.items()}
 
 
 def _column(entry: str, start: int) -> int:

@@ -83,6 +83,51 @@ def apply(op: int, a: float, b: float = 0.0) -> float:
     raise AssertionError(op)
 
 
+def evaluate_columns(code: Code, e: int, values: np.ndarray) -> np.ndarray:
+    """Expression ``e`` on many states at once (``values``: shape (n, n_variables), each
+    state's valuation), vectorised: the same numbers as the loops' :func:`apply`, op by op."""
+    stack: list[np.ndarray] = []
+    n = values.shape[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i in range(code.start[e], code.end[e]):
+            op = code.op[i]
+            if op == PUSH:
+                stack.append(np.full(n, code.value[i]))
+            elif op == LOAD:
+                stack.append(values[:, code.var[i]].astype(float))
+            elif op in (NEG, NOT, FLOOR, CEIL):
+                a = stack.pop()
+                stack.append({NEG: np.negative, FLOOR: np.floor, CEIL: np.ceil}[op](a)
+                             if op != NOT else (a == 0.0).astype(float))
+            elif op == ITE:
+                b, a, c = stack.pop(), stack.pop(), stack.pop()
+                stack.append(np.where(c != 0.0, a, b))
+            else:
+                b, a = stack.pop(), stack.pop()
+                stack.append(_columns(op, a, b))
+    return stack[0]
+
+
+def _columns(op: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    if op == DIV:
+        return np.where(b != 0.0, a / np.where(b != 0.0, b, 1.0),
+                        np.where(a != 0.0, np.copysign(np.inf, a), np.nan))
+    if op == MOD:
+        return np.where(b != 0.0, a - b * np.floor(a / np.where(b != 0.0, b, 1.0)), np.nan)
+    if op == AND:
+        return ((a != 0.0) & (b != 0.0)).astype(float)
+    if op == OR:
+        return ((a != 0.0) | (b != 0.0)).astype(float)
+    if op == IFF:
+        return ((a != 0.0) == (b != 0.0)).astype(float)
+    if op == IMPLIES:
+        return ((a == 0.0) | (b != 0.0)).astype(float)
+    functions = {ADD: np.add, SUB: np.subtract, MUL: np.multiply, POW: np.power,
+                 MIN: np.minimum, MAX: np.maximum, LT: np.less, LE: np.less_equal,
+                 GT: np.greater, GE: np.greater_equal, EQ: np.equal, NE: np.not_equal}
+    return np.asarray(functions[op](a, b), dtype=float)
+
+
 @dataclass
 class Code:
     """Every compiled expression, one after another: expression i is instructions
