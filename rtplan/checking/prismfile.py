@@ -9,10 +9,9 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..mdp.errors import ModelError, PropertyError
+from ..mdp.errors import PropertyError
 from ..mdp.explicit import ExplicitModel
-from ..mdp.prism.build import Built, build_prism
-from ..mdp.prism.parser import parse_program
+from ..mdp.prism.build import Built, build_prism, read_program
 from ..mdp.prism.properties import Expressions
 from ..mdp.prism.resolve import Resolved, resolve
 from ..mdp.props.ast import Label
@@ -33,12 +32,7 @@ class PrismProgram:
 
     @classmethod
     def read(cls, path: str | Path, constants: dict[str, float], memory: int) -> PrismProgram:
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            reason = getattr(exc, "strerror", None) or exc
-            raise ModelError(str(path), "", f"cannot be read ({reason})") from None
-        resolved = resolve(parse_program(text, path), constants)
+        resolved = resolve(read_program(path), constants)
         return cls(path=str(path), resolved=resolved, expressions=Expressions(resolved),
                    max_states=max(1, memory // BYTES_PER_STATE))
 

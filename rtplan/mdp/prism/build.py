@@ -24,8 +24,9 @@ import numpy as np
 from ..core import MDP
 from ..errors import ModelError
 from ..explicit import ExplicitModel, RewardStructure
+from .ast import Program
 from .parser import parse_program
-from .resolve import Resolved, evaluate_columns, resolve
+from .resolve import AND, EQ, GE, GT, LE, LOAD, LT, PUSH, Resolved, evaluate_columns, resolve
 
 DEFAULT_MAX_STATES = 50_000_000
 
@@ -54,23 +55,28 @@ class Built:
     values: np.ndarray
 
 
-def load_prism(path: str | Path, constants: dict[str, float] | None = None,
-               max_states: int = DEFAULT_MAX_STATES) -> Built:
-    """Read, resolve and build the PRISM program in ``path``. Raises ModelError naming the
-    file, line and column of a fault."""
+def read_program(path: str | Path) -> Program:
+    """The PRISM program in ``path``, parsed. Raises ModelError naming the file (and the
+    line and column of a fault)."""
     try:
         text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         reason = getattr(exc, "strerror", None) or exc
         raise ModelError(str(path), "", f"cannot be read ({reason})") from None
-    return build_prism(resolve(parse_program(text, path), constants), max_states)
+    return parse_program(text, path)
+
+
+def load_prism(path: str | Path, constants: dict[str, float] | None = None,
+               max_states: int = DEFAULT_MAX_STATES) -> Built:
+    """Read, resolve and build the PRISM program in ``path``. Raises ModelError naming the
+    file, line and column of a fault."""
+    return build_prism(resolve(read_program(path), constants), max_states)
 
 
 def _intervals(r: Resolved, e: int) -> list[tuple[int, float, float]] | None:
     """A guard that is a conjunction of comparisons of a variable with a constant
     (``pc1=1 & counter>0``: most guards) as per-variable ranges [low, high], which the
     exploration tests without running the expression's code; None for any other guard."""
-    from .resolve import AND, EQ, GE, GT, LE, LOAD, LT, PUSH
     code = r.code
     ops = [(code.op[i], code.var[i], code.value[i]) for i in range(code.start[e], code.end[e])]
     if ops == [(PUSH, 0, 1.0)]:
