@@ -399,3 +399,10 @@ class Rows:
     def reward(self) -> np.ndarray:
         """Expected reward of each selected row."""
         return np.add.reduceat(self.data * self.entry_reward, self.indptr[:-1])
+
+
+def concatenated_ranges(lengths: np.ndarray) -> np.ndarray:
+    """``concatenate([arange(n) for n in lengths])``, vectorised: each entry's place within
+    its row, given the rows' lengths."""
+    ends = np.cumsum(lengths)
+    return np.arange(ends[-1] if ends.size else 0) - np.repeat(ends - lengths, lengths)

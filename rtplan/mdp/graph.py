@@ -237,11 +237,21 @@ def absorbing(mdp: MDP) -> np.ndarray:
     return np.bincount(mdp.row_state[loop], minlength=mdp.n_states) == np.diff(mdp.row_start)
 
 
+def successors_first(mdp: MDP) -> np.ndarray | None:
+    """The states in an order in which each comes after all its successors (the absorbing
+    states first), if the graph has no cycle but the absorbing states' self-loops; else
+    None. One pass over the states in this order decides any unbounded property."""
+    from . import graphloops
+    offsets, into, source = mdp.rows_into_index
+    steps, order = graphloops.peeled(mdp.csr_arrays, offsets, into, source, absorbing(mdp))
+    return None if steps < 0 else order
+
+
 def depth(mdp: MDP) -> int | None:
     """The most steps any path takes before it is caught in an absorbing state, if the graph
     has no other cycle (then every unbounded property is a bounded one with this bound);
     None if it has one."""
     from . import graphloops
     offsets, into, source = mdp.rows_into_index
-    steps = graphloops.depth(mdp.csr_arrays, offsets, into, source, absorbing(mdp))
+    steps, _ = graphloops.peeled(mdp.csr_arrays, offsets, into, source, absorbing(mdp))
     return None if steps < 0 else int(steps)

@@ -203,10 +203,11 @@ def prob1e(csr, row_state, offsets, into, source, target, reach):
 
 
 @njit(cache=True, nogil=True)
-def depth(csr, offsets, into, source, sink):
-    """The most steps a path takes before it reaches a ``sink`` (an absorbing state), or -1
-    if the graph has a cycle other than a sink's self-loop: Kahn's peeling, a state's level
-    being one more than its successors' highest."""
+def peeled(csr, offsets, into, source, sink):
+    """Kahn's peeling from the sinks (absorbing states), a state's level being one more than
+    its successors' highest: the most steps a path takes before it reaches a sink, and the
+    states in the order peeled (each after all its successors); -1 and the part peeled if
+    the graph has a cycle other than a sink's self-loop."""
     row_start, indptr, data = csr.row_start, csr.indptr, csr.data
     n = sink.size
     # each state's entries, counted along the rows in order (the index would scatter them)
@@ -237,8 +238,8 @@ def depth(csr, offsets, into, source, sink):
                 queue[tail] = s
                 tail += 1
     if tail < n:
-        return -1
-    return level.max() if n else 0
+        return -1, queue[:tail]
+    return (level.max() if n else 0), queue
 
 
 @njit(cache=True, nogil=True)

@@ -150,17 +150,21 @@ class FiniteHorizon:
         if terminal is not None:
             values[horizon] = terminal
         policy = np.tile(mdp.row_start[:-1], (horizon, 1))
-        for t in range(horizon - 1, -1, -1):
-            if self.active is None:
-                q = reward + gamma * mdp.expect(values[t + 1])
-                values[t], policy[t] = mdp.group_max(q, minimise)
-            else:
-                states = np.flatnonzero(self.active[t])
+        active = self.active
+        if active is None:                 # every state in every round: the compiled pass
+            from .horizonloops import optimum_pass
+            optimum_pass(mdp.csr_arrays, np.asarray(reward, dtype=float), float(gamma),
+                         bool(minimise), values, policy)
+            if progress is not None:
+                progress(horizon)
+        else:
+            for t in range(horizon - 1, -1, -1):
+                states = np.flatnonzero(active[t])
                 rows = mdp.rows_of(states)
                 q = reward[rows] + gamma * mdp.expect(values[t + 1], rows)
                 values[t, states], policy[t, states] = mdp.group_max(q, minimise, states)
-            if progress is not None:
-                progress(1)
+                if progress is not None:
+                    progress(1)
         return Solution(values=values, policy=policy, method="backward-induction",
                         algorithm="backward-induction", gamma=gamma, precision=None,
                         iterations=horizon, stopping_rule=EXACT)

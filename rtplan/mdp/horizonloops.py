@@ -10,6 +10,9 @@ numpy computation of :class:`~rtplan.mdp.horizon.FiniteHorizon`, which documents
   partly fixed strategies (the bounds and exact values of the rule search);
 * :func:`total_pass`: the optimum of a reward over k steps from a terminal value (the
   properties ``R [C<=k]``, ``R [I=k]``);
+* :func:`optimum_pass`: :meth:`FiniteHorizon.optimum` over every state (no ``active``);
+* :func:`acyclic_pass`: a model whose only cycles are absorbing states, solved in one pass
+  over its states, successors first (the unbounded properties of :mod:`rtplan.mdp.props`);
 * :func:`multiplier_range`, shared with the tabular fast path (:mod:`rtplan.mdp.tabular`).
 """
 
@@ -192,3 +195,53 @@ def total_pass(csr, reward, gamma, steps, terminal, maximise, policy):  # pragma
             policy[t, x] = pick
         v, nxt = nxt, v
     return v
+
+
+@njit(cache=True, nogil=True)
+def optimum_pass(csr, reward, gamma, minimise, values, policy):  # pragma: no cover
+    """:meth:`FiniteHorizon.optimum` without ``active``: ``values[t] = opt_r reward[r] +
+    gamma * sum_j P(j | r) values[t + 1, j]`` for t = T-1 .. 0 (``values[T]`` given), the
+    first best row of each state in each round written into ``policy`` (shape (T, n))."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
+    n = row_start.size - 1
+    for t in range(policy.shape[0] - 1, -1, -1):
+        v = values[t + 1]
+        for x in range(n):
+            best, pick = np.inf if minimise else -np.inf, row_start[x]
+            for r in range(row_start[x], row_start[x + 1]):
+                q = 0.0
+                for e in range(indptr[r], indptr[r + 1]):
+                    q += data[e] * v[indices[e]]
+                q = reward[r] + gamma * q
+                if (q < best) if minimise else (q > best):
+                    best, pick = q, r
+            values[t, x] = best
+            policy[t, x] = pick
+
+
+@njit(cache=True, nogil=True)
+def acyclic_pass(csr, order, fixed, fixed_value, reward, gamma, maximise):  # pragma: no cover
+    """``v[s] = fixed_value[s]`` where ``fixed``, else ``opt_r reward[r] + gamma sum_j
+    P(j | r) v[j]``, for the states in ``order`` (each after its successors), and the first
+    row that attains it (the state's first row where fixed). Entries of probability 0 are
+    skipped, so that an infinite value spreads only along real transitions."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
+    n = fixed.size
+    v = np.zeros(n)
+    rows = row_start[:-1].copy()
+    for s in order:
+        if fixed[s]:
+            v[s] = fixed_value[s]
+            continue
+        best = -np.inf if maximise else np.inf
+        for r in range(row_start[s], row_start[s + 1]):
+            acc = 0.0
+            for j in range(indptr[r], indptr[r + 1]):
+                if data[j] > 0.0:
+                    acc += data[j] * v[indices[j]]
+            q = reward[r] + gamma * acc
+            if (q > best) if maximise else (q < best):
+                best = q
+                rows[s] = r
+        v[s] = best
+    return v, rows

@@ -123,7 +123,14 @@ def _evaluate_episodic(aug: EpisodicModel, mdp: MDP, rows: np.ndarray, measures)
                       p_stop=float(d[T, aug.stopped]), expected_rounds=rounds,
                       expected_good=float(per_round["good"].sum()),
                       good_measure=aug.model.good_measure,
-                      bad_share=float(per_round["bad"].sum()) / rounds if rounds else 0.0)
+                      bad_share=_share(float(per_round["bad"].sum()), rounds))
+
+
+def _share(part: float, whole: float) -> float:
+    """``part / whole`` as a share: a row's probabilities sum to 1 only within the model's
+    rounding, so a part that is the whole (every round ends in a bad moment) may come out
+    an ulp above it; a share is at most 1."""
+    return min(1.0, part / whole) if whole else 0.0
 
 
 def _evaluate_stationary(aug: CompiledModel, mdp: MDP, rows: np.ndarray, measures) -> Evaluation:
@@ -153,7 +160,7 @@ def _evaluate_stationary(aug: CompiledModel, mdp: MDP, rows: np.ndarray, measure
     rounds = total(np.ones(mdp.n_rows))
     return Evaluation(value=value, value_undiscounted=total(measures["reward"]), p_stop=p_stop,
                       expected_rounds=rounds, expected_good=total(measures["good"]),
-                      bad_share=total(measures["bad"]) / rounds,
+                      bad_share=_share(total(measures["bad"]), rounds),
                       good_measure=aug.model.good_measure)
 
 

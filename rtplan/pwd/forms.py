@@ -45,6 +45,7 @@ import numpy as np
 
 from ..machine import available_memory
 from ..mdp import MDP
+from ..mdp.core import concatenated_ranges
 from ..mdp.errors import ModelError, OptionError
 from ..mdp.graph import closure, layers_from_edges
 from ..mdp.horizon import FiniteHorizon
@@ -313,7 +314,7 @@ class EpisodicModel(CompiledModel):
 
         t_of, x_of = np.nonzero(live)                            # round-major, as the ids
         rows_per = np.diff(kernel.row_start)[x_of]
-        row_src = np.repeat(kernel.row_start[x_of], rows_per) + _ranges(rows_per)
+        row_src = np.repeat(kernel.row_start[x_of], rows_per) + concatenated_ranges(rows_per)
         row_t = np.repeat(t_of, rows_per)
         sub = kernel.select_rows(row_src)
         entry_t = np.repeat(row_t, np.diff(sub.indptr))
@@ -790,9 +791,3 @@ class _RoundNames(_LazyNames):
 
     def _name(self, i: int) -> str:
         return f"t={self._t[i]} {self._kernel[self._x[i]]}"
-
-
-def _ranges(lengths: np.ndarray) -> np.ndarray:
-    """``concatenate([arange(l) for l in lengths])``, vectorised."""
-    ends = np.cumsum(lengths)
-    return np.arange(ends[-1] if ends.size else 0) - np.repeat(ends - lengths, lengths)

@@ -51,3 +51,31 @@ def parse_toml(path: Path, text: str, hint: str = "") -> dict[str, Any]:
             entry = (f"line {where.group(2)}, column {where.group(3)}" if where.group(2)
                      else f"line {text.count(chr(10)) + 1}")
         raise ModelError(path, entry, f"not valid TOML ({message}){hint}") from None
+
+
+def read_format(path: str | Path, fmt: str, version: int, refused: str = "") -> dict[str, Any]:
+    """A JSON file of one of rtplan's own formats (``{"format": fmt, "version": version,
+    ...}``): its data, or a one-line :class:`ModelError` naming the JSON's line and column,
+    the format (``refused`` says what else the file is not) or the version."""
+    import json
+    try:
+        data = json.loads(read_text(Path(path)))
+    except json.JSONDecodeError as exc:
+        raise ModelError(path, f"line {exc.lineno}, column {exc.colno}",
+                         f"not valid JSON ({exc.msg})") from None
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        raise ModelError(path, "format", f"is not an rtplan {fmt.removeprefix('rtplan-')} "
+                         f"file (\"format\": \"{fmt}\"){refused}")
+    if data.get("version") != version:
+        raise ModelError(path, "version", f"must be {version}")
+    return data
+
+
+def format_of(path: str | Path) -> str | None:
+    """The ``"format"`` a JSON file names (None: not such a file, or not one to read)."""
+    import json
+    try:
+        data = json.loads(read_text(Path(path)))
+    except (ModelError, json.JSONDecodeError):
+        return None
+    return data.get("format") if isinstance(data, dict) else None

@@ -7,8 +7,9 @@ The methods, and why each answer is exact:
   time-dependent strategy (``policy[t, state]``, the row to take with t steps done) comes with
   it.
 * **unbounded, on a model whose only cycles are absorbing states** (the unrolled episodic
-  form, any layered model): the same backward induction over the model's depth (the most
-  steps a path takes before it is absorbed), which every unbounded path formula then equals.
+  form, any layered model): backward induction in one pass over the states, each after its
+  successors (Kahn's order from the absorbing states), which decides every unbounded path
+  formula, ``R [F φ]`` and ``Cdiscount`` (an infinite reward spreads along positive entries).
 * **unbounded reachability on any other MDP**: graph pre-computation (prob0/prob1), value
   iteration for a candidate strategy, then that strategy evaluated exactly (a sparse LU solve
   on its Markov chain) and improved by Howard's rule until no state can do better. The final
@@ -43,7 +44,7 @@ import numpy as np
 from ..core import MDP
 from ..errors import PropertyError
 from ..explicit import ExplicitModel
-from ..graph import absorbing, attractor, depth, prob1a, prob1e, stays
+from ..graph import absorbing, attractor, depth, prob1a, prob1e, stays, successors_first
 from ..horizon import FiniteHorizon
 from ..reach import (
     AUTO_SWEEPS,
@@ -310,20 +311,18 @@ def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool, numerics:
         # with target and avoid made absorbing, a model whose only cycles are then absorbing
         # states is decided within its depth (always < n_states): a longer bound says no more
         reduced, old_row = absorbing_at(mdp, target | avoid)
-        steps = depth(reduced)
-        if steps is not None:
-            bound = steps
+        order = successors_first(reduced)
+        if order is not None:
+            values, rows = _one_pass(mdp, order, absorbing(reduced), target.astype(float),
+                                     np.zeros(mdp.n_rows), 1.0, maximise)
+            return _Found(values=values, policy=rows, algorithm="backward-induction",
+                          iterations=1, method=_ONE_PASS + (
+                              "; the bound exceeds its depth" if bound is not None else "")
+                          + ")")
     if bound is not None:
         _steps_fit(mdp, bound, query, numerics.memory)
         values, policy = finite.until(FiniteHorizon(mdp, bound), target, avoid, maximise)
-        method = "backward induction"
-        if path.bound is None:
-            method += (f" over the model's depth ({_steps(bound)}; its only cycles are "
-                       "absorbing states)")
-        elif bound < path.bound:
-            method += (f" over the model's depth ({_steps(bound)}, which the bound exceeds; "
-                       "its only cycles are absorbing states)")
-        return _Found(values=values, policy=policy, method=method,
+        return _Found(values=values, policy=policy, method="backward induction",
                       algorithm="backward-induction", iterations=bound)
     assert reduced is not None
     return _unbounded_reach(mdp, reduced, old_row, target, maximise, numerics)
@@ -458,6 +457,20 @@ def _long_run(mdp: MDP, reward: np.ndarray, maximise: bool):
                   bound=half)
 
 
+_ONE_PASS = ("backward induction in one pass, successors first (the model's only cycles "
+             "are absorbing states")
+
+
+def _one_pass(mdp: MDP, order: np.ndarray, fixed: np.ndarray, fixed_value: np.ndarray,
+              reward: np.ndarray, gamma: float, maximise: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The values and a stationary strategy of a model whose only cycles are absorbing
+    states (``order``: successors first; ``fixed``: the states whose value is given)."""
+    from ..horizonloops import acyclic_pass
+    return acyclic_pass(mdp.csr_arrays, np.asarray(order, dtype=np.int64),
+                        np.asarray(fixed, dtype=bool), np.asarray(fixed_value, dtype=float),
+                        np.asarray(reward, dtype=float), float(gamma), bool(maximise))
+
+
 def _cumulative(mdp: MDP, reward: np.ndarray, bound: int, query: Query, maximise: bool,
                 memory: int | None):
     """``R [C<=k]`` by backward induction. When k reaches past the depth d (which is below
@@ -487,17 +500,14 @@ def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool,
     induction over its depth d from the absorbing states' own values (g_s / (1 - gamma),
     g_s their best self-loop reward), which is exact; else policy iteration with exact
     solves, or value iteration proven from both sides (``numerics``)."""
-    steps = depth(mdp)
-    if steps is not None:
+    order = successors_first(mdp)
+    if order is not None:
         g, _ = mdp.group_max(reward, minimise=not maximise)
-        terminal = np.where(absorbing(mdp), g / (1.0 - gamma), 0.0)
-        values, _ = finite.total(FiniteHorizon(mdp, max(steps, 1)), reward, gamma, maximise,
-                                 terminal=terminal)
-        _, rows = mdp.group_max(reward + gamma * mdp.expect(values), minimise=not maximise)
+        sink = absorbing(mdp)
+        values, rows = _one_pass(mdp, order, sink, np.where(sink, g / (1.0 - gamma), 0.0),
+                                 reward, gamma, maximise)
         return _Found(values=values, policy=rows, algorithm="backward-induction",
-                      iterations=max(steps, 1),
-                      method=(f"backward induction over the model's depth ({_steps(steps)}; "
-                              "its only cycles are absorbing states)"))
+                      iterations=1, method=_ONE_PASS + ")")
     if not exact_here(numerics.method, mdp.n_states):
         found = _verified(mdp, reward, gamma, np.arange(mdp.n_states),
                           np.ones(mdp.n_rows, dtype=bool), maximise, numerics)
@@ -536,35 +546,33 @@ def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
                   maximise: bool, numerics: Numerics, nested: Nested):
     target = states(model, objective.target, query, nested)
     reduced, _ = absorbing_at(mdp, target)
+    reward = np.where(target[mdp.row_state], 0.0, reward)
+    order = successors_first(reduced)
+    if order is not None:
+        # infinite where a run may end outside the target: it spreads along the entries
+        values, rows = _one_pass(mdp, order, absorbing(reduced), np.where(target, 0.0, np.inf),
+                                 reward, 1.0, maximise)
+        return _Found(values=values, policy=rows, algorithm="backward-induction",
+                      iterations=1, method=_ONE_PASS + ")")
     # infinite where the target may be missed: under some strategy (max) or all (min)
     sure = (prob1a if maximise else prob1e)(reduced, target) | target
-    reward = np.where(target[mdp.row_state], 0.0, reward)
-    steps = depth(reduced)
-    if steps is None and np.any(np.diff(mdp.row_start) > 1):
+    if np.any(np.diff(mdp.row_start) > 1):
         return _reach_reward_cyclic(mdp, reward, target, sure, query, maximise, numerics)
+    # a DTMC (one row per state)
+    from scipy.sparse import identity
+    from scipy.sparse.linalg import spsolve
     values = np.zeros(mdp.n_states)
-    if steps is not None:
-        values, policy = finite.reach_reward(FiniteHorizon(mdp, max(steps, 1)), reward,
-                                             target, maximise)
-        return _Found(values=values, policy=policy, algorithm="backward-induction",
-                      method="backward induction over the model's depth",
-                      iterations=max(steps, 1))
-    else:                                         # a DTMC (one row per state)
-        from scipy.sparse import identity
-        from scipy.sparse.linalg import spsolve
-        rest = np.flatnonzero(sure & ~target)
-        found = None if exact_here(numerics.method, rest.size) else _verified(
-            mdp, reward, 1.0, rest, np.ones(mdp.n_rows, dtype=bool), True, numerics)
-        if found is not None:
-            return dataclasses.replace(found, values=np.where(sure, found.values, np.inf))
-        if rest.size:
-            p = mdp.csr()[rest][:, rest].tocsc()
-            values[rest] = np.atleast_1d(spsolve(identity(rest.size, format="csc") - p,
-                                                 reward[rest]))
-        policy = mdp.row_start[:-1].copy()
-        method, algorithm, iterations = "linear solve", "linear-solve", 1
-    return _Found(values=np.where(sure, values, np.inf), policy=policy, method=method,
-                  algorithm=algorithm, iterations=iterations)
+    rest = np.flatnonzero(sure & ~target)
+    found = None if exact_here(numerics.method, rest.size) else _verified(
+        mdp, reward, 1.0, rest, np.ones(mdp.n_rows, dtype=bool), True, numerics)
+    if found is not None:
+        return dataclasses.replace(found, values=np.where(sure, found.values, np.inf))
+    if rest.size:
+        p = mdp.csr()[rest][:, rest].tocsc()
+        values[rest] = np.atleast_1d(spsolve(identity(rest.size, format="csc") - p,
+                                             reward[rest]))
+    return _Found(values=np.where(sure, values, np.inf), policy=mdp.row_start[:-1].copy(),
+                  method="linear solve", algorithm="linear-solve", iterations=1)
 
 
 def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise: bool,

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core import MDP
+from ..core import MDP, concatenated_ranges
 from ..graph import attractor, end_components, prob0a, stays
 from ..reach import collapsed
 
@@ -247,7 +247,7 @@ def _stay_or_leave(mdp: MDP, reward: np.ndarray, component: np.ndarray, internal
     row_reward, source, is_stay = row_reward[order], source[order], is_stay[order]
     from_quotient = source >= 0
     entry_row = np.repeat(np.arange(state.size), count)
-    at = np.repeat(first, count) + _ranges(count)
+    at = np.repeat(first, count) + concatenated_ranges(count)
     copied = np.repeat(from_quotient, count)
     targets = np.where(copied, quotient.indices[np.where(copied, at, 0)],
                        np.repeat(single, count))
@@ -357,7 +357,7 @@ def _local_rows(mdp: MDP, rows: np.ndarray, local: np.ndarray, n: int):
     the rest of the model."""
     from scipy.sparse import csr_matrix
     counts = np.diff(mdp.indptr)[rows]
-    at = np.repeat(mdp.indptr[rows], counts) + _ranges(counts)
+    at = np.repeat(mdp.indptr[rows], counts) + concatenated_ranges(counts)
     column = local[mdp.indices[at]]
     keep = column >= 0
     entry_row = np.repeat(np.arange(rows.size), counts)
@@ -394,9 +394,3 @@ def _chain_gain(p, r: np.ndarray, best_class: bool = False):
     b[-1] = 1.0
     pi = np.atleast_1d(spsolve(a, b))
     return float(pi @ r), np.arange(n)
-
-
-def _ranges(lengths: np.ndarray) -> np.ndarray:
-    """``concatenate([arange(l) for l in lengths])``, vectorised."""
-    ends = np.cumsum(lengths)
-    return np.arange(ends[-1] if ends.size else 0) - np.repeat(ends - lengths, lengths)
