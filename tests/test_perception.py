@@ -25,7 +25,7 @@ NUMBERS = ("value", "value_undiscounted", "p_stop", "expected_rounds", "expected
 
 
 def base_space(model):
-    return model.kinds.base if model.kinds is not None else model.space
+    return model.factor_space
 
 
 def random_perception(model, rng, diagonal=3.0) -> Perception:
@@ -536,3 +536,146 @@ def test_compare_ql_refuses_accuracy_without_perception(capsys):
     code = main(["compare-ql", "--accuracy", "emotion=0.8", "--epochs", "2"])
     out, err = capsys.readouterr()
     assert code == 2 and "needs --perception" in err and len(err.strip().splitlines()) == 1
+
+
+# -- controllers as files ------------------------------------------------------------------
+
+def test_a_controllers_chain_has_its_value_on_random_pomdps():
+    from rtplan.mdp.controlled import controlled_chain
+    for seed in (1, 2, 3):
+        pomdp = random_pomdp(seed)
+        zero = np.zeros((pomdp.finite.horizon, pomdp.n_observations), dtype=np.int64)
+        b = belief_bounds(pomdp, zero, gap=0.0, time_limit=2.0)
+        chain = controlled_chain(pomdp, b.controller).mdp
+        v = np.zeros(chain.n_states)
+        for _ in range(pomdp.finite.horizon):
+            v = chain.reward + chain.gamma * np.add.reduceat(chain.data * v[chain.indices],
+                                                             chain.indptr[:-1])
+        assert v[chain.initial] == pytest.approx(b.lower, abs=1e-12)
+
+
+def written_controllers(tmp_path):
+    """Per model (the shortened bundled one, random ones, one with trigger kinds): its file,
+    the controller's file under a random perception, and the controller's exact numbers."""
+    from rtplan.output.jsonout import dumps
+    from rtplan.perception.controlled import ControlledSession
+    from rtplan.perception.controllerfile import controller_data
+    from rtplan.perception.report import perception_report
+    rng = np.random.default_rng(7)
+    for i, model in enumerate(models(tmp_path)):
+        report = perception_report(model, random_perception(model, rng, diagonal=1.0),
+                                   gap=0.0, time_limit=0.5)
+        path, controller = tmp_path / f"model-{i}.toml", tmp_path / f"controller-{i}.json"
+        path.write_text(to_explicit_toml(model))
+        data = controller_data(ControlledSession(report.session, report.bounds.controller))
+        controller.write_text(dumps(data))
+        yield path, controller, report, data
+
+
+def test_check_runs_a_controller_file_at_its_exact_value(tmp_path, capsys):
+    """What the bounds' controller attains (its forward evaluation) is what check finds on
+    its chain read back from the file: value, P(stop) and rounds."""
+    for path, controller, report, _ in written_controllers(tmp_path):
+        gamma = report.session.seen.mdp.gamma
+        T = report.session.seen.horizon
+        code = main(["check", "--model", str(path), "--policy", str(controller), "--json",
+                     f"R=? [Cdiscount={gamma!r}]" if gamma < 1 else f"R=? [C<={T}]",
+                     'P=? [F "stopped"]', f'R{{"rounds"}}=? [C<={T}]'])
+        out, _ = capsys.readouterr()
+        assert code == 0, out
+        value, p_stop, rounds = (r["value"] for r in json.loads(out)["results"])
+        c = report.controller
+        assert value == pytest.approx(report.bounds.lower, abs=1e-9)
+        assert p_stop == pytest.approx(c["p_stop"], abs=1e-9)
+        assert rounds == pytest.approx(c["expected_rounds"], abs=1e-9)
+
+
+def test_simulate_runs_a_controller_file_and_logs_what_the_robot_perceives(tmp_path, capsys):
+    """The log a controller's sessions write passes the log reader's checks of the model's
+    rules (the runs and choices follow the perceived states), and its returns average to
+    the controller's value within 4 standard errors."""
+    from rtplan.data.log import read_log
+    for path, controller, report, _ in written_controllers(tmp_path):
+        log = tmp_path / "log.csv"
+        code = main(["simulate", "--model", str(path), "--policy", str(controller),
+                     "--sessions", "3000", "--seed", "5", "-o", str(log), "--quiet"])
+        capsys.readouterr()
+        assert code == 0
+        read = read_log(log, load_model(path))
+        gamma = report.session.seen.mdp.gamma
+        returns = np.bincount(read.session, weights=gamma ** read.step * read.reward)
+        se = returns.std(ddof=1) / np.sqrt(returns.size)
+        assert abs(returns.mean() - report.bounds.lower) <= 4 * se + 1e-12
+
+
+def broken(data: dict, how: str) -> dict:
+    """``data`` with one fault."""
+    data = json.loads(json.dumps(data))
+    node = data["nodes"][data["start"]]
+    name, g2 = next(iter(node["next"].items()))
+    if how == "format":
+        data["format"] = "rtplan-plan"
+    elif how == "rounds":
+        data["rounds"] += 1
+    elif how == "row sum":
+        data["perception"][0][0] += 0.5
+    elif how == "shape":
+        data["perception"] = data["perception"][1:]
+    elif how == "observation":
+        node["next"]["no such state"] = g2
+    elif how == "next round":
+        node["next"][name] = data["start"]
+    elif how == "action":
+        data["nodes"][g2]["action"] = "sing"
+    elif how == "missing":
+        del node["next"][name]
+    elif how == "start":
+        data["start"] = g2
+    return data
+
+
+@pytest.mark.parametrize("how, entry, needle", [
+    ("format", "format", "not an rtplan controller file"),
+    ("rounds", "rounds", "must be"),
+    ("row sum", "perception[0]", "not 1"),
+    ("shape", "perception", "must be"),
+    ("observation", ".next", "is not a state of the episodic form"),
+    ("next round", ".next.", "node of round 1"),
+    ("action", ".action", "'sing' is not a choice at"),
+    ("missing", ".next", "names no node for"),
+    ("start", "start", "node of round 0"),
+])
+def test_a_bad_controller_file_is_one_line_naming_the_entry(tmp_path, capsys, how, entry,
+                                                            needle):
+    path, controller, _, data = next(written_controllers(tmp_path))
+    if how == "format":        # neither kind of file: the strategy reader refuses it
+        needle = "nor a controller file"
+    controller.write_text(json.dumps(broken(data, how)))
+    for command in (["check", 'P=? [F "stopped"]'],
+                    ["simulate", "--sessions", "5", "-o", str(tmp_path / "log.csv")]):
+        code = main([*command, "--model", str(path), "--policy", str(controller)])
+        _, err = capsys.readouterr()
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
+        assert str(controller) in err and entry in err and needle in err, err
+    assert not (tmp_path / "log.csv").exists()
+
+
+def test_the_perception_command_writes_a_controller_that_check_runs(tmp_path, capsys):
+    path = tmp_path / "m.toml"
+    path.write_text(BUNDLED.read_text().replace("max_rounds = 50", "max_rounds = 6").replace(
+        "max_triggers = 15", "max_triggers = 2") + SECTION)
+    controller = tmp_path / "c.json"
+    code = main(["perception", "--model", str(path), "--time-limit", "1", "--json",
+                 "--policy-out", str(controller)])
+    out, _ = capsys.readouterr()
+    assert code == 0 and str(controller) in json.loads(out)["wrote"]
+    p_stop = json.loads(out)["bounds"]["controller"]["p_stop"]
+    code = main(["check", "--model", str(path), "--policy", str(controller), "--json",
+                 'P=? [F "stopped"]'])
+    out, _ = capsys.readouterr()
+    assert code == 0 and json.loads(out)["results"][0]["value"] == pytest.approx(p_stop,
+                                                                                 abs=1e-9)
+    code = main(["perception", "--model", str(path), "--no-bounds",
+                 "--policy-out", str(tmp_path / "d.json")])
+    _, err = capsys.readouterr()
+    assert code == 2 and "--no-bounds" in err and not (tmp_path / "d.json").exists()

@@ -105,3 +105,26 @@ def check_all(model: KernelModel | ExplicitModel, queries: Sequence[Located],
         if tick is not None:
             tick(1)
     return results
+
+
+def reward_structures(queries: Sequence[Located], default: str | None) -> set[str]:
+    """The reward structures the queries name (``default`` where one names none), nested
+    queries and the objectives of multi-objective ones included."""
+    import dataclasses
+    found: set[str] = set()
+
+    def walk(node) -> None:
+        if isinstance(node, Query) and node.kind == "R":
+            name = node.reward if node.reward is not None else default
+            if name is not None:
+                found.add(name)
+        if dataclasses.is_dataclass(node) and not isinstance(node, type):
+            for f in dataclasses.fields(node):
+                walk(getattr(node, f.name))
+        elif isinstance(node, (tuple, list)):
+            for item in node:
+                walk(item)
+
+    for q in queries:
+        walk(q.query)
+    return found

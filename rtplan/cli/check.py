@@ -43,7 +43,8 @@ def add_parser(sub) -> None:
                         "properties may use its variables, constants and formulas")
     p.add_argument("--const", metavar="NAME=VALUE,...", default=None,
                    help="with --prism: values of the constants the program leaves open")
-    add_policy_option(p, None, "check P=?/R=? under this strategy (PwD models)")
+    add_policy_option(p, None, "check P=?/R=? under this strategy (PwD models)",
+                      controllers=True)
     p.add_argument("--policy-out", metavar="FILE", default=None,
                    help="write the strategy that attains the (last) min/max property, as "
                         "solve --policy-out does (PwD models; time-dependent where the "
@@ -95,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         program.check_labels(queries)        # before any state is built
         model, strategy, source = program.build(), None, args.prism
     else:
-        model, strategy, source = _model(args)
+        model, strategy, source = _model(args, queries)
     numerics = _numerics(args, model)
     validate_all(model, queries, strategy)           # every fault before any work
     with Progress(len(queries), "checking", enabled=progress_enabled(args)) as bar:
@@ -201,6 +202,8 @@ def _summary(args, model, source: str, numerics, results, wrote: list[str]) -> d
         read.append(args.policy)
     return {"read": read, "wrote": wrote,
             "model": (explicit.kind.upper() if args.drn or args.prism
+                      else "the episodic form perceived through noise, run by a controller "
+                           "(the chain of state and node)" if explicit.kind == "dtmc"
                       else f"the {args.form} form"),
             "states": int(size), "choices": explicit.mdp.n_rows if not kernel else None,
             "policy": args.policy, "numerics": {"method": numerics.method,
@@ -247,7 +250,7 @@ def _check_numerics(args, kernel: bool) -> None:
     check_float("precision", args.precision, 0.0, 0.5, low_open=True, high_open=True)
 
 
-def _model(args):
+def _model(args, queries):
     """The model to check (a KernelModel for a PwD model's episodic form, else an
     ExplicitModel), the strategy to check under (None: over all strategies) and the file the
     model came from."""
@@ -256,9 +259,20 @@ def _model(args):
         from ..mdp.io.drn import load_drn
         return load_drn(args.drn, available_memory()), None, args.drn
     from ..pwd.forms import compile_model
-    from ..strategies.named import kernel_strategy, strategy_on_explicit
+    from ..strategies.named import STRATEGIES, kernel_strategy, strategy_on_explicit
     from .common import load
     model = load(args)
+    if args.policy is not None and args.policy not in STRATEGIES:
+        from ..perception.controllerfile import is_controller_file, read_controller
+        if is_controller_file(args.policy):
+            if args.form != "episodic":
+                from ..mdp.errors import OptionError
+                raise OptionError("policy", args.policy, "is a controller: it runs on the "
+                                  "episodic form")
+            from ..checking.queries import reward_structures
+            controlled = read_controller(args.policy, model, args.reward)
+            used = reward_structures(queries, model.reward_set(args.reward))
+            return controlled.explicit(args.reward, used), None, model.source
     if args.form == "episodic":
         from ..checking.kernel import kernel_model
         checked = kernel_model(model, args.reward)

@@ -41,11 +41,18 @@ def add_reward_option(parser: argparse.ArgumentParser, help: str | None = None) 
                                      "model's)")
 
 
-def add_policy_option(parser: argparse.ArgumentParser, default: str | None, what: str) -> None:
-    """``--policy STRATEGY``: the same four kinds of value in every subcommand."""
+CONTROLLER_HELP = ("; or a controller file (perception --policy-out), run under the "
+                   "perception it was made for")
+
+
+def add_policy_option(parser: argparse.ArgumentParser, default: str | None, what: str,
+                      controllers: bool = False) -> None:
+    """``--policy STRATEGY``: the same four kinds of value in every subcommand (and, where
+    ``controllers``, a controller file)."""
     shown = f" (default {default})" if default is not None else ""
     parser.add_argument("--policy", default=default, metavar="STRATEGY",
-                        help=f"{what}: {STRATEGY_HELP}{shown}")
+                        help=f"{what}: {STRATEGY_HELP}{shown}"
+                             + (CONTROLLER_HELP if controllers else ""))
 
 
 def add_seed_option(parser: argparse.ArgumentParser, what: str = "seed") -> None:

@@ -109,7 +109,7 @@ def _perception(args: argparse.Namespace, model):
         return None
     if not args.time_limit > 0:
         raise OptionError("time-limit", args.time_limit, "must be positive")
-    base = model.kinds.base if model.kinds is not None else model.space
+    base = model.factor_space
     if args.accuracy is not None:
         return with_accuracies(base, model.perception, args.accuracy)
     if model.perception is None:

@@ -54,6 +54,10 @@ def add_parser(sub) -> None:
                         "(default 6), the naive deployment and the bounded best strategy "
                         "against perfect perception (--time-limit each); with --out, "
                         "perception.png")
+    p.add_argument("--policy-out", metavar="FILE", default=None,
+                   help="write the lower bound's controller (JSON, with the perception it "
+                        "was made for), which check --policy FILE and simulate --policy "
+                        "FILE run")
     add_output_folder(p, "write the POMDP into this folder, unrolled with the round in the "
                          "state: pomdp.drn (Storm's DRN, @type: POMDP; reward structure "
                          "\"reward\", label \"done\") and session.pomdp (Cassandra's format); "
@@ -71,6 +75,13 @@ def run(args: argparse.Namespace) -> int:
     if args.sweep is not None:
         return _sweep(args, model, perception)
     folder = OutputFolder(args.out, FILES) if args.out is not None else None
+    from ..output.files import OutputFile
+    policy_out = None
+    if args.policy_out is not None:
+        if args.no_bounds:
+            raise OptionError("policy_out", args.policy_out, "writes the bounds' "
+                              "controller (not with --no-bounds)")
+        policy_out = OutputFile(args.policy_out, "policy_out")
     if not 0.0 <= args.gap < 1.0:
         raise OptionError("gap", args.gap, "must lie in [0, 1)")
     if not args.time_limit > 0:
@@ -96,6 +107,8 @@ def run(args: argparse.Namespace) -> int:
                                    time_limit=args.time_limit, progress=tick)
     d = _data(model, report)
     d["wrote"] = _write(folder, report.session, model) if folder is not None else []
+    if policy_out is not None:
+        d["wrote"].append(str(_write_controller(policy_out, report)))
     if args.json:
         from ..output.jsonout import dumps
         print(dumps(d))
@@ -114,10 +127,11 @@ def _sweep(args: argparse.Namespace, model, perception) -> int:
     from ..output.files import OutputFolder
     from ..output.progress import Progress
     from ..perception.value import parse_sweep, sweep_png, value_of_perception
-    if args.policy or args.no_bounds:
-        raise OptionError("sweep", args.sweep, "takes no --policy or --no-bounds (it scores "
-                          "the naive deployment and bounds the best strategy)")
-    base = model.kinds.base if model.kinds is not None else model.space
+    if args.policy or args.no_bounds or args.policy_out:
+        raise OptionError("sweep", args.sweep, "takes no --policy, --no-bounds or "
+                          "--policy-out (it scores the naive deployment and bounds the "
+                          "best strategy)")
+    base = model.factor_space
     factor, accuracies = parse_sweep(args.sweep, tuple(f.name for f in base.factors))
     folder = OutputFolder(args.out, SWEEP_FILES) if args.out is not None else None
     with Progress(accuracies.size, "perception: accuracies", enabled=progress_enabled(args)) \
@@ -188,12 +202,22 @@ def _write(folder, session, model) -> list[str]:
         return [str(p) for p in folder.commit()]
 
 
+def _write_controller(out, report):
+    """The bounds' controller as a file (the nodes its sessions reach)."""
+    from ..output.jsonout import dumps
+    from ..perception.controlled import ControlledSession
+    from ..perception.controllerfile import controller_data
+    assert report.session is not None and report.bounds is not None
+    controlled = ControlledSession(report.session, report.bounds.controller)
+    return out.write(dumps(controller_data(controlled)))
+
+
 def _perception(args: argparse.Namespace, model):
     """The model's perception with ``--accuracy`` applied (None: the model's own)."""
     from ..model.perception import with_accuracies
     if args.accuracy is None:
         return None
-    base = model.kinds.base if model.kinds is not None else model.space
+    base = model.factor_space
     return with_accuracies(base, model.perception, args.accuracy)
 
 
@@ -221,7 +245,7 @@ def _data(model, report) -> dict:
                        "seed": b.seed,
                        "trials": b.trials, "backups": b.backups, "seconds": b.seconds,
                        "method": b.method, "controller": {
-                           "nodes": b.controller.n_nodes, **report.controller}}
+                           "plans": b.controller.plans, **report.controller}}
     return d
 
 
@@ -252,7 +276,8 @@ def _table(d: dict) -> list[str]:
                   f"{b['upper']:.6g}] (gap {b['gap']:.4g}, {100 * b['relative_gap']:.2f} % of "
                   f"the upper bound; {'within' if b['converged'] else 'not within'} the target "
                   f"{b['target']:.4g}) after {b['seconds']:.1f} s",
-                  f"  lower: a controller of {c['nodes']} nodes, evaluated exactly: value "
+                  f"  lower: a controller of {c['plans']} plans over the seed strategy, "
+                  f"evaluated exactly: value "
                   f"{c['value']:.6g}, P(stop) {c['p_stop']:.4f}, E[rounds] "
                   f"{c['expected_rounds']:.4g}",
                   f"  upper: from the fast informed bound {b['informed_upper']:.6g} (the robot "

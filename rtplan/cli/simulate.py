@@ -25,10 +25,13 @@ def add_parser(sub) -> None:
         description=(
             "Simulate sessions of a PwD model (episodic form) under a strategy and write them "
             "as a session log (CSV: session, step, trigger, state, action, outcome, "
-            "next_state, reward), drawn from the compiled kernel's own rows."))
+            "next_state, reward), drawn from the compiled kernel's own rows. Under a "
+            "controller (perception --policy-out) the sessions run under the "
+            "controller's perception, and the log holds what the robot perceives (states, "
+            "runs, choices) and the reward of what the PwD lives through."))
     add_model_option(p)
     add_reward_option(p)
-    add_policy_option(p, "optimal", "the strategy the robot follows")
+    add_policy_option(p, "optimal", "the strategy the robot follows", controllers=True)
     p.add_argument("--sessions", type=int, required=True, metavar="N", help="sessions")
     add_seed_option(p)
     add_output_file(p, "the log (CSV)")
@@ -50,10 +53,16 @@ def run(args: argparse.Namespace) -> int:
     check_seed(args.seed)
     out = OutputFile(args.output)
     model = load(args)
-    aug = compile_episodic(model, args.reward)
-    strategy = kernel_strategy(aug, args.policy)
-    rounds = record(aug, strategy, args.sessions, args.seed)
-    out.write(log_csv(aug, rounds))
+    from ..perception.controllerfile import is_controller_file, read_controller
+    if args.policy not in STRATEGIES and is_controller_file(args.policy):
+        controlled = read_controller(args.policy, model, args.reward)
+        aug = controlled.session.seen
+        rounds, reward = controlled.sessions(args.sessions, args.seed)
+        out.write(log_csv(aug, rounds, reward))
+    else:
+        aug = compile_episodic(model, args.reward)
+        rounds = record(aug, kernel_strategy(aug, args.policy), args.sessions, args.seed)
+        out.write(log_csv(aug, rounds))
     data = {"read": [model.source] + ([args.policy] if args.policy not in STRATEGIES else []),
             "wrote": [str(out.path)], "model": model.name, "reward": aug.reward_set,
             "policy": args.policy, "seed": args.seed, "sessions": args.sessions,

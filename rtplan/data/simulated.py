@@ -12,9 +12,11 @@ from ..pwd.simulate import Rounds
 from .log import COLUMNS, SessionLog
 
 
-def _columns(aug: EpisodicModel, rounds: Rounds) -> dict[str, np.ndarray]:
+def _columns(aug: EpisodicModel, rounds: Rounds,
+             reward: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """The log's columns as codes: the forced choice's outcome read off the state it leads
-    to, the next PwD state -1 past the end of a session."""
+    to, the next PwD state -1 past the end of a session; each round's reward ``reward``, or
+    its entry's."""
     model, mdp = aug.model, aug.mdp
     # the forced choice is n_actions, whichever trigger kind the robot offered with it
     action = np.minimum(mdp.row_action[rounds.row], model.n_actions)
@@ -27,7 +29,8 @@ def _columns(aug: EpisodicModel, rounds: Rounds) -> dict[str, np.ndarray]:
             "state": aug.pwd[rounds.state], "action": action,
             "outcome": np.where(forced, outcome, -1),
             "next_state": np.where(aug.terminal[after], -1, aug.pwd[after]),
-            "k": aug.k[rounds.state], "reward": mdp.entry_reward[rounds.entry]}
+            "k": aug.k[rounds.state],
+            "reward": mdp.entry_reward[rounds.entry] if reward is None else reward}
 
 
 def as_log(aug: EpisodicModel, rounds: Rounds) -> SessionLog:
@@ -40,11 +43,12 @@ def as_log(aug: EpisodicModel, rounds: Rounds) -> SessionLog:
                       line=np.arange(rounds.session.size) + 2)
 
 
-def log_csv(aug: EpisodicModel, rounds: Rounds) -> bytes:
+def log_csv(aug: EpisodicModel, rounds: Rounds, reward: np.ndarray | None = None) -> bytes:
     """The rounds as a session log's CSV text: one row per robot action, the forced choice
-    with its outcome, the reward drawn."""
+    with its outcome, the reward drawn (``reward``, per round, where it is not the entry's:
+    under noisy perception, the true state's)."""
     model = aug.model
-    c = _columns(aug, rounds)
+    c = _columns(aug, rounds, reward)
     values, reward = np.unique(c["reward"], return_inverse=True)
     T, M = aug.horizon, model.episode.max_triggers
     n_sessions = int(rounds.session.max()) + 1 if rounds.session.size else 0

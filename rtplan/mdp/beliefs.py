@@ -357,7 +357,7 @@ class _Search:
         return Controller(round=rounds.astype(np.int64), group=node_group.astype(np.int64),
                           position=position.astype(np.int64), start=start,
                           edge_key=edge[:, 0], edge_node=edge[:, 1], seed_node=seed_node,
-                          n_obs=n_obs, value=float(value[0, 0]))
+                          n_obs=n_obs, value=float(value[0, 0]), plans=int(first[-1]))
 
 
 def belief_bounds(pomdp: FinitePOMDP, seed_positions: np.ndarray, gap: float = 0.01,

@@ -205,7 +205,8 @@ class Controller:
     ``round[g]`` and to the observations of group ``group[g]``
     (:attr:`FinitePOMDP.groups`), and takes the row position ``position[g]``; on observing
     y' next it moves to ``next_node(g, y')``: the node its plan names, else the seed
-    strategy's node of (round + 1, y'). The session starts in node ``start``.
+    strategy's node of (round + 1, y'). The session starts in node ``start``. The first
+    ``plans`` nodes are plans; the rest, one per (round, observation), the seed strategy's.
 
     Attributes
     ----------
@@ -218,7 +219,10 @@ class Controller:
         The seed plan's node of each (round, observation).
     n_obs : int
     value : float
-        The controller's value from the initial state (the lower bound).
+        The controller's value from the initial state (the lower bound; nan where not
+        known, as for a controller read from a file).
+    plans : int
+        How many nodes are plans (the rest are the seed strategy's).
     """
 
     round: np.ndarray
@@ -230,6 +234,7 @@ class Controller:
     seed_node: np.ndarray
     n_obs: int
     value: float
+    plans: int
 
     @property
     def n_nodes(self) -> int:

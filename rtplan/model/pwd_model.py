@@ -202,6 +202,12 @@ class PwdModel:
         return len(self.actions)
 
     @property
+    def factor_space(self) -> Space:
+        """The states of the PwD's factors alone: the space without the trigger kind (the
+        space itself where the model has no kinds), as the perception and the file list it."""
+        return self.kinds.base if self.kinds is not None else self.space
+
+    @property
     def state_names(self) -> list[str]:
         """The states' names, in the model's order."""
         return self.space.names

@@ -15,7 +15,7 @@ def to_explicit_toml(model: PwdModel) -> str:
     q = _toml_string
     implicit = model.good_measure == "rr"      # read without factors and rules (paper's)
     kinds = model.kinds
-    base = kinds.base if kinds is not None else model.space     # the space the file lists
+    base = model.factor_space                                   # the space the file lists
     offset = kinds.first * base.n_states if kinds is not None else 0
     lines = ["# Explicit form of model " + q(model.name) + ", written by `rtplan model explicit`",
              f"# from {model.source}" + (f" (family {model.family})" if model.family else "") + ".",

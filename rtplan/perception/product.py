@@ -53,7 +53,7 @@ class Pairs:
 def pairs_of(model: PwdModel) -> Pairs:
     """The pair states of ``model`` (within a trigger kind: the kind is known)."""
     kinds = model.kinds
-    base = kinds.base if kinds is not None else model.space
+    base = model.factor_space
     n = base.n_states
     true_b, seen_b = np.divmod(np.arange(n * n), n)
     seen_factors = tuple(Factor(PERCEIVED + f.name, f.levels) for f in base.factors)
@@ -73,6 +73,11 @@ def pairs_of(model: PwdModel) -> Pairs:
                  space=space, base=pair_base)
 
 
+def perception_of(model: PwdModel, perception: Perception | None) -> Perception:
+    """``perception``, else the model's own, else exact perception."""
+    return perception or model.perception or exact_perception(model.factor_space)
+
+
 def paired_model(model: PwdModel, perception: Perception | None = None) -> PwdModel:
     """The model over (true, perceived) pairs whose compiled form is the session of a robot
     that perceives through ``perception`` (default: the model's; none is exact).
@@ -84,10 +89,8 @@ def paired_model(model: PwdModel, perception: Perception | None = None) -> PwdMo
         perceived factors'.
     """
     kinds = model.kinds
-    base = kinds.base if kinds is not None else model.space
-    if perception is None:
-        perception = model.perception or exact_perception(base)
-    C = perception.matrix
+    base = model.factor_space
+    C = perception_of(model, perception).matrix
     if C.shape != (base.n_states,) * 2:
         raise ValueError(f"the perception matrix is {C.shape}, the model has "
                          f"{base.n_states} states (without the trigger kind)")
@@ -174,9 +177,7 @@ def perceived_session(model: PwdModel, perception: Perception | None = None,
                       reward_set: str | None = None) -> PerceivedSession:
     """:class:`PerceivedSession` of ``model`` under ``perception`` (default: the model's).
     Perception that is exact is the model itself (its numbers bit for bit)."""
-    kinds = model.kinds
-    base = kinds.base if kinds is not None else model.space
-    perception = perception or model.perception or exact_perception(base)
+    perception = perception_of(model, perception)
     seen = compile_episodic(model, reward_set)
     if perception.exact:
         return PerceivedSession(seen=seen, product=seen, observation=np.arange(seen.n_states),

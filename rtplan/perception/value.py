@@ -87,7 +87,7 @@ def value_of_perception(model: PwdModel, factor: str, accuracies: np.ndarray,
     """For each accuracy of ``factor`` (the other factors as in ``base``, default the
     model's perception), the naive deployment scored exactly and the best strategy bounded
     (:func:`~rtplan.perception.report.perception_report`, ``time_limit`` seconds each)."""
-    space = model.kinds.base if model.kinds is not None else model.space
+    space = model.factor_space
     given = base or model.perception or exact_perception(space)
     if not given.factors:
         raise OptionError("sweep", factor, "the model's perception is a matrix over states "

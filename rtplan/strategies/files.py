@@ -23,7 +23,6 @@ first kind); its first prompt is the strategy's in that kind's initial state.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import NoReturn
 
@@ -74,21 +73,14 @@ def strategy_data(aug: CompiledModel, rows: np.ndarray) -> dict:
 def read_strategy(path: str | Path, aug: CompiledModel) -> np.ndarray:
     """The strategy in the file as kernel rows of ``aug`` (per state, or per round and state
     for a time-dependent one on the episodic form)."""
-    from ..mdp.io.text import read_text
+    from ..mdp.io.text import read_format
     from .rows import strategy_rows
     source = str(path)
 
     def fail(entry: str, fault: str) -> NoReturn:
         raise ModelError(source, entry, fault)
 
-    try:
-        data = json.loads(read_text(Path(path)))
-    except json.JSONDecodeError as exc:
-        fail(f"line {exc.lineno}, column {exc.colno}", f"not valid JSON ({exc.msg})")
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        fail("format", f"is not an rtplan strategy file (\"format\": \"{FORMAT}\")")
-    if data.get("version") != VERSION:
-        fail("version", f"must be {VERSION}")
+    data = read_format(path, FORMAT, VERSION, " nor a controller file (\"rtplan-controller\")")
     model, K = aug.model, aug.choice_after
     ids = {a: i for i, a in enumerate(model.actions)}
 
