@@ -18,29 +18,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rtplan.cli.main import main
+from rtplan.explore.server import serving
 from rtplan.model import load_model
 
 
 @pytest.fixture(scope="module")
 def server():
-    """The explorer over the bundled model, on a free port, in a thread of this process."""
-    import uvicorn
-
-    from rtplan.explore.server import app
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    config = uvicorn.Config(app(load_model()), host="127.0.0.1", port=port, log_level="error")
-    running = uvicorn.Server(config)
-    thread = threading.Thread(target=running.run, daemon=True)
-    thread.start()
-    for _ in range(200):
-        if running.started:
-            break
-        time.sleep(0.05)
-    yield f"http://127.0.0.1:{port}"
-    running.should_exit = True
-    thread.join(10)
+    """The explorer over the bundled model."""
+    with serving(load_model()) as url:
+        yield url
 
 
 @pytest.fixture(scope="module")
@@ -58,16 +44,23 @@ def browser():
     driver.quit()
 
 
-def request(url: str, body=None, raw: bytes | None = None) -> tuple[int, object]:
+def request(url: str, body=None, raw: bytes | None = None,
+            binary: bool = False) -> tuple[int, object]:
+    """The status and the answer: JSON, else text (``binary``: bytes that are not text)."""
     data = raw if raw is not None else (None if body is None else json.dumps(body).encode())
     req = urllib.request.Request(url, data=data, method="POST" if data is not None else "GET",
                                  headers={"Content-Type": "application/json"})
     try:
-        with urllib.request.urlopen(req, timeout=60) as reply:
-            text = reply.read().decode()
+        with urllib.request.urlopen(req, timeout=120) as reply:
+            content = reply.read()
             status = reply.status
     except urllib.error.HTTPError as exc:
-        text, status = exc.read().decode(), exc.code
+        content, status = exc.read(), exc.code
+    try:
+        text = content.decode()
+    except UnicodeDecodeError:
+        assert binary, content[:20]
+        return status, content
     try:
         return status, json.loads(text)
     except ValueError:
@@ -229,9 +222,11 @@ bodies = st.one_of(values, st.dictionaries(st.sampled_from(["edits", "constraint
 
 @settings(max_examples=60, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(path=st.sampled_from(["/api/solve", "/api/session", "/api/model-file"]), body=bodies)
+@given(path=st.sampled_from(["/api/solve", "/api/session", "/api/model-file",
+                             "/api/strategy-file", "/api/drn", "/api/map-png", "/api/pareto",
+                             "/api/rule"]), body=bodies)
 def test_the_api_answers_bad_requests_with_a_4xx_naming_the_field(server, path, body):
-    status, answer = request(server + path, raw=json.dumps(body).encode())
+    status, answer = request(server + path, raw=json.dumps(body).encode(), binary=True)
     assert status < 500, (body, answer)
     if status >= 400:
         assert isinstance(answer, dict) and answer["error"]["field"] and answer["error"]["fault"]
@@ -258,3 +253,196 @@ def test_without_the_web_extra_the_command_names_it(monkeypatch, capsys):
 def test_a_bad_port_is_one_line(capsys):
     assert main(["explore", "--port", "70000", "--no-browser"]) == 2
     assert "--port" in capsys.readouterr().err
+
+
+EDITS = {"choice.stop": 0.4, "episode.max_rounds": 20}
+
+
+def test_the_downloads_read_back_to_the_pages_numbers(server, tmp_path, capsys):
+    """The strategy file under check, the DRN under Storm's own semantics (check --drn) and
+    the map's PNG, for an edited model: the page's value and P(stop)."""
+    import matplotlib.image
+    status, answer = request(server + "/api/solve", {"edits": EDITS})
+    assert status == 200
+    model = tmp_path / "edited.toml"
+    model.write_text(request(server + "/api/model-file", {"edits": EDITS})[1])
+    strategy = tmp_path / "strategy.json"
+    status, data = request(server + "/api/strategy-file", {"edits": EDITS})
+    assert status == 200
+    strategy.write_text(json.dumps(data))
+    capsys.readouterr()
+    assert main(["check", "--model", str(model), "--policy", str(strategy), "--json",
+                 'P=? [F "stopped"]', 'R{"rounds"}=? [C<=20]']) == 0
+    p_stop, rounds = (r["value"] for r in json.loads(capsys.readouterr().out)["results"])
+    assert p_stop == pytest.approx(answer["p_stop"], abs=1e-12)
+    assert rounds == pytest.approx(answer["expected_rounds"], abs=1e-9)
+    drn = tmp_path / "model.drn"
+    status, text = request(server + "/api/drn", {"edits": EDITS})
+    assert status == 200 and text.startswith("// written by rtplan")
+    drn.write_text(text)
+    assert main(["check", "--drn", str(drn), "--json",
+                 f'R{{"{answer["reward"]}"}}max=? [Cdiscount=0.95]']) == 0
+    value = json.loads(capsys.readouterr().out)["results"][0]["value"]
+    assert value == pytest.approx(answer["value"], abs=1e-9)
+    status, png = request(server + "/api/map-png", {"edits": EDITS}, binary=True)
+    assert status == 200 and png[:8] == b"\x89PNG\r\n\x1a\n"
+    path = tmp_path / "map.png"
+    path.write_bytes(png)
+    height, width, _ = matplotlib.image.imread(path).shape
+    assert width > 300 and height > 300
+
+
+def test_a_newer_background_request_of_a_page_cancels_its_older_one(server):
+    """Two Pareto fronts asked for by one page: the first, still running, is cancelled (409)
+    and the second answers; another page's request at the same time is untouched. The front
+    is the library's."""
+
+    from rtplan.explore.api import pareto_of
+    answers = {}
+
+    def ask(name, tab, edits):
+        answers[name] = request(server + "/api/pareto", {"edits": edits, "tab": tab})
+
+    # the longest session the page allows: a front of seconds, still running when the
+    # second request comes
+    first = threading.Thread(target=ask, args=("first", "page-a", {"episode.max_rounds": 200}))
+    first.start()
+    time.sleep(1.0)
+    others = [threading.Thread(target=ask, args=("second", "page-a", EDITS)),
+              threading.Thread(target=ask, args=("other", "page-b", {}))]
+    for t in others:
+        t.start()
+    for t in (first, *others):
+        t.join()
+    assert answers["first"][0] == 409 and answers["first"][1]["error"]["field"] == "tab"
+    assert answers["second"][0] == 200 and answers["other"][0] == 200
+    edited = load_model()
+    expected = pareto_of(edited)
+    assert answers["other"][1]["vertices"] == expected["vertices"]
+    status, answer = request(server + "/api/pareto", {"edits": {}})
+    assert status == 400 and answer["error"]["field"] == "tab"
+
+
+def test_the_page_shows_the_front_and_a_rule_beside_the_map(browser, server):
+    """Once they arrive: the front with the strategy shown marked at the page's numbers, and
+    a rule within the loss of the optimum (or the best of the deepest size searched)."""
+    from selenium.webdriver.support.ui import WebDriverWait
+    opened(browser, server)
+    WebDriverWait(browser, 120).until(lambda d: d.execute_script(
+        "return document.getElementById('pareto').dataset.state === 'done' && "
+        "document.getElementById('rule').dataset.state === 'done'"))
+    shown = browser.execute_script("return {answer: window.explorer.answer, "
+                                   "front: window.explorer.background.pareto.data, "
+                                   "rule: window.explorer.background.rule.data, "
+                                   "marked: document.getElementById('pareto-current') !== null,"
+                                   "text: document.getElementById('rule-text').textContent}")
+    answer, front, rule = shown["answer"], shown["front"], shown["rule"]
+    assert shown["marked"]
+    last = front["vertices"][-1]         # the unconstrained optimum ends the front
+    assert last["x"] == pytest.approx(answer["p_stop"], abs=1e-9)
+    assert last["y"] == pytest.approx(answer["value"], abs=1e-9)
+    assert rule["value"] <= answer["value"] + 1e-9
+    assert not rule["within"] or rule["share"] <= rule["loss_allowed"]
+    assert shown["text"] == "\n".join(rule["text"]) and rule["text"]
+
+
+def test_a_model_without_a_family_is_edited_in_its_tables(browser, tmp_path, capsys):
+    """A row's entry typed alone leaves a row that does not sum to 1: a message beside it,
+    the last good model kept and the typed entry too; a second entry that makes the row whole
+    re-solves, as solve --exact does on the model file the page gives."""
+    import numpy as np
+    from helpers import random_factor_model_text
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import Select, WebDriverWait
+    path = tmp_path / "tables.toml"
+    path.write_text(random_factor_model_text(12, max_states=10, max_rounds=5))
+    model = load_model(path)
+    P = model.transitions
+    a, s = next((a, s) for a in range(P.shape[0]) for s in range(P.shape[1])
+                if np.sort(P[a, s])[-2:].min() >= 0.1 or P[a, s].max() >= 0.2)
+    order = np.argsort(-P[a, s])
+    big, other = int(order[0]), int(order[1])
+    names, action = model.state_names, model.actions[a]
+    entry = f"transitions.{action}.{names[s]}."
+    with serving(model) as url:
+        opened(browser, url)
+        before = settled(browser)
+        Select(browser.find_element(By.ID, "table-action")).select_by_index(a)
+        Select(browser.find_element(By.ID, "table-state")).select_by_index(s)
+        first = browser.find_element(By.ID, f"box-{entry}{names[big]}")
+        first.clear()
+        first.send_keys(f"{float(P[a, s, big]) - 0.1!r}\n")
+        message = browser.find_element(By.ID, f"message-{entry}{names[big]}")
+        WebDriverWait(browser, 30).until(lambda d: "not 1" in message.text)
+        assert browser.execute_script("return window.explorer.good") == before["edits"]
+        assert float(browser.find_element(By.ID, f"box-{entry}{names[big]}")
+                     .get_attribute("value")) == pytest.approx(P[a, s, big] - 0.1)
+        second = browser.find_element(By.ID, f"box-{entry}{names[other]}")
+        second.clear()
+        second.send_keys(f"{float(P[a, s, other]) + 0.1!r}\n")
+        shown = settled(browser)
+        assert set(shown["edits"]) == {entry + names[big], entry + names[other]}
+        cli = solved_by_the_command_line(tmp_path, capsys, url, shown["edits"])
+    assert shown["answer"]["value"] == pytest.approx(cli["value"], abs=1e-12)
+    assert shown["answer"]["p_stop"] == pytest.approx(cli["p_stop"], abs=1e-12)
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_a_kinds_model_shows_the_kind_the_robot_offers_and_starts_with(browser, tmp_path,
+                                                                     capsys, seed):
+    """Where the robot chooses the next kind and the first, the map's offers column and the
+    first kind equal the strategy that solve --exact writes for the page's model file."""
+    from helpers import random_kinds_model_text
+    from selenium.webdriver.common.by import By
+    path = tmp_path / "kinds.toml"
+    path.write_text(random_kinds_model_text(seed, 3, "robot", first="robot"))
+    model = load_model(path)
+    with serving(model) as url:
+        opened(browser, url)
+        strategy = settled(browser)["answer"]["strategy"]
+        shown = {cell.get_attribute("data-state"): cell.text
+                 for cell in browser.find_elements(By.CSS_SELECTOR, "#strategy td.offer")}
+        note = browser.find_element(By.ID, "kinds").text
+        edited = tmp_path / "edited.toml"
+        edited.write_text(request(url + "/api/model-file", {"edits": {}})[1])
+    written = tmp_path / "optimum.json"
+    capsys.readouterr()
+    assert main(["solve", "--exact", "--model", str(edited), "--policy-out", str(written),
+                 "--quiet"]) == 0
+    data = json.loads(written.read_text())
+    assert shown == {state: by_m["1"] for state, by_m in data["offers"][0].items()}
+    assert strategy["first"] == data["first"] and f"starts with a {data['first']}" in note
+
+
+def jobs_running() -> int:
+    """The explorer's job processes: the children of its fork server (a child of this
+    process, where the test server runs)."""
+    import psutil
+    servers = [p for p in psutil.Process().children(recursive=True)
+               if "forkserver" in " ".join(p.cmdline())]
+    return sum(len(p.children()) for p in servers)
+
+
+def test_a_page_that_goes_away_has_its_job_stopped(server):
+    """A background request whose connection closes: its process is terminated."""
+    from urllib.parse import urlparse
+    where = urlparse(server)
+    body = json.dumps({"edits": {"episode.max_rounds": 200}, "tab": "leaving"}).encode()
+    head = (f"POST /api/rule HTTP/1.1\r\nHost: {where.hostname}\r\nContent-Type: "
+            f"application/json\r\nContent-Length: {len(body)}\r\n\r\n").encode()
+    for _ in range(600):              # the jobs of pages before this test have ended
+        if not jobs_running():
+            break
+        time.sleep(0.1)
+    with socket.create_connection((where.hostname, where.port)) as s:
+        s.sendall(head + body)
+        for _ in range(200):
+            if jobs_running():
+                break
+            time.sleep(0.05)
+        assert jobs_running() == 1
+    for _ in range(100):
+        if not jobs_running():
+            break
+        time.sleep(0.05)
+    assert jobs_running() == 0

@@ -59,15 +59,19 @@ class Explorer:
         self.model = model
         self.controls = _controls(model)
         self._by_name = {c.name: c for c in self.controls}
+        # a model without a family is edited in its tables, entry by entry
+        self.tables = not knobs_of(model)
 
     # -- what a page shows -----------------------------------------------------------------
     def describe(self) -> dict:
         """The model's name, states, actions and controls."""
         model = self.model
+        from .figure import COLOURS
         return {"model": model.name, "source": model.source, "states": model.state_names,
                 "actions": list(model.actions), "forced_action": model.forced_action,
-                "choice_after": model.episode.choice_after,
-                "controls": [c.__dict__ for c in self.controls]}
+                "choice_after": model.episode.choice_after, "colours": list(COLOURS),
+                "controls": [c.__dict__ for c in self.controls],
+                "transitions": model.transitions.tolist() if self.tables else None}
 
     def edited(self, body: Any) -> PwdModel:
         """The base model with the request's ``edits`` applied."""
@@ -79,7 +83,7 @@ class Explorer:
             raise RequestError("edits", "must be an object {parameter: number}")
         values: dict[str, float | int] = {}
         for name, value in edits.items():
-            control = self._by_name.get(name)
+            control = self._by_name.get(name) or self._entry(name)
             if control is None:
                 raise RequestError(f"edits.{name}", "not a control of this model")
             if isinstance(value, bool) or not isinstance(value, int | float) \
@@ -97,6 +101,19 @@ class Explorer:
             return point_model(self.model, values, "continue")
         except (PointError, ModelError, ValueError) as exc:
             raise RequestError("edits", str(exc)) from None
+
+    def _entry(self, name: str) -> Control | None:
+        """A transition table's entry as a control (models without a family), or None."""
+        from ..sweep.params import check_names
+        if not self.tables or not name.startswith("transitions.") or \
+                len(name.split(".")) != 4 or check_names(self.model, [name]) is not None:
+            return None
+        _, action, state, after = name.split(".")
+        names = self.model.state_names
+        value = self.model.transitions[self.model.actions.index(action), names.index(state),
+                                       names.index(after)]
+        return Control(name, f"P({after} | {state}, {action})", "transitions", 0.0, 1.0,
+                       0.01, float(value))
 
     # -- the answers -----------------------------------------------------------------------
     def solve(self, body: Any) -> dict:
@@ -157,6 +174,42 @@ class Explorer:
                   "reward": float(log.reward[i])} for i in range(log.step.size)]
         return {"seed": seed, "steps": steps}
 
+    def strategy_file(self, body: Any) -> str:
+        """The edited model's optimal strategy as a strategy file (time-dependent: what
+        ``rtplan solve --exact --policy-out`` writes, and ``check --policy`` reads)."""
+        from ..output.jsonout import dumps
+        from ..pwd.forms import compile_episodic
+        from ..strategies.files import strategy_data
+        aug = compile_episodic(self.edited(body))
+        return dumps(strategy_data(aug, aug.finite.optimum().policy))
+
+    def drn(self, body: Any) -> str:
+        """The edited model's episodic form as Storm's DRN (what ``rtplan export`` writes)."""
+        from ..mdp.io.drn import write_drn
+        from ..pwd.exported import explicit_model
+        model = self.edited(body)
+        return write_drn(explicit_model(model, "episodic"),
+                         header=f"written by rtplan explore from {model.source} (edited)")
+
+    def map_png(self, body: Any) -> bytes:
+        """The optimal strategy's map as a PNG."""
+        from ..pwd.forms import compile_episodic
+        from .figure import map_png
+        model = self.edited(body)
+        aug = compile_episodic(model)
+        return map_png(strategy_map(aug, aug.finite.optimum().policy), model.state_names,
+                       list(model.actions),
+                       f"{model.name}: the optimal strategy in round 1 (first trigger)")
+
+    # -- the background answers (seconds): run by the server as cancellable jobs ----------
+    def tab(self, body: Any) -> str:
+        """The page a background request comes from (its own random id)."""
+        tab = body.get("tab") if isinstance(body, dict) else None
+        if not isinstance(tab, str) or not 1 <= len(tab) <= 64 or not all(
+                c.isascii() and (c.isalnum() or c == "-") for c in tab):
+            raise RequestError("tab", "must be the page's id (1 to 64 letters, digits, -)")
+        return tab
+
     def model_file(self, body: Any) -> str:
         """The edited model as a model file (explicit tables: ``rtplan solve --model FILE``
         reads it back to the same numbers)."""
@@ -166,20 +219,28 @@ class Explorer:
 
 def strategy_map(aug, rows: np.ndarray) -> dict:
     """The strategy as a page draws it: the action in every PwD state and run k in round 1
-    (first trigger), and for each the rounds at which it changes (first trigger)."""
+    (first trigger), and for each the rounds at which it changes (first trigger); where the
+    robot chooses the trigger kind, the kind it offers with the choice in each PwD state
+    (round 1, first trigger: ``offers``) and the kind it starts with (``first``), as the
+    strategy file says them."""
+    from ..strategies.files import strategy_data
     model, mdp, K = aug.model, aug.mdp, aug.choice_after
     names = mdp.action_names
-    first: dict[str, list[str]] = {}
-    changes: dict[str, list[list]] = {}
-    for s, state in enumerate(model.state_names):
-        first[state] = []
-        for k in range(K):
-            x = aug.state(s, k)
-            acts = [names[mdp.row_action[rows[t, x]]] for t in range(aug.horizon)]
-            first[state].append(acts[0])
-            changes[f"{state}/{k}"] = [[t + 1, a] for t, a in enumerate(acts)
-                                       if t > 0 and a != acts[t - 1]]
-    return {"first_round": first, "changes": changes}
+    states = model.state_names
+    cells = np.array([[aug.state(s, k) for k in range(K)] for s in range(len(states))])
+    acts = mdp.row_action[rows[:, cells]]                     # (T, S, K) action ids
+    first = {state: [names[a] for a in acts[0, s]] for s, state in enumerate(states)}
+    t_at, s_at, k_at = np.nonzero(acts[1:] != acts[:-1])      # a change into round t + 2
+    changes: dict[str, list[list]] = {f"{state}/{k}": [] for state in states for k in range(K)}
+    for t, s, k in zip(t_at, s_at, k_at, strict=True):
+        changes[f"{states[s]}/{k}"].append([int(t) + 2, names[acts[t + 1, s, k]]])
+    offers = first_kind = None
+    if len(model.offers) > 1 or (aug.opening is not None and not aug.opening.drawn):
+        data = strategy_data(aug, rows)
+        if "offers" in data:
+            offers = {state: by_m["1"] for state, by_m in data["offers"][0].items()}
+        first_kind = data.get("first")
+    return {"first_round": first, "changes": changes, "offers": offers, "first": first_kind}
 
 
 def _controls(model: PwdModel) -> tuple[Control, ...]:
@@ -208,3 +269,33 @@ def _controls(model: PwdModel) -> tuple[Control, ...]:
     out += [Control(f"knobs.{name}", name, "knobs (the model's family)", round(v - 3.0, 4),
                     round(v + 3.0, 4), 0.01, v) for name, (_, _, _, v) in knobs_of(model).items()]
     return tuple(out)
+
+
+RULE_LOSS = 0.01          # the readable rule: within 1 % of the optimum (as explain's default)
+RULE_DEPTH = 3            # up to 8 leaves
+RULE_SECONDS = 2.0        # per depth searched: the page's rule is the best found by then
+
+
+def pareto_of(model: PwdModel) -> dict:
+    """The Pareto front P(stop) against the value, and the strategies marked on it
+    (:func:`rtplan.checking.pareto.front`)."""
+    from ..checking.pareto import data, front
+    f = front(model, None, 'P [F "stopped"]')
+    d = data(f)
+    return {"x": d["x"], "y": d["y"], "markers": d["markers"],
+            "vertices": [{"x": v["x"], "y": v["y"]} for v in d["vertices"]],
+            "method": "the exact front: Lagrangian search over backward inductions"}
+
+
+def rule_of(model: PwdModel) -> dict:
+    """The smallest readable rule within :data:`RULE_LOSS` of the optimum, up to depth
+    :data:`RULE_DEPTH` (:func:`rtplan.explain.report.explain`, :data:`RULE_SECONDS` a
+    depth); the deepest searched where none is within it."""
+    from ..explain.report import explain
+    found = explain(model, None, RULE_LOSS, RULE_DEPTH, time_limit=RULE_SECONDS)
+    size = found.smallest or found.sizes[-1]
+    rule = size.found
+    return {"within": found.smallest is not None, "loss_allowed": RULE_LOSS,
+            "depth": rule.depth, "value": rule.value, "optimum": found.optimum,
+            "share": size.share, "p_stop": size.evaluation.p_stop, "proven": rule.proven,
+            "bound": rule.bound, "text": rule.rule.text(model.actions)}

@@ -19,6 +19,9 @@ A parameter is named by a dotted path, most of them the model file's own entries
                                     ``rewards.relevance.R1.easy.RR``
 ``rewards.table.<set>.<action>.<state>``
                                     one entry of a reward set's explicit table
+``transitions.<action>.<state>.<next>``
+                                    P(next | state, action), one entry of the transition
+                                    tables (each row must still sum to 1)
 ``episode.<setting>``               ``gamma``, ``max_rounds``, ``max_triggers``, ``choice_after``
 ``ql.<setting>``                    a Q-learning protocol setting (``alpha``, ``epsilon``,
                                     ``epochs``, ...) for ``compare-ql``
@@ -68,6 +71,9 @@ def kind_of(name: str) -> str | None:
             return None
         return ("a reward parameter is rewards.<factor>.<level>, rewards.stop_reward, "
                 "rewards.<factor>.<set>.<action>.<level> or rewards.table.<set>.<action>.<state>")
+    if head == "transitions":
+        return None if len(parts) == 4 else \
+            "a transition parameter is transitions.<action>.<state>.<next>"
     if head == "episode" and len(parts) == 2:
         return None if parts[1] in EPISODE_SETTINGS else \
             f"no episode setting {parts[1]!r} (use {', '.join(EPISODE_SETTINGS)})"
@@ -75,7 +81,8 @@ def kind_of(name: str) -> str | None:
         return None if parts[1] in QL_SETTINGS else \
             f"no Q-learning setting {parts[1]!r} (use {', '.join(QL_SETTINGS)})"
     return ("not a parameter (use model, reward, knobs.<knob>, choice.<outcome>, "
-            "rewards.<...>, episode.<setting> or ql.<setting>)")
+            "rewards.<...>, transitions.<action>.<state>.<next>, episode.<setting> or "
+            "ql.<setting>)")
 
 
 def is_integer(name: str) -> bool:
@@ -105,6 +112,20 @@ def check_names(model: PwdModel, names: list[str]) -> tuple[str, str] | None:
             fault = _reward_fault(model, parts[1:])
             if fault:
                 return name, f"model {model.name!r} {fault}"
+        if parts[0] == "transitions":
+            fault = _transition_fault(model, parts[1:])
+            if fault:
+                return name, f"model {model.name!r} {fault}"
+    return None
+
+
+def _transition_fault(model: PwdModel, parts: list[str]) -> str | None:
+    """What ``model`` lacks for ``transitions.<action>.<state>.<next>``, or None."""
+    if parts[0] not in model.actions:
+        return f"has no learnable action {parts[0]!r}"
+    for state in parts[1:]:
+        if state not in model.state_names:
+            return f"has no state {state!r}"
     return None
 
 
@@ -163,6 +184,9 @@ def point_model(base: PwdModel, values: Mapping[str, Any], choice_rest: str) -> 
         if not np.all(np.isfinite(model.transitions)):
             raise PointError("the knobs give transition probabilities that are not finite")
     changes: dict[str, Any] = {}
+    entries = {k: float(v) for k, v in values.items() if k.startswith("transitions.")}
+    if entries:
+        changes["transitions"] = _transitions(model, entries)
     choice = {k.split(".", 1)[1]: float(v) for k, v in values.items() if k.startswith("choice.")}
     if choice:
         changes["choice"] = _choice(model, choice, choice_rest)
@@ -189,6 +213,28 @@ def _choice(model: PwdModel, given: dict[str, float], rest: str) -> np.ndarray:
     if np.any(np.abs(total - 1.0) > ROW_SUM_TOLERANCE):
         raise PointError(f"choice probabilities {_row(table[np.argmax(np.abs(total - 1))])} "
                          "do not sum to 1")
+    table.setflags(write=False)
+    return table
+
+
+def _transitions(model: PwdModel, entries: dict[str, float]) -> np.ndarray:
+    """The transition tables with ``entries`` set; each row they touch must still be a
+    distribution (nothing is renormalised)."""
+    table = model.transitions.copy()
+    names = model.state_names
+    touched = set()
+    for name, p in entries.items():
+        _, action, state, after = name.split(".")
+        if not 0.0 <= p <= 1.0:
+            raise PointError(f"{name} = {p:g} is not a probability")
+        a, s = model.actions.index(action), names.index(state)
+        table[a, s, names.index(after)] = p
+        touched.add((a, s))
+    for a, s in sorted(touched):
+        total = table[a, s].sum()
+        if abs(total - 1.0) > ROW_SUM_TOLERANCE:
+            raise PointError(f"the row transitions.{model.actions[a]}.{names[s]} sums to "
+                             f"{total:.6g}, not 1")
     table.setflags(write=False)
     return table
 

@@ -2,8 +2,7 @@
 // the whole set with each request, and draws what the server solves exactly.
 "use strict";
 
-const COLOURS = ["#4e79a7", "#f28e2b", "#59a14f", "#e15759", "#b07aa1", "#76b7b2", "#edc948",
-                 "#9c755f", "#bab0ac", "#ff9da7"];
+const BACKGROUND_DELAY_MS = 400;   // the rest after a change before the front and rule start
 
 const explorer = {
   model: null,        // GET /api/model
@@ -16,6 +15,11 @@ const explorer = {
   at: 0,              // the player's step
   playing: null,
   timings: [],        // ms from a control's change to the first frame after the redraw
+  tab: (crypto.randomUUID ? crypto.randomUUID() : String(Math.random()).slice(2)),
+  running: {},        // kind -> the AbortController of its background request
+  background: {},     // kind -> the last background answer drawn ({edits, data})
+  backgroundTimer: null,
+  draft: {},          // table entries typed into the row shown, not yet a distribution
 };
 window.explorer = explorer;
 
@@ -56,6 +60,55 @@ function buildControls() {
     range.addEventListener("input", () => { number.value = range.value; change(c, range.value); });
     number.addEventListener("change", () => { range.value = number.value; change(c, number.value); });
   }
+  if (explorer.model.transitions) buildTables(box);
+}
+
+// A model without a family is edited in its transition tables: pick an action and a state,
+// then type the row's entries; a row that does not sum to 1 keeps its typed entries (so that
+// another can make it whole) and the last good model.
+function buildTables(box) {
+  const fs = document.createElement("fieldset");
+  const options = names => names.map((n, i) => `<option value="${i}">${n}</option>`).join("");
+  fs.innerHTML = `<legend>transitions (the model's tables)</legend>
+    <div class="buttons"><label>action <select id="table-action">${options(explorer.model.actions)}</select></label>
+    <label>state <select id="table-state">${options(explorer.model.states)}</select></label></div>
+    <div id="table-row"></div>`;
+  box.appendChild(fs);
+  for (const id of ["table-action", "table-state"]) {
+    $(id).addEventListener("change", () => { explorer.draft = {}; showRow(); });
+  }
+  showRow();
+}
+
+function entryName(a, s, n) {
+  const m = explorer.model;
+  return `transitions.${m.actions[a]}.${m.states[s]}.${m.states[n]}`;
+}
+
+function showRow() {
+  if (!explorer.model.transitions) return;
+  const a = Number($("table-action").value), s = Number($("table-state").value);
+  const base = explorer.model.transitions[a][s];
+  $("table-row").innerHTML = explorer.model.states.map((next, n) => {
+    const name = entryName(a, s, n);
+    const value = name in explorer.draft ? explorer.draft[name] :
+      (name in explorer.good ? explorer.good[name] : base[n]);
+    return `<div class="control"><label for="box-${name}">P(${next})</label>
+      <input type="number" id="box-${name}" data-entry="${name}" min="0" max="1" step="0.01" value="${value}">
+      <span></span><span class="message" id="message-${name}"></span></div>`;
+  }).join("");
+  for (const input of $("table-row").querySelectorAll("input[data-entry]")) {
+    input.addEventListener("change", () => changeEntry(input.dataset.entry, input.value));
+  }
+}
+
+function changeEntry(name, text) {
+  const started = performance.now();
+  const value = Number(text);
+  if (text === "" || !Number.isFinite(value)) { showMessage(name, "not a number"); return; }
+  explorer.draft = Object.assign({}, explorer.draft, {[name]: value});
+  explorer.edits = Object.assign({}, explorer.good, explorer.draft);
+  solve(started);
 }
 
 function change(control, text) {
@@ -103,12 +156,23 @@ async function solve(started) {
     return;
   }
   clearMessages();
+  explorer.draft = {};                              // the row is a distribution again
   if (JSON.stringify(sent) !== JSON.stringify(explorer.good)) {
     explorer.history.push(explorer.good);
   }
   explorer.good = sent;
   explorer.answer = reply.data;
   render(reply.data);
+  showRow();
+  // while a slider moves, the front and the rule would be cancelled as soon as started:
+  // they are asked for once the page has rested a moment (older ones stop at once)
+  for (const controller of Object.values(explorer.running)) if (controller) controller.abort();
+  for (const kind of ["pareto", "rule"]) {
+    $(kind).dataset.state = "updating";
+    $(kind + "-status").textContent = "updating…";
+  }
+  clearTimeout(explorer.backgroundTimer);
+  explorer.backgroundTimer = setTimeout(refreshBackground, BACKGROUND_DELAY_MS);
   $("undo").disabled = explorer.history.length === 0;
   requestAnimationFrame(() => {
     if (started !== undefined) explorer.timings.push(performance.now() - started);
@@ -119,6 +183,91 @@ async function solve(started) {
 function lastChanged(edits) {
   const names = Object.keys(edits);
   return names.length ? names[names.length - 1] : "constraint";
+}
+
+function colourOf(action) {
+  const colours = explorer.model.colours;
+  return colours[explorer.model.actions.indexOf(action) % colours.length];
+}
+
+// The Pareto front and the readable rule take seconds: after each solve they are asked for
+// again, marked as updating until they arrive; a newer change aborts the older requests, and
+// the server cancels their computations (the page's tab and the kind name them).
+function refreshBackground() {
+  const sent = explorer.good;
+  for (const [kind, draw] of [["pareto", drawPareto], ["rule", drawRule]]) {
+    if (explorer.running[kind]) explorer.running[kind].abort();
+    const controller = new AbortController();
+    explorer.running[kind] = controller;
+    const panel = $(kind);
+    panel.dataset.state = "updating";
+    $(kind + "-status").textContent = "updating…";
+    fetch("/api/" + kind, {method: "POST", headers: {"Content-Type": "application/json"},
+                           body: JSON.stringify({edits: sent, tab: explorer.tab}),
+                           signal: controller.signal})
+      .then(async response => {
+        const data = await response.json();
+        if (explorer.running[kind] !== controller) return;       // a newer one is running
+        explorer.running[kind] = null;
+        if (!response.ok) {
+          $(kind + "-status").textContent = data.error ? data.error.fault : "failed";
+          panel.dataset.state = "failed";
+          return;
+        }
+        explorer.background[kind] = {edits: sent, data: data};
+        draw(data);
+        panel.dataset.state = "done";
+        $(kind + "-status").textContent = "";
+      })
+      .catch(() => {});                                          // aborted: a newer change
+  }
+}
+
+function drawPareto(front) {
+  const W = 420, H = 260, L = 52, B = 36, R = 12, T = 10;
+  const points = front.vertices.map(v => [v.x, v.y]);
+  const marks = Object.entries(front.markers).filter(([name]) => name !== "unconstrained optimum");
+  // the axes span the front and the strategy shown; a marked strategy outside is named below
+  const all = points.slice();
+  const answer = explorer.answer;
+  if (answer) all.push([answer.p_stop, answer.value]);
+  const xs = all.map(p => p[0]), ys = all.map(p => p[1]);
+  const pad = (lo, hi) => [lo - 0.05 * ((hi - lo) || 1), hi + 0.05 * ((hi - lo) || 1)];
+  const [x0, x1] = pad(Math.min(...xs), Math.max(...xs));
+  const [y0, y1] = pad(Math.min(...ys), Math.max(...ys));
+  const inside = m => m.x >= x0 && m.x <= x1 && m.y >= y0 && m.y <= y1;
+  const outside = marks.filter(([, m]) => !inside(m));
+  const sx = x => L + (W - L - R) * (x - x0) / ((x1 - x0) || 1);
+  const sy = y => H - B - (H - B - T) * (y - y0) / ((y1 - y0) || 1);
+  const line = points.map(p => `${sx(p[0]).toFixed(1)},${sy(p[1]).toFixed(1)}`).join(" ");
+  let svg = `<svg width="${W}" height="${H}" xmlns="http://www.w3.org/2000/svg">` +
+    `<rect x="${L}" y="${T}" width="${W - L - R}" height="${H - B - T}" fill="white" stroke="#ccc"/>` +
+    `<polyline points="${line}" fill="none" stroke="#4e79a7" stroke-width="2"/>`;
+  for (const [name, m] of marks.filter(([, m]) => inside(m))) {
+    svg += `<circle cx="${sx(m.x)}" cy="${sy(m.y)}" r="4" fill="#888"><title>${name}: P(stop) ${format(m.x, 4)}, value ${format(m.y, 6)}</title></circle>` +
+      `<text x="${sx(m.x) + 6}" y="${sy(m.y) - 4}" font-size="10" fill="#555">${name}</text>`;
+  }
+  if (answer) {
+    svg += `<circle id="pareto-current" cx="${sx(answer.p_stop)}" cy="${sy(answer.value)}" r="5" fill="#e15759"><title>the strategy shown: P(stop) ${format(answer.p_stop, 4)}, value ${format(answer.value, 6)}</title></circle>`;
+  }
+  svg += `<text x="${L}" y="${H - 20}" font-size="10">${format(x0, 3)}</text>` +
+    `<text x="${W - R}" y="${H - 20}" font-size="10" text-anchor="end">${format(x1, 3)}</text>` +
+    `<text x="${(L + W - R) / 2}" y="${H - 4}" font-size="11" text-anchor="middle">P(stop)</text>` +
+    `<text x="${L - 4}" y="${sy(y0)}" font-size="10" text-anchor="end">${format(y0, 4)}</text>` +
+    `<text x="${L - 4}" y="${sy(y1) + 8}" font-size="10" text-anchor="end">${format(y1, 4)}</text>` +
+    `<text x="12" y="${(T + H - B) / 2}" font-size="11" text-anchor="middle" transform="rotate(-90 12 ${(T + H - B) / 2})">value</text></svg>`;
+  $("pareto-plot").innerHTML = svg;
+  $("pareto-note").textContent = `${front.vertices.length} vertices (${front.method}); red: the strategy shown.` +
+    outside.map(([name, m]) => ` Off the axes: ${name} (P(stop) ${format(m.x, 4)}, value ${format(m.y, 6)}).`).join("");
+}
+
+function drawRule(rule) {
+  $("rule-text").textContent = rule.text.join("\n");
+  const lost = (100 * rule.share).toFixed(2);
+  $("rule-note").textContent = (rule.within ?
+    `The smallest rule within ${100 * rule.loss_allowed} % of the optimum: depth ${rule.depth}, value ${format(rule.value, 6)} (${lost} % of the range lost), P(stop) ${format(rule.p_stop, 4)}` :
+    `No rule up to depth ${rule.depth} is within ${100 * rule.loss_allowed} %; the best of that depth: value ${format(rule.value, 6)} (${lost} % lost)`) +
+    (rule.proven ? "; proven best of its depth." : `; the search stopped at its time limit (a rule of that depth may reach ${format(rule.bound, 6)}).`);
 }
 
 function render(answer) {
@@ -134,18 +283,23 @@ function render(answer) {
   const actions = explorer.model.actions;
   const K = explorer.model.choice_after;
   const table = $("strategy");
-  const header = "<tr><th>state</th>" + [...Array(K).keys()].map(k => `<th>k = ${k}</th>`).join("") + "</tr>";
+  const offers = answer.strategy.offers;
+  const header = "<tr><th>state</th>" + [...Array(K).keys()].map(k => `<th>k = ${k}</th>`).join("") +
+    (offers ? `<th>k = ${K}: offers</th>` : "") + "</tr>";
   const rows = explorer.model.states.map(state => {
     const cells = answer.strategy.first_round[state].map((a, k) => {
       const later = answer.strategy.changes[`${state}/${k}`];
       const title = later.length ? "changes: " + later.map(([t, b]) => `round ${t}: ${b}`).join(", ") : "the same in every round";
-      const colour = COLOURS[actions.indexOf(a) % COLOURS.length];
+      const colour = colourOf(a);
       return `<td class="act" data-state="${state}" data-k="${k}" title="${title}" style="background:${colour}33">${a}${later.length ? " *" : ""}</td>`;
     });
-    return `<tr><th>${state}</th>${cells.join("")}</tr>`;
+    const offer = offers ? `<td class="offer" data-state="${state}">${offers[state]}</td>` : "";
+    return `<tr><th>${state}</th>${cells.join("")}${offer}</tr>`;
   });
   table.innerHTML = header + rows.join("");
-  $("legend").innerHTML = actions.map((a, i) => `<span class="swatch" style="background:${COLOURS[i % COLOURS.length]}"></span>${a}`).join("");
+  $("kinds").textContent = (answer.strategy.first ? `The robot starts with a ${answer.strategy.first} trigger. ` : "") +
+    (offers ? `At the choice (k = ${K}) it offers the kind in the last column, with the ${explorer.model.forced_action}.` : "");
+  $("legend").innerHTML = actions.map(a => `<span class="swatch" style="background:${colourOf(a)}"></span>${a}`).join("");
 }
 
 async function simulate() {
@@ -190,15 +344,24 @@ function setControls(edits) {
     $("range-" + c.name).value = v;
     $("box-" + c.name).value = v;
   }
+  explorer.draft = {};
+  showRow();
 }
 
-async function download() {
-  const reply = await fetch("/api/model-file", {method: "POST", headers: {"Content-Type": "application/json"},
-                                                body: JSON.stringify({edits: explorer.good})});
-  const blob = new Blob([await reply.text()], {type: "application/toml"});
+// The downloads: the page's model (its last good edit set) as the server writes it.
+const DOWNLOADS = {"download-model": ["/api/model-file", "-edited.toml", "application/toml"],
+                   "download-strategy": ["/api/strategy-file", "-strategy.json", "application/json"],
+                   "download-drn": ["/api/drn", "-episodic.drn", "text/plain"],
+                   "download-map": ["/api/map-png", "-strategy.png", "image/png"]};
+
+async function download(id) {
+  const [path, suffix, type] = DOWNLOADS[id];
+  const reply = await fetch(path, {method: "POST", headers: {"Content-Type": "application/json"},
+                                   body: JSON.stringify({edits: explorer.good})});
+  const blob = new Blob([await reply.arrayBuffer()], {type: type});
   const link = document.createElement("a");
   link.href = URL.createObjectURL(blob);
-  link.download = `${explorer.model.model}-edited.toml`;
+  link.download = explorer.model.model + suffix;
   link.click();
 }
 
@@ -213,7 +376,7 @@ async function start() {
     setControls(previous); clearMessages(); solve();
   });
   $("reset").addEventListener("click", () => { explorer.edits = {}; setControls({}); clearMessages(); solve(); });
-  $("download-model").addEventListener("click", download);
+  for (const id of Object.keys(DOWNLOADS)) $(id).addEventListener("click", () => download(id));
   $("constraint-on").addEventListener("change", () => {
     $("constraint").disabled = $("constraint-range").disabled = !$("constraint-on").checked; solve(performance.now());
   });
