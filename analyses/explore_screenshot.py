@@ -1,4 +1,4 @@
-"""The README's picture of ``rtplan explore``: the page on the bundled model in headless
+"""The documentation's picture of ``rtplan explore``: the page on the bundled model in headless
 Chromium (Debian's chromium and chromium-driver), once the Pareto front and the rule have
 arrived. Usage: ``python analyses/explore_screenshot.py docs/images/explore.png``."""
 

@@ -96,6 +96,35 @@ def test_under_a_constraint_the_rule_meets_it_and_brute_force_finds_no_better(tm
             assert size.found.value == pytest.approx(truth, rel=1e-9, abs=1e-9)
 
 
+@pytest.mark.parametrize("seed", [9, 15])
+def test_a_bound_no_single_action_meets_is_still_searched_at_every_depth(tmp_path, seed):
+    # no start rule meets the bound, so the incumbent is -inf: the search must go on, not
+    # report the first start rule as proven
+    model = small_model(tmp_path, seed)
+    aug = compile_episodic(model)
+    cells = Cells.of(aug)
+    tests = candidate_tests(cells, (model.space.factors[0].name, "run"), round_step=2)[:3]
+    p_min = aug.finite.optimum(reward=aug.stop_step, gamma=1.0, minimise=True).values[
+        0, aug.mdp.initial]
+    single = min(evaluate(aug, Rule(Leaf(a), tests).rows(cells)).p_stop
+                 for a in range(len(model.actions)))
+    assert single > p_min + 1e-3, "the case needs a bound between the two"
+    budget = float(p_min + 0.5 * (single - p_min))
+    search = Search(cells, tests, Objective(cost=aug.stop_step, budget=budget))
+    previous: list = []
+    for depth in (0, 1, 2):
+        found = search.best_of_depth(depth, previous)
+        previous = [found.rule.tree]
+        assert found.proven
+        truth = brute_force(search, cells, depth, budget)
+        if np.isfinite(truth):
+            assert found.value == pytest.approx(truth, rel=1e-9, abs=1e-9)
+            assert evaluate(aug, found.rule.rows(cells)).p_stop <= budget + 1e-9
+        else:
+            assert found.value == -np.inf
+    assert np.isfinite(truth), "the case must reach a depth where some rule meets the bound"
+
+
 def test_a_search_stopped_by_its_time_limit_says_so_and_its_bound_holds():
     aug = compile_episodic(load_model())
     cells = Cells.of(aug)

@@ -339,7 +339,7 @@ def test_drawn_models_around_a_kinds_model_at_infinite_concentration_are_it(tmp_
     assert np.abs(got.regret).max() < 1e-6      # the nominal strategy, its offers too
 
 
-def test_the_bundled_kinds_are_worth_what_the_readme_says(capsys):
+def test_the_bundled_kinds_are_worth_what_the_model_file_page_says(capsys):
     import importlib.util
     spec = importlib.util.spec_from_file_location(
         "kinds_worth", Path(__file__).resolve().parent.parent / "analyses" / "kinds_worth.py")
@@ -349,8 +349,9 @@ def test_the_bundled_kinds_are_worth_what_the_readme_says(capsys):
     values = {name: solve_exact(m).value for name, m in script.variants(model).items()}
     robot = values.pop("the robot chooses")
     assert all(v <= robot + 1e-9 for v in values.values())       # a choice never hurts
-    # the README's walkthrough states these numbers: they are this model's
-    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    # the model file reference's walkthrough states these numbers: they are this model's
+    readme = (Path(__file__).resolve().parent.parent / "docs" / "reference"
+              / "model-file.md").read_text()
     said = re.search(r"The optimum \(value ([\d.]+), P\(stop\) ([\d.]+)", readme)
     assert float(said[1]) == round(robot, 3)
     for name, text in (("always photo", "over always photographs"),

@@ -168,8 +168,9 @@ def test_near_identity_perception_moves_the_numbers_by_the_error_mass(tmp_path, 
 
 
 def simulate_semantics(model, perception, rows_of_seen, seen, n, seed):
-    """Sessions drawn from the model's tables and the perception matrix as the README states
-    the semantics, independent of the product chain: returns and rounds per session."""
+    """Sessions drawn from the model's tables and the perception matrix as
+    docs/reference/perception.md states the semantics, independent of the product chain:
+    returns and rounds per session."""
     rng = np.random.default_rng(seed)
     P, C, bad = model.transitions, perception.matrix, model.rules["bad"]
     R, A, K = model.reward_table(), model.n_actions, model.episode.choice_after

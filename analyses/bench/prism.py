@@ -4,7 +4,8 @@ check of the same program, in one run.
 The consensus family (randomised consensus with a shared coin, stormpy's ``coin2.nm`` grown
 to N processes by renaming): the build at about 10^5, 10^6 and 2.4 10^6 states, and the whole
 job (build + two probability properties) at ``--whole`` (default 43,136 states: at 10^5 the
-checks of both tools take minutes, rtplan's far longer; see the README). Targets (issue 28):
+checks of both tools take minutes, rtplan's far longer; see docs/reference/benchmarks.md).
+Targets (issue 28):
 rtplan's exploration + check >= 1x Storm's whole process; its build alone within 2x of
 Storm's build. The first build of a process loads the compiled loops; it is run once before
 timing.

@@ -5,6 +5,7 @@ state."""
 from __future__ import annotations
 
 import argparse
+import math
 
 from .common import (
     add_model_option,
@@ -121,8 +122,15 @@ def _table(d: dict, found, answer, actions) -> list[str]:
     from ..output.tables import number, table
     rows = [[s["depth"], s["leaves"], number(s["value"]), number(s["p_stop"], ".4f"),
              number(s["expected_rounds"], ".4g"), number(s["loss"], ".4g"),
-             f"{100 * s['loss_share']:.2f} %", "yes" if s["proven"] else f"gap {s['gap']:.3g}",
-             number(s["greedy_value"])] for s in d["sizes"]]
+             f"{100 * s['loss_share']:.2f} %", "yes" if s["proven"] else f"gap {s['gap']:.3g}"]
+            if s["meets_constraint"] else
+            # no rule of this depth found that meets the bound: its numbers would be another
+            # rule's
+            [s["depth"], "-", "-", "-", "-", "-", "-",
+             "none meets" if s["proven"] else "none found"]
+            for s in d["sizes"]]
+    rows = [[*row, number(s["greedy_value"]) if math.isfinite(s["greedy_value"]) else "-"]
+            for row, s in zip(rows, d["sizes"], strict=True)]
     against = "the constrained optimum " + d["constraint"] if d["constraint"] else "the optimum"
     head = [f"rtplan explain: {read_line(d['read'][0])} (model {d['model']}, reward "
             f"{d['reward']}); loss against {against} {d['optimum']:.6g} (worst strategy "

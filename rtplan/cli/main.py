@@ -67,7 +67,7 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
     import importlib
     parser = _Parser(prog="rtplan", description=(
         "Exact planning and model checking for robot-assisted reminiscence therapy: a PwD "
-        "model (models/*.toml) is compiled into an explicit MDP and solved exactly."),
+        "model (a TOML model file) is compiled into an explicit MDP and solved exactly."),
         epilog="Bad input (a model file, an option) gives one line on stderr and exit code 2.")
     parser.add_argument("--version", action="version", version=f"rtplan {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
@@ -76,6 +76,12 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
     for name in wanted:
         importlib.import_module(f".{name.replace('-', '_')}", __package__).add_parser(sub)
     return parser
+
+
+def full_parser() -> argparse.ArgumentParser:
+    """The parser of every subcommand (the documentation's command reference is built
+    from it)."""
+    return build_parser([])
 
 
 def _as_option(exc: OptionError) -> str:

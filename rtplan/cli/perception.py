@@ -43,8 +43,8 @@ def add_parser(sub) -> None:
                         "optimal, random, clinician-rule, or a strategy file (optimal is "
                         "scored always, as naive)")
     p.add_argument("--gap", type=float, default=0.01, metavar="SHARE",
-                   help="refine the bounds until upper - lower <= SHARE * |upper| "
-                        "(default 0.01)")
+                   help="refine the bounds until upper - lower <= SHARE times the upper "
+                        "bound's size (default 0.01)")
     p.add_argument("--time-limit", type=float, default=10.0, metavar="SECONDS",
                    help="stop refining after this long; both bounds hold (default 10)")
     p.add_argument("--no-bounds", action="store_true",

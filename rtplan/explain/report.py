@@ -180,6 +180,7 @@ def size_data(size: Sized, actions: tuple[str, ...]) -> dict:
     return {"depth": found.depth, "leaves": leaves(rule.tree), "rule_depth": depth(rule.tree),
             "rule": rule.decision(actions), "text": rule.text(actions),
             **size.evaluation.as_dict(), "loss": size.loss, "loss_share": size.share,
+            "meets_constraint": bool(np.isfinite(found.value)),
             "proven": found.proven, "bound": found.bound, "gap": found.bound - found.value,
             "bounds_computed": found.bounds, "seconds": found.seconds, "method": found.method,
             "greedy_value": size.greedy_value}

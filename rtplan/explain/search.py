@@ -97,12 +97,16 @@ class Found:
 @dataclass
 class _Incumbent:
     """The best rule found so far, and when a bound or value beats it: by more than ``TOL`` of
-    its size (so that rules equal up to rounding are not searched for twice)."""
+    its size (so that rules equal up to rounding are not searched for twice). Under a
+    constraint no rule found may meet it yet: the value is then -inf, beaten by any finite
+    bound (-inf plus a share of its size would be NaN, which nothing beats)."""
 
     value: float
     tree: Node
 
     def beaten_by(self, bound):
+        if not np.isfinite(self.value):
+            return np.asarray(bound) > self.value
         return bound > self.value + TOL * max(1.0, abs(self.value))
 
 

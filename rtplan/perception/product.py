@@ -1,7 +1,7 @@
 """The session of a robot that perceives the PwD through noisy classifiers, as a model of
 pairs (true state, perceived state) compiled by the one compiler.
 
-Semantics (the README says the same):
+Semantics (docs/reference/perception.md says the same):
 
 * the PwD moves as the model says, from its true state; after each prompt the robot perceives
   a state o' with probability ``perception.matrix[s', o']``;
