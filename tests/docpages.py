@@ -17,6 +17,9 @@ A page (``docs/**/*.md``, MyST Markdown) is run top to bottom in a fresh, empty 
 - a ```` ```sh ```` block after a line that says ``*Synopsis*`` lists commands that are
   parsed, not run: each ``rtplan`` line must be a command line ``rtplan`` accepts (the
   tutorials run them); other lines (``pip``, ``dask``) are shown;
+- a ```` ```{figure} ../images/run/PAGE--DIR--FILE.png ```` shows a picture the page's own
+  commands draw (``DIR/FILE.png`` in the folder, ``--`` for each ``/``): the run must draw
+  it, and the page's copy must be the same size in pixels; recording copies it;
 - a block of any other language is shown, not run: it must be a file's content shown
   without a caption (``toml``, ``json``, ``csv``, ``text``, ``ini``, ``dot``) or follow a
   line that says ``*Not run here*`` and why.
@@ -44,12 +47,13 @@ SHOWN_ONLY = ("toml", "json", "csv", "text", "ini", "dot")
 NOT_RUN = "*Not run here*"
 SYNOPSIS = "*Synopsis*"
 FENCE = re.compile(r"^```(\{[\w-]+\})?\s*([\w-]*)[^\n]*\n(.*?)^```\s*$", re.M | re.S)
+RUN_IMAGES = DOCS / "images" / "run"
 CAPTION = re.compile(r"\A:caption:\s*(\S+)\s*\n(?::[\w-]+:[^\n]*\n)*\n?", re.S)
 
 
 @dataclass
 class Block:
-    kind: str              # "console", "pycon", "file" or "shown"
+    kind: str              # "console", "pycon", "file", "figure" or "shown"
     start: int             # offsets of the block's body in the page text
     end: int
     body: str
@@ -73,6 +77,10 @@ def blocks(text: str, page: str = "page") -> list[Block]:
         line = text.count("\n", 0, m.start()) + 1
         start, end = m.start(3), m.end(3)
         before = text[max(0, m.start() - 400):m.start()]
+        fence = m.group(0).split("\n", 1)[0]
+        if directive == "{figure}" and "/images/run/" in fence:
+            found.append(Block("figure", start, end, body, line, fence.split(None, 1)[1]))
+            continue
         if directive and directive != "{code-block}":
             continue                     # another directive (argparse, figure): no example
         if directive:
@@ -141,9 +149,10 @@ def _matches(want: str, got: str) -> bool:
     return doctest.OutputChecker().check_output(want + "\n", got + "\n", doctest.ELLIPSIS)
 
 
-def run_page(path: Path, folder: Path) -> list[Outcome]:
+def run_page(path: Path, folder: Path, copy_figures: bool = False) -> list[Outcome]:
     """Run the page's blocks in ``folder`` (its working folder for the run); each run
-    block's outcome, with its faults (empty where the page shows what the run printed)."""
+    block's outcome, with its faults (empty where the page shows what the run printed).
+    ``copy_figures``: copy the pictures the run drew into the page's figures."""
     text = path.read_text()
     found = blocks(text, str(path))
     outcomes = []
@@ -170,9 +179,37 @@ def run_page(path: Path, folder: Path) -> list[Outcome]:
                 outcomes.append(_run_pycon(path, b, globs))
             elif b.kind == "synopsis":
                 outcomes.append(Outcome(b, b.body, _parse_synopsis(path, b)))
+            elif b.kind == "figure":
+                outcomes.append(Outcome(b, b.body, _figure(path, b, copy_figures)))
     finally:
         os.chdir(here)
     return outcomes
+
+
+def _figure(path: Path, b: Block, copy: bool) -> list[str]:
+    """The faults of a figure the page's run draws (run in the folder, the current one)."""
+    import shutil
+    shown = (path.parent / b.path).resolve()
+    prefix = path.stem + "--"
+    if shown.parent != RUN_IMAGES or not shown.name.startswith(prefix):
+        return [f"{path.name}: line {b.line}: a drawn figure is images/run/{prefix}DIR--FILE"]
+    drawn = Path(shown.name[len(prefix):].replace("--", "/"))
+    if not drawn.is_file():
+        return [f"{path.name}: line {b.line}: the run drew no {drawn}"]
+    if copy:
+        shown.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(drawn, shown)
+    if not shown.is_file():
+        return [f"{path.name}: line {b.line}: {b.path} is missing (record the page)"]
+    if _png_size(shown) != _png_size(drawn):
+        return [f"{path.name}: line {b.line}: {b.path} is {_png_size(shown)} pixels, the "
+                f"run drew {_png_size(drawn)} (record the page)"]
+    return []
+
+
+def _png_size(path: Path) -> tuple[int, int]:
+    head = path.read_bytes()[:24]
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
 
 
 def _parse_synopsis(path: Path, b: Block) -> list[str]:
@@ -237,7 +274,7 @@ def record(path: Path) -> None:
     """Write what the page's examples print now into the page (see the module's doc)."""
     import tempfile
     with tempfile.TemporaryDirectory() as tmp:
-        outcomes = run_page(path, Path(tmp))
+        outcomes = run_page(path, Path(tmp), copy_figures=True)
     text = path.read_text()
     for o in sorted(outcomes, key=lambda o: -o.block.start):
         text = text[:o.block.start] + o.got + text[o.block.end:]

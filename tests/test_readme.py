@@ -27,7 +27,7 @@ def test_the_readme_is_short_and_starts_with_the_two_commands():
 
 
 def test_every_command_the_readme_names_is_one():
-    named = set(re.findall(r"`rtplan ([a-z-]+)", README))
+    named = set(re.findall(r"`rtplan ([a-z][a-z-]*)", README))
     assert named and named <= set(COMMANDS)
     for argv in _tour():
         build_parser(argv).parse_args(argv)

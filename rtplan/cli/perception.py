@@ -174,14 +174,14 @@ def _sweep_table(d: dict) -> list[str]:
             for p in d["points"]]
 
     def shown(v) -> str:
-        return "no accuracy swept" if v is None else f"{v:.3g}"
+        return "at none of the accuracies swept" if v is None else f"from accuracy {v:.3g}"
 
     return [f"rtplan perception --sweep: {read_line(d['read'][0])} (model {d['model']}); "
             f"perfect perception scores {d['perfect']:.6g}", "",
             table([f"{d['factor']} accuracy", "naive", "P(stop)", "vs perfect", "best: lower",
                    "upper", "P(stop)", "vs perfect"], rows, "rrrrrrrl"), "",
-            *(f"within {k} of perfect perception from accuracy: naive {shown(v)}, best "
-              f"(proven) {shown(d['best_within'][k])}" for k, v in d["naive_within"].items()),
+            *(f"within {k} of perfect perception: naive {shown(v)}, the best (proven) "
+              f"{shown(d['best_within'][k])}" for k, v in d["naive_within"].items()),
             "(differences are signed: noise can skip a forced choice; the best strategy's "
             "bounds are proven at the time limit per point)",
             *(["", *wrote_lines(d["wrote"])] if d["wrote"] else [])]

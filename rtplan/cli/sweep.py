@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     read = [study.source, *study.model_files]
     if not args.json:
         print(f"rtplan sweep: {read_line(*read)}; {study.n_points} points, {study.n_chunks} "
-              "tasks", flush=True)
+              f"task{'s' if study.n_chunks != 1 else ''}", flush=True)
     done = run_study(study, args.out, args.workers, args.scheduler, fmt,
                      progress_enabled(args))
     wrote = [str(p) for p in done.files]
