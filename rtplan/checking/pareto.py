@@ -49,10 +49,30 @@ def parse_x(text: str) -> Query:
 def front(model: PwdModel, reward_set: str | None, x_text: str,
           marked: Mapping[str, Callable[[EpisodicModel], np.ndarray]] | None = None,
           progress=None) -> Front:
-    """The front of ``model``'s episodic form for ``reward_set``, with the clinician rule,
-    always-easy and the strategies of ``marked`` marked (by name: a function of the compiled
-    model giving an action per PwD state, or per PwD state and k); ``progress`` as
-    :func:`rtplan.mdp.constrained.pareto_front` takes it."""
+    """The exact Pareto front between a session quantity and the value.
+
+    Its vertices are deterministic strategies, its edges their mixtures; every vertex is
+    found (:func:`rtplan.mdp.constrained.pareto_front`).
+
+    Parameters
+    ----------
+    model : PwdModel
+    reward_set : str or None
+        The reward set the value is of (default: the model's).
+    x_text : str
+        The quantity on the x axis: ``'P [F "stopped"]'`` or a session total such as
+        ``'R{"bad"} [C<=50]'``.
+    marked : mapping of str to callable, optional
+        Strategies to mark beside the clinician rule and always-easy, by name: each a function
+        of the compiled model giving an action per PwD state, or per PwD state and k.
+    progress : callable, optional
+        As :func:`rtplan.mdp.constrained.pareto_front` takes it.
+
+    Returns
+    -------
+    Front
+        The vertices (x, value and strategy of each) and the marked points.
+    """
     query = parse_x(x_text)
     aug = compile_episodic(model, reward_set)
     cost = constraint_cost(aug, query, option="x", bounded=False)

@@ -69,7 +69,32 @@ def constraint_cost(aug: EpisodicModel, query: Query, option: str = "constraint"
 
 
 def constrained_optimum(model: PwdModel, reward_set: str | None, text: str) -> Constrained:
-    """The best strategy for ``reward_set`` subject to the constraint ``text``."""
+    r"""The best strategy under a bound: :math:`\max_\pi V_R(\pi)` s.t. :math:`V_C(\pi) \le c`.
+
+    Solved exactly on the episodic form by a Lagrangian search over backward inductions: the
+    optimum is a deterministic strategy, or where the bound falls between two, their mixture
+    at the start of a session.
+
+    Parameters
+    ----------
+    model : PwdModel
+    reward_set : str or None
+        The reward set :math:`V_R` is the discounted value of (default: the model's).
+    text : str
+        The bound, a PRISM-style property with a threshold: ``'P<=0.35 [F "stopped"]'``, or a
+        session total such as ``'R{"bad"}<=5 [C<=50]'``.
+
+    Returns
+    -------
+    Constrained
+        The compiled model, the parsed bound and the solver's result (feasible or not, the
+        value, the cost, the strategies and their weights).
+
+    Raises
+    ------
+    OptionError
+        For a bound that does not parse or cannot constrain a strategy.
+    """
     from ..mdp.props.parse import parse_property
     try:
         query = parse_property(text)

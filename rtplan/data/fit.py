@@ -50,8 +50,36 @@ class Fit:
 
 
 def fit(log: SessionLog, prior: PwdModel, strength: float, name: str | None = None) -> Fit:
-    """The posterior-mean model of ``log`` under ``prior`` with prior strength ``strength``
-    (the module docstring gives the rule)."""
+    r"""Fit a model to a session log: the posterior mean of a Dirichlet prior for every row.
+
+    For each (action a, state s) row with ``n[a, s, s']`` the logged transitions and ``p`` the
+    prior model's row, the posterior is :math:`\mathrm{Dirichlet}(C p + n_{a,s})` and the
+    fitted row its mean :math:`(C p + n_{a,s}) / (C + N)`, :math:`N = \sum_{s'} n_{a,s,s'}`;
+    with C = 0 that is the maximum-likelihood :math:`n / N`, and a row without data keeps the
+    prior's row and is flagged. The choice's outcome probabilities are fitted the same way.
+
+    Parameters
+    ----------
+    log : SessionLog
+        The log (:func:`rtplan.data.log.read_log`).
+    prior : PwdModel
+        The prior model: its rows centre the prior, its rules and rewards carry over.
+    strength : float
+        C, the prior's weight in observations (>= 0).
+    name : str, optional
+        The fitted model's name (default: the prior's, with ``-fitted``).
+
+    Returns
+    -------
+    Fit
+        The fitted model (its counts kept as its posterior), the counts and the rows without
+        data.
+
+    Raises
+    ------
+    OptionError
+        For a negative or non-finite strength.
+    """
     if not (np.isfinite(strength) and strength >= 0):
         raise OptionError("prior_strength", str(strength), "must be a number of at least 0")
     A, S = prior.n_actions, prior.n_states

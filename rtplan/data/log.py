@@ -77,13 +77,30 @@ FAULT_KINDS = ("bad row", "bad number", "unknown state", "unknown action", "bad 
 
 
 def read_log(path: str | Path, model: PwdModel, skip_bad: bool = False) -> SessionLog:
-    """Read and check the log at ``path`` against ``model``'s rules (see the module
-    docstring), on whole columns.
+    """Read a session log and check it against a model's rules, on whole columns.
 
-    A faulty row raises a :class:`~rtplan.mdp.errors.ModelError` naming the first one's line and
-    kind; with ``skip_bad`` the faulty rows are left out instead and counted by kind in
-    :attr:`SessionLog.skipped`. Each row is judged against its neighbours as written, so a
-    row next to a faulty one can be faulty too (a step that does not follow)."""
+    Each row is judged against its neighbours as written, so a row next to a faulty one can be
+    faulty too (a step that does not follow).
+
+    Parameters
+    ----------
+    path : str or Path
+        The log (CSV: session, step, trigger, state, action, outcome, next_state, reward).
+    model : PwdModel
+        The model whose states, actions and rules the log must follow.
+    skip_bad : bool
+        Leave the faulty rows out, counted by kind in :attr:`SessionLog.skipped`, instead of
+        raising.
+
+    Returns
+    -------
+    SessionLog
+
+    Raises
+    ------
+    ModelError
+        Naming the file, the first faulty row's line and what is wrong.
+    """
     from ..mdp.io.text import read_text
     source = str(path)
     data, starts, ends = _lines(read_text(Path(path)))

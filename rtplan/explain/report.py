@@ -79,6 +79,23 @@ def explain(model: PwdModel, reward_set: str | None = None, loss: float = 0.01,
         The tests considered (:func:`rtplan.explain.cells.candidate_tests`).
     time_limit : float
         Seconds per depth; a search stopped by it reports its remaining bound.
+    all_depths : bool
+        Search every depth up to ``max_depth``, not only up to the first within the loss.
+    progress : callable, optional
+        Called with a line of text ("depth 2") as each depth starts.
+
+    Returns
+    -------
+    Explanation
+        Every depth searched (its rule, exact numbers, loss, whether it is proven the best
+        of its depth or its remaining gap, and the greedy fit's value) and the reference
+        values; :attr:`Explanation.smallest` is the answer.
+
+    Raises
+    ------
+    OptionError
+        For a loss, depth or time limit out of its domain, or a constraint that does not
+        parse.
     """
     if not np.isfinite(loss) or loss < 0:
         raise OptionError("loss", loss, "must be a share >= 0 (0.01 is 1 %)")

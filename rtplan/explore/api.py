@@ -53,7 +53,16 @@ class Control:
 
 
 class Explorer:
-    """The API over ``model`` (see the module docstring)."""
+    """The explorer's API over one base model: what a page shows and every answer it asks for.
+
+    Every request carries its whole edit set, so the explorer holds no state beyond the base
+    model: two pages, each with its own edits, never see each other's model.
+
+    Parameters
+    ----------
+    model : PwdModel
+        The base model every edit set applies to.
+    """
 
     def __init__(self, model: PwdModel):
         self.model = model
@@ -64,7 +73,15 @@ class Explorer:
 
     # -- what a page shows -----------------------------------------------------------------
     def describe(self) -> dict:
-        """The model's name, states, actions and controls."""
+        """What a page shows before any edit.
+
+        Returns
+        -------
+        dict
+            The model's name and source, its states and actions, the forced action,
+            ``choice_after``, the actions' colours, every control (name, label, group, range,
+            step, value), and for a model without a parametric family its transition tables.
+        """
         model = self.model
         from .figure import COLOURS
         return {"model": model.name, "source": model.source, "states": model.state_names,
@@ -74,7 +91,22 @@ class Explorer:
                 "transitions": model.transitions.tolist() if self.tables else None}
 
     def edited(self, body: Any) -> PwdModel:
-        """The base model with the request's ``edits`` applied."""
+        """The base model with the request's edits applied.
+
+        Parameters
+        ----------
+        body : dict
+            The request: ``{"edits": {parameter: number, ...}}`` (every key optional).
+
+        Returns
+        -------
+        PwdModel
+
+        Raises
+        ------
+        RequestError
+            Naming the field of ``body`` that is wrong and what is wrong with it.
+        """
         from ..sweep.params import PointError, point_model
         if not isinstance(body, dict):
             raise RequestError("body", "must be a JSON object")
@@ -117,8 +149,26 @@ class Explorer:
 
     # -- the answers -----------------------------------------------------------------------
     def solve(self, body: Any) -> dict:
-        """The exact optimum of the edited model (under ``constraint``: P(stop) <= that
-        bound, if given), its numbers and its strategy map."""
+        """The exact optimum of the edited model, its numbers and its strategy map.
+
+        Parameters
+        ----------
+        body : dict
+            The request: ``{"edits": {parameter: number, ...}}`` (every key optional);
+            with ``"constraint": p`` (a probability), the optimum under P(stop) <= p.
+
+        Returns
+        -------
+        dict
+            The evaluation's numbers (value, p_stop, expected rounds, ...), ``strategy`` (as
+            :func:`strategy_map`), ``mixture`` (under a constraint: the two strategies' weights,
+            the value and P(stop) of the mixture; else None), ``method`` and ``seconds``.
+
+        Raises
+        ------
+        RequestError
+            Naming the field of ``body`` that is wrong and what is wrong with it.
+        """
         began = time.perf_counter()
         model = self.edited(body)
         bound = body.get("constraint")
@@ -152,8 +202,25 @@ class Explorer:
         return answer
 
     def session(self, body: Any) -> dict:
-        """One session under the edited model's optimum with ``seed``, round by round: the
-        rows ``rtplan simulate --sessions 1 --seed S`` logs."""
+        """One simulated session under the edited model's optimum.
+
+        Parameters
+        ----------
+        body : dict
+            The request: ``{"edits": {parameter: number, ...}}`` (every key optional);
+            ``"seed": n`` (default 0) seeds the session.
+
+        Returns
+        -------
+        dict
+            ``seed`` and ``steps``: the rows ``rtplan simulate --sessions 1 --seed n`` logs, round
+            by round (step, trigger, state, k, action, outcome, next state, reward).
+
+        Raises
+        ------
+        RequestError
+            Naming the field of ``body`` that is wrong and what is wrong with it.
+        """
         model = self.edited(body)
         seed = body.get("seed", 0)
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
@@ -175,8 +242,24 @@ class Explorer:
         return {"seed": seed, "steps": steps}
 
     def strategy_file(self, body: Any) -> str:
-        """The edited model's optimal strategy as a strategy file (time-dependent: what
-        ``rtplan solve --exact --policy-out`` writes, and ``check --policy`` reads)."""
+        """The edited model's optimal strategy as a strategy file.
+
+        Parameters
+        ----------
+        body : dict
+            The request: ``{"edits": {parameter: number, ...}}`` (every key optional).
+
+        Returns
+        -------
+        str
+            JSON, time-dependent: what ``rtplan solve --exact --policy-out`` writes and ``check
+            --policy`` reads.
+
+        Raises
+        ------
+        RequestError
+            Naming the field of ``body`` that is wrong and what is wrong with it.
+        """
         from ..output.jsonout import dumps
         from ..pwd.forms import compile_episodic
         from ..strategies.files import strategy_data
@@ -184,7 +267,23 @@ class Explorer:
         return dumps(strategy_data(aug, aug.finite.optimum().policy))
 
     def drn(self, body: Any) -> str:
-        """The edited model's episodic form as Storm's DRN (what ``rtplan export`` writes)."""
+        """The edited model's episodic form as Storm's DRN.
+
+        Parameters
+        ----------
+        body : dict
+            The request: ``{"edits": {parameter: number, ...}}`` (every key optional).
+
+        Returns
+        -------
+        str
+            What ``rtplan export --format drn`` writes for the edited model.
+
+        Raises
+        ------
+        RequestError
+            Naming the field of ``body`` that is wrong and what is wrong with it.
+        """
         from ..mdp.io.drn import write_drn
         from ..pwd.exported import explicit_model
         model = self.edited(body)
@@ -192,7 +291,23 @@ class Explorer:
                          header=f"written by rtplan explore from {model.source} (edited)")
 
     def map_png(self, body: Any) -> bytes:
-        """The optimal strategy's map as a PNG."""
+        """The optimal strategy's map as a picture.
+
+        Parameters
+        ----------
+        body : dict
+            The request: ``{"edits": {parameter: number, ...}}`` (every key optional).
+
+        Returns
+        -------
+        bytes
+            A PNG.
+
+        Raises
+        ------
+        RequestError
+            Naming the field of ``body`` that is wrong and what is wrong with it.
+        """
         from ..pwd.forms import compile_episodic
         from .figure import map_png
         model = self.edited(body)
@@ -203,7 +318,23 @@ class Explorer:
 
     # -- the background answers (seconds): run by the server as cancellable jobs ----------
     def tab(self, body: Any) -> str:
-        """The page a background request comes from (its own random id)."""
+        """The page a background request comes from.
+
+        Parameters
+        ----------
+        body : dict
+            The request, with ``"tab"``: the page's own random id.
+
+        Returns
+        -------
+        str
+            The id.
+
+        Raises
+        ------
+        RequestError
+            Unless the id is 1 to 64 letters, digits and ``-``.
+        """
         tab = body.get("tab") if isinstance(body, dict) else None
         if not isinstance(tab, str) or not 1 <= len(tab) <= 64 or not all(
                 c.isascii() and (c.isalnum() or c == "-") for c in tab):
@@ -211,8 +342,24 @@ class Explorer:
         return tab
 
     def model_file(self, body: Any) -> str:
-        """The edited model as a model file (explicit tables: ``rtplan solve --model FILE``
-        reads it back to the same numbers)."""
+        """The edited model as a model file.
+
+        Parameters
+        ----------
+        body : dict
+            The request: ``{"edits": {parameter: number, ...}}`` (every key optional).
+
+        Returns
+        -------
+        str
+            TOML with explicit tables: ``rtplan solve --model FILE`` reads it back to the same
+            numbers.
+
+        Raises
+        ------
+        RequestError
+            Naming the field of ``body`` that is wrong and what is wrong with it.
+        """
         from ..model import to_explicit_toml
         return to_explicit_toml(self.edited(body))
 

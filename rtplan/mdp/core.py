@@ -161,8 +161,18 @@ class MDP:
         return np.arange(self.indices.size) - self.indptr[self.entry_row]
 
     def padded(self, per_entry: np.ndarray) -> np.ndarray:
-        """A value per entry laid out as the padded rows, shape (n_rows, max row length);
-        padding is 0."""
+        """A value per entry laid out as the padded rows.
+
+        Parameters
+        ----------
+        per_entry : ndarray, shape (nnz,)
+            One value per transition.
+
+        Returns
+        -------
+        ndarray, shape (n_rows, longest row)
+            Row r's entries in its first columns; padding is 0.
+        """
         out = np.zeros((self.n_rows, int(np.diff(self.indptr).max())), dtype=per_entry.dtype)
         out[self.entry_row, self._entry_position] = per_entry
         return out
@@ -205,8 +215,19 @@ class MDP:
         return np.einsum("ij,ij->i", probs, v[targets])
 
     def q_values(self, v: np.ndarray, reward: np.ndarray | None = None) -> np.ndarray:
-        """``Q(r) = reward[r] + gamma * (P v)[r]`` for every row r (``reward``: per row,
-        default the MDP's)."""
+        r"""The value of every row: :math:`Q(r) = \text{reward}[r] + \gamma\,(P v)[r]`.
+
+        Parameters
+        ----------
+        v : ndarray, shape (n_states,)
+            The next states' values.
+        reward : ndarray, shape (n_rows,), optional
+            The reward per row (default: the MDP's expected reward of each row).
+
+        Returns
+        -------
+        ndarray, shape (n_rows,)
+        """
         return (self.reward if reward is None else reward) + self.gamma * self.expect(v)
 
     def group_max(self, q: np.ndarray, minimise: bool = False,
@@ -239,25 +260,57 @@ class MDP:
         return table[line, pick], rows[line, pick]
 
     def rows_of(self, states: np.ndarray) -> np.ndarray:
-        """The rows of the given states, state by state."""
+        """The rows of the given states.
+
+        Parameters
+        ----------
+        states : ndarray of int
+
+        Returns
+        -------
+        ndarray of int
+            Their rows, state by state, each state's in order.
+        """
         rows, valid = self.padded_groups
         return rows[states][valid[states]]
 
     def bellman(self, v: np.ndarray, reward: np.ndarray | None = None,
                 minimise: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """One application of the Bellman optimality operator,
-        ``(T v)(i) = max_{r in rows(i)} reward[r] + gamma (P v)[r]`` (min with ``minimise``).
+        r"""One application of the Bellman optimality operator.
+
+        .. math::
+
+            (T v)(i) = \max_{r \in \text{rows}(i)} \text{reward}[r] + \gamma\,(P v)[r]
+
+        Parameters
+        ----------
+        v : ndarray, shape (n_states,)
+            The values it is applied to.
+        reward : ndarray, shape (n_rows,), optional
+            The reward per row (default: the MDP's).
+        minimise : bool
+            Take the minimum instead.
 
         Returns
         -------
         (ndarray, ndarray)
-            ``T v`` and the greedy row of each state.
+            ``T v`` and the greedy row of each state (the first, on ties).
         """
         return self.group_max(self.q_values(v, reward), minimise)
 
     # -- restricted views -----------------------------------------------------------------------
     def select_rows(self, rows: np.ndarray) -> Rows:
-        """The CSR slices of the given rows (e.g. one row per state: a policy)."""
+        """The CSR slices of the given rows (e.g. one row per state: a policy).
+
+        Parameters
+        ----------
+        rows : ndarray of int
+
+        Returns
+        -------
+        Rows
+            Their ``indptr``, ``indices``, ``data`` and ``entry_reward``, in the given order.
+        """
         rows = np.asarray(rows)
         lengths = self.indptr[rows + 1] - self.indptr[rows]
         indptr = np.concatenate([[0], np.cumsum(lengths)])
@@ -266,8 +319,18 @@ class MDP:
         return Rows(indptr, self.indices[take], self.data[take], self.entry_reward[take])
 
     def chain(self, rows: np.ndarray) -> MDP:
-        """The Markov chain of a stationary strategy (one chosen row per state), as an MDP
-        with a single row in every state."""
+        """The Markov chain of a stationary strategy.
+
+        Parameters
+        ----------
+        rows : ndarray of int, shape (n_states,)
+            The row each state takes.
+
+        Returns
+        -------
+        MDP
+            A single row in every state: the chosen one.
+        """
         sub = self.select_rows(rows)
         return MDP(row_start=np.arange(self.n_states + 1), row_action=self.row_action[rows],
                    indptr=sub.indptr, indices=sub.indices, data=sub.data,
@@ -276,9 +339,24 @@ class MDP:
                    action_names=self.action_names, row_tolerance=self.row_tolerance)
 
     def mixture(self, weights: np.ndarray) -> MDP:
-        """The Markov chain of a stochastic stationary strategy that takes row r with
-        probability ``weights[r]`` (summing to 1 over each state's rows), as an MDP with a
-        single row in every state (rewards kept in expectation; the row has no action, -1)."""
+        """The Markov chain of a stochastic stationary strategy.
+
+        Parameters
+        ----------
+        weights : ndarray, shape (n_rows,)
+            The probability of each row, summing to 1 over each state's rows.
+
+        Returns
+        -------
+        MDP
+            A single row in every state, the rows mixed by their weights (rewards kept in
+            expectation; the row has no action, -1).
+
+        Raises
+        ------
+        ValueError
+            For negative weights or weights that do not sum to 1 in a state.
+        """
         sums = np.add.reduceat(weights, self.row_start[:-1])
         if np.any(weights < 0) or np.max(np.abs(sums - 1.0)) > 1e-9:
             raise ValueError("row weights must be non-negative and sum to 1 in every state")
@@ -290,8 +368,19 @@ class MDP:
                              action_names=self.action_names, row_tolerance=self.row_tolerance)
 
     def csr(self, rows: np.ndarray | None = None):
-        """The row -> next-state matrix as a ``scipy.sparse.csr_array`` (imported here: the
-        command line's fast path never needs scipy.sparse)."""
+        """The row -> next-state matrix as a sparse array.
+
+        ``scipy.sparse`` is imported here: the command line's fast path never needs it.
+
+        Parameters
+        ----------
+        rows : ndarray of int, optional
+            Only these rows, in this order (default: all).
+
+        Returns
+        -------
+        scipy.sparse.csr_array, shape (n_rows or len(rows), n_states)
+        """
         from scipy import sparse
         if rows is None:
             return sparse.csr_array((self.data, self.indices, self.indptr),

@@ -13,9 +13,16 @@ from pathlib import Path
 class ModelError(Exception):
     """A fault in user input: a model file, a model name, a property, a parameter value.
 
-    Carries where the fault is (``source``: a file path or a parameter's name), which entry of
-    it (``entry``: a dotted TOML key, a line, ...) and what is wrong (``fault``); ``str()`` is
-    one line. Everything else that raises is a bug.
+    ``str()`` is one line, ``source: entry: fault``. Everything else that raises is a bug.
+
+    Parameters
+    ----------
+    source : str or Path
+        Where the fault is: a file path or a parameter's name.
+    entry : str
+        Which entry of it: a dotted TOML key, ``line 3, column 7``, ... ("" for none).
+    fault : str
+        What is wrong (made one line).
     """
 
     def __init__(self, source: str | Path, entry: str, fault: str):
@@ -29,8 +36,17 @@ class ModelError(Exception):
 class OptionError(ModelError):
     """A parameter value outside its domain, raised by the library function that takes it.
 
-    ``option`` is the parameter's name as the library spells it (``epochs``, ``precision``),
-    and the message names it so (``epochs: 0: must be at least 1``), with ``value`` as given.
+    The message names the parameter as the library spells it (``epochs: 0: must be at least
+    1``), with the value as given.
+
+    Parameters
+    ----------
+    option : str
+        The parameter's name (``epochs``, ``precision``).
+    value : object
+        The value given.
+    fault : str
+        What is wrong with it.
     """
 
     def __init__(self, option: str, value: object, fault: str):

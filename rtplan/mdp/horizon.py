@@ -96,17 +96,44 @@ class FiniteHorizon:
         return absorbing(self.kernel)
 
     def at_end(self, values: np.ndarray) -> np.ndarray:
-        """The values at the horizon of what each state becomes there: itself if a run is
-        over there (or nothing truncates), else ``end``."""
+        """The values at the horizon of what each state becomes there.
+
+        Parameters
+        ----------
+        values : ndarray, shape (n_states,)
+
+        Returns
+        -------
+        ndarray, shape (n_states,)
+            A state's own value where a run is over there (or nothing truncates), else
+            ``values[end]``.
+        """
         if self.end is None:
             return values
         return np.where(self.absorbing, values, values[self.end])
 
     def step(self, q: np.ndarray, t: int, strategy: np.ndarray | None = None,
              minimise: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
-        """One round's choice from the rows' values ``q``: per state, the best row value and
-        row (``strategy`` None), the value of the strategy's row in round ``t``, or the
-        strategy's weighted mean (rows None)."""
+        """One round's choice from the rows' values.
+
+        Parameters
+        ----------
+        q : ndarray, shape (n_rows,)
+            The value of every row in round ``t``.
+        t : int
+            The round.
+        strategy : ndarray, optional
+            None: the best row; int rows, shape (n_states,) or (horizon, n_states): the
+            strategy's row; float row weights, shape (n_rows,): their weighted mean.
+        minimise : bool
+            With ``strategy`` None, the least row instead.
+
+        Returns
+        -------
+        values : ndarray, shape (n_states,)
+        rows : ndarray of int, shape (n_states,), or None
+            The row taken in each state (None for row weights).
+        """
         mdp = self.kernel
         if strategy is None:
             return mdp.group_max(q, minimise)
@@ -172,9 +199,32 @@ class FiniteHorizon:
     def evaluate(self, strategy: np.ndarray, reward: np.ndarray | None = None,
                  gamma: float | None = None,
                  terminal: np.ndarray | None = None) -> np.ndarray:
-        """The value of ``strategy`` in every round and state, shape (horizon + 1, n):
-        ``V_T = terminal`` (0), ``V_t(x) = sum_r pi_t(r|x) (reward[r] + gamma * sum_j
-        P(j|r) V_{t+1}(j))``; a deterministic strategy's rows alone are computed."""
+        r"""The value of a strategy in every round and state.
+
+        .. math::
+
+            V_T = \text{terminal}, \qquad
+            V_t(x) = \sum_r \pi_t(r \mid x) \Big(\text{reward}[r]
+                     + \gamma \sum_j P(j \mid r)\, V_{t+1}(j)\Big);
+
+        a deterministic strategy's rows alone are computed.
+
+        Parameters
+        ----------
+        strategy : ndarray
+            Rows (int, shape (n_states,) or (horizon, n_states)) or row weights (float, shape
+            (n_rows,)).
+        reward : ndarray, shape (n_rows,), optional
+            Per-row reward instead of the kernel's.
+        gamma : float, optional
+            Discount instead of the kernel's.
+        terminal : ndarray, shape (n_states,), optional
+            ``V_T`` (default 0).
+
+        Returns
+        -------
+        ndarray, shape (horizon + 1, n_states)
+        """
         mdp = self.kernel
         strategy = np.asarray(strategy)
         reward = mdp.reward if reward is None else reward
@@ -191,8 +241,19 @@ class FiniteHorizon:
         return v
 
     def distributions(self, strategy: np.ndarray) -> np.ndarray:
-        """``d[t]``: the distribution of the state after t rounds from the initial state
-        under ``strategy``; shape (horizon + 1, n_states)."""
+        """The distribution of the state round by round, from the initial state.
+
+        Parameters
+        ----------
+        strategy : ndarray
+            Rows (int, shape (n_states,) or (horizon, n_states)) or row weights (float, shape
+            (n_rows,)).
+
+        Returns
+        -------
+        ndarray, shape (horizon + 1, n_states)
+            ``d[t]``: the distribution after t rounds.
+        """
         mdp = self.kernel
         strategy = np.asarray(strategy)
         if strategy.dtype.kind == "f":           # through the strategy's Markov chain
@@ -210,10 +271,21 @@ class FiniteHorizon:
         return d
 
     def values_of(self, rows: np.ndarray) -> np.ndarray:
-        """The discounted and undiscounted value from the initial state of many stationary
-        strategies at once, shape (B, 2): ``rows[b, x]`` strategy b's row in state x. The
-        numbers are those of the forward pass of :meth:`distributions` (compiled, parallel
-        over strategies: the curves of the learners evaluate hundreds of strategies)."""
+        """The values from the initial state of many stationary strategies at once.
+
+        The numbers are those of the forward pass of :meth:`distributions` (compiled, parallel
+        over strategies: the learners' curves evaluate hundreds of strategies).
+
+        Parameters
+        ----------
+        rows : ndarray of int, shape (B, n_states)
+            ``rows[b, x]``: strategy b's row in state x.
+
+        Returns
+        -------
+        ndarray, shape (B, 2)
+            Each strategy's discounted and undiscounted value.
+        """
         from .horizonloops import forward_values
         mdp = self.kernel
         return forward_values(mdp.csr_arrays, mdp.reward, np.ascontiguousarray(rows), mdp.initial,
@@ -267,10 +339,22 @@ class FiniteHorizon:
         return forward_layers(self.kernel, start, self.horizon)[:self.horizon]
 
     def first_reached_rows(self, rows: np.ndarray) -> np.ndarray:
-        """Per state, the row a time-dependent strategy ``rows[t, state]`` takes the first
-        time a run from the start can be there (-1 where none can): what the strategy does
-        in the state. (Its rows elsewhere are placeholders: the searches decide only in the
-        states round t reaches.)"""
+        """What a time-dependent strategy does in each state: its row the first time a run from the
+        start can be there.
+
+        Its rows elsewhere are placeholders: the searches decide only in the states round t
+        reaches.
+
+        Parameters
+        ----------
+        rows : ndarray of int, shape (T, n_states)
+            ``rows[t, x]``: the strategy's row in state x in round t.
+
+        Returns
+        -------
+        ndarray of int, shape (n_states,)
+            The row, -1 where no run can be.
+        """
         reached = self.reached[:rows.shape[0]]
         first = np.argmax(reached, axis=0)
         return np.where(reached.any(axis=0), rows[first, np.arange(self.kernel.n_states)],
@@ -278,13 +362,28 @@ class FiniteHorizon:
 
     def scalarised(self, reward: np.ndarray, cost: np.ndarray,
                    gamma: float | None = None) -> Callable[[float | None], Scalarised]:
-        """``best(lam)``: the optimal strategy of ``max V_R - lam V_C`` (``reward``
-        discounted by ``gamma`` per round, ``cost`` undiscounted), ties to the lower cost;
-        ``best(None)`` the cheapest strategy, ties to the higher reward (both lexicographic
-        orders). Both values come out of the same backward pass: the scalarised Q is
-        ``Q_R - lam Q_C``; with them the range of multipliers for which the strategy stays
-        optimal (:func:`rtplan.mdp.horizonloops.scalarised_pass`). Round t visits the states
-        :attr:`reached` marks."""
+        r"""The optimal strategies of :math:`\max V_R - \lambda V_C`, by the multiplier.
+
+        ``reward`` is discounted by ``gamma`` per round, ``cost`` undiscounted. Both values come
+        out of the same backward pass (the scalarised Q is :math:`Q_R - \lambda Q_C`), with the
+        range of multipliers for which the strategy stays optimal
+        (:func:`rtplan.mdp.horizonloops.scalarised_pass`). Round t visits the states
+        :attr:`reached` marks.
+
+        Parameters
+        ----------
+        reward : ndarray, shape (n_rows,)
+        cost : ndarray, shape (n_rows,)
+        gamma : float, optional
+            Discount instead of the kernel's.
+
+        Returns
+        -------
+        callable
+            ``best(lam)``: the optimum of :math:`V_R - \lambda V_C`, ties to the lower cost;
+            ``best(None)``: the cheapest strategy, ties to the higher reward (both lexicographic
+            orders); each a :class:`Scalarised` (rows, reward, cost, multipliers).
+        """
         from .horizonloops import scalarised_pass
         mdp = self.kernel
         gamma = mdp.gamma if gamma is None else gamma

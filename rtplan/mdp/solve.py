@@ -106,14 +106,37 @@ def backward_induction(mdp: MDP, horizon: int, reward: np.ndarray | None = None,
 
 
 def require_discount(mdp: MDP, method: str) -> None:
-    """Raise ``ValueError`` unless ``mdp.gamma < 1``: an infinite-horizon method needs it."""
+    """Refuse an undiscounted MDP for an infinite-horizon method.
+
+    Parameters
+    ----------
+    mdp : MDP
+    method : str
+        The method's name, for the message.
+
+    Raises
+    ------
+    ValueError
+        Unless ``mdp.gamma < 1``.
+    """
     if not mdp.gamma < 1.0:
         raise ValueError(f"{method} needs gamma < 1 (the model has {mdp.gamma}); "
                          "use backward induction over a finite horizon")
 
 
 def bellman_residual(mdp: MDP, v: np.ndarray) -> float:
-    """``||T v - v||_inf``, with T the Bellman optimality operator of ``mdp``."""
+    r"""The Bellman residual :math:`\lVert T v - v \rVert_\infty`, with T the Bellman
+    optimality operator of the MDP.
+
+    Parameters
+    ----------
+    mdp : MDP
+    v : ndarray, shape (n_states,)
+
+    Returns
+    -------
+    float
+    """
     return float(np.max(np.abs(mdp.bellman(v)[0] - v), initial=0.0))
 
 

@@ -218,26 +218,47 @@ class PwdModel:
         return self.reward_terms.sets
 
     def change_distribution(self, offered: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Per PwD state, where a change of memory trigger leads: the target states and their
-        probabilities, each shape (S, W): ``change_to`` (W = 1), or with trigger kinds the
-        next kind's (:meth:`~rtplan.model.kinds.Kinds.change_distribution`; ``offered``: the
-        kind the robot offers, where it chooses)."""
+        """Where a change of memory trigger leads, per PwD state.
+
+        Parameters
+        ----------
+        offered : int or None
+            The kind the robot offers with the choice, where it chooses
+            (:meth:`offered`); None otherwise.
+
+        Returns
+        -------
+        targets, probabilities : ndarray, each shape (S, W)
+            The states a change leads to from each state, and their probabilities:
+            ``change_to`` (W = 1), or with trigger kinds the next kind's
+            (:meth:`~rtplan.model.kinds.Kinds.change_distribution`).
+        """
         if self.kinds is None:
             return np.full((self.n_states, 1), self.change_to), np.ones((self.n_states, 1))
         return self.kinds.change_distribution(offered)
 
     def can_move(self) -> np.ndarray:
-        """``can_move[s, s']``: whether a transition row may put mass on s' from s (shape
-        (S, S)): everywhere, or with trigger kinds within the kind (the kind lasts as long as
-        its trigger)."""
+        """Which transitions a row may put mass on.
+
+        Returns
+        -------
+        ndarray of bool, shape (S, S)
+            ``can_move[s, s']``: everywhere True, or with trigger kinds True within the kind
+            (the kind lasts as long as its trigger).
+        """
         if self.kinds is None:
             return np.ones((self.n_states, self.n_states), dtype=bool)
         kind = self.kinds.of_states(self.kinds.base.n_states)
         return kind[:, None] == kind[None, :]
 
     def offered(self) -> tuple[int | None, ...]:
-        """The ``offered`` argument of :meth:`change_distribution` for each forced row of a
-        state: ``(None,)``, or each kind's index where the robot chooses the kind."""
+        """The ``offered`` argument of :meth:`change_distribution` for each forced row of a state.
+
+        Returns
+        -------
+        tuple of int or None
+            ``(None,)``, or each kind's index where the robot chooses the kind it offers.
+        """
         return tuple(range(len(self.offers))) if len(self.offers) > 1 else (None,)
 
     @property
@@ -250,17 +271,48 @@ class PwdModel:
         return tuple(f"{self.forced_action}_{k}" for k in self.kinds.names)
 
     def masks(self) -> dict[str, np.ndarray]:
-        """Boolean masks over the PwD states, by label: the model's rules (``bad`` among
-        them), then ``<factor>_<level>`` for every level."""
+        """Boolean masks over the PwD states, by label.
+
+        Returns
+        -------
+        dict of str to ndarray of bool, shape (S,)
+            The model's rules (``bad`` among them), then ``<factor>_<level>`` for every level.
+        """
         return {**self.rules, **self.space.level_labels()}
 
     def state_index(self, value) -> int:
-        """The index of a state given by name (or, in the paper's space, index form).
-        Raises ``ValueError`` otherwise."""
+        """The index of a state.
+
+        Parameters
+        ----------
+        value : str or sequence of int
+            The state's name (``"RR-Neu-No"``), or in the paper's space its index form
+            (``[2, 0, 0]``).
+
+        Returns
+        -------
+        int
+            Its index in the model's order.
+
+        Raises
+        ------
+        ValueError
+            If the model has no such state.
+        """
         return self.space.index(value)
 
     def reward_set(self, name: str | None = None) -> str:
-        """The reward set ``name`` (default: the model's), checked to exist.
+        """A reward set of the model, checked to exist.
+
+        Parameters
+        ----------
+        name : str or None
+            The set's name; None is the model's default.
+
+        Returns
+        -------
+        str
+            The name.
 
         Raises
         ------
@@ -274,13 +326,35 @@ class PwdModel:
         return name
 
     def reward_table(self, reward_set: str | None = None) -> np.ndarray:
-        """``R[a, s']``, the sum of the reward set's terms, shape (n_actions+1, S), the forced
-        action last."""
+        """The reward of each action and next state.
+
+        Parameters
+        ----------
+        reward_set : str or None
+            The reward set (default: the model's).
+
+        Returns
+        -------
+        ndarray, shape (n_actions + 1, S)
+            ``R[a, s']``, the sum of the set's terms when action ``a`` leads to ``s'``, the
+            forced action last.
+        """
         return self.reward_terms.table(self.space, self.reward_set(reward_set),
                                        self.n_actions + 1)
 
     def reward_components(self, reward_set: str | None = None) -> dict[str, np.ndarray]:
-        """The terms of :meth:`reward_table`, each (n_actions+1, S), by component name."""
+        """The terms of :meth:`reward_table`, by component name.
+
+        Parameters
+        ----------
+        reward_set : str or None
+            The reward set (default: the model's).
+
+        Returns
+        -------
+        dict of str to ndarray, shape (n_actions + 1, S)
+            Each term of the set; they sum to :meth:`reward_table`.
+        """
         return self.reward_terms.components(self.space, self.reward_set(reward_set),
                                             self.n_actions + 1)
 

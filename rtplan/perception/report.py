@@ -70,9 +70,39 @@ def perception_report(model: PwdModel, perception: Perception | None = None,
                       gap: float = 0.01, time_limit: float = 10.0,
                       progress: Callable[[float, float], None] | None = None
                       ) -> PerceptionReport:
-    """The exact cost of noisy perception for the optimum and the ``strategies`` (name ->
-    function of the compiled model giving its chosen rows), and bounds on the best strategy
-    acting on perceptions, refined to ``gap`` (relative) or ``time_limit`` seconds."""
+    """The exact cost of noisy perception, and bounds on the best strategy acting on perceptions.
+
+    Rewards follow the true state; the run of bad moments, the forced choice and the strategy
+    follow the perceived one. Each strategy is scored exactly on the product chain of true and
+    perceived states. The best strategy that acts on perceptions is bracketed: a finite-state
+    controller, evaluated exactly, from below; the sawtooth over the fast informed bound from
+    above, for every such strategy.
+
+    Parameters
+    ----------
+    model : PwdModel
+    perception : Perception, optional
+        How the robot perceives the PwD (default: the model's ``[perception]``).
+    reward_set : str, optional
+        Default: the model's.
+    strategies : dict of str to callable, optional
+        More strategies to score beside the naive one (the optimum of perfect perception), by
+        name: each a function of the compiled model giving its chosen rows.
+    bounds : bool
+        Bound the best strategy too (False: score the strategies only).
+    gap : float
+        Refine the bounds until upper - lower <= ``gap`` times the upper bound's size ...
+    time_limit : float
+        ... or for this many seconds; both bounds hold either way.
+    progress : callable, optional
+        Called with (seconds spent, the gap now) as the refinement goes.
+
+    Returns
+    -------
+    PerceptionReport
+        Each strategy's numbers with perfect and with noisy perception, and the bounds with
+        the controller that attains the lower one.
+    """
     session = perceived_session(model, perception, reward_set)
     seen = session.seen
     optimum = seen.finite.optimum()

@@ -84,9 +84,32 @@ def value_of_perception(model: PwdModel, factor: str, accuracies: np.ndarray,
                         base: Perception | None = None, reward_set: str | None = None,
                         gap: float = 0.01, time_limit: float = 10.0,
                         progress: Callable[[], None] | None = None) -> PerceptionSweep:
-    """For each accuracy of ``factor`` (the other factors as in ``base``, default the
-    model's perception), the naive deployment scored exactly and the best strategy bounded
-    (:func:`~rtplan.perception.report.perception_report`, ``time_limit`` seconds each)."""
+    """The value of perception: for each accuracy of one factor, the naive deployment scored
+    exactly and the best strategy bounded.
+
+    Parameters
+    ----------
+    model : PwdModel
+    factor : str
+        The factor whose classifier's accuracy varies.
+    accuracies : ndarray
+        The accuracies, each in [0, 1].
+    base : Perception, optional
+        The other factors' perception (default: the model's).
+    reward_set : str, optional
+        Default: the model's.
+    gap : float
+        As :func:`~rtplan.perception.report.perception_report` takes it, per accuracy.
+    time_limit : float
+        Seconds per accuracy.
+    progress : callable, optional
+        Called after each accuracy.
+
+    Returns
+    -------
+    PerceptionSweep
+        The naive deployment's numbers and the bounds on the best strategy at each accuracy.
+    """
     space = model.factor_space
     given = base or model.perception or exact_perception(space)
     if not given.factors:

@@ -34,7 +34,39 @@ from .forms import CompiledModel, EpisodicModel
 
 @dataclass(frozen=True)
 class Evaluation:
-    """The exact numbers of one strategy from the start (see the module docstring)."""
+    r"""The exact numbers of one strategy from the start.
+
+    With ``d_t`` the distribution of the augmented state after t rounds (episodic form) and
+    ``r_pi_t`` the strategy's expected reward in round t:
+
+    .. math::
+
+        \text{value} = \sum_t \gamma^t\, d_t \cdot r_{\pi,t}, \qquad
+        \text{value\_undiscounted} = \sum_t d_t \cdot r_{\pi,t}, \qquad
+        \text{p\_stop} = d_T(\text{stopped}).
+
+    The stationary form gives the same quantities over the infinite horizon, from linear
+    solves.
+
+    Parameters
+    ----------
+    value : float
+        The expected discounted return.
+    value_undiscounted : float
+        The expected return, undiscounted (infinite in the stationary form unless the PwD stops
+        almost surely).
+    p_stop : float
+        The probability that the PwD stops the session.
+    expected_rounds : float
+        The expected rounds before the session stops or ends.
+    expected_good : float
+        The expected number of rounds in which a learnable action led to a good moment (the
+        model's ``good_rule``; in the paper's model a relevant response).
+    bad_share : float
+        E[rounds after which the PwD is in a bad moment] / E[rounds].
+    good_measure : str
+        What the model calls the good-moment count (``rr`` in the paper's model).
+    """
 
     value: float
     value_undiscounted: float
@@ -45,7 +77,13 @@ class Evaluation:
     good_measure: str = "good"     # what the model calls the good-moment count
 
     def as_dict(self) -> dict:
-        """The numbers by name, the good-moment count as ``expected_<good_measure>``."""
+        """The numbers by name.
+
+        Returns
+        -------
+        dict of str to float
+            The fields, the good-moment count named ``expected_<good_measure>``.
+        """
         numbers = asdict(self)
         good = numbers.pop("good_measure")
         return {(f"expected_{good}" if k == "expected_good" else k): v
@@ -53,9 +91,28 @@ class Evaluation:
 
 
 def evaluate(aug: CompiledModel, strategy: np.ndarray) -> Evaluation:
-    """Exact evaluation from the start state of a strategy given as chosen rows (shape
-    (n_states,) or, episodic, (horizon, n_states)), or as row weights (float, shape
-    (n_rows,): a stochastic stationary strategy such as :func:`uniform_random`)."""
+    """Evaluate a strategy exactly from the start state.
+
+    Parameters
+    ----------
+    aug : CompiledModel
+        The compiled model.
+    strategy : ndarray
+        The chosen kernel row of every augmented state: int, shape (n_states,) for a
+        stationary strategy or, episodic form, (horizon, n_states) for a time-dependent one
+        (:func:`~rtplan.strategies.rows.strategy_rows` builds it from actions); or row weights,
+        float, shape (n_rows,), for a stochastic stationary strategy (such as
+        :func:`uniform_random`), evaluated through its Markov chain.
+
+    Returns
+    -------
+    Evaluation
+
+    Raises
+    ------
+    ValueError
+        For row weights of the wrong shape.
+    """
     strategy = np.asarray(strategy)
     mdp, measures = aug.mdp, aug.row_measures
     if strategy.dtype.kind == "f":

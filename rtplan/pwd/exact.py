@@ -69,33 +69,77 @@ class ExactResult:
         return float((v[0] if v.ndim == 2 else v)[self.aug.mdp.initial])
 
     def kernel_rows(self, t: int = 0) -> np.ndarray:
-        """The optimal row of every state in round t (the only one, stationary)."""
+        """The optimal row of every state in a round.
+
+        Parameters
+        ----------
+        t : int
+            The round (episodic form); the stationary form has one strategy for all.
+
+        Returns
+        -------
+        ndarray of int, shape (n_states,)
+            The kernel row the optimum takes in each augmented state.
+        """
         p = self.solution.policy
         return p[t] if p.ndim == 2 else p
 
     def action_at(self, pwd: int, k: int, m: int = 1, t: int = 0) -> str:
-        """The optimal action's name in (PwD state index, k, m) at round t."""
+        """The optimal action's name in one augmented state.
+
+        Parameters
+        ----------
+        pwd : int
+            The PwD state's index.
+        k : int
+            The run of bad moments.
+        m : int
+            The trigger (1 is the first).
+        t : int
+            The round (episodic form).
+
+        Returns
+        -------
+        str
+        """
         row = self.kernel_rows(t)[self.aug.state(pwd, k, m)]
         return self.aug.mdp.action_names[self.aug.mdp.row_action[row]]
 
     def strategy(self) -> dict[str, dict[int, str]]:
-        """First-round action (m = 1) per PwD state name and k."""
+        """The first-round actions of the optimum (trigger 1).
+
+        Returns
+        -------
+        dict of str to dict of int to str
+            ``strategy()[state][k]``: the action, for every PwD state name and k < choice_after.
+        """
         K = self.aug.choice_after
         return {st.name: {k: self.action_at(s, k) for k in range(K)}
                 for s, st in enumerate(self.model.states)}
 
     def offers(self) -> dict[str, str] | None:
-        """Where the robot chooses the trigger kind it offers: the optimal offer per PwD state
-        when the choice falls due there in the first round, trigger 1; None otherwise."""
+        """The optimal offers, where the robot chooses the trigger kind it offers with the choice.
+
+        Returns
+        -------
+        dict of str to str, or None
+            Per PwD state, the offer when the choice falls due there in the first round, trigger
+            1; None where the robot does not choose.
+        """
         if len(self.model.offers) == 1:
             return None
         K = self.aug.choice_after
         return {st.name: self.action_at(s, K) for s, st in enumerate(self.model.states)}
 
     def first_kind(self) -> str | None:
-        """Where the robot chooses the first trigger's kind: the kind the optimum opens with
-        (with its first prompt, the strategy's in that kind's initial state); None
-        otherwise."""
+        """The kind the optimum opens with, where the robot chooses the first trigger's kind.
+
+        Returns
+        -------
+        str or None
+            The kind (its first prompt is the strategy's in that kind's initial state); None
+            where the robot does not choose it.
+        """
         opening = self.aug.opening
         if opening is None or opening.drawn or self.model.kinds is None:
             return None
@@ -104,15 +148,35 @@ class ExactResult:
         return self.model.kinds.names[opening.kind_chosen()[i]]
 
     def first_round(self) -> dict[str, str]:
-        """Per PwD state, the optimal first-round action at the k a session decides there
-        with (:meth:`decision_k`): what stands for the state in a table of strategies."""
+        """Per PwD state, the optimal first-round action at the k a session decides there with.
+
+        Returns
+        -------
+        dict of str to str
+            What stands for each state in a table of strategies (:meth:`decision_k`).
+        """
         at_k, table = self.decision_k(), self.strategy()
         return {state: table[state][at_k[state]] for state in table}
 
     def margins(self, t: int = 0, m: int = 1) -> dict[str, dict[int, dict]]:
-        """Per PwD state and k: the best action, the runner-up and the decision margin
-        Q*(best) - Q*(runner-up) at round t (episodic form) and trigger m; a small margin
-        means a small error in the model (or in a learner's Q) can flip the choice."""
+        """The decision margins of the optimum.
+
+        A small margin means a small error in the model (or in a learner's Q) can flip the
+        choice.
+
+        Parameters
+        ----------
+        t : int
+            The round (episodic form).
+        m : int
+            The trigger.
+
+        Returns
+        -------
+        dict of str to dict of int to dict
+            Per PwD state and k: ``{"best", "runner_up", "margin"}``, the best action, the
+            runner-up and ``Q*(best) - Q*(runner-up)``.
+        """
         aug, K = self.aug, self.aug.choice_after
         mdp = aug.mdp
         v = self.solution.values
@@ -133,7 +197,13 @@ class ExactResult:
         return out
 
     def reachable(self) -> dict[str, list[int]]:
-        """Per PwD state, the k < choice_after with which the session can be in it."""
+        """Per PwD state, the runs of bad moments with which a session can be in it.
+
+        Returns
+        -------
+        dict of str to list of int
+            The k < choice_after, per state name.
+        """
         aug, K = self.aug, self.aug.choice_after
         seen = aug.mdp.labels["reachable"]
         out = {}
@@ -143,15 +213,27 @@ class ExactResult:
         return out
 
     def decision_k(self) -> dict[str, int]:
-        """Per PwD state, the first k with which a session decides there (0 where it never
-        does): where its action in a table stands for the state."""
+        """Per PwD state, the first k with which a session decides there.
+
+        Returns
+        -------
+        dict of str to int
+            The k (0 where no session decides there): where its action in a table stands for
+            the state.
+        """
         return {st.name: int(k) for st, k in zip(self.model.states, self.aug.decision_k,
                                                   strict=True)}
 
     def changes(self) -> dict[str, dict[int, dict[str, Any]]]:
-        """Episodic form: per state and k (m = 1), the rounds at which the optimal action
-        changes, ``[{"round": t, "action": a}, ...]``, and the triggers m where the first-round
-        action differs from m = 1 (``"triggers"``)."""
+        """Where the episodic optimum changes its action during a session.
+
+        Returns
+        -------
+        dict of str to dict of int to dict
+            Per state and k (trigger 1): ``"rounds"``, the rounds at which the optimal action
+            changes (``[{"round": t, "action": a}, ...]``), and ``"triggers"``, the triggers m
+            where the first-round action differs from m = 1. Empty for the stationary form.
+        """
         aug = self.aug
         if not isinstance(aug, EpisodicModel):
             return {}
@@ -190,6 +272,8 @@ def solve_exact(model: PwdModel, reward_set: str | None = None, form: str = "epi
     precision : float, optional
         The proven bound on ``||v - V*||_inf`` that value iteration and the LP must reach
         (default :data:`PRECISION` of the method); the other methods take none.
+    progress : callable, optional
+        Called as the solver goes (for a progress bar); None for none.
 
     Returns
     -------

@@ -289,15 +289,28 @@ class EpisodicModel(CompiledModel):
         return self.layers[:self.horizon] & ~self.terminal
 
     def unroll(self) -> MDP:
-        """The episodic form as one explicit MDP over the reachable (t, s, k, m), t < horizon,
-        plus absorbing ``stopped`` and ``ended`` (entered on truncation too). Its discounted
-        values equal backward induction's; its states are listed round by round (the order of
-        ``np.nonzero(live)``), then ``stopped``, ``ended``."""
+        """The episodic form as one explicit MDP.
+
+        Returns
+        -------
+        MDP
+            Its states are the reachable (t, s, k, m), t < horizon, listed round by round (the
+            order of ``np.nonzero(live)``), then the absorbing ``stopped`` and ``ended``
+            (entered on truncation too). Its discounted values equal backward induction's.
+        """
         return self.unroll_with_rows()[0]
 
     def unroll_with_rows(self) -> tuple[MDP, np.ndarray]:
-        """:meth:`unroll`, and the kernel row each of its rows copies (so that any per-row
-        measure of the kernel carries over)."""
+        """:meth:`unroll`, and where each of its rows comes from.
+
+        Returns
+        -------
+        unrolled : MDP
+            As :meth:`unroll`.
+        kernel_row : ndarray of int, shape (unrolled.n_rows,)
+            The kernel row each unrolled row copies, so that any per-row measure of the kernel
+            carries over.
+        """
         kernel, T = self.mdp, self.horizon
         live = self.live
         counts = live.sum(axis=1)
@@ -404,7 +417,19 @@ def check_memory(model: PwdModel, episodic: bool = True) -> None:
 
 
 def compile_episodic(model: PwdModel, reward_set: str | None = None) -> EpisodicModel:
-    """The episodic form of ``model`` under a reward set (default: the model's).
+    """The episodic form of a model: the per-round kernel over every (s, k, m), applied for
+    ``max_rounds`` rounds.
+
+    Parameters
+    ----------
+    model : PwdModel
+        The model.
+    reward_set : str or None
+        The reward set the kernel's rewards come from (default: the model's).
+
+    Returns
+    -------
+    EpisodicModel
 
     Raises
     ------
@@ -418,7 +443,24 @@ def compile_episodic(model: PwdModel, reward_set: str | None = None) -> Episodic
 
 
 def compile_stationary(model: PwdModel, reward_set: str | None = None) -> StationaryModel:
-    """The stationary form of ``model`` under a reward set (default: the model's)."""
+    """The stationary form of a model: states (s, k) and ``stopped``, no round or trigger limit.
+
+    Parameters
+    ----------
+    model : PwdModel
+        The model.
+    reward_set : str or None
+        The reward set (default: the model's).
+
+    Returns
+    -------
+    StationaryModel
+
+    Raises
+    ------
+    ModelError
+        For an unknown reward set, or sizes that would not fit in memory.
+    """
     check_memory(model, episodic=False)
     parts = _compile(model, model.reward_set(reward_set), 1, False)
     del parts["layers"], parts["ended"]
@@ -431,7 +473,21 @@ FORMS: dict[str, Callable[..., CompiledModel]] = {
 
 def compile_model(model: PwdModel, reward_set: str | None = None,
                   form: str = "episodic") -> CompiledModel:
-    """Compile ``model`` into the named form (a key of :data:`FORMS`).
+    """Compile a model into the named form.
+
+    Parameters
+    ----------
+    model : PwdModel
+        The model.
+    reward_set : str or None
+        The reward set (default: the model's).
+    form : {"episodic", "stationary"}
+        A key of :data:`FORMS`.
+
+    Returns
+    -------
+    CompiledModel
+        :func:`compile_episodic`'s or :func:`compile_stationary`'s answer.
 
     Raises
     ------

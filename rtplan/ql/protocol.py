@@ -224,12 +224,33 @@ CHUNKS = 10   # the protocol's epochs run in this many pieces, to pipeline train
 def run_protocol(aug: EpisodicModel, variant: str, seed: int,
                  settings: ProtocolSettings = ProtocolSettings(),
                  sim: SimArrays | None = None, threads: int = 2) -> ProtocolResult:
-    """The whole protocol for one seed and one variant ("revised", "standard",
-    "counter-aware").
+    """The paper's whole Q-learning protocol for one seed and one learner.
 
     Training and the per-epoch evaluations draw from separate streams, and the evaluations of
     an epoch need only its greedy strategy: with ``threads`` >= 2 they run beside the training
-    of the next epochs, one piece behind. The numbers are the same either way."""
+    of the next epochs, one piece behind. The numbers are the same either way.
+
+    Parameters
+    ----------
+    aug : EpisodicModel
+        The compiled model the sessions are drawn from.
+    variant : {"revised", "standard", "counter-aware"}
+        The learner: the paper's Algorithm 1, the forced step credited to no one, or Q over
+        (s, k).
+    seed : int
+        The seed: the same seed gives the same numbers.
+    settings : ProtocolSettings
+        Epochs, sessions per epoch, alpha, epsilon and the evaluation settings.
+    sim : SimArrays, optional
+        The compiled model's arrays as the loops take them (built from ``aug`` if not given).
+    threads : int
+        Threads for the evaluations beside the training.
+
+    Returns
+    -------
+    ProtocolResult
+        The learned Q table, the learning curves and the greedy strategies epoch by epoch.
+    """
     settings.validate()
     check_variant(variant)
     sim = sim_arrays(aug) if sim is None else sim

@@ -59,13 +59,41 @@ def analyse(model: PwdModel, reward_set: str | None = None, samples: int = 1000,
           concentration: float = 50.0, radii: tuple[float, ...] = (0.05, 0.1, 0.2),
           seed: int = 0, switching: bool = True, directions: int = 5,
           progress=None, posterior: bool = False) -> Sensitivity:
-    """Every section of the report (see ``rtplan sensitivity --help``) for one model and
-    reward set; ``progress``, if given, is called as the switching points and the drawn
-    models are done, with the work done in the units of :func:`progress_total` (time, so
-    that a bar moves at the pace of the work). With ``posterior`` the models are drawn from
-    the model's own posterior (a fitted model, :class:`rtplan.model.Posterior`) instead of
-    Dirichlet(C x row), and the rows are ranked by their share of the value's posterior
-    variance (:func:`posterior_ranking`)."""
+    """The sensitivity report of one model and reward set: every section of ``rtplan
+    sensitivity``.
+
+    Parameters
+    ----------
+    model : PwdModel
+    reward_set : str, optional
+        Default: the model's.
+    samples : int
+        Models drawn for the uncertainty section (0: none).
+    concentration : float
+        C: each drawn row is Dirichlet(C x the nominal row), as if estimated from C
+        observations.
+    radii : tuple of float
+        The L1 radii of the robust values.
+    seed : int
+        The draws' seed: the same seed gives the same numbers.
+    switching : bool
+        Find the switching points of the knobs (exact re-solves and bisection).
+    directions : int
+        How many of the steepest directions the report details.
+    progress : callable, optional
+        Called as the switching points and the drawn models are done, with the work done in
+        the units of :func:`progress_total` (time, so that a bar moves at the pace of the work).
+    posterior : bool
+        Draw from the model's own posterior (a fitted model, :class:`rtplan.model.Posterior`)
+        instead, and rank the rows by their share of the value's posterior variance
+        (:func:`posterior_ranking`).
+
+    Returns
+    -------
+    Sensitivity
+        The gradients, margins, switching points, draws and robust values, and the data the
+        report is written from.
+    """
     reward_set = model.reward_set(reward_set)
     check_settings(samples, concentration, radii, seed)
     if posterior and model.posterior is None:

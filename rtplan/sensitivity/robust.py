@@ -19,8 +19,32 @@ from ..pwd.forms import EpisodicModel
 
 
 def worst_case(p: np.ndarray, z: np.ndarray, rho: float) -> tuple[np.ndarray, np.ndarray]:
-    """The minimiser q and the minimum q . z of the inner problem, for every row of the
-    leading axes of ``p`` and ``z`` (last axis: successors)."""
+    r"""The inner problem of robust dynamic programming, row by row.
+
+    .. math::
+
+        \min_q\; q \cdot z \quad \text{s.t.}\quad q \in \Delta,\;
+        \lVert q - p \rVert_1 \le \rho
+
+    solved exactly by moving :math:`\delta = \min(\rho/2, 1 - p_{\min})` of mass onto the
+    successor of lowest z, taken from the successors of highest z first.
+
+    Parameters
+    ----------
+    p : ndarray, shape (..., n)
+        The nominal rows (last axis: successors).
+    z : ndarray, shape (..., n)
+        The successors' values.
+    rho : float
+        The L1 radius.
+
+    Returns
+    -------
+    q : ndarray, shape (..., n)
+        The minimising rows.
+    value : ndarray, shape (...)
+        :math:`q \cdot z`.
+    """
     low = np.argmin(z, axis=-1)
     p_low = np.take_along_axis(p, low[..., None], -1)[..., 0]
     delta = np.minimum(rho / 2.0, 1.0 - p_low)
@@ -42,13 +66,31 @@ def robust_backward_induction(aug: EpisodicModel, rho: float,
                               actions: np.ndarray | None = None,
                               offers: np.ndarray | None = None
                               ) -> tuple[np.ndarray, np.ndarray]:
-    """Robust values ``V[t]`` (shape (horizon + 1, n)) and the robust-optimal learnable
-    action per round and decision state (shape (horizon, n_decision)); with ``actions`` (per
-    round and decision state) and ``offers`` (the forced row per round and forced state,
-    :func:`nominal_offers`) the worst case of that fixed strategy instead. Where the robot
-    chooses the trigger kind it offers, the robust optimum takes the best offer; in the
-    session's opening, the best row (each row's worst case is the weighted sum of its
-    prompts' in the start states: the kinds' rows vary apart)."""
+    """Robust backward induction: every row may move within an L1 ball of radius ``rho``, the
+    adversary choosing in every round and state (:func:`worst_case`).
+
+    Where the robot chooses the trigger kind it offers, the robust optimum takes the best
+    offer; in the session's opening, the best row (each row's worst case is the weighted sum of
+    its prompts' in the start states).
+
+    Parameters
+    ----------
+    aug : EpisodicModel
+    rho : float
+        The L1 radius.
+    actions : ndarray of int, shape (horizon, n_decision), optional
+        A fixed strategy's learnable action per round and decision state: its worst case
+        instead of the robust optimum.
+    offers : ndarray of int, optional
+        With ``actions``: the forced row per round and forced state (:func:`nominal_offers`).
+
+    Returns
+    -------
+    values : ndarray, shape (horizon + 1, n_states)
+        The robust values ``V[t]``.
+    actions : ndarray of int, shape (horizon, n_decision)
+        The robust-optimal (or the given) learnable action per round and decision state.
+    """
     if rho < 0:
         raise ValueError("the radius must be non-negative")
     mdp, T, gamma = aug.mdp, aug.horizon, aug.mdp.gamma

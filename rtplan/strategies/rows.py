@@ -10,14 +10,34 @@ from ..pwd.forms import CompiledModel
 
 def strategy_rows(aug: CompiledModel, actions, offers=None, first: int | None = None
                   ) -> np.ndarray:
-    """Kernel rows of a stationary strategy given per PwD state (shape (S,)) or per (PwD
-    state, k) (shape (S, K)), as action ids or action names. Where the robot chooses the
-    trigger kind it offers with the choice, ``offers`` gives it per PwD state (indices into
-    ``model.offers``; default: the first kind everywhere), or a column of ``actions`` after
-    the K (as the learners' tables have it). Where the robot chooses the first trigger's kind,
-    ``first`` is it (default: the first kind), or a last column of ``actions`` (the same in
-    every row). In the opening the strategy takes the action of the start state of the kind
-    (drawn or chosen)."""
+    """The kernel rows of a stationary strategy.
+
+    In the opening the strategy takes the action of the start state of the kind (drawn or
+    chosen); the forced choice is taken wherever it is due.
+
+    Parameters
+    ----------
+    aug : CompiledModel
+        The compiled model.
+    actions : array_like of int or str, shape (S,) or (S, K)
+        The action per PwD state, or per (PwD state, k), as action ids or names; a learner's
+        table may carry extra columns after the K: the offer, then the first kind.
+    offers : array_like of int, shape (S,), optional
+        Where the robot chooses the trigger kind it offers with the choice: the offer per PwD
+        state (indices into ``model.offers``; default: the first kind everywhere).
+    first : int, optional
+        Where the robot chooses the first trigger's kind: that kind (default: the first).
+
+    Returns
+    -------
+    ndarray of int, shape (n_states,)
+        The row each augmented state takes, for :func:`~rtplan.pwd.evaluate.evaluate`.
+
+    Raises
+    ------
+    ValueError
+        For an unknown action name or a table of the wrong shape.
+    """
     model = aug.model
     actions = np.asarray(actions)
     if actions.dtype.kind in "US":
