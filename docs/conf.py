@@ -21,7 +21,8 @@ source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 exclude_patterns = ["_build"]
 html_theme = "alabaster"
 html_theme_options = {"description": "exact planning and model checking for reminiscence "
-                                     "therapy", "fixed_sidebar": True}
+                                     "therapy", "fixed_sidebar": True,
+                      "page_width": "1240px"}
 html_static_path: list[str] = []
 numpydoc_show_class_members = False     # members are listed by autodoc's :members:
 numpydoc_class_members_toctree = False

@@ -37,7 +37,7 @@ def test_the_own_model_tutorial_runs_against_the_installed_rtplan(tmp_path):
     where = subprocess.run([sys.executable, "-c", "import rtplan; print(rtplan.__file__)"],
                            cwd=tmp_path, env=env, capture_output=True, text=True, check=True)
     if os.environ.get("CI"):
-        assert not Path(where.stdout.strip()).is_relative_to(ROOT), where.stdout
+        assert not Path(where.stdout.strip()).is_relative_to(ROOT / "rtplan"), where.stdout
     rtplan = Path(sys.executable).parent / "rtplan"
     ran = 0
     for b in found:

@@ -144,6 +144,9 @@ def app(model: PwdModel):
 
     @contextlib.asynccontextmanager
     async def lifespan(_):
+        # the first solve of a process loads the compiled loops and the modules a solve
+        # imports (~0.5 s): done before the first request, not during the first page load
+        await to_thread.run_sync(explorer.solve, {})
         try:
             yield
         finally:

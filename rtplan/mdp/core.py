@@ -155,11 +155,6 @@ class MDP:
         like = np.zeros(0, dtype=np.int32 if self.indices.size < 2**31 else np.int64)
         return rows_by_target(self.n_states, self.row_state, self.csr_arrays, like)
 
-    @cached_property
-    def _entry_position(self) -> np.ndarray:
-        """Each entry's place within its row."""
-        return np.arange(self.indices.size) - self.indptr[self.entry_row]
-
     def padded(self, per_entry: np.ndarray) -> np.ndarray:
         """A value per entry laid out as the padded rows.
 
@@ -173,8 +168,9 @@ class MDP:
         ndarray, shape (n_rows, longest row)
             Row r's entries in its first columns; padding is 0.
         """
+        from .horizonloops import fill_padded
         out = np.zeros((self.n_rows, int(np.diff(self.indptr).max())), dtype=per_entry.dtype)
-        out[self.entry_row, self._entry_position] = per_entry
+        fill_padded(self.indptr, np.ascontiguousarray(per_entry), out)
         return out
 
     @cached_property

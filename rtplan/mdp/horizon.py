@@ -259,15 +259,12 @@ class FiniteHorizon:
         if strategy.dtype.kind == "f":           # through the strategy's Markov chain
             return FiniteHorizon(mdp.mixture(strategy), self.horizon).distributions(
                 np.arange(mdp.n_states))
-        targets, probs = mdp.padded_rows
+        from .horizonloops import distribution_pass
+        rows = np.broadcast_to(strategy, (self.horizon, mdp.n_states)) \
+            if strategy.ndim == 1 else strategy
         d = np.zeros((self.horizon + 1, mdp.n_states))
-        d[0, mdp.initial] = 1.0
-        for t in range(self.horizon):
-            held = np.flatnonzero(d[t])        # a session reaches few states in t rounds
-            chosen = (strategy[t] if strategy.ndim == 2 else strategy)[held]
-            d[t + 1] = np.bincount(targets[chosen].ravel(),
-                                   weights=(d[t, held][:, None] * probs[chosen]).ravel(),
-                                   minlength=mdp.n_states)
+        distribution_pass(mdp.csr_arrays, np.ascontiguousarray(rows, dtype=np.int64),
+                          mdp.initial, d)
         return d
 
     def values_of(self, rows: np.ndarray) -> np.ndarray:

@@ -4,6 +4,9 @@ numpy computation of :class:`~rtplan.mdp.horizon.FiniteHorizon`, which documents
 
 * :func:`forward_values`: :meth:`FiniteHorizon.values_of`, the forward pass of many
   strategies;
+* :func:`distribution_pass`: :meth:`FiniteHorizon.distributions` of a deterministic
+  strategy, round by round;
+* :func:`fill_padded`: :meth:`~rtplan.mdp.MDP.padded`, the rows laid out as a table;
 * :func:`scalarised_pass`: :meth:`FiniteHorizon.scalarised`, the backward induction of
   ``V_R - lam V_C`` with its tie-break and the range of multipliers it proves;
 * :func:`fixed_pass`: :meth:`FiniteHorizon.optimum_within`, the backward induction of many
@@ -52,6 +55,31 @@ def forward_values(csr, row_reward, rows, initial, horizon, gamma):  # pragma: n
             out[b, 1] += got
             disc *= gamma
     return out
+
+
+@njit(cache=True, nogil=True)
+def fill_padded(indptr, per_entry, out):  # pragma: no cover - compiled
+    """``out[r, :len(row r)]``: row r's entries of ``per_entry``, in order (``out`` zeroed
+    by the caller)."""
+    for r in range(indptr.size - 1):
+        for e in range(indptr[r], indptr[r + 1]):
+            out[r, e - indptr[r]] = per_entry[e]
+
+
+@njit(cache=True, nogil=True)
+def distribution_pass(csr, rows, initial, out):  # pragma: no cover - compiled
+    """``out[t]`` (zeroed by the caller, shape (horizon + 1, n)): the distribution of the
+    state after t rounds from ``initial``, each state taking row ``rows[t, x]``."""
+    indptr, indices, data = csr.indptr, csr.indices, csr.data
+    out[0, initial] = 1.0
+    for t in range(out.shape[0] - 1):
+        for x in range(out.shape[1]):
+            mass = out[t, x]
+            if mass == 0.0:
+                continue
+            r = rows[t, x]
+            for e in range(indptr[r], indptr[r + 1]):
+                out[t + 1, indices[e]] += mass * data[e]
 
 
 @njit(cache=True, nogil=True)
@@ -197,7 +225,7 @@ def total_pass(csr, reward, gamma, steps, terminal, maximise, policy):  # pragma
     return v
 
 
-@njit(cache=True, nogil=True)
+@njit(parallel=True, cache=True, nogil=True)
 def optimum_pass(csr, reward, gamma, minimise, values, policy):  # pragma: no cover
     """:meth:`FiniteHorizon.optimum` without ``active``: ``values[t] = opt_r reward[r] +
     gamma * sum_j P(j | r) values[t + 1, j]`` for t = T-1 .. 0 (``values[T]`` given), the
@@ -206,7 +234,7 @@ def optimum_pass(csr, reward, gamma, minimise, values, policy):  # pragma: no co
     n = row_start.size - 1
     for t in range(policy.shape[0] - 1, -1, -1):
         v = values[t + 1]
-        for x in range(n):
+        for x in prange(n):      # the states of a round are independent
             best, pick = np.inf if minimise else -np.inf, row_start[x]
             for r in range(row_start[x], row_start[x + 1]):
                 q = 0.0
