@@ -50,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
     prior = load(args)
     log = read_log(args.log, prior, skip_bad=args.skip_bad)
     found = fit(log, prior, args.prior_strength)
-    text = to_explicit_toml(found.model)
+    text = to_explicit_toml(found.model, "rtplan fit",
+                            f"{args.log}, with the prior {prior.source}")
     before, after = solve_exact(prior, args.reward), solve_exact(found.model, args.reward)
     first = {"prior": before.first_round(), "fitted": after.first_round()}
     model = found.model

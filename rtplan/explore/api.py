@@ -361,7 +361,8 @@ class Explorer:
             Naming the field of ``body`` that is wrong and what is wrong with it.
         """
         from ..model import to_explicit_toml
-        return to_explicit_toml(self.edited(body))
+        return to_explicit_toml(self.edited(body), "rtplan explore",
+                                f"{self.model.source}, edited on the page")
 
 
 def strategy_map(aug, rows: np.ndarray) -> dict:

@@ -8,17 +8,21 @@ from .pwd_model import CHOICE_OUTCOMES, PwdModel
 from .space import PAPER_CHANGE_TO
 
 
-def to_explicit_toml(model: PwdModel) -> str:
+def to_explicit_toml(model: PwdModel, written_by: str = "rtplan model explicit",
+                     origin: str | None = None) -> str:
     """The model as an explicit-form model file: loads back to identical tables (floats are
     written with ``repr``, which round-trips exactly). A model in the paper's implicit space
-    keeps that form; any other writes its factors, and its rules as listed states."""
+    keeps that form; any other writes its factors, and its rules as listed states. The
+    header names the command that wrote it (``written_by``) and what from (``origin``,
+    default the model's source)."""
     q = _toml_string
     implicit = model.good_measure == "rr"      # read without factors and rules (paper's)
     kinds = model.kinds
     base = model.factor_space                                   # the space the file lists
     offset = kinds.first * base.n_states if kinds is not None else 0
-    lines = ["# Explicit form of model " + q(model.name) + ", written by `rtplan model explicit`",
-             f"# from {model.source}" + (f" (family {model.family})" if model.family else "") + ".",
+    lines = [f"# Explicit form of model {q(model.name)}, written by `{written_by}`",
+             f"# from {origin or model.source}"
+             + (f" (family {model.family})" if model.family else "") + ".",
              "", "[model]", f"name = {q(model.name)}", f"description = {q(model.description)}",
              "", "[space]"]
     if not implicit:
