@@ -50,9 +50,20 @@ def run(args: argparse.Namespace) -> int:
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         print(f"rtplan explore: listening on {args.host}: anyone who can reach that address "
               "can use the page", file=sys.stderr)
+    server = uvicorn.Server(uvicorn.Config(application, host=args.host, port=args.port,
+                                           log_level="warning" if not args.quiet else "error"))
     if not args.no_browser:
+        # the server solves the model before it listens: open the page once it does, or a
+        # browser that is already running would find nothing there
+        import threading
+        import time
         import webbrowser
-        webbrowser.open(url)
-    uvicorn.run(application, host=args.host, port=args.port,
-                log_level="warning" if not args.quiet else "error")
+
+        def open_when_started() -> None:
+            while not server.started and not server.should_exit:
+                time.sleep(0.05)
+            if server.started:
+                webbrowser.open(url)
+        threading.Thread(target=open_when_started, daemon=True).start()
+    server.run()
     return 0
