@@ -222,7 +222,9 @@ def test_harmless_log_variations_fit_the_same_model(capsys, inputs, tmp_path, va
 
     def fitted(path):
         _ran(["fit", str(path), "--model", str(inputs / "m.toml"), "-o", f"{path}.toml"])
-        return Path(f"{path}.toml").read_bytes()
+        # less the header's comment lines, which name the log read
+        lines = Path(f"{path}.toml").read_bytes().splitlines(keepends=True)
+        return b"".join(line for line in lines if not line.startswith(b"#"))
     same_answer(capsys, tmp_path, "log.csv", clean, text, fitted)
 
 
