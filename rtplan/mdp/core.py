@@ -168,9 +168,8 @@ class MDP:
         ndarray, shape (n_rows, longest row)
             Row r's entries in its first columns; padding is 0.
         """
-        from .horizonloops import fill_padded
         out = np.zeros((self.n_rows, int(np.diff(self.indptr).max())), dtype=per_entry.dtype)
-        fill_padded(self.indptr, np.ascontiguousarray(per_entry), out)
+        out[self.entry_row, self._entry_position] = per_entry
         return out
 
     @cached_property
@@ -190,6 +189,11 @@ class MDP:
         rows[self.row_state, position] = np.arange(self.n_rows)
         valid[self.row_state, position] = True
         return rows, valid
+
+    @cached_property
+    def _entry_position(self) -> np.ndarray:
+        """Each entry's place within its row."""
+        return np.arange(self.indices.size) - self.indptr[self.entry_row]
 
     # -- the operators the solvers share ------------------------------------------------------
     def expect(self, v: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:

@@ -219,11 +219,13 @@ def layers_from_edges(n: int, src: np.ndarray, dst: np.ndarray, start: np.ndarra
         from .graphloops import distinct_grouped_edges
         src, dst = distinct_grouped_edges(np.ascontiguousarray(src, dtype=np.int64),
                                           np.ascontiguousarray(dst, dtype=np.int64), n)
-    from .graphloops import layer_sweeps
     layers = np.zeros((horizon + 1, n), dtype=bool)
     layers[0] = start
-    layer_sweeps(np.ascontiguousarray(src, dtype=np.int64),
-                 np.ascontiguousarray(dst, dtype=np.int64), layers)
+    for t in range(horizon):
+        layers[t + 1, dst[layers[t][src]]] = True
+        if t > 0 and np.array_equal(layers[t + 1], layers[t]):
+            layers[t + 2:] = layers[t + 1]
+            break
     return layers
 
 

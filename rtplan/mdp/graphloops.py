@@ -36,29 +36,6 @@ def distinct_grouped_edges(src, dst, n):
 
 
 @njit(cache=True, nogil=True)
-def layer_sweeps(src, dst, layers):
-    """:func:`rtplan.mdp.graph.layers_from_edges`'s sweeps: ``layers[t + 1]`` marks the
-    heads of the edges out of ``layers[t]`` (``layers[0]`` given); once a layer repeats the
-    one before, the rest are copies of it."""
-    horizon, n = layers.shape[0] - 1, layers.shape[1]
-    for t in range(horizon):
-        now, nxt = layers[t], layers[t + 1]
-        for e in range(src.size):
-            if now[src[e]]:
-                nxt[dst[e]] = True
-        if t > 0:
-            same = True
-            for x in range(n):
-                if nxt[x] != now[x]:
-                    same = False
-                    break
-            if same:
-                for u in range(t + 2, horizon + 1):
-                    layers[u] = nxt
-                return
-
-
-@njit(cache=True, nogil=True)
 def rows_by_target(n_states, row_state, csr, like):
     """``(offsets, into, source)``: the rows with a positive entry into state t are
     ``into[offsets[t]:offsets[t+1]]``, a row once per such entry (a counting sort), and

@@ -6,7 +6,6 @@ numpy computation of :class:`~rtplan.mdp.horizon.FiniteHorizon`, which documents
   strategies;
 * :func:`distribution_pass`: :meth:`FiniteHorizon.distributions` of a deterministic
   strategy, round by round;
-* :func:`fill_padded`: :meth:`~rtplan.mdp.MDP.padded`, the rows laid out as a table;
 * :func:`scalarised_pass`: :meth:`FiniteHorizon.scalarised`, the backward induction of
   ``V_R - lam V_C`` with its tie-break and the range of multipliers it proves;
 * :func:`fixed_pass`: :meth:`FiniteHorizon.optimum_within`, the backward induction of many
@@ -55,15 +54,6 @@ def forward_values(csr, row_reward, rows, initial, horizon, gamma):  # pragma: n
             out[b, 1] += got
             disc *= gamma
     return out
-
-
-@njit(cache=True, nogil=True)
-def fill_padded(indptr, per_entry, out):  # pragma: no cover - compiled
-    """``out[r, :len(row r)]``: row r's entries of ``per_entry``, in order (``out`` zeroed
-    by the caller)."""
-    for r in range(indptr.size - 1):
-        for e in range(indptr[r], indptr[r + 1]):
-            out[r, e - indptr[r]] = per_entry[e]
 
 
 @njit(cache=True, nogil=True)
