@@ -155,6 +155,11 @@ class MDP:
         like = np.zeros(0, dtype=np.int32 if self.indices.size < 2**31 else np.int64)
         return rows_by_target(self.n_states, self.row_state, self.csr_arrays, like)
 
+    @cached_property
+    def _entry_position(self) -> np.ndarray:
+        """Each entry's place within its row."""
+        return np.arange(self.indices.size) - self.indptr[self.entry_row]
+
     def padded(self, per_entry: np.ndarray) -> np.ndarray:
         """A value per entry laid out as the padded rows.
 
@@ -189,11 +194,6 @@ class MDP:
         rows[self.row_state, position] = np.arange(self.n_rows)
         valid[self.row_state, position] = True
         return rows, valid
-
-    @cached_property
-    def _entry_position(self) -> np.ndarray:
-        """Each entry's place within its row."""
-        return np.arange(self.indices.size) - self.indptr[self.entry_row]
 
     # -- the operators the solvers share ------------------------------------------------------
     def expect(self, v: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
