@@ -1,8 +1,10 @@
 """Benchmark: `rtplan explore`'s speed on the bundled model, against the targets of issue 26.
 
 1. Server: a re-solve request (``POST /api/solve``) for N slider positions of P(stop) at the
-   choice, through uvicorn over HTTP, and the same edits through the API in-process (what
-   the server computes, without HTTP): the 50th and 95th percentiles (target: 95th <= 20 ms).
+   choice, to ``rtplan explore`` running as its own process (as a user starts it) over one
+   kept-alive HTTP connection (as a page's requests go), and the same edits through the API
+   in-process (what the server computes, without HTTP): the 50th and 95th percentiles
+   (target: 95th <= 20 ms).
 2. Browser (headless Chromium, Debian's chromium and chromium-driver): the page's load until
    its first answer is drawn (target <= 1 s), and N moves of a slider by the keyboard, each
    as soon as the last is drawn (a drag: the front and the rule wait for a rest), each from
@@ -15,10 +17,13 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import http.client
 import json
+import socket
+import subprocess
 import sys
 import time
-import urllib.request
 from pathlib import Path
 
 import numpy as np
@@ -29,11 +34,42 @@ def percentiles(ms) -> str:
     return f"p50 {np.percentile(ms, 50):6.1f} ms, p95 {np.percentile(ms, 95):6.1f} ms"
 
 
-def post(url: str, body: dict) -> None:
-    req = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST",
-                                 headers={"Content-Type": "application/json"})
-    with urllib.request.urlopen(req, timeout=60) as reply:
-        reply.read()
+def post(connection: http.client.HTTPConnection, path: str, body: dict) -> None:
+    connection.request("POST", path, body=json.dumps(body).encode(),
+                       headers={"Content-Type": "application/json"})
+    reply = connection.getresponse()
+    reply.read()
+    if reply.status != 200:
+        raise SystemExit(f"explore.py: {path} answered {reply.status}")
+
+
+@contextlib.contextmanager
+def explore_process():
+    """``rtplan explore --no-browser`` on a free port, as its own process, until the block
+    ends; yields (host, port) once the page's model answers."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    # its stderr kept to say why it did not start; it ends on a SIGTERM ("interrupted")
+    server = subprocess.Popen([sys.executable, "-m", "rtplan", "explore", "--no-browser",
+                               "--quiet", "--port", str(port)], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                with socket.create_connection(("127.0.0.1", port), timeout=1):
+                    break
+            except OSError:
+                if server.poll() is not None or time.monotonic() > deadline:
+                    server.kill()
+                    raise SystemExit("explore.py: rtplan explore did not start: "
+                                     + server.communicate()[1].strip()) from None
+                time.sleep(0.05)
+        yield "127.0.0.1", port
+    finally:
+        server.terminate()
+        server.communicate(timeout=10)
 
 
 def browser_times(driver, url: str, moves: int) -> tuple[list[float], list[float]]:
@@ -77,19 +113,20 @@ def main() -> int:
     sys.path.insert(0, str(Path(__file__).parents[1]))
     from browser import chromium
 
-    from rtplan.explore.server import serving
-    with serving(model) as url:
-        post(url + "/api/solve", {"edits": edits[0]})
-        http = []
+    with explore_process() as (host, port):
+        connection = http.client.HTTPConnection(host, port, timeout=60)
+        post(connection, "/api/solve", {"edits": edits[0]})
+        http_ms = []
         for e in edits:
             began = time.perf_counter()
-            post(url + "/api/solve", {"edits": e})
-            http.append(1000 * (time.perf_counter() - began))
+            post(connection, "/api/solve", {"edits": e})
+            http_ms.append(1000 * (time.perf_counter() - began))
+        connection.close()
         with chromium() as driver:          # started after the server's timings
-            loads, frames = browser_times(driver, url, args.moves)
+            loads, frames = browser_times(driver, f"http://{host}:{port}", args.moves)
     print(f"rtplan explore on the bundled model, {args.moves} slider positions")
     print(f"  server, in-process API solve:  {percentiles(inside)}")
-    print(f"  server, POST /api/solve (HTTP): {percentiles(http)}   target p95 <= 20 ms")
+    print(f"  server, POST /api/solve (HTTP): {percentiles(http_ms)}   target p95 <= 20 ms")
     print(f"  browser, change -> frame:      {percentiles(frames)}   target p95 <= 100 ms")
     print(f"  browser, page load to the first answer drawn: {min(loads):.0f}-{max(loads):.0f} "
           "ms over 5 loads   target <= 1000 ms")

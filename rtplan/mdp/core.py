@@ -156,9 +156,15 @@ class MDP:
         return rows_by_target(self.n_states, self.row_state, self.csr_arrays, like)
 
     @cached_property
-    def _entry_position(self) -> np.ndarray:
-        """Each entry's place within its row."""
-        return np.arange(self.indices.size) - self.indptr[self.entry_row]
+    def _padded_width(self) -> int:
+        return int(np.diff(self.indptr).max())
+
+    @cached_property
+    def _padded_place(self) -> np.ndarray:
+        """Each entry's place in the flattened padded rows (one index, not a row and a column:
+        a flat scatter is several times faster)."""
+        shift = np.arange(self.n_rows) * self._padded_width - self.indptr[:-1]
+        return np.arange(self.indices.size) + np.repeat(shift, np.diff(self.indptr))
 
     def padded(self, per_entry: np.ndarray) -> np.ndarray:
         """A value per entry laid out as the padded rows.
@@ -173,9 +179,9 @@ class MDP:
         ndarray, shape (n_rows, longest row)
             Row r's entries in its first columns; padding is 0.
         """
-        out = np.zeros((self.n_rows, int(np.diff(self.indptr).max())), dtype=per_entry.dtype)
-        out[self.entry_row, self._entry_position] = per_entry
-        return out
+        out = np.zeros(self.n_rows * self._padded_width, dtype=per_entry.dtype)
+        out[self._padded_place] = per_entry
+        return out.reshape(self.n_rows, self._padded_width)
 
     @cached_property
     def padded_rows(self) -> tuple[np.ndarray, np.ndarray]:

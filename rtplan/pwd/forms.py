@@ -563,16 +563,20 @@ def _compile(model: PwdModel, reward_set: str, M: int, episodic: bool) -> dict:
     s_of, k_of, m_of = lay.pwd[:n_aug], lay.k[:n_aug], lay.m[:n_aug]
     dec, successor = lay.decision_states, lay.successor
     # decision rows: each decision state and learnable action a; entries over s'
-    d_state = np.repeat(dec, A)
-    d_action = np.tile(np.arange(A), dec.size)
-    d_target = np.repeat(successor, A, axis=0)
-    d_prob = model.transitions[d_action, s_of[d_state]]                     # (rows, S)
-    d_reward = R[d_action]                                                   # R(a, s')
+    # each row's entries in target order (what model checkers expect): a decision state's
+    # rows share their targets, so the order is found once per state, not once per row
+    after = np.broadcast_to(np.arange(successor.shape[1]), successor.shape)
     if model.kinds is not None:     # a trigger kind's rows stay in its block: only its s'
         n_base = model.kinds.base.n_states
-        block = (s_of[d_state] // n_base * n_base)[:, None] + np.arange(n_base)
-        d_target, d_prob, d_reward = (np.take_along_axis(x, block, axis=1)
-                                      for x in (d_target, d_prob, d_reward))
+        after = (s_of[dec] // n_base * n_base)[:, None] + np.arange(n_base)
+    targets = np.take_along_axis(successor, after, axis=1)
+    by_target = np.argsort(targets, axis=1)
+    d_state = np.repeat(dec, A)
+    d_action = np.tile(np.arange(A), dec.size)
+    d_after = np.repeat(np.take_along_axis(after, by_target, axis=1), A, axis=0)  # s' per entry
+    d_target = np.repeat(np.take_along_axis(targets, by_target, axis=1), A, axis=0)
+    d_prob = model.transitions[d_action[:, None], s_of[d_state][:, None], d_after]
+    d_reward = R[d_action[:, None], d_after]                                 # R(a, s')
 
     frc, f_target, f_prob, f_reward, f_offer = forced_rows(model, R, lay)
     f_action = A + f_offer
@@ -589,8 +593,7 @@ def _compile(model: PwdModel, reward_set: str, M: int, episodic: bool) -> dict:
                        entries.rewards(R)))
         action_names += model.kinds.opening_names(model.actions)
 
-    # each row's entries in target order (what model checkers expect): sort within rows
-    for _, _, *arrays in groups:
+    for _, _, *arrays in groups[1:]:
         by_target = np.argsort(arrays[0], axis=1)
         for a in arrays:
             a[...] = np.take_along_axis(a, by_target, axis=1)
@@ -602,15 +605,16 @@ def _compile(model: PwdModel, reward_set: str, M: int, episodic: bool) -> dict:
     widths = np.concatenate([np.full(g[0].size, g[2].shape[1]) for g in groups])
     entry_target, entry_prob, entry_reward = (np.concatenate([g[i].ravel() for g in groups])
                                               for i in (2, 3, 4))
-    entry_row = np.repeat(np.arange(row_state.size), widths)
 
     order = np.argsort(row_state, kind="stable")              # rows grouped by state
-    new_row = np.empty_like(order)
-    new_row[order] = np.arange(order.size)
-    entry_row = new_row[entry_row]
-    entry_order = np.argsort(entry_row, kind="stable")
+    # each row's entries are together: they move with it, in their order
+    start = np.concatenate([[0], np.cumsum(widths)[:-1]])
+    widths = widths[order]
+    moved_start = np.concatenate([[0], np.cumsum(widths)[:-1]])
+    entry_order = np.arange(widths.sum()) + np.repeat(start[order] - moved_start, widths)
+    entry_row = np.repeat(np.arange(order.size), widths)
     row_state, row_action = row_state[order], row_action[order]
-    entry_row, entry_target = entry_row[entry_order], entry_target[entry_order]
+    entry_target = entry_target[entry_order]
     entry_prob, entry_reward = entry_prob[entry_order], entry_reward[entry_order]
 
     pwd, k, m, initial = lay.pwd, lay.k, lay.m, lay.initial
