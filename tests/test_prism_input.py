@@ -220,6 +220,48 @@ def test_deadlocks_get_a_self_loop_and_a_note(tmp_path, capsys):
     assert code == 0 and "1 deadlock state(s) given a self-loop" in out
 
 
+# precedence and associativity, each label over 24 states of three booleans and a counter
+# (``<=>``, which Storm does not parse, is PRISM's: looser than ``|``, tighter than ``=>``)
+EXPRESSIONS = ["p => q => r", "p | q => r", "p => q | r", "p & q => r", "!p = q", "p = q = r",
+               "p = q & r", "p ? q : r ? p : q", "p | q ? r : p", "p & q | r", "p | q & r",
+               "!p & q", "-k < -1", "k - 1 - 1 = 0", "k / 2 / 2 > 0.2", "mod(k - 3, 2) = -1",
+               "floor(-0.5) = -1", "pow(k, -1) > 0.6", "min(k, 1.5) = 1.5", "k = 1.0",
+               "p => !q => r | k > 1 ? q : !r => p"]
+
+
+def test_operators_bind_and_associate_as_storm_parses_them(tmp_path):
+    path = tmp_path / "ops.prism"
+    path.write_text("mdp\nmodule m\n  p : bool; q : bool; r : bool; k : [0..2];\n"
+                    "  [] true -> 1/6 : (p'=!p) + 1/6 : (q'=!q) + 1/6 : (r'=!r) + 1/2 : "
+                    "(k'=mod(k+1,3));\nendmodule\n"
+                    + "".join(f'label "l{i}" = {e};\n' for i, e in enumerate(EXPRESSIONS)))
+    mdp = load_prism(path).model.mdp
+    _, theirs = storm_model(path, {})
+    assert mdp.n_states == theirs.nr_states == 24
+    for i, e in enumerate(EXPRESSIONS):
+        assert int(mdp.labels[f"l{i}"].sum()) == \
+            theirs.labeling.get_states(f"l{i}").get_number_of_set_bits(), e
+
+
+@pytest.mark.parametrize("kind", ["dtmc", "mdp"])
+def test_a_deadlock_state_earns_nothing_as_in_storms_build(tmp_path, kind):
+    """Storm gives a deadlock state's self-loop no reward, its state reward included (PRISM
+    would keep the state reward): the totals differ by 5 a step once x=1 is reached."""
+    path = tmp_path / "dead.prism"
+    path.write_text(f"{kind}\nmodule m\n  x : [0..2] init 0;\n"
+                    "  [] x=0 -> 0.5 : (x'=1) + 0.5 : (x'=2);\n  [go] x=2 -> (x'=2);\n"
+                    "endmodule\nrewards \"r\"\n  true : 1;\n  x=1 : 5;\n  [go] true : 3;\n"
+                    "endrewards\n")
+    built = load_prism(path)
+    program, theirs = storm_model(path, {})
+    assert int(built.model.mdp.labels["deadlock"].sum()) == 1
+    init = theirs.initial_states[0]
+    for q in queries(built):
+        expected = stormpy.model_checking(
+            theirs, stormpy.parse_properties(q, program)[0]).get_value(init)
+        assert ours(built.model, q) == pytest.approx(expected, rel=1e-9), q
+
+
 def test_export_from_prism_writes_the_drn_storm_builds(tmp_path, capsys):
     source = FILES / "mdp" / "two_dice.nm"
     out = tmp_path / "two_dice.drn"

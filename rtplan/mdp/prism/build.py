@@ -9,7 +9,8 @@ labelled and rewarded as Storm builds it.
   :attr:`Built.deadlocks` says how many, and the label ``deadlock`` marks them.
 * Labels: the program's, ``init`` and ``deadlock``. Reward structures: state rewards (items
   ``guard : value``) per state, transition rewards (``[a] guard : value``) per choice; a DTMC's
-  merged choice earns the mean of its commands' rewards.
+  merged choice earns the mean of its commands' rewards; a deadlock state earns nothing (its
+  state reward is 0 too, as in Storm's build; PRISM would keep it).
 """
 
 from __future__ import annotations
@@ -213,8 +214,8 @@ def build_prism(r: Resolved, max_states: int = DEFAULT_MAX_STATES) -> Built:
     labels = {name: evaluate_columns(r.code, e, values) != 0.0 for name, e in r.labels}
     labels["init"] = np.isin(states, initial)
     labels["deadlock"] = np.bincount(choice_state[choice_action == -2], minlength=n) > 0
-    rewards = {name: _reward(r, items, values, choice_state, part_choice, part_action)
-                for name, items in r.rewards}
+    rewards = {name: _reward(r, items, values, choice_state, part_choice, part_action,
+                             labels["deadlock"]) for name, items in r.rewards}
     n_choices = choice_state.size
     row_action = np.where(choice_action >= 0, choice_action, -1)
     first_initial = int(np.flatnonzero(labels["init"])[0])
@@ -238,8 +239,10 @@ def _valuations(states: np.ndarray, low: np.ndarray, size: np.ndarray) -> np.nda
     return decode(states, low, size)
 
 
-def _reward(r: Resolved, items, values, choice_state, part_choice, part_action
-            ) -> RewardStructure:
+def _reward(r: Resolved, items, values, choice_state, part_choice, part_action,
+            deadlock: np.ndarray) -> RewardStructure:
+    """The structure of ``items``; a deadlock state earns nothing, its state reward
+    included, as Storm builds it (PRISM would keep the state reward)."""
     state = np.zeros(values.shape[0])
     choice = np.zeros(choice_state.size)
     has_state = has_choice = False
@@ -255,6 +258,7 @@ def _reward(r: Resolved, items, values, choice_state, part_choice, part_action
             np.add.at(choice, part_choice[hit],
                       earned[choice_state[part_choice[hit]]] / parts[part_choice[hit]])
             has_choice = True
+    state[deadlock] = 0.0
     return RewardStructure(state=state if has_state else None,
                            choice=choice if has_choice else None)
 

@@ -10,7 +10,8 @@ transition items ``[action] guard : value;``); ``init ... endinit``. Expressions
 ``true``/``false``, identifiers, ``- ! * / + - < <= > >= = != & | <=> =>``, ``c ? a : b``,
 ``min``, ``max``, ``floor``, ``ceil``, ``pow``, ``mod`` (PRISM's precedence, tightest first:
 function and unary minus; ``* /``; ``+ -``; relations; ``= !=``; ``!``; ``&``; ``|``; ``<=>``;
-``=>``; ``? :``). Comments: ``//`` to the end of the line.
+``=>``; ``? :``; each binary operator left-associative, ``=>`` too, as Storm parses it;
+``? :`` right-associative). Comments: ``//`` to the end of the line.
 
 Anything else (another model type, ``system``, ``observables``, ``func``, ``log``, ``ctmc``
 rates) is a :class:`~rtplan.mdp.errors.ModelError` naming the file, line and column.
@@ -326,11 +327,8 @@ class _Parser:
         return left
 
     def implies(self) -> Expr:
-        left = self.iff()
-        if self.is_("=>"):         # right-associative
-            t = self.take("=>")
-            return Binary("=>", left, self.implies(), (t.line, t.column))
-        return left
+        # left-associative, as Storm parses it: a => b => c is (a => b) => c
+        return self._left(("=>",), self.iff)
 
     def iff(self) -> Expr:
         return self._left(("<=>",), self.disjunction)
