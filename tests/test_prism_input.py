@@ -172,6 +172,98 @@ def test_properties_over_variables_constants_and_formulas(capsys):
     assert results[-1]["name"] == "named"
 
 
+def storm_answer(model, prop):
+    """Storm's answer in the (first) initial state: a value, or whether a bound holds."""
+    found = stormpy.model_checking(model, prop)
+    state = model.initial_states[0]
+    if hasattr(found, "get_truth_values_vector"):
+        return bool(found.get_truth_values_vector()[state])
+    return found.get_value(state)
+
+
+def test_bounds_over_the_programs_constants_as_storm_reads_them(capsys):
+    """A step bound, a probability bound and a reward bound written with the program's
+    constants (K open, given with --const; N, counter_init defined)."""
+    path = FILES / "mdp" / "coin2.nm"
+    props = ['Pmax=? [F<=K+6 "finished"]', 'Pmin=? [F<N*5 "finished"]',
+             'R{"steps"}max=? [C<=counter_init]', 'P>=1/(K+2) [F<=4*K "finished"]',
+             'Pmax=? [F<=K*N "all_coins_equal_1"]']
+    code = main(["check", "--prism", str(path), "--const", "K=2", *props, "--json"])
+    out, _ = capsys.readouterr()
+    assert code == 0
+    results = json.loads(out)["results"]
+    program, theirs = storm_model(path, {"K": 2})
+    for text, r in zip(props, results, strict=True):
+        expected = storm_answer(theirs, stormpy.parse_properties(text, program)[0])
+        got = r["value"] if r.get("holds") is None else r["holds"]
+        assert got == pytest.approx(expected, rel=1e-9, abs=1e-12), text
+
+
+def test_a_property_file_declares_constants_and_labels(tmp_path, capsys):
+    """PRISM's property files: const (defined there, or open and given with --const) and
+    label lines, then named and unnamed properties that use them; against Storm on the same
+    properties with the values written in."""
+    path = FILES / "mdp" / "two_dice.nm"
+    props = tmp_path / "dice.props"
+    props.write_text('// dice\nconst int k = 5;\nconst double least;\n'
+                     'label "both6" = d1=6 & d2=6;\n"seven": Pmax=? [ F<=k s1=7 & s2=7 ]\n'
+                     'Pmin=? [ F<=2*k "done" ]\nP>=least [ F "both6" ];\n'
+                     'Pmax=? [ F<=k+1 "both6" ]\n')
+    code = main(["check", "--prism", str(path), "--file", str(props), "--const", "least=0.1",
+                 "--json"])
+    out, _ = capsys.readouterr()
+    assert code == 0
+    results = json.loads(out)["results"]
+    written = ['Pmax=? [ F<=5 s1=7 & s2=7 ]', 'Pmin=? [ F<=10 "done" ]',
+               'P>=0.1 [ F d1=6 & d2=6 ]', 'Pmax=? [ F<=6 d1=6 & d2=6 ]']
+    program, theirs = storm_model(path, {}, written)
+    for text, r in zip(written, results, strict=True):
+        expected = storm_answer(theirs, stormpy.parse_properties(text, program)[0])
+        got = r["value"] if r.get("holds") is None else r["holds"]
+        assert got == pytest.approx(expected), text
+    assert results[0]["name"] == "seven"
+
+
+@pytest.mark.parametrize("lines, options, where, fault", [
+    ("const int d1 = 3;\nPmax=? [F \"done\"]\n", [], "line 1, column 11",
+     "'d1' is already a name of the program"),
+    ("const int k = d1;\nPmax=? [F<=k \"done\"]\n", [], "line 1, column 11",
+     "defined by a variable"),
+    ("const int k;\nPmax=? [F<=k \"done\"]\n", [], "line 1, column 11",
+     "constant 'k' is not defined"),
+    ("const int k = 3;\nPmax=? [F<=k \"done\"]\n", ["--const", "k=4"], "line 1, column 11",
+     "--const cannot change it"),
+    ("label \"done\" = d1=1;\nPmax=? [F \"done\"]\n", [], "line 1, column 7",
+     "label 'done' is already defined"),
+    ("Pmax=? [F<=d1 \"done\"]\n", [], "line 1, column 12", "'d1' names a variable"),
+    ("Pmax=? [F<=1/2 \"done\"]\n", [], "line 1, column 12", "whole number"),
+    ("  const int = 3;\nPmax=? [F \"done\"]\n", [], "line 1, column 13",
+     "expected the constant's name"),
+])
+def test_bad_declarations_and_bounds_are_one_line_naming_the_file(tmp_path, capsys, lines,
+                                                                  options, where, fault):
+    props = tmp_path / "bad.props"
+    props.write_text(lines)
+    code = main(["check", "--prism", str(FILES / "mdp" / "two_dice.nm"), "--file", str(props),
+                 *options])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1, err
+    assert f"{props}: {where}" in err and fault in err, err
+
+
+def test_a_declaration_without_a_program_is_one_line(tmp_path, capsys):
+    props = tmp_path / "p.props"
+    props.write_text('const int k = 3;\nPmax=? [F "goal"]\n')
+    drn = tmp_path / "m.drn"
+    assert main(["export", "--from-prism", str(FILES / "mdp" / "two_dice.nm"), "-o",
+                 str(drn)]) == 0
+    capsys.readouterr()
+    code = main(["check", "--drn", str(drn), "--file", str(props)])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and f"{props}: line 1, column 1" in err and \
+        "read with --prism" in err
+
+
 BAD = [
     ("dtmc\nmodule m\n  x : [0..2] init 0;\n  [] x<2 -> (x'=x+1)\nendmodule\n", [],
      "line 5, column 1", "expected ';'"),

@@ -6,17 +6,22 @@ labels that its properties' expressions make."""
 from __future__ import annotations
 
 import dataclasses
+import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..mdp.errors import PropertyError
+from ..mdp.errors import ModelError, PropertyError
 from ..mdp.explicit import ExplicitModel
+from ..mdp.prism.ast import Constant
+from ..mdp.prism.ast import Label as Declared
 from ..mdp.prism.build import Built, build_prism, read_program
 from ..mdp.prism.properties import Expressions
 from ..mdp.prism.resolve import Resolved, resolve
 from ..mdp.props.ast import Label
 
 BUILT_IN = ("init", "deadlock")
+Where = tuple[str, int, int] | None     # a property file, line, column (None: command line)
 BYTES_PER_STATE = 400        # what a built state holds at most (its codes, rows, entries)
 
 
@@ -31,9 +36,29 @@ class PrismProgram:
     built: Built = field(init=False)
 
     @classmethod
-    def read(cls, path: str | Path, constants: dict[str, float], memory: int) -> PrismProgram:
-        resolved = resolve(read_program(path), constants)
-        return cls(path=str(path), resolved=resolved, expressions=Expressions(resolved),
+    def read(cls, path: str | Path, constants: dict[str, float], memory: int,
+             declarations: Sequence[tuple[Constant | Declared, Where]] = ()) -> PrismProgram:
+        """The program in ``path`` with the ``--const`` values ``constants``, and the
+        property file's ``declarations`` (each with where it stands: file, line, column)
+        after it: its constants (given there or by ``--const``) and labels."""
+        program = read_program(path)
+        own = {c.name for c in program.constants}
+        resolved = resolve(program, {k: v for k, v in constants.items() if k in own})
+        expressions = Expressions(resolved)
+        for decl, where in declarations:
+            try:
+                if isinstance(decl, Constant):
+                    resolved.define(decl, constants.get(decl.name))
+                else:
+                    expressions.define_label(decl)
+            except ModelError as exc:
+                raise fault_in_file(exc, where) from None
+        stray = set(constants) - own - {d.name for d, _ in declarations
+                                        if isinstance(d, Constant)}
+        if stray:
+            raise ModelError(str(path), "--const", f"{sorted(stray)[0]!r} is not a constant "
+                             "of the program (nor of the property file)")
+        return cls(path=str(path), resolved=resolved, expressions=expressions,
                    max_states=max(1, memory // BYTES_PER_STATE))
 
     def check_labels(self, queries) -> None:
@@ -69,3 +94,16 @@ def _labels(node):
             for item in value if isinstance(value, list | tuple) else (value,):
                 if dataclasses.is_dataclass(item):
                     yield from _labels(item)
+
+
+def fault_in_file(exc: ModelError, where: Where) -> ModelError:
+    """A fault found in a declaration (whose own text is line 1) as a fault of the file and
+    line the declaration stands on."""
+    found = re.search(r"line (\d+), column (\d+)", exc.entry)
+    if where is None:
+        return ModelError("property", f"column {found.group(2)}" if found else "", exc.fault)
+    file, line, column = where
+    if found is None:
+        return ModelError(file, f"line {line}", exc.fault)
+    return ModelError(file, f"line {line}, column {column + int(found.group(2)) - 1}",
+                      exc.fault)

@@ -49,12 +49,14 @@ def located(where: Where) -> Iterator[None]:
 
 def parse_all(sources: Sequence[tuple[str, Where]], expression=None) -> list[Located]:
     """Each property text parsed (``multi(...)`` as a multi-objective query, ``filter(...)``
-    as a filter); the first fault raised, located. ``expression``: a PRISM program's hook
-    for state formulas over its variables (:class:`rtplan.mdp.prism.properties.Expressions`)."""
+    as a filter); the first fault raised, located. ``expression``: a PRISM program's hooks
+    (:class:`rtplan.mdp.prism.properties.Expressions`), for state formulas over its
+    variables and for bounds over its constants."""
+    constant = None if expression is None else expression.constant
     out = []
     for text, where in sources:
         with located(where):
-            out.append(Located(parse_any(text, expression), where))
+            out.append(Located(parse_any(text, expression, constant), where))
     return out
 
 

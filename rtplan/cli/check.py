@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 from typing import Any
 
 from .common import (
@@ -31,7 +32,8 @@ def add_parser(sub) -> None:
     p.add_argument("properties", nargs="*", metavar="PROPERTY",
                    help="properties, several separated by ';'")
     p.add_argument("--file", metavar="FILE", help="read properties from a file (one a line, "
-                   "or ';'-separated; // starts a comment)")
+                   "or ';'-separated; // starts a comment); with --prism also const and label "
+                   "lines, as in PRISM's property files")
     add_model_option(p)
     add_reward_option(p)
     p.add_argument("--form", choices=("episodic", "stationary"), default=None,
@@ -85,8 +87,10 @@ def run(args: argparse.Namespace) -> int:
     elif args.const is not None:
         raise OptionError("const", args.const, "gives a PRISM program's constants (--prism)")
     args.form = args.form or "episodic"
-    program = _prism(args) if args.prism else None
-    properties, names = _named(_properties(args))
+    entries = _properties(args)
+    declarations, entries = _declarations(entries, bool(args.prism))
+    program = _prism(args, declarations) if args.prism else None
+    properties, names = _named(entries)
     queries = parse_all(properties, None if program is None else program.expressions)
     policy_out = OutputFile(args.policy_out, "policy_out") if args.policy_out else None
     if policy_out is not None and (args.drn or args.prism or args.policy):
@@ -155,14 +159,41 @@ def _named(found):
     return texts, names
 
 
-def _prism(args):
-    """The program of ``--prism`` (with ``--const``), parsed and resolved: every fault in it
-    found before any state is built."""
+def _declarations(entries, prism: bool):
+    """The declarations among the property entries (a PRISM property file's ``const`` and
+    ``label`` lines), parsed, and the properties left; a declaration without a program
+    (``prism`` False) is a fault."""
+    from ..checking.prismfile import fault_in_file
+    from ..mdp.errors import ModelError
+    from ..mdp.prism.parser import parse_declaration
+    declarations, properties = [], []
+    for text, where in entries:
+        if re.match(r"(const|label)\s", text):
+            if not prism:
+                raise fault_in_file(ModelError("", "line 1, column 1", "a declaration (const, "
+                                               "label) belongs to a PRISM program's "
+                                               "properties: it is read with --prism"), where)
+            try:
+                declarations.append((parse_declaration(text, "<declaration>"), where))
+            except ModelError as exc:
+                raise fault_in_file(exc, where) from None
+        else:
+            properties.append((text, where))
+    if not properties:
+        from ..mdp.errors import OptionError
+        raise OptionError("properties", "", "give at least one property (the file holds "
+                          "declarations only)")
+    return declarations, properties
+
+
+def _prism(args, declarations):
+    """The program of ``--prism`` (with ``--const``) and the property file's declarations,
+    parsed and resolved: every fault in them found before any state is built."""
     from ..checking.prismfile import PrismProgram
     from ..machine import available_memory
     from ..mdp.prism.properties import parse_constants
     constants = parse_constants(args.const) if args.const is not None else {}
-    return PrismProgram.read(args.prism, constants, available_memory())
+    return PrismProgram.read(args.prism, constants, available_memory(), declarations)
 
 
 def _numerics(args, model):

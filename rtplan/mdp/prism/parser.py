@@ -159,14 +159,7 @@ class _Parser:
                 prog.formulas.append((n.text, self.expression(), (n.line, n.column)))
                 self.take(";")
             elif t.text == "label":
-                self.take("label")
-                s = self.peek()
-                if s.kind != "string":
-                    self.unexpected(s, "the label's name in quotes")
-                self.at += 1
-                self.take("=")
-                prog.labels.append(Label(s.text[1:-1], self.expression(), (s.line, s.column)))
-                self.take(";")
+                prog.labels.append(self.label())
             elif t.text == "global":
                 self.take("global")
                 prog.globals.append(self.variable())
@@ -199,6 +192,17 @@ class _Parser:
         self.take(";")
         return Constant(n.text, kind, value, (n.line, n.column) if n else (start.line,
                                                                             start.column))
+
+    def label(self) -> Label:
+        self.take("label")
+        s = self.peek()
+        if s.kind != "string":
+            self.unexpected(s, "the label's name in quotes")
+        self.at += 1
+        self.take("=")
+        label = Label(s.text[1:-1], self.expression(), (s.line, s.column))
+        self.take(";")
+        return label
 
     def variable(self) -> Variable:
         n = self.name("a variable's name")
@@ -410,6 +414,17 @@ def parse_expression_at(text: str, start: int) -> tuple[Expr, int]:
         token = parser.peek()
         raise ModelError("<property>", f"column {token.offset + 1}", exc.fault) from None
     return expr, parser.peek().offset
+
+
+def parse_declaration(text: str, source: str | Path) -> Constant | Label:
+    """A declaration of a property file (PRISM's may define constants and labels): ``const
+    [int|double|bool] NAME [= expr]`` or ``label "name" = expr``, its ``;`` optional; faults
+    name ``source`` and the line and column within ``text``."""
+    parser = _Parser(text.rstrip().removesuffix(";") + ";", str(source))
+    decl = parser.constant() if parser.peek().text == "const" else parser.label()
+    if parser.peek().kind != "end":
+        parser.unexpected(parser.peek(), "the end of the declaration")
+    return decl
 
 
 def parse_program(text: str, source: str | Path = "<prism>") -> Program:

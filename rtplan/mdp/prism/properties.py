@@ -10,6 +10,7 @@ import re
 import numpy as np
 
 from ..errors import ModelError, PropertyError
+from .ast import Label
 from .build import Built
 from .parser import parse_expression_at
 from .resolve import Resolved, evaluate_columns
@@ -36,6 +37,29 @@ class Expressions:
         name = " ".join(text[start:end].split())
         self.found.setdefault(name, compiled)
         return name, end
+
+    def constant(self, text: str, start: int) -> tuple[float, int]:
+        """The value of the expression over the program's constants at ``start`` (a bound:
+        ``F<=K``, ``P>=1/N``), and the position after it."""
+        try:
+            expr, end = parse_expression_at(text, start)
+            value = self.resolved.value(expr)
+        except ModelError as exc:
+            raise PropertyError(text, _column(exc.entry, start), exc.fault) from None
+        if value is None:
+            raise PropertyError(text, start + 1, f"{text[start:end].strip()!r} names a "
+                                "variable: a bound is a number or an expression over the "
+                                "program's constants")
+        return value, end
+
+    def define_label(self, label: Label) -> None:
+        """A property file's label (``label "safe" = x<3``), as if the program defined it."""
+        taken = {"init", "deadlock", *(name for name, _ in self.resolved.labels), *self.found}
+        if label.name in taken:
+            raise ModelError(self.resolved.source, f"line {label.at[0]}, column {label.at[1]}",
+                             f"label {label.name!r} is already defined (by the program, the "
+                             "property file or as built in)")
+        self.found[label.name] = self.resolved.compile(label.expr)
 
     def labels(self, built: Built) -> dict[str, np.ndarray]:
         """Each expression's states in ``built`` (the program's model)."""

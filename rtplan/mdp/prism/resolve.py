@@ -21,6 +21,7 @@ from .ast import (
     Binary,
     Call,
     Command,
+    Constant,
     Expr,
     Ite,
     LabelRef,
@@ -191,6 +192,10 @@ class Resolved:
     init: int | None            # an init ... endinit expression, or None
     code: Code
     compile: Callable[[Expr], int]     # a further expression (a property's) compiled into code
+    # a constant expression's value (None: it names a variable)
+    value: Callable[[Expr], float | None]
+    # a further constant (a property file's, its value given or None) put in scope: its value
+    define: Callable[[Constant, float | None], float]
 
 
 class _Resolver:
@@ -225,6 +230,9 @@ class _Resolver:
                 self.fail(c.at, f"constant {name!r} is defined in the file; --const cannot "
                           "change it")
             self._busy.add(name)
+            if any(op == LOAD for op, _, _ in self.compile(c.value)):
+                self.fail(c.at, f"constant {name!r} is defined by a variable (a constant's "
+                          "value is an expression over constants)")
             value = self.fold(c.value, constant=True)
             self._busy.discard(name)
         if c.kind == "int" and value != math.floor(value):
@@ -313,6 +321,22 @@ class _Resolver:
     def expression(self, expr: Expr) -> int:
         return self.code.add(self.compile(expr))
 
+    def define(self, const: Constant, given: float | None) -> float:
+        """A further constant (a property file's; ``given``: its value from the command
+        line), in scope for what is compiled after it."""
+        if const.name in self.kinds or const.name in self.formulas or \
+                const.name in self.variables:
+            self.fail(const.at, f"{const.name!r} is already a name of the program")
+        self.kinds[const.name] = const
+        if given is not None:
+            self.given[const.name] = given
+        return self.constant(const.name, const.at)
+
+    def value(self, expr: Expr) -> float | None:
+        """The value of ``expr`` if it names no variable (a property's bound), else None."""
+        ops = self.compile(expr)
+        return None if any(op == LOAD for op, _, _ in ops) else self.fold(expr)
+
     # -- the program ---------------------------------------------------------------------
     def resolve(self) -> Resolved:
         program = self.program
@@ -367,7 +391,8 @@ class _Resolver:
         return Resolved(kind=program.kind, source=self.source, constants=self.constants,
                         variables=layout, modules=[m.name for m in modules], actions=actions,
                         commands=commands, labels=labels, rewards=rewards, init=init,
-                        code=self.code, compile=self.expression)
+                        code=self.code, compile=self.expression,
+                        value=self.value, define=self.define)
 
     def _modules(self) -> list[Module]:
         named = {m.name: m for m in self.program.modules if isinstance(m, Module)}

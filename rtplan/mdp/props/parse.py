@@ -34,8 +34,10 @@ with an optional exponent; white space separates tokens and is otherwise ignored
 read as the longest keyword it starts with (``Pmax`` is ``P`` then ``max``). ``!`` binds
 tightest, then ``&``, then ``|``. A query inside a state formula (nested) must carry a bound;
 ``filter``'s states default to the initial state. Several properties are separated by ``;``.
-Not supported: LTL beyond one temporal operator, time bounds other than ``<=``/``<`` (an
-integer), and named properties.
+With a PRISM program, NUMBER and INT may be expressions over its constants (``F<=K``,
+``P>=1/N``; an INT's value a whole number). Not supported: LTL beyond one temporal
+operator, time bounds other than ``<=``/``<``, and named properties (the command line
+reads their names: :func:`rtplan.mdp.prism.properties.split_name`).
 Multi-objective queries ``multi(q1, q2)`` parse with :func:`parse_multi` (what they mean:
 :mod:`rtplan.checking.multi`). A property that does not parse is a
 :class:`~rtplan.mdp.errors.ModelError` naming the property and the column: ``unexpected 'x'``
@@ -95,6 +97,8 @@ _GRAMMAR_WORDS = {"true", "false", "P", "R", "S", "LRA", "F", "G", "X", "U", "C"
 
 # (text, position) -> (the label standing for the expression there, the position after it)
 ExpressionHook = Callable[[str, int], tuple[str, int]]
+# (text, position) -> (the value of the constant expression there, the position after it)
+ConstantHook = Callable[[str, int], tuple[float, int]]
 
 
 class _Parser:
@@ -102,12 +106,16 @@ class _Parser:
     is "string", "number", the keyword itself, or "end"), ``take`` consumes it. With an
     ``expression`` hook (a PRISM program's, :mod:`rtplan.mdp.prism.properties`), a state
     formula may also be an expression over the program's variables and constants
-    (``s=5 & srep=2``): the hook reads it and names the label that stands for it."""
+    (``s=5 & srep=2``): the hook reads it and names the label that stands for it. With a
+    ``constant`` hook (the same program's), a bound or a discount may be an expression over
+    its constants (``F<=K``, ``P>=1/N``, ``C<=2*T``), as PRISM's property files write them."""
 
-    def __init__(self, text: str, expression: ExpressionHook | None = None):
+    def __init__(self, text: str, expression: ExpressionHook | None = None,
+                 constant: ConstantHook | None = None):
         self.text = text
         self.pos = 0
         self.expression = expression
+        self.constant = constant
 
     def peek(self) -> tuple[str, str, int, int]:
         """``(kind, text, start, end)`` of the next token."""
@@ -138,8 +146,24 @@ class _Parser:
         """The next token if it is of one of ``kinds`` (consumed), else None."""
         return self.take(*kinds) if self.peek()[0] in kinds else None
 
+    def number(self) -> float:
+        """A NUMBER, or with a ``constant`` hook an expression over the program's
+        constants."""
+        if self.constant is None:
+            return float(self.take("number")[1])
+        value, self.pos = self.constant(self.text, self.peek()[2])
+        return value
+
     def integer(self) -> int:
-        """An INT where only one may stand (``F<=1.5`` then fails at ``.5``)."""
+        """An INT where only one may stand (``F<=1.5`` then fails at ``.5``); with a
+        ``constant`` hook, an expression over the program's constants whose value is one."""
+        if self.constant is not None:
+            start = self.peek()[2]
+            value = self.number()
+            if value != int(value) or value < 0:
+                raise PropertyError(self.text, start + 1, f"a step bound must be a whole "
+                                    f"number of at least 0, not {value:g}")
+            return int(value)
         found = _INT.match(self.text, self.pos)
         if found is None:
             raise self.fail(self.peek())
@@ -197,7 +221,7 @@ class _Parser:
         comparison, threshold = None, None
         if not self.accept("=?"):
             comparison = self.take("<=", ">=", "<", ">")[1]
-            threshold = float(self.take("number")[1])
+            threshold = self.number()
         self.take("[")
         path: Path | Objective | State = (self.path() if kind == "P" else self.objective()
                                           if kind == "R" else self.state())
@@ -238,7 +262,7 @@ class _Parser:
             return LongRun()
         if self.accept("Cdiscount"):
             self.take("=")
-            return Discounted(float(self.take("number")[1]))
+            return Discounted(self.number())
         self.take("F")
         return ReachReward(self.state())
 
@@ -323,10 +347,12 @@ def parse_property(text: str) -> Query:
     return query
 
 
-def parse_any(text: str, expression: ExpressionHook | None = None) -> Query | Multi | Filter:
-    """One property of any form: a query, ``multi(...)`` or ``filter(...)``; ``expression``:
-    a PRISM program's hook for state formulas over its variables (see :class:`_Parser`)."""
-    return _parse(text, "multi" if is_multi(text) else "start", expression)
+def parse_any(text: str, expression: ExpressionHook | None = None,
+              constant: ConstantHook | None = None) -> Query | Multi | Filter:
+    """One property of any form: a query, ``multi(...)`` or ``filter(...)``; ``expression``
+    and ``constant``: a PRISM program's hooks for state formulas over its variables and for
+    bounds over its constants (see :class:`_Parser`)."""
+    return _parse(text, "multi" if is_multi(text) else "start", expression, constant)
 
 
 def is_multi(text: str) -> bool:
@@ -342,9 +368,9 @@ def parse_multi(text: str) -> Multi:
     return multi
 
 
-def _parse(text: str, start: str, expression: ExpressionHook | None = None
-           ) -> Query | Multi | Filter:
-    built = _Parser(text, expression).whole(start)
+def _parse(text: str, start: str, expression: ExpressionHook | None = None,
+           constant: ConstantHook | None = None) -> Query | Multi | Filter:
+    built = _Parser(text, expression, constant).whole(start)
     for query in _queries(built):
         _check(query)
     return built
