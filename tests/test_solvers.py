@@ -108,6 +108,7 @@ def test_backward_induction_matches_pymdptoolbox_and_quantecon(seed, n, m, horiz
 
 @given(seeds, sizes, actions, gammas)
 @example(seed=108, n=2, m=4, gamma=0.99)   # a state visited with occupancy ~1e-7 of 100
+@example(seed=88135, n=4, m=1, gamma=0.9)  # a dual 3e-5 off where the occupancy is 1e-5
 def test_occupancy_lp_is_the_dual(seed, n, m, gamma):
     mdp, *_ = random_mdp(seed, n, m, gamma)
     v = policy_iteration(mdp).values
@@ -123,8 +124,11 @@ def test_occupancy_lp_is_the_dual(seed, n, m, gamma):
     np.logical_or.at(visited, mdp.row_state, occ.x > 1e-6 * occ.x.sum())
     q = mdp.q_values(v)
     np.testing.assert_allclose(q[occ.policy][visited], v[visited], atol=1e-5)
-    # and the flow duals are V* there
-    np.testing.assert_allclose(occ.values[visited], v[visited], atol=1e-5)
+    # the flow duals are V* there, to about the square root of the solver's tolerances; the
+    # values, their greedy strategy's, are V* there to rounding
+    np.testing.assert_allclose(occ.duals[visited], v[visited], atol=1e-4)
+    np.testing.assert_allclose(occ.values[visited], v[visited], atol=1e-9)
+    assert np.all(occ.values <= v + 1e-9)
 
 
 def test_solutions_record_method_precision_and_residual():

@@ -123,15 +123,20 @@ class Occupancy:
     policy : ndarray of int, shape (n_states,)
         Per state, its row of largest occupancy.
     values : ndarray, shape (n_states,)
-        The flow constraints' duals: V* in every state ``mu`` reaches (elsewhere not pinned).
+        The exact value of the strategy greedy on ``duals``, as :func:`linear_program`
+        reports: V* in every state ``mu`` reaches (elsewhere a lower bound).
+    duals : ndarray, shape (n_states,)
+        The flow constraints' duals: V* where ``mu`` reaches, to the solver's accuracy
+        (about the square root of its tolerances; elsewhere not pinned).
     duality_gap : float
-        ``|objective - mu . values|``.
+        ``|objective - mu . duals|``.
     """
 
     x: np.ndarray
     objective: float
     policy: np.ndarray
     values: np.ndarray
+    duals: np.ndarray
     duality_gap: float
 
 
@@ -151,8 +156,10 @@ def occupancy_program(mdp: MDP, mu: np.ndarray | None = None) -> Occupancy:
     solve_with_clarabel(problem, "occupancy LP")
     xs = np.maximum(np.asarray(x.value, dtype=float), 0.0)
     _, policy = mdp.group_max(xs)
-    # the flow constraints' duals are the values V* (the primal LP's variables)
-    values = np.asarray(flow.dual_value, dtype=float)
+    # the flow constraints' duals are the values V* (the primal LP's variables), as accurate
+    # as an interior point leaves them: the values reported are their greedy strategy's
+    duals = np.asarray(flow.dual_value, dtype=float)
+    values = evaluate_rows(mdp, mdp.bellman(duals)[1])
     objective = float(mdp.reward @ xs)
-    return Occupancy(x=xs, objective=objective, policy=policy, values=values,
-                     duality_gap=abs(objective - float(mu @ values)))
+    return Occupancy(x=xs, objective=objective, policy=policy, values=values, duals=duals,
+                     duality_gap=abs(objective - float(mu @ duals)))
