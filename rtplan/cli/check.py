@@ -148,7 +148,7 @@ def _over_initial_states(data: dict, results, initial) -> None:
 def _named(found):
     """Named properties (``"c2": Pmin=? [...]``, as in PRISM's property files): the texts
     without their names, and the names (None where unnamed)."""
-    from ..mdp.prism.properties import split_name
+    from ..mdp.props.parse import split_name
     texts, names = [], []
     for text, where in found:
         name, rest = split_name(text)
@@ -163,12 +163,13 @@ def _declarations(entries, prism: bool):
     """The declarations among the property entries (a PRISM property file's ``const`` and
     ``label`` lines), parsed, and the properties left; a declaration without a program
     (``prism`` False) is a fault."""
-    from ..checking.prismfile import fault_in_file
-    from ..mdp.errors import ModelError
-    from ..mdp.prism.parser import parse_declaration
     declarations, properties = [], []
     for text, where in entries:
         if re.match(r"(const|label)\s", text):
+            # imported here: a check without declarations does not load the PRISM reader
+            from ..checking.prismfile import fault_in_file
+            from ..mdp.errors import ModelError
+            from ..mdp.prism.parser import parse_declaration
             if not prism:
                 raise fault_in_file(ModelError("", "line 1, column 1", "a declaration (const, "
                                                "label) belongs to a PRISM program's "

@@ -1,7 +1,8 @@
 """Properties over a PRISM program's variables, as PRISM's property files write them
 (``F s=5 & srep=2``, ``F z/N<0.1``, ``!(l=4 & ip=2) U t>=deadline``): each expression in a
 state formula becomes a label of the built model, named by its text (:class:`Expressions`),
-and named properties (``"c2": Pmin=? [...]``) keep their names (:func:`split_name`)."""
+and named properties (``"c2": Pmin=? [...]``) keep their names
+(:func:`rtplan.mdp.props.parse.split_name`)."""
 
 from __future__ import annotations
 
@@ -14,8 +15,6 @@ from .ast import Label
 from .build import Built
 from .parser import parse_expression_at
 from .resolve import Resolved, evaluate_columns
-
-_NAMED = re.compile(r'^\s*"([^"]*)"\s*:\s*')
 
 
 class Expressions:
@@ -71,12 +70,6 @@ def _column(entry: str, start: int) -> int:
     """The property's column of a fault at ``entry`` ("column N", "line L, column N")."""
     found = re.search(r"column (\d+)", entry)
     return int(found.group(1)) if found else start + 1
-
-
-def split_name(text: str) -> tuple[str | None, str]:
-    """A named property's name and its text (``"c2": Pmin=? [...]``); None where unnamed."""
-    found = _NAMED.match(text)
-    return (found.group(1), text[found.end():]) if found else (None, text)
 
 
 def parse_constants(text: str) -> dict[str, float]:

@@ -37,7 +37,7 @@ tightest, then ``&``, then ``|``. A query inside a state formula (nested) must c
 With a PRISM program, NUMBER and INT may be expressions over its constants (``F<=K``,
 ``P>=1/N``; an INT's value a whole number). Not supported: LTL beyond one temporal
 operator, time bounds other than ``<=``/``<``, and named properties (the command line
-reads their names: :func:`rtplan.mdp.prism.properties.split_name`).
+reads their names: :func:`split_name`).
 Multi-objective queries ``multi(q1, q2)`` parse with :func:`parse_multi` (what they mean:
 :mod:`rtplan.checking.multi`). A property that does not parse is a
 :class:`~rtplan.mdp.errors.ModelError` naming the property and the column: ``unexpected 'x'``
@@ -324,6 +324,16 @@ class _Parser:
                                   for q in QUERIES):
             return False
         return True
+
+
+_NAMED = re.compile(r'^\s*"([^"]*)"\s*:\s*')
+
+
+def split_name(text: str) -> tuple[str | None, str]:
+    """A named property's name and its text (``"c2": Pmin=? [...]``, as PRISM's property
+    files name them); None where unnamed."""
+    found = _NAMED.match(text)
+    return (found.group(1), text[found.end():]) if found else (None, text)
 
 
 def split_properties(text: str) -> list[tuple[str, int, int]]:
