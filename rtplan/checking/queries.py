@@ -20,10 +20,8 @@ from ..mdp.errors import OptionError, PropertyError
 from ..mdp.explicit import ExplicitModel
 from ..mdp.props.ast import Filter, Multi, Query
 from ..mdp.props.check import Numerics, check, validate
-from ..mdp.props.filters import check_filter, validate_filter
 from ..mdp.props.parse import parse_any
 from .kernel import KernelModel, check_kernel, check_kernel_filter
-from .multi import check_multi
 
 Where = tuple[str, int, int] | None      # (file, line, column); None: the command line
 
@@ -77,6 +75,8 @@ def validate_all(model: KernelModel | ExplicitModel, queries: Sequence[Located],
                 for objective in q.query.objectives:
                     validate(explicit, objective)
             elif isinstance(q.query, Filter):
+                # imported where used, as below: a check of plain queries does not load them
+                from ..mdp.props.filters import validate_filter
                 if isinstance(model, KernelModel):
                     validate_filter(model.unrolled[0], q.query, model.on_unrolled(strategy))
                 else:
@@ -94,9 +94,11 @@ def check_all(model: KernelModel | ExplicitModel, queries: Sequence[Located],
     for q in queries:
         with located(q.where):
             if isinstance(q.query, Multi):
+                from .multi import check_multi
                 assert isinstance(model, KernelModel)    # validate_all saw to it
                 results.append(check_multi(model, q.query))
             elif isinstance(q.query, Filter):
+                from ..mdp.props.filters import check_filter
                 results.append(check_kernel_filter(model, q.query, strategy)
                                if isinstance(model, KernelModel) else
                                check_filter(model, q.query, strategy, numerics))

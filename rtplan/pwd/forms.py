@@ -39,7 +39,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -49,8 +49,10 @@ from ..mdp.core import concatenated_ranges
 from ..mdp.errors import ModelError, OptionError
 from ..mdp.graph import closure, layers_from_edges
 from ..mdp.horizon import FiniteHorizon
-from ..mdp.sampling import Sampler, StandIns
 from ..model import ChoiceOutcome, PwdModel
+
+if TYPE_CHECKING:      # loaded where a session is drawn: a check or a solve does not need it
+    from ..mdp.sampling import Sampler, StandIns
 
 ABSORB = -1  # row_action of the self-loop of an absorbing state
 
@@ -263,6 +265,7 @@ class EpisodicModel(CompiledModel):
     def sampler(self) -> Sampler:
         """The kernel's rows as the one sampler draws them (simulated sessions, the
         Gymnasium environment, the learners)."""
+        from ..mdp.sampling import Sampler
         return Sampler.of(self.mdp)
 
     @cached_property
@@ -270,6 +273,7 @@ class EpisodicModel(CompiledModel):
         """The opening's rows as the sampler resolves them, each to the row of the start
         state of its kind (chosen, or drawn from the session's stream); none where the first
         kind is given."""
+        from ..mdp.sampling import StandIns
         op = self.opening
         if op is None:
             return StandIns.none()
