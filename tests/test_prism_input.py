@@ -237,6 +237,7 @@ def test_a_property_file_declares_constants_and_labels(tmp_path, capsys):
      "label 'done' is already defined"),
     ("Pmax=? [F<=d1 \"done\"]\n", [], "line 1, column 12", "'d1' names a variable"),
     ("Pmax=? [F<=1/2 \"done\"]\n", [], "line 1, column 12", "whole number"),
+    ("Pmax=? [F<=1/0 \"done\"]\n", [], "line 1, column 12", "whole number"),
     ("  const int = 3;\nPmax=? [F \"done\"]\n", [], "line 1, column 13",
      "expected the constant's name"),
 ])

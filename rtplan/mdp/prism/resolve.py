@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NoReturn
 
 import numpy as np
 
@@ -82,6 +83,25 @@ def apply(op: int, a: float, b: float = 0.0) -> float:
     if op == MOD:
         return a - b * math.floor(a / b) if b != 0.0 else math.nan
     raise AssertionError(op)
+
+
+def _run(ops: list[tuple[int, int, float]]) -> float:
+    """The value of postfix code of constants only (no LOAD)."""
+    stack: list[float] = []
+    for op, _, value in ops:
+        if op == PUSH:
+            stack.append(value)
+        elif op == LOAD:
+            raise AssertionError
+        elif op in (NEG, NOT, FLOOR, CEIL):
+            stack.append(apply(op, stack.pop()))
+        elif op == ITE:
+            b, a, c = stack.pop(), stack.pop(), stack.pop()
+            stack.append(a if c != 0.0 else b)
+        else:
+            b, a = stack.pop(), stack.pop()
+            stack.append(apply(op, a, b))
+    return stack[0]
 
 
 def evaluate_columns(code: Code, e: int, values: np.ndarray) -> np.ndarray:
@@ -210,7 +230,7 @@ class _Resolver:
         self.variables: dict[str, int] = {}
         self._busy: set[str] = set()
 
-    def fail(self, at: Position, fault: str):
+    def fail(self, at: Position, fault: str) -> NoReturn:
         raise ModelError(self.source, f"line {at[0]}, column {at[1]}", fault)
 
     # -- constants -----------------------------------------------------------------------
@@ -230,10 +250,11 @@ class _Resolver:
                 self.fail(c.at, f"constant {name!r} is defined in the file; --const cannot "
                           "change it")
             self._busy.add(name)
-            if any(op == LOAD for op, _, _ in self.compile(c.value)):
+            folded = self.value(c.value)
+            if folded is None:
                 self.fail(c.at, f"constant {name!r} is defined by a variable (a constant's "
                           "value is an expression over constants)")
-            value = self.fold(c.value, constant=True)
+            value = folded
             self._busy.discard(name)
         if c.kind == "int" and value != math.floor(value):
             self.fail(c.at, f"int constant {name!r} is {value!r}, not an integer")
@@ -242,24 +263,9 @@ class _Resolver:
         self.constants[name] = float(value)
         return float(value)
 
-    def fold(self, expr: Expr, constant: bool = False) -> float:
+    def fold(self, expr: Expr) -> float:
         """The value of an expression of constants only."""
-        ops = self.compile(expr)
-        stack: list[float] = []
-        for op, _, value in ops:
-            if op == PUSH:
-                stack.append(value)
-            elif op == LOAD:
-                raise AssertionError
-            elif op in (NEG, NOT, FLOOR, CEIL):
-                stack.append(apply(op, stack.pop()))
-            elif op == ITE:
-                b, a, c = stack.pop(), stack.pop(), stack.pop()
-                stack.append(a if c != 0.0 else b)
-            else:
-                b, a = stack.pop(), stack.pop()
-                stack.append(apply(op, a, b))
-        return stack[0]
+        return _run(self.compile(expr))
 
     # -- expressions ---------------------------------------------------------------------
     def compile(self, expr: Expr) -> list[tuple[int, int, float]]:
@@ -335,7 +341,7 @@ class _Resolver:
     def value(self, expr: Expr) -> float | None:
         """The value of ``expr`` if it names no variable (a property's bound), else None."""
         ops = self.compile(expr)
-        return None if any(op == LOAD for op, _, _ in ops) else self.fold(expr)
+        return None if any(op == LOAD for op, _, _ in ops) else _run(ops)
 
     # -- the program ---------------------------------------------------------------------
     def resolve(self) -> Resolved:

@@ -47,6 +47,7 @@ property``.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Callable
 
@@ -160,7 +161,7 @@ class _Parser:
         if self.constant is not None:
             start = self.peek()[2]
             value = self.number()
-            if value != int(value) or value < 0:
+            if not math.isfinite(value) or value != math.floor(value) or value < 0:
                 raise PropertyError(self.text, start + 1, f"a step bound must be a whole "
                                     f"number of at least 0, not {value:g}")
             return int(value)
