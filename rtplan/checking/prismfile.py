@@ -17,10 +17,9 @@ from ..mdp.prism.ast import Constant
 from ..mdp.prism.ast import Label as Declared
 from ..mdp.prism.build import Built, build_prism, read_program
 from ..mdp.prism.properties import Expressions
-from ..mdp.prism.resolve import Resolved, resolve
+from ..mdp.prism.resolve import BUILT_IN_LABELS, Resolved, resolve
 from ..mdp.props.ast import Label
 
-BUILT_IN = ("init", "deadlock")
 Where = tuple[str, int, int] | None     # a property file, line, column (None: command line)
 BYTES_PER_STATE = 400        # what a built state holds at most (its codes, rows, entries)
 
@@ -63,7 +62,7 @@ class PrismProgram:
 
     def check_labels(self, queries) -> None:
         """A label a property names that neither the program nor an expression makes."""
-        known = {*BUILT_IN, *(name for name, _ in self.resolved.labels),
+        known = {*BUILT_IN_LABELS, *(name for name, _ in self.resolved.labels),
                  *self.expressions.found}
         for located in queries:
             for label in _labels(located.query):

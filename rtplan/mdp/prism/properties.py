@@ -14,7 +14,7 @@ from ..errors import ModelError, PropertyError
 from .ast import Label
 from .build import Built
 from .parser import parse_expression_at
-from .resolve import Resolved, evaluate_columns
+from .resolve import BUILT_IN_LABELS, Resolved, evaluate_columns
 
 
 class Expressions:
@@ -53,7 +53,7 @@ class Expressions:
 
     def define_label(self, label: Label) -> None:
         """A property file's label (``label "safe" = x<3``), as if the program defined it."""
-        taken = {"init", "deadlock", *(name for name, _ in self.resolved.labels), *self.found}
+        taken = {*BUILT_IN_LABELS, *(name for name, _ in self.resolved.labels), *self.found}
         if label.name in taken:
             raise ModelError(self.resolved.source, f"line {label.at[0]}, column {label.at[1]}",
                              f"label {label.name!r} is already defined (by the program, the "

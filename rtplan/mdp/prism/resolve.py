@@ -37,6 +37,9 @@ from .ast import (
     Variable,
 )
 
+# the labels every built model has (build.py makes them); a program may not define them
+BUILT_IN_LABELS = ("init", "deadlock")
+
 # postfix operations (the loops read these codes)
 PUSH, LOAD, NEG, NOT, ADD, SUB, MUL, DIV, LT, LE, GT, GE, EQ, NE, AND, OR, IFF, IMPLIES, ITE, \
     MIN, MAX, FLOOR, CEIL, POW, MOD = range(25)
@@ -372,7 +375,7 @@ class _Resolver:
                 commands.append(self._command(c, m, action_id[c.action], owner))
         labels: list[tuple[str, int]] = []
         for label in program.labels:
-            if label.name in ("init", "deadlock") or label.name in {n for n, _ in labels}:
+            if label.name in BUILT_IN_LABELS or label.name in {n for n, _ in labels}:
                 self.fail(label.at, f"label {label.name!r} is defined twice (init and "
                           "deadlock are built in)")
             labels.append((label.name, self.expression(label.expr)))
