@@ -273,8 +273,9 @@ def test_reward_methods_agree_with_storm(seed, n):
 
 
 def test_auto_solves_exactly_where_iteration_is_slow():
-    """A long random walk mixes in ~n^2 sweeps; its LU stays sparse. ``auto`` gives
-    iteration its sweeps, then solves exactly: the same numbers as ``exact``."""
+    """A long random walk mixes in ~n^2 sweeps; its LU stays sparse. ``auto`` hands the
+    walk's block to an exact solve after a few dozen sweeps and proves bounds around it:
+    ``exact``'s numbers within the bound, in a few dozen sweeps, not millions."""
     from rtplan.mdp.explicit import ExplicitModel, RewardStructure
     from rtplan.mdp.props.check import Numerics, check
     from rtplan.mdp.props.parse import parse_property
@@ -299,10 +300,121 @@ def test_auto_solves_exactly_where_iteration_is_slow():
     for text in ('Pmax=? [F "goal"]', 'R{"r"}min=? [F "ends"]'):
         auto = check(model, parse_property(text))
         exact = check(model, parse_property(text), numerics=Numerics("exact"))
-        assert auto.value == pytest.approx(exact.value, rel=1e-12)
-        assert auto.algorithm == "exact"
-    # optimistic iteration tried first, and given up for the affordable LU
-    assert check(model, parse_property('Pmax=? [F "goal"]')).tried == ("optimistic",)
+        assert exact.algorithm == "exact"
+        assert abs(auto.value - exact.value) <= auto.bound * (1 + 1e-9)
+        assert 0 < auto.bound <= 1e-9 * max(1.0, abs(exact.value)) * 1.0001
+        assert "1 of its strongly connected blocks centred on an exact solve" in auto.method
+        assert auto.iterations < 100
+
+
+def leaky_blocks_model(seed: int, n_blocks: int, size: int, leak: float):
+    """Random strongly connected blocks that leak slowly: each state has 1-3 rows of 2-3
+    successors in its own block, and each row leaks ``leak`` of its mass (times a random
+    factor in [0.5, 1.5]) to a random later block, a goal or a trap; a reward per state in
+    [0.5, 2]. Returns an :class:`~rtplan.mdp.explicit.ExplicitModel` with labels "goal"
+    and "done" (goal or trap)."""
+    from rtplan.mdp.explicit import ExplicitModel, RewardStructure
+    rng = np.random.default_rng(seed)
+    n = n_blocks * size + 2                       # then the goal, then the trap
+    goal, trap = n - 2, n - 1
+    row_state, actions, entry_row, succ, probs = [], [], [], [], []
+    for s in range(n):
+        if s >= goal:
+            choices = [([s], [1.0])]
+        else:
+            block = s // size
+            inside = np.arange(block * size, (block + 1) * size)
+            later = np.concatenate([np.arange((block + 1) * size, n_blocks * size),
+                                    [goal, trap]])
+            choices = []
+            for _ in range(int(rng.integers(1, 4))):
+                stay = rng.choice(inside, size=int(rng.integers(2, 4)), replace=False)
+                out = leak * rng.uniform(0.5, 1.5)
+                p = np.append(rng.dirichlet(np.ones(stay.size)) * (1 - out), out)
+                choices.append((np.append(stay, rng.choice(later)).tolist(), p.tolist()))
+        for a, (targets, p) in enumerate(choices):
+            entry_row += [len(row_state)] * len(targets)
+            row_state.append(s)
+            actions.append(a)
+            succ += targets
+            probs += p
+    labels = {"goal": np.arange(n) == goal, "done": np.arange(n) >= goal}
+    mdp = MDP.from_rows(np.array(row_state), np.array(actions), np.array(entry_row),
+                        np.array(succ), np.array(probs), np.zeros(len(succ)), n, gamma=1.0,
+                        initial=0, labels=labels, action_names=("a", "b", "c"))
+    return ExplicitModel(mdp=mdp, rewards={"r": RewardStructure(
+        state=np.where(np.arange(n) < goal, rng.uniform(0.5, 2.0, n), 0.0))})
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_slowly_leaking_blocks_are_solved_exactly_and_proven(seed):
+    """Blocks that leak 3e-5 to 1e-3 of their mass a step need ~ln(1e9) / leak sweeps (2e4
+    to 7e5) to prove 1e-9 by iteration; ``auto`` hands each to an exact solve after a few
+    dozen and proves bounds around it. The bounds hold the exact answer (policy iteration on
+    the whole model) and Storm's sound one, in every state, for the probabilities and the
+    expected rewards."""
+    import stormpy
+
+    from rtplan.mdp import reach
+    from rtplan.mdp.props.check import Numerics, check
+    from rtplan.mdp.props.parse import parse_property
+    rng = np.random.default_rng(seed)
+    model = leaky_blocks_model(seed, int(rng.integers(3, 8)), int(rng.integers(30, 120)),
+                               10.0 ** rng.uniform(-4.5, -3))
+    storm = storm_mdp(model.mdp, labels=("init", "goal"))
+    for text in ('Pmax=? [F "goal"]', 'Pmin=? [F "goal"]', 'R{"r"}max=? [F "done"]',
+                 'R{"r"}min=? [F "done"]'):
+        query = parse_property(text)
+        with pytest.MonkeyPatch.context() as patch:
+            # ``auto`` would solve so few undecided states exactly as a whole
+            patch.setattr(reach, "EXACT_LIMIT", 10)
+            auto = check(model, query)
+        exact = check(model, query, numerics=Numerics("exact"))
+        assert "centred on an exact solve" in auto.method, auto.method
+        assert auto.iterations < 1000    # iterated alone: ~ln(1e9) / leak, 2e4 to 7e5
+        scale = max(1.0, float(np.max(np.abs(exact.values))))
+        assert 0 < auto.bound <= 1e-9 * scale * 1.0001
+        assert np.all(np.abs(auto.values - exact.values) <= auto.half + 1e-12 * scale)
+        if text.startswith("P"):
+            result = stormpy.model_checking(storm, stormpy.parse_properties(text)[0],
+                                            environment=storm_environment())
+            theirs = np.array([result.get_value(s) for s in range(model.mdp.n_states)])
+            assert np.all(np.abs(auto.values - theirs) <= auto.bound + 1e-9)
+
+
+def test_a_block_too_large_to_factor_is_iterated(monkeypatch):
+    """Where no block's LU fits the budget, ``auto`` iterates them, proven as before: no
+    block solved exactly, the same bounds around the exact answer."""
+    from rtplan.mdp import reach
+    from rtplan.mdp.props.check import Numerics, check
+    from rtplan.mdp.props.parse import parse_property
+    model = leaky_blocks_model(1, 2, 1100, 1e-2)
+    query = parse_property('Pmax=? [F "goal"]')
+    exact = check(model, query, numerics=Numerics("exact"))
+    assert "centred" in check(model, query).method
+    monkeypatch.setattr(reach, "BLOCK_FILL_BUDGET", 10)
+    iterated = check(model, query)
+    assert "centred" not in iterated.method and iterated.iterations > 200
+    assert np.all(np.abs(iterated.values - exact.values) <= iterated.half + 1e-12)
+
+
+def test_a_block_whose_strategy_never_leaves_is_left_to_the_iteration():
+    """The exact solve of a block starts from the rows greedy on the values outside it:
+    for a minimum, a row that stays (reward 1, back to itself) beats one that leaves for a
+    state worth 100, and that strategy's matrix is singular. The solve says so and leaves
+    the values as they were."""
+    from rtplan.mdp.reach import solve_block
+    # states 0 and 1 form the block; 2 is worth 100; rows: 0 stays or goes to 1, 1 goes to
+    # 0 or leaves to 2
+    mdp = MDP.from_rows(np.array([0, 0, 1, 1, 2]), np.array([0, 1, 0, 1, 0]),
+                        np.array([0, 1, 2, 3, 4]), np.array([0, 1, 0, 2, 2]),
+                        np.ones(5), np.zeros(5), 3, gamma=1.0, initial=0)
+    reward = np.array([1.0, 1.0, 1.0, 1.0, 0.0])
+    values = np.array([5.0, 6.0, 100.0])
+    assert not solve_block(mdp, reward, 1.0, np.ones(5, dtype=bool), False,
+                           np.array([0, 1]), values)
+    np.testing.assert_array_equal(values, [5.0, 6.0, 100.0])
 
 
 def test_an_lu_is_affordable_on_a_chain_not_on_a_random_graph():

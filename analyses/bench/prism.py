@@ -3,14 +3,13 @@ check of the same program, in one run.
 
 The consensus family (randomised consensus with a shared coin, stormpy's ``coin2.nm`` grown
 to N processes by renaming): the build at about 10^5, 10^6 and 2.4 10^6 states, and the whole
-job (build + two probability properties) at ``--whole`` (default 43,136 states: at 10^5 the
-checks of both tools take minutes, rtplan's far longer; see docs/reference/benchmarks.md).
-Targets (issue 28):
+job (build + two probability properties) at ``--whole`` (default 43,136, 104,576 and 327,936
+states; see docs/reference/properties.md). Targets (issue 28):
 rtplan's exploration + check >= 1x Storm's whole process; its build alone within 2x of
 Storm's build. The first build of a process loads the compiled loops; it is run once before
 timing.
 
-    python analyses/bench/prism.py [--sizes 4x10,5x12,6x4] [--whole 4x4]
+    python analyses/bench/prism.py [--sizes 4x10,5x12,6x4] [--whole 4x4,4x10,5x4]
 """
 
 from __future__ import annotations
@@ -21,9 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
-# the family's probability properties; its expected steps (R{"steps"}max=? [F "finished"])
-# take rtplan's proven iteration tens of thousands of sweeps (68 s at 43,136 states), a
-# matter of the checker's speed (issue 29), not of the build
+# the family's probability properties (its expected steps, R{"steps"}max=? [F "finished"],
+# are slower in rtplan than in Storm: docs/reference/properties.md)
 QUERIES = ('Pmin=? [F "finished" & "all_coins_equal_1"]',
            'Pmax=? [F "finished" & !"agree"]')
 
@@ -81,8 +79,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="4x10,5x12,6x4",
                         help="processes x K of the programs built (default 4x10,5x12,6x4)")
-    parser.add_argument("--whole", default="4x4",
-                        help="processes x K of the programs built and checked (default 4x4)")
+    parser.add_argument("--whole", default="4x4,4x10,5x4",
+                        help="processes x K of the programs built and checked "
+                             "(default 4x4,4x10,5x4)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         warm = Path(tmp) / "warm.nm"

@@ -381,3 +381,53 @@ def end_components(csr, row_state, inside, rows):
                 count += 1
             component[s] = number[c]
     return component, row_ok
+
+
+@njit(cache=True, nogil=True)
+def eccentricity(csr, block):
+    """The largest number of steps from ``block[0]`` to another state of ``block`` along
+    the positive entries that stay in it (a breadth-first search; ``block`` strongly
+    connected, so every state is met)."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
+    n = row_start.size - 1
+    depth = np.full(n, -2, np.int64)                  # -2 outside, -1 not yet met
+    for s in block:
+        depth[s] = -1
+    queue = np.empty(block.size, np.int64)
+    queue[0], depth[block[0]] = block[0], 0
+    head, tail = 0, 1
+    while head < tail:
+        s = queue[head]
+        head += 1
+        for r in range(row_start[s], row_start[s + 1]):
+            for j in range(indptr[r], indptr[r + 1]):
+                t = indices[j]
+                if data[j] > 0.0 and depth[t] == -1:
+                    depth[t] = depth[s] + 1
+                    queue[tail] = t
+                    tail += 1
+    return depth[queue[tail - 1]]
+
+
+@njit(cache=True, nogil=True)
+def envelope(csr, block):
+    """The envelope of the symmetrised pattern of the positive entries among ``block``,
+    in its order: ``sum_i (i - first_i)``, first_i the first position joined to position i
+    (an LU without pivots fills in within it)."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
+    position = np.full(row_start.size - 1, -1, np.int64)
+    for i in range(block.size):
+        position[block[i]] = i
+    first = np.arange(block.size)
+    for i in range(block.size):
+        s = block[i]
+        for r in range(row_start[s], row_start[s + 1]):
+            for j in range(indptr[r], indptr[r + 1]):
+                k = position[indices[j]]
+                if k >= 0 and data[j] > 0.0:
+                    first[i] = min(first[i], k)
+                    first[k] = min(first[k], i)
+    total = 0
+    for i in range(block.size):
+        total += i - first[i]
+    return total

@@ -9,6 +9,11 @@ states are collapsed (each one's value is its best exit's), as in Baier et al., 
   one iterate, topologically and Gauss-Seidel, its limit extrapolated from the rate its
   changes shrink at, and a guess of bounds around it proven by sweeps in which the upper
   one falls and the lower one rises. One vector to iterate instead of two: the default.
+  Under ``auto``, a strongly connected block on which the iteration stalls (it has done
+  :data:`STALL_SWEEPS` sweeps and predicts 8 times as many) is solved exactly instead, by policy
+  iteration on the block alone (:func:`solve_block`) where its LU fits
+  :data:`BLOCK_FILL_BUDGET`, and the guess is made around that solution and proven by the
+  same sweeps (the solve gives the centre, never the proof).
 * **interval iteration** (Haddad & Monmege 2018): values from below and from above, until
   they are within ``2 * precision`` of each other; the midpoint is within ``precision`` of
   the optimum, a proven bound. It needs no guess, and answers where optimistic value
@@ -50,6 +55,22 @@ MAX_SWEEPS = 1_000_000   # interval iteration stops here with the bound it has r
 # ~n^2 sweeps, and is the kind whose LU stays sparse
 AUTO_SWEEPS = 1000
 LU_BUDGET = 20_000_000   # entries an LU may fill in, by the bandwidth bound n * b
+# entries one block's LU may fill in, by its envelope (the solve of a block that stalls the
+# iteration, :func:`verified_values`; 40k states of randomised consensus: 2.3e7, 0.3 s;
+# at most ~1.2 GB)
+BLOCK_FILL_BUDGET = 100_000_000
+# :func:`verified_values` solves a strongly connected block exactly once the iteration has
+# done this many sweeps of it and predicts 8 times as many more (a slow leak): a block that
+# contracts by 0.85 a sweep is proven in ~130, and cheaper so than factored
+STALL_SWEEPS = 32
+BLOCK_IMPROVEMENTS = 100   # policy-improvement rounds of one block's exact solve
+DENSE_FILL = 8             # an LU this many times as dense as its matrix is reordered
+POLISH_PATIENCE = 3        # rounds past CERTIFY without a smaller residual, and it stops
+# a block's exact solve, settled to CERTIFY, goes on to improve a row that gains more than
+# this (relative to max(1, |v|)): a guess of width w around it proves itself only where the
+# block leaks more than the solve's residual over w a step, and slow blocks leak ~1e-6
+# (CERTIFY leaves residuals of 1e-12 on randomised consensus)
+ROUNDING = 4 * 2.220446049250313e-16
 METHODS = ("auto", "exact", "optimistic", "interval")
 
 
@@ -198,16 +219,17 @@ def _interval(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, rows
 
 
 def _optimistic(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, rows,
-                max_sweeps: int, go_on: Callable[[], bool] | None = None):
-    """Optimistic value iteration (:func:`verified_values`) on the undecided states, their
-    value the total reward ``P(next in one)`` with the other states at 0; for P_max on the
-    model with the undecided states' maximal end components collapsed (:func:`collapsed`),
-    for P_min as it is (prob0e left none): either way the fixpoint is unique, which the
-    proof needs. Returns ``(lower, upper, found, collapsed)``: the bounds, the iteration's
-    own :class:`Reachability` (its method, sweeps) and whether end components were
-    collapsed, with the strategy its values suggest written into ``rows``; None if
-    ``go_on()`` said not to go on unproven, or if no bound was proven within
-    :data:`MAX_SWEEPS` sweeps."""
+                max_sweeps: int, go_on: Callable[[], bool] | None = None,
+                exact_blocks: bool = False):
+    """Optimistic value iteration (:func:`verified_values`, ``exact_blocks`` as there) on
+    the undecided states, their value the total reward ``P(next in one)`` with the other
+    states at 0; for P_max on the model with the undecided states' maximal end components
+    collapsed (:func:`collapsed`), for P_min as it is (prob0e left none): either way the
+    fixpoint is unique, which the proof needs. Returns ``(lower, upper, found,
+    collapsed)``: the bounds, the iteration's own :class:`Reachability` (its method,
+    sweeps) and whether end components were collapsed, with the strategy its values
+    suggest written into ``rows``; None if ``go_on()`` said not to go on unproven, or if no
+    bound was proven within :data:`MAX_SWEEPS` sweeps."""
     from .graphloops import backward_search
     component, internal = _to_collapse(mdp, maybe, maximise)
     merged = bool(np.any(component >= 0))
@@ -218,7 +240,7 @@ def _optimistic(mdp: MDP, zero, one, maybe, maximise: bool, precision: float, ro
     lead = np.flatnonzero(maybe & (rep == np.arange(mdp.n_states)))
     try:
         found = verified_values(model, into_one, 1.0, lead, np.ones(model.n_rows, dtype=bool),
-                                maximise, precision, max_sweeps, go_on)
+                                maximise, precision, max_sweeps, go_on, exact_blocks)
     except SolverError:
         return None
     if found is None:
@@ -284,7 +306,7 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
     if method in ("auto", "optimistic"):
         found = _optimistic(mdp, zero, one, maybe, maximise, precision, rows,
                             AUTO_SWEEPS if auto else MAX_SWEEPS,
-                            (lambda: not affordable()) if auto else None)
+                            (lambda: not affordable()) if auto else None, exact_blocks=auto)
         if found is not None:
             lower, upper, proven, merged = found
             half = float(np.max(upper - lower, initial=0.0)) / 2
@@ -371,6 +393,36 @@ def lu_affordable(mdp: MDP, states: np.ndarray) -> bool:
     :data:`LU_BUDGET` entries, by the bound on its fill-in: the number of states times the
     bandwidth under the reverse Cuthill-McKee order (a chain or a grid passes; a graph
     without structure, whose bandwidth is a fair share of n, does not)."""
+    return states.size * (banded(mdp, states)[1] + 1) <= LU_BUDGET
+
+
+def block_order(mdp: MDP, block: np.ndarray) -> np.ndarray | None:
+    """A strongly connected ``block`` in an order whose LU stays within
+    :data:`BLOCK_FILL_BUDGET` entries, or None. Elimination without pivots keeps the fill
+    within the envelope of the symmetrised pattern, ``sum_i (i - first_i)`` (first_i the
+    first position joined to position i), which is the test: in the order given (a model
+    explored breadth-first is numbered so; on randomised consensus its LU is faster than
+    in the reverse Cuthill-McKee order), else in that order (:func:`banded`). Ordering
+    costs more than the iteration saves on a graph without structure, so a block whose
+    bandwidth must exceed the budget over its size in every order (it is at least ``(m -
+    1) / diameter``, and the diameter at most twice one state's eccentricity) is refused
+    after one breadth-first search: its envelope, in the graphs met (random ones, diameter
+    ~ log m), is of the order of m^2 too."""
+    from .graphloops import eccentricity, envelope
+    m = block.size
+    csr = mdp.csr_arrays
+    if envelope(csr, block) + m <= BLOCK_FILL_BUDGET:
+        return block
+    if m * (m - 1) > 2 * max(int(eccentricity(csr, block)), 1) * BLOCK_FILL_BUDGET:
+        return None
+    ordered, _, bound = banded(mdp, block)
+    return ordered if bound + m <= BLOCK_FILL_BUDGET else None
+
+
+def banded(mdp: MDP, states: np.ndarray) -> tuple[np.ndarray, int, int]:
+    """``states`` in the reverse Cuthill-McKee order of the transitions among them (along
+    every row), and in that order the bandwidth and the envelope of the symmetrised
+    pattern (an LU without pivots fills in within both)."""
     from scipy.sparse import csr_array
     from scipy.sparse.csgraph import reverse_cuthill_mckee
     m = states.size
@@ -383,11 +435,14 @@ def lu_affordable(mdp: MDP, states: np.ndarray) -> bool:
     keep = dst >= 0
     pattern = csr_array((np.ones(int(keep.sum())), (src[keep], dst[keep])), shape=(m, m))
     pattern = (pattern + pattern.T).tocsr()
+    rcm = reverse_cuthill_mckee(pattern, symmetric_mode=True)
     order = np.empty(m, dtype=np.int64)
-    order[reverse_cuthill_mckee(pattern, symmetric_mode=True)] = np.arange(m)
+    order[rcm] = np.arange(m)
     coo = pattern.tocoo()
     band = int(np.max(np.abs(order[coo.row] - order[coo.col]), initial=0))
-    return m * (band + 1) <= LU_BUDGET
+    first = np.arange(m)
+    np.minimum.at(first, order[coo.row], order[coo.col])
+    return states[rcm], band, int(np.sum(np.arange(m) - first))
 
 
 def _known(method: str) -> None:
@@ -404,8 +459,8 @@ def exact_here(method: str, undecided: int) -> bool:
 
 def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarray,
                     allowed: np.ndarray, maximise: bool, precision: float = PRECISION,
-                    max_sweeps: int = MAX_SWEEPS,
-                    go_on: Callable[[], bool] | None = None) -> Reachability | None:
+                    max_sweeps: int = MAX_SWEEPS, go_on: Callable[[], bool] | None = None,
+                    exact_blocks: bool = False) -> Reachability | None:
     """The optimum of ``reward[r] + gamma * E[v(next)]`` over the ``allowed`` rows on
     ``states`` (0 elsewhere), by optimistic value iteration, proven from both sides
     (:func:`rtplan.mdp.reachloops.verified_iteration`): for a discount below 1, or a total
@@ -413,6 +468,12 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     where it does not). ``bound`` is ``precision * max(1, |v|)`` at most, v the largest
     value. Unproven after ``max_sweeps``, it goes on (from where it is) to
     :data:`MAX_SWEEPS` if ``go_on()`` says so, and returns None if it says not.
+
+    With ``exact_blocks``, a strongly connected block on which the iteration has done more
+    than :data:`STALL_SWEEPS` sweeps and predicts 8 times as many is solved exactly instead
+    where its LU is affordable (:func:`solve_block`), and its bounds are guessed around that
+    solution and proven by the same sweeps: a block that leaks slowly (randomised consensus:
+    ~17,000 sweeps to prove 1e-9) then costs a few sparse solves.
 
     Raises
     ------
@@ -427,24 +488,118 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     # the states again, strongly connected along the allowed rows, downstream first
     states, scc = downstream_first(mdp, inside, allowed)
     blocks = _runs(scc[states])
-    lower, upper, sweeps, proven = reachloops.verified_iteration(
-        csr, reward, gamma, allowed, maximise, states, blocks, values, precision, max_sweeps)
-    if not proven and go_on is not None:
-        if not go_on():
+    lower, upper = values.copy(), values.copy()
+    block, work, scale, centred, patient, solved = 0, 0, 1.0, False, -1, 0
+    budget = max_sweeps
+    while True:
+        block, work, scale, status = reachloops.verified_iteration(
+            csr, reward, gamma, allowed, maximise, states, blocks, values, lower, upper,
+            precision, budget, block, work, scale, centred,
+            STALL_SWEEPS if exact_blocks else 0, patient)
+        if status == reachloops.STALLED:
+            members = block_order(mdp, states[blocks[block]:blocks[block + 1]])
+            centred = members is not None and \
+                solve_block(mdp, reward, gamma, allowed, maximise, members, values)
+            solved += centred
+            patient = block
+            continue
+        centred = False
+        if status == reachloops.PROVEN:
+            break
+        if go_on is None or budget == MAX_SWEEPS or not go_on():
+            break
+        budget = MAX_SWEEPS
+    sweeps = -(-work // max(states.size, 1))
+    if status != reachloops.PROVEN:
+        if go_on is not None and budget < MAX_SWEEPS:
             return None
-        lower, upper, more, proven = reachloops.verified_iteration(
-            csr, reward, gamma, allowed, maximise, states, blocks, values, precision,
-            MAX_SWEEPS - sweeps)
-        sweeps += more
-    if not proven:
         raise SolverError(f"value iteration proved no bound within {sweeps} sweeps; "
                           "try the exact method")
     rows = mdp.row_start[:-1].copy()
     rows[states] = reachloops.bellman(csr, reward, gamma, allowed, maximise, values, states)[1]
     half = float(np.max((upper - lower)[states], initial=0.0)) / 2
+    exact = (f"; {solved} of its strongly connected blocks centred on an exact solve"
+             if solved else "")
     return Reachability(values=values, lower=lower, upper=upper, rows=rows,
                         method=(f"optimistic value iteration, proven from both sides "
-                                f"({sweeps} sweeps)"), algorithm="optimistic",
+                                f"({sweeps} sweeps{exact})"), algorithm="optimistic",
                         iterations=sweeps,
                         stopping_rule="guessed bounds proven by a sweep (T u <= u, T l >= l)",
                         residual=half, bound=half)
+
+
+def solve_block(mdp: MDP, reward: np.ndarray, gamma: float, allowed: np.ndarray,
+                maximise: bool, block: np.ndarray, values: np.ndarray) -> bool:
+    """The optimum on the strongly connected ``block`` (in the order of :func:`block_order`,
+    which the LU keeps) with every other state held at its ``values``, by
+    Howard's policy iteration with sparse LU solves of ``(I - gamma P_bb) x = r + gamma
+    P_bo v_o``, written into ``values``. It starts from the rows greedy on the values
+    outside the block (its own at 0: an iterate from below would lure P_min towards the
+    states it has not yet raised; on randomised consensus that costs 65 rounds instead of
+    7), and stops after :data:`BLOCK_IMPROVEMENTS` rounds: the result is a centre for
+    proven bounds, not an answer. False, ``values`` untouched, where a strategy's matrix is
+    singular (it may stay in the block forever: a total reward that diverges under it)."""
+    from scipy.sparse import csc_array
+    from scipy.sparse.linalg import splu
+
+    from . import reachloops
+    csr = mdp.csr_arrays
+    m = block.size
+    local = np.full(mdp.n_states, -1)
+    local[block] = np.arange(m)
+    own = values[block].copy()
+    values[block] = 0.0
+    rows = reachloops.bellman(csr, reward, gamma, allowed, maximise, values, block)[1]
+    sign = 1.0 if maximise else -1.0
+    diagonal = np.arange(m)
+    natural, threshold, stale = True, CERTIFY, 0
+    kept, kept_residual = own, np.inf
+    for _ in range(BLOCK_IMPROVEMENTS):
+        sub = mdp.select_rows(rows)
+        row = np.repeat(diagonal, np.diff(sub.indptr))
+        col = local[sub.indices]
+        inner = col >= 0
+        values[block] = 0.0
+        known = np.bincount(row, weights=sub.data * values[sub.indices], minlength=m)
+        # I - gamma P_bb, duplicates (a self-loop and the 1) summed
+        matrix = csc_array((np.concatenate([np.ones(m), -gamma * sub.data[inner]]),
+                            (np.concatenate([diagonal, row[inner]]),
+                             np.concatenate([diagonal, col[inner]]))), shape=(m, m))
+        try:
+            if natural:
+                # an M-matrix: elimination in the given order needs no pivots to be
+                # stable (no supernodes: with the little fill of such a block, 40 % faster)
+                lu = splu(matrix, permc_spec="NATURAL", diag_pivot_thresh=0.0, relax=1,
+                          panel_size=1)
+                # a factor far denser than the matrix (a graph without structure): a
+                # fill-reducing order and supernodes do better (half the time at 3,000)
+                natural = lu.L.nnz + lu.U.nnz <= DENSE_FILL * matrix.nnz
+            else:
+                lu = splu(matrix)
+            x = lu.solve(reward[rows] + gamma * known)
+        except RuntimeError:                     # singular: this strategy may never leave
+            x = np.full(m, np.nan)
+        if not np.all(np.isfinite(x)):
+            values[block] = own
+            return False
+        values[block] = x
+        best, greedy = reachloops.bellman(csr, reward, gamma, allowed, maximise, values, block)
+        gain = sign * (best - x) / np.maximum(1.0, np.abs(x))
+        residual = float(np.max(gain, initial=0.0))
+        if residual < kept_residual:
+            kept, kept_residual, stale = x, residual, 0
+        elif threshold == ROUNDING:
+            stale += 1
+            if stale == POLISH_PATIENCE:       # rounding makes rows flip: no better to come
+                break
+        better = gain > threshold
+        if not better.any() and threshold == CERTIFY:
+            # settled to CERTIFY: rounds more take the gains above rounding, which a slowly
+            # leaking block's proof needs, until the residual stops falling
+            threshold = ROUNDING
+            better = gain > threshold
+        if not better.any():
+            break
+        rows[better] = greedy[better]
+    values[block] = kept
+    return True

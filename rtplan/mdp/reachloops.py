@@ -245,6 +245,11 @@ def bellman(csr, reward, gamma, allowed, maximise, values, states):
 
 
 VERIFY_SWEEPS = 4       # sweeps a guess gets to prove itself
+PROVEN, UNPROVEN, STALLED = 0, 1, 2     # what :func:`verified_iteration` returns with
+# a block is not handed back for fewer updates than this (~0.3 ms): what the caller's exact
+# solve of even a small block costs in Python
+STALL_FLOOR = 10_000
+STALL_AHEAD = 8
 # a guess's width, as a share of the precision: the rest leaves room for what the blocks
 # upstream inherit (the rounding of each block's sums) within the bound
 GUESS = 0.9
@@ -255,8 +260,9 @@ ROUNDING = 2 * 2.220446049250313e-16
 
 
 @njit(cache=True, nogil=True)
-def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, values, precision,
-                       max_sweeps):
+def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, values, lower,
+                       upper, precision, max_sweeps, start, work, scale, centred, stall,
+                       patient):
     """Topological Gauss-Seidel value iteration on ``states`` (in place on ``values``; the
     other states hold theirs), each result proven by a sub- and a super-solution, as
     optimistic value iteration does (Hartmanns & Kaminski, CAV 2020).
@@ -302,19 +308,30 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
     of each other. The block's ``values`` are then the midpoints of its bounds: each
     within ``precision * scale`` of v*.
 
-    Returns ``(lower, upper, sweeps, proven)``, the sweeps counting the updates done (of
-    the bounds too) in sweeps over all ``states`` (rounded up); at most ``max_sweeps`` of
-    them; the states of unproven blocks keep their iterate as both bounds."""
+    A block can be handed back instead (``stall`` sweeps of it, 0 never): once the
+    iteration has done more than ``stall`` sweeps of the block (and more than
+    :data:`STALL_FLOOR` updates) and predicts from its rate :data:`STALL_AHEAD` times as
+    many more before its guess settles, or has no shrinking rate yet (a slow leak; a block
+    that contracts by 0.85 a sweep is proven in ~130, and is cheaper iterated than
+    factored), the call returns it *stalled*, for the
+    caller to solve it exactly; the next call, from that block (``start``) with
+    ``centred``, guesses around the values it left there at once (the proof is the same
+    sweeps of the same guesses: an exact solve only gives them a better centre), and
+    iterates on if that fails. Block ``patient`` never stalls.
+
+    ``lower`` and ``upper`` (in and out) hold the bounds of the blocks before ``start``,
+    ``work`` the updates done before (the budget is ``max_sweeps`` sweeps over all
+    ``states`` in all), ``scale`` the largest ``max(1, |v|)`` proven so far. Returns
+    ``(block, work, scale, status)``: :data:`PROVEN` (every block, ``block`` past the
+    last), :data:`UNPROVEN` (the budget ran out in ``block``; the states of unproven blocks
+    keep their iterate as both bounds) or :data:`STALLED` (``block`` handed back)."""
     sign = 1.0 if maximise else -1.0
-    lower, upper = values.copy(), values.copy()
     delta = np.zeros(values.size)
-    n = max(states.size, 1)
-    work, budget = 0, max_sweeps * n
-    scale = 1.0
+    budget = max_sweeps * max(states.size, 1)
     block_of = np.full(values.size, -1, np.int64)
     for b in range(blocks.size - 1):
         block_of[states[blocks[b]:blocks[b + 1]]] = b
-    for b in range(blocks.size - 1):
+    for b in range(start, blocks.size - 1):
         first, last = blocks[b], blocks[b + 1]
         if first == last:                                # no states at all
             continue
@@ -329,6 +346,13 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
                 values[s] = 0.5 * (lower[s] + upper[s])
                 scale = max(scale, abs(values[s]))
                 continue
+        began = work
+        if centred and b == start:              # an exact solve's values: guess at once
+            inherited[:] = _inherited(csr, allowed, states, first, last, block_of, lower, upper,
+                                      values)
+            proven, scale, work = _guess(csr, reward, gamma, allowed, sign, states, first, last,
+                                         values, delta, 0.0, inherited, lower, upper,
+                                         precision, scale, work, budget)
         while work < budget and not proven:
             change, _, _, solved = _block_sweep(csr, reward, gamma, allowed, sign, states, first,
                                                 last, values, delta)
@@ -339,6 +363,11 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
             slow, steady = max(rate, last_rate), abs(rate - last_rate)
             last_rate = rate if previous >= 0.0 else 1.0
             previous = change
+            if stall > 0 and b != patient and last - first > 1 and \
+                    work - began > max(stall * (last - first), STALL_FLOOR) and \
+                    _updates_left(change, slow, precision, last - first) > \
+                    STALL_AHEAD * stall * (last - first):
+                return b, work, scale, STALLED
             if slow >= 1.0 or work < resume:    # no rate yet, or no shrinking; or waiting
                 continue
             left = change * slow / (1.0 - slow)
@@ -359,10 +388,30 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
             # failures cost at most half
             resume = 2 * work - spent
         if not proven:
-            return lower, upper, -(-work // n), False
+            for s in states[first:last]:
+                lower[s], upper[s] = values[s], values[s]
+            return b, work, scale, UNPROVEN
         for s in states[first:last]:
             values[s] = 0.5 * (lower[s] + upper[s])
-    return lower, upper, -(-work // n), True
+    return blocks.size - 1, work, scale, PROVEN
+
+
+@njit(cache=True, nogil=True)
+def _updates_left(change, rate, precision, size):
+    """The updates the iteration of a block of ``size`` states still needs, predicted from
+    its last change and the rate it shrinks at, until the change left to the limit, ``change
+    * rate / (1 - rate)``, is within half the precision (as :func:`verified_iteration`
+    guesses): 0 if it is already, and the most an int64 holds if the changes do not shrink
+    (or before a rate is known)."""
+    most = 2 ** 62
+    if change <= 0.0:
+        return 0
+    if rate <= 0.0 or rate >= 1.0:
+        return most
+    left = change * rate / (1.0 - rate)
+    if left <= 0.5 * precision:
+        return 0
+    return int(min(np.log(0.5 * precision / left) / np.log(rate), most / size)) * size
 
 
 @njit(cache=True, nogil=True)

@@ -536,7 +536,8 @@ def _verified(mdp: MDP, reward, gamma: float, states_, allowed, maximise: bool,
     found = verified_values(
         mdp, reward, gamma, states_, allowed, maximise, numerics.precision,
         budget if auto else MAX_SWEEPS,
-        (lambda: not lu_affordable(mdp, np.asarray(states_))) if auto else None)
+        (lambda: not lu_affordable(mdp, np.asarray(states_))) if auto else None,
+        exact_blocks=auto)
     if found is None:
         return None
     return _from_reach(found, found.rows)

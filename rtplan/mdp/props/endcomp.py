@@ -104,7 +104,7 @@ def solve_proper(mdp: MDP, reward: np.ndarray, rest: np.ndarray, allowed: np.nda
     from ..reach import EXACT_LIMIT, lu_affordable, verified_values
     if rest.size > EXACT_LIMIT:
         found = verified_values(mdp, reward, 1.0, rest, allowed, maximise,
-                                go_on=lambda: not lu_affordable(mdp, rest))
+                                go_on=lambda: not lu_affordable(mdp, rest), exact_blocks=True)
         if found is not None:
             return Solved(values=found.values, rows=found.rows, iterations=found.iterations,
                           converged=found.converged, residual=found.residual,
