@@ -8,8 +8,13 @@ random one, as ``tests/reference/outputs.json`` holds them. A refactor keeps the
     python tests/reference.py --sampled  # the sampled cases only
 
 The JSON answers are kept whole, less what names a file (``read``, ``wrote``, ``source``);
-a written file is kept as its SHA-256 (less the comment lines it starts with, which name the
-file read).
+a written file as its text with every number taken out (its SHA-256) and the numbers'
+fingerprint (:func:`digest`), less the comment lines it starts with, which name the file read.
+
+The numbers are those of the versions of the numerical libraries recorded with them
+(:data:`LIBRARIES`): under those, a number may move by :data:`ULPS` ulps (a sum reordered);
+under others, whose kernels round differently, by :data:`DRIFT` of its size. A strategy, a
+string or a file's text must not change under any.
 """
 
 from __future__ import annotations
@@ -19,7 +24,9 @@ import hashlib
 import io
 import json
 import math
+import re
 import sys
+from importlib import metadata
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -28,6 +35,12 @@ SMALL = HERE / "reference" / "small.toml"
 PATHS = ("read", "wrote", "source", "log", "digest", "study", "outputs")
 # a value may move by an ulp or so where a sum is reordered, never a strategy (a string)
 ULPS = 8
+# under other versions of the libraries below, by this much of max(1, |value|): a sum
+# reordered in numpy, an LU pivoted otherwise in SciPy, a solver's iterate (1e-12 seen)
+DRIFT = 1e-9
+LIBRARIES = ("numpy", "scipy", "numba", "llvmlite", "cvxpy", "clarabel", "highspy")
+# a number in a written file: not part of a name (s1, R2) or of a version (0.1.0)
+NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?(?![\w.])")
 
 
 def cases(folder: Path) -> dict[str, tuple[list[str], list[str]]]:
@@ -115,30 +128,34 @@ def normalised(value):
     return value
 
 
-def rounded(value):
-    """Numbers to 12 significant digits (a JSON file's digest allows a value to move by an
-    ulp or two, as the answers do)."""
-    if isinstance(value, dict):
-        return {k: rounded(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [rounded(v) for v in value]
-    if isinstance(value, float) and math.isfinite(value):
-        return float(f"{value:.12g}")
-    return value
+def environment() -> dict[str, str | None]:
+    """The installed version of each of :data:`LIBRARIES` (None where it is missing)."""
+    def version(name: str) -> str | None:
+        try:
+            return metadata.version(name)
+        except metadata.PackageNotFoundError:
+            return None
+    return {name: version(name) for name in LIBRARIES}
 
 
-def digest(path: str) -> str:
-    """The file's SHA-256, without the comment lines it starts with (where rtplan names its
-    version and the file it was made from); a JSON file's without the paths it names, its
-    numbers to 12 significant digits."""
-    if path.endswith(".json"):          # without the paths it names, to 12 digits
-        data = json.dumps(rounded(normalised(json.loads(Path(path).read_text()))),
-                          sort_keys=True)
-        return hashlib.sha256(data.encode()).hexdigest()
-    lines = Path(path).read_bytes().split(b"\n")
-    while lines and lines[0].startswith((b"#", b"//")):
-        lines.pop(0)
-    return hashlib.sha256(b"\n".join(lines)).hexdigest()
+def digest(path: str) -> dict:
+    """A written file as ``text``, the SHA-256 of its text with every number replaced by
+    ``#``, and ``numbers``: their count, and their sum weighted by position (weights in [1,
+    2), so a number moved or changed shows) and the sum of their sizes. The text is without
+    the comment lines it starts with (where rtplan names its version and the file it was
+    made from); a JSON file's without the paths it names."""
+    if path.endswith(".json"):
+        text = json.dumps(normalised(json.loads(Path(path).read_text())), sort_keys=True)
+    else:
+        lines = Path(path).read_text().split("\n")
+        while lines and lines[0].startswith(("#", "//")):
+            lines.pop(0)
+        text = "\n".join(lines)
+    numbers = [float(m) for m in NUMBER.findall(text)]
+    weights = [1.0 + (i * 0.6180339887498949) % 1.0 for i in range(len(numbers))]
+    return {"text": hashlib.sha256(NUMBER.sub("#", text).encode()).hexdigest(),
+            "numbers": [len(numbers), math.fsum(w * x for w, x in zip(weights, numbers)),
+                        math.fsum(abs(x) for x in numbers)]}
 
 
 def run(argv: list[str]) -> dict:
@@ -160,9 +177,10 @@ def outputs(folder: Path) -> dict:
     return found
 
 
-def differences(want, got, where: str = "") -> list[str]:
-    """Where ``got`` departs from ``want``: a key lost, a string or a file changed, a number
-    moved by more than a few ulps (keys ``got`` adds are allowed)."""
+def differences(want, got, where: str = "", drift: float = 0.0) -> list[str]:
+    """Where ``got`` departs from ``want``: a key lost, a string or a file's text changed, a
+    number moved by more than :data:`ULPS` ulps, or, with ``drift``, by more than ``drift *
+    max(1, |number|)`` (keys ``got`` adds are allowed)."""
     if isinstance(want, dict):
         if not isinstance(got, dict):
             return [f"{where}: not an object"]
@@ -171,20 +189,28 @@ def differences(want, got, where: str = "") -> list[str]:
             if k not in got:
                 out.append(f"{where}.{k}: missing")
             else:
-                out += differences(v, got[k], f"{where}.{k}")
+                out += differences(v, got[k], f"{where}.{k}", drift)
         return out
     if isinstance(want, list):
         if not isinstance(got, list) or len(got) != len(want):
             return [f"{where}: a list of another length"]
         return [d for i, (a, b) in enumerate(zip(want, got)) for d in
-                differences(a, b, f"{where}[{i}]")]
+                differences(a, b, f"{where}[{i}]", drift)]
     if isinstance(want, float) and isinstance(got, int | float) and not isinstance(got, bool):
         if want == got or (math.isnan(want) and math.isnan(got)):
             return []
-        if math.isfinite(want) and abs(want - got) <= ULPS * math.ulp(max(abs(want), abs(got))):
+        if math.isfinite(want) and abs(want - got) <= max(
+                ULPS * math.ulp(max(abs(want), abs(got))), drift * max(1.0, abs(want))):
             return []
         return [f"{where}: {want!r} -> {got!r}"]
     return [] if want == got else [f"{where}: {want!r} -> {got!r}"]
+
+
+def recorded() -> tuple[dict, float]:
+    """The recorded cases, and the drift their numbers are allowed here: 0 under the
+    versions they were recorded with, else :data:`DRIFT`."""
+    stored = json.loads(STORE.read_text())
+    return stored["cases"], 0.0 if stored["environment"] == environment() else DRIFT
 
 
 SAMPLED = ("simulate", "simulate small", "fit", "compare-ql", "sensitivity", "study")
@@ -196,9 +222,14 @@ if __name__ == "__main__":
     import tempfile
     sys.path.insert(0, str(HERE))
     with tempfile.TemporaryDirectory() as folder:
-        recorded = outputs(Path(folder))
+        found = outputs(Path(folder))
     if "--sampled" in sys.argv:
         kept = json.loads(STORE.read_text())
-        recorded = {name: recorded[name] if name in SAMPLED else kept[name] for name in kept}
-    STORE.write_text(json.dumps(recorded, indent=1, sort_keys=True) + "\n")
-    print(f"wrote {STORE}: {len(recorded)} cases")
+        if kept["environment"] != environment():
+            sys.exit("tests/reference.py --sampled: the exact cases were recorded under other "
+                     "library versions; record them all anew")
+        found = {name: found[name] if name in SAMPLED else kept["cases"][name]
+                 for name in kept["cases"]}
+    STORE.write_text(json.dumps({"environment": environment(), "cases": found}, indent=1,
+                                sort_keys=True) + "\n")
+    print(f"wrote {STORE}: {len(found)} cases")

@@ -37,6 +37,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -70,7 +71,7 @@ POLISH_PATIENCE = 3        # rounds past CERTIFY without a smaller residual, and
 # this (relative to max(1, |v|)): a guess of width w around it proves itself only where the
 # block leaks more than the solve's residual over w a step, and slow blocks leak ~1e-6
 # (CERTIFY leaves residuals of 1e-12 on randomised consensus)
-ROUNDING = 4 * 2.220446049250313e-16
+POLISH_GAIN = 4 * 2.220446049250313e-16
 METHODS = ("auto", "exact", "optimistic", "interval")
 
 
@@ -365,27 +366,66 @@ def _evaluate(mdp: MDP, chosen: np.ndarray, states: np.ndarray, one: np.ndarray)
     """P(F one) from each of ``states`` when each takes its ``chosen`` row and every other
     state keeps its value (1 in ``one``, else 0): 0 where the chosen rows cannot reach
     ``one``, and ``(I - P_mm) x = P_m,one 1`` on the rest m, by a sparse LU solve."""
-    from scipy.sparse import csr_array, identity
-    from scipy.sparse.linalg import spsolve
-
     from .graph import closure
-    sub = mdp.select_rows(chosen)
     m = states.size
-    local = np.full(mdp.n_states, -1)
-    local[states] = np.arange(m)
-    row = np.repeat(np.arange(m), np.diff(sub.indptr))
-    col = local[sub.indices]
-    inner = (col >= 0) & (sub.data > 0)
-    hits = np.bincount(row, weights=sub.data * one[sub.indices], minlength=m)
+    system = chosen_system(mdp, chosen, states, np.where(one, 1.0, 0.0), 1.0)
     # the states whose chosen rows lead to ``one``: backwards along the inner entries
-    reach = closure(m, col[inner], row[inner], hits > 0)
+    reach = closure(m, system.inner_target, system.inner_source, system.known > 0)
     x = np.zeros(m)
     keep = np.flatnonzero(reach)
     if keep.size:
-        p = csr_array((sub.data[inner], (row[inner], col[inner])), shape=(m, m))
-        p = p[keep][:, keep].tocsc()
-        x[keep] = np.atleast_1d(spsolve(identity(keep.size, format="csc") - p, hits[keep]))
+        x[keep], _ = lu_solve(system.matrix[keep][:, keep], system.known[keep])
     return x
+
+
+class ChosenSystem(NamedTuple):
+    """The linear system of one row per state of a block b, the other states o held at
+    their values: ``matrix`` = I - gamma P_bb (CSC, positions in the block's order),
+    ``known`` = P_bo v_o, and the positive entries inside the block (source, target)."""
+    matrix: Any
+    known: np.ndarray
+    inner_source: np.ndarray
+    inner_target: np.ndarray
+
+
+def chosen_system(mdp: MDP, rows: np.ndarray, block: np.ndarray, values: np.ndarray,
+                  gamma: float) -> ChosenSystem:
+    """The :class:`ChosenSystem` of ``block[i]`` taking row ``rows[i]``, every state outside
+    ``block`` held at ``values`` (those inside are not read)."""
+    from scipy.sparse import csc_array
+    m = block.size
+    local = np.full(mdp.n_states, -1)
+    local[block] = np.arange(m)
+    sub = mdp.select_rows(rows)
+    position = np.arange(m)
+    row = np.repeat(position, np.diff(sub.indptr))
+    col = local[sub.indices]
+    inner = col >= 0
+    outside = np.where(inner, 0.0, values[sub.indices])
+    known = np.bincount(row, weights=sub.data * outside, minlength=m)
+    # duplicates (a self-loop and the 1 of I) are summed
+    matrix = csc_array((np.concatenate([np.ones(m), -gamma * sub.data[inner]]),
+                        (np.concatenate([position, row[inner]]),
+                         np.concatenate([position, col[inner]]))), shape=(m, m))
+    positive = inner & (sub.data > 0)
+    return ChosenSystem(matrix, known, row[positive], col[positive])
+
+
+def lu_solve(matrix, rhs: np.ndarray, natural: bool = False) -> tuple[np.ndarray, int]:
+    """``matrix^-1 rhs`` by SuperLU, and the entries its factors hold; all NaN where the
+    matrix is singular. ``natural`` eliminates in the given order without pivoting (stable
+    for an M-matrix, such as I - gamma P; no supernodes: with the little fill of a block in
+    a banded order, 40 % faster), else in COLAMD's fill-reducing order."""
+    from scipy.sparse.linalg import splu
+    try:
+        if natural:
+            lu = splu(matrix, permc_spec="NATURAL", diag_pivot_thresh=0.0, relax=1,
+                      panel_size=1)
+        else:
+            lu = splu(matrix)
+        return np.atleast_1d(lu.solve(rhs)), int(lu.L.nnz + lu.U.nnz)
+    except RuntimeError:                      # singular
+        return np.full(matrix.shape[0], np.nan), 0
 
 
 def lu_affordable(mdp: MDP, states: np.ndarray) -> bool:
@@ -538,57 +578,37 @@ def solve_block(mdp: MDP, reward: np.ndarray, gamma: float, allowed: np.ndarray,
     states it has not yet raised; on randomised consensus that costs 65 rounds instead of
     7), and stops after :data:`BLOCK_IMPROVEMENTS` rounds: the result is a centre for
     proven bounds, not an answer. False, ``values`` untouched, where a strategy's matrix is
-    singular (it may stay in the block forever: a total reward that diverges under it)."""
-    from scipy.sparse import csc_array
-    from scipy.sparse.linalg import splu
+    singular (it may stay in the block forever: a total reward that diverges under it).
 
+    The LU eliminates in the block's order, whose fill the envelope bounds; where that fill
+    exceeds :data:`DENSE_FILL` times the matrix's (a graph without structure), COLAMD's order
+    is tried once, and kept only if it fills in less, so no round holds more than the first
+    one's factors and one attempt in COLAMD's order."""
     from . import reachloops
     csr = mdp.csr_arrays
-    m = block.size
-    local = np.full(mdp.n_states, -1)
-    local[block] = np.arange(m)
     own = values[block].copy()
     values[block] = 0.0
     rows = reachloops.bellman(csr, reward, gamma, allowed, maximise, values, block)[1]
     sign = 1.0 if maximise else -1.0
-    diagonal = np.arange(m)
-    natural, threshold, stale = True, CERTIFY, 0
+    natural, tried_colamd, natural_fill, threshold, stale = True, False, 0, CERTIFY, 0
     kept, kept_residual = own, np.inf
     for _ in range(BLOCK_IMPROVEMENTS):
-        sub = mdp.select_rows(rows)
-        row = np.repeat(diagonal, np.diff(sub.indptr))
-        col = local[sub.indices]
-        inner = col >= 0
-        values[block] = 0.0
-        known = np.bincount(row, weights=sub.data * values[sub.indices], minlength=m)
-        # I - gamma P_bb, duplicates (a self-loop and the 1) summed
-        matrix = csc_array((np.concatenate([np.ones(m), -gamma * sub.data[inner]]),
-                            (np.concatenate([diagonal, row[inner]]),
-                             np.concatenate([diagonal, col[inner]]))), shape=(m, m))
-        try:
-            if natural:
-                # an M-matrix: elimination in the given order needs no pivots to be
-                # stable (no supernodes: with the little fill of such a block, 40 % faster)
-                lu = splu(matrix, permc_spec="NATURAL", diag_pivot_thresh=0.0, relax=1,
-                          panel_size=1)
-                # a factor far denser than the matrix (a graph without structure): a
-                # fill-reducing order and supernodes do better (half the time at 3,000)
-                natural = lu.L.nnz + lu.U.nnz <= DENSE_FILL * matrix.nnz
-            else:
-                lu = splu(matrix)
-            x = lu.solve(reward[rows] + gamma * known)
-        except RuntimeError:                     # singular: this strategy may never leave
-            x = np.full(m, np.nan)
-        if not np.all(np.isfinite(x)):
+        system = chosen_system(mdp, rows, block, values, gamma)
+        x, fill = lu_solve(system.matrix, reward[rows] + gamma * system.known, natural)
+        if not np.all(np.isfinite(x)):        # singular: this strategy may never leave
             values[block] = own
             return False
+        if natural and not tried_colamd and fill > DENSE_FILL * system.matrix.nnz:
+            natural, tried_colamd, natural_fill = False, True, fill
+        elif not natural and fill > natural_fill:
+            natural = True
         values[block] = x
         best, greedy = reachloops.bellman(csr, reward, gamma, allowed, maximise, values, block)
         gain = sign * (best - x) / np.maximum(1.0, np.abs(x))
         residual = float(np.max(gain, initial=0.0))
         if residual < kept_residual:
             kept, kept_residual, stale = x, residual, 0
-        elif threshold == ROUNDING:
+        elif threshold == POLISH_GAIN:
             stale += 1
             if stale == POLISH_PATIENCE:       # rounding makes rows flip: no better to come
                 break
@@ -596,7 +616,7 @@ def solve_block(mdp: MDP, reward: np.ndarray, gamma: float, allowed: np.ndarray,
         if not better.any() and threshold == CERTIFY:
             # settled to CERTIFY: rounds more take the gains above rounding, which a slowly
             # leaking block's proof needs, until the residual stops falling
-            threshold = ROUNDING
+            threshold = POLISH_GAIN
             better = gain > threshold
         if not better.any():
             break
