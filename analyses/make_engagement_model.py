@@ -12,6 +12,7 @@ researchers of what a model file can say, not a clinical claim: every number is 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -37,7 +38,9 @@ CHANGE_TO = {"photo": "Mid-Tiring", "music": "Mid-Fresh", "video": "High-Tiring"
 
 
 def sigmoid(z: float) -> float:
-    return 1.0 / (1.0 + np.exp(-z))
+    # math.exp, not numpy's: numpy's vectorised exp rounds differently from one release to
+    # the next, and the file must come out the same under any
+    return 1.0 / (1.0 + math.exp(-z))
 
 
 def engagement_row(action: str, e: int, f: int, kind: str) -> np.ndarray:
@@ -68,7 +71,8 @@ def tables(kind: str) -> dict[str, list[list[float]]]:
         for e in range(3):
             for f in range(3):
                 joint = np.outer(engagement_row(a, e, f, kind), fatigue_row(a, f, kind)).ravel()
-                joint = joint / joint.sum()     # exact to the last bit where the sum drifts
+                # a correctly rounded sum: the same in any order, so under any numpy
+                joint = joint / math.fsum(joint)
                 rows.append([float(p) for p in joint])
         out[a] = rows
     return out
