@@ -195,7 +195,7 @@ def test_graph_sets_and_depth_by_their_definitions(seed):
     import networkx as nx
 
     from rtplan.mdp import prob0a, prob0e, prob1a, prob1e
-    from rtplan.mdp.graph import depth
+    from rtplan.mdp.graph import depth, successors_first
     rng = np.random.default_rng(seed)
     n, k = int(rng.integers(2, 25)), int(rng.integers(1, 4))
     per = rng.integers(1, 4, n)
@@ -231,3 +231,11 @@ def test_graph_sets_and_depth_by_their_definitions(seed):
                 g.add_edge(s, t)
     want = nx.dag_longest_path_length(g) if nx.is_directed_acyclic_graph(g) else None
     assert depth(mdp) == want
+    # successors first: every state once, each after all its successors; None with a cycle
+    order = successors_first(mdp)
+    assert (order is None) == (want is None)
+    if order is not None:
+        assert sorted(order.tolist()) == list(range(n))
+        position = np.empty(n, dtype=int)
+        position[order] = np.arange(n)
+        assert all(position[t] < position[s] for s, t in g.edges)

@@ -383,6 +383,51 @@ def test_slowly_leaking_blocks_are_solved_exactly_and_proven(seed):
             assert np.all(np.abs(auto.values - theirs) <= auto.bound + 1e-9)
 
 
+def biased_walk_model(m: int, seed: int):
+    """A walk on states 0..m-1 and a goal, two rows per state that step left (from 0: into
+    the goal) with probability in [0.4, 0.6] and right otherwise (from m-1: back), a reward
+    per state in [0.5, 2]: one strongly connected block that leaks at one state only."""
+    from rtplan.mdp.explicit import ExplicitModel, RewardStructure
+    rng = np.random.default_rng(seed)
+    left = rng.uniform(0.4, 0.6, (m, 2))
+    state = np.repeat(np.arange(m), 2)
+    back = np.where(state == 0, m, state - 1)
+    ahead = np.where(state == m - 1, m - 2, state + 1)
+    rows = 2 * m
+    mdp = MDP.from_rows(np.append(state, m), np.append(np.tile([0, 1], m), 0),
+                        np.append(np.repeat(np.arange(rows), 2), rows),
+                        np.append(np.stack([back, ahead], axis=1).ravel(), m),
+                        np.append(np.stack([left.ravel(), 1 - left.ravel()], axis=1).ravel(),
+                                  1.0),
+                        np.zeros(2 * rows + 1), m + 1, gamma=1.0, initial=m - 1,
+                        labels={"goal": np.arange(m + 1) == m}, action_names=("a", "b"))
+    return ExplicitModel(mdp=mdp, rewards={"r": RewardStructure(
+        state=np.append(rng.uniform(0.5, 2.0, m), 0.0))})
+
+
+def test_a_block_whose_proof_the_rounding_defeats_is_taken_as_solved(monkeypatch):
+    """On a walk of 6,000 states that leaks only at one end, the guesses around the block's
+    exact solve fail by the sweeps' rounding (the values are ~1e17, a state far from the
+    leak does not fall within the sweeps a guess gets), and the iterate stands still.
+    ``auto`` takes the exact solve as the block's values, where it is a fixpoint to 1e-12,
+    saying so in the method, instead of iterating on without end; the answer is a fixpoint
+    of the Bellman operator, checked here row by row."""
+    from rtplan.mdp import reach
+    from rtplan.mdp.props.check import check
+    from rtplan.mdp.props.parse import parse_property
+    model = biased_walk_model(6000, 0)
+    monkeypatch.setattr(reach, "EXACT_LIMIT", 10)
+    found = check(model, parse_property('R{"r"}max=? [F "goal"]'))
+    assert "1 of them taken as solved" in found.method, found.method
+    assert found.iterations < 1000
+    mdp, v = model.mdp, found.values
+    q = model.rewards["r"].per_row(mdp) + np.bincount(
+        mdp.entry_row, weights=mdp.data * v[mdp.indices], minlength=mdp.n_rows)
+    best = np.maximum.reduceat(q, mdp.row_start[:-1])
+    inner = np.arange(mdp.n_states) < 6000
+    assert np.max(np.abs(best - v)[inner] / np.abs(v[inner])) <= 1e-12
+
+
 def test_a_block_too_large_to_factor_is_iterated(monkeypatch):
     """Where no block's LU fits the budget, ``auto`` iterates them, proven as before: no
     block solved exactly, the same bounds around the exact answer."""

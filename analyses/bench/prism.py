@@ -3,8 +3,8 @@ check of the same program, in one run.
 
 The consensus family (randomised consensus with a shared coin, stormpy's ``coin2.nm`` grown
 to N processes by renaming): the build at about 10^5, 10^6 and 2.4 10^6 states, and the whole
-job (build + two probability properties) at ``--whole`` (default 43,136, 104,576 and 327,936
-states; see docs/reference/properties.md). Targets (issue 28):
+job (build, two probability properties and the expected steps) at ``--whole`` (default
+43,136, 104,576 and 327,936 states; see docs/reference/properties.md). Targets (issue 28):
 rtplan's exploration + check >= 1x Storm's whole process; its build alone within 2x of
 Storm's build. The first build of a process loads the compiled loops; it is run once before
 timing.
@@ -20,10 +20,10 @@ import tempfile
 import time
 from pathlib import Path
 
-# the family's probability properties (its expected steps, R{"steps"}max=? [F "finished"],
-# are slower in rtplan than in Storm: docs/reference/properties.md)
+# the family's two probability properties and its expected steps
 QUERIES = ('Pmin=? [F "finished" & "all_coins_equal_1"]',
-           'Pmax=? [F "finished" & !"agree"]')
+           'Pmax=? [F "finished" & !"agree"]',
+           'R{"steps"}max=? [F "finished"]')
 
 
 def consensus(n: int) -> str:
@@ -104,7 +104,7 @@ def main() -> int:
             print(f"{f'N={n}, K={k}':>14} {states:>9} {build:>7.2f} {their_build:>7.2f} "
                   f"{their_build / build:>6.2f} {wholes}  {agree}")
     print("ratio = Storm's time / rtplan's (>= 1: rtplan no slower); whole = build + the "
-          "two properties")
+          "three properties")
     return 0
 
 

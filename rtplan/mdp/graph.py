@@ -238,13 +238,13 @@ def absorbing(mdp: MDP) -> np.ndarray:
 
 
 def successors_first(mdp: MDP) -> np.ndarray | None:
-    """The states in an order in which each comes after all its successors (the absorbing
-    states first), if the graph has no cycle but the absorbing states' self-loops; else
-    None. One pass over the states in this order decides any unbounded property."""
+    """The states in an order in which each comes after all its successors (depth-first
+    postorder), if the graph has no cycle but the absorbing states' self-loops; else None,
+    found at the first cycle met. One pass over the states in this order decides any
+    unbounded property."""
     from . import graphloops
-    offsets, into, source = mdp.rows_into_index
-    steps, order = graphloops.peeled(mdp.csr_arrays, offsets, into, source, absorbing(mdp))
-    return None if steps < 0 else order
+    order, acyclic = graphloops.postorder(mdp.csr_arrays, absorbing(mdp))
+    return order if acyclic else None
 
 
 def depth(mdp: MDP) -> int | None:

@@ -243,6 +243,53 @@ def peeled(csr, offsets, into, source, sink):
 
 
 @njit(cache=True, nogil=True)
+def postorder(csr, sink):
+    """The states in depth-first postorder (each after all its successors), and True, if
+    the graph has no cycle but the ``sink`` states' self-loops (a sink's rows are not
+    followed); else the part ordered and False, as soon as a path comes back to a state on
+    it. Needs no index of predecessors, and on a graph with cycles stops at the first one
+    (a random graph: after ~sqrt(n) states)."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
+    n = sink.size
+    colour = np.zeros(n, np.uint8)           # 0 unseen, 1 on the path, 2 done
+    order = np.empty(n, np.int64)
+    path = np.empty(n, np.int64)
+    entry = np.empty(n, np.int64)            # the next entry each state on the path follows
+    done = 0
+    for root in range(n):
+        if colour[root]:
+            continue
+        depth = 0
+        path[0], colour[root] = root, 1
+        entry[0] = indptr[row_start[root]]
+        while depth >= 0:
+            s = path[depth]
+            end = indptr[row_start[s + 1]]
+            j = entry[depth]
+            pushed = False
+            if not sink[s]:
+                while j < end:
+                    t = indices[j]
+                    j += 1
+                    if data[j - 1] <= 0 or colour[t] == 2:
+                        continue
+                    if colour[t] == 1:
+                        return order[:done], False
+                    entry[depth] = j
+                    depth += 1
+                    path[depth], colour[t] = t, 1
+                    entry[depth] = indptr[row_start[t]]
+                    pushed = True
+                    break
+            if not pushed:
+                colour[s] = 2
+                order[done] = s
+                done += 1
+                depth -= 1
+    return order, True
+
+
+@njit(cache=True, nogil=True)
 def _components(csr, state_ok, row_ok):
     """Strongly connected components of the graph of ``state_ok`` states along ``row_ok``
     rows (Tarjan's algorithm, with an explicit call stack): a component id per state (-1

@@ -530,6 +530,10 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     blocks = _runs(scc[states])
     lower, upper = values.copy(), values.copy()
     block, work, scale, centred, patient, solved = 0, 0, 1.0, False, -1, 0
+    # the block last solved exactly and its values; the blocks taken as solved
+    # (their residual, relative), where no sweep can prove bounds around the solve
+    settled: tuple[int, np.ndarray, np.ndarray] | None = None
+    unproven, residual = 0, 0.0
     budget = max_sweeps
     while True:
         block, work, scale, status = reachloops.verified_iteration(
@@ -537,11 +541,24 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
             precision, budget, block, work, scale, centred,
             STALL_SWEEPS if exact_blocks else 0, patient)
         if status == reachloops.STALLED:
-            members = block_order(mdp, states[blocks[block]:blocks[block + 1]])
-            centred = members is not None and \
-                solve_block(mdp, reward, gamma, allowed, maximise, members, values)
+            members = states[blocks[block]:blocks[block + 1]]
+            if settled is not None and settled[0] == block:
+                fixpoint = _settled(mdp, reward, gamma, allowed, maximise, settled, values)
+                if fixpoint is not None:
+                    lower[members], upper[members] = values[members], values[members]
+                    unproven, residual = unproven + 1, max(residual, fixpoint)
+                    block, centred, patient, settled = block + 1, False, -1, None
+                    continue
+                centred, patient = False, block          # iterate it, however long
+                continue
+            ordered = block_order(mdp, members)
+            centred = ordered is not None and \
+                solve_block(mdp, reward, gamma, allowed, maximise, ordered, values)
             solved += centred
-            patient = block
+            # a block solved exactly may stall once more (its guesses fail, the iterate
+            # stands still); one whose solve was refused is iterated to the end
+            settled = (block, members, values[members].copy()) if centred else None
+            patient = -1 if centred else block
             continue
         centred = False
         if status == reachloops.PROVEN:
@@ -560,12 +577,37 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     half = float(np.max((upper - lower)[states], initial=0.0)) / 2
     exact = (f"; {solved} of its strongly connected blocks centred on an exact solve"
              if solved else "")
+    if unproven:
+        exact += (f"; {unproven} of them taken as solved, exact up to rounding (relative "
+                  f"residual {residual:.1e}): a sweep's rounding exceeds what they leak, so "
+                  "no sweep proves bounds around them")
     return Reachability(values=values, lower=lower, upper=upper, rows=rows,
                         method=(f"optimistic value iteration, proven from both sides "
                                 f"({sweeps} sweeps{exact})"), algorithm="optimistic",
                         iterations=sweeps,
                         stopping_rule="guessed bounds proven by a sweep (T u <= u, T l >= l)",
-                        residual=half, bound=half)
+                        residual=max(half, residual * scale), bound=half)
+
+
+def _settled(mdp: MDP, reward: np.ndarray, gamma: float, allowed: np.ndarray,
+             maximise: bool, settled: tuple[int, np.ndarray, np.ndarray],
+             values: np.ndarray) -> float | None:
+    """A block's exact solve, ``settled = (block, its states, their values)``, put back into
+    ``values`` where it is a fixpoint of the Bellman operator (the others held at theirs)
+    to :data:`CERTIFY`: its largest residual relative to ``max(1, |v|)``; None (``values``
+    untouched) where it is not."""
+    from . import reachloops
+    _, members, solution = settled
+    kept = values[members].copy()
+    values[members] = solution
+    best, _ = reachloops.bellman(mdp.csr_arrays, reward, gamma, allowed, maximise, values,
+                                 members)
+    gap = float(np.max(np.abs(best - solution) / np.maximum(1.0, np.abs(solution)),
+                       initial=0.0))
+    if gap <= CERTIFY:
+        return gap
+    values[members] = kept
+    return None
 
 
 def solve_block(mdp: MDP, reward: np.ndarray, gamma: float, allowed: np.ndarray,

@@ -317,7 +317,7 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
     caller to solve it exactly; the next call, from that block (``start``) with
     ``centred``, guesses around the values it left there at once (the proof is the same
     sweeps of the same guesses: an exact solve only gives them a better centre), and
-    iterates on if that fails. Block ``patient`` never stalls.
+    iterates on if that fails (and may stall again). Block ``patient`` never stalls.
 
     ``lower`` and ``upper`` (in and out) hold the bounds of the blocks before ``start``,
     ``work`` the updates done before (the budget is ``max_sweeps`` sweeps over all
