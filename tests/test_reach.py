@@ -415,7 +415,8 @@ def test_a_block_whose_proof_the_rounding_defeats_is_taken_as_solved(monkeypatch
     from rtplan.mdp import reach
     from rtplan.mdp.props.check import check
     from rtplan.mdp.props.parse import parse_property
-    model = biased_walk_model(6000, 0)
+    walk = 6000
+    model = biased_walk_model(walk, 0)
     monkeypatch.setattr(reach, "EXACT_LIMIT", 10)
     found = check(model, parse_property('R{"r"}max=? [F "goal"]'))
     assert "1 of them taken as solved" in found.method, found.method
@@ -424,8 +425,8 @@ def test_a_block_whose_proof_the_rounding_defeats_is_taken_as_solved(monkeypatch
     q = model.rewards["r"].per_row(mdp) + np.bincount(
         mdp.entry_row, weights=mdp.data * v[mdp.indices], minlength=mdp.n_rows)
     best = np.maximum.reduceat(q, mdp.row_start[:-1])
-    inner = np.arange(mdp.n_states) < 6000
-    assert np.max(np.abs(best - v)[inner] / np.abs(v[inner])) <= 1e-12
+    inner = np.arange(mdp.n_states) < walk
+    assert np.max(np.abs(best - v)[inner] / np.abs(v[inner])) <= reach.CERTIFY
 
 
 def test_a_block_too_large_to_factor_is_iterated(monkeypatch):
