@@ -239,3 +239,48 @@ def test_graph_sets_and_depth_by_their_definitions(seed):
         position = np.empty(n, dtype=int)
         position[order] = np.arange(n)
         assert all(position[t] < position[s] for s, t in g.edges)
+
+
+@settings(max_examples=40)
+@given(st.integers(0, 10**6))
+def test_strongly_connected_components_against_networkx(seed):
+    """The components, over the chosen states and rows, are networkx's; each comes after
+    every component it leads to."""
+    import networkx as nx
+
+    from rtplan.mdp.graph import downstream_first
+    rng = np.random.default_rng(seed)
+    n, k = int(rng.integers(1, 60)), int(rng.integers(1, 4))
+    per = rng.integers(1, 4, n)
+    row_state = np.repeat(np.arange(n), per)
+    R = row_state.size
+    # mostly forward edges, some back: several components of several sizes
+    near = row_state[:, None] + rng.integers(-3, 6, (R, k))
+    targets = np.where(rng.random((R, k)) < 0.1, rng.integers(0, n, (R, k)),
+                       np.clip(near, 0, n - 1))
+    probs = rng.dirichlet(np.ones(k), R)
+    probs[rng.random((R, k)) < 0.2] = 0.0
+    probs[probs.sum(axis=1) == 0, 0] = 1.0
+    probs /= probs.sum(axis=1, keepdims=True)
+    mdp = MDP.from_rows(row_state, np.concatenate([np.arange(c) for c in per]),
+                        np.repeat(np.arange(R), k), targets.ravel(), probs.ravel(),
+                        np.zeros(R * k), n, gamma=1.0, initial=0)
+    inside = rng.random(n) < 0.8
+    rows = rng.random(R) < 0.8
+    order, component = downstream_first(mdp, inside, rows)
+    g = nx.DiGraph()
+    g.add_nodes_from(np.flatnonzero(inside).tolist())
+    for r in np.flatnonzero(rows & inside[row_state]):
+        for e in range(mdp.indptr[r], mdp.indptr[r + 1]):
+            if mdp.data[e] > 0 and inside[mdp.indices[e]]:
+                g.add_edge(int(row_state[r]), int(mdp.indices[e]))
+    found = {frozenset(np.flatnonzero(component == c).tolist())
+             for c in np.unique(component[inside])}
+    assert found == {frozenset(c) for c in nx.strongly_connected_components(g)}
+    assert np.all(component[~inside] == -1)
+    assert sorted(order.tolist()) == np.flatnonzero(inside).tolist()
+    position = np.empty(n, dtype=int)
+    position[order] = np.arange(order.size)
+    for s, t in g.edges:
+        if component[s] != component[t]:
+            assert component[t] < component[s] and position[t] < position[s]

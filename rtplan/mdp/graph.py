@@ -144,11 +144,16 @@ def end_components(mdp: MDP, inside: np.ndarray,
     MEC of each state numbered from 0 (-1 for a state in none) and the rows that stay in
     their state's MEC."""
     from . import graphloops
-    if rows is None:
-        rows = np.ones(mdp.n_rows, dtype=bool)
-    return graphloops.end_components(mdp.csr_arrays, mdp.row_state,
-                                     np.asarray(inside, dtype=bool),
-                                     np.asarray(rows, dtype=bool))
+    rows = np.ones(mdp.n_rows, dtype=bool) if rows is None else np.asarray(rows, dtype=bool)
+    # the states that can stay for ever first: a linear peel, where the decomposition
+    # splits into components round after round; on a model without an end component it
+    # leaves nothing, and the decomposition is not run
+    offsets, into, source = mdp.rows_into_index
+    may_stay = graphloops.staying(mdp.row_state, mdp.csr_arrays, offsets, into, source,
+                                  np.asarray(inside, dtype=bool), rows)
+    if not may_stay.any():
+        return np.full(mdp.n_states, -1), np.zeros(mdp.n_rows, dtype=bool)
+    return graphloops.end_components(mdp.csr_arrays, mdp.row_state, may_stay, rows)
 
 
 def attractor(mdp: MDP, target: np.ndarray, allowed: np.ndarray) -> np.ndarray:

@@ -127,17 +127,19 @@ def _drop(offsets, into, source, u, keep, leaving, allowed, stack, top):
 
 
 @njit(cache=True, nogil=True)
-def _peel(row_state, csr, offsets, into, source, u, keep):
+def _peel(row_state, csr, offsets, into, source, u, keep, row_ok):
     """Shrink ``u`` (in place) to its greatest subset in which every state outside ``keep``
-    has a row that stays in it: a row counts its entries that lead out of ``u``, a state its
-    rows with none; states go as their last such row goes, and with them, backwards, what
-    relied on them. Returns the counts, ``(leaving, allowed)``, for :func:`_drop` to go on
-    with."""
+    has a row (among the ``row_ok`` ones) that stays in it: a row counts its entries that
+    lead out of ``u`` (a row not ok starts at 1, so it never stays), a state its rows with
+    none; states go as their last such row goes, and with them, backwards, what relied on
+    them. Returns the counts, ``(leaving, allowed)``, for :func:`_drop` to go on with."""
     indptr, indices, data = csr.indptr, csr.indices, csr.data
     n = u.size
     leaving = np.zeros(row_state.size, np.int64)
     allowed = np.zeros(n, np.int64)
     for r in range(row_state.size):
+        if not row_ok[r]:
+            leaving[r] = 1
         for j in range(indptr[r], indptr[r + 1]):
             if data[j] > 0 and not u[indices[j]]:
                 leaving[r] += 1
@@ -155,13 +157,25 @@ def _peel(row_state, csr, offsets, into, source, u, keep):
 
 
 @njit(cache=True, nogil=True)
+def staying(row_state, csr, offsets, into, source, inside, row_ok):
+    """The greatest subset of ``inside`` in which every state has a ``row_ok`` row that
+    stays in it. Every end component of the sub-MDP lies in it, and it is empty only where
+    there is none: a strategy that keeps to such rows stays in the set for ever, so some of
+    its states form a closed class, an end component."""
+    u = inside.copy()
+    _peel(row_state, csr, offsets, into, source, u, np.zeros(u.size, np.bool_), row_ok)
+    return u
+
+
+@njit(cache=True, nogil=True)
 def prob0e(csr, row_state, offsets, into, source, target):
     """``(states, rows)``: the greatest set of non-target states in which every state has a
     row that stays in the set (P_min(reach target) = 0), and the first such row of each of
     them (elsewhere, the state's first row): a strategy that never leaves."""
     row_start = csr.row_start
     inside = ~target
-    leaving, _ = _peel(row_state, csr, offsets, into, source, inside, target)
+    leaving, _ = _peel(row_state, csr, offsets, into, source, inside, target,
+                       np.ones(row_state.size, np.bool_))
     rows = row_start[:-1].copy()
     for s in range(inside.size):
         if inside[s]:
@@ -186,7 +200,8 @@ def prob1e(csr, row_state, offsets, into, source, target, reach):
     row_start = csr.row_start
     n = target.size
     u = reach.copy()
-    leaving, allowed = _peel(row_state, csr, offsets, into, source, u, target)
+    leaving, allowed = _peel(row_state, csr, offsets, into, source, u, target,
+                             np.ones(row_state.size, np.bool_))
     stack = np.empty(n, np.int64)
     while True:
         rows = row_start[:-1].copy()
@@ -292,73 +307,87 @@ def postorder(csr, sink):
 @njit(cache=True, nogil=True)
 def _components(csr, state_ok, row_ok):
     """Strongly connected components of the graph of ``state_ok`` states along ``row_ok``
-    rows (Tarjan's algorithm, with an explicit call stack): a component id per state (-1
-    outside), ids in the order the components complete."""
+    rows (Pearce's variant of Tarjan's algorithm, "A space-efficient algorithm for finding
+    strongly connected components", IPL 2016, with an explicit call stack): a component id
+    per state (-1 outside), ids in the order the components complete.
+
+    One array, ``rindex``, holds a state's visit number while it is open and its
+    component's number, counted down from n - 1, once it is closed; the counts never meet,
+    so an edge into a closed component (or a state outside, marked n) lowers nothing. An
+    edge then reads one 4-byte entry at random, where Tarjan's reads three arrays: on large
+    graphs the time is the cache misses."""
     row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     n = state_ok.size
-    index = np.full(n, -1, np.int64)
-    low = np.zeros(n, np.int64)
-    comp = np.full(n, -1, np.int64)
-    on_stack = np.zeros(n, np.bool_)
-    stack = np.empty(n, np.int64)
+    if n >= 2**31 - 1:
+        raise ValueError("strongly connected components: at most 2**31 - 2 states")
+    rindex = np.zeros(n, np.int32)
+    for s in range(n):
+        if not state_ok[s]:
+            rindex[s] = n
+    root = np.zeros(n, np.bool_)
+    stack = np.empty(n, np.int64)          # open states whose component is not yet closed
     call_state = np.empty(n, np.int64)
     call_row = np.empty(n, np.int64)
     call_entry = np.empty(n, np.int64)
-    sp, counter, n_comp = 0, 0, 0
-    for root in range(n):
-        if not state_ok[root] or index[root] >= 0:
+    sp, index, closing = 0, 1, n - 1
+    for start in range(n):
+        if rindex[start] != 0:
             continue
-        index[root] = low[root] = counter
-        counter += 1
-        stack[sp] = root
-        sp += 1
-        on_stack[root] = True
-        call_state[0], call_row[0] = root, row_start[root]
-        call_entry[0] = indptr[row_start[root]]
-        depth_ = 1
-        while depth_:
-            v = call_state[depth_ - 1]
-            r, e = call_row[depth_ - 1], call_entry[depth_ - 1]
+        rindex[start], root[start] = index, True
+        index += 1
+        call_state[0], call_row[0] = start, row_start[start]
+        call_entry[0] = indptr[row_start[start]]
+        depth = 1
+        while depth:
+            v = call_state[depth - 1]
+            r, e = call_row[depth - 1], call_entry[depth - 1]
             child = -1
-            while r < row_start[v + 1] and child < 0:
+            while r < row_start[v + 1]:
                 if row_ok[r]:
                     while e < indptr[r + 1]:
                         w = indices[e]
                         e += 1
-                        if data[e - 1] <= 0 or not state_ok[w]:
+                        if data[e - 1] <= 0:
                             continue
-                        if index[w] < 0:
+                        seen = rindex[w]
+                        if seen == 0:
                             child = w
                             break
-                        if on_stack[w] and index[w] < low[v]:
-                            low[v] = index[w]
-                if child < 0:
-                    r += 1
-                    if r < row_start[v + 1]:
-                        e = indptr[r]
-            if child >= 0:                          # descend into w; resume v here later
-                call_row[depth_ - 1], call_entry[depth_ - 1] = r, e
-                index[child] = low[child] = counter
-                counter += 1
-                stack[sp] = child
-                sp += 1
-                on_stack[child] = True
-                call_state[depth_], call_row[depth_] = child, row_start[child]
-                call_entry[depth_] = indptr[row_start[child]]
-                depth_ += 1
-                continue
-            if low[v] == index[v]:
-                while True:
-                    sp -= 1
-                    w = stack[sp]
-                    on_stack[w] = False
-                    comp[w] = n_comp
-                    if w == v:
+                        if seen < rindex[v]:
+                            rindex[v], root[v] = seen, False
+                    if child >= 0:
                         break
-                n_comp += 1
-            depth_ -= 1
-            if depth_ and low[v] < low[call_state[depth_ - 1]]:
-                low[call_state[depth_ - 1]] = low[v]
+                r += 1
+                if r < row_start[v + 1]:
+                    e = indptr[r]
+            if child >= 0:                          # descend into it; resume v here later
+                call_row[depth - 1], call_entry[depth - 1] = r, e
+                rindex[child], root[child] = index, True
+                index += 1
+                call_state[depth], call_row[depth] = child, row_start[child]
+                call_entry[depth] = indptr[row_start[child]]
+                depth += 1
+                continue
+            if root[v]:                 # v closes its component: it and the states above it
+                index -= 1
+                while sp and rindex[v] <= rindex[stack[sp - 1]]:
+                    sp -= 1
+                    rindex[stack[sp]] = closing
+                    index -= 1
+                rindex[v] = closing
+                closing -= 1
+            else:
+                stack[sp] = v
+                sp += 1
+            depth -= 1
+            if depth:
+                u = call_state[depth - 1]
+                if rindex[v] < rindex[u]:
+                    rindex[u], root[u] = rindex[v], False
+    comp = np.full(n, -1, np.int64)
+    for s in range(n):
+        if state_ok[s]:
+            comp[s] = n - 1 - rindex[s]
     return comp
 
 
