@@ -186,6 +186,20 @@ def _naive_sets(mdp, target):
             "prob1a": ~as_mask(avoid), "prob1e": as_mask(u)}
 
 
+def _with_zero_entries(rng, per, targets):
+    """An MDP of ``per[s]`` rows in state s, row r's entries going to ``targets[r]`` with
+    random probabilities, about 20 % of them 0 (each row keeps one above 0)."""
+    R, k = targets.shape
+    probs = rng.dirichlet(np.ones(k), R)
+    probs[rng.random((R, k)) < 0.2] = 0.0
+    probs[probs.sum(axis=1) == 0, 0] = 1.0
+    probs /= probs.sum(axis=1, keepdims=True)
+    return MDP.from_rows(np.repeat(np.arange(per.size), per),
+                         np.concatenate([np.arange(c) for c in per]), np.repeat(np.arange(R), k),
+                         targets.ravel(), probs.ravel(), np.zeros(R * k), per.size, gamma=1.0,
+                         initial=0)
+
+
 @settings(max_examples=40)
 @given(st.integers(0, 10**6))
 def test_graph_sets_and_depth_by_their_definitions(seed):
@@ -208,13 +222,7 @@ def test_graph_sets_and_depth_by_their_definitions(seed):
     if dag:
         targets = np.minimum(n - 1, row_state[:, None] + 1 + rng.integers(0, 3, (R, k)))
     targets[sink[row_state]] = row_state[sink[row_state], None]
-    probs = rng.dirichlet(np.ones(k), R)
-    probs[rng.random((R, k)) < 0.2] = 0.0
-    probs[probs.sum(axis=1) == 0, 0] = 1.0
-    probs /= probs.sum(axis=1, keepdims=True)
-    mdp = MDP.from_rows(row_state, np.concatenate([np.arange(c) for c in per]),
-                        np.repeat(np.arange(R), k), targets.ravel(), probs.ravel(),
-                        np.zeros(R * k), n, gamma=1.0, initial=0)
+    mdp = _with_zero_entries(rng, per, targets)
     target = rng.random(n) < 0.2
     expected = _naive_sets(mdp, target)
     for name, f in (("prob0a", prob0a), ("prob0e", prob0e), ("prob1a", prob1a),
@@ -258,13 +266,7 @@ def test_strongly_connected_components_against_networkx(seed):
     near = row_state[:, None] + rng.integers(-3, 6, (R, k))
     targets = np.where(rng.random((R, k)) < 0.1, rng.integers(0, n, (R, k)),
                        np.clip(near, 0, n - 1))
-    probs = rng.dirichlet(np.ones(k), R)
-    probs[rng.random((R, k)) < 0.2] = 0.0
-    probs[probs.sum(axis=1) == 0, 0] = 1.0
-    probs /= probs.sum(axis=1, keepdims=True)
-    mdp = MDP.from_rows(row_state, np.concatenate([np.arange(c) for c in per]),
-                        np.repeat(np.arange(R), k), targets.ravel(), probs.ravel(),
-                        np.zeros(R * k), n, gamma=1.0, initial=0)
+    mdp = _with_zero_entries(rng, per, targets)
     inside = rng.random(n) < 0.8
     rows = rng.random(R) < 0.8
     order, component = downstream_first(mdp, inside, rows)
