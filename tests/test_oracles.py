@@ -186,6 +186,14 @@ def _naive_sets(mdp, target):
             "prob1a": ~as_mask(avoid), "prob1e": as_mask(u)}
 
 
+def _random_rows(rng, fewest, most):
+    """``(n, k, per, row_state)``: fewest to most - 1 states, 1 to 3 entries a row, 1 to 3
+    rows a state (``per``), each row's state."""
+    n, k = int(rng.integers(fewest, most)), int(rng.integers(1, 4))
+    per = rng.integers(1, 4, n)
+    return n, k, per, np.repeat(np.arange(n), per)
+
+
 def _with_zero_entries(rng, per, targets):
     """An MDP of ``per[s]`` rows in state s, row r's entries going to ``targets[r]`` with
     random probabilities, about 20 % of them 0 (each row keeps one above 0)."""
@@ -211,9 +219,7 @@ def test_graph_sets_and_depth_by_their_definitions(seed):
     from rtplan.mdp import prob0a, prob0e, prob1a, prob1e
     from rtplan.mdp.graph import depth, successors_first
     rng = np.random.default_rng(seed)
-    n, k = int(rng.integers(2, 25)), int(rng.integers(1, 4))
-    per = rng.integers(1, 4, n)
-    row_state = np.repeat(np.arange(n), per)
+    n, k, per, row_state = _random_rows(rng, 2, 25)
     R = row_state.size
     dag = rng.random() < 0.5                 # then edges only go forward (or to a sink)
     sink = rng.random(n) < 0.2
@@ -258,9 +264,7 @@ def test_strongly_connected_components_against_networkx(seed):
 
     from rtplan.mdp.graph import downstream_first
     rng = np.random.default_rng(seed)
-    n, k = int(rng.integers(1, 60)), int(rng.integers(1, 4))
-    per = rng.integers(1, 4, n)
-    row_state = np.repeat(np.arange(n), per)
+    n, k, per, row_state = _random_rows(rng, 1, 60)
     R = row_state.size
     # mostly forward edges, some back: several components of several sizes
     near = row_state[:, None] + rng.integers(-3, 6, (R, k))
