@@ -305,67 +305,80 @@ def postorder(csr, sink):
 
 
 @njit(cache=True, nogil=True)
+def _successors(csr, state_ok, row_ok):
+    """``(offsets, targets)``: each ``state_ok`` state's successors along its ``row_ok``
+    rows' positive entries, among the ``state_ok`` states (a repeat kept; int32), in one
+    pass in index order. A depth-first search then reads a state's successors from one
+    place, where the rows would send it to four arrays for each."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
+    n = state_ok.size
+    offsets = np.zeros(n + 1, np.int64)
+    targets = np.empty(indices.size, np.int32)
+    k = 0
+    for s in range(n):
+        if state_ok[s]:
+            for r in range(row_start[s], row_start[s + 1]):
+                if row_ok[r]:
+                    for j in range(indptr[r], indptr[r + 1]):
+                        t = indices[j]
+                        if data[j] > 0 and state_ok[t]:
+                            targets[k] = t
+                            k += 1
+        offsets[s + 1] = k
+    return offsets, targets[:k]
+
+
+@njit(cache=True, nogil=True)
 def _components(csr, state_ok, row_ok):
     """Strongly connected components of the graph of ``state_ok`` states along ``row_ok``
     rows (Pearce's variant of Tarjan's algorithm, "A space-efficient algorithm for finding
-    strongly connected components", IPL 2016, with an explicit call stack): a component id
-    per state (-1 outside), ids in the order the components complete.
+    strongly connected components", IPL 2016, with an explicit call stack, over
+    :func:`_successors`): a component id per state (-1 outside), ids in the order the
+    components complete.
 
     One array, ``rindex``, holds a state's visit number while it is open and its
     component's number, counted down from n - 1, once it is closed; the counts never meet,
-    so an edge into a closed component (or a state outside, marked n) lowers nothing. An
-    edge then reads one 4-byte entry at random, where Tarjan's reads three arrays: on large
-    graphs the time is the cache misses."""
-    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
+    so an edge into a closed component lowers nothing. An edge then reads one 4-byte entry
+    at random, where Tarjan's reads three arrays: on large graphs the time is the cache
+    misses."""
     n = state_ok.size
     if n >= 2**31 - 1:
         raise ValueError("strongly connected components: at most 2**31 - 2 states")
+    offsets, targets = _successors(csr, state_ok, row_ok)
     rindex = np.zeros(n, np.int32)
     for s in range(n):
         if not state_ok[s]:
-            rindex[s] = n
+            rindex[s] = n                  # never entered (no edge leads to it)
     root = np.zeros(n, np.bool_)
     stack = np.empty(n, np.int64)          # open states whose component is not yet closed
     call_state = np.empty(n, np.int64)
-    call_row = np.empty(n, np.int64)
-    call_entry = np.empty(n, np.int64)
+    call_next = np.empty(n, np.int64)      # the next successor each state on the path takes
     sp, index, closing = 0, 1, n - 1
     for start in range(n):
         if rindex[start] != 0:
             continue
         rindex[start], root[start] = index, True
         index += 1
-        call_state[0], call_row[0] = start, row_start[start]
-        call_entry[0] = indptr[row_start[start]]
+        call_state[0], call_next[0] = start, offsets[start]
         depth = 1
         while depth:
             v = call_state[depth - 1]
-            r, e = call_row[depth - 1], call_entry[depth - 1]
+            e, end = call_next[depth - 1], offsets[v + 1]
             child = -1
-            while r < row_start[v + 1]:
-                if row_ok[r]:
-                    while e < indptr[r + 1]:
-                        w = indices[e]
-                        e += 1
-                        if data[e - 1] <= 0:
-                            continue
-                        seen = rindex[w]
-                        if seen == 0:
-                            child = w
-                            break
-                        if seen < rindex[v]:
-                            rindex[v], root[v] = seen, False
-                    if child >= 0:
-                        break
-                r += 1
-                if r < row_start[v + 1]:
-                    e = indptr[r]
+            while e < end:
+                w = targets[e]
+                e += 1
+                seen = rindex[w]
+                if seen == 0:
+                    child = w
+                    break
+                if seen < rindex[v]:
+                    rindex[v], root[v] = seen, False
             if child >= 0:                          # descend into it; resume v here later
-                call_row[depth - 1], call_entry[depth - 1] = r, e
+                call_next[depth - 1] = e
                 rindex[child], root[child] = index, True
                 index += 1
-                call_state[depth], call_row[depth] = child, row_start[child]
-                call_entry[depth] = indptr[row_start[child]]
+                call_state[depth], call_next[depth] = child, offsets[child]
                 depth += 1
                 continue
             if root[v]:                 # v closes its component: it and the states above it
