@@ -217,7 +217,8 @@ def test_graph_sets_and_depth_by_their_definitions(seed):
     import networkx as nx
 
     from rtplan.mdp import prob0a, prob0e, prob1a, prob1e
-    from rtplan.mdp.graph import depth, successors_first
+    from rtplan.mdp.graph import absorbing, depth, successors_first
+    from rtplan.mdp.graphloops import absorbing_states
     rng = np.random.default_rng(seed)
     n, k, per, row_state = _random_rows(rng, 2, 25)
     R = row_state.size
@@ -245,6 +246,8 @@ def test_graph_sets_and_depth_by_their_definitions(seed):
                 g.add_edge(s, t)
     want = nx.dag_longest_path_length(g) if nx.is_directed_acyclic_graph(g) else None
     assert depth(mdp) == want
+    # the compiled test for absorbing states is the numpy one
+    np.testing.assert_array_equal(absorbing_states(mdp.csr_arrays), absorbing(mdp))
     # successors first: every state once, each after all its successors; None with a cycle
     order = successors_first(mdp)
     assert (order is None) == (want is None)

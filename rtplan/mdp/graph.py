@@ -251,7 +251,8 @@ def successors_first(mdp: MDP) -> np.ndarray | None:
     found at the first cycle met. One pass over the states in this order decides any
     unbounded property."""
     from . import graphloops
-    order, acyclic = graphloops.postorder(mdp.csr_arrays, absorbing(mdp))
+    order, acyclic = graphloops.postorder(mdp.csr_arrays,
+                                          graphloops.absorbing_states(mdp.csr_arrays))
     return order if acyclic else None
 
 
@@ -261,5 +262,6 @@ def depth(mdp: MDP) -> int | None:
     None if it has one."""
     from . import graphloops
     offsets, into, source = mdp.rows_into_index
-    steps, _ = graphloops.peeled(mdp.csr_arrays, offsets, into, source, absorbing(mdp))
+    steps, _ = graphloops.peeled(mdp.csr_arrays, offsets, into, source,
+                                 graphloops.absorbing_states(mdp.csr_arrays))
     return None if steps < 0 else int(steps)
