@@ -365,7 +365,7 @@ def _components(csr, state_ok, row_ok):
     rindex = np.zeros(n, np.int32)
     for s in range(n):
         if not state_ok[s]:
-            rindex[s] = n                  # never entered (no edge leads to it)
+            rindex[s] = n                  # outside: no search starts there
     root = np.zeros(n, np.bool_)
     stack = np.empty(n, np.int64)          # open states whose component is not yet closed
     call_state = np.empty(n, np.int64)

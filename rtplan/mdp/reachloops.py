@@ -411,8 +411,9 @@ def _adopt(block, values, lower, upper, held):
     """After a guess of which only one bound held (``held``: 1 the lower, -1 the upper),
     the iterate moves to that bound where it lies beyond it on the side it comes from:
     the bound is the extrapolation, proven to lie on the iterate's side of the fixpoint, and
-    the gain is kept instead of thrown away with the guess (on random models of 50,000
-    states, 20-30 % fewer sweeps at a precision of 1e-6, ~10 % at 1e-9). The fixpoint is unique
+    the gain is kept instead of thrown away with the guess (summed over four random models
+    of 50,000 states, 20-32 % fewer sweeps at a precision of 1e-6 and 9-10 % at 1e-9; not
+    fewer on every model). The fixpoint is unique
     and the iteration converges from any start: the move is for speed, the proof stays with
     the guesses. Whether any value moved."""
     moved = False
