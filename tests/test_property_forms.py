@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from rtplan.cli.main import main
@@ -84,11 +84,16 @@ def storm_lp_environment():
 
 
 def storm_all(path: Path, text: str) -> np.ndarray:
-    """Storm's (sound engine) value of a query in every state: numbers, or truth values."""
+    """Storm's value of a query in every state: numbers, or truth values. MDPs by the sound
+    engine (:func:`storm_lp_environment`); DTMCs by its exact environment's direct solvers,
+    since its sound iterative methods did not terminate on some long-run rewards (seed
+    124420 of 12 states, ``R=? [S]``: neither the sound nor the default environment)."""
     import stormpy
+    from stormpy import environments
     model = stormpy.build_model_from_drn(str(path))
-    result = stormpy.model_checking(model, stormpy.parse_properties(text)[0],
-                                    environment=storm_lp_environment())
+    env = environments.exact() if model.model_type.name == "DTMC" \
+        else storm_lp_environment()
+    result = stormpy.model_checking(model, stormpy.parse_properties(text)[0], environment=env)
     if result.is_qualitative():          # its truth values as the states that hold
         out = np.zeros(model.nr_states, dtype=bool)
         out[list(result.get_truth_values_vector())] = True
@@ -104,6 +109,7 @@ def agree(ours: np.ndarray, storm: np.ndarray) -> bool:
 @pytest.mark.oracle("stormpy")
 @settings(max_examples=12, deadline=None)
 @given(st.integers(0, 10**6), st.integers(3, 24), st.sampled_from(["mdp", "dtmc"]))
+@example(124420, 12, "dtmc")        # Storm's sound iterative methods do not end on it
 def test_every_new_form_equals_storm_in_every_state(tmp_path_factory, seed, n, kind):
     model = ec_model(seed, n, kind)
     path = tmp_path_factory.mktemp("ec") / "m.drn"
