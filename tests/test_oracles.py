@@ -218,7 +218,6 @@ def test_graph_sets_and_depth_by_their_definitions(seed):
 
     from rtplan.mdp import prob0a, prob0e, prob1a, prob1e
     from rtplan.mdp.graph import absorbing, depth, successors_first
-    from rtplan.mdp.graphloops import absorbing_states
     rng = np.random.default_rng(seed)
     n, k, per, row_state = _random_rows(rng, 2, 25)
     R = row_state.size
@@ -246,8 +245,12 @@ def test_graph_sets_and_depth_by_their_definitions(seed):
                 g.add_edge(s, t)
     want = nx.dag_longest_path_length(g) if nx.is_directed_acyclic_graph(g) else None
     assert depth(mdp) == want
-    # the compiled test for absorbing states is the numpy one
-    np.testing.assert_array_equal(absorbing_states(mdp.csr_arrays), absorbing(mdp))
+    # absorbing: every row a self-loop (a row of one entry only)
+    want_sink = np.array([all(mdp.indptr[r + 1] - mdp.indptr[r] == 1
+                              and mdp.indices[mdp.indptr[r]] == s
+                              for r in range(mdp.row_start[s], mdp.row_start[s + 1]))
+                          for s in range(n)])
+    np.testing.assert_array_equal(absorbing(mdp), want_sink)
     # successors first: every state once, each after all its successors; None with a cycle
     order = successors_first(mdp)
     assert (order is None) == (want is None)

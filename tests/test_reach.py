@@ -54,6 +54,35 @@ def clustered_mdp(seed: int, n: int):
 
 
 
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(2, 30))
+def test_a_targets_own_rows_change_nothing(seed, n):
+    """Reachability reads no row of a target state (its value is 1): on a model whose
+    targets lead on, cycles through them included, every graph set and every method's
+    values, bounds and strategy are those of the model with the targets made absorbing."""
+    from rtplan.mdp import prob0a, prob0e, prob1a, prob1e
+    from rtplan.mdp.reach import absorbing_at
+    mdp, _ = clustered_mdp(seed, n)
+    rng = np.random.default_rng(seed)
+    # the clusters' own rows (absorbing targets and traps among them) stay; the targets
+    # are drawn afresh, so that most of them lead on
+    target = rng.random(n) < 0.3
+    target[rng.integers(n)] = True
+    reduced, old_row = absorbing_at(mdp, target)
+    for f in (prob0a, prob0e, prob1a, prob1e):
+        np.testing.assert_array_equal(f(mdp, target), f(reduced, target), err_msg=f.__name__)
+    for maximise, method in itertools.product((True, False),
+                                              ("auto", "exact", "optimistic", "interval")):
+        ours = reach_probability(mdp, target, maximise, method, 1e-9)
+        copy = reach_probability(reduced, target, maximise, method, 1e-9)
+        for name in ("values", "lower", "upper"):
+            np.testing.assert_array_equal(getattr(ours, name), getattr(copy, name),
+                                          err_msg=f"{name} {maximise} {method}")
+        rows = np.where(old_row[copy.rows] >= 0, old_row[copy.rows], mdp.row_start[:-1])
+        np.testing.assert_array_equal(ours.rows, rows, err_msg=f"{maximise} {method}")
+        assert ours.method == copy.method
+
+
 def attained(mdp: MDP, rows: np.ndarray, target: np.ndarray) -> np.ndarray:
     """What the strategy ``rows`` achieves, exactly."""
     return absorption_probability(mdp.chain(rows), target)

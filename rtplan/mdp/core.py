@@ -135,6 +135,17 @@ class MDP:
         return np.repeat(np.arange(self.n_states), np.diff(self.row_start))
 
     @cached_property
+    def absorbing_states(self) -> np.ndarray:
+        """The states whose every row is a self-loop of probability 1 (bool, shape
+        (n_states,)); made once per MDP, in numpy (the command line's checks need no
+        compiler)."""
+        first = self.indptr[:-1]
+        loop = (self.indptr[1:] - first == 1) & (self.indices[first] == self.row_state)
+        # a count per state, not ``logical_and.reduceat``: that is slower by half on many states
+        return np.bincount(self.row_state[loop], minlength=self.n_states) == \
+            np.diff(self.row_start)
+
+    @cached_property
     def entry_row(self) -> np.ndarray:
         """The row of each entry."""
         return np.repeat(np.arange(self.n_rows), np.diff(self.indptr))

@@ -238,21 +238,20 @@ def layers_from_edges(n: int, src: np.ndarray, dst: np.ndarray, start: np.ndarra
 
 
 def absorbing(mdp: MDP) -> np.ndarray:
-    """States whose every row is a self-loop of probability 1 (bool, shape (n_states,))."""
-    first = mdp.indptr[:-1]
-    loop = (mdp.indptr[1:] - first == 1) & (mdp.indices[first] == mdp.row_state)
-    # a count per state, not ``logical_and.reduceat``: that is slower by half on many states
-    return np.bincount(mdp.row_state[loop], minlength=mdp.n_states) == np.diff(mdp.row_start)
+    """States whose every row is a self-loop of probability 1 (bool, shape (n_states,)):
+    :attr:`MDP.absorbing_states`."""
+    return mdp.absorbing_states
 
 
-def successors_first(mdp: MDP) -> np.ndarray | None:
+def successors_first(mdp: MDP, stop: np.ndarray | None = None) -> np.ndarray | None:
     """The states in an order in which each comes after all its successors (depth-first
     postorder), if the graph has no cycle but the absorbing states' self-loops; else None,
     found at the first cycle met. One pass over the states in this order decides any
-    unbounded property."""
+    unbounded property. ``stop``: states taken as absorbing too (their rows not followed:
+    a target, whose value does not depend on what follows it)."""
     from . import graphloops
-    order, acyclic = graphloops.postorder(mdp.csr_arrays,
-                                          graphloops.absorbing_states(mdp.csr_arrays))
+    sink = mdp.absorbing_states if stop is None else mdp.absorbing_states | stop
+    order, acyclic = graphloops.postorder(mdp.csr_arrays, sink)
     return order if acyclic else None
 
 
@@ -263,5 +262,5 @@ def depth(mdp: MDP) -> int | None:
     from . import graphloops
     offsets, into, source = mdp.rows_into_index
     steps, _ = graphloops.peeled(mdp.csr_arrays, offsets, into, source,
-                                 graphloops.absorbing_states(mdp.csr_arrays))
+                                 mdp.absorbing_states)
     return None if steps < 0 else int(steps)

@@ -258,23 +258,6 @@ def peeled(csr, offsets, into, source, sink):
 
 
 @njit(cache=True, nogil=True)
-def absorbing_states(csr):
-    """:func:`rtplan.mdp.graph.absorbing` in one compiled pass (for the searches that are
-    compiled anyway; that one stays in numpy for the command line's start-up)."""
-    row_start, indptr, indices = csr.row_start, csr.indptr, csr.indices
-    n = row_start.size - 1
-    sink = np.zeros(n, np.bool_)
-    for s in range(n):
-        loops = True
-        for r in range(row_start[s], row_start[s + 1]):
-            if indptr[r + 1] - indptr[r] != 1 or indices[indptr[r]] != s:
-                loops = False
-                break
-        sink[s] = loops
-    return sink
-
-
-@njit(cache=True, nogil=True)
 def postorder(csr, sink):
     """The states in depth-first postorder (each after all its successors), and True, if
     the graph has no cycle but the ``sink`` states' self-loops (a sink's rows are not

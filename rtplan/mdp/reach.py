@@ -268,6 +268,8 @@ def reach_probability(mdp: MDP, target: np.ndarray, maximise: bool, method: str 
     ----------
     mdp : MDP
     target : ndarray of bool, shape (n_states,)
+        No search or iteration reads a target state's rows (its value is 1): they need not
+        be made absorbing.
     maximise : bool
     method : {"auto", "exact", "optimistic", "interval"}
         ``auto``: exact up to :data:`EXACT_LIMIT` undecided states, optimistic value

@@ -309,11 +309,14 @@ def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool, numerics:
     reduced = None
     if bound is None or bound >= mdp.n_states:
         # with target and avoid made absorbing, a model whose only cycles are then absorbing
-        # states is decided within its depth (always < n_states): a longer bound says no more
-        reduced, old_row = absorbing_at(mdp, target | avoid)
-        order = successors_first(reduced)
+        # states is decided within its depth (always < n_states): a longer bound says no more.
+        # No search or iteration reads a target's rows (its value is 1), so only avoid
+        # states need a copy of the model
+        stop = target | avoid
+        reduced, old_row = absorbing_at(mdp, stop) if avoid.any() else (mdp, None)
+        order = successors_first(reduced, stop)
         if order is not None:
-            values, rows = _one_pass(mdp, order, absorbing(reduced), target.astype(float),
+            values, rows = _one_pass(mdp, order, absorbing(mdp) | stop, target.astype(float),
                                      np.zeros(mdp.n_rows), 1.0, maximise)
             return _Found(values=values, policy=rows, algorithm="backward-induction",
                           iterations=1, method=_ONE_PASS + (
@@ -343,11 +346,14 @@ def _steps_fit(mdp: MDP, steps: int, query: Query, memory: int | None) -> None:
               f"{mdp.n_states} states; this machine has {have / 2**30:.1f} GiB available")
 
 
-def _unbounded_reach(mdp: MDP, reduced: MDP, old_row, target, maximise: bool,
-                     numerics: Numerics):
-    """Unbounded reachability of ``target`` on ``reduced``, the model with target and avoid
-    made absorbing (:func:`rtplan.mdp.reach.absorbing_at`, ``old_row`` its rows in ``mdp``)."""
+def _unbounded_reach(mdp: MDP, reduced: MDP, old_row: np.ndarray | None, target,
+                     maximise: bool, numerics: Numerics):
+    """Unbounded reachability of ``target`` on ``reduced``: ``mdp`` itself, or (``old_row``
+    its rows in ``mdp``) the model with the avoid states made absorbing
+    (:func:`rtplan.mdp.reach.absorbing_at`)."""
     found = reach_probability(reduced, target, maximise, numerics.method, numerics.precision)
+    if old_row is None:
+        return _from_reach(found, found.rows)
     # a made-up self-loop stands for the state's first row
     rows = np.where(old_row[found.rows] >= 0, old_row[found.rows], mdp.row_start[:-1])
     return _from_reach(found, rows)
@@ -546,17 +552,17 @@ def _verified(mdp: MDP, reward, gamma: float, states_, allowed, maximise: bool,
 def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
                   maximise: bool, numerics: Numerics, nested: Nested):
     target = states(model, objective.target, query, nested)
-    reduced, _ = absorbing_at(mdp, target)
     reward = np.where(target[mdp.row_state], 0.0, reward)
-    order = successors_first(reduced)
+    # the target as absorbing: no search below reads its rows
+    order = successors_first(mdp, target)
     if order is not None:
         # infinite where a run may end outside the target: it spreads along the entries
-        values, rows = _one_pass(mdp, order, absorbing(reduced), np.where(target, 0.0, np.inf),
-                                 reward, 1.0, maximise)
+        values, rows = _one_pass(mdp, order, absorbing(mdp) | target,
+                                 np.where(target, 0.0, np.inf), reward, 1.0, maximise)
         return _Found(values=values, policy=rows, algorithm="backward-induction",
                       iterations=1, method=_ONE_PASS + ")")
     # infinite where the target may be missed: under some strategy (max) or all (min)
-    sure = (prob1a if maximise else prob1e)(reduced, target) | target
+    sure = (prob1a if maximise else prob1e)(mdp, target) | target
     if np.any(np.diff(mdp.row_start) > 1):
         return _reach_reward_cyclic(mdp, reward, target, sure, query, maximise, numerics)
     # a DTMC (one row per state)

@@ -158,11 +158,9 @@ def total_reward(mdp: MDP, reward: np.ndarray, maximise: bool) -> Solved:
                       iterations=found.iterations, converged=found.converged,
                       residual=found.residual, collapsed=found.collapsed)
     from ..graph import prob1e
-    from ..reach import absorbing_at
     zero, free = end_components(mdp, everywhere, reward == 0)
     target = zero >= 0
-    reduced, _ = absorbing_at(mdp, target)
-    sure = prob1e(reduced, target) | target
+    sure = prob1e(mdp, target) | target         # it reads no row of the target
     allowed = sure[mdp.row_state] & stays(mdp, sure) & ~target[mdp.row_state]
     found = min_reach_reward(mdp, np.where(target[mdp.row_state], 0.0, reward), target, sure,
                              allowed)
