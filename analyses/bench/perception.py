@@ -3,7 +3,8 @@ POMDP, in one run.
 
 1. The bundled model with emotion 80 %, confusion 75 % and relevance 90 % accurate: the
    product chain's compile, and the bounds' gap after 10 s and 60 s of refinement
-   (target, issue 27: within 1 % in 10 s). Its unrolled POMDP (the form Storm reads) is too
+   (target, issue 27: within 1 % in 10 s), and sessions of a strategy that tracks the exact
+   belief (which of the two bounds is loose). Its unrolled POMDP (the form Storm reads) is too
    large for a DRN file, so Storm is not run on it.
 2. The bundled model shortened (rounds x triggers below) with the same accuracies,
    undiscounted (Storm's POMDP analysis is undiscounted): rtplan's bounds with the time
@@ -42,6 +43,45 @@ def ours(model, time_limit: float):
     return session, built, bounds
 
 
+def belief_greedy(session, sessions: int, seed: int = 0):
+    """Which bound is loose: sessions of a strategy that tracks the exact belief and takes,
+    each round, the position best by a one-step look-ahead over the fast informed bound.
+    It has infinite memory (not a finite-state controller), so its mean is an estimate, not
+    a bound; returns the mean discounted return (the belief's expected reward each round,
+    observations drawn) and its standard error."""
+    import numpy as np
+
+    from rtplan.mdp.beliefs import dynamics_of
+    from rtplan.perception.report import observed_pomdp
+    pomdp = observed_pomdp(session)
+    informed = pomdp.informed_values()
+    members, slot = pomdp.classes
+    gamma, T = pomdp.finite.kernel.gamma, pomdp.finite.horizon
+    x0 = pomdp.finite.kernel.initial
+    rng = np.random.default_rng(seed)
+    dynamics: dict = {}
+    returns = np.zeros(sessions)
+    for n in range(sessions):
+        y, b = int(pomdp.observation[x0]), np.eye(members.shape[1])[slot[x0]]
+        for t in range(T):
+            dyn = dynamics.setdefault(y, dynamics_of(pomdp, y))
+            tau = np.einsum("c,cyjd->yjd", b, dyn.move)                # (Y, A, C)
+            mem = members[dyn.next_obs]
+            alpha = np.where((mem >= 0)[..., None], informed[t + 1, np.maximum(mem, 0)], 0.0)
+            # a position a class lacks is -inf in every member: nan-free by the mask
+            seen = np.where(np.isfinite(alpha).all(axis=1)[:, None, :],
+                            np.einsum("yjc,ycp->yjp", tau, np.nan_to_num(alpha, neginf=0.0)),
+                            -np.inf).max(axis=2)
+            j = int((b @ dyn.reward + gamma * seen.sum(axis=0)).argmax())
+            returns[n] += gamma ** t * float(b @ dyn.reward[:, j])
+            mass = tau[:, j].sum(axis=1)
+            if mass.sum() <= 0:
+                break
+            i = int(rng.choice(mass.size, p=mass / mass.sum()))
+            y, b = int(dyn.next_obs[i]), tau[i, j] / mass[i]
+    return float(returns.mean()), float(returns.std(ddof=1) / np.sqrt(sessions))
+
+
 def storm(session, folder: Path, resolution: int):
     import stormpy
     import stormpy.io
@@ -67,6 +107,8 @@ def main() -> int:
                         help="rounds x triggers of the shortened models (default 3x2,4x2,6x2)")
     parser.add_argument("--resolution", type=int, default=4,
                         help="Storm's discretisation resolution (default 4)")
+    parser.add_argument("--sessions", type=int, default=4000,
+                        help="sessions of the belief-tracking strategy (default 4000)")
     args = parser.parse_args()
     from rtplan.model import load_model
     bundled = load_model()
@@ -78,6 +120,9 @@ def main() -> int:
               f"[{b.lower:.6g}, {b.upper:.6g}], gap {100 * b.gap / abs(b.upper):.2f} % "
               f"(target 1 % in 10 s); fully observed {b.mdp_upper:.6g}, informed "
               f"{b.informed_upper:.6g}")
+    mean, se = belief_greedy(session, args.sessions)
+    print(f"   a belief-tracking strategy, greedy on the fast informed bound (an estimate, "
+          f"not a bound): {mean:.4g} +- {se:.2g} over {args.sessions} sessions")
     print("2. shortened, undiscounted, beside Storm")
     print(f"   {'size':>5} {'ours':>22} {'s':>6} {'storm':>22} {'s':>6} {'gap ours':>9} "
           f"{'gap storm':>9}")
