@@ -16,7 +16,7 @@ from helpers import (
     storm_drn_values,
     storm_prism_values,
 )
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from rtplan import compile_episodic, load_model
@@ -82,6 +82,7 @@ def test_random_shapes_against_storm_on_the_drn_and_prism_exports(tmp_path, caps
 
 @settings(max_examples=6, deadline=None)
 @given(st.integers(0, 10**6), st.floats(0.1, 0.9))
+@example(1618, 0.5)      # the least cost is the unconstrained one's, 1 ulp apart by two passes
 def test_random_shapes_constrained_optimum_and_front_equal_the_occupancy_lp(
         tmp_path_factory, seed, share):
     from rtplan.mdp.constrained import pareto_front

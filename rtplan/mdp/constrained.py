@@ -95,6 +95,10 @@ def lagrangian(h: FiniteHorizon, reward: np.ndarray, cost: np.ndarray, budget: f
     free = solve(0.0)                          # the unconstrained optimum (cheapest of ties)
     cheap = solve(None)                        # the cheapest strategy (best of ties)
     steps, low_cost = 2, cheap.cost
+    # a budget within the sums' rounding of the least cost is that cost: the least cost found
+    # by another pass (a minimum of the cost alone) can differ from this one's in its last bit
+    if budget < low_cost <= budget + TIE * max(1.0, abs(budget)):
+        budget = low_cost
     if free.cost <= budget:
         return ConstrainedResult(feasible=True, value=free.reward, cost=free.cost,
                                  strategies=(free,), weights=(1.0,), multiplier=0.0,
