@@ -13,8 +13,9 @@ and a controller that attains the lower one (:func:`belief_bounds`).
   next observation the one best at tau), and its exact values on b's class. The seed is a
   strategy on observations improved by PSDP (:func:`~.pomdp.improved_positions`).
 * **Search.** First a breadth sweep: beliefs met by sessions that act greedily on the
-  informed bound (drawn with ``seed``), backed up from the last round to the first; then
-  trials as in HSVI (Smith and Simmons 2004): from the initial belief, the position best for
+  upper bound (drawn with ``seed``, for a share of the time left), backed up from the last
+  round to the first; then trials as in HSVI (Smith and Simmons 2004): from the initial
+  belief, the position best for
   the upper bound, the observation whose weighted gap exceeds its share ``eps * gamma**-t``
   the most, both bounds backed up on the way back. Stops when the gap at the initial belief
   is within the target, when no belief's gap exceeds its share, or at the time limit; the
@@ -36,6 +37,23 @@ from .pomdp import Controller, FinitePOMDP, improved_positions
 
 ROUNDING = 1e-12     # relative: a gap this small is the bounds' rounding, not a gap
 TRIALS_PER_SWEEP = 10
+# Breadth sweeps are sized to fit in this share of the time left: a sweep cut short by the
+# deadline loses its first rounds, which the initial belief's bounds rest on, and more
+# sessions did better than more sweeps or trials (the bundled model with noisy perception,
+# 10 s: 50 sessions a sweep, 19.1 % gap; 200, 18.4 %; 500, 17.5 %). The first draws at most
+# FIRST_SESSIONS, for as long as backing up what they meet would take FIRST_RATIO times as
+# long (measured there: 2.75); each later one doubles, keeps or halves the count of the
+# one before, by its time times GROWTH (more points make each backup slower)
+BREADTH = 0.8
+FIRST_SESSIONS = 500
+FIRST_RATIO = 4.0
+GROWTH = 1.5
+# no PSDP sweep of the seed starts after this share of the time limit: the search raises the
+# lower bound past the seed, and the breadth sweeps gain more from the time (the bundled model
+# with noisy perception: 7.89, then 20.07, 20.76 and 20.77 after PSDP sweeps of 1.2, 0.8 and
+# 1.0 s)
+SEEDING = 0.2
+STALE = 32           # sessions in a row that meet no new belief: the sweep has met them all
 
 
 @dataclass(frozen=True)
@@ -285,14 +303,23 @@ class _Search:
         return look
 
     def sweep(self, b0: np.ndarray, y0: int, sessions: int, rng: np.random.Generator,
-              deadline: float, eps: float) -> None:
-        """Back up, last round first, the beliefs that ``sessions`` sessions meet acting
-        greedily on the upper bound, where the gap exceeds its share ``eps * gamma**-t``."""
+              meet_until: float, deadline: float, eps: float) -> tuple[int, float]:
+        """Back up, last round first, the beliefs that sessions acting greedily on the upper
+        bound meet, where the gap exceeds its share ``eps * gamma**-t``: at most ``sessions``
+        of them, drawn until ``meet_until`` (a ``time.perf_counter()``), or until
+        :data:`STALE` sessions in a row meet no belief not met before. Returns how many
+        sessions it drew and the seconds it took (inf if the deadline cut it short)."""
+        began = time.perf_counter()
         met: list[dict[bytes, tuple[int, np.ndarray]]] = [{} for _ in range(self.horizon)]
-        for _ in range(sessions):
+        stale, drawn = 0, 0
+        while drawn < sessions:
+            drawn += 1
             t, y, b = 0, y0, b0
+            new = False
             while t < self.horizon:
-                met[t].setdefault(np.round(b, 12).tobytes() + y.to_bytes(8, "little"), (y, b))
+                key = np.round(b, 12).tobytes() + y.to_bytes(8, "little")
+                if key not in met[t]:
+                    met[t][key], new = (y, b), True
                 dyn = self.dynamics_at(y)
                 tau = np.einsum("c,cyjd->yjd", b, dyn.move)
                 upper = b @ dyn.reward + self.gamma * self.points.value(
@@ -301,15 +328,17 @@ class _Search:
                 mass = tau[:, j].sum(axis=1)
                 i = int(rng.choice(mass.size, p=mass / mass.sum()))
                 t, y, b = t + 1, int(dyn.next_obs[i]), tau[i, j] / mass[i]
-            if time.perf_counter() > deadline:
+            stale = 0 if new else stale + 1
+            if time.perf_counter() > meet_until or stale >= STALE:
                 break
         for t in range(self.horizon - 1, -1, -1):
             for y, b in met[t].values():
                 if time.perf_counter() > deadline:
-                    return
+                    return drawn, float("inf")
                 lower, upper = self.bounds_at(t, y, b)
                 if upper - lower > eps * self.gamma ** -t:
                     self.backup(t, y, b)
+        return drawn, time.perf_counter() - began
 
     def trial(self, b0: np.ndarray, y0: int, eps: float) -> None:
         path: list[tuple[int, int, np.ndarray]] = []
@@ -361,7 +390,7 @@ class _Search:
 
 
 def belief_bounds(pomdp: FinitePOMDP, seed_positions: np.ndarray, gap: float = 0.01,
-                  time_limit: float = 10.0, relative: bool = True, sessions: int = 50,
+                  time_limit: float = 10.0, relative: bool = True, sessions: int = 4096,
                   seed: int = 0,
                   progress: Callable[[float, float], None] | None = None) -> BeliefBounds:
     """Bounds on the best observation-based strategy's value from the initial state (see the
@@ -378,7 +407,8 @@ def belief_bounds(pomdp: FinitePOMDP, seed_positions: np.ndarray, gap: float = 0
     time_limit : float
         Seconds; the bounds hold whenever the search stops.
     sessions : int
-        Sessions whose beliefs each breadth sweep backs up.
+        At most this many sessions' beliefs a breadth sweep backs up (each is sized to the
+        time left: :data:`BREADTH`).
     seed : int
         Their random stream (the same seed gives the same bounds, given the same time).
     progress : callable, optional
@@ -390,7 +420,7 @@ def belief_bounds(pomdp: FinitePOMDP, seed_positions: np.ndarray, gap: float = 0
     mdp_values = pomdp.corner_values()
     informed = pomdp.informed_values()
     seed_positions, _ = improved_positions(pomdp, seed_positions,
-                                           deadline=began + time_limit / 3)
+                                           deadline=began + SEEDING * time_limit)
     seed_values = pomdp.values(seed_positions)
     search = _Search(pomdp, informed, seed_values, seed_positions)
     members, slot = pomdp.classes
@@ -407,11 +437,15 @@ def belief_bounds(pomdp: FinitePOMDP, seed_positions: np.ndarray, gap: float = 0
     if progress is not None:
         progress(start_lower, informed_upper)
     rng = np.random.default_rng(seed)
+    width, first = min(FIRST_SESSIONS, sessions), True
     trials = 0
     lower, upper = start_lower, informed_upper
     while upper - lower > target_of(upper) and time.perf_counter() < deadline:
         # breadth (the beliefs sessions meet) then depth (where the gap is), in turn
-        search.sweep(b0, y0, sessions, rng, deadline, target_of(upper))
+        now = time.perf_counter()
+        meet_until = now + BREADTH * (deadline - now) / (1 + FIRST_RATIO) if first else deadline
+        drawn, took = search.sweep(b0, y0, width, rng, meet_until, deadline, target_of(upper))
+        first = False
         done = search.backups
         for _ in range(TRIALS_PER_SWEEP):
             lower, upper = search.bounds_at(0, y0, b0)
@@ -424,6 +458,9 @@ def belief_bounds(pomdp: FinitePOMDP, seed_positions: np.ndarray, gap: float = 0
             progress(lower, upper)
         if search.backups == done and trials:   # no belief left whose gap exceeds its share
             break
+        room = BREADTH * (deadline - time.perf_counter())
+        width = min(sessions, 2 * drawn) if 2 * GROWTH * took <= room else \
+            drawn if GROWTH * took <= room else max(1, drawn // 2)
     target = target_of(upper)
     controller = search.controller(y0, b0)
     return BeliefBounds(lower=controller.value, upper=upper, mdp_upper=float(mdp_values[0, x0]),
