@@ -13,13 +13,12 @@ and a controller that attains the lower one (:func:`belief_bounds`).
   next observation the one best at tau), and its exact values on b's class. The seed is a
   strategy on observations improved by PSDP (:func:`~.pomdp.improved_positions`).
 * **Search.** First a breadth sweep: beliefs met by sessions that act greedily on the
-  upper bound (drawn with ``seed``, for a share of the time left), backed up from the last
-  round to the first; then trials as in HSVI (Smith and Simmons 2004): from the initial
-  belief, the position best for
-  the upper bound, the observation whose weighted gap exceeds its share ``eps * gamma**-t``
-  the most, both bounds backed up on the way back. Stops when the gap at the initial belief
-  is within the target, when no belief's gap exceeds its share, or at the time limit; the
-  bounds hold whenever it stops.
+  upper bound (drawn with ``seed``, as many as the time left can back up), backed up from
+  the last round to the first; then trials as in HSVI (Smith and Simmons 2004): from the
+  initial belief, the position best for the upper bound, the observation whose weighted gap
+  exceeds its share ``eps * gamma**-t`` the most, both bounds backed up on the way back; in
+  turn. Stops when the gap at the initial belief is within the target, when no belief's gap
+  exceeds its share, or at the time limit; the bounds hold whenever it stops.
 
 Plans and points are kept per (round, group): the observations of a group have the same rows
 (:attr:`FinitePOMDP.groups`), so their values are one function of the belief.
