@@ -217,7 +217,7 @@ def test_graph_sets_and_depth_by_their_definitions(seed):
     import networkx as nx
 
     from rtplan.mdp import prob0a, prob0e, prob1a, prob1e
-    from rtplan.mdp.graph import absorbing, depth, successors_first
+    from rtplan.mdp.graph import depth, successors_first
     rng = np.random.default_rng(seed)
     n, k, per, row_state = _random_rows(rng, 2, 25)
     R = row_state.size
@@ -250,7 +250,7 @@ def test_graph_sets_and_depth_by_their_definitions(seed):
                               and mdp.indices[mdp.indptr[r]] == s
                               for r in range(mdp.row_start[s], mdp.row_start[s + 1]))
                           for s in range(n)])
-    np.testing.assert_array_equal(absorbing(mdp), want_sink)
+    np.testing.assert_array_equal(mdp.absorbing_states, want_sink)
     # successors first: every state once, each after all its successors; None with a cycle
     order = successors_first(mdp)
     assert (order is None) == (want is None)

@@ -98,9 +98,8 @@ def rewarded(model):
 
     from rtplan.mdp import MDP
     from rtplan.mdp.explicit import ExplicitModel, RewardStructure
-    from rtplan.mdp.graph import absorbing
     base = model.mdp
-    done = absorbing(base) | base.labels["goal"]
+    done = base.absorbing_states | base.labels["goal"]
     return ExplicitModel(
         mdp=MDP(row_start=base.row_start, row_action=base.row_action, indptr=base.indptr,
                 indices=base.indices, data=base.data, entry_reward=base.entry_reward,

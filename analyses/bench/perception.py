@@ -51,7 +51,7 @@ def belief_greedy(session, sessions: int, seed: int = 0):
     observations drawn) and its standard error."""
     import numpy as np
 
-    from rtplan.mdp.beliefs import dynamics_of
+    from rtplan.mdp.beliefs import dynamics_of, informed_bound
     from rtplan.perception.report import observed_pomdp
     pomdp = observed_pomdp(session)
     informed = pomdp.informed_values()
@@ -66,12 +66,7 @@ def belief_greedy(session, sessions: int, seed: int = 0):
         for t in range(T):
             dyn = dynamics.setdefault(y, dynamics_of(pomdp, y))
             tau = np.einsum("c,cyjd->yjd", b, dyn.move)                # (Y, A, C)
-            mem = members[dyn.next_obs]
-            alpha = np.where((mem >= 0)[..., None], informed[t + 1, np.maximum(mem, 0)], 0.0)
-            # a position a class lacks is -inf in every member: nan-free by the mask
-            seen = np.where(np.isfinite(alpha).all(axis=1)[:, None, :],
-                            np.einsum("yjc,ycp->yjp", tau, np.nan_to_num(alpha, neginf=0.0)),
-                            -np.inf).max(axis=2)
+            seen, _ = informed_bound(informed, members, t + 1, dyn.next_obs, tau)
             j = int((b @ dyn.reward + gamma * seen.sum(axis=0)).argmax())
             returns[n] += gamma ** t * float(b @ dyn.reward[:, j])
             mass = tau[:, j].sum(axis=1)

@@ -188,6 +188,23 @@ class _Plans:
         self.successors[key].append(successors)
 
 
+def informed_bound(informed: np.ndarray, members: np.ndarray, t: int, ys: np.ndarray,
+                   tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The fast informed bound at round t: at each ``tau[i, j]`` (shape (Y, A, C),
+    unnormalised) of observation ``ys[i]``, ``max_p tau[i, j] . alpha_t(., p)`` over the
+    positions p its class has (shape (Y, A)), and its value at each corner of those classes
+    (shape (Y, C); 0 past a class's size). ``informed`` is
+    :meth:`FinitePOMDP.informed_values`, ``members`` :attr:`FinitePOMDP.classes`' first."""
+    mem = members[ys]
+    alpha = informed[t, np.maximum(mem, 0)]                             # (Y, C, positions)
+    alpha = np.where((mem >= 0)[..., None], alpha, 0.0)
+    has = np.asarray(np.isfinite(alpha).all(axis=1))                   # (Y, positions)
+    alpha = np.where(has[:, None, :], alpha, 0.0)
+    bound = np.where(has[:, None, :], np.einsum("yjc,ycp->yjp", tau, alpha), -np.inf).max(axis=2)
+    corner = np.where(has[:, None, :], alpha, -np.inf).max(axis=2)
+    return bound, np.where(mem >= 0, corner, 0.0)
+
+
 class _Points:
     """The upper bound: per (round, group) the stored beliefs and their values, over the fast
     informed bound's alpha vectors and corners."""
@@ -202,15 +219,7 @@ class _Points:
     def value(self, t: int, ys: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """The bound at each ``tau[i, j]`` (shape (Y, A, C), unnormalised) of observation
         ``ys[i]``: shape (Y, A)."""
-        mem = self.members[ys]
-        alpha = self.informed[t, np.maximum(mem, 0)]                    # (Y, C, positions)
-        alpha = np.where((mem >= 0)[..., None], alpha, 0.0)
-        has = np.asarray(np.isfinite(alpha).all(axis=1))               # (Y, positions)
-        alpha = np.where(has[:, None, :], alpha, 0.0)
-        informed = np.where(has[:, None, :], np.einsum("yjc,ycp->yjp", tau, alpha), -np.inf)
-        bound = informed.max(axis=2)
-        corner = np.where(has[:, None, :], alpha, -np.inf).max(axis=2)  # (Y, C)
-        corner = np.where(mem >= 0, corner, 0.0)
+        bound, corner = informed_bound(self.informed, self.members, t, ys, tau)
         base = np.einsum("yjc,yc->yj", tau, corner)
         groups = self.group[ys]
         for g in np.unique(groups):

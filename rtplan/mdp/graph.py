@@ -237,12 +237,6 @@ def layers_from_edges(n: int, src: np.ndarray, dst: np.ndarray, start: np.ndarra
     return layers
 
 
-def absorbing(mdp: MDP) -> np.ndarray:
-    """States whose every row is a self-loop of probability 1 (bool, shape (n_states,)):
-    :attr:`MDP.absorbing_states`."""
-    return mdp.absorbing_states
-
-
 def successors_first(mdp: MDP, stop: np.ndarray | None = None) -> np.ndarray | None:
     """The states in an order in which each comes after all its successors (depth-first
     postorder), if the graph has no cycle but the absorbing states' self-loops; else None,

@@ -92,8 +92,7 @@ class FiniteHorizon:
         """The states in which a run is over (``final``, or every row a self-loop)."""
         if self.final is not None:
             return self.final
-        from .graph import absorbing
-        return absorbing(self.kernel)
+        return self.kernel.absorbing_states
 
     def at_end(self, values: np.ndarray) -> np.ndarray:
         """The values at the horizon of what each state becomes there.

@@ -44,7 +44,7 @@ import numpy as np
 from ..core import MDP
 from ..errors import PropertyError
 from ..explicit import ExplicitModel
-from ..graph import absorbing, attractor, depth, prob1a, prob1e, stays, successors_first
+from ..graph import attractor, depth, prob1a, prob1e, stays, successors_first
 from ..horizon import FiniteHorizon
 from ..reach import (
     AUTO_SWEEPS,
@@ -316,7 +316,7 @@ def _until(model, mdp: MDP, path: Until, query: Query, maximise: bool, numerics:
         reduced, old_row = absorbing_at(mdp, stop) if avoid.any() else (mdp, None)
         order = successors_first(reduced, stop)
         if order is not None:
-            values, rows = _one_pass(mdp, order, absorbing(mdp) | stop, target.astype(float),
+            values, rows = _one_pass(mdp, order, mdp.absorbing_states | stop, target.astype(float),
                                      np.zeros(mdp.n_rows), 1.0, maximise)
             return _Found(values=values, policy=rows, algorithm="backward-induction",
                           iterations=1, method=_ONE_PASS + (
@@ -486,7 +486,7 @@ def _cumulative(mdp: MDP, reward: np.ndarray, bound: int, query: Query, maximise
     terminal = np.zeros(mdp.n_states)
     method = "backward induction"
     if steps is not None:
-        sink = absorbing(mdp)
+        sink = mdp.absorbing_states
         g, _ = mdp.group_max(reward, minimise=not maximise)
         terminal = np.where(sink, (bound - steps) * g, 0.0)
         method += (f" over the model's depth ({_steps(steps)}, which the bound exceeds; then "
@@ -509,7 +509,7 @@ def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool,
     order = successors_first(mdp)
     if order is not None:
         g, _ = mdp.group_max(reward, minimise=not maximise)
-        sink = absorbing(mdp)
+        sink = mdp.absorbing_states
         values, rows = _one_pass(mdp, order, sink, np.where(sink, g / (1.0 - gamma), 0.0),
                                  reward, gamma, maximise)
         return _Found(values=values, policy=rows, algorithm="backward-induction",
@@ -557,7 +557,7 @@ def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
     order = successors_first(mdp, target)
     if order is not None:
         # infinite where a run may end outside the target: it spreads along the entries
-        values, rows = _one_pass(mdp, order, absorbing(mdp) | target,
+        values, rows = _one_pass(mdp, order, mdp.absorbing_states | target,
                                  np.where(target, 0.0, np.inf), reward, 1.0, maximise)
         return _Found(values=values, policy=rows, algorithm="backward-induction",
                       iterations=1, method=_ONE_PASS + ")")
