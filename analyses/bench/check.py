@@ -14,9 +14,8 @@ the answers agree.
   on both sides, against Storm's default engine and its sound one (interval iteration);
   and on the 20 % one with a reward per state, ``R{"r"}max=?`` and ``R{"r"}min=?`` until a goal
   or a trap, and ``R{"r"}max=? [Cdiscount=0.99]``; the long-run averages
-  ``R{"r"}max=? [LRA]`` and ``min`` (up to 20,000 states), ``R{"r"}max=? [I=100]`` and a nested
-  ``Pmax=? [F Pmin>=0.5 [F "done"]]`` (Storm's sound engine there with linear programming
-  as its min-max method); the reach and reward queries on a chain of strongly
+  ``R{"r"}max=? [LRA]`` and ``min``, ``R{"r"}max=? [I=100]`` and a nested
+  ``Pmax=? [F Pmin>=0.5 [F "done"]]``; the reach and reward queries on a chain of strongly
   connected layers of 50 states (``--states`` in all), numbered breadth-first;
 * the whole `rtplan check` process against a bare `python -c "import numpy, scipy"`, with
   rtplan's bytecode compiled first (as any first run leaves it).
@@ -178,13 +177,7 @@ def main(argv=None) -> int:
     sound.solver().min_max().precision = stormpy.Rational(1e-9)
     imported = []
 
-    # Storm's sound engine did not terminate on some long-run queries with its default
-    # (optimistic) method; with linear programming as its min-max method it does
-    sound_lp = stormpy.environments.sound()
-    sound_lp.solver().min_max().precision = stormpy.Rational(1e-9)
-    sound_lp.solver().min_max().method = stormpy.environments.MinMaxMethod.LINEAR_PROGRAMMING
-
-    def time_imported(name, model, queries, sound=sound):
+    def time_imported(name, model, queries):
         """Each query on ``model`` by rtplan (1e-9 and 1e-6) and Storm (default, sound),
         parsing excluded; a row each in ``imported``."""
         path = folder / "imported.drn"
@@ -215,12 +208,10 @@ def main(argv=None) -> int:
     time_imported(f"{args.states} states, 20% traps", big, reach)
     # expected rewards on the 20 % model (every path ends in a goal or a trap)
     time_imported(f"{args.states} states", rewarded(big), rewards)
-    # the forms of the end components and the nested ones, on the same 20 % model; the
-    # long-run rows up to 20,000 states (Storm's sound LP engine took 78 s on 5,000 here)
-    long_run = ('R{"r"}max=? [LRA]', 'R{"r"}min=? [LRA]') if args.states <= 20_000 else ()
+    # the forms of the end components and the nested ones, on the same 20 % model
     time_imported(f"{args.states} states", rewarded(big),
-                  (*long_run, 'R{"r"}max=? [I=100]', 'Pmax=? [F Pmin>=0.5 [F "done"]]'),
-                  sound=sound_lp)
+                  ('R{"r"}max=? [LRA]', 'R{"r"}min=? [LRA]', 'R{"r"}max=? [I=100]',
+                   'Pmax=? [F Pmin>=0.5 [F "done"]]'))
     chain = layered_mdp(args.states // 50, 50)
     time_imported(f"{args.states // 50} layers of 50", chain, reach)
     time_imported(f"{args.states // 50} layers of 50", rewarded(chain), rewards)

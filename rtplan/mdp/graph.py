@@ -156,7 +156,8 @@ def end_components(mdp: MDP, inside: np.ndarray,
                                   inside, rows)
     if not may_stay.any():
         return np.full(mdp.n_states, -1), np.zeros(mdp.n_rows, dtype=bool)
-    return graphloops.end_components(mdp.csr_arrays, mdp.row_state, may_stay, rows)
+    return graphloops.end_components(mdp.csr_arrays, mdp.row_state, offsets, into, source,
+                                     may_stay, rows)
 
 
 def attractor(mdp: MDP, target: np.ndarray, allowed: np.ndarray) -> np.ndarray:

@@ -426,17 +426,32 @@ def downstream_first(csr, inside, row_ok):
 
 
 @njit(cache=True, nogil=True)
-def end_components(csr, row_state, inside, rows):
+def end_components(csr, row_state, offsets, into, source, inside, rows):
     """``(component, internal)``: the maximal end components of the sub-MDP on ``inside``
     along the ``rows`` (de Alfaro's algorithm: split into strongly connected components,
     drop the rows that leave their component and the states left without a row, until
     nothing changes). ``component[s]`` numbers the MEC of s from 0 (-1 for a state in none);
-    ``internal[r]`` marks the rows that stay in their state's MEC."""
-    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
+    ``internal[r]`` marks the rows that stay in their state's MEC.
+
+    After each split, the states left without a row are peeled backwards at once (the
+    rows into them go, and the states that had only those; ``offsets, into, source`` the
+    rows-by-target index): a linear pass, where the next split would find them one layer at
+    a time (a random model of 10^5 states with 20 % traps: 5 splits without the peel)."""
+    indptr, indices, data = csr.indptr, csr.indices, csr.data
     n = inside.size
     state_ok = inside.copy()
-    row_ok = rows_inside(row_state, csr, inside) & rows
+    row_ok = rows.copy()
     while True:
+        _peel(row_state, csr, offsets, into, source, state_ok, np.zeros(n, np.bool_), row_ok)
+        for r in range(row_state.size):
+            if row_ok[r]:
+                if not state_ok[row_state[r]]:
+                    row_ok[r] = False
+                    continue
+                for j in range(indptr[r], indptr[r + 1]):
+                    if data[j] > 0 and not state_ok[indices[j]]:
+                        row_ok[r] = False
+                        break
         comp = _components(csr, state_ok, row_ok)
         changed = False
         for r in range(row_state.size):
@@ -447,16 +462,6 @@ def end_components(csr, row_state, inside, rows):
                         row_ok[r] = False
                         changed = True
                         break
-        for s in range(n):
-            if state_ok[s]:
-                keeps = False
-                for r in range(row_start[s], row_start[s + 1]):
-                    if row_ok[r]:
-                        keeps = True
-                        break
-                if not keeps:
-                    state_ok[s] = False
-                    changed = True
         if not changed:
             break
     number = np.full(n + 1, -1, np.int64)        # components renumbered 0, 1, ... in order
@@ -520,3 +525,4 @@ def envelope(csr, block):
     for i in range(block.size):
         total += i - first[i]
     return total
+

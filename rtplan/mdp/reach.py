@@ -591,6 +591,25 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
                         residual=max(half, residual * scale), bound=half)
 
 
+def verified_auto(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarray,
+                  allowed: np.ndarray, maximise: bool, method: str = "auto",
+                  precision: float = PRECISION) -> Reachability | None:
+    """:func:`verified_values` as ``method`` asks for it: ``auto`` gives the iteration
+    :data:`AUTO_SWEEPS` sweeps (or, for a discount, twice what a contraction by gamma needs
+    to reach the precision) and the stalled blocks' exact solves, then returns None where
+    an exact solve of every state is affordable instead (:func:`lu_affordable`);
+    ``optimistic`` and ``interval`` iterate to :data:`MAX_SWEEPS`."""
+    states = np.asarray(states, dtype=np.int64)
+    auto = method == "auto"
+    budget = AUTO_SWEEPS
+    if gamma < 1.0:
+        budget = max(budget, int(2 * np.log(precision * (1 - gamma)) / np.log(gamma)))
+    return verified_values(mdp, reward, gamma, states, allowed, maximise, precision,
+                           budget if auto else MAX_SWEEPS,
+                           (lambda: not lu_affordable(mdp, states)) if auto else None,
+                           exact_blocks=auto)
+
+
 def _settled(mdp: MDP, reward: np.ndarray, gamma: float, allowed: np.ndarray,
              maximise: bool, settled: tuple[int, np.ndarray, np.ndarray],
              values: np.ndarray) -> float | None:

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 
@@ -47,15 +47,12 @@ from ..explicit import ExplicitModel
 from ..graph import attractor, depth, prob1a, prob1e, stays, successors_first
 from ..horizon import FiniteHorizon
 from ..reach import (
-    AUTO_SWEEPS,
-    MAX_SWEEPS,
     PRECISION,
     Reachability,
     absorbing_at,
     exact_here,
-    lu_affordable,
     reach_probability,
-    verified_values,
+    verified_auto,
 )
 from ..results import Answer
 from ..solve import policy_iteration
@@ -79,6 +76,9 @@ from .ast import (
     Total,
     Until,
 )
+
+if TYPE_CHECKING:
+    from .endcomp import Solved
 
 
 @dataclass(frozen=True, eq=False)
@@ -130,7 +130,7 @@ class _Found(Answer):
 @dataclass(frozen=True)
 class Numerics:
     """How unbounded properties on a cyclic MDP are computed (:func:`reach_probability`,
-    :func:`verified_values`): ``method`` ``auto``, ``exact``, ``optimistic`` or
+    :func:`verified_auto`): ``method`` ``auto``, ``exact``, ``optimistic`` or
     ``interval`` (for rewards, the same as ``optimistic``), the iterations' ``precision``
     (the bound they stop at), and the ``memory`` a step-by-step strategy may take (bytes;
     None: no limit)."""
@@ -267,7 +267,7 @@ def check(model: ExplicitModel, query: Query, strategy: np.ndarray | None = None
         formula = query.path
         assert isinstance(formula, (Label, Const, Not, And, Or, Bounded))
         inside = states(model, formula, query, nested).astype(float)
-        found = _long_run(mdp, inside[mdp.row_state], maximise)
+        found = _long_run(mdp, inside[mdp.row_state], maximise, numerics)
     else:
         found = _reward(model, mdp, mix, query, maximise, numerics, nested)
     value = float(found.values[mdp.initial])
@@ -360,7 +360,7 @@ def _unbounded_reach(mdp: MDP, reduced: MDP, old_row: np.ndarray | None, target,
 
 
 def _from_reach(found: Reachability, rows: np.ndarray, note: str = "") -> _Found:
-    """A :class:`Reachability` (or :func:`verified_values`'s answer) as an answer of the
+    """A :class:`Reachability` (or :func:`verified_auto`'s answer) as an answer of the
     checker, with the strategy ``rows``."""
     return _Found(values=found.values, policy=rows, half=0.5 * (found.upper - found.lower),
                   method=found.method + note, algorithm=found.algorithm,
@@ -409,9 +409,9 @@ def _reward(model: ExplicitModel, mdp: MDP, mix, query: Query, maximise: bool,
         return _instantaneous(mdp, structure.state, objective.step, query, maximise,
                               numerics.memory)
     if isinstance(objective, Total):
-        return _total(mdp, reward, query, maximise)
+        return _total(mdp, reward, query, maximise, numerics)
     if isinstance(objective, LongRun):
-        return _long_run(mdp, reward, maximise)
+        return _long_run(mdp, reward, maximise, numerics)
     if not isinstance(objective, ReachReward):       # pragma: no cover - the grammar's
         raise TypeError(objective)
     return _reach_reward(model, mdp, reward, objective, query, maximise, numerics, nested)
@@ -428,7 +428,7 @@ def _instantaneous(mdp: MDP, state_reward: np.ndarray, step: int, query: Query,
                   algorithm="backward-induction", iterations=step)
 
 
-def _total(mdp: MDP, reward: np.ndarray, query: Query, maximise: bool):
+def _total(mdp: MDP, reward: np.ndarray, query: Query, maximise: bool, numerics: Numerics):
     """``R [C]``: the total reward, infinite where it diverges (rewards of one sign: the
     sum of rewards of both signs may have no value)."""
     from .endcomp import total_reward
@@ -438,29 +438,29 @@ def _total(mdp: MDP, reward: np.ndarray, query: Query, maximise: bool):
             _fail(query, query.column, "a total reward R [C] needs rewards of one sign (with "
                   "both, the sum over an infinite run may have no value)")
         sign, maximise = -1.0, not maximise
-    found = total_reward(mdp, sign * reward, maximise)
+    found = total_reward(mdp, sign * reward, maximise, numerics.method, numerics.precision)
     how = (f"infinite where an end component of positive reward is reached; the "
            f"{found.collapsed} of reward 0 collapsed, with a choice to stay" if maximise else
            "the least reward to reach an end component of reward 0")
-    return _Found(values=sign * found.values, policy=found.rows,
-                  method=f"total reward: {how}, then policy iteration (exact solves)",
-                  algorithm="exact", iterations=found.iterations, converged=found.converged,
-                  stopping_rule="no state can improve", residual=found.residual,
-                  half=found.residual, bound=found.residual)
+    return _from_solved(found, f"total reward: {how}, then {found.method}", sign)
 
 
-def _long_run(mdp: MDP, reward: np.ndarray, maximise: bool):
+def _long_run(mdp: MDP, reward: np.ndarray, maximise: bool, numerics: Numerics):
     """The long-run average of the per-row ``reward``: ``S``/``LRA`` (:mod:`.endcomp`)."""
     from .endcomp import long_run
-    found = long_run(mdp, reward, maximise)
+    found = long_run(mdp, reward, maximise, numerics.method, numerics.precision)
+    return _from_solved(found, (f"the gain of each of the {found.collapsed} maximal end "
+                                "components (a stationary distribution, or a linear program "
+                                f"proven by its span bound), then {found.method} to the best"))
+
+
+def _from_solved(found: Solved, method: str, sign: float = 1.0) -> _Found:
+    """An :class:`.endcomp.Solved` as an answer of the checker (values times ``sign``)."""
     half = found.half if found.half else found.residual
-    return _Found(values=found.values, policy=found.rows,
-                  method=(f"the gain of each of the {found.collapsed} maximal end components "
-                          "(a stationary distribution, or a linear program proven by its "
-                          "span bound), then policy iteration (exact solves) to the best"),
-                  algorithm="exact", iterations=found.iterations, converged=found.converged,
-                  stopping_rule="no state can improve", residual=found.residual, half=half,
-                  bound=half)
+    return _Found(values=sign * found.values, policy=found.rows, method=method,
+                  algorithm=found.algorithm, iterations=found.iterations,
+                  converged=found.converged, stopping_rule=found.stopping_rule,
+                  residual=found.residual, half=half, bound=half)
 
 
 _ONE_PASS = ("backward induction in one pass, successors first (the model's only cycles "
@@ -534,16 +534,9 @@ def _discounted(mdp: MDP, reward: np.ndarray, gamma: float, maximise: bool,
 def _verified(mdp: MDP, reward, gamma: float, states_, allowed, maximise: bool,
               numerics: Numerics):
     """Value iteration proven from both sides; None where ``auto`` should solve exactly
-    instead (nothing proven in :data:`AUTO_SWEEPS` sweeps, and an affordable LU)."""
-    auto = numerics.method == "auto"
-    budget = AUTO_SWEEPS
-    if gamma < 1.0:     # twice the sweeps a contraction by gamma needs to reach the precision
-        budget = max(budget, int(2 * np.log(numerics.precision * (1 - gamma)) / np.log(gamma)))
-    found = verified_values(
-        mdp, reward, gamma, states_, allowed, maximise, numerics.precision,
-        budget if auto else MAX_SWEEPS,
-        (lambda: not lu_affordable(mdp, np.asarray(states_))) if auto else None,
-        exact_blocks=auto)
+    instead (:func:`rtplan.mdp.reach.verified_auto`)."""
+    found = verified_auto(mdp, reward, gamma, states_, allowed, maximise, numerics.method,
+                          numerics.precision)
     if found is None:
         return None
     return _from_reach(found, found.rows)

@@ -31,13 +31,16 @@ and long-run averages ``S``/``LRA`` (Baier & Katoen, Sec. 10.6 and 10.5; de Alfa
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..core import MDP, concatenated_ranges
 from ..graph import attractor, end_components, prob0a, stays
-from ..reach import collapsed
+from ..reach import PRECISION, collapsed
+
+EXACT_SOLVES = "policy iteration (exact solves)"
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,6 +56,9 @@ class Solved:
     residual: float
     half: float = 0.0
     collapsed: int = 0          # end components collapsed
+    method: str = EXACT_SOLVES
+    algorithm: str = "exact"
+    stopping_rule: str = "no state can improve"
 
 
 def ssp_iteration(mdp: MDP, reward: np.ndarray, rest: np.ndarray, allowed: np.ndarray,
@@ -95,20 +101,22 @@ def zero_components(mdp: MDP, reward: np.ndarray, inside: np.ndarray,
 
 
 def solve_proper(mdp: MDP, reward: np.ndarray, rest: np.ndarray, allowed: np.ndarray,
-                 rows: np.ndarray, maximise: bool) -> Solved:
+                 rows: np.ndarray, maximise: bool, method: str = "auto",
+                 precision: float = PRECISION) -> Solved:
     """:func:`ssp_iteration` where every allowed strategy reaches the states outside
-    ``rest``: by exact solves up to :data:`rtplan.mdp.reach.EXACT_LIMIT` states (a sparse LU
-    of a graph without structure fills in), else by value iteration proven from both sides
-    (:func:`rtplan.mdp.reach.verified_values`), back to the exact solves where it proves
-    nothing and the LU is affordable."""
-    from ..reach import EXACT_LIMIT, lu_affordable, verified_values
-    if rest.size > EXACT_LIMIT:
-        found = verified_values(mdp, reward, 1.0, rest, allowed, maximise,
-                                go_on=lambda: not lu_affordable(mdp, rest), exact_blocks=True)
+    ``rest``, or value iteration proven from both sides to ``precision``
+    (:func:`rtplan.mdp.reach.verified_auto`), as ``method`` asks: ``auto`` solves exactly
+    up to :data:`rtplan.mdp.reach.EXACT_LIMIT` states (a sparse LU of a graph without
+    structure fills in), else iterates, and solves exactly where that proves nothing and the
+    LU is affordable."""
+    from ..reach import exact_here, verified_auto
+    if not exact_here(method, rest.size):
+        found = verified_auto(mdp, reward, 1.0, rest, allowed, maximise, method, precision)
         if found is not None:
             return Solved(values=found.values, rows=found.rows, iterations=found.iterations,
                           converged=found.converged, residual=found.residual,
-                          half=found.bound)
+                          half=found.bound, method=found.method, algorithm=found.algorithm,
+                          stopping_rule=found.stopping_rule)
     return ssp_iteration(mdp, reward, rest, allowed, rows, maximise)
 
 
@@ -142,8 +150,10 @@ def min_reach_reward(mdp: MDP, reward: np.ndarray, target: np.ndarray, sure: np.
                   collapsed=int(component.max()) + 1)
 
 
-def total_reward(mdp: MDP, reward: np.ndarray, maximise: bool) -> Solved:
-    """``R [C]`` for rewards >= 0: infinite where it diverges (see the module docstring)."""
+def total_reward(mdp: MDP, reward: np.ndarray, maximise: bool, method: str = "auto",
+                 precision: float = PRECISION) -> Solved:
+    """``R [C]`` for rewards >= 0: infinite where it diverges (see the module docstring);
+    ``method`` and ``precision`` as :func:`solve_proper`'s (for the maximum)."""
     everywhere = np.ones(mdp.n_states, dtype=bool)
     if maximise:
         component, internal = end_components(mdp, everywhere)
@@ -153,10 +163,9 @@ def total_reward(mdp: MDP, reward: np.ndarray, maximise: bool) -> Solved:
         infinite = ~prob0a(mdp, gaining)
         zero_mec = np.where(gaining, -1, component)
         found = _stay_or_leave(mdp, reward, zero_mec, internal & (zero_mec >= 0)[mdp.row_state],
-                               np.zeros(int(component.max(initial=-1)) + 1), True, ~infinite)
-        return Solved(values=np.where(infinite, np.inf, found.values), rows=found.rows,
-                      iterations=found.iterations, converged=found.converged,
-                      residual=found.residual, collapsed=found.collapsed)
+                               np.zeros(int(component.max(initial=-1)) + 1), True, ~infinite,
+                               method=method, precision=precision)
+        return dataclasses.replace(found, values=np.where(infinite, np.inf, found.values))
     from ..graph import prob1e
     zero, free = end_components(mdp, everywhere, reward == 0)
     target = zero >= 0
@@ -179,8 +188,11 @@ def first_row(mdp: MDP, rows: np.ndarray) -> np.ndarray:
     return np.where(first < mdp.n_rows, first, mdp.row_start[:-1])
 
 
-def long_run(mdp: MDP, reward: np.ndarray, maximise: bool) -> Solved:
-    """The optimal long-run average of the per-row ``reward`` (see the module docstring)."""
+def long_run(mdp: MDP, reward: np.ndarray, maximise: bool, method: str = "auto",
+             precision: float = PRECISION) -> Solved:
+    """The optimal long-run average of the per-row ``reward`` (see the module docstring);
+    ``method`` and ``precision`` as :func:`solve_proper`'s, for the best expected gain
+    reached."""
     component, internal = end_components(mdp, np.ones(mdp.n_states, dtype=bool))
     n_mec = int(component.max(initial=-1)) + 1
     gains, half = np.zeros(n_mec), np.zeros(n_mec)
@@ -201,21 +213,22 @@ def long_run(mdp: MDP, reward: np.ndarray, maximise: bool) -> Solved:
         gains[c], half[c], rows_c = mec_gain(mdp, reward, here, internal, maximise)
         inner[here] = rows_c
     found = _stay_or_leave(mdp, np.zeros(mdp.n_rows), component, internal, gains, maximise,
-                           np.ones(mdp.n_states, dtype=bool), inner)
-    return Solved(values=found.values, rows=found.rows, iterations=found.iterations,
-                  converged=found.converged, residual=found.residual,
-                  half=float(half.max(initial=0.0)) + found.half, collapsed=n_mec)
+                           np.ones(mdp.n_states, dtype=bool), inner, method, precision)
+    return dataclasses.replace(found, half=float(half.max(initial=0.0)) + found.half,
+                               collapsed=n_mec)
 
 
 def _stay_or_leave(mdp: MDP, reward: np.ndarray, component: np.ndarray, internal: np.ndarray,
                    stay: np.ndarray, maximise: bool, closed: np.ndarray,
-                   inner: np.ndarray | None = None) -> Solved:
+                   inner: np.ndarray | None = None, method: str = "auto",
+                   precision: float = PRECISION) -> Solved:
     """Each end component (``component``, its ``internal`` rows) collapsed with one more row,
     to stay for good and earn ``stay[c]``; the best expected reward (rows' ``reward`` until
     one stays) over the states ``closed`` (no row leaves them), by :func:`ssp_iteration`:
     with the components collapsed, every strategy stays somewhere almost surely. The
     strategy staying in component c takes ``inner`` (its members' rows; default: an internal
-    row), one leaving it walks to the member whose row leaves."""
+    row), one leaving it walks to the member whose row leaves. ``method`` and ``precision``
+    as :func:`solve_proper`'s."""
     n = mdp.n_states
     quotient, old_row, rep = collapsed(mdp, component, internal)
     reps = np.flatnonzero((component >= 0) & (rep == np.arange(n)))
@@ -259,7 +272,8 @@ def _stay_or_leave(mdp: MDP, reward: np.ndarray, component: np.ndarray, internal
     stay_at = np.flatnonzero(is_stay)
     start[state[stay_at]] = stay_at
     found = solve_proper(model, row_reward, np.flatnonzero(live),
-                         np.ones(model.n_rows, dtype=bool), start, maximise)
+                         np.ones(model.n_rows, dtype=bool), start, maximise, method,
+                         precision)
     values = found.values[:n][rep]
     chosen = found.rows[:n][rep]
     rows = np.where(source[chosen] >= 0, source[chosen], mdp.row_start[:-1])
@@ -270,9 +284,7 @@ def _stay_or_leave(mdp: MDP, reward: np.ndarray, component: np.ndarray, internal
     rows = np.where(staying, inner, rows)
     leaving = members & ~staying
     rows = _walk_out(mdp, rows, leaving, source[chosen[leaving]], internal)
-    return Solved(values=values, rows=rows, iterations=found.iterations,
-                  converged=found.converged, residual=found.residual, half=found.half,
-                  collapsed=int(reps.size))
+    return dataclasses.replace(found, values=values, rows=rows, collapsed=int(reps.size))
 
 
 def _walk_out(mdp: MDP, rows: np.ndarray, members: np.ndarray, leaving: np.ndarray,
