@@ -11,7 +11,7 @@ the answers agree.
 * the Pareto front (`multi(R{"R1"}max=? [C<=50], Pmin=? [F "stopped"])`) against rtplan's front;
 * imported random cyclic MDPs (``--states``, two choices of three successors each; 1 % goal
   states, 1 % or 20 % absorbing traps): ``Pmax=?`` and ``Pmin=? [F "goal"]``, parsing excluded
-  on both sides, against Storm's default engine and its sound one (interval iteration);
+  on both sides, against Storm's default engine and its sound one (at 1e-9);
   and on the 20 % one with a reward per state, ``R{"r"}max=?`` and ``R{"r"}min=?`` until a goal
   or a trap, and ``R{"r"}max=? [Cdiscount=0.99]``; the long-run averages
   ``R{"r"}max=? [LRA]`` and ``min``, ``R{"r"}max=? [I=100]`` and a nested

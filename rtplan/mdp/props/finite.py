@@ -67,16 +67,14 @@ def total(h: FiniteHorizon, reward: np.ndarray, gamma: float, maximise: bool,
     mdp = h.kernel
     H = h.horizon if steps is None else min(steps, h.horizon)
     v = np.zeros(mdp.n_states) if terminal is None else terminal
+    # filled here, in one sequential pass, not page by page inside the parallel pass (10^6
+    # states, I=100: 2.1-2.4 s against 3.6-3.7 s so, back to back)
+    policy = _policy(h)
     if strategy is None and h.active is None:
         from ..horizonloops import total_pass
-        # the pass writes every round's row of every state: a first fill would touch the
-        # whole array once more (800 MB for 100 rounds of 10^6 states)
-        policy = np.empty((H, mdp.n_states), dtype=np.int64) if 0 < H == h.horizon else \
-            _policy(h)
         v = total_pass(mdp.csr_arrays, np.asarray(reward, dtype=float), float(gamma), H,
                        np.asarray(v, dtype=float), maximise, policy)
         return v, policy
-    policy = _policy(h)
     for t in range(H - 1, -1, -1):
         v, rows = h.step(reward + gamma * mdp.expect(v), t, strategy, not maximise)
         if rows is not None:
