@@ -206,6 +206,51 @@ def test_a_periodic_chain_has_the_cesaro_limit():
     assert check(model, parse_property('R=? [I=3]')).value == 3.0
 
 
+def trap_model(n: int, seed: int) -> ExplicitModel:
+    """Two choices of three random successors per state, a fifth of the states absorbing
+    traps (label ``t``): every end component a single state, and the rest one large strongly
+    connected block, which the long-run and total rewards' last step iterates. Reward ``r``
+    in the traps, ``c`` outside them."""
+    rng = np.random.default_rng(seed)
+    trap = rng.random(n) < 0.2
+    trap[0] = False
+    row_state = np.repeat(np.arange(n), 2)
+    targets = rng.integers(0, n, (2 * n, 3))
+    targets[trap[row_state]] = row_state[trap[row_state], None]
+    mdp = MDP.from_rows(row_state, np.tile(np.arange(2), n), np.repeat(np.arange(2 * n), 3),
+                        targets.ravel(), rng.dirichlet(np.ones(3), 2 * n).ravel(),
+                        np.zeros(6 * n), n, gamma=1.0, initial=0, labels={"t": trap})
+    gain = np.where(trap, rng.uniform(0.5, 2.0, n), 0.0)      # earned in the traps for ever
+    until = np.where(trap, 0.0, rng.uniform(0.5, 2.0, n))     # earned until a trap
+    return ExplicitModel(mdp=mdp, rewards={"r": RewardStructure(state=gain),
+                                           "c": RewardStructure(state=until)},
+                         kind="mdp", source=f"traps-{seed}", default="r")
+
+
+@pytest.mark.parametrize("text", ['Rmax=? [LRA]', 'Rmin=? [LRA]', 'LRAmax=? ["t"]',
+                                  'R{"c"}max=? [C]'])
+def test_large_end_component_forms_iterate_to_the_precision_asked(text):
+    # above 2,000 states the last step is value iteration proven from both sides: it must
+    # contain the exact solves' answer in every state, within the precision asked, and say so
+    from rtplan.mdp.props.check import Numerics
+    model = trap_model(4000, 3)
+    query = parse_property(text)
+    exact = check(model, query, numerics=Numerics("exact"))
+    assert "exact solves" in exact.method and exact.algorithm == "exact"
+    finite = np.isfinite(exact.values)
+    assert finite.sum() > 2000
+    scale = max(1.0, float(np.max(np.abs(exact.values[finite]))))
+    for precision in (1e-9, 1e-6):
+        found = check(model, query, numerics=Numerics("auto", precision))
+        assert "value iteration, proven from both sides" in found.method
+        assert np.array_equal(np.isfinite(found.values), finite)
+        half = np.broadcast_to(found.half, found.values.shape)[finite]
+        assert np.all(half <= precision * scale * (1 + 1e-9))
+        assert np.all(np.abs(found.values - exact.values)[finite] <= half + 1e-12 * scale)
+    coarse = check(model, query, numerics=Numerics("auto", 1e-6))
+    assert coarse.bound > 100 * check(model, query).bound     # it stopped sooner
+
+
 @pytest.mark.parametrize("text, fault", [
     ('Rmax=? [I=2]', "no state rewards"),
     ('Pmax=? [F P=? [F "a"]]', "needs a bound"),
