@@ -227,13 +227,34 @@ def trap_model(n: int, seed: int) -> ExplicitModel:
                          kind="mdp", source=f"traps-{seed}", default="r")
 
 
-@pytest.mark.parametrize("text", ['Rmax=? [LRA]', 'Rmin=? [LRA]', 'LRAmax=? ["t"]',
-                                  'R{"c"}max=? [C]'])
-def test_large_end_component_forms_iterate_to_the_precision_asked(text):
+def cluster_model(n: int, seed: int) -> ExplicitModel:
+    """Clusters of 5 states, two choices each: one to three states of its own cluster at
+    reward 0 (each cluster an end component of reward 0, mostly), one to three states
+    anywhere at a reward in [0.5, 2]; label ``g`` on 1 % of the states."""
+    rng = np.random.default_rng(seed)
+    row_state = np.repeat(np.arange(n), 2)
+    own = np.minimum((row_state // 5 * 5)[:, None] + rng.integers(0, 5, (2 * n, 3)), n - 1)
+    leave = np.arange(2 * n) % 2 == 1
+    targets = np.where(leave[:, None], rng.integers(0, n, (2 * n, 3)), own)
+    goal = rng.random(n) < 0.01
+    goal[rng.integers(n)] = True
+    mdp = MDP.from_rows(row_state, np.tile(np.arange(2), n), np.repeat(np.arange(2 * n), 3),
+                        targets.ravel(), rng.dirichlet(np.ones(3), 2 * n).ravel(),
+                        np.zeros(6 * n), n, gamma=1.0, initial=0, labels={"g": goal})
+    choice = np.where(leave, rng.uniform(0.5, 2.0, 2 * n), 0.0)
+    return ExplicitModel(mdp=mdp, rewards={"z": RewardStructure(choice=choice)}, kind="mdp",
+                         source=f"clusters-{seed}", default="z")
+
+
+@pytest.mark.parametrize("build, text", [
+    (trap_model, 'Rmax=? [LRA]'), (trap_model, 'Rmin=? [LRA]'), (trap_model, 'LRAmax=? ["t"]'),
+    (trap_model, 'R{"c"}max=? [C]'), (trap_model, 'R{"c"}min=? [C]'),
+    (trap_model, 'R{"c"}min=? [F "t"]'), (cluster_model, 'Rmin=? [F "g"]')])
+def test_large_end_component_forms_iterate_to_the_precision_asked(build, text):
     # above 2,000 states the last step is value iteration proven from both sides: it must
     # contain the exact solves' answer in every state, within the precision asked, and say so
     from rtplan.mdp.props.check import Numerics
-    model = trap_model(4000, 3)
+    model = build(3000 if build is trap_model else 12_000, 3)
     query = parse_property(text)
     exact = check(model, query, numerics=Numerics("exact"))
     assert "exact solves" in exact.method and exact.algorithm == "exact"

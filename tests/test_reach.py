@@ -377,6 +377,7 @@ def leaky_blocks_model(seed: int, n_blocks: int, size: int, leak: float):
 
 @settings(max_examples=10, deadline=None)
 @given(st.integers(0, 2**31 - 1))
+@example(3528445)
 def test_slowly_leaking_blocks_are_solved_exactly_and_proven(seed):
     """Blocks that leak 3e-5 to 1e-3 of their mass a step need ~ln(1e9) / leak sweeps (2e4
     to 7e5) to prove 1e-9 by iteration; ``auto`` hands each to an exact solve after a few
@@ -392,6 +393,7 @@ def test_slowly_leaking_blocks_are_solved_exactly_and_proven(seed):
     model = leaky_blocks_model(seed, int(rng.integers(3, 8)), int(rng.integers(30, 120)),
                                10.0 ** rng.uniform(-4.5, -3))
     storm = storm_mdp(model.mdp, labels=("init", "goal"))
+    centred = 0
     for text in ('Pmax=? [F "goal"]', 'Pmin=? [F "goal"]', 'R{"r"}max=? [F "done"]',
                  'R{"r"}min=? [F "done"]'):
         query = parse_property(text)
@@ -400,7 +402,9 @@ def test_slowly_leaking_blocks_are_solved_exactly_and_proven(seed):
             patch.setattr(reach, "EXACT_LIMIT", 10)
             auto = check(model, query)
         exact = check(model, query, numerics=Numerics("exact"))
-        assert "centred on an exact solve" in auto.method, auto.method
+        # a strategy may leave the blocks faster than they leak (seed 3528445: Pmax proven
+        # by 190 sweeps alone); the others then stall and are solved
+        centred += "centred on an exact solve" in auto.method
         assert auto.iterations < 1000    # iterated alone: ~ln(1e9) / leak, 2e4 to 7e5
         scale = max(1.0, float(np.max(np.abs(exact.values))))
         assert 0 < auto.bound <= 1e-9 * scale * 1.0001
@@ -410,6 +414,7 @@ def test_slowly_leaking_blocks_are_solved_exactly_and_proven(seed):
                                             environment=storm_environment())
             theirs = np.array([result.get_value(s) for s in range(model.mdp.n_states)])
             assert np.all(np.abs(auto.values - theirs) <= auto.bound + 1e-9)
+    assert centred >= 3
 
 
 def biased_walk_model(m: int, seed: int):

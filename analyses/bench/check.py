@@ -15,8 +15,11 @@ the answers agree.
   and on the 20 % one with a reward per state, ``R{"r"}max=?`` and ``R{"r"}min=?`` until a goal
   or a trap, and ``R{"r"}max=? [Cdiscount=0.99]``; the long-run averages
   ``R{"r"}max=? [LRA]`` and ``min``, ``R{"r"}max=? [I=100]`` and a nested
-  ``Pmax=? [F Pmin>=0.5 [F "done"]]``; the reach and reward queries on a chain of strongly
-  connected layers of 50 states (``--states`` in all), numbered breadth-first;
+  ``Pmax=? [F Pmin>=0.5 [F "done"]]``, and the reward until absorbed, ``R{"c"}max=? [C]``
+  and ``min``; the long-run forms ``S=? ["done"]`` and ``R{"r"}=? [S]`` on its Markov chain
+  (each state's first choice); ``R{"z"}min=? [F "goal"]`` on a model of clusters that are
+  end components of reward 0 (:func:`clustered_mdp`); the reach and reward queries on a chain
+  of strongly connected layers of 50 states (``--states`` in all), numbered breadth-first;
 * the whole `rtplan check` process against a bare `python -c "import numpy, scipy"`, with
   rtplan's bytecode compiled first (as any first run leaves it).
 """
@@ -105,6 +108,68 @@ def rewarded(model):
                 gamma=1.0, initial=0, labels={"done": done}, action_names=("a", "b")),
         rewards={"r": RewardStructure(state=np.random.default_rng(1).uniform(0.5, 2.0,
                                                                              base.n_states))})
+
+
+def until_absorbed(model):
+    """``rewarded(model)`` with a second reward structure ``c``: the same rewards outside the
+    absorbing states and 0 in them, so that ``R{"c"} [C]`` (the reward until absorbed) is
+    finite."""
+    import dataclasses
+
+    import numpy as np
+
+    from rtplan.mdp.explicit import RewardStructure
+    base = rewarded(model)
+    state = base.rewards["r"].state
+    return dataclasses.replace(base, rewards={**base.rewards, "c": RewardStructure(
+        state=np.where(base.mdp.absorbing_states, 0.0, state))})
+
+
+def clustered_mdp(n: int, size: int = 10, seed: int = 0):
+    """Clusters of ``size`` consecutive states, two choices each: ``a`` to three states of
+    its own cluster (reward 0: every cluster an end component of reward 0, mostly), ``b`` to
+    three states, each of its cluster or, with probability 0.5, of any (reward in [0.5, 2]);
+    1 % goal states. ``R{"z"}min=? [F "goal"]`` must collapse those components (a strategy
+    could stay in one for nothing)."""
+    import numpy as np
+
+    from rtplan.mdp import MDP
+    from rtplan.mdp.explicit import ExplicitModel, RewardStructure
+    rng = np.random.default_rng(seed)
+    row_state = np.repeat(np.arange(n), 2)
+    base = (row_state // size) * size
+    targets = np.minimum(base[:, None] + rng.integers(0, size, (2 * n, 3)), n - 1)
+    anywhere = (np.arange(2 * n) % 2 == 1)[:, None] & (rng.random((2 * n, 3)) < 0.5)
+    targets = np.where(anywhere, rng.integers(0, n, (2 * n, 3)), targets)
+    mdp = MDP.from_rows(row_state, np.tile(np.arange(2), n), np.repeat(np.arange(2 * n), 3),
+                        targets.ravel(), rng.dirichlet(np.ones(3), 2 * n).ravel(),
+                        np.zeros(6 * n), n, gamma=1.0, initial=0,
+                        labels={"goal": rng.random(n) < 0.01}, action_names=("a", "b"))
+    choice = np.where(np.arange(2 * n) % 2 == 0, 0.0, rng.uniform(0.5, 2.0, 2 * n))
+    return ExplicitModel(mdp=mdp, rewards={"z": RewardStructure(choice=choice)})
+
+
+def chain_of(model):
+    """The Markov chain of each state's first choice in ``model`` (rewards and labels
+    kept)."""
+    import dataclasses
+
+    import numpy as np
+
+    from rtplan.mdp import MDP
+    from rtplan.mdp.explicit import RewardStructure
+    mdp = model.mdp
+    first = mdp.row_start[:-1]
+    rows = mdp.select_rows(first)
+    n = mdp.n_states
+    chain = MDP(row_start=np.arange(n + 1), row_action=np.zeros(n, dtype=np.int64),
+                indptr=rows.indptr, indices=rows.indices, data=rows.data,
+                entry_reward=rows.entry_reward, gamma=1.0, initial=0, labels=mdp.labels,
+                action_names=("a",))
+    rewards = {name: RewardStructure(state=r.state,
+                                     choice=None if r.choice is None else r.choice[first])
+               for name, r in model.rewards.items()}
+    return dataclasses.replace(model, mdp=chain, rewards=rewards, kind="dtmc")
 
 
 def main(argv=None) -> int:
@@ -208,10 +273,16 @@ def main(argv=None) -> int:
     time_imported(f"{args.states} states, 20% traps", big, reach)
     # expected rewards on the 20 % model (every path ends in a goal or a trap)
     time_imported(f"{args.states} states", rewarded(big), rewards)
-    # the forms of the end components and the nested ones, on the same 20 % model
-    time_imported(f"{args.states} states", rewarded(big),
+    # the forms of the end components and the nested ones, on the same 20 % model; the
+    # reward until absorbed; the long-run forms of its chain (each state's first choice);
+    # the minimum with end components of reward 0
+    time_imported(f"{args.states} states", until_absorbed(big),
                   ('R{"r"}max=? [LRA]', 'R{"r"}min=? [LRA]', 'R{"r"}max=? [I=100]',
-                   'Pmax=? [F Pmin>=0.5 [F "done"]]'))
+                   'Pmax=? [F Pmin>=0.5 [F "done"]]', 'R{"c"}max=? [C]', 'R{"c"}min=? [C]'))
+    time_imported(f"{args.states} states, its chain", chain_of(rewarded(big)),
+                  ('S=? ["done"]', 'R{"r"}=? [S]'))
+    time_imported(f"{args.states} states, clusters of 10", clustered_mdp(args.states),
+                  ('R{"z"}min=? [F "goal"]',))
     chain = layered_mdp(args.states // 50, 50)
     time_imported(f"{args.states // 50} layers of 50", chain, reach)
     time_imported(f"{args.states // 50} layers of 50", rewarded(chain), rewards)

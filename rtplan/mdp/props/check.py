@@ -601,16 +601,15 @@ def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise:
     if found is not None:
         return dataclasses.replace(found, values=np.where(sure, found.values, np.inf),
                                    method=found.method + " over the rows that keep φ sure")
-    method = "policy iteration (exact solves) over the rows that keep φ sure"
     if maximise:
         solved = ssp_iteration(mdp, reward, rest, allowed, attractor(mdp, target, allowed),
                                True)
+        method = solved.method
     else:
-        solved = min_reach_reward(mdp, reward, target, sure, allowed, zero)
-        if solved.collapsed:
-            method = (f"the {solved.collapsed} end components of reward 0 outside φ "
-                      f"collapsed, then {method}")
-    return _Found(values=np.where(sure, solved.values, np.inf), policy=solved.rows,
-                  method=method, algorithm="exact", iterations=solved.iterations,
-                  converged=solved.converged, stopping_rule="no state can improve",
-                  residual=solved.residual, half=solved.residual, bound=solved.residual)
+        solved = min_reach_reward(mdp, reward, target, sure, allowed, zero, numerics.method,
+                                  numerics.precision)
+        method = solved.method if not solved.collapsed else (
+            f"the {solved.collapsed} end components of reward 0 outside φ collapsed, "
+            f"then {solved.method}")
+    found = _from_solved(solved, method + " over the rows that keep φ sure")
+    return dataclasses.replace(found, values=np.where(sure, solved.values, np.inf))

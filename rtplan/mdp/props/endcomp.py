@@ -122,38 +122,41 @@ def solve_proper(mdp: MDP, reward: np.ndarray, rest: np.ndarray, allowed: np.nda
 
 def min_reach_reward(mdp: MDP, reward: np.ndarray, target: np.ndarray, sure: np.ndarray,
                      allowed: np.ndarray,
-                     zero: tuple[np.ndarray, np.ndarray] | None = None) -> Solved:
+                     zero: tuple[np.ndarray, np.ndarray] | None = None, method: str = "auto",
+                     precision: float = PRECISION) -> Solved:
     """``Rmin [F φ]`` (rewards >= 0) on the states ``sure`` (where some strategy reaches φ
     almost surely) over the ``allowed`` rows (those that keep φ sure), end components of
     reward 0 (``zero``, :func:`zero_components`, found here if not given) collapsed (see the
-    module docstring)."""
+    module docstring); ``method`` and ``precision`` as :func:`solve_proper`'s: with no end
+    component of reward 0 left, a strategy that misses φ costs infinitely much, so the
+    iteration from below has the minimum as its one fixpoint."""
     inside = sure & ~target
     component, internal = zero if zero is not None else \
         zero_components(mdp, reward, inside, allowed)
     if component.max(initial=-1) < 0:          # none: the iteration as it is
         rows = attractor(mdp, target, allowed)
-        return ssp_iteration(mdp, reward, np.flatnonzero(inside), allowed, rows, False)
+        return solve_proper(mdp, reward, np.flatnonzero(inside), allowed, rows, False, method,
+                            precision)
     quotient, old_row, rep = collapsed(mdp, component, internal)
     kept = old_row >= 0
     q_reward = np.where(kept, reward[np.maximum(old_row, 0)], 0.0)
     q_allowed = kept & allowed[np.maximum(old_row, 0)]
     rest = np.flatnonzero(inside & (rep == np.arange(mdp.n_states)))
-    found = ssp_iteration(quotient, q_reward, rest, q_allowed,
-                          attractor(quotient, target, q_allowed), False)
+    found = solve_proper(quotient, q_reward, rest, q_allowed,
+                         attractor(quotient, target, q_allowed), False, method, precision)
     values = found.values[rep]
     rows = old_row[found.rows]
     rows = np.where(rows >= 0, rows, mdp.row_start[:-1])
     members = component >= 0
     rows = _walk_out(mdp, rows, members, rows[rep[members]], internal)
-    return Solved(values=values, rows=rows, iterations=found.iterations,
-                  converged=found.converged, residual=found.residual,
-                  collapsed=int(component.max()) + 1)
+    return dataclasses.replace(found, values=values, rows=rows,
+                               collapsed=int(component.max()) + 1)
 
 
 def total_reward(mdp: MDP, reward: np.ndarray, maximise: bool, method: str = "auto",
                  precision: float = PRECISION) -> Solved:
     """``R [C]`` for rewards >= 0: infinite where it diverges (see the module docstring);
-    ``method`` and ``precision`` as :func:`solve_proper`'s (for the maximum)."""
+    ``method`` and ``precision`` as :func:`solve_proper`'s."""
     everywhere = np.ones(mdp.n_states, dtype=bool)
     if maximise:
         component, internal = end_components(mdp, everywhere)
@@ -172,12 +175,11 @@ def total_reward(mdp: MDP, reward: np.ndarray, maximise: bool, method: str = "au
     sure = prob1e(mdp, target) | target         # it reads no row of the target
     allowed = sure[mdp.row_state] & stays(mdp, sure) & ~target[mdp.row_state]
     found = min_reach_reward(mdp, np.where(target[mdp.row_state], 0.0, reward), target, sure,
-                             allowed)
+                             allowed, method=method, precision=precision)
     # in Z, stay in the end component of reward 0 by its own rows (each of reward 0)
     rows = np.where(target, first_row(mdp, free), found.rows)
-    return Solved(values=np.where(sure, np.where(target, 0.0, found.values), np.inf),
-                  rows=rows, iterations=found.iterations, converged=found.converged,
-                  residual=found.residual, collapsed=found.collapsed)
+    return dataclasses.replace(found, values=np.where(sure, np.where(target, 0.0, found.values),
+                                                      np.inf), rows=rows)
 
 
 def first_row(mdp: MDP, rows: np.ndarray) -> np.ndarray:
