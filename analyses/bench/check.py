@@ -18,8 +18,9 @@ the answers agree.
   ``Pmax=? [F Pmin>=0.5 [F "done"]]``, and the reward until absorbed, ``R{"c"}max=? [C]``
   and ``min``; the long-run forms ``S=? ["done"]`` and ``R{"r"}=? [S]`` on its Markov chain
   (each state's first choice); ``R{"z"}min=? [F "goal"]`` on a model of clusters that are
-  end components of reward 0 (:func:`clustered_mdp`); the reach and reward queries on a chain
-  of strongly connected layers of 50 states (``--states`` in all), numbered breadth-first;
+  end components of reward 0 (:func:`clustered_mdp`; up to 10^5 states); the reach and
+  reward queries on a chain of strongly connected layers of 50 states (``--states`` in
+  all), numbered breadth-first;
 * the whole `rtplan check` process against a bare `python -c "import numpy, scipy"`, with
   rtplan's bytecode compiled first (as any first run leaves it).
 """
@@ -281,8 +282,11 @@ def main(argv=None) -> int:
                    'Pmax=? [F Pmin>=0.5 [F "done"]]', 'R{"c"}max=? [C]', 'R{"c"}min=? [C]'))
     time_imported(f"{args.states} states, its chain", chain_of(rewarded(big)),
                   ('S=? ["done"]', 'R{"r"}=? [S]'))
-    time_imported(f"{args.states} states, clusters of 10", clustered_mdp(args.states),
-                  ('R{"z"}min=? [F "goal"]',))
+    if args.states <= 100_000:
+        # up to 10^5 states: there one block of 24,725 states leaks 2.6e-4 a sweep under
+        # the minimum, and each engine's check takes 35-49 s (rtplan 22,000 sweeps)
+        time_imported(f"{args.states} states, clusters of 10", clustered_mdp(args.states),
+                      ('R{"z"}min=? [F "goal"]',))
     chain = layered_mdp(args.states // 50, 50)
     time_imported(f"{args.states // 50} layers of 50", chain, reach)
     time_imported(f"{args.states // 50} layers of 50", rewarded(chain), rewards)
