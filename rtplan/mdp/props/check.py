@@ -595,9 +595,9 @@ def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise:
                   "it)")
         zero = zero_components(mdp, reward, sure & ~target, allowed)
     # value iteration from both sides, where no end component of reward 0 can stall it
-    iterate = maximise or zero is None or zero[0].max(initial=-1) < 0
-    found = None if exact_here(numerics.method, rest.size) or not iterate else _verified(
-        mdp, reward, 1.0, rest, allowed, maximise, numerics)
+    iterate = (maximise or zero is None or zero[0].max(initial=-1) < 0) and \
+        not exact_here(numerics.method, rest.size)
+    found = _verified(mdp, reward, 1.0, rest, allowed, maximise, numerics) if iterate else None
     if found is not None:
         return dataclasses.replace(found, values=np.where(sure, found.values, np.inf),
                                    method=found.method + " over the rows that keep φ sure")
@@ -606,8 +606,9 @@ def _reach_reward_cyclic(mdp: MDP, reward, target, sure, query: Query, maximise:
                                True)
         method = solved.method
     else:
-        solved = min_reach_reward(mdp, reward, target, sure, allowed, zero, numerics.method,
-                                  numerics.precision)
+        # where the iteration above proved nothing, not once more: the exact solves
+        solved = min_reach_reward(mdp, reward, target, sure, allowed, zero,
+                                  "exact" if iterate else numerics.method, numerics.precision)
         method = solved.method if not solved.collapsed else (
             f"the {solved.collapsed} end components of reward 0 outside φ collapsed, "
             f"then {solved.method}")
