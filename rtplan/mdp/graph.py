@@ -148,16 +148,9 @@ def end_components(mdp: MDP, inside: np.ndarray,
     inside = np.asarray(inside, dtype=bool)
     if not np.any(rows & inside[mdp.row_state]):        # no row to stay by (rewards > 0)
         return np.full(mdp.n_states, -1), np.zeros(mdp.n_rows, dtype=bool)
-    # the states that can stay for ever first: a linear peel, where the decomposition
-    # splits into components round after round; on a model without an end component it
-    # leaves nothing, and the decomposition is not run
     offsets, into, source = mdp.rows_into_index
-    may_stay = graphloops.staying(mdp.row_state, mdp.csr_arrays, offsets, into, source,
-                                  inside, rows)
-    if not may_stay.any():
-        return np.full(mdp.n_states, -1), np.zeros(mdp.n_rows, dtype=bool)
     return graphloops.end_components(mdp.csr_arrays, mdp.row_state, offsets, into, source,
-                                     may_stay, rows)
+                                     inside, rows)
 
 
 def attractor(mdp: MDP, target: np.ndarray, allowed: np.ndarray) -> np.ndarray:

@@ -90,22 +90,6 @@ def backward_search(offsets, into, source, start, blocked, row_ok, row_of):
 
 
 @njit(cache=True, nogil=True)
-def rows_inside(row_state, csr, inside):
-    """The rows of states in ``inside`` whose positive entries all lead into ``inside``."""
-    indptr, indices, data = csr.indptr, csr.indices, csr.data
-    ok = np.zeros(row_state.size, np.bool_)
-    for r in range(row_state.size):
-        if inside[row_state[r]]:
-            good = True
-            for j in range(indptr[r], indptr[r + 1]):
-                if data[j] > 0 and not inside[indices[j]]:
-                    good = False
-                    break
-            ok[r] = good
-    return ok
-
-
-@njit(cache=True, nogil=True)
 def _drop(offsets, into, source, u, keep, leaving, allowed, stack, top):
     """Remove the ``top`` states on ``stack`` from ``u`` (already unmarked there), and with
     them, state by state, every state whose last row that stays in ``u`` goes: ``leaving``
@@ -154,17 +138,6 @@ def _peel(row_state, csr, offsets, into, source, u, keep, row_ok):
             top += 1
     _drop(offsets, into, source, u, keep, leaving, allowed, stack, top)
     return leaving, allowed
-
-
-@njit(cache=True, nogil=True)
-def staying(row_state, csr, offsets, into, source, inside, row_ok):
-    """The greatest subset of ``inside`` in which every state has a ``row_ok`` row that
-    stays in it. Every end component of the sub-MDP lies in it, and it is empty only where
-    there is none: a strategy that keeps to such rows stays in the set for ever, so some of
-    its states form a closed class, an end component."""
-    u = inside.copy()
-    _peel(row_state, csr, offsets, into, source, u, np.zeros(u.size, np.bool_), row_ok)
-    return u
 
 
 @njit(cache=True, nogil=True)
@@ -433,10 +406,11 @@ def end_components(csr, row_state, offsets, into, source, inside, rows):
     nothing changes). ``component[s]`` numbers the MEC of s from 0 (-1 for a state in none);
     ``internal[r]`` marks the rows that stay in their state's MEC.
 
-    After each split, the states left without a row are peeled backwards at once (the
-    rows into them go, and the states that had only those; ``offsets, into, source`` the
-    rows-by-target index): a linear pass, where the next split would find them one layer at
-    a time (a random model of 10^5 states with 20 % traps: 5 splits without the peel)."""
+    Before each split, the states that cannot stay are peeled backwards (the rows into them
+    go, and the states that had only those; ``offsets, into, source`` the rows-by-target
+    index): a linear pass, where a split would find them one layer at a time (a random model
+    of 10^5 states with 20 % traps: 2 splits, 5 without the peel). On a model without an end
+    component the first peel leaves nothing, and no split is made."""
     indptr, indices, data = csr.indptr, csr.indices, csr.data
     n = inside.size
     state_ok = inside.copy()
@@ -452,6 +426,8 @@ def end_components(csr, row_state, offsets, into, source, inside, rows):
                     if data[j] > 0 and not state_ok[indices[j]]:
                         row_ok[r] = False
                         break
+        if not state_ok.any():                  # no state can stay for ever
+            return np.full(n, -1, np.int64), row_ok
         comp = _components(csr, state_ok, row_ok)
         changed = False
         for r in range(row_state.size):
@@ -525,4 +501,3 @@ def envelope(csr, block):
     for i in range(block.size):
         total += i - first[i]
     return total
-
