@@ -479,6 +479,66 @@ def test_a_block_too_large_to_factor_is_iterated(monkeypatch):
     assert np.all(np.abs(iterated.values - exact.values) <= iterated.half + 1e-12)
 
 
+def test_a_block_whose_lu_would_take_too_long_is_iterated(monkeypatch):
+    """A block's LU is refused by its work, not only by its fill: with a work budget below
+    what the block's elimination takes, ``auto`` iterates it, proven as before."""
+    from rtplan.mdp import reach
+    from rtplan.mdp.props.check import Numerics, check
+    from rtplan.mdp.props.parse import parse_property
+    model = leaky_blocks_model(1, 2, 1100, 1e-2)
+    query = parse_property('Pmax=? [F "goal"]')
+    exact = check(model, query, numerics=Numerics("exact"))
+    monkeypatch.setattr(reach, "BLOCK_WORK_BUDGET", 10)
+    iterated = check(model, query)
+    assert "centred" not in iterated.method and iterated.iterations > 200
+    assert np.all(np.abs(iterated.values - exact.values) <= iterated.half + 1e-12)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10**6), st.integers(2, 60), st.sampled_from(["local", "random"]))
+def test_lu_cost_counts_an_lu_without_pivots(seed, n, kind):
+    """The fill :func:`lu_cost` counts is SuperLU's in the natural order without pivots (its
+    L keeps the unit diagonal too), and the work the multiply-adds of that elimination done
+    densely, entry by entry; a limit stops the count past it."""
+    from scipy.sparse import csc_array
+    from scipy.sparse.linalg import splu
+
+    from rtplan.mdp.graphloops import lu_cost
+    rng = np.random.default_rng(seed)
+    k = 3
+    spread = rng.integers(-3, 4, (n, k)) if kind == "local" else rng.integers(0, n, (n, k))
+    cols = np.clip(np.arange(n)[:, None] + spread, 0, n - 1) if kind == "local" else spread
+    keep = rng.random((n, k)) < 0.8
+    rows = np.repeat(np.arange(n), k).reshape(n, k)
+    matrix = csc_array((np.concatenate([np.full(n, 2.0 * k), -rng.random(int(keep.sum()))]),
+                        (np.concatenate([np.arange(n), rows[keep]]),
+                         np.concatenate([np.arange(n), cols[keep]]))), shape=(n, n))
+    matrix.sum_duplicates()
+    matrix.sort_indices()
+    fill, work = lu_cost(matrix.indptr.astype(np.int64), matrix.indices.astype(np.int64),
+                         10**12, 10**12)
+    lu = splu(matrix, permc_spec="NATURAL", diag_pivot_thresh=0.0, relax=1, panel_size=1)
+    assert fill == lu.L.nnz + lu.U.nnz - n
+    # the left-looking elimination on the pattern, column by column, densely
+    pattern = matrix.toarray() != 0
+    lower = np.zeros((n, n), dtype=bool)
+    expected_fill, expected_work = 0, 0
+    for j in range(n):
+        column = pattern[:, j].copy()
+        column[j] = True
+        for i in range(j):              # rows above j in order: each reached adds L's column i
+            if column[i]:
+                column |= lower[:, i]
+                expected_work += int(lower[:, i].sum()) + 1
+        lower[j + 1:, j] = column[j + 1:]
+        expected_fill += int(column.sum())
+    assert (fill, work) == (expected_fill, expected_work)
+    if fill > 1:
+        stopped, _ = lu_cost(matrix.indptr.astype(np.int64), matrix.indices.astype(np.int64),
+                             fill // 2, 10**12)
+        assert fill // 2 < stopped <= fill
+
+
 def test_a_block_whose_strategy_never_leaves_is_left_to_the_iteration():
     """The exact solve of a block starts from the rows greedy on the values outside it:
     for a minimum, a row that stays (reward 1, back to itself) beats one that leaves for a

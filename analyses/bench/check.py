@@ -13,7 +13,9 @@ the answers agree.
   states, 1 % or 20 % absorbing traps): ``Pmax=?`` and ``Pmin=? [F "goal"]``, parsing excluded
   on both sides, against Storm's default engine and its sound one (at 1e-9);
   and on the 20 % one with a reward per state, ``R{"r"}max=?`` and ``R{"r"}min=?`` until a goal
-  or a trap, and ``R{"r"}max=? [Cdiscount=0.99]``; the long-run averages
+  or a trap, and ``R{"r"}max=? [Cdiscount=0.99]``; ``filter(avg, Pmax=? [F "goal"], true)``
+  and ``filter(max, R{"r"}min=? [F "done"], true)`` (Storm's values in every state, reduced
+  by its check result); the long-run averages
   ``R{"r"}max=? [LRA]`` and ``min``, ``R{"r"}max=? [I=100]`` and a nested
   ``Pmax=? [F Pmin>=0.5 [F "done"]]``, and the reward until absorbed, ``R{"c"}max=? [C]``
   and ``min``; the long-run forms ``S=? ["done"]`` and ``R{"r"}=? [S]`` on its Markov chain
@@ -33,6 +35,9 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+# the filters' reductions over every state, as a Storm check result computes them
+REDUCE = {"min": "get_min", "max": "get_max", "avg": "average", "sum": "sum"}
 
 
 def best(fn, repeat: int) -> tuple[float, object]:
@@ -183,8 +188,10 @@ def main(argv=None) -> int:
     from rtplan import compile_episodic, load_model
     from rtplan.mdp.constrained import lagrangian, pareto_front
     from rtplan.mdp.io.drn import write_drn
+    from rtplan.mdp.props.ast import Filter
     from rtplan.mdp.props.check import Numerics, check
-    from rtplan.mdp.props.parse import parse_property
+    from rtplan.mdp.props.filters import check_filter
+    from rtplan.mdp.props.parse import parse_any, parse_property
     from rtplan.pwd.exported import explicit_model
     COARSE = Numerics("auto", 1e-6)      # Storm's default precision, proven here
 
@@ -250,16 +257,24 @@ def main(argv=None) -> int:
         path.write_text(write_drn(model))
         built = stormpy.build_model_from_drn(str(path))
         for text in queries:
-            prop = parse_property(text)
-            check(model, prop)                      # numba's cache loaded, not timed
+            prop = parse_any(text)
+            ours = check_filter if isinstance(prop, Filter) else check
+            ours(model, prop)                       # numba's cache loaded, not timed
             storm_prop = stormpy.parse_properties(text)[0]
 
-            def storm_check(env=None, storm_prop=storm_prop):
+            def storm_check(env=None, storm_prop=storm_prop, prop=prop):
+                if isinstance(prop, Filter):
+                    # stormpy leaves the filter to its caller (as Storm's command line
+                    # applies it): every state's value, then its result's own reduction
+                    kwargs = {} if env is None else {"environment": env}
+                    found = stormpy.model_checking(built, storm_prop,
+                                                   only_initial_states=False, **kwargs)
+                    return getattr(found, REDUCE[prop.op])()
                 found = stormpy.model_checking(built, storm_prop, environment=env) \
                     if env is not None else stormpy.model_checking(built, storm_prop)
                 return found.get_value(built.initial_states[0])
-            t_ours, found = best(lambda prop=prop: check(model, prop), args.repeat)
-            t_coarse, _ = best(lambda prop=prop: check(model, prop, numerics=COARSE),
+            t_ours, found = best(lambda prop=prop, ours=ours: ours(model, prop), args.repeat)
+            t_coarse, _ = best(lambda prop=prop, ours=ours: ours(model, prop, numerics=COARSE),
                                args.repeat)
             t_storm, v_storm = best(storm_check, args.repeat)
             t_sound, v_sound = best(lambda f=storm_check: f(sound), args.repeat)
@@ -271,9 +286,12 @@ def main(argv=None) -> int:
                'R{"r"}max=? [Cdiscount=0.99]')
     time_imported(f"{args.states} states, 1% traps", random_mdp(args.states, 0.01), reach)
     big = random_mdp(args.states, 0.2)
-    time_imported(f"{args.states} states, 20% traps", big, reach)
+    # a filter over every state (Storm's side reduces the values it returns for all states)
+    time_imported(f"{args.states} states, 20% traps", big,
+                  reach + ('filter(avg, Pmax=? [F "goal"], true)',))
     # expected rewards on the 20 % model (every path ends in a goal or a trap)
-    time_imported(f"{args.states} states", rewarded(big), rewards)
+    time_imported(f"{args.states} states", rewarded(big),
+                  rewards + ('filter(max, R{"r"}min=? [F "done"], true)',))
     # the forms of the end components and the nested ones, on the same 20 % model; the
     # reward until absorbed; the long-run forms of its chain (each state's first choice);
     # the minimum with end components of reward 0

@@ -501,3 +501,57 @@ def envelope(csr, block):
     for i in range(block.size):
         total += i - first[i]
     return total
+
+
+@njit(cache=True, nogil=True)
+def lu_cost(indptr, indices, fill_limit, work_limit):
+    """What an LU without pivots of the square matrix whose pattern is the CSC ``indptr``,
+    ``indices`` costs, eliminated in its order: ``(fill, work)``, the entries of its L (below
+    the diagonal) and U, and the multiply-adds of a left-looking elimination (Gilbert &
+    Peierls 1988), from the pattern alone (entries that cancel counted too). Column j of L
+    and U is the set of rows reached from column j's pattern along L's columns before j,
+    and each row reached above j costs its column of L. Stops as soon as either exceeds its
+    limit and returns what it has then, so it takes time of the order of ``min(work,
+    work_limit)``."""
+    m = indptr.size - 1
+    l_start = np.zeros(m + 1, np.int64)
+    l_rows = np.empty(max(16, 2 * indices.size), np.int64)
+    mark = np.full(m, -1, np.int64)
+    stack = np.empty(m, np.int64)
+    fill, work = 0, 0
+    for j in range(m):
+        mark[j] = j                      # the diagonal: U's, reached from every column
+        fill += 1
+        top = _push_unmarked(indices, indptr[j], indptr[j + 1], mark, j, stack, 0)
+        n_l = l_start[j]
+        while top > 0:
+            top -= 1
+            k = stack[top]
+            fill += 1
+            if k > j:
+                if n_l >= l_rows.size:
+                    grown = np.empty(2 * l_rows.size, np.int64)
+                    grown[:n_l] = l_rows[:n_l]
+                    l_rows = grown
+                l_rows[n_l] = k
+                n_l += 1
+                continue
+            work += l_start[k + 1] - l_start[k] + 1
+            top = _push_unmarked(l_rows, l_start[k], l_start[k + 1], mark, j, stack, top)
+        l_start[j + 1] = n_l
+        if fill > fill_limit or work > work_limit:
+            return fill, work
+    return fill, work
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _push_unmarked(rows, lo, hi, mark, j, stack, top):
+    """``rows[lo:hi]`` not yet marked with j, marked and pushed on ``stack`` above ``top``;
+    returns the new top."""
+    for e in range(lo, hi):
+        i = rows[e]
+        if mark[i] != j:
+            mark[i] = j
+            stack[top] = i
+            top += 1
+    return top

@@ -12,7 +12,8 @@ states are collapsed (each one's value is its best exit's), as in Baier et al., 
   Under ``auto``, a strongly connected block on which the iteration stalls (it has done
   :data:`STALL_SWEEPS` sweeps and predicts 8 times as many) is solved exactly instead, by policy
   iteration on the block alone (:func:`solve_block`) where its LU fits
-  :data:`BLOCK_FILL_BUDGET`, and the guess is made around that solution and proven by the
+  :data:`BLOCK_FILL_BUDGET` entries and :data:`BLOCK_WORK_BUDGET` multiply-adds (counted on
+  the pattern of its first strategy), and the guess is made around that solution and proven by the
   same sweeps (the solve gives the centre, never the proof).
 * **interval iteration** (Haddad & Monmege 2018): values from below and from above, until
   they are within ``2 * precision`` of each other; the midpoint is within ``precision`` of
@@ -64,6 +65,12 @@ BLOCK_FILL_BUDGET = 100_000_000
 # done this many sweeps of it and predicts 8 times as many more (a slow leak): a block that
 # contracts by 0.85 a sweep is proven in ~130, and cheaper so than factored
 STALL_SWEEPS = 32
+# multiply-adds one LU of a block's solve may take (:func:`rtplan.mdp.graphloops.lu_cost`;
+# SuperLU without supernodes does ~1e9 a second here, the count itself ~8e8 before it
+# stops): randomised consensus's blocks take up to 2.9e6 (41,914 states), a strongly
+# connected block of 15,897 random states 3.2e10 (32 s a solve, where 157 sweeps prove the
+# whole model)
+BLOCK_WORK_BUDGET = 50_000_000
 BLOCK_IMPROVEMENTS = 100   # policy-improvement rounds of one block's exact solve
 DENSE_FILL = 8             # an LU this many times as dense as its matrix is reordered
 POLISH_PATIENCE = 3        # rounds past CERTIFY without a smaller residual, and it stops
@@ -438,6 +445,18 @@ def lu_affordable(mdp: MDP, states: np.ndarray) -> bool:
     return states.size * (banded(mdp, states)[1] + 1) <= LU_BUDGET
 
 
+def lu_fits(matrix) -> bool:
+    """Whether an LU of ``matrix`` (sparse, square) in its order without pivots stays within
+    :data:`BLOCK_FILL_BUDGET` entries and :data:`BLOCK_WORK_BUDGET` multiply-adds, counted
+    on its pattern: a block's envelope bounds the fill but not the work, which for a graph
+    without structure grows as the cube of its size."""
+    from .graphloops import lu_cost
+    csc = matrix.tocsc()
+    fill, work = lu_cost(csc.indptr.astype(np.int64), csc.indices.astype(np.int64),
+                         BLOCK_FILL_BUDGET, BLOCK_WORK_BUDGET)
+    return bool(fill <= BLOCK_FILL_BUDGET and work <= BLOCK_WORK_BUDGET)
+
+
 def block_order(mdp: MDP, block: np.ndarray) -> np.ndarray | None:
     """A strongly connected ``block`` in an order whose LU stays within
     :data:`BLOCK_FILL_BUDGET` entries, or None. Elimination without pivots keeps the fill
@@ -641,7 +660,9 @@ def solve_block(mdp: MDP, reward: np.ndarray, gamma: float, allowed: np.ndarray,
     states it has not yet raised; on randomised consensus that costs 65 rounds instead of
     7), and stops after :data:`BLOCK_IMPROVEMENTS` rounds: the result is a centre for
     proven bounds, not an answer. False, ``values`` untouched, where a strategy's matrix is
-    singular (it may stay in the block forever: a total reward that diverges under it).
+    singular (it may stay in the block forever: a total reward that diverges under it), or
+    where the first strategy's LU in the block's order would not fit the budgets
+    (:func:`lu_fits`).
 
     The LU eliminates in the block's order, whose fill the envelope bounds; where that fill
     exceeds :data:`DENSE_FILL` times the matrix's (a graph without structure), COLAMD's order
@@ -655,8 +676,12 @@ def solve_block(mdp: MDP, reward: np.ndarray, gamma: float, allowed: np.ndarray,
     sign = 1.0 if maximise else -1.0
     natural, tried_colamd, natural_fill, threshold, stale = True, False, 0, CERTIFY, 0
     kept, kept_residual = own, np.inf
-    for _ in range(BLOCK_IMPROVEMENTS):
+    for improvement in range(BLOCK_IMPROVEMENTS):
         system = chosen_system(mdp, rows, block, values, gamma)
+        # the first strategy's pattern stands for the later ones, which change a few rows
+        if improvement == 0 and not lu_fits(system.matrix):
+            values[block] = own
+            return False
         x, fill = lu_solve(system.matrix, reward[rows] + gamma * system.known, natural)
         if not np.all(np.isfinite(x)):        # singular: this strategy may never leave
             values[block] = own
