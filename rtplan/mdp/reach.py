@@ -67,10 +67,11 @@ BLOCK_FILL_BUDGET = 100_000_000
 STALL_SWEEPS = 32
 # multiply-adds one LU of a block's solve may take (:func:`rtplan.mdp.graphloops.lu_cost`;
 # SuperLU without supernodes does ~1e9 a second here, the count itself ~8e8 before it
-# stops): randomised consensus's blocks take up to 2.9e6 (41,914 states), a strongly
-# connected block of 15,897 random states 3.2e10 (32 s a solve, where 157 sweeps prove the
-# whole model)
-BLOCK_WORK_BUDGET = 50_000_000
+# stops): randomised consensus's blocks take up to 2.9e6 (41,914 states), a block of 4,020
+# states left by collapsing clusters of reward 0 (tests/test_property_forms.py) 3.2e8 (0.3 s
+# a solve, where the iteration proves nothing in 1,000 sweeps), a strongly connected block
+# of 15,897 random states 3.2e10 (32 s a solve, where 157 sweeps prove the whole model)
+BLOCK_WORK_BUDGET = 500_000_000
 BLOCK_IMPROVEMENTS = 100   # policy-improvement rounds of one block's exact solve
 DENSE_FILL = 8             # an LU this many times as dense as its matrix is reordered
 POLISH_PATIENCE = 3        # rounds past CERTIFY without a smaller residual, and it stops
