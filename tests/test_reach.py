@@ -463,9 +463,11 @@ def test_a_block_whose_proof_the_rounding_defeats_is_taken_as_solved(monkeypatch
     assert np.max(np.abs(best - v)[inner] / np.abs(v[inner])) <= reach.CERTIFY
 
 
-def test_a_block_too_large_to_factor_is_iterated(monkeypatch):
-    """Where no block's LU fits the budget, ``auto`` iterates them, proven as before: no
-    block solved exactly, the same bounds around the exact answer."""
+@pytest.mark.parametrize("budget", ["BLOCK_FILL_BUDGET", "BLOCK_WORK_BUDGET"])
+def test_a_block_too_large_to_factor_is_iterated(monkeypatch, budget):
+    """Where no block's LU fits the budget, of entries or of multiply-adds, ``auto`` iterates
+    them, proven as before: no block solved exactly, the same bounds around the exact
+    answer."""
     from rtplan.mdp import reach
     from rtplan.mdp.props.check import Numerics, check
     from rtplan.mdp.props.parse import parse_property
@@ -473,22 +475,7 @@ def test_a_block_too_large_to_factor_is_iterated(monkeypatch):
     query = parse_property('Pmax=? [F "goal"]')
     exact = check(model, query, numerics=Numerics("exact"))
     assert "centred" in check(model, query).method
-    monkeypatch.setattr(reach, "BLOCK_FILL_BUDGET", 10)
-    iterated = check(model, query)
-    assert "centred" not in iterated.method and iterated.iterations > 200
-    assert np.all(np.abs(iterated.values - exact.values) <= iterated.half + 1e-12)
-
-
-def test_a_block_whose_lu_would_take_too_long_is_iterated(monkeypatch):
-    """A block's LU is refused by its work, not only by its fill: with a work budget below
-    what the block's elimination takes, ``auto`` iterates it, proven as before."""
-    from rtplan.mdp import reach
-    from rtplan.mdp.props.check import Numerics, check
-    from rtplan.mdp.props.parse import parse_property
-    model = leaky_blocks_model(1, 2, 1100, 1e-2)
-    query = parse_property('Pmax=? [F "goal"]')
-    exact = check(model, query, numerics=Numerics("exact"))
-    monkeypatch.setattr(reach, "BLOCK_WORK_BUDGET", 10)
+    monkeypatch.setattr(reach, budget, 10)
     iterated = check(model, query)
     assert "centred" not in iterated.method and iterated.iterations > 200
     assert np.all(np.abs(iterated.values - exact.values) <= iterated.half + 1e-12)

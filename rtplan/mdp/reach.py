@@ -66,7 +66,7 @@ BLOCK_FILL_BUDGET = 100_000_000
 # contracts by 0.85 a sweep is proven in ~130, and cheaper so than factored
 STALL_SWEEPS = 32
 # multiply-adds one LU of a block's solve may take (:func:`rtplan.mdp.graphloops.lu_cost`;
-# SuperLU without supernodes does ~1e9 a second here, the count itself ~8e8 before it
+# SuperLU without supernodes does ~1e9 a second here, and so does the count before it
 # stops): randomised consensus's blocks take up to 2.9e6 (41,914 states), a block of 4,020
 # states left by collapsing clusters of reward 0 (tests/test_property_forms.py) 3.2e8 (0.3 s
 # a solve, where the iteration proves nothing in 1,000 sweeps), a strongly connected block
