@@ -296,3 +296,41 @@ def test_strongly_connected_components_against_networkx(seed):
     for s, t in g.edges:
         if component[s] != component[t]:
             assert component[t] < component[s] and position[t] < position[s]
+
+
+@settings(max_examples=40)
+@given(st.integers(0, 10**6))
+def test_bottom_components_against_networkx(seed):
+    """A Markov chain's bottom components (its end components) are networkx's attracting
+    components, each state of one marked with its rows, every other state in none, and
+    the end components an MDP's decomposition finds; the range of values reached is that
+    over networkx's descendants."""
+    import networkx as nx
+
+    from rtplan.mdp.graph import bottom_components, condensation, end_components, reached_range
+    rng = np.random.default_rng(seed)
+    n, k = int(rng.integers(1, 60)), int(rng.integers(1, 4))
+    near = np.arange(n)[:, None] + rng.integers(-3, 6, (n, k))
+    targets = np.where(rng.random((n, k)) < 0.1, rng.integers(0, n, (n, k)),
+                       np.clip(near, 0, n - 1))
+    mdp = _with_zero_entries(rng, np.ones(n, dtype=int), targets)
+    component, internal = bottom_components(mdp)
+    g = nx.DiGraph()
+    g.add_nodes_from(range(n))
+    for e in range(mdp.indices.size):
+        if mdp.data[e] > 0:
+            g.add_edge(int(mdp.row_state[mdp.entry_row[e]]), int(mdp.indices[e]))
+    found = {frozenset(np.flatnonzero(component == c).tolist())
+             for c in np.unique(component[component >= 0])}
+    assert found == {frozenset(c) for c in nx.attracting_components(g)}
+    assert np.array_equal(internal, component >= 0)     # one row a state: its own
+    mec, mec_internal = end_components(mdp, np.ones(n, dtype=bool))
+    assert np.array_equal(mec >= 0, component >= 0)
+    assert np.array_equal(mec_internal, internal)
+    # the range of a value on marked states that each state reaches, by networkx's reach
+    value = np.round(rng.random(n) * 4)
+    marked = rng.random(n) < 0.3
+    low, high = reached_range(mdp, condensation(mdp), marked, value)
+    for s in range(n):
+        seen = [value[t] for t in nx.descendants(g, s) | {s} if marked[t]]
+        assert (low[s], high[s]) == ((min(seen), max(seen)) if seen else (np.inf, -np.inf))

@@ -227,6 +227,22 @@ def trap_model(n: int, seed: int) -> ExplicitModel:
                          kind="mdp", source=f"traps-{seed}", default="r")
 
 
+def trap_chain(n: int, seed: int) -> ExplicitModel:
+    """The Markov chain of :func:`trap_model`'s first choices, every other trap labelled
+    ``h``: the long-run forms of a chain are solved on the chain itself, its guesses shaped
+    by its time to leave."""
+    model = trap_model(n, seed)
+    mdp = model.mdp.chain(model.mdp.row_start[:-1])
+    # every trap is "t", every other one "h": bottom components of two gains for S
+    trap = mdp.labels["t"]
+    mdp = MDP(row_start=mdp.row_start, row_action=mdp.row_action, indptr=mdp.indptr,
+              indices=mdp.indices, data=mdp.data, entry_reward=mdp.entry_reward, gamma=1.0,
+              initial=0, labels={"t": trap, "h": trap & (np.cumsum(trap) % 2 == 0)})
+    rewards = {name: RewardStructure(state=reward.state) for name, reward in model.rewards.items()}
+    return ExplicitModel(mdp=mdp, rewards=rewards, kind="dtmc", source=f"trap-chain-{seed}",
+                         default="r")
+
+
 def cluster_model(n: int, seed: int) -> ExplicitModel:
     """Clusters of 5 states, two choices each: one to three states of its own cluster at
     reward 0 (each cluster an end component of reward 0, mostly), one to three states
@@ -249,12 +265,13 @@ def cluster_model(n: int, seed: int) -> ExplicitModel:
 @pytest.mark.parametrize("build, text", [
     (trap_model, 'Rmax=? [LRA]'), (trap_model, 'Rmin=? [LRA]'), (trap_model, 'LRAmax=? ["t"]'),
     (trap_model, 'R{"c"}max=? [C]'), (trap_model, 'R{"c"}min=? [C]'),
-    (trap_model, 'R{"c"}min=? [F "t"]'), (cluster_model, 'Rmin=? [F "g"]')])
+    (trap_model, 'R{"c"}min=? [F "t"]'), (cluster_model, 'Rmin=? [F "g"]'),
+    (trap_chain, 'S=? ["h"]'), (trap_chain, 'R=? [S]'), (trap_chain, 'R{"c"}=? [C]')])
 def test_large_end_component_forms_iterate_to_the_precision_asked(build, text):
     # above 2,000 states the last step is value iteration proven from both sides: it must
     # contain the exact solves' answer in every state, within the precision asked, and say so
     from rtplan.mdp.props.check import Numerics
-    model = build(3000 if build is trap_model else 12_000, 3)
+    model = build(12_000 if build is cluster_model else 3000, 3)
     query = parse_property(text)
     exact = check(model, query, numerics=Numerics("exact"))
     assert "exact solves" in exact.method and exact.algorithm == "exact"
@@ -270,6 +287,46 @@ def test_large_end_component_forms_iterate_to_the_precision_asked(build, text):
         assert np.all(np.abs(found.values - exact.values)[finite] <= half + 1e-12 * scale)
     coarse = check(model, query, numerics=Numerics("auto", 1e-6))
     assert coarse.bound > 100 * check(model, query).bound     # it stopped sooner
+
+
+def test_a_large_discounted_chain_is_proven_around_its_exact_values():
+    # a chain's guesses are shaped by its time to leave, which a discount caps at 1/(1-gamma)
+    from rtplan.mdp.props.check import Numerics
+    model = trap_chain(3000, 3)
+    query = parse_property('R{"c"}=? [Cdiscount=0.99]')
+    exact = check(model, query, numerics=Numerics("exact"))
+    scale = float(np.max(np.abs(exact.values)))
+    for precision in (1e-9, 1e-6):
+        found = check(model, query, numerics=Numerics("auto", precision))
+        assert "value iteration, proven from both sides" in found.method
+        half = np.broadcast_to(found.half, found.values.shape)
+        assert np.all(half <= precision * scale * (1 + 1e-9))
+        assert np.all(np.abs(found.values - exact.values) <= half + 1e-12 * scale)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 10**6), st.integers(3, 30))
+def test_a_chains_long_run_is_its_mdps(seed, n):
+    """A Markov chain's long-run values, solved on the chain, are those of the same chain
+    written as an MDP of two equal choices a state (its end components collapsed), in every
+    state: several bottom components, periodic ones, transient states."""
+    chain = ec_model(seed, n, "dtmc")
+    mdp = chain.mdp
+    twice = np.repeat(np.arange(mdp.n_rows), 2)
+    counts = np.diff(mdp.indptr)[twice]
+    entry_row = np.repeat(np.arange(twice.size), counts)
+    at = np.concatenate([np.arange(mdp.indptr[r], mdp.indptr[r + 1]) for r in twice])
+    doubled = MDP.from_rows(mdp.row_state[twice], np.tile(np.arange(2), mdp.n_rows), entry_row,
+                            mdp.indices[at], mdp.data[at], np.zeros(at.size), mdp.n_states,
+                            gamma=1.0, initial=0, labels=mdp.labels)
+    reward = chain.rewards["r"]
+    as_mdp = ExplicitModel(mdp=doubled, rewards={"r": RewardStructure(
+        state=reward.state, choice=None if reward.choice is None else reward.choice[twice])},
+        kind="mdp", source="doubled", default="r")
+    for text, twin in (('S=? ["a"]', 'LRAmax=? ["a"]'), ('R=? [S]', 'Rmin=? [LRA]')):
+        ours = check(chain, parse_property(text))
+        assert np.allclose(ours.values, check(as_mdp, parse_property(twin)).values,
+                           atol=1e-9), text
 
 
 @pytest.mark.parametrize("text, fault", [

@@ -18,11 +18,11 @@ the answers agree.
   by its check result); the long-run averages
   ``R{"r"}max=? [LRA]`` and ``min``, ``R{"r"}max=? [I=100]`` and a nested
   ``Pmax=? [F Pmin>=0.5 [F "done"]]``, and the reward until absorbed, ``R{"c"}max=? [C]``
-  and ``min``; the long-run forms ``S=? ["done"]`` and ``R{"r"}=? [S]`` on its Markov chain
-  (each state's first choice); ``R{"z"}min=? [F "goal"]`` on a model of clusters that are
-  end components of reward 0 (:func:`clustered_mdp`; up to 10^5 states); the reach and
-  reward queries on a chain of strongly connected layers of 50 states (``--states`` in
-  all), numbered breadth-first;
+  and ``min``; the long-run forms ``S=? ["done"]``, ``S=? ["half"]`` and ``R{"r"}=? [S]``
+  on its Markov chain (each state's first choice); ``R{"z"}min=? [F "goal"]`` on a model of
+  clusters that are end components of reward 0 (:func:`clustered_mdp`; up to 10^5 states);
+  the reach and reward queries on a chain of strongly connected layers of 50 states
+  (``--states`` in all), numbered breadth-first;
 * the whole `rtplan check` process against a bare `python -c "import numpy, scipy"`, with
   rtplan's bytecode compiled first (as any first run leaves it).
 """
@@ -100,8 +100,8 @@ def layered_mdp(layers: int, width: int, seed: int = 0):
 
 
 def rewarded(model):
-    """``model`` with a reward per state (uniform in [0.5, 2]) and the label "done" on its
-    goal and absorbing states."""
+    """``model`` with a reward per state (uniform in [0.5, 2]), the label "done" on its
+    goal and absorbing states and "half" on every other of them (by index)."""
     import numpy as np
 
     from rtplan.mdp import MDP
@@ -111,7 +111,8 @@ def rewarded(model):
     return ExplicitModel(
         mdp=MDP(row_start=base.row_start, row_action=base.row_action, indptr=base.indptr,
                 indices=base.indices, data=base.data, entry_reward=base.entry_reward,
-                gamma=1.0, initial=0, labels={"done": done}, action_names=("a", "b")),
+                gamma=1.0, initial=0, action_names=("a", "b"),
+                labels={"done": done, "half": done & (np.arange(base.n_states) % 2 == 0)}),
         rewards={"r": RewardStructure(state=np.random.default_rng(1).uniform(0.5, 2.0,
                                                                              base.n_states))})
 
@@ -298,8 +299,10 @@ def main(argv=None) -> int:
     time_imported(f"{args.states} states", until_absorbed(big),
                   ('R{"r"}max=? [LRA]', 'R{"r"}min=? [LRA]', 'R{"r"}max=? [I=100]',
                    'Pmax=? [F Pmin>=0.5 [F "done"]]', 'R{"c"}max=? [C]', 'R{"c"}min=? [C]'))
+    # on the chain every bottom component is a trap, so "done" holds in all of them (the
+    # graph settles S) and "half" in half of them (S is the chance to end in one)
     time_imported(f"{args.states} states, its chain", chain_of(rewarded(big)),
-                  ('S=? ["done"]', 'R{"r"}=? [S]'))
+                  ('S=? ["done"]', 'S=? ["half"]', 'R{"r"}=? [S]'))
     if args.states <= 100_000:
         # up to 10^5 states: there one block of 24,725 states leaks 2.6e-4 a sweep under
         # the minimum, and each engine's check takes 35-49 s (rtplan 22,000 sweeps)

@@ -153,6 +153,42 @@ def end_components(mdp: MDP, inside: np.ndarray,
                                      inside, rows)
 
 
+def condensation(mdp: MDP) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`downstream_first` over every state and row: ``(order, component)``, the
+    strongly connected components each after those it leads to."""
+    return downstream_first(mdp, np.ones(mdp.n_states, dtype=bool))
+
+
+def bottom_components(mdp: MDP, condensed: tuple[np.ndarray, np.ndarray] | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """The bottom strongly connected components of a Markov chain (one row per state):
+    its maximal end components, as :func:`end_components` returns them, found by one
+    decomposition (``condensed``, :func:`condensation`'s, found here if not given; an
+    MDP's need one per round of pruning)."""
+    _, scc = condensation(mdp) if condensed is None else condensed
+    source = scc[mdp.row_state[mdp.entry_row]]
+    leaves = (source != scc[mdp.indices]) & (mdp.data > 0)
+    leaving = np.zeros(int(scc.max(initial=-1)) + 1, dtype=bool)
+    leaving[source[leaves]] = True
+    number = np.full(leaving.size, -1)
+    number[~leaving] = np.arange(int(np.count_nonzero(~leaving)))
+    component = number[scc]
+    return component, component[mdp.row_state] >= 0
+
+
+def reached_range(mdp: MDP, condensed: tuple[np.ndarray, np.ndarray], marked: np.ndarray,
+                  value: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(low, high)``: per state, the least and the largest ``value`` of the ``marked``
+    states it reaches (itself included) along positive entries of any row; ``inf`` and
+    ``-inf`` where it reaches none. One pass over the components of ``condensed``
+    (:func:`condensation`'s), each after those it leads to."""
+    from . import graphloops
+    order, scc = condensed
+    return graphloops.reached_range(mdp.csr_arrays, order, scc,
+                                    np.asarray(marked, dtype=bool),
+                                    np.asarray(value, dtype=float))
+
+
 def attractor(mdp: MDP, target: np.ndarray, allowed: np.ndarray) -> np.ndarray:
     """Per state, a row that moves towards ``target`` with positive probability among the
     ``allowed`` rows, layer by layer (a strategy that reaches ``target`` almost surely from

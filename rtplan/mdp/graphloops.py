@@ -399,6 +399,37 @@ def downstream_first(csr, inside, row_ok):
 
 
 @njit(cache=True, nogil=True)
+def reached_range(csr, order, component, marked, value):
+    """``(low, high)``: per state, the least and the largest ``value`` of the ``marked``
+    states it reaches, itself included (``inf`` and ``-inf`` where none), in one pass over
+    the strongly connected components of ``order`` (each after those it leads to, its
+    states together; ``component`` each state's): a component's states reach the same
+    states, its own and those its entries out of it reach."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
+    low = np.full(component.size, np.inf)
+    high = np.full(component.size, -np.inf)
+    first = 0
+    while first < order.size:
+        c = component[order[first]]
+        last = first
+        while last < order.size and component[order[last]] == c:
+            last += 1
+        least, most = np.inf, -np.inf
+        for s in order[first:last]:
+            if marked[s]:
+                least, most = min(least, value[s]), max(most, value[s])
+            for r in range(row_start[s], row_start[s + 1]):
+                for j in range(indptr[r], indptr[r + 1]):
+                    t = indices[j]
+                    if data[j] > 0 and component[t] != c:
+                        least, most = min(least, low[t]), max(most, high[t])
+        for s in order[first:last]:
+            low[s], high[s] = least, most
+        first = last
+    return low, high
+
+
+@njit(cache=True, nogil=True)
 def end_components(csr, row_state, offsets, into, source, inside, rows):
     """``(component, internal)``: the maximal end components of the sub-MDP on ``inside``
     along the ``rows`` (de Alfaro's algorithm: split into strongly connected components,

@@ -522,7 +522,9 @@ def exact_here(method: str, undecided: int) -> bool:
 def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarray,
                     allowed: np.ndarray, maximise: bool, precision: float = PRECISION,
                     max_sweeps: int = MAX_SWEEPS, go_on: Callable[[], bool] | None = None,
-                    exact_blocks: bool = False) -> Reachability | None:
+                    exact_blocks: bool = False,
+                    condensed: tuple[np.ndarray, np.ndarray] | None = None
+                    ) -> Reachability | None:
     """The optimum of ``reward[r] + gamma * E[v(next)]`` over the ``allowed`` rows on
     ``states`` (0 elsewhere), by optimistic value iteration, proven from both sides
     (:func:`rtplan.mdp.reachloops.verified_iteration`): for a discount below 1, or a total
@@ -537,6 +539,9 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     solution and proven by the same sweeps: a block that leaks slowly (randomised consensus:
     ~17,000 sweeps to prove 1e-9) then costs a few sparse solves.
 
+    ``condensed`` (:func:`rtplan.mdp.graph.condensation`'s, of a Markov chain whose
+    ``states`` are a union of its components) saves finding the components again.
+
     Raises
     ------
     SolverError
@@ -548,7 +553,11 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     inside = np.zeros(mdp.n_states, dtype=bool)
     inside[np.asarray(states, dtype=np.int64)] = True
     # the states again, strongly connected along the allowed rows, downstream first
-    states, scc = downstream_first(mdp, inside, allowed)
+    if condensed is None:
+        states, scc = downstream_first(mdp, inside, allowed)
+    else:
+        order, scc = condensed
+        states = order[inside[order]]
     blocks = _runs(scc[states])
     lower, upper = values.copy(), values.copy()
     block, work, scale, centred, patient, solved = 0, 0, 1.0, False, -1, 0
@@ -613,12 +622,15 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
 
 def verified_auto(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarray,
                   allowed: np.ndarray, maximise: bool, method: str = "auto",
-                  precision: float = PRECISION) -> Reachability | None:
+                  precision: float = PRECISION,
+                  condensed: tuple[np.ndarray, np.ndarray] | None = None
+                  ) -> Reachability | None:
     """:func:`verified_values` as ``method`` asks for it: ``auto`` gives the iteration
     :data:`AUTO_SWEEPS` sweeps (or, for a discount, twice what a contraction by gamma needs
     to reach the precision) and the stalled blocks' exact solves, then returns None where
     an exact solve of every state is affordable instead (:func:`lu_affordable`);
-    ``optimistic`` and ``interval`` iterate to :data:`MAX_SWEEPS`."""
+    ``optimistic`` and ``interval`` iterate to :data:`MAX_SWEEPS`; ``condensed`` as
+    :func:`verified_values` takes it."""
     states = np.asarray(states, dtype=np.int64)
     auto = method == "auto"
     budget = AUTO_SWEEPS
@@ -627,7 +639,7 @@ def verified_auto(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarray
     return verified_values(mdp, reward, gamma, states, allowed, maximise, precision,
                            budget if auto else MAX_SWEEPS,
                            (lambda: not lu_affordable(mdp, states)) if auto else None,
-                           exact_blocks=auto)
+                           exact_blocks=auto, condensed=condensed)
 
 
 def _settled(mdp: MDP, reward: np.ndarray, gamma: float, allowed: np.ndarray,

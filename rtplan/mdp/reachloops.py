@@ -257,6 +257,11 @@ GUESS = 0.9
 # max(1, |v|)): where the block leaks nothing in a step, T l = l holds exactly, and the
 # sweep's own rounding decides the sign, as it decides every comparison of T u with u
 ROUNDING = 2 * 2.220446049250313e-16
+# a chain's time to leave its block is iterated with its values until no value rises by more
+# than this (in steps), for at most this many sweeps: a block that takes longer to settle
+# leaks too slowly for a guess shaped by it (:func:`_shaped_guess`) to fit the precision
+LEAVE_SETTLED = 0.9
+LEAVE_SWEEPS = 30
 
 
 @njit(cache=True, nogil=True)
@@ -306,7 +311,10 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
     rows all stay in the block cannot fall in one sweep from a guess that the iterate's
     own last rise exceeds), and is kept if its bounds are within ``2 * precision * scale``
     of each other. The block's ``values`` are then the midpoints of its bounds: each
-    within ``precision * scale`` of v*. Where only one bound held, the iterate moves to it
+    within ``precision * scale`` of v*. On a block of a Markov chain (one allowed row per
+    state) the guess is shaped by the block's time to leave instead (:func:`_shaped_guess`),
+    which one sweep proves as soon as the largest residual of the centre times the longest
+    time to leave fits the precision. Where only one bound held, the iterate moves to it
     (:func:`_adopt`) and goes on from there with the rate it had: the rate of the slowest
     mode, which the move does not change; until the rate it sees again is as slow, its own
     changes are no steady guide (the move leaves a rough remainder in the faster modes).
@@ -330,6 +338,7 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
     keep their iterate as both bounds) or :data:`STALLED` (``block`` handed back)."""
     sign = 1.0 if maximise else -1.0
     delta = np.zeros(values.size)
+    leave = np.zeros(values.size)       # per block, its proven time to leave, once needed
     budget = max_sweeps * max(states.size, 1)
     block_of = np.full(values.size, -1, np.int64)
     for b in range(blocks.size - 1):
@@ -341,6 +350,7 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
         previous, last_rate, resume = -1.0, 1.0, 0       # no change yet
         known = 0.0             # the rate seen before the iterate last moved to a bound
         inherited = np.full(2, -1.0)                     # not yet measured
+        longest = np.inf        # the time to leave, on a chain: not known yet
         proven = False
         if last - first == 1:                   # both bounds at once, from the successors'
             s = states[first]
@@ -351,15 +361,31 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
                 scale = max(scale, abs(values[s]))
                 continue
         began = work
+        # on a Markov chain the time to leave is iterated with the values until it settles
+        timed = last - first > 1 and _one_row(csr, allowed, states[first:last])
+        if timed:
+            leave[states[first:last]] = 1.0
+        timing, leave_before, timed_sweeps = timed, np.inf, 0
         if centred and b == start:              # an exact solve's values: guess at once
             inherited[:] = _inherited(csr, allowed, states, first, last, block_of, lower, upper,
                                       values)
             proven, scale, work, _ = _guess(csr, reward, gamma, allowed, sign, states, first,
                                             last, values, delta, 0.0, inherited, lower, upper,
-                                            precision, scale, work, budget)
+                                            precision, scale, work, budget, leave, longest)
         while work < budget and not proven:
-            change, _, _, solved = _block_sweep(csr, reward, gamma, allowed, sign, states, first,
-                                                last, values, delta)
+            if timing:                  # a specialisation each: no test in the loop
+                change, _, _, solved, leave_rise = _block_sweep(
+                    csr, reward, gamma, allowed, sign, states, first, last, values, delta, leave)
+                timed_sweeps += 1
+                if leave_rise <= LEAVE_SETTLED:
+                    longest = _leave_bound(csr, gamma, allowed, states[first:last], leave)
+                    timing = False
+                elif not _may_settle(leave_rise, leave_before, LEAVE_SWEEPS - timed_sweeps):
+                    timing = False
+                leave_before = leave_rise
+            else:
+                change, _, _, solved, _ = _block_sweep(csr, reward, gamma, allowed, sign, states,
+                                                       first, last, values, delta)
             work += last - first
             rate = change / previous if previous > 0.0 else 0.0
             # the slower of the last two rates (none before the third sweep: the first
@@ -371,6 +397,8 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
                     work - began > max(stall * (last - first), STALL_FLOOR) and \
                     _updates_left(change, slow, precision, last - first) > \
                     STALL_AHEAD * stall * (last - first):
+                if timed:
+                    leave[states[first:last]] = 0.0
                 return b, work, scale, STALLED
             if slow >= 1.0 or work < resume:    # no rate yet, or no shrinking; or waiting
                 continue
@@ -387,9 +415,10 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
             proven, scale, work, held = _guess(csr, reward, gamma, allowed, sign, states,
                                                first, last, values, delta, ahead / (1.0 - ahead),
                                                inherited, lower, upper, precision, scale, work,
-                                               budget)
+                                               budget, leave, longest)
             if not proven and change == 0.0:        # the iterate is still; so is its guess
                 break
+
             if not proven and held != 0 and _adopt(states[first:last], values, lower, upper, held):
                 # a new start: its first changes tell nothing of the rate, which is the
                 # one seen so far (the slowest mode's, which the move does not change)
@@ -397,6 +426,8 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
             # the next guess not before the iteration has done the work this one took:
             # failures cost at most half
             resume = 2 * work - spent
+        if timed:                       # 0 outside the next chain's block, as it needs
+            leave[states[first:last]] = 0.0
         if not proven:
             for s in states[first:last]:
                 lower[s], upper[s] = values[s], values[s]
@@ -445,14 +476,24 @@ def _updates_left(change, rate, precision, size):
 
 @njit(cache=True, nogil=True)
 def _guess(csr, reward, gamma, allowed, sign, states, first, last, values, delta, ahead, inherited,
-           lower, upper, precision, scale, work, budget):
-    """Guesses the bounds of the block ``states[first:last]`` as ``values + ahead * delta``
-    plus the width above and minus it below, each no narrower than the ``inherited`` one
-    (above, below), and sweeps them (see :func:`verified_iteration`): ``(proven, scale,
-    work)``."""
+           lower, upper, precision, scale, work, budget, leave, longest):
+    """Guesses the bounds of the block ``states[first:last]`` as ``c = values + ahead *
+    delta`` plus the width above and minus it below, each no narrower than the
+    ``inherited`` one (above, below), and sweeps them (see :func:`verified_iteration`):
+    ``(proven, scale, work, held)``, ``held`` 1 if only the lower bound held, -1 if only the
+    upper, else 0. On a Markov chain whose time to leave is known (``leave``, at most
+    ``longest``, finite and positive), and whose successors' bounds leave room, the guess
+    is shaped by it instead (:func:`_shaped_guess`)."""
     block = states[first:last]
     centre = values[block] + ahead * delta[block]     # delta is overwritten below
     block_scale = max(scale, np.max(np.abs(centre)))
+    if 0.0 < longest < np.inf and max(inherited[0], inherited[1]) <= \
+            0.5 * GUESS * precision * block_scale:
+        proven, work = _shaped_guess(csr, reward, gamma, allowed, sign, states, first, last,
+                                     values, delta, centre, inherited, lower, upper,
+                                     GUESS * precision * block_scale, block_scale, work,
+                                     budget, leave, longest)
+        return proven, (block_scale if proven else scale), work, 0
     for uniform in range(2 if block_scale > 1.0 else 1):    # the same where all |c| <= 1
         for i in range(block.size):
             width = GUESS * precision * (block_scale if uniform else max(1.0, abs(centre[i])))
@@ -481,6 +522,113 @@ def _guess(csr, reward, gamma, allowed, sign, states, first, last, values, delta
             if tight:
                 return True, block_scale, work, 0
     return False, scale, work, (1 if low_done else 0) - (1 if up_done else 0)
+
+
+@njit(cache=True, nogil=True)
+def _shaped_guess(csr, reward, gamma, allowed, sign, states, first, last, values, delta, centre,
+                  inherited, lower, upper, room, block_scale, work, budget, leave, longest):
+    """The guess ``c + above + d_up * tau`` and ``c - below - d_down * tau`` on the block
+    ``states[first:last]`` around ``centre`` (c), tau its time to leave (``leave``, at most
+    ``longest``: :func:`_leave_bound`), ``(above, below)`` the ``inherited`` widths and
+    ``d_up`` a little more than the largest ``T c - c`` (``d_down``: ``c - T c``), measured
+    by one pass; swept as :func:`_guess` sweeps its guesses, if both sides are within
+    ``room`` of c. ``(proven, work)``.
+
+    Such a guess is inductive by construction: the rows of T are (sub-)stochastic and ``tau
+    >= 1 + gamma * P_block tau``, so ``T u - u <= (T c - c) - d_up <= 0`` for the upper
+    guess u (likewise below), where a guess of one width for all fails wherever a state's
+    row stays in the block (there ``T u - u = T c - c``): one sweep proves it, as soon as
+    the largest residual times the longest time to leave fits the precision."""
+    block = states[first:last]
+    kept = values[block].copy()
+    values[block] = centre
+    rise, fall = 0.0, 0.0
+    for i in range(block.size):
+        q = _backup(csr, reward, gamma, allowed, sign > 0.0, values, block[i])[0]
+        rise, fall = max(rise, q - centre[i]), max(fall, centre[i] - q)
+    values[block] = kept
+    work += block.size
+    # a margin over the residuals: the slack that lets rounding not decide the proof
+    d_up, d_down = 1.125 * rise + ROUNDING * block_scale, 1.125 * fall + ROUNDING * block_scale
+    if max(inherited[0] + d_up * longest, inherited[1] + d_down * longest) > room:
+        return False, work
+    for i in range(block.size):
+        s = block[i]
+        upper[s] = centre[i] + inherited[0] + d_up * leave[s]
+        lower[s] = centre[i] - inherited[1] - d_down * leave[s]
+    up_done, low_done = False, False
+    for _ in range(VERIFY_SWEEPS):
+        if work >= budget:
+            return False, work
+        if not up_done:
+            up_done = _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, upper,
+                                   delta)[1] <= ROUNDING
+            work += last - first
+        if not low_done:
+            low_done = _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, lower,
+                                    delta)[2] <= ROUNDING
+            work += last - first
+        if up_done and low_done:
+            return True, work
+    return False, work
+
+
+@njit(cache=True, nogil=True)
+def _leave_bound(csr, gamma, allowed, block, leave):
+    """The time to leave ``block`` (a Markov chain's, ``leave``: 0 outside it), iterated by
+    :func:`_block_sweep` from 1 until no value rose by :data:`LEAVE_SETTLED`, made a
+    super-solution of its equation, ``tau >= 1 + gamma * sum_t P(t | s) tau(t)`` in each
+    state s of the block: such a sub-solution has ``tau - gamma P tau >= 1 - LEAVE_SETTLED
+    > 0`` (a sweep's later rises add at most that to ``P tau``), and ``tau / min(tau - gamma
+    P tau)`` is a super-solution, P being linear and positive. Scales ``leave`` so and
+    returns its largest value; a discount below 1 caps it at ``1 / (1 - gamma)``, which is
+    one too.
+
+    (An MDP's guesses would need the longest time over all rows: tried so, every MDP form
+    of ``analyses/bench/check.py`` took more sweeps, ``Pmax`` with 20 % traps at 10^5
+    states 116 instead of 68, so an MDP's guesses keep their constant widths.)"""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
+    least, top = np.inf, 0.0
+    for s in block:
+        for r in range(row_start[s], row_start[s + 1]):
+            if allowed[r]:
+                ahead = 0.0
+                for j in range(indptr[r], indptr[r + 1]):
+                    ahead += data[j] * leave[indices[j]]
+                least, top = min(least, leave[s] - gamma * ahead), max(top, leave[s])
+    cap = 1.0 / (1.0 - gamma) if gamma < 1.0 else np.inf
+    least -= 4.0 * ROUNDING * top          # the sums' rounding
+    if not least > 0.0:
+        return cap
+    stretch = (1.0 + 4.0 * ROUNDING) / least
+    for s in block:
+        leave[s] = min(leave[s] * stretch, cap)
+    return min(top * stretch, cap)
+
+
+@njit(cache=True, nogil=True)
+def _may_settle(rise, before, sweeps):
+    """Whether the time to leave, rising by ``rise`` in its last sweep and ``before`` in the
+    one before, may settle (rise by :data:`LEAVE_SETTLED` at most) within ``sweeps`` more:
+    its rises shrink geometrically, as the values' changes do."""
+    if not np.isfinite(rise) or sweeps <= 0:
+        return False
+    if not np.isfinite(before):
+        return True
+    rate = rise / before
+    return rate < 1.0 and np.log(LEAVE_SETTLED / rise) / np.log(rate) <= sweeps
+
+
+@njit(cache=True, nogil=True)
+def _one_row(csr, allowed, block):
+    """Whether every state of ``block`` has one allowed row: a Markov chain there."""
+    for s in block:
+        count = 0
+        for r in range(csr.row_start[s], csr.row_start[s + 1]):
+            count += allowed[r]
+        if count != 1:
+            return False
+    return True
 
 
 @njit(cache=True, nogil=True)
@@ -533,26 +681,33 @@ def _inherited(csr, allowed, states, first, last, block_of, lower, upper, values
 
 
 @njit(cache=True, nogil=True)
-def _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, values, delta):
+def _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, values, delta,
+                 leave=None):
     """One Gauss-Seidel sweep over ``states[first:last]``, each update solving the state's
-    self-loops (see :func:`verified_iteration`): ``(change, rise, fall, solved)``, the
-    largest change, rise and fall relative to ``max(1, |v|)`` (0 if none; each state's
-    change is written to ``delta``), and whether no row returned to its state surely (then
-    a block of one state is at its fixpoint after one update). (The update is written out
+    self-loops (see :func:`verified_iteration`): ``(change, rise, fall, solved, leave_rise)``,
+    the largest change, rise and fall relative to ``max(1, |v|)`` (0 if none; each state's
+    change is written to ``delta``), whether no row returned to its state surely (then a
+    block of one state is at its fixpoint after one update), and, with ``leave`` (on a
+    block of a Markov chain, 0 outside it), the largest rise of the time to leave updated
+    along the same rows, ``leave(s) = 1 + gamma * sum_t P(t | s) leave(t)`` (infinite where
+    a row returns surely): the rows are loaded once for both. (The update is written out
     here: a call per state to a compiled helper, even inlined, takes ~1.4 times as long.)"""
     row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
-    rise, fall, solved = 0.0, 0.0, True
+    rise, fall, solved, leave_rise = 0.0, 0.0, True, 0.0
+    timed = leave is not None
     for s in states[first:last]:
         best = -np.inf
         for r in range(row_start[s], row_start[s + 1]):
             if not allowed[r]:
                 continue
-            out, back = 0.0, 0.0
+            out, back, ahead = 0.0, 0.0, 0.0
             for j in range(indptr[r], indptr[r + 1]):
                 if indices[j] == s:
                     back += data[j]
                 else:
                     out += data[j] * values[indices[j]]
+                    if timed:
+                        ahead += data[j] * leave[indices[j]]
             loop = gamma * back
             if loop < 1.0:
                 q = (reward[r] + gamma * out) / (1.0 - loop)
@@ -560,9 +715,13 @@ def _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, values,
                 q = reward[r] + gamma * out + loop * values[s]
                 solved = False
             best = max(best, sign * q)      # a max of sign * q: no branch on the data
+            if timed:
+                steps = (1.0 + gamma * ahead) / (1.0 - loop) if loop < 1.0 else np.inf
+                leave_rise = max(leave_rise, steps - leave[s])
+                leave[s] = steps
         t = sign * best
         delta[s] = t - values[s]
         step = delta[s] / max(1.0, abs(t))
         rise, fall = max(rise, step), max(fall, -step)
         values[s] = t
-    return max(rise, fall), rise, fall, solved
+    return max(rise, fall), rise, fall, solved, leave_rise

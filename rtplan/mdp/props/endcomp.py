@@ -26,7 +26,9 @@ and long-run averages ``S``/``LRA`` (Baier & Katoen, Sec. 10.6 and 10.5; de Alfa
   the Cesaro limit), otherwise the linear program ``min g s.t. g + h(s) >= r(a) + P_a h``
   (``max`` for the minimum), proven by the span bound ``min_s (T h - h)(s) <= g <=
   max_s (T h - h)(s)`` of its h. Then every component is collapsed with a choice to stay
-  that earns g, and the best expected g reached is solved.
+  that earns g, and the best expected g reached is solved (on a Markov chain, whose end
+  components are its bottom components, the expected g reached on the chain itself, where a
+  state that reaches bottom components of one gain only has that gain).
 """
 
 from __future__ import annotations
@@ -37,7 +39,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import MDP, concatenated_ranges
-from ..graph import attractor, end_components, prob0a, stays
+from ..graph import (
+    attractor,
+    bottom_components,
+    condensation,
+    end_components,
+    prob0a,
+    reached_range,
+    stays,
+)
 from ..reach import PRECISION, collapsed
 
 EXACT_SOLVES = "policy iteration (exact solves)"
@@ -102,16 +112,18 @@ def zero_components(mdp: MDP, reward: np.ndarray, inside: np.ndarray,
 
 def solve_proper(mdp: MDP, reward: np.ndarray, rest: np.ndarray, allowed: np.ndarray,
                  rows: np.ndarray, maximise: bool, method: str = "auto",
-                 precision: float = PRECISION) -> Solved:
+                 precision: float = PRECISION,
+                 condensed: tuple[np.ndarray, np.ndarray] | None = None) -> Solved:
     """:func:`ssp_iteration` where every allowed strategy reaches the states outside
     ``rest``, or value iteration proven from both sides to ``precision``
     (:func:`rtplan.mdp.reach.verified_auto`), as ``method`` asks: ``auto`` solves exactly
     up to :data:`rtplan.mdp.reach.EXACT_LIMIT` states (a sparse LU of a graph without
     structure fills in), else iterates, and solves exactly where that proves nothing and the
-    LU is affordable."""
+    LU is affordable; ``condensed`` as :func:`rtplan.mdp.reach.verified_values` takes it."""
     from ..reach import exact_here, verified_auto
     if not exact_here(method, rest.size):
-        found = verified_auto(mdp, reward, 1.0, rest, allowed, maximise, method, precision)
+        found = verified_auto(mdp, reward, 1.0, rest, allowed, maximise, method, precision,
+                              condensed)
         if found is not None:
             return Solved(values=found.values, rows=found.rows, iterations=found.iterations,
                           converged=found.converged, residual=found.residual,
@@ -195,7 +207,10 @@ def long_run(mdp: MDP, reward: np.ndarray, maximise: bool, method: str = "auto",
     """The optimal long-run average of the per-row ``reward`` (see the module docstring);
     ``method`` and ``precision`` as :func:`solve_proper`'s, for the best expected gain
     reached."""
-    component, internal = end_components(mdp, np.ones(mdp.n_states, dtype=bool))
+    chain = bool(np.all(np.diff(mdp.row_start) == 1))      # a Markov chain
+    condensed = condensation(mdp) if chain else None
+    component, internal = bottom_components(mdp, condensed) if condensed is not None else \
+        end_components(mdp, np.ones(mdp.n_states, dtype=bool))
     n_mec = int(component.max(initial=-1)) + 1
     gains, half = np.zeros(n_mec), np.zeros(n_mec)
     inner = np.full(mdp.n_states, -1)          # each member's row in its component's optimum
@@ -214,10 +229,44 @@ def long_run(mdp: MDP, reward: np.ndarray, maximise: bool, method: str = "auto",
         here[order[bounds[c]:bounds[c + 1]]] = True
         gains[c], half[c], rows_c = mec_gain(mdp, reward, here, internal, maximise)
         inner[here] = rows_c
-    found = _stay_or_leave(mdp, np.zeros(mdp.n_rows), component, internal, gains, maximise,
-                           np.ones(mdp.n_states, dtype=bool), inner, method, precision)
+    if condensed is not None:
+        found = _gain_reached(mdp, condensed, component, gains, method, precision)
+    else:
+        found = _stay_or_leave(mdp, np.zeros(mdp.n_rows), component, internal, gains,
+                               maximise, np.ones(mdp.n_states, dtype=bool), inner, method,
+                               precision)
     return dataclasses.replace(found, half=float(half.max(initial=0.0)) + found.half,
                                collapsed=n_mec)
+
+
+def _gain_reached(mdp: MDP, condensed: tuple[np.ndarray, np.ndarray], component: np.ndarray,
+                  gains: np.ndarray, method: str, precision: float) -> Solved:
+    """On a Markov chain (``condensed``, its :func:`rtplan.mdp.graph.condensation`), each
+    state's expected gain of the bottom component it ends in (``component``, their
+    ``gains``): ``v = P v`` off them, ``v = g`` on them, on the chain itself, where an MDP's
+    components must be collapsed first. A state all of whose reachable bottom components
+    have one gain has that value exactly (as ``P=0``/``P=1`` are settled by the graph
+    before a reachability is solved); the others are a total reward of ``P v_known`` a step
+    until a path reaches a state of known value, as every path does; ``method`` and
+    ``precision`` as :func:`solve_proper`'s."""
+    bottom = component >= 0
+    gain = np.where(bottom, gains[np.maximum(component, 0)], 0.0)
+    low, high = reached_range(mdp, condensed, bottom, gain)
+    known = low == high
+    value = np.where(known, low, 0.0)
+    reward = np.where(known[mdp.row_state], 0.0, mdp.expect(value))
+    rows = mdp.row_start[:-1].copy()
+    rest = np.flatnonzero(~known)
+    # the unknown states are whole components (each component's states reach the same)
+    found = solve_proper(mdp, reward, rest, np.ones(mdp.n_rows, dtype=bool), rows, True,
+                         method, precision, condensed)
+    settled = int(np.count_nonzero(known & ~bottom))
+    how = (f"{found.method}, on the {rest.size} states whose bottom components differ in gain"
+           + (f" (the {settled} other transient states reach one gain only)" if settled else "")
+           if rest.size else "no state left to solve: each reaches bottom components of one "
+           "gain only")
+    return dataclasses.replace(found, values=np.where(known, value, found.values), rows=rows,
+                               method=how)
 
 
 def _stay_or_leave(mdp: MDP, reward: np.ndarray, component: np.ndarray, internal: np.ndarray,
