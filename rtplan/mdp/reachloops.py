@@ -499,22 +499,10 @@ def _guess(csr, reward, gamma, allowed, sign, states, first, last, values, delta
             width = GUESS * precision * (block_scale if uniform else max(1.0, abs(centre[i])))
             lower[block[i]] = centre[i] - max(width, inherited[1])
             upper[block[i]] = centre[i] + max(width, inherited[0])
-        up_done, low_done = False, False
-        for _ in range(VERIFY_SWEEPS):
-            if work >= budget:
-                return False, scale, work, 0
-            if not up_done:
-                rise = _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, upper,
-                                    delta)[1]
-                up_done = rise <= ROUNDING
-                work += last - first
-            if not low_done:
-                fall = _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, lower,
-                                    delta)[2]
-                low_done = fall <= ROUNDING
-                work += last - first
-            if up_done and low_done:
-                break
+        up_done, low_done, work = _sweep_bounds(csr, reward, gamma, allowed, sign, states, first,
+                                                last, lower, upper, delta, work, budget)
+        if work >= budget and not (up_done and low_done):
+            return False, scale, work, 0
         if up_done and low_done:
             tight = True
             for s in block:
@@ -556,10 +544,22 @@ def _shaped_guess(csr, reward, gamma, allowed, sign, states, first, last, values
         s = block[i]
         upper[s] = centre[i] + inherited[0] + d_up * leave[s]
         lower[s] = centre[i] - inherited[1] - d_down * leave[s]
+    up_done, low_done, work = _sweep_bounds(csr, reward, gamma, allowed, sign, states, first,
+                                            last, lower, upper, delta, work, budget)
+    return up_done and low_done, work
+
+
+@njit(cache=True, nogil=True)
+def _sweep_bounds(csr, reward, gamma, allowed, sign, states, first, last, lower, upper, delta,
+                  work, budget):
+    """Up to :data:`VERIFY_SWEEPS` sweeps of each guessed bound of the block ``states[first:
+    last]`` (in place), each until one sweep proves it (the upper one rises nowhere, the
+    lower one falls nowhere, up to :data:`ROUNDING`), or the ``budget`` of updates runs out:
+    ``(upper proven, lower proven, work)``."""
     up_done, low_done = False, False
     for _ in range(VERIFY_SWEEPS):
         if work >= budget:
-            return False, work
+            break
         if not up_done:
             up_done = _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, upper,
                                    delta)[1] <= ROUNDING
@@ -569,8 +569,8 @@ def _shaped_guess(csr, reward, gamma, allowed, sign, states, first, last, values
                                     delta)[2] <= ROUNDING
             work += last - first
         if up_done and low_done:
-            return True, work
-    return False, work
+            break
+    return up_done, low_done, work
 
 
 @njit(cache=True, nogil=True)
