@@ -449,6 +449,10 @@ def _long_run(mdp: MDP, reward: np.ndarray, maximise: bool, numerics: Numerics):
     """The long-run average of the per-row ``reward``: ``S``/``LRA`` (:mod:`.endcomp`)."""
     from .endcomp import long_run
     found = long_run(mdp, reward, maximise, numerics.method, numerics.precision)
+    if np.all(np.diff(mdp.row_start) == 1):         # a Markov chain
+        return _from_solved(found, (f"the gain of each of the {found.collapsed} bottom "
+                                    "components (its stationary distribution), then the "
+                                    f"expected gain reached: {found.method}"))
     return _from_solved(found, (f"the gain of each of the {found.collapsed} maximal end "
                                 "components (a stationary distribution, or a linear program "
                                 f"proven by its span bound), then {found.method} to the best"))

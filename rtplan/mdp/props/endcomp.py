@@ -261,12 +261,18 @@ def _gain_reached(mdp: MDP, condensed: tuple[np.ndarray, np.ndarray], component:
     found = solve_proper(mdp, reward, rest, np.ones(mdp.n_rows, dtype=bool), rows, True,
                          method, precision, condensed)
     settled = int(np.count_nonzero(known & ~bottom))
-    how = (f"{found.method}, on the {rest.size} states whose bottom components differ in gain"
-           + (f" (the {settled} other transient states reach one gain only)" if settled else "")
-           if rest.size else "no state left to solve: each reaches bottom components of one "
-           "gain only")
+    how = (f"{found.method}, on the {_states(rest.size)} whose bottom components differ in "
+           "gain" + (f" (one gain only for the other {_states(settled, 'transient ')})"
+                     if settled else "")
+           if rest.size else "every state reaches bottom components of one gain only (none "
+           "left to solve)")
     return dataclasses.replace(found, values=np.where(known, value, found.values), rows=rows,
                                method=how)
+
+
+def _states(n: int, kind: str = "") -> str:
+    """``n`` states (or one state) of a ``kind``, for a method's text."""
+    return f"{n} {kind}state" + ("s" if n != 1 else "")
 
 
 def _stay_or_leave(mdp: MDP, reward: np.ndarray, component: np.ndarray, internal: np.ndarray,
