@@ -125,6 +125,11 @@ class MDP:
         return self.row_action.shape[0]
 
     @cached_property
+    def is_chain(self) -> bool:
+        """Whether every state has exactly one row: a Markov chain."""
+        return bool(np.all(np.diff(self.row_start) == 1))
+
+    @cached_property
     def csr_arrays(self) -> CSR:
         """The rows as the compiled loops take them (:class:`CSR`)."""
         return CSR(self.row_start, self.indptr, self.indices, self.data)

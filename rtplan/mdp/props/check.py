@@ -449,7 +449,7 @@ def _long_run(mdp: MDP, reward: np.ndarray, maximise: bool, numerics: Numerics):
     """The long-run average of the per-row ``reward``: ``S``/``LRA`` (:mod:`.endcomp`)."""
     from .endcomp import long_run
     found = long_run(mdp, reward, maximise, numerics.method, numerics.precision)
-    if np.all(np.diff(mdp.row_start) == 1):         # a Markov chain
+    if mdp.is_chain:
         return _from_solved(found, (f"the gain of each of the {found.collapsed} bottom "
                                     "components (its stationary distribution), then the "
                                     f"expected gain reached: {found.method}"))

@@ -207,8 +207,7 @@ def long_run(mdp: MDP, reward: np.ndarray, maximise: bool, method: str = "auto",
     """The optimal long-run average of the per-row ``reward`` (see the module docstring);
     ``method`` and ``precision`` as :func:`solve_proper`'s, for the best expected gain
     reached."""
-    chain = bool(np.all(np.diff(mdp.row_start) == 1))      # a Markov chain
-    condensed = condensation(mdp) if chain else None
+    condensed = condensation(mdp) if mdp.is_chain else None
     component, internal = bottom_components(mdp, condensed) if condensed is not None else \
         end_components(mdp, np.ones(mdp.n_states, dtype=bool))
     n_mec = int(component.max(initial=-1)) + 1
