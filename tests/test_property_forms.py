@@ -306,10 +306,11 @@ def test_a_large_discounted_chain_is_proven_around_its_exact_values():
 
 @settings(max_examples=20, deadline=None)
 @given(st.integers(0, 10**6), st.integers(3, 30))
-def test_a_chains_long_run_is_its_mdps(seed, n):
-    """A Markov chain's long-run values, solved on the chain, are those of the same chain
-    written as an MDP of two equal choices a state (its end components collapsed), in every
-    state: several bottom components, periodic ones, transient states."""
+def test_a_chains_long_run_and_total_are_its_mdps(seed, n):
+    """A Markov chain's long-run and total rewards, solved on the chain, are those of the
+    same chain written as an MDP of two equal choices a state (its end components
+    collapsed), in every state, infinite where those are: several bottom components,
+    periodic ones, transient states."""
     chain = ec_model(seed, n, "dtmc")
     mdp = chain.mdp
     twice = np.repeat(np.arange(mdp.n_rows), 2)
@@ -323,7 +324,8 @@ def test_a_chains_long_run_is_its_mdps(seed, n):
     as_mdp = ExplicitModel(mdp=doubled, rewards={"r": RewardStructure(
         state=reward.state, choice=None if reward.choice is None else reward.choice[twice])},
         kind="mdp", source="doubled", default="r")
-    for text, twin in (('S=? ["a"]', 'LRAmax=? ["a"]'), ('R=? [S]', 'Rmin=? [LRA]')):
+    for text, twin in (('S=? ["a"]', 'LRAmax=? ["a"]'), ('R=? [S]', 'Rmin=? [LRA]'),
+                       ('R=? [C]', 'Rmax=? [C]'), ('R=? [C]', 'Rmin=? [C]')):
         ours = check(chain, parse_property(text))
         assert np.allclose(ours.values, check(as_mdp, parse_property(twin)).values,
                            atol=1e-9), text

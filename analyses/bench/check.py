@@ -19,7 +19,8 @@ the answers agree.
   ``R{"r"}max=? [LRA]`` and ``min``, ``R{"r"}max=? [I=100]`` and a nested
   ``Pmax=? [F Pmin>=0.5 [F "done"]]``, and the reward until absorbed, ``R{"c"}max=? [C]``
   and ``min``; the long-run forms ``S=? ["done"]``, ``S=? ["half"]`` and ``R{"r"}=? [S]``
-  on its Markov chain (each state's first choice); ``R{"z"}min=? [F "goal"]`` on a model of
+  and the reward until absorbed ``R{"c"}=? [C]`` on its Markov chain (each state's first
+  choice); ``R{"z"}min=? [F "goal"]`` on a model of
   clusters that are end components of reward 0 (:func:`clustered_mdp`; up to 10^5 states);
   the reach and reward queries on a chain of strongly connected layers of 50 states
   (``--states`` in all), numbered breadth-first;
@@ -301,8 +302,8 @@ def main(argv=None) -> int:
                    'Pmax=? [F Pmin>=0.5 [F "done"]]', 'R{"c"}max=? [C]', 'R{"c"}min=? [C]'))
     # on the chain every bottom component is a trap, so "done" holds in all of them (the
     # graph settles S) and "half" in half of them (S is the chance to end in one)
-    time_imported(f"{args.states} states, its chain", chain_of(rewarded(big)),
-                  ('S=? ["done"]', 'S=? ["half"]', 'R{"r"}=? [S]'))
+    time_imported(f"{args.states} states, its chain", chain_of(until_absorbed(big)),
+                  ('S=? ["done"]', 'S=? ["half"]', 'R{"r"}=? [S]', 'R{"c"}=? [C]'))
     if args.states <= 100_000:
         # up to 10^5 states: there one block of 24,725 states leaks 2.6e-4 a sweep under
         # the minimum, and each engine's check takes 35-49 s (rtplan 22,000 sweeps)

@@ -439,7 +439,9 @@ def _total(mdp: MDP, reward: np.ndarray, query: Query, maximise: bool, numerics:
                   "both, the sum over an infinite run may have no value)")
         sign, maximise = -1.0, not maximise
     found = total_reward(mdp, sign * reward, maximise, numerics.method, numerics.precision)
-    how = (f"infinite where an end component of positive reward is reached; the "
+    how = ("infinite where a bottom component of positive reward is reachable; elsewhere "
+           f"the reward until one of the {found.collapsed} of reward 0" if mdp.is_chain else
+           f"infinite where an end component of positive reward is reached; the "
            f"{found.collapsed} of reward 0 collapsed, with a choice to stay" if maximise else
            "the least reward to reach an end component of reward 0")
     return _from_solved(found, f"total reward: {how}, then {found.method}", sign)

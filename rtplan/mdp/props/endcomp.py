@@ -13,7 +13,8 @@ and long-run averages ``S``/``LRA`` (Baier & Katoen, Sec. 10.6 and 10.5; de Alfa
   leaving it (:func:`rtplan.mdp.reach.collapsed`), the minimum solved there, and every member
   given its component's value; inside a component the strategy walks to the member whose
   row leaves (an attractor along the component's own rows, of reward 0).
-* ``R [C]`` (rewards of one sign): ``Rmax`` is infinite where some strategy reaches, with
+* ``R [C]`` (rewards of one sign; a Markov chain's on the chain itself, its bottom
+  components in place of the end components): ``Rmax`` is infinite where some strategy reaches, with
   positive probability, an end component with a row of reward > 0 inside it; elsewhere every
   end component has reward 0, is collapsed with a choice to stay, and the maximum reward
   until staying is solved. ``Rmin`` is ``Rmin [F Z]``, Z the states of the end components of
@@ -168,7 +169,10 @@ def min_reach_reward(mdp: MDP, reward: np.ndarray, target: np.ndarray, sure: np.
 def total_reward(mdp: MDP, reward: np.ndarray, maximise: bool, method: str = "auto",
                  precision: float = PRECISION) -> Solved:
     """``R [C]`` for rewards >= 0: infinite where it diverges (see the module docstring);
-    ``method`` and ``precision`` as :func:`solve_proper`'s."""
+    ``method`` and ``precision`` as :func:`solve_proper`'s. On a Markov chain (whose one
+    strategy is both the maximum and the minimum): :func:`_chain_total`."""
+    if mdp.is_chain:
+        return _chain_total(mdp, reward, method, precision)
     everywhere = np.ones(mdp.n_states, dtype=bool)
     if maximise:
         component, internal = end_components(mdp, everywhere)
@@ -192,6 +196,30 @@ def total_reward(mdp: MDP, reward: np.ndarray, maximise: bool, method: str = "au
     rows = np.where(target, first_row(mdp, free), found.rows)
     return dataclasses.replace(found, values=np.where(sure, np.where(target, 0.0, found.values),
                                                       np.inf), rows=rows)
+
+
+def _chain_total(mdp: MDP, reward: np.ndarray, method: str, precision: float) -> Solved:
+    """``R [C]`` on a Markov chain, rewards >= 0, on the chain itself: infinite where a
+    bottom component with a positive reward inside is reachable (a path that ends there
+    earns for ever), 0 in the other bottom components, and elsewhere the reward until one
+    of those is reached, as every path from there does; ``collapsed`` counts the bottom
+    components of reward 0 (none is collapsed: the chain needs no quotient)."""
+    condensed = condensation(mdp)
+    component, internal = bottom_components(mdp, condensed)
+    bottom = component >= 0
+    positive = np.zeros(int(component.max(initial=-1)) + 1, dtype=bool)
+    np.logical_or.at(positive, component[mdp.row_state[internal & (reward > 0)]], True)
+    gaining = bottom & positive[np.maximum(component, 0)]
+    _, high = reached_range(mdp, condensed, bottom, gaining.astype(float))
+    infinite = high > 0
+    # whole components: each component's states reach the same
+    rest = np.flatnonzero(~infinite & ~bottom)
+    rows = mdp.row_start[:-1].copy()
+    found = solve_proper(mdp, reward, rest, np.ones(mdp.n_rows, dtype=bool), rows, True,
+                         method, precision, condensed)
+    values = np.where(infinite, np.inf, np.where(bottom, 0.0, found.values))
+    return dataclasses.replace(found, values=values, rows=rows,
+                               collapsed=int(np.count_nonzero(~positive)))
 
 
 def first_row(mdp: MDP, rows: np.ndarray) -> np.ndarray:
