@@ -487,6 +487,7 @@ def _guess(csr, reward, gamma, allowed, sign, states, first, last, values, delta
     block = states[first:last]
     centre = values[block] + ahead * delta[block]     # delta is overwritten below
     block_scale = max(scale, np.max(np.abs(centre)))
+    # the shaped width is added to the inherited one (not their larger): it needs room left
     if 0.0 < longest < np.inf and max(inherited[0], inherited[1]) <= \
             0.5 * GUESS * precision * block_scale:
         proven, work = _shaped_guess(csr, reward, gamma, allowed, sign, states, first, last,
