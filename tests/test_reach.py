@@ -622,3 +622,17 @@ def test_a_chain_of_components_is_solved_component_by_component():
             assert np.all(exact.values <= found.upper + 1e-12)
             assert found.bound <= 1e-9
             assert found.iterations <= 40, found.method
+
+
+def test_a_chains_next_shaped_guess_waits_until_its_width_should_fit():
+    """A shaped guess 16 times too wide, then one 4 times too wide two sweeps later: the
+    width halves a sweep, so the next is tried 2 sweeps on; with no earlier guess, or one
+    that was no wider, nothing is predicted and the next waits only as any guess does."""
+    from rtplan.mdp.reachloops import shaped_wait
+    assert shaped_wait(4.0, 16.0, 2) == 2
+    assert shaped_wait(4.0 * (1 + 1e-9), 16.0, 2) == 3        # rounded up, not down
+    assert shaped_wait(1.5, 6.0, 1) == 1
+    assert shaped_wait(4.0, 0.0, 2) == 0
+    assert shaped_wait(4.0, 3.0, 2) == 0
+    assert shaped_wait(4.0, 16.0, 0) == 0
+    assert shaped_wait(0.5, 16.0, 2) == 0

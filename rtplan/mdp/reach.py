@@ -604,7 +604,9 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
         raise SolverError(f"value iteration proved no bound within {sweeps} sweeps; "
                           "try the exact method")
     rows = mdp.row_start[:-1].copy()
-    rows[states] = reachloops.bellman(csr, reward, gamma, allowed, maximise, values, states)[1]
+    if not mdp.is_chain:        # a chain's one row per state is its strategy
+        rows[states] = reachloops.bellman(csr, reward, gamma, allowed, maximise, values,
+                                          states)[1]
     half = float(np.max((upper - lower)[states], initial=0.0)) / 2
     exact = (f"; {solved} of its strongly connected blocks centred on an exact solve"
              if solved else "")

@@ -313,8 +313,10 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
     of each other. The block's ``values`` are then the midpoints of its bounds: each
     within ``precision * scale`` of v*. On a block of a Markov chain (one allowed row per
     state) the guess is shaped by the block's time to leave instead (:func:`_shaped_guess`),
-    which one sweep proves as soon as the largest residual of the centre times the longest
-    time to leave fits the precision. Where only one bound held, the iterate moves to it
+    which one sweep proves as soon as the largest residuals of the centre, above and below,
+    times the longest time to leave fit twice the precision; after a shaped guess too wide,
+    the next waits until its width, shrinking as it did since the one before, fits
+    (:func:`shaped_wait`). Where only one bound held, the iterate moves to it
     (:func:`_adopt`) and goes on from there with the rate it had: the rate of the slowest
     mode, which the move does not change; until the rate it sees again is as slow, its own
     changes are no steady guide (the move leaves a rough remainder in the faster modes).
@@ -366,10 +368,11 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
         if timed:
             leave[states[first:last]] = 1.0
         timing, leave_before, timed_sweeps = timed, np.inf, 0
+        swept, shaped_at, shaped_over = 0, 0, 0.0       # the last failed shaped guess's
         if centred and b == start:              # an exact solve's values: guess at once
             inherited[:] = _inherited(csr, allowed, states, first, last, block_of, lower, upper,
                                       values)
-            proven, scale, work, _ = _guess(csr, reward, gamma, allowed, sign, states, first,
+            proven, scale, work, _, _ = _guess(csr, reward, gamma, allowed, sign, states, first,
                                             last, values, delta, 0.0, inherited, lower, upper,
                                             precision, scale, work, budget, leave, longest)
         while work < budget and not proven:
@@ -387,6 +390,7 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
                 change, _, _, solved, _ = _block_sweep(csr, reward, gamma, allowed, sign, states,
                                                        first, last, values, delta)
             work += last - first
+            swept += 1
             rate = change / previous if previous > 0.0 else 0.0
             # the slower of the last two rates (none before the third sweep: the first
             # change, from where the iteration starts, tells nothing of the rate)
@@ -412,10 +416,10 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
                 inherited[:] = _inherited(csr, allowed, states, first, last, block_of, lower, upper,
                                           values)
             ahead = max(rate, known)
-            proven, scale, work, held = _guess(csr, reward, gamma, allowed, sign, states,
-                                               first, last, values, delta, ahead / (1.0 - ahead),
-                                               inherited, lower, upper, precision, scale, work,
-                                               budget, leave, longest)
+            proven, scale, work, held, over = _guess(
+                csr, reward, gamma, allowed, sign, states, first, last, values, delta,
+                ahead / (1.0 - ahead), inherited, lower, upper, precision, scale, work, budget,
+                leave, longest)
             if not proven and change == 0.0:        # the iterate is still; so is its guess
                 break
 
@@ -426,6 +430,10 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
             # the next guess not before the iteration has done the work this one took:
             # failures cost at most half
             resume = 2 * work - spent
+            if not proven and over > 1.0:
+                resume = max(resume, work + shaped_wait(over, shaped_over, swept - shaped_at)
+                             * (last - first))
+                shaped_at, shaped_over = swept, over
         if timed:                       # 0 outside the next chain's block, as it needs
             leave[states[first:last]] = 0.0
         if not proven:
@@ -435,6 +443,18 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
         for s in states[first:last]:
             values[s] = 0.5 * (lower[s] + upper[s])
     return blocks.size - 1, work, scale, PROVEN
+
+
+@njit(cache=True, nogil=True)
+def shaped_wait(over, before, sweeps):
+    """The sweeps to wait before a chain's next shaped guess (:func:`_shaped_guess`) after
+    one ``over`` times too wide, ``sweeps`` after one ``before`` times too wide (0: none):
+    until the width, shrinking at the rate it shrank between them, fits. None without such
+    a rate: each pass to measure a guess's width costs about a sweep."""
+    if not 1.0 < over < before or sweeps <= 0:
+        return 0
+    rate = (over / before) ** (1.0 / sweeps)
+    return int(np.ceil(np.log(over) / -np.log(rate)))
 
 
 @njit(cache=True, nogil=True)
@@ -480,21 +500,22 @@ def _guess(csr, reward, gamma, allowed, sign, states, first, last, values, delta
     """Guesses the bounds of the block ``states[first:last]`` as ``c = values + ahead *
     delta`` plus the width above and minus it below, each no narrower than the
     ``inherited`` one (above, below), and sweeps them (see :func:`verified_iteration`):
-    ``(proven, scale, work, held)``, ``held`` 1 if only the lower bound held, -1 if only the
-    upper, else 0. On a Markov chain whose time to leave is known (``leave``, at most
-    ``longest``, finite and positive), and whose successors' bounds leave room, the guess
-    is shaped by it instead (:func:`_shaped_guess`)."""
+    ``(proven, scale, work, held, over)``, ``held`` 1 if only the lower bound held, -1 if
+    only the upper, else 0. On a Markov chain whose time to leave is known (``leave``, at
+    most ``longest``, finite and positive), and whose successors' bounds leave room, the
+    guess is shaped by it instead (:func:`_shaped_guess`), and ``over`` is its width over
+    the room (0 for the other guesses)."""
     block = states[first:last]
     centre = values[block] + ahead * delta[block]     # delta is overwritten below
     block_scale = max(scale, np.max(np.abs(centre)))
     # the shaped width is added to the inherited one (not their larger): it needs room left
     if 0.0 < longest < np.inf and max(inherited[0], inherited[1]) <= \
             0.5 * GUESS * precision * block_scale:
-        proven, work = _shaped_guess(csr, reward, gamma, allowed, sign, states, first, last,
-                                     values, delta, centre, inherited, lower, upper,
-                                     GUESS * precision * block_scale, block_scale, work,
-                                     budget, leave, longest)
-        return proven, (block_scale if proven else scale), work, 0
+        proven, work, over = _shaped_guess(csr, reward, gamma, allowed, sign, states, first,
+                                           last, values, delta, centre, inherited, lower, upper,
+                                           GUESS * precision * block_scale, block_scale, work,
+                                           budget, leave, longest)
+        return proven, (block_scale if proven else scale), work, 0, over
     for uniform in range(2 if block_scale > 1.0 else 1):    # the same where all |c| <= 1
         for i in range(block.size):
             width = GUESS * precision * (block_scale if uniform else max(1.0, abs(centre[i])))
@@ -503,14 +524,14 @@ def _guess(csr, reward, gamma, allowed, sign, states, first, last, values, delta
         up_done, low_done, work = _sweep_bounds(csr, reward, gamma, allowed, sign, states, first,
                                                 last, lower, upper, delta, work, budget)
         if work >= budget and not (up_done and low_done):
-            return False, scale, work, 0
+            return False, scale, work, 0, 0.0
         if up_done and low_done:
             tight = True
             for s in block:
                 tight &= upper[s] - lower[s] <= 2.0 * precision * block_scale
             if tight:
-                return True, block_scale, work, 0
-    return False, scale, work, (1 if low_done else 0) - (1 if up_done else 0)
+                return True, block_scale, work, 0, 0.0
+    return False, scale, work, (1 if low_done else 0) - (1 if up_done else 0), 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -520,14 +541,15 @@ def _shaped_guess(csr, reward, gamma, allowed, sign, states, first, last, values
     ``states[first:last]`` around ``centre`` (c), tau its time to leave (``leave``, at most
     ``longest``: :func:`_leave_bound`), ``(above, below)`` the ``inherited`` widths and
     ``d_up`` a little more than the largest ``T c - c`` (``d_down``: ``c - T c``), measured
-    by one pass; swept as :func:`_guess` sweeps its guesses, if both sides are within
-    ``room`` of c. ``(proven, work)``.
+    by one pass; swept as :func:`_guess` sweeps its guesses, if the two bounds lie within
+    ``2 * room`` of each other (then their midpoint is within ``room`` of either).
+    ``(proven, work, over)``, ``over`` the width between them over ``2 * room``.
 
     Such a guess is inductive by construction: the rows of T are (sub-)stochastic and ``tau
     >= 1 + gamma * P_block tau``, so ``T u - u <= (T c - c) - d_up <= 0`` for the upper
     guess u (likewise below), where a guess of one width for all fails wherever a state's
     row stays in the block (there ``T u - u = T c - c``): one sweep proves it, as soon as
-    the largest residual times the longest time to leave fits the precision."""
+    the largest residuals times the longest time to leave fit the room."""
     block = states[first:last]
     kept = values[block].copy()
     values[block] = centre
@@ -539,15 +561,16 @@ def _shaped_guess(csr, reward, gamma, allowed, sign, states, first, last, values
     work += block.size
     # a margin over the residuals: the slack that lets rounding not decide the proof
     d_up, d_down = 1.125 * rise + ROUNDING * block_scale, 1.125 * fall + ROUNDING * block_scale
-    if max(inherited[0] + d_up * longest, inherited[1] + d_down * longest) > room:
-        return False, work
+    over = (inherited[0] + inherited[1] + (d_up + d_down) * longest) / (2.0 * room)
+    if over > 1.0:
+        return False, work, over
     for i in range(block.size):
         s = block[i]
         upper[s] = centre[i] + inherited[0] + d_up * leave[s]
         lower[s] = centre[i] - inherited[1] - d_down * leave[s]
     up_done, low_done, work = _sweep_bounds(csr, reward, gamma, allowed, sign, states, first,
                                             last, lower, upper, delta, work, budget)
-    return up_done and low_done, work
+    return up_done and low_done, work, over
 
 
 @njit(cache=True, nogil=True)

@@ -210,8 +210,8 @@ def _chain_total(mdp: MDP, reward: np.ndarray, method: str, precision: float) ->
     positive = np.zeros(int(component.max(initial=-1)) + 1, dtype=bool)
     np.logical_or.at(positive, component[mdp.row_state[internal & (reward > 0)]], True)
     gaining = bottom & positive[np.maximum(component, 0)]
-    _, high = reached_range(mdp, condensed, bottom, gaining.astype(float))
-    infinite = high > 0
+    infinite = reached_range(mdp, condensed, bottom, gaining.astype(float))[1] > 0 \
+        if gaining.any() else np.zeros(mdp.n_states, dtype=bool)
     # whole components: each component's states reach the same
     rest = np.flatnonzero(~infinite & ~bottom)
     rows = mdp.row_start[:-1].copy()
