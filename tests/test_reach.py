@@ -464,18 +464,25 @@ def test_a_block_whose_proof_the_rounding_defeats_is_taken_as_solved(monkeypatch
 
 
 @pytest.mark.parametrize("budget", ["BLOCK_FILL_BUDGET", "BLOCK_WORK_BUDGET"])
-def test_a_block_too_large_to_factor_is_iterated(monkeypatch, budget):
-    """Where no block's LU fits the budget, of entries or of multiply-adds, ``auto`` iterates
-    them, proven as before: no block solved exactly, the same bounds around the exact
-    answer."""
+def test_a_block_too_large_to_factor_is_solved_by_gmres_or_iterated(monkeypatch, budget):
+    """Where no block's LU fits the budget, of entries or of multiply-adds, ``auto`` solves
+    each strategy's system by GMRES with an incomplete LU instead, and proves the same
+    bounds around the exact answer in no more sweeps; where GMRES fails too, it iterates
+    the blocks, proven as before."""
     from rtplan.mdp import reach
     from rtplan.mdp.props.check import Numerics, check
     from rtplan.mdp.props.parse import parse_property
     model = leaky_blocks_model(1, 2, 1100, 1e-2)
     query = parse_property('Pmax=? [F "goal"]')
     exact = check(model, query, numerics=Numerics("exact"))
-    assert "centred" in check(model, query).method
+    factored = check(model, query)
+    assert "centred on an exact solve" in factored.method
     monkeypatch.setattr(reach, budget, 10)
+    krylov = check(model, query)
+    assert "by GMRES" in krylov.method and "exact solve" not in krylov.method
+    assert krylov.iterations <= factored.iterations
+    assert np.all(np.abs(krylov.values - exact.values) <= krylov.half + 1e-12)
+    monkeypatch.setattr(reach, "KRYLOV_RESIDUAL", 1e-300)      # GMRES never gets there
     iterated = check(model, query)
     assert "centred" not in iterated.method and iterated.iterations > 200
     assert np.all(np.abs(iterated.values - exact.values) <= iterated.half + 1e-12)

@@ -10,11 +10,12 @@ states are collapsed (each one's value is its best exit's), as in Baier et al., 
   changes shrink at, and a guess of bounds around it proven by sweeps in which the upper
   one falls and the lower one rises. One vector to iterate instead of two: the default.
   Under ``auto``, a strongly connected block on which the iteration stalls (it has done
-  :data:`STALL_SWEEPS` sweeps and predicts 8 times as many) is solved exactly instead, by policy
-  iteration on the block alone (:func:`solve_block`) where its LU fits
-  :data:`BLOCK_FILL_BUDGET` entries and :data:`BLOCK_WORK_BUDGET` multiply-adds (counted on
-  the pattern of its first strategy), and the guess is made around that solution and proven by the
-  same sweeps (the solve gives the centre, never the proof).
+  :data:`STALL_SWEEPS` sweeps and predicts 8 times as many) is solved instead, by policy
+  iteration on the block alone (:func:`solve_block`), each strategy's system exactly where
+  its LU fits :data:`BLOCK_FILL_BUDGET` entries and :data:`BLOCK_WORK_BUDGET` multiply-adds
+  (counted on the pattern of its first strategy), else by GMRES preconditioned with an
+  incomplete LU (:func:`krylov_solve`), and the guess is made around that solution and
+  proven by the same sweeps (the solve gives the centre, never the proof).
 * **interval iteration** (Haddad & Monmege 2018): values from below and from above, until
   they are within ``2 * precision`` of each other; the midpoint is within ``precision`` of
   the optimum, a proven bound. It needs no guess, and answers where optimistic value
@@ -44,7 +45,15 @@ import numpy as np
 
 from .core import MDP
 from .errors import SolverError
-from .graph import almost_sure, avoiding, downstream_first, end_components, prob0a, prob1a
+from .graph import (
+    almost_sure,
+    attractor,
+    avoiding,
+    downstream_first,
+    end_components,
+    prob0a,
+    prob1a,
+)
 from .results import Answer
 
 CERTIFY = 1e-12          # a fixpoint to this residual (times the values' scale) is accepted
@@ -80,6 +89,16 @@ POLISH_PATIENCE = 3        # rounds past CERTIFY without a smaller residual, and
 # block leaks more than the solve's residual over w a step, and slow blocks leak ~1e-6
 # (CERTIFY leaves residuals of 1e-12 on randomised consensus)
 POLISH_GAIN = 4 * 2.220446049250313e-16
+# a block whose LU would not fit has each strategy's system solved by GMRES, preconditioned
+# by SuperLU's incomplete LU (dropping entries below ILU_DROP, relative, and filling in at
+# most ILU_FILL times the matrix's entries), to this relative residual within this many
+# iterations, or not at all: a block of 24,725 states left by collapsing clusters of
+# reward 0, leaking 2.6e-4 a sweep, solves in 3 iterations (0.04 s a strategy)
+ILU_DROP = 1e-5
+ILU_FILL = 10
+KRYLOV_RESIDUAL = 1e-14
+KRYLOV_ITERATIONS = 200      # in restarts of KRYLOV_RESTART
+KRYLOV_RESTART = 50
 METHODS = ("auto", "exact", "optimistic", "interval")
 
 
@@ -438,6 +457,31 @@ def lu_solve(matrix, rhs: np.ndarray, natural: bool = False) -> tuple[np.ndarray
         return np.full(matrix.shape[0], np.nan), 0
 
 
+def krylov_solve(matrix, rhs: np.ndarray) -> np.ndarray:
+    """``matrix^-1 rhs`` by restarted GMRES, preconditioned by an incomplete LU of
+    ``matrix`` (SuperLU's ILUTP: :data:`ILU_DROP`, :data:`ILU_FILL`), to a residual of
+    :data:`KRYLOV_RESIDUAL` relative to ``|rhs|``; all NaN where the incomplete LU meets a
+    pivot of 0 or GMRES does not get there within :data:`KRYLOV_ITERATIONS`.
+
+    The incomplete LU eliminates in the given order without pivoting: ``matrix`` is ``I -
+    gamma P`` (P sub-stochastic), an M-matrix, whose incomplete factors exist with positive
+    pivots whatever entries are dropped (Meijerink & van der Vorst, 1977); with pivots and
+    COLAMD's order, SuperLU found factors singular on a block of collapsed clusters (most
+    rows leak nothing), and where it did not, GMRES did not converge with them."""
+    from scipy.sparse.linalg import LinearOperator, gmres, spilu
+    m = matrix.shape[0]
+    failed = np.full(m, np.nan)
+    try:
+        ilu = spilu(matrix.tocsc(), drop_tol=ILU_DROP, fill_factor=ILU_FILL,
+                    permc_spec="NATURAL", diag_pivot_thresh=0.0)
+    except RuntimeError:                      # a pivot of 0
+        return failed
+    x, info = gmres(matrix, rhs, M=LinearOperator((m, m), matvec=ilu.solve),
+                    rtol=KRYLOV_RESIDUAL, atol=0.0, restart=min(m, KRYLOV_RESTART),
+                    maxiter=-(-KRYLOV_ITERATIONS // KRYLOV_RESTART))
+    return x if info == 0 and np.all(np.isfinite(x)) else failed
+
+
 def lu_affordable(mdp: MDP, states: np.ndarray) -> bool:
     """Whether a sparse LU on the transitions among ``states`` stays within
     :data:`LU_BUDGET` entries, by the bound on its fill-in: the number of states times the
@@ -534,10 +578,11 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     :data:`MAX_SWEEPS` if ``go_on()`` says so, and returns None if it says not.
 
     With ``exact_blocks``, a strongly connected block on which the iteration has done more
-    than :data:`STALL_SWEEPS` sweeps and predicts 8 times as many is solved exactly instead
-    where its LU is affordable (:func:`solve_block`), and its bounds are guessed around that
-    solution and proven by the same sweeps: a block that leaks slowly (randomised consensus:
-    ~17,000 sweeps to prove 1e-9) then costs a few sparse solves.
+    than :data:`STALL_SWEEPS` sweeps and predicts 8 times as many is solved instead
+    (:func:`solve_block`: by sparse LU where it fits, else by preconditioned GMRES), and its
+    bounds are guessed around that solution and proven by the same sweeps: a block that
+    leaks slowly (randomised consensus: ~17,000 sweeps to prove 1e-9; a block of 24,725
+    states of collapsed clusters, 22,000) then costs a few sparse solves.
 
     ``condensed`` (:func:`rtplan.mdp.graph.condensation`'s, of a Markov chain whose
     ``states`` are a union of its components) saves finding the components again.
@@ -564,7 +609,7 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     # the block last solved exactly and its values; the blocks taken as solved
     # (their residual, relative), where no sweep can prove bounds around the solve
     settled: tuple[int, np.ndarray, np.ndarray] | None = None
-    unproven, residual = 0, 0.0
+    unproven, residual, by_krylov = 0, 0.0, 0
     budget = max_sweeps
     while True:
         block, work, scale, status = reachloops.verified_iteration(
@@ -583,11 +628,14 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
                 centred, patient = False, block          # iterate it, however long
                 continue
             ordered = block_order(mdp, members)
-            centred = ordered is not None and \
-                solve_block(mdp, reward, gamma, allowed, maximise, ordered, values)
+            how = solve_block(mdp, reward, gamma, allowed, maximise,
+                              members if ordered is None else ordered, values,
+                              krylov=ordered is None)
+            centred = how is not None
             solved += centred
-            # a block solved exactly may stall once more (its guesses fail, the iterate
-            # stands still); one whose solve was refused is iterated to the end
+            by_krylov += how == "krylov"
+            # a block solved may stall once more (its guesses fail, the iterate stands
+            # still); one whose solve failed is iterated to the end
             settled = (block, members, values[members].copy()) if centred else None
             patient = -1 if centred else block
             continue
@@ -608,8 +656,11 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
         rows[states] = reachloops.bellman(csr, reward, gamma, allowed, maximise, values,
                                           states)[1]
     half = float(np.max((upper - lower)[states], initial=0.0)) / 2
-    exact = (f"; {solved} of its strongly connected blocks centred on an exact solve"
-             if solved else "")
+    exact = (f"; {solved - by_krylov} of its strongly connected blocks centred on an exact "
+             "solve" if solved > by_krylov else "")
+    if by_krylov:
+        exact += (f"; {by_krylov} of its strongly connected blocks centred on a solve by "
+                  f"GMRES with an incomplete LU (to a relative residual of {KRYLOV_RESIDUAL:g})")
     if unproven:
         exact += (f"; {unproven} of them taken as solved, exact up to rounding (relative "
                   f"residual {residual:.1e}): a sweep's rounding exceeds what they leak, so "
@@ -666,7 +717,8 @@ def _settled(mdp: MDP, reward: np.ndarray, gamma: float, allowed: np.ndarray,
 
 
 def solve_block(mdp: MDP, reward: np.ndarray, gamma: float, allowed: np.ndarray,
-                maximise: bool, block: np.ndarray, values: np.ndarray) -> bool:
+                maximise: bool, block: np.ndarray, values: np.ndarray,
+                krylov: bool = False) -> str | None:
     """The optimum on the strongly connected ``block`` (in the order of :func:`block_order`,
     which the LU keeps) with every other state held at its ``values``, by
     Howard's policy iteration with sparse LU solves of ``(I - gamma P_bb) x = r + gamma
@@ -674,33 +726,50 @@ def solve_block(mdp: MDP, reward: np.ndarray, gamma: float, allowed: np.ndarray,
     outside the block (its own at 0: an iterate from below would lure P_min towards the
     states it has not yet raised; on randomised consensus that costs 65 rounds instead of
     7), and stops after :data:`BLOCK_IMPROVEMENTS` rounds: the result is a centre for
-    proven bounds, not an answer. False, ``values`` untouched, where a strategy's matrix is
-    singular (it may stay in the block forever: a total reward that diverges under it), or
-    where the first strategy's LU in the block's order would not fit the budgets
-    (:func:`lu_fits`).
+    proven bounds, not an answer. Returns how each system was solved, ``"lu"`` or
+    ``"krylov"``; None, ``values`` untouched, where a strategy's matrix is singular (it may
+    stay in the block forever: a total reward that diverges under it) or its iterative
+    solve fails.
 
     The LU eliminates in the block's order, whose fill the envelope bounds; where that fill
     exceeds :data:`DENSE_FILL` times the matrix's (a graph without structure), COLAMD's order
     is tried once, and kept only if it fills in less, so no round holds more than the first
-    one's factors and one attempt in COLAMD's order."""
+    one's factors and one attempt in COLAMD's order.
+
+    With ``krylov`` (:func:`block_order` found no order that fits), or where the first
+    strategy's LU would not fit the budgets (:func:`lu_fits`), each system is solved by
+    :func:`krylov_solve` instead, from a strategy that leaves the block surely (the
+    attractor of the states outside it): its system is regular, and Howard's rule keeps it
+    so wherever a strategy that stays costs infinitely much, where the greedy start (its
+    matrix singular where it stays) would end the solve at once."""
     from . import reachloops
     csr = mdp.csr_arrays
     own = values[block].copy()
     values[block] = 0.0
-    rows = reachloops.bellman(csr, reward, gamma, allowed, maximise, values, block)[1]
+    system: ChosenSystem | None = None
+    if not krylov:
+        rows = reachloops.bellman(csr, reward, gamma, allowed, maximise, values, block)[1]
+        system = chosen_system(mdp, rows, block, values, gamma)
+        # the first strategy's pattern stands for the later ones, which change a few rows
+        krylov = not lu_fits(system.matrix)
+    if krylov:
+        outside = np.ones(mdp.n_states, dtype=bool)
+        outside[block] = False
+        rows, system = attractor(mdp, outside, allowed)[block], None
     sign = 1.0 if maximise else -1.0
     natural, tried_colamd, natural_fill, threshold, stale = True, False, 0, CERTIFY, 0
     kept, kept_residual = own, np.inf
-    for improvement in range(BLOCK_IMPROVEMENTS):
-        system = chosen_system(mdp, rows, block, values, gamma)
-        # the first strategy's pattern stands for the later ones, which change a few rows
-        if improvement == 0 and not lu_fits(system.matrix):
-            values[block] = own
-            return False
-        x, fill = lu_solve(system.matrix, reward[rows] + gamma * system.known, natural)
+    for _ in range(BLOCK_IMPROVEMENTS):
+        if system is None:
+            system = chosen_system(mdp, rows, block, values, gamma)
+        rhs = reward[rows] + gamma * system.known
+        if krylov:
+            x, fill = krylov_solve(system.matrix, rhs), 0
+        else:
+            x, fill = lu_solve(system.matrix, rhs, natural)
         if not np.all(np.isfinite(x)):        # singular: this strategy may never leave
             values[block] = own
-            return False
+            return None
         if natural and not tried_colamd and fill > DENSE_FILL * system.matrix.nnz:
             natural, tried_colamd, natural_fill = False, True, fill
         elif not natural and fill > natural_fill:
@@ -723,6 +792,6 @@ def solve_block(mdp: MDP, reward: np.ndarray, gamma: float, allowed: np.ndarray,
             better = gain > threshold
         if not better.any():
             break
-        rows[better] = greedy[better]
+        rows[better], system = greedy[better], None
     values[block] = kept
-    return True
+    return "krylov" if krylov else "lu"
