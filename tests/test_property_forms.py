@@ -379,21 +379,21 @@ def test_the_new_forms_on_a_pwd_model_are_the_unrolled_forms(capsys):
 def test_rmin_on_a_block_too_large_to_factor_is_solved_from_a_strategy_that_leaves(
         monkeypatch):
     """Collapsing the clusters of reward 0 leaves a block that leaks slowly. Where its LU
-    may not fit, each strategy's system is solved by GMRES, from the strategy that heads
-    for the block's exits (greedy on the block at 0, the minimum stays in the block, whose
-    matrix is then singular): the bounds hold the exact answer, in about the sweeps of
-    the factored solve, where the iteration alone takes over a thousand."""
+    may not fit, the block is iterated on, stalls again and has each strategy's system
+    solved by GMRES, from the strategy that heads for the block's exits (greedy on the
+    block at 0, the minimum stays in the block, whose matrix is then singular): the bounds
+    hold the exact answer, proven in a few hundred sweeps, where the iteration alone
+    proves nothing in 1,000."""
     from rtplan.mdp import reach
     from rtplan.mdp.props.check import Numerics
     model = cluster_model(12_000, 3)
     query = parse_property('Rmin=? [F "g"]')
     exact = check(model, query, numerics=Numerics("exact"))
-    factored = check(model, query)
-    assert "centred on an exact solve" in factored.method
+    assert "centred on an exact solve" in check(model, query).method
     monkeypatch.setattr(reach, "BLOCK_FILL_BUDGET", 10)
     krylov = check(model, query)
     assert "by GMRES" in krylov.method and "exact solve" not in krylov.method
-    assert krylov.iterations <= 2 * factored.iterations
+    assert reach.KRYLOV_STALL_SWEEPS < krylov.iterations < reach.AUTO_SWEEPS
     finite = np.isfinite(exact.values)
     assert np.array_equal(np.isfinite(krylov.values), finite)
     half = np.broadcast_to(krylov.half, krylov.values.shape)

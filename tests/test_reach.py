@@ -464,27 +464,28 @@ def test_a_block_whose_proof_the_rounding_defeats_is_taken_as_solved(monkeypatch
 
 
 @pytest.mark.parametrize("budget", ["BLOCK_FILL_BUDGET", "BLOCK_WORK_BUDGET"])
-def test_a_block_too_large_to_factor_is_solved_by_gmres_or_iterated(monkeypatch, budget):
-    """Where no block's LU fits the budget, of entries or of multiply-adds, ``auto`` solves
-    each strategy's system by GMRES with an incomplete LU instead, and proves the same
-    bounds around the exact answer in no more sweeps; where GMRES fails too, it iterates
-    the blocks, proven as before."""
+def test_a_block_too_large_to_factor_is_iterated_then_solved_by_gmres(monkeypatch, budget):
+    """Where no block's LU fits the budget, of entries or of multiply-adds, ``auto`` iterates
+    them; blocks that leak 1e-4 a step stall again, and are solved by GMRES with an
+    incomplete LU, the same bounds around the exact answer proven in a few hundred sweeps
+    (the iteration alone proves nothing in 1,000); where GMRES fails too, the iteration
+    goes on, and ``auto`` ends in the exact solve of the whole."""
     from rtplan.mdp import reach
     from rtplan.mdp.props.check import Numerics, check
     from rtplan.mdp.props.parse import parse_property
-    model = leaky_blocks_model(1, 2, 1100, 1e-2)
+    model = leaky_blocks_model(1, 2, 1100, 1e-4)
     query = parse_property('Pmax=? [F "goal"]')
     exact = check(model, query, numerics=Numerics("exact"))
-    factored = check(model, query)
-    assert "centred on an exact solve" in factored.method
+    assert "centred on an exact solve" in check(model, query).method
     monkeypatch.setattr(reach, budget, 10)
     krylov = check(model, query)
     assert "by GMRES" in krylov.method and "exact solve" not in krylov.method
-    assert krylov.iterations <= factored.iterations
+    assert reach.KRYLOV_STALL_SWEEPS < krylov.iterations < reach.AUTO_SWEEPS
     assert np.all(np.abs(krylov.values - exact.values) <= krylov.half + 1e-12)
-    monkeypatch.setattr(reach, "KRYLOV_RESIDUAL", 1e-300)      # GMRES never gets there
+    monkeypatch.setattr(reach, "KRYLOV_ACCEPT", 0.0)      # GMRES never gets there
     iterated = check(model, query)
-    assert "centred" not in iterated.method and iterated.iterations > 200
+    assert "centred" not in iterated.method and "had not settled in 1000 sweeps" in \
+        iterated.method
     assert np.all(np.abs(iterated.values - exact.values) <= iterated.half + 1e-12)
 
 

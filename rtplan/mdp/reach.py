@@ -91,12 +91,19 @@ POLISH_PATIENCE = 3        # rounds past CERTIFY without a smaller residual, and
 POLISH_GAIN = 4 * 2.220446049250313e-16
 # a block whose LU would not fit has each strategy's system solved by GMRES, preconditioned
 # by SuperLU's incomplete LU (dropping entries below ILU_DROP, relative, and filling in at
-# most ILU_FILL times the matrix's entries), to this relative residual within this many
-# iterations, or not at all: a block of 24,725 states left by collapsing clusters of
-# reward 0, leaking 2.6e-4 a sweep, solves in 3 iterations (0.04 s a strategy)
+# most ILU_FILL times the matrix's entries), towards KRYLOV_RESIDUAL relative to the
+# right-hand side within KRYLOV_ITERATIONS, and kept if it gets within KRYLOV_ACCEPT
+# (rounding stops GMRES short of 1e-14 where a block leaks 1e-3 a step: 5.5e-14). A block
+# of 24,725 states left by collapsing clusters of reward 0, leaking 2.6e-4 a sweep, solves
+# in 3 iterations (0.04 s a strategy). It is tried only on a block that stalls again
+# KRYLOV_STALL_SWEEPS sweeps after its LU was refused: a random block of 15,897 states,
+# whose refused LU would take 3.2e10 multiply-adds, is proven in 157 sweeps, and its
+# incomplete LU takes 2.2 s, ~7,000 sweeps
 ILU_DROP = 1e-5
 ILU_FILL = 10
+KRYLOV_STALL_SWEEPS = 256
 KRYLOV_RESIDUAL = 1e-14
+KRYLOV_ACCEPT = 1e-12
 KRYLOV_ITERATIONS = 200      # in restarts of KRYLOV_RESTART
 KRYLOV_RESTART = 50
 METHODS = ("auto", "exact", "optimistic", "interval")
@@ -460,8 +467,9 @@ def lu_solve(matrix, rhs: np.ndarray, natural: bool = False) -> tuple[np.ndarray
 def krylov_solve(matrix, rhs: np.ndarray) -> np.ndarray:
     """``matrix^-1 rhs`` by restarted GMRES, preconditioned by an incomplete LU of
     ``matrix`` (SuperLU's ILUTP: :data:`ILU_DROP`, :data:`ILU_FILL`), to a residual of
-    :data:`KRYLOV_RESIDUAL` relative to ``|rhs|``; all NaN where the incomplete LU meets a
-    pivot of 0 or GMRES does not get there within :data:`KRYLOV_ITERATIONS`.
+    :data:`KRYLOV_RESIDUAL` relative to ``|rhs|`` within :data:`KRYLOV_ITERATIONS`; all
+    NaN where the incomplete LU meets a pivot of 0 or the residual left exceeds
+    :data:`KRYLOV_ACCEPT` relative to ``|rhs|``.
 
     The incomplete LU eliminates in the given order without pivoting: ``matrix`` is ``I -
     gamma P`` (P sub-stochastic), an M-matrix, whose incomplete factors exist with positive
@@ -476,10 +484,11 @@ def krylov_solve(matrix, rhs: np.ndarray) -> np.ndarray:
                     permc_spec="NATURAL", diag_pivot_thresh=0.0)
     except RuntimeError:                      # a pivot of 0
         return failed
-    x, info = gmres(matrix, rhs, M=LinearOperator((m, m), matvec=ilu.solve),
+    x, _ = gmres(matrix, rhs, M=LinearOperator((m, m), matvec=ilu.solve),
                     rtol=KRYLOV_RESIDUAL, atol=0.0, restart=min(m, KRYLOV_RESTART),
                     maxiter=-(-KRYLOV_ITERATIONS // KRYLOV_RESTART))
-    return x if info == 0 and np.all(np.isfinite(x)) else failed
+    left = float(np.linalg.norm(matrix @ x - rhs))
+    return x if left <= KRYLOV_ACCEPT * float(np.linalg.norm(rhs)) else failed
 
 
 def lu_affordable(mdp: MDP, states: np.ndarray) -> bool:
@@ -610,12 +619,14 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     # (their residual, relative), where no sweep can prove bounds around the solve
     settled: tuple[int, np.ndarray, np.ndarray] | None = None
     unproven, residual, by_krylov = 0, 0.0, 0
+    # the block whose LU was refused, iterated on (``patient`` after ``late`` sweeps)
+    krylov_at, late = -1, 0
     budget = max_sweeps
     while True:
         block, work, scale, status = reachloops.verified_iteration(
             csr, reward, gamma, allowed, maximise, states, blocks, values, lower, upper,
             precision, budget, block, work, scale, centred,
-            STALL_SWEEPS if exact_blocks else 0, patient)
+            STALL_SWEEPS if exact_blocks else 0, patient, late)
         if status == reachloops.STALLED:
             members = states[blocks[block]:blocks[block + 1]]
             if settled is not None and settled[0] == block:
@@ -625,17 +636,23 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
                     unproven, residual = unproven + 1, max(residual, fixpoint)
                     block, centred, patient, settled = block + 1, False, -1, None
                     continue
-                centred, patient = False, block          # iterate it, however long
+                centred, patient, late = False, block, 0     # iterate it, however long
                 continue
-            ordered = block_order(mdp, members)
-            how = solve_block(mdp, reward, gamma, allowed, maximise,
-                              members if ordered is None else ordered, values,
-                              krylov=ordered is None)
+            if block == krylov_at:      # its LU refused, and it stalled again
+                how = solve_block(mdp, reward, gamma, allowed, maximise, members, values,
+                                  krylov=True)
+                krylov_at, late = -1, 0
+            else:
+                ordered = block_order(mdp, members)
+                how = None if ordered is None else \
+                    solve_block(mdp, reward, gamma, allowed, maximise, ordered, values)
+                if how is None:         # GMRES if it stalls again
+                    krylov_at, late = block, KRYLOV_STALL_SWEEPS
             centred = how is not None
             solved += centred
             by_krylov += how == "krylov"
             # a block solved may stall once more (its guesses fail, the iterate stands
-            # still); one whose solve failed is iterated to the end
+            # still); one whose solves failed is iterated to the end
             settled = (block, members, values[members].copy()) if centred else None
             patient = -1 if centred else block
             continue
@@ -660,7 +677,8 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
              "solve" if solved > by_krylov else "")
     if by_krylov:
         exact += (f"; {by_krylov} of its strongly connected blocks centred on a solve by "
-                  f"GMRES with an incomplete LU (to a relative residual of {KRYLOV_RESIDUAL:g})")
+                  f"GMRES with an incomplete LU (its residual at most {KRYLOV_ACCEPT:g} of the "
+                  "right-hand side)")
     if unproven:
         exact += (f"; {unproven} of them taken as solved, exact up to rounding (relative "
                   f"residual {residual:.1e}): a sweep's rounding exceeds what they leak, so "
@@ -736,26 +754,28 @@ def solve_block(mdp: MDP, reward: np.ndarray, gamma: float, allowed: np.ndarray,
     is tried once, and kept only if it fills in less, so no round holds more than the first
     one's factors and one attempt in COLAMD's order.
 
-    With ``krylov`` (:func:`block_order` found no order that fits), or where the first
-    strategy's LU would not fit the budgets (:func:`lu_fits`), each system is solved by
-    :func:`krylov_solve` instead, from a strategy that leaves the block surely (the
-    attractor of the states outside it): its system is regular, and Howard's rule keeps it
-    so wherever a strategy that stays costs infinitely much, where the greedy start (its
-    matrix singular where it stays) would end the solve at once."""
+    None too where the first strategy's LU would not fit the budgets (:func:`lu_fits`).
+    With ``krylov``, each system is solved by :func:`krylov_solve` instead, from a strategy
+    that leaves the block surely (the attractor of the states outside it): its system is
+    regular, and Howard's rule keeps it so wherever a strategy that stays costs infinitely
+    much, where the greedy start (its matrix singular where it stays) would end the solve
+    at once."""
     from . import reachloops
     csr = mdp.csr_arrays
     own = values[block].copy()
     values[block] = 0.0
     system: ChosenSystem | None = None
-    if not krylov:
-        rows = reachloops.bellman(csr, reward, gamma, allowed, maximise, values, block)[1]
-        system = chosen_system(mdp, rows, block, values, gamma)
-        # the first strategy's pattern stands for the later ones, which change a few rows
-        krylov = not lu_fits(system.matrix)
     if krylov:
         outside = np.ones(mdp.n_states, dtype=bool)
         outside[block] = False
-        rows, system = attractor(mdp, outside, allowed)[block], None
+        rows = attractor(mdp, outside, allowed)[block]
+    else:
+        rows = reachloops.bellman(csr, reward, gamma, allowed, maximise, values, block)[1]
+        system = chosen_system(mdp, rows, block, values, gamma)
+        # the first strategy's pattern stands for the later ones, which change a few rows
+        if not lu_fits(system.matrix):
+            values[block] = own
+            return None
     sign = 1.0 if maximise else -1.0
     natural, tried_colamd, natural_fill, threshold, stale = True, False, 0, CERTIFY, 0
     kept, kept_residual = own, np.inf

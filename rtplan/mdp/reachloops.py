@@ -267,7 +267,7 @@ LEAVE_SWEEPS = 30
 @njit(cache=True, nogil=True)
 def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, values, lower,
                        upper, precision, max_sweeps, start, work, scale, centred, stall,
-                       patient):
+                       patient, late):
     """Topological Gauss-Seidel value iteration on ``states`` (in place on ``values``; the
     other states hold theirs), each result proven by a sub- and a super-solution, as
     optimistic value iteration does (Hartmanns & Kaminski, CAV 2020).
@@ -330,7 +330,8 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
     caller to solve it exactly; the next call, from that block (``start``) with
     ``centred``, guesses around the values it left there at once (the proof is the same
     sweeps of the same guesses: an exact solve only gives them a better centre), and
-    iterates on if that fails (and may stall again). Block ``patient`` never stalls.
+    iterates on if that fails (and may stall again). Block ``patient`` stalls only after
+    ``late`` sweeps of it instead (0: never).
 
     ``lower`` and ``upper`` (in and out) hold the bounds of the blocks before ``start``,
     ``work`` the updates done before (the budget is ``max_sweeps`` sweeps over all
@@ -397,10 +398,11 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
             slow, steady = max(rate, last_rate, known), max(abs(rate - last_rate), known - rate)
             last_rate = rate if previous >= 0.0 else (known if known > 0.0 else 1.0)
             previous = change
-            if stall > 0 and b != patient and last - first > 1 and \
-                    work - began > max(stall * (last - first), STALL_FLOOR) and \
+            limit = late if b == patient else stall
+            if limit > 0 and last - first > 1 and \
+                    work - began > max(limit * (last - first), STALL_FLOOR) and \
                     _updates_left(change, slow, precision, last - first) > \
-                    STALL_AHEAD * stall * (last - first):
+                    STALL_AHEAD * limit * (last - first):
                 if timed:
                     leave[states[first:last]] = 0.0
                 return b, work, scale, STALLED
