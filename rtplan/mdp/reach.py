@@ -94,11 +94,11 @@ POLISH_GAIN = 4 * 2.220446049250313e-16
 # most ILU_FILL times the matrix's entries), towards KRYLOV_RESIDUAL relative to the
 # right-hand side within KRYLOV_ITERATIONS, and kept if it gets within KRYLOV_ACCEPT
 # (rounding stops GMRES short of 1e-14 where a block leaks 1e-3 a step: 5.5e-14). A block
-# of 24,725 states left by collapsing clusters of reward 0, leaking 2.6e-4 a sweep, solves
-# in 3 iterations (0.04 s a strategy). It is tried only on a block that stalls again
-# KRYLOV_STALL_SWEEPS sweeps after its LU was refused: a random block of 15,897 states,
-# whose refused LU would take 3.2e10 multiply-adds, is proven in 157 sweeps, and its
-# incomplete LU takes 2.2 s, ~7,000 sweeps
+# of 24,725 states left by collapsing clusters of reward 0, leaking 2.6e-4 a sweep, takes
+# 13 strategies, each solved in a few iterations (0.05-0.4 s). It is tried only on a block
+# that stalls again KRYLOV_STALL_SWEEPS sweeps after its LU was refused: a random block of
+# 15,897 states, whose refused LU would take 3.2e10 multiply-adds, is proven in 157 sweeps,
+# and its incomplete LU takes 2.2 s, ~7,000 sweeps
 ILU_DROP = 1e-5
 ILU_FILL = 10
 KRYLOV_STALL_SWEEPS = 256
