@@ -13,9 +13,10 @@ states are collapsed (each one's value is its best exit's), as in Baier et al., 
   :data:`STALL_SWEEPS` sweeps and predicts 8 times as many) is solved instead, by policy
   iteration on the block alone (:func:`solve_block`), each strategy's system exactly where
   its LU fits :data:`BLOCK_FILL_BUDGET` entries and :data:`BLOCK_WORK_BUDGET` multiply-adds
-  (counted on the pattern of its first strategy), else by GMRES preconditioned with an
-  incomplete LU (:func:`krylov_solve`), and the guess is made around that solution and
-  proven by the same sweeps (the solve gives the centre, never the proof).
+  (counted on the pattern of its first strategy), else, if the block stalls again
+  :data:`KRYLOV_STALL_SWEEPS` sweeps later, by GMRES preconditioned with an incomplete LU
+  (:func:`krylov_solve`), and the guess is made around that solution and proven by the
+  same sweeps (the solve gives the centre, never the proof).
 * **interval iteration** (Haddad & Monmege 2018): values from below and from above, until
   they are within ``2 * precision`` of each other; the midpoint is within ``precision`` of
   the optimum, a proven bound. It needs no guess, and answers where optimistic value
@@ -485,8 +486,8 @@ def krylov_solve(matrix, rhs: np.ndarray) -> np.ndarray:
     except RuntimeError:                      # a pivot of 0
         return failed
     x, _ = gmres(matrix, rhs, M=LinearOperator((m, m), matvec=ilu.solve),
-                    rtol=KRYLOV_RESIDUAL, atol=0.0, restart=min(m, KRYLOV_RESTART),
-                    maxiter=-(-KRYLOV_ITERATIONS // KRYLOV_RESTART))
+                 rtol=KRYLOV_RESIDUAL, atol=0.0, restart=min(m, KRYLOV_RESTART),
+                 maxiter=-(-KRYLOV_ITERATIONS // KRYLOV_RESTART))
     left = float(np.linalg.norm(matrix @ x - rhs))
     return x if left <= KRYLOV_ACCEPT * float(np.linalg.norm(rhs)) else failed
 
@@ -588,8 +589,9 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
 
     With ``exact_blocks``, a strongly connected block on which the iteration has done more
     than :data:`STALL_SWEEPS` sweeps and predicts 8 times as many is solved instead
-    (:func:`solve_block`: by sparse LU where it fits, else by preconditioned GMRES), and its
-    bounds are guessed around that solution and proven by the same sweeps: a block that
+    (:func:`solve_block`: by sparse LU where it fits; else it is iterated on, and if it
+    stalls again :data:`KRYLOV_STALL_SWEEPS` sweeps later, by preconditioned GMRES), and
+    its bounds are guessed around that solution and proven by the same sweeps: a block that
     leaks slowly (randomised consensus: ~17,000 sweeps to prove 1e-9; a block of 24,725
     states of collapsed clusters, 22,000) then costs a few sparse solves.
 

@@ -373,9 +373,10 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
         if centred and b == start:              # an exact solve's values: guess at once
             inherited[:] = _inherited(csr, allowed, states, first, last, block_of, lower, upper,
                                       values)
-            proven, scale, work, _, _ = _guess(csr, reward, gamma, allowed, sign, states, first,
-                                            last, values, delta, 0.0, inherited, lower, upper,
-                                            precision, scale, work, budget, leave, longest)
+            proven, scale, work, _, _ = _guess(csr, reward, gamma, allowed, sign, states,
+                                               first, last, values, delta, 0.0, inherited,
+                                               lower, upper, precision, scale, work, budget,
+                                               leave, longest)
         while work < budget and not proven:
             if timing:                  # a specialisation each: no test in the loop
                 change, _, _, solved, leave_rise = _block_sweep(
