@@ -484,8 +484,8 @@ def test_a_block_too_large_to_factor_is_iterated_then_solved_by_gmres(monkeypatc
     assert np.all(np.abs(krylov.values - exact.values) <= krylov.half + 1e-12)
     monkeypatch.setattr(reach, "KRYLOV_ACCEPT", 0.0)      # GMRES never gets there
     iterated = check(model, query)
-    assert "centred" not in iterated.method and "had not settled in 1000 sweeps" in \
-        iterated.method
+    assert "centred" not in iterated.method and \
+        f"had not settled in {reach.AUTO_SWEEPS} sweeps" in iterated.method
     assert np.all(np.abs(iterated.values - exact.values) <= iterated.half + 1e-12)
 
 

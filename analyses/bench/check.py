@@ -306,8 +306,9 @@ def main(argv=None) -> int:
                   ('S=? ["done"]', 'S=? ["half"]', 'R{"r"}=? [S]', 'R{"c"}=? [C]'))
     if args.states <= 100_000:
         # up to 10^5 states: there one block of 24,725 states leaks 2.6e-4 a sweep under
-        # the minimum, and each of Storm's engines takes 35-51 s to check it (rtplan ~2 s:
-        # the block solved by GMRES, its bounds proven in 41 sweeps)
+        # the minimum, and each of Storm's engines takes 31-51 s to check it (rtplan 1.6-2.6 s:
+        # the block iterated 256 sweeps more, then solved by GMRES, its bounds proven in
+        # 294 sweeps in all)
         time_imported(f"{args.states} states, clusters of 10", clustered_mdp(args.states),
                       ('R{"z"}min=? [F "goal"]',))
     chain = layered_mdp(args.states // 50, 50)
