@@ -474,9 +474,9 @@ def krylov_solve(matrix, rhs: np.ndarray) -> np.ndarray:
 
     The incomplete LU eliminates in the given order without pivoting: ``matrix`` is ``I -
     gamma P`` (P sub-stochastic), an M-matrix, whose incomplete factors exist with positive
-    pivots whatever entries are dropped (Meijerink & van der Vorst, 1977); with pivots and
-    COLAMD's order, SuperLU found factors singular on a block of collapsed clusters (most
-    rows leak nothing), and where it did not, GMRES did not converge with them."""
+    pivots whatever entries are dropped (Meijerink & van der Vorst, 1977); with pivots, in
+    COLAMD's order SuperLU found the factors of a block of collapsed clusters (most rows
+    leak nothing) singular, and in MMD's order on A + A^T GMRES did not converge with them."""
     from scipy.sparse.linalg import LinearOperator, gmres, spilu
     m = matrix.shape[0]
     failed = np.full(m, np.nan)
