@@ -632,6 +632,32 @@ def test_a_chain_of_components_is_solved_component_by_component():
             assert found.iterations <= 40, found.method
 
 
+def test_a_guessed_bound_is_swept_on_while_it_settles_and_given_up_when_it_cannot():
+    """A bound's moves (the wrong way) sweep by sweep: within its width it gets the first
+    four sweeps whatever they do; after them, more only while the moves, shrinking as in
+    the last sweep, would reach the rounding in the sweeps left; a move beyond the width
+    ends it at once."""
+    from rtplan.mdp.reachloops import ROUNDING, VERIFY_MOST, VERIFY_SWEEPS, sweeps_again
+    width = 1e-9
+    assert VERIFY_SWEEPS < VERIFY_MOST
+    for k in range(VERIFY_SWEEPS - 1):
+        assert sweeps_again(0.5 * width, 0.1 * width, k, width)      # rising, but early
+        assert not sweeps_again(2 * width, np.inf, k, width)         # beyond the width
+    last = VERIFY_SWEEPS - 1
+    # the long-run minimum's lower bound at 10^5 states: 1.6e-10, 6.7e-11, 2.4e-11, 4.7e-14
+    assert sweeps_again(4.7e-14, 2.4e-11, last, width)
+    # halving from 1e-10 would need ~19 more sweeps to reach the rounding
+    assert not sweeps_again(1e-10, 2e-10, last, width)
+    assert not sweeps_again(1e-12, 1e-12, last, width)             # not shrinking
+    left = VERIFY_MOST - last - 1                  # reaches the rounding just in time, or not
+    ratio = 0.01
+    change = ROUNDING / ratio ** left
+    assert change < 1e-6
+    assert sweeps_again(0.99 * change, 0.99 * change / ratio, last, 1e-6)
+    assert not sweeps_again(1.01 * change, 1.01 * change / ratio, last, 1e-6)
+    assert not sweeps_again(1e-20, 1e-19, VERIFY_MOST - 1, width)   # none left
+
+
 def test_a_chains_next_shaped_guess_waits_until_its_width_should_fit():
     """A shaped guess 16 times too wide, then one 4 times too wide two sweeps later: the
     width halves a sweep, so the next is tried 2 sweeps on; with no earlier guess, or one

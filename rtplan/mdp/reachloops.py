@@ -245,6 +245,7 @@ def bellman(csr, reward, gamma, allowed, maximise, values, states):
 
 
 VERIFY_SWEEPS = 4       # sweeps a guess gets to prove itself
+VERIFY_MOST = 8         # and up to these where its moves are settling (:func:`sweeps_again`)
 PROVEN, UNPROVEN, STALLED = 0, 1, 2     # what :func:`verified_iteration` returns with
 # a block is not handed back for fewer updates than this (~0.3 ms): what the caller's exact
 # solve of even a small block costs in Python
@@ -306,20 +307,22 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
     ``max(1, |c|)`` so far), which a discount makes inductive as soon as ``T c - c <= (1 -
     gamma) * width``; either no narrower on each side than the bounds of the block's
     successors outside it lie from their values (:func:`_inherited`), or it could not
-    hold where the block leaks little. It gets :data:`VERIFY_SWEEPS` sweeps of each bound
-    (swept as above, which lets a guess settle where the block leaks slowly: a state whose
-    rows all stay in the block cannot fall in one sweep from a guess that the iterate's
-    own last rise exceeds), and is kept if its bounds are within ``2 * precision * scale``
-    of each other. The block's ``values`` are then the midpoints of its bounds: each
-    within ``precision * scale`` of v*. On a block of a Markov chain (one allowed row per
-    state) the guess is shaped by the block's time to leave instead (:func:`_shaped_guess`),
-    which one sweep proves as soon as the largest residuals of the centre, above and below,
-    times the longest time to leave fit twice the precision; after a shaped guess too wide,
-    the next waits until its width, shrinking as it did since the one before, fits
-    (:func:`shaped_wait`). Where only one bound held, the iterate moves to it
-    (:func:`_adopt`) and goes on from there with the rate it had: the rate of the slowest
-    mode, which the move does not change; until the rate it sees again is as slow, its own
-    changes are no steady guide (the move leaves a rough remainder in the faster modes).
+    hold where the block leaks little. It gets :data:`VERIFY_SWEEPS` sweeps of each bound,
+    up to :data:`VERIFY_MOST` where its moves are settling and fewer where one moves it by
+    more than its width (:func:`sweeps_again`; swept as above, which lets a guess settle
+    where the block leaks slowly: a state whose rows all stay in the block cannot fall in
+    one sweep from a guess that the iterate's own last rise exceeds), and is kept if its
+    bounds are within ``2 * precision * scale`` of each other. The block's ``values`` are
+    then the midpoints of its bounds: each within ``precision * scale`` of v*. On a block
+    of a Markov chain (one allowed row per state) the guess is shaped by the block's time to
+    leave instead (:func:`_shaped_guess`), which one sweep proves as soon as the largest
+    residuals of the centre, above and below, times the longest time to leave fit twice the
+    precision; after a shaped guess too wide, the next waits until its width, shrinking as
+    it did since the one before, fits (:func:`shaped_wait`). Where only one bound held, the
+    iterate moves to it (:func:`_adopt`) and goes on from there with the rate it had: the
+    rate of the slowest mode, which the move does not change; until the rate it sees again
+    is as slow, its own changes are no steady guide (the move leaves a rough remainder in
+    the faster modes).
 
     A block can be handed back instead (``stall`` sweeps of it, 0 never): once the
     iteration has done more than ``stall`` sweeps of the block (and more than
@@ -524,8 +527,9 @@ def _guess(csr, reward, gamma, allowed, sign, states, first, last, values, delta
             width = GUESS * precision * (block_scale if uniform else max(1.0, abs(centre[i])))
             lower[block[i]] = centre[i] - max(width, inherited[1])
             upper[block[i]] = centre[i] + max(width, inherited[0])
-        up_done, low_done, work = _sweep_bounds(csr, reward, gamma, allowed, sign, states, first,
-                                                last, lower, upper, delta, work, budget)
+        up_done, low_done, work = _sweep_bounds(
+            csr, reward, gamma, allowed, sign, states, first, last, lower, upper, delta, work,
+            budget, max(GUESS * precision * block_scale, inherited[0], inherited[1]))
         if work >= budget and not (up_done and low_done):
             return False, scale, work, 0, 0.0
         if up_done and low_done:
@@ -572,32 +576,62 @@ def _shaped_guess(csr, reward, gamma, allowed, sign, states, first, last, values
         upper[s] = centre[i] + inherited[0] + d_up * leave[s]
         lower[s] = centre[i] - inherited[1] - d_down * leave[s]
     up_done, low_done, work = _sweep_bounds(csr, reward, gamma, allowed, sign, states, first,
-                                            last, lower, upper, delta, work, budget)
+                                            last, lower, upper, delta, work, budget, 2.0 * room)
     return up_done and low_done, work, over
 
 
 @njit(cache=True, nogil=True)
 def _sweep_bounds(csr, reward, gamma, allowed, sign, states, first, last, lower, upper, delta,
-                  work, budget):
-    """Up to :data:`VERIFY_SWEEPS` sweeps of each guessed bound of the block ``states[first:
-    last]`` (in place), each until one sweep proves it (the upper one rises nowhere, the
-    lower one falls nowhere, up to :data:`ROUNDING`), or the ``budget`` of updates runs out:
-    ``(upper proven, lower proven, work)``."""
+                  work, budget, width):
+    """Sweeps of each guessed bound of the block ``states[first:last]`` (in place), each
+    until one sweep proves it (the upper one rises nowhere, the lower one falls nowhere, up
+    to :data:`ROUNDING`), :func:`sweeps_again` gives it up, or the ``budget`` of updates runs
+    out: ``(upper proven, lower proven, work)``. ``width`` is the guess's, at most, from its
+    centre."""
     up_done, low_done = False, False
-    for _ in range(VERIFY_SWEEPS):
+    up_on, low_on = True, True          # still swept
+    up_last, low_last = np.inf, np.inf
+    for k in range(VERIFY_MOST):
         if work >= budget:
             break
-        if not up_done:
-            up_done = _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, upper,
-                                   delta)[1] <= ROUNDING
+        if up_on and not up_done:
+            rise = _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, upper,
+                                delta)[1]
             work += last - first
-        if not low_done:
-            low_done = _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, lower,
-                                    delta)[2] <= ROUNDING
+            up_done = rise <= ROUNDING
+            up_on = sweeps_again(rise, up_last, k, width)
+            up_last = rise
+        if low_on and not low_done:
+            fall = _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, lower,
+                                delta)[2]
             work += last - first
-        if up_done and low_done:
+            low_done = fall <= ROUNDING
+            low_on = sweeps_again(fall, low_last, k, width)
+            low_last = fall
+        if (up_done or not up_on) and (low_done or not low_on):
             break
     return up_done, low_done, work
+
+
+@njit(cache=True, nogil=True)
+def sweeps_again(change, before, k, width):
+    """Whether a guessed bound is swept once more after its ``k``-th sweep (from 0), which
+    moved it the wrong way (the upper one up, the lower one down) by ``change`` at most,
+    relative to ``max(1, |v|)``, the sweep before by ``before`` (infinite before the first).
+
+    Not once a sweep moved it by more than the guess's ``width``: its residual is beyond what
+    the guess allows for. Else for :data:`VERIFY_SWEEPS` sweeps, and then on, up to
+    :data:`VERIFY_MOST`, while its moves, shrinking as they shrank in the last sweep, are
+    predicted to fall within :data:`ROUNDING` in the sweeps left: a bound of a block that
+    leaks little settles as its moves reach the states that leak, faster than geometrically,
+    and one sweep short of its proof it would be thrown away with the work it took (at 10^5
+    states, the long-run minimum in 78 sweeps instead of 95)."""
+    if change > width:
+        return False
+    if k + 1 < VERIFY_SWEEPS:
+        return True
+    return k + 1 < VERIFY_MOST and change < before and \
+        change * (change / before) ** (VERIFY_MOST - k - 1) <= ROUNDING
 
 
 @njit(cache=True, nogil=True)
