@@ -619,13 +619,14 @@ def sweeps_again(change, before, k, width):
     moved it the wrong way (the upper one up, the lower one down) by ``change`` at most,
     relative to ``max(1, |v|)``, the sweep before by ``before`` (infinite before the first).
 
-    Not once a sweep moved it by more than the guess's ``width``: its residual is beyond what
-    the guess allows for. Else for :data:`VERIFY_SWEEPS` sweeps, and then on, up to
-    :data:`VERIFY_MOST`, while its moves, shrinking as they shrank in the last sweep, are
-    predicted to fall within :data:`ROUNDING` in the sweeps left: a bound of a block that
-    leaks little settles as its moves reach the states that leak, faster than geometrically,
-    and one sweep short of its proof it would be thrown away with the work it took (at 10^5
-    states, the long-run minimum in 78 sweeps instead of 95)."""
+    Not once a sweep moved it by more than the guess's ``width`` (its largest distance from
+    the centre, absolute: at least the relative one, so the test errs towards sweeping on):
+    its residual is beyond what the guess allows for. Else for :data:`VERIFY_SWEEPS` sweeps,
+    and then on, up to :data:`VERIFY_MOST`, while its moves, shrinking as they shrank in the
+    last sweep, are predicted to fall within :data:`ROUNDING` in the sweeps left: a bound of
+    a block that leaks little settles as its moves reach the states that leak, faster than
+    geometrically, and one sweep short of its proof it would be thrown away with the work it
+    took (at 10^5 states, the long-run minimum in 78 sweeps instead of 95)."""
     if change > width:
         return False
     if k + 1 < VERIFY_SWEEPS:
