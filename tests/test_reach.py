@@ -573,6 +573,40 @@ def test_an_lu_is_affordable_on_a_chain_not_on_a_random_graph():
     assert lu_affordable(random, np.arange(LU_BUDGET // 10**4))
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(2, 30))
+def test_swept_rows_give_each_row_the_sum_it_has_on_the_whole_model(seed, n):
+    """The rows the proven iteration sweeps (:func:`swept_rows`): state i is the i-th of the
+    states swept, in any order, with its allowed rows in their order; each row's sum over
+    a vector held at 0 outside those states is the one it has on the whole MDP, exactly,
+    and its reward is the row's."""
+    from rtplan.mdp.reachloops import swept_rows
+    mdp, _ = clustered_mdp(seed, n)
+    rng = np.random.default_rng(seed)
+    states = rng.permutation(n)[:int(rng.integers(1, n + 1))]
+    allowed = rng.random(mdp.n_rows) < 0.7
+    reward = rng.normal(size=mdp.n_rows)
+    row_start, indptr, indices, data, swept_reward = swept_rows(mdp.csr_arrays, reward,
+                                                                allowed, states)
+    v = np.zeros(n)
+    v[states] = rng.normal(size=states.size)
+    row = 0
+    for i, s in enumerate(states):
+        own = [r for r in range(mdp.row_start[s], mdp.row_start[s + 1]) if allowed[r]]
+        assert row_start[i + 1] - row_start[i] == len(own)
+        for r in own:
+            whole = sum(p * v[t] for p, t in zip(mdp.data[mdp.indptr[r]:mdp.indptr[r + 1]],
+                                                 mdp.indices[mdp.indptr[r]:mdp.indptr[r + 1]]))
+            entries = slice(indptr[row], indptr[row + 1])
+            assert set(states[indices[entries]]) <= set(mdp.indices[mdp.indptr[r]:
+                                                                    mdp.indptr[r + 1]])
+            assert sum(p * v[states[t]] for p, t in zip(data[entries], indices[entries])) \
+                == whole
+            assert swept_reward[row] == reward[r]
+            row += 1
+    assert row == row_start[-1] == swept_reward.size
+
+
 def test_self_loops_are_solved_within_a_sweep():
     """A state that returns to itself with probability p, at a discount close to 1: its
     Gauss-Seidel update solves the loop, so the proven iteration needs a few sweeps where a

@@ -44,7 +44,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .core import MDP
+from .core import CSR, MDP
 from .errors import SolverError
 from .graph import (
     almost_sure,
@@ -616,6 +616,10 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
         states = order[inside[order]]
     blocks = _runs(scc[states])
     lower, upper = values.copy(), values.copy()
+    # the rows as the iteration sweeps them, state i being states[i] (the others held at 0)
+    *swept, swept_reward = reachloops.swept_rows(csr, reward, allowed, states)
+    swept_csr, swept_allowed = CSR(*swept), np.ones(swept_reward.size, dtype=bool)
+    place = np.arange(states.size)
     block, work, scale, centred, patient, solved = 0, 0, 1.0, False, -1, 0
     # the block last solved exactly and its values; the blocks taken as solved
     # (their residual, relative), where no sweep can prove bounds around the solve
@@ -625,10 +629,12 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     krylov_at, late = -1, 0
     budget = max_sweeps
     while True:
+        at, low, high = values[states], lower[states], upper[states]
         block, work, scale, status = reachloops.verified_iteration(
-            csr, reward, gamma, allowed, maximise, states, blocks, values, lower, upper,
-            precision, budget, block, work, scale, centred,
+            swept_csr, swept_reward, gamma, swept_allowed, maximise, place, blocks, at, low,
+            high, precision, budget, block, work, scale, centred,
             STALL_SWEEPS if exact_blocks else 0, patient, late)
+        values[states], lower[states], upper[states] = at, low, high
         if status == reachloops.STALLED:
             members = states[blocks[block]:blocks[block + 1]]
             if settled is not None and settled[0] == block:

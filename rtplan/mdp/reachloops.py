@@ -215,6 +215,48 @@ def absorbing_at(csr, stop):
     return new_start, old_row, new_indptr, new_indices, new_data
 
 
+@njit(cache=True, nogil=True)
+def swept_rows(csr, reward, allowed, states):
+    """The ``allowed`` rows of ``states``, state i of the result being ``states[i]``:
+    ``(row_start, indptr, indices, data, reward)`` as :class:`rtplan.mdp.core.CSR` takes
+    them, each row's entries in their order, those to states outside ``states`` left out.
+
+    :func:`verified_iteration` sweeps these where every state outside ``states`` is held at
+    0: each sum is then the one it takes on the whole MDP (an entry left out added a
+    product of 0), and a sweep reads the arrays front to back instead of jumping to each
+    state's rows."""
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
+    place = np.full(row_start.size - 1, -1, np.int64)
+    for i in range(states.size):
+        place[states[i]] = i
+    # one pass, into arrays as long as the whole MDP's, cut to length after: a first pass
+    # to count would cost as much as this one (half of it reading ``place`` at random)
+    new_start = np.empty(states.size + 1, np.int64)
+    new_indptr = np.empty(indptr.size, np.int64)
+    new_indices = np.empty(indices.size, np.int64)
+    new_data = np.empty(data.size)
+    new_reward = np.empty(reward.size)
+    r_new, e_new = 0, 0
+    new_indptr[0] = 0
+    for i in range(states.size):
+        new_start[i] = r_new
+        s = states[i]
+        for r in range(row_start[s], row_start[s + 1]):
+            if not allowed[r]:
+                continue
+            for j in range(indptr[r], indptr[r + 1]):
+                t = place[indices[j]]
+                if t >= 0:
+                    new_indices[e_new], new_data[e_new] = t, data[j]
+                    e_new += 1
+            new_reward[r_new] = reward[r]
+            r_new += 1
+            new_indptr[r_new] = e_new
+    new_start[states.size] = r_new
+    return (new_start, new_indptr[:r_new + 1].copy(), new_indices[:e_new].copy(),
+            new_data[:e_new].copy(), new_reward[:r_new].copy())
+
+
 @njit(cache=True, nogil=True, inline="always")
 def _backup(csr, reward, gamma, allowed, maximise, v, s):
     """The best ``reward[r] + gamma * sum_j P(j | r) v[j]`` over the allowed rows r of s,
