@@ -585,7 +585,9 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     reward on states where every allowed strategy reaches the rest (or costs infinitely much
     where it does not). ``bound`` is ``precision * max(1, |v|)`` at most, v the largest
     value. Unproven after ``max_sweeps``, it goes on (from where it is) to
-    :data:`MAX_SWEEPS` if ``go_on()`` says so, and returns None if it says not.
+    :data:`MAX_SWEEPS` if ``go_on()`` says so, and returns None if it says not. The sweeps
+    read a copy of the allowed rows of ``states`` in the order they visit them
+    (:func:`rtplan.mdp.reachloops.swept_rows`): the same sums, read front to back.
 
     With ``exact_blocks``, a strongly connected block on which the iteration has done more
     than :data:`STALL_SWEEPS` sweeps and predicts 8 times as many is solved instead
@@ -619,7 +621,7 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     # the rows as the iteration sweeps them, state i being states[i] (the others held at 0)
     *swept, swept_reward = reachloops.swept_rows(csr, reward, allowed, states)
     swept_csr, swept_allowed = CSR(*swept), np.ones(swept_reward.size, dtype=bool)
-    place = np.arange(states.size)
+    swept_states = np.arange(states.size)
     block, work, scale, centred, patient, solved = 0, 0, 1.0, False, -1, 0
     # the block last solved exactly and its values; the blocks taken as solved
     # (their residual, relative), where no sweep can prove bounds around the solve
@@ -631,8 +633,8 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     while True:
         at, low, high = values[states], lower[states], upper[states]
         block, work, scale, status = reachloops.verified_iteration(
-            swept_csr, swept_reward, gamma, swept_allowed, maximise, place, blocks, at, low,
-            high, precision, budget, block, work, scale, centred,
+            swept_csr, swept_reward, gamma, swept_allowed, maximise, swept_states, blocks, at,
+            low, high, precision, budget, block, work, scale, centred,
             STALL_SWEEPS if exact_blocks else 0, patient, late)
         values[states], lower[states], upper[states] = at, low, high
         if status == reachloops.STALLED:
