@@ -106,6 +106,24 @@ def agree(ours: np.ndarray, storm: np.ndarray) -> bool:
     return bool(np.all(both_inf | np.isclose(ours, storm, atol=1e-6, rtol=1e-6)))
 
 
+# each MDP form of a reward ``r`` and its form on a Markov chain: the strategy an MDP's
+# answer returns, made a chain, must earn that answer in every state (infinite ones too)
+ON_THE_CHAIN = {'Rmax=? [LRA]': 'R=? [S]', 'Rmin=? [LRA]': 'R=? [S]',
+                'LRAmax=? ["a"]': 'S=? ["a"]', 'LRAmin=? ["a"]': 'S=? ["a"]',
+                'Rmax=? [C]': 'R=? [C]', 'Rmin=? [C]': 'R=? [C]',
+                'Rmax=? [F "a"]': 'R=? [F "a"]', 'Rmin=? [F "a"]': 'R=? [F "a"]'}
+
+
+def earned_by_its_strategy(model: ExplicitModel, text: str, found) -> bool:
+    """Whether the chain of ``found``'s strategy (a row per state) has ``found``'s values
+    for the chain's form of ``text`` (:data:`ON_THE_CHAIN`)."""
+    rewards = model.rewards["r"]
+    choice = None if rewards.choice is None else rewards.choice[found.policy]
+    chain = ExplicitModel(mdp=model.mdp.chain(found.policy), kind="dtmc", default="r",
+                          rewards={"r": RewardStructure(state=rewards.state, choice=choice)})
+    return agree(check(chain, parse_property(ON_THE_CHAIN[text])).values, found.values)
+
+
 @pytest.mark.oracle("stormpy")
 @settings(max_examples=12, deadline=None)
 @given(st.integers(0, 10**6), st.integers(3, 24), st.sampled_from(["mdp", "dtmc"]))
@@ -119,6 +137,8 @@ def test_every_new_form_equals_storm_in_every_state(tmp_path_factory, seed, n, k
         storm = storm_all(path, text)
         assert agree(ours.values, storm), (text, ours.values, storm)
         assert ours.lower <= ours.value <= ours.upper
+        if text in ON_THE_CHAIN and kind == "mdp":
+            assert earned_by_its_strategy(model, text, ours), text
 
 
 @pytest.mark.oracle("stormpy")
@@ -151,6 +171,60 @@ def test_filters_reduce_storms_values(tmp_path_factory, seed, n):
     assert got.holds == bool(np.all(holds[labels["b"]]))
     got = check_filter(model, parse_any('filter(exists, "a" & "b")'))     # default: initial
     assert got.holds == bool(labels["a"][0] and labels["b"][0])
+
+
+def closed_trap_model(seed: int, n: int) -> ExplicitModel:
+    """A random MDP whose end components no row leaves: a quarter of the states absorbing
+    traps (one at least, by one row or two of its own), every row of the others goes to a
+    trap with positive probability, so no end component forms among them. Reward ``r`` in
+    the states (0 in some traps) and choices, label ``a``."""
+    rng = np.random.default_rng(seed)
+    trap = rng.random(n) < 0.25
+    trap[rng.integers(1, n)] = True
+    trap[0] = False
+    traps = np.flatnonzero(trap)
+    rows_per = rng.integers(1, 3, size=n)
+    row_state = np.repeat(np.arange(n), rows_per)
+    entry_row, target, prob = [], [], []
+    for r, s in enumerate(row_state):
+        succ = np.array([s]) if trap[s] else \
+            np.unique(np.append(rng.integers(0, n, rng.integers(1, 4)), rng.choice(traps)))
+        p = rng.dirichlet(np.ones(succ.size))
+        entry_row += [r] * succ.size
+        target += succ.tolist()
+        prob += p.tolist()
+    labels = {"a": rng.random(n) < 0.4}
+    labels["a"][traps[0]] = True
+    mdp = MDP.from_rows(row_state, np.zeros(row_state.size, dtype=np.int64), np.array(entry_row),
+                        np.array(target), np.array(prob), np.zeros(len(target)), n, gamma=1.0,
+                        initial=0, labels=labels)
+    state = np.where(trap & (rng.random(n) < 0.5), 0.0, np.round(rng.uniform(0.5, 2, n), 2))
+    state[traps[0]] = 1.0
+    choice = np.where(trap[row_state], 0.0, np.round(rng.random(row_state.size), 2))
+    model = ExplicitModel(mdp=mdp, rewards={"r": RewardStructure(state=state, choice=choice)},
+                          kind="mdp", source=f"closed-{seed}", default="r")
+    return read_drn(write_drn(model), f"closed-{seed}.drn")
+
+
+@pytest.mark.oracle("stormpy")
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 10**6), st.integers(4, 40))
+def test_end_components_no_row_leaves_are_solved_without_a_quotient(tmp_path_factory, seed,
+                                                                     n):
+    # each member is worth its component's gain (or 0) as it is, the rest is solved on the
+    # model itself: Storm's values in every state, and the strategy returned earns them
+    from rtplan.mdp.graph import end_components
+    model = closed_trap_model(seed, n)
+    mdp = model.mdp
+    component, internal = end_components(mdp, np.ones(n, dtype=bool))
+    assert np.all(internal[(component >= 0)[mdp.row_state]])       # none has a way out
+    path = tmp_path_factory.mktemp("closed") / "m.drn"
+    path.write_text(write_drn(model))
+    for text in ('Rmax=? [LRA]', 'Rmin=? [LRA]', 'LRAmax=? ["a"]', 'LRAmin=? ["a"]',
+                 'Rmax=? [C]', 'Rmin=? [C]'):
+        ours = check(model, parse_property(text))
+        assert agree(ours.values, storm_all(path, text)), (text, ours.values)
+        assert earned_by_its_strategy(model, text, ours), text
 
 
 def test_rmin_collapses_end_components_of_reward_0(tmp_path):

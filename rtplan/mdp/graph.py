@@ -105,6 +105,19 @@ def avoiding(mdp: MDP, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return graphloops.prob0e(mdp.csr_arrays, mdp.row_state, offsets, into, source, target)
 
 
+def missing(mdp: MDP, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(states, rows)``: the states where some strategy misses ``target`` with positive
+    probability (the complement of :func:`prob1a`), and one such strategy there: in
+    :func:`prob0e` a row that stays in it, elsewhere a row along a path of positive
+    probability into it that avoids the target (the state's first row outside them)."""
+    from . import graphloops
+    avoidable, rows = avoiding(mdp, target)
+    offsets, into, source = mdp.rows_into_index
+    found = graphloops.backward_search(offsets, into, source, avoidable, target,
+                                       np.ones(mdp.n_rows, dtype=bool), rows)
+    return found, rows
+
+
 def prob1a(mdp: MDP, target: np.ndarray, avoidable: np.ndarray | None = None) -> np.ndarray:
     """P_min(reach target) = 1: the states that cannot reach, avoiding the target, a state
     where some strategy avoids the target forever (``avoidable``: :func:`prob0e`, if

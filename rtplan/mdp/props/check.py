@@ -44,7 +44,7 @@ import numpy as np
 from ..core import MDP
 from ..errors import PropertyError
 from ..explicit import ExplicitModel
-from ..graph import attractor, depth, prob1a, prob1e, stays, successors_first
+from ..graph import attractor, depth, missing, prob1e, stays, successors_first
 from ..horizon import FiniteHorizon
 from ..reach import (
     PRECISION,
@@ -560,10 +560,18 @@ def _reach_reward(model, mdp: MDP, reward, objective: ReachReward, query: Query,
                                  np.where(target, 0.0, np.inf), reward, 1.0, maximise)
         return _Found(values=values, policy=rows, algorithm="backward-induction",
                       iterations=1, method=_ONE_PASS + ")")
-    # infinite where the target may be missed: under some strategy (max) or all (min)
-    sure = (prob1a if maximise else prob1e)(mdp, target) | target
+    # infinite where the target may be missed: under some strategy (max, which then
+    # misses it) or all (min)
+    if maximise:
+        missed, miss_rows = missing(mdp, target)
+        sure = ~missed | target
+    else:
+        sure = prob1e(mdp, target) | target
     if np.any(np.diff(mdp.row_start) > 1):
-        return _reach_reward_cyclic(mdp, reward, target, sure, query, maximise, numerics)
+        found = _reach_reward_cyclic(mdp, reward, target, sure, query, maximise, numerics)
+        if maximise:
+            found = dataclasses.replace(found, policy=np.where(sure, found.policy, miss_rows))
+        return found
     # a DTMC (one row per state)
     from scipy.sparse import identity
     from scipy.sparse.linalg import spsolve

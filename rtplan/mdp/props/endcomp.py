@@ -184,7 +184,9 @@ def total_reward(mdp: MDP, reward: np.ndarray, maximise: bool, method: str = "au
         found = _stay_or_leave(mdp, reward, zero_mec, internal & (zero_mec >= 0)[mdp.row_state],
                                np.zeros(int(component.max(initial=-1)) + 1), True, ~infinite,
                                method=method, precision=precision)
-        return dataclasses.replace(found, values=np.where(infinite, np.inf, found.values))
+        rows = _to_gain(mdp, reward, found.rows, component, internal, gaining, infinite)
+        return dataclasses.replace(found, values=np.where(infinite, np.inf, found.values),
+                                   rows=rows)
     from ..graph import prob1e
     zero, free = end_components(mdp, everywhere, reward == 0)
     target = zero >= 0
@@ -196,6 +198,24 @@ def total_reward(mdp: MDP, reward: np.ndarray, maximise: bool, method: str = "au
     rows = np.where(target, first_row(mdp, free), found.rows)
     return dataclasses.replace(found, values=np.where(sure, np.where(target, 0.0, found.values),
                                                       np.inf), rows=rows)
+
+
+def _to_gain(mdp: MDP, reward: np.ndarray, rows: np.ndarray, component: np.ndarray,
+             internal: np.ndarray, gaining: np.ndarray, infinite: np.ndarray) -> np.ndarray:
+    """``rows`` with a strategy that earns an infinite total where ``Rmax [C]`` is infinite:
+    towards the ``gaining`` end components (a path of positive probability, an attractor),
+    and inside each, to one of its rows of positive reward, taken whenever it is reached
+    (the members walk to its state along the component's own rows, so it recurs for
+    ever)."""
+    if not infinite.any():
+        return rows
+    towards = attractor(mdp, gaining, np.ones(mdp.n_rows, dtype=bool))
+    rows = np.where(infinite & ~gaining, towards, rows)
+    earning = np.flatnonzero(internal & (reward > 0) & gaining[mdp.row_state])
+    first = np.full(int(component.max()) + 1, mdp.n_rows)
+    np.minimum.at(first, component[mdp.row_state[earning]], earning)
+    return _walk_out(mdp, rows, gaining, first[component[gaining]],
+                     internal & gaining[mdp.row_state])
 
 
 def _chain_total(mdp: MDP, reward: np.ndarray, method: str, precision: float) -> Solved:
@@ -312,7 +332,14 @@ def _stay_or_leave(mdp: MDP, reward: np.ndarray, component: np.ndarray, internal
     with the components collapsed, every strategy stays somewhere almost surely. The
     strategy staying in component c takes ``inner`` (its members' rows; default: an internal
     row), one leaving it walks to the member whose row leaves. ``method`` and ``precision``
-    as :func:`solve_proper`'s."""
+    as :func:`solve_proper`'s. Where no row leaves any component (:func:`_closed_reached`)
+    nothing is collapsed."""
+    if inner is None:
+        inner = first_row(mdp, internal)
+    members = component >= 0
+    if np.all(internal[members[mdp.row_state]]):
+        return _closed_reached(mdp, reward, component, stay, maximise, closed, inner, method,
+                               precision)
     n = mdp.n_states
     quotient, old_row, rep = collapsed(mdp, component, internal)
     reps = np.flatnonzero((component >= 0) & (rep == np.arange(n)))
@@ -361,14 +388,32 @@ def _stay_or_leave(mdp: MDP, reward: np.ndarray, component: np.ndarray, internal
     values = found.values[:n][rep]
     chosen = found.rows[:n][rep]
     rows = np.where(source[chosen] >= 0, source[chosen], mdp.row_start[:-1])
-    if inner is None:
-        inner = first_row(mdp, internal)
-    members = component >= 0
     staying = members & is_stay[chosen]
     rows = np.where(staying, inner, rows)
     leaving = members & ~staying
     rows = _walk_out(mdp, rows, leaving, source[chosen[leaving]], internal)
     return dataclasses.replace(found, values=values, rows=rows, collapsed=int(reps.size))
+
+
+def _closed_reached(mdp: MDP, reward: np.ndarray, component: np.ndarray, stay: np.ndarray,
+                    maximise: bool, closed: np.ndarray, inner: np.ndarray, method: str,
+                    precision: float) -> Solved:
+    """:func:`_stay_or_leave` where every row of every component stays in it (absorbing
+    traps and goals, mostly): a strategy that enters one stays for good, so each member is
+    worth its component's ``stay`` as it is, and the other states of ``closed`` solve the
+    best expected reward until they enter one, a row's entries into members paying their
+    value. The quotient would be the model itself with each member's rows replaced by the
+    one to stay, so it is not built. Every strategy reaches a component almost surely (no
+    other end component exists)."""
+    members = component >= 0
+    value = np.where(members, stay[np.maximum(component, 0)], 0.0)
+    rest = np.flatnonzero(closed & ~members)
+    found = solve_proper(mdp, reward + mdp.expect(value), rest,
+                         np.ones(mdp.n_rows, dtype=bool), mdp.row_start[:-1].copy(), maximise,
+                         method, precision)
+    return dataclasses.replace(found, values=np.where(members, value, found.values),
+                               rows=np.where(members, inner, found.rows),
+                               collapsed=int(component.max(initial=-1)) + 1)
 
 
 def _walk_out(mdp: MDP, rows: np.ndarray, members: np.ndarray, leaving: np.ndarray,
