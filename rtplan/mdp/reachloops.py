@@ -308,18 +308,19 @@ LEAVE_SWEEPS = 30
 
 
 @njit(cache=True, nogil=True)
-def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, values, lower,
-                       upper, precision, max_sweeps, start, work, scale, centred, stall,
-                       patient, late):
-    """Topological Gauss-Seidel value iteration on ``states`` (in place on ``values``; the
-    other states hold theirs), each result proven by a sub- and a super-solution, as
-    optimistic value iteration does (Hartmanns & Kaminski, CAV 2020).
+def verified_iteration(csr, reward, gamma, maximise, blocks, values, lower, upper, precision,
+                       max_sweeps, start, work, scale, centred, stall, patient, late):
+    """Topological Gauss-Seidel value iteration (in place on ``values``), each result proven
+    by a sub- and a super-solution, as optimistic value iteration does (Hartmanns &
+    Kaminski, CAV 2020), on the rows :func:`swept_rows` copies: the states are numbered in
+    the order they are swept, every row is one to optimise over, and the states outside
+    are held at 0 (their entries left out).
 
-    ``states[blocks[b]:blocks[b+1]]`` is a strongly connected component, every block after
-    those it leads to; each is solved on its own, iterated and its bounds proven, before
-    the next, which sees its proven bounds.
+    The states ``blocks[b]..blocks[b+1] - 1`` are a strongly connected component, every
+    block after those it leads to; each is solved on its own, iterated and its bounds
+    proven, before the next, which sees its proven bounds.
 
-    Each update solves the state's self-loops: an allowed row r with ``gamma * P(s | r) =
+    Each update solves the state's self-loops: a row r with ``gamma * P(s | r) =
     b < 1`` is worth ``(reward[r] + gamma * sum_{j != s} P(j | r) v[j]) / (1 - b)``, and the
     best of these is the fixpoint of s's own Bellman equation (``x = best_r (a_r + b_r x)``
     holds exactly at ``x = best_r a_r / (1 - b_r)``, as each ``a_r + b_r x - x`` has the
@@ -356,7 +357,7 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
     one sweep from a guess that the iterate's own last rise exceeds), and is kept if its
     bounds are within ``2 * precision * scale`` of each other. The block's ``values`` are
     then the midpoints of its bounds: each within ``precision * scale`` of v*. On a block
-    of a Markov chain (one allowed row per state) the guess is shaped by the block's time to
+    of a Markov chain (one row per state) the guess is shaped by the block's time to
     leave instead (:func:`_shaped_guess`), which one sweep proves as soon as the largest
     residuals of the centre, above and below, times the longest time to leave fit twice the
     precision; after a shaped guess too wide, the next waits until its width, shrinking as
@@ -380,17 +381,17 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
 
     ``lower`` and ``upper`` (in and out) hold the bounds of the blocks before ``start``,
     ``work`` the updates done before (the budget is ``max_sweeps`` sweeps over all
-    ``states`` in all), ``scale`` the largest ``max(1, |v|)`` proven so far. Returns
+    states in all), ``scale`` the largest ``max(1, |v|)`` proven so far. Returns
     ``(block, work, scale, status)``: :data:`PROVEN` (every block, ``block`` past the
     last), :data:`UNPROVEN` (the budget ran out in ``block``; the states of unproven blocks
     keep their iterate as both bounds) or :data:`STALLED` (``block`` handed back)."""
     sign = 1.0 if maximise else -1.0
     delta = np.zeros(values.size)
     leave = np.zeros(values.size)       # per block, its proven time to leave, once needed
-    budget = max_sweeps * max(states.size, 1)
+    budget = max_sweeps * max(values.size, 1)
     block_of = np.full(values.size, -1, np.int64)
     for b in range(blocks.size - 1):
-        block_of[states[blocks[b]:blocks[b + 1]]] = b
+        block_of[blocks[b]:blocks[b + 1]] = b
     for b in range(start, blocks.size - 1):
         first, last = blocks[b], blocks[b + 1]
         if first == last:                                # no states at all
@@ -401,8 +402,8 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
         longest = np.inf        # the time to leave, on a chain: not known yet
         proven = False
         if last - first == 1:                   # both bounds at once, from the successors'
-            s = states[first]
-            proven = _lone_bounds(csr, reward, gamma, allowed, sign, s, lower, upper)
+            s = first
+            proven = _lone_bounds(csr, reward, gamma, sign, s, lower, upper)
             work += 1
             if proven:
                 values[s] = 0.5 * (lower[s] + upper[s])
@@ -410,32 +411,32 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
                 continue
         began = work
         # on a Markov chain the time to leave is iterated with the values until it settles
-        timed = last - first > 1 and _one_row(csr, allowed, states[first:last])
+        timed = last - first > 1 and _one_row(csr, first, last)
         if timed:
-            leave[states[first:last]] = 1.0
+            leave[first:last] = 1.0
         timing, leave_before, timed_sweeps = timed, np.inf, 0
         swept, shaped_at, shaped_over = 0, 0, 0.0       # the last failed shaped guess's
         if centred and b == start:              # an exact solve's values: guess at once
-            inherited[:] = _inherited(csr, allowed, states, first, last, block_of, lower, upper,
+            inherited[:] = _inherited(csr, first, last, block_of, lower, upper,
                                       values)
-            proven, scale, work, _, _ = _guess(csr, reward, gamma, allowed, sign, states,
-                                               first, last, values, delta, 0.0, inherited,
+            proven, scale, work, _, _ = _guess(csr, reward, gamma, sign, first, last,
+                                                values, delta, 0.0, inherited,
                                                lower, upper, precision, scale, work, budget,
                                                leave, longest)
         while work < budget and not proven:
             if timing:                  # a specialisation each: no test in the loop
                 change, _, _, solved, leave_rise = _block_sweep(
-                    csr, reward, gamma, allowed, sign, states, first, last, values, delta, leave)
+                    csr, reward, gamma, sign, first, last, values, delta, leave)
                 timed_sweeps += 1
                 if leave_rise <= LEAVE_SETTLED:
-                    longest = _leave_bound(csr, gamma, allowed, states[first:last], leave)
+                    longest = _leave_bound(csr, gamma, first, last, leave)
                     timing = False
                 elif not _may_settle(leave_rise, leave_before, LEAVE_SWEEPS - timed_sweeps):
                     timing = False
                 leave_before = leave_rise
             else:
-                change, _, _, solved, _ = _block_sweep(csr, reward, gamma, allowed, sign, states,
-                                                       first, last, values, delta)
+                change, _, _, solved, _ = _block_sweep(csr, reward, gamma, sign, first, last,
+                                                       values, delta)
             work += last - first
             swept += 1
             rate = change / previous if previous > 0.0 else 0.0
@@ -450,7 +451,7 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
                     _updates_left(change, slow, precision, last - first) > \
                     STALL_AHEAD * limit * (last - first):
                 if timed:
-                    leave[states[first:last]] = 0.0
+                    leave[first:last] = 0.0
                 return b, work, scale, STALLED
             if slow >= 1.0 or work < resume:    # no rate yet, or no shrinking; or waiting
                 continue
@@ -461,17 +462,17 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
                 continue
             spent = work
             if inherited[0] < 0.0:
-                inherited[:] = _inherited(csr, allowed, states, first, last, block_of, lower, upper,
+                inherited[:] = _inherited(csr, first, last, block_of, lower, upper,
                                           values)
             ahead = max(rate, known)
             proven, scale, work, held, over = _guess(
-                csr, reward, gamma, allowed, sign, states, first, last, values, delta,
-                ahead / (1.0 - ahead), inherited, lower, upper, precision, scale, work, budget,
+                csr, reward, gamma, sign, first, last, values, delta, ahead / (1.0 - ahead),
+                inherited, lower, upper, precision, scale, work, budget,
                 leave, longest)
             if not proven and change == 0.0:        # the iterate is still; so is its guess
                 break
 
-            if not proven and held != 0 and _adopt(states[first:last], values, lower, upper, held):
+            if not proven and held != 0 and _adopt(first, last, values, lower, upper, held):
                 # a new start: its first changes tell nothing of the rate, which is the
                 # one seen so far (the slowest mode's, which the move does not change)
                 previous, last_rate, known = -1.0, ahead, ahead
@@ -483,12 +484,12 @@ def verified_iteration(csr, reward, gamma, allowed, maximise, states, blocks, va
                              * (last - first))
                 shaped_at, shaped_over = swept, over
         if timed:                       # 0 outside the next chain's block, as it needs
-            leave[states[first:last]] = 0.0
+            leave[first:last] = 0.0
         if not proven:
-            for s in states[first:last]:
+            for s in range(first, last):
                 lower[s], upper[s] = values[s], values[s]
             return b, work, scale, UNPROVEN
-        for s in states[first:last]:
+        for s in range(first, last):
             values[s] = 0.5 * (lower[s] + upper[s])
     return blocks.size - 1, work, scale, PROVEN
 
@@ -506,7 +507,7 @@ def shaped_wait(over, before, sweeps):
 
 
 @njit(cache=True, nogil=True)
-def _adopt(block, values, lower, upper, held):
+def _adopt(first, last, values, lower, upper, held):
     """After a guess of which only one bound held (``held``: 1 the lower, -1 the upper),
     the iterate moves to that bound where it lies beyond it on the side it comes from:
     the bound is the extrapolation, proven to lie on the iterate's side of the fixpoint, and
@@ -514,9 +515,9 @@ def _adopt(block, values, lower, upper, held):
     of 50,000 states, 20-32 % fewer sweeps at a precision of 1e-6 and 9-10 % at 1e-9; not
     fewer on every model). The fixpoint is unique
     and the iteration converges from any start: the move is for speed, the proof stays with
-    the guesses. Whether any value moved."""
+    the guesses. Whether any value of the block ``first..last - 1`` moved."""
     moved = False
-    for s in block:
+    for s in range(first, last):
         bound = lower[s] if held > 0 else upper[s]
         if (bound > values[s]) if held > 0 else (bound < values[s]):
             values[s] = bound
@@ -543,9 +544,9 @@ def _updates_left(change, rate, precision, size):
 
 
 @njit(cache=True, nogil=True)
-def _guess(csr, reward, gamma, allowed, sign, states, first, last, values, delta, ahead, inherited,
-           lower, upper, precision, scale, work, budget, leave, longest):
-    """Guesses the bounds of the block ``states[first:last]`` as ``c = values + ahead *
+def _guess(csr, reward, gamma, sign, first, last, values, delta, ahead, inherited, lower,
+           upper, precision, scale, work, budget, leave, longest):
+    """Guesses the bounds of the block ``first..last - 1`` as ``c = values + ahead *
     delta`` plus the width above and minus it below, each no narrower than the
     ``inherited`` one (above, below), and sweeps them (see :func:`verified_iteration`):
     ``(proven, scale, work, held, over)``, ``held`` 1 if only the lower bound held, -1 if
@@ -553,14 +554,14 @@ def _guess(csr, reward, gamma, allowed, sign, states, first, last, values, delta
     most ``longest``, finite and positive), and whose successors' bounds leave room, the
     guess is shaped by it instead (:func:`_shaped_guess`), and ``over`` is its width over
     the room (0 for the other guesses)."""
-    block = states[first:last]
+    block = np.arange(first, last)
     centre = values[block] + ahead * delta[block]     # delta is overwritten below
     block_scale = max(scale, np.max(np.abs(centre)))
     # the shaped width is added to the inherited one (not their larger): it needs room left
     if 0.0 < longest < np.inf and max(inherited[0], inherited[1]) <= \
             0.5 * GUESS * precision * block_scale:
-        proven, work, over = _shaped_guess(csr, reward, gamma, allowed, sign, states, first,
-                                           last, values, delta, centre, inherited, lower, upper,
+        proven, work, over = _shaped_guess(csr, reward, gamma, sign, first, last, values,
+                                           delta, centre, inherited, lower, upper,
                                            GUESS * precision * block_scale, block_scale, work,
                                            budget, leave, longest)
         return proven, (block_scale if proven else scale), work, 0, over
@@ -570,8 +571,8 @@ def _guess(csr, reward, gamma, allowed, sign, states, first, last, values, delta
             lower[block[i]] = centre[i] - max(width, inherited[1])
             upper[block[i]] = centre[i] + max(width, inherited[0])
         up_done, low_done, work = _sweep_bounds(
-            csr, reward, gamma, allowed, sign, states, first, last, lower, upper, delta, work,
-            budget, max(GUESS * precision * block_scale, inherited[0], inherited[1]))
+            csr, reward, gamma, sign, first, last, lower, upper, delta, work, budget,
+            max(GUESS * precision * block_scale, inherited[0], inherited[1]))
         if work >= budget and not (up_done and low_done):
             return False, scale, work, 0, 0.0
         if up_done and low_done:
@@ -584,10 +585,10 @@ def _guess(csr, reward, gamma, allowed, sign, states, first, last, values, delta
 
 
 @njit(cache=True, nogil=True)
-def _shaped_guess(csr, reward, gamma, allowed, sign, states, first, last, values, delta, centre,
-                  inherited, lower, upper, room, block_scale, work, budget, leave, longest):
+def _shaped_guess(csr, reward, gamma, sign, first, last, values, delta, centre, inherited,
+                  lower, upper, room, block_scale, work, budget, leave, longest):
     """The guess ``c + above + d_up * tau`` and ``c - below - d_down * tau`` on the block
-    ``states[first:last]`` around ``centre`` (c), tau its time to leave (``leave``, at most
+    ``first..last - 1`` around ``centre`` (c), tau its time to leave (``leave``, at most
     ``longest``: :func:`_leave_bound`), ``(above, below)`` the ``inherited`` widths and
     ``d_up`` a little more than the largest ``T c - c`` (``d_down``: ``c - T c``), measured
     by one pass; swept as :func:`_guess` sweeps its guesses, if the two bounds lie within
@@ -599,33 +600,38 @@ def _shaped_guess(csr, reward, gamma, allowed, sign, states, first, last, values
     guess u (likewise below), where a guess of one width for all fails wherever a state's
     row stays in the block (there ``T u - u = T c - c``): one sweep proves it, as soon as
     the largest residuals times the longest time to leave fit the room."""
-    block = states[first:last]
-    kept = values[block].copy()
-    values[block] = centre
+    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
+    kept = values[first:last].copy()
+    values[first:last] = centre
     rise, fall = 0.0, 0.0
-    for i in range(block.size):
-        q = _backup(csr, reward, gamma, allowed, sign > 0.0, values, block[i])[0]
-        rise, fall = max(rise, q - centre[i]), max(fall, centre[i] - q)
-    values[block] = kept
-    work += block.size
+    for i in range(last - first):
+        best = -np.inf          # T c, the plain Bellman update: the max of sign * q
+        for r in range(row_start[first + i], row_start[first + i + 1]):
+            q = 0.0
+            for j in range(indptr[r], indptr[r + 1]):
+                q += data[j] * values[indices[j]]
+            best = max(best, sign * (reward[r] + gamma * q))
+        rise, fall = max(rise, sign * best - centre[i]), max(fall, centre[i] - sign * best)
+    values[first:last] = kept
+    work += last - first
     # a margin over the residuals: the slack that lets rounding not decide the proof
     d_up, d_down = 1.125 * rise + ROUNDING * block_scale, 1.125 * fall + ROUNDING * block_scale
     over = (inherited[0] + inherited[1] + (d_up + d_down) * longest) / (2.0 * room)
     if over > 1.0:
         return False, work, over
-    for i in range(block.size):
-        s = block[i]
+    for i in range(last - first):
+        s = first + i
         upper[s] = centre[i] + inherited[0] + d_up * leave[s]
         lower[s] = centre[i] - inherited[1] - d_down * leave[s]
-    up_done, low_done, work = _sweep_bounds(csr, reward, gamma, allowed, sign, states, first,
-                                            last, lower, upper, delta, work, budget, 2.0 * room)
+    up_done, low_done, work = _sweep_bounds(csr, reward, gamma, sign, first, last, lower, upper,
+                                            delta, work, budget, 2.0 * room)
     return up_done and low_done, work, over
 
 
 @njit(cache=True, nogil=True)
-def _sweep_bounds(csr, reward, gamma, allowed, sign, states, first, last, lower, upper, delta,
-                  work, budget, width):
-    """Sweeps of each guessed bound of the block ``states[first:last]`` (in place), each
+def _sweep_bounds(csr, reward, gamma, sign, first, last, lower, upper, delta, work, budget,
+                  width):
+    """Sweeps of each guessed bound of the block ``first..last - 1`` (in place), each
     until one sweep proves it (the upper one rises nowhere, the lower one falls nowhere, up
     to :data:`ROUNDING`), :func:`sweeps_again` gives it up, or the ``budget`` of updates runs
     out: ``(upper proven, lower proven, work)``. ``width`` is the guess's, at most, from its
@@ -637,15 +643,13 @@ def _sweep_bounds(csr, reward, gamma, allowed, sign, states, first, last, lower,
         if work >= budget:
             break
         if up_on and not up_done:
-            rise = _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, upper,
-                                delta)[1]
+            rise = _block_sweep(csr, reward, gamma, sign, first, last, upper, delta)[1]
             work += last - first
             up_done = rise <= ROUNDING
             up_on = sweeps_again(rise, up_last, k, width)
             up_last = rise
         if low_on and not low_done:
-            fall = _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, lower,
-                                delta)[2]
+            fall = _block_sweep(csr, reward, gamma, sign, first, last, lower, delta)[2]
             work += last - first
             low_done = fall <= ROUNDING
             low_on = sweeps_again(fall, low_last, k, width)
@@ -678,34 +682,33 @@ def sweeps_again(change, before, k, width):
 
 
 @njit(cache=True, nogil=True)
-def _leave_bound(csr, gamma, allowed, block, leave):
-    """The time to leave ``block`` (a Markov chain's, ``leave``: 0 outside it), iterated by
-    :func:`_block_sweep` from 1 until no value rose by :data:`LEAVE_SETTLED`, made a
-    super-solution of its equation, ``tau >= 1 + gamma * sum_t P(t | s) tau(t)`` in each
-    state s of the block: such a sub-solution has ``tau - gamma P tau >= 1 - LEAVE_SETTLED
-    > 0`` (a sweep's later rises add at most that to ``P tau``), and ``tau / min(tau - gamma
-    P tau)`` is a super-solution, P being linear and positive. Scales ``leave`` so and
-    returns its largest value; a discount below 1 caps it at ``1 / (1 - gamma)``, which is
-    one too.
+def _leave_bound(csr, gamma, first, last, leave):
+    """The time to leave the block ``first..last - 1`` (a Markov chain's, ``leave``: 0
+    outside it), iterated by :func:`_block_sweep` from 1 until no value rose by
+    :data:`LEAVE_SETTLED`, made a super-solution of its equation, ``tau >= 1 + gamma *
+    sum_t P(t | s) tau(t)`` in each state s of the block: such a sub-solution has ``tau -
+    gamma P tau >= 1 - LEAVE_SETTLED > 0`` (a sweep's later rises add at most that to ``P
+    tau``), and ``tau / min(tau - gamma P tau)`` is a super-solution, P being linear and
+    positive. Scales ``leave`` so and returns its largest value; a discount below 1 caps it
+    at ``1 / (1 - gamma)``, which is one too.
 
     (An MDP's guesses would need the longest time over all rows: tried so, every MDP form
     of ``analyses/bench/check.py`` took more sweeps, ``Pmax`` with 20 % traps at 10^5
     states 116 instead of 68, so an MDP's guesses keep their constant widths.)"""
     row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     least, top = np.inf, 0.0
-    for s in block:
+    for s in range(first, last):
         for r in range(row_start[s], row_start[s + 1]):
-            if allowed[r]:
-                ahead = 0.0
-                for j in range(indptr[r], indptr[r + 1]):
-                    ahead += data[j] * leave[indices[j]]
-                least, top = min(least, leave[s] - gamma * ahead), max(top, leave[s])
+            ahead = 0.0
+            for j in range(indptr[r], indptr[r + 1]):
+                ahead += data[j] * leave[indices[j]]
+            least, top = min(least, leave[s] - gamma * ahead), max(top, leave[s])
     cap = 1.0 / (1.0 - gamma) if gamma < 1.0 else np.inf
     least -= 4.0 * ROUNDING * top          # the sums' rounding
     if not least > 0.0:
         return cap
     stretch = (1.0 + 4.0 * ROUNDING) / least
-    for s in block:
+    for s in range(first, last):
         leave[s] = min(leave[s] * stretch, cap)
     return min(top * stretch, cap)
 
@@ -724,27 +727,23 @@ def _may_settle(rise, before, sweeps):
 
 
 @njit(cache=True, nogil=True)
-def _one_row(csr, allowed, block):
-    """Whether every state of ``block`` has one allowed row: a Markov chain there."""
-    for s in block:
-        count = 0
-        for r in range(csr.row_start[s], csr.row_start[s + 1]):
-            count += allowed[r]
-        if count != 1:
+def _one_row(csr, first, last):
+    """Whether every state of the block ``first..last - 1`` has one row: a Markov chain
+    there."""
+    for s in range(first, last):
+        if csr.row_start[s + 1] - csr.row_start[s] != 1:
             return False
     return True
 
 
 @njit(cache=True, nogil=True)
-def _lone_bounds(csr, reward, gamma, allowed, sign, s, lower, upper):
+def _lone_bounds(csr, reward, gamma, sign, s, lower, upper):
     """The update of :func:`_block_sweep` on the bounds of a state that is a block alone,
     both in one pass over its rows; whether it solved them (no row returns surely, so
     they are the fixpoint from the successors' bounds, and proven as those are)."""
     row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     low, high, solved = -np.inf, -np.inf, True
     for r in range(row_start[s], row_start[s + 1]):
-        if not allowed[r]:
-            continue
         out_low, out_high, back = 0.0, 0.0, 0.0
         for j in range(indptr[r], indptr[r + 1]):
             t = indices[j]
@@ -765,17 +764,15 @@ def _lone_bounds(csr, reward, gamma, allowed, sign, s, lower, upper):
 
 
 @njit(cache=True, nogil=True)
-def _inherited(csr, allowed, states, first, last, block_of, lower, upper, values):
-    """How far the bounds of the successors outside the block ``states[first:last]`` lie
+def _inherited(csr, first, last, block_of, lower, upper, values):
+    """How far the bounds of the successors outside the block ``first..last - 1`` lie
     from their values, above and below, at most: ``(above, below)``. A guess narrower than
     that cannot hold where the block leaks little."""
     row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     above, below = 0.0, 0.0
-    own = block_of[states[first]]
-    for s in states[first:last]:
+    own = block_of[first]
+    for s in range(first, last):
         for r in range(row_start[s], row_start[s + 1]):
-            if not allowed[r]:
-                continue
             for j in range(indptr[r], indptr[r + 1]):
                 t = indices[j]
                 if data[j] > 0.0 and block_of[t] != own:
@@ -785,9 +782,8 @@ def _inherited(csr, allowed, states, first, last, block_of, lower, upper, values
 
 
 @njit(cache=True, nogil=True)
-def _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, values, delta,
-                 leave=None):
-    """One Gauss-Seidel sweep over ``states[first:last]``, each update solving the state's
+def _block_sweep(csr, reward, gamma, sign, first, last, values, delta, leave=None):
+    """One Gauss-Seidel sweep over the states ``first..last - 1``, each update solving the state's
     self-loops (see :func:`verified_iteration`): ``(change, rise, fall, solved, leave_rise)``,
     the largest change, rise and fall relative to ``max(1, |v|)`` (0 if none; each state's
     change is written to ``delta``), whether no row returned to its state surely (then a
@@ -799,11 +795,9 @@ def _block_sweep(csr, reward, gamma, allowed, sign, states, first, last, values,
     row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     rise, fall, solved, leave_rise = 0.0, 0.0, True, 0.0
     timed = leave is not None
-    for s in states[first:last]:
+    for s in range(first, last):
         best = -np.inf
         for r in range(row_start[s], row_start[s + 1]):
-            if not allowed[r]:
-                continue
             out, back, ahead = 0.0, 0.0, 0.0
             for j in range(indptr[r], indptr[r + 1]):
                 if indices[j] == s:
