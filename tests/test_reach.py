@@ -574,20 +574,23 @@ def test_an_lu_is_affordable_on_a_chain_not_on_a_random_graph():
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.integers(0, 2**31 - 1), st.integers(2, 30))
-def test_swept_rows_give_each_row_the_sum_it_has_on_the_whole_model(seed, n):
+@given(st.integers(0, 2**31 - 1), st.integers(2, 30), st.sampled_from([1.0, 0.9]))
+def test_swept_rows_give_each_row_the_value_it_has_on_the_whole_model(seed, n, gamma):
     """The rows the proven iteration sweeps (:func:`swept_rows`): state i is the i-th of the
-    states swept, in any order, with its allowed rows in their order; each row's sum over
-    a vector held at 0 outside those states is the one it has on the whole MDP, exactly,
-    and its reward is the row's."""
+    states swept, in any order, with its allowed rows in their order; over a vector held
+    at 0 outside those states, each row's plain value ``reward + gamma * P v`` in the copy
+    is its value on the whole MDP with its self-loop solved, ``(reward + gamma * sum_{t !=
+    s} P(t) v(t)) / (1 - gamma * P(s))``: exactly where it has no self-loop (then its
+    entries and reward are the row's), to rounding where it has one, and a row that returns
+    surely is kept as it is (its time to leave, ``unit``, infinite)."""
     from rtplan.mdp.reachloops import swept_rows
     mdp, _ = clustered_mdp(seed, n)
     rng = np.random.default_rng(seed)
     states = rng.permutation(n)[:int(rng.integers(1, n + 1))]
     allowed = rng.random(mdp.n_rows) < 0.7
     reward = rng.normal(size=mdp.n_rows)
-    row_start, indptr, indices, data, swept_reward = swept_rows(mdp.csr_arrays, reward,
-                                                                allowed, states)
+    row_start, indptr, indices, data, swept_reward, unit = swept_rows(
+        mdp.csr_arrays, reward, gamma, allowed, states)
     v = np.zeros(n)
     v[states] = rng.normal(size=states.size)
     row = 0
@@ -595,14 +598,27 @@ def test_swept_rows_give_each_row_the_sum_it_has_on_the_whole_model(seed, n):
         own = [r for r in range(mdp.row_start[s], mdp.row_start[s + 1]) if allowed[r]]
         assert row_start[i + 1] - row_start[i] == len(own)
         for r in own:
-            whole = sum(p * v[t] for p, t in zip(mdp.data[mdp.indptr[r]:mdp.indptr[r + 1]],
-                                                 mdp.indices[mdp.indptr[r]:mdp.indptr[r + 1]]))
+            probs, targets = mdp.data[mdp.indptr[r]:mdp.indptr[r + 1]], \
+                mdp.indices[mdp.indptr[r]:mdp.indptr[r + 1]]
+            back = gamma * probs[targets == s].sum()
             entries = slice(indptr[row], indptr[row + 1])
-            assert set(states[indices[entries]]) <= set(mdp.indices[mdp.indptr[r]:
-                                                                    mdp.indptr[r + 1]])
-            assert sum(p * v[states[t]] for p, t in zip(data[entries], indices[entries])) \
-                == whole
-            assert swept_reward[row] == reward[r]
+            assert set(states[indices[entries]]) <= set(targets)
+            copied = swept_reward[row] + gamma * sum(p * v[states[t]] for p, t in
+                                                     zip(data[entries], indices[entries]))
+            if back == 0.0:
+                whole = sum(p * v[t] for p, t in zip(probs, targets))
+                assert sum(p * v[states[t]] for p, t in zip(data[entries], indices[entries])) \
+                    == whole
+                assert swept_reward[row] == reward[r] and unit[row] == 1.0
+            elif back < 1.0:
+                assert i not in indices[entries]
+                solved = (reward[r] + gamma * sum(p * v[t] for p, t in zip(probs, targets)
+                                                  if t != s)) / (1.0 - back)
+                assert copied == pytest.approx(solved, rel=1e-12, abs=1e-12)
+                assert unit[row] == pytest.approx(1.0 / (1.0 - back), rel=1e-15)
+            else:                       # returns surely: as it is
+                assert np.isinf(unit[row]) and swept_reward[row] == reward[r]
+                assert list(states[indices[entries]]) == [s]
             row += 1
     assert row == row_start[-1] == swept_reward.size
 

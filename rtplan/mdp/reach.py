@@ -619,7 +619,7 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     blocks = _runs(scc[states])
     lower, upper = values.copy(), values.copy()
     # the rows as the iteration sweeps them, state i being states[i] (the others held at 0)
-    *swept, swept_reward = reachloops.swept_rows(csr, reward, allowed, states)
+    *swept, swept_reward, unit = reachloops.swept_rows(csr, reward, gamma, allowed, states)
     swept_csr = CSR(*swept)
     block, work, scale, centred, patient, solved = 0, 0, 1.0, False, -1, 0
     # the block last solved exactly and its values; the blocks taken as solved
@@ -632,8 +632,8 @@ def verified_values(mdp: MDP, reward: np.ndarray, gamma: float, states: np.ndarr
     while True:
         at, low, high = values[states], lower[states], upper[states]
         block, work, scale, status = reachloops.verified_iteration(
-            swept_csr, swept_reward, gamma, maximise, blocks, at, low, high, precision, budget,
-            block, work, scale, centred,
+            swept_csr, swept_reward, unit, gamma, maximise, blocks, at, low, high, precision,
+            budget, block, work, scale, centred,
             STALL_SWEEPS if exact_blocks else 0, patient, late)
         values[states], lower[states], upper[states] = at, low, high
         if status == reachloops.STALLED:

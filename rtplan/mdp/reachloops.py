@@ -216,15 +216,23 @@ def absorbing_at(csr, stop):
 
 
 @njit(cache=True, nogil=True)
-def swept_rows(csr, reward, allowed, states):
-    """The ``allowed`` rows of ``states``, state i of the result being ``states[i]``:
-    ``(row_start, indptr, indices, data, reward)`` as :class:`rtplan.mdp.core.CSR` takes
-    them, each row's entries in their order, those to states outside ``states`` left out.
+def swept_rows(csr, reward, gamma, allowed, states):
+    """The ``allowed`` rows of ``states``, state i of the result being ``states[i]``, each
+    with its self-loops solved: ``(row_start, indptr, indices, data, reward, unit)``, the
+    first five as :class:`rtplan.mdp.core.CSR` takes them, each row's entries in their
+    order, those to states outside ``states`` left out.
 
-    :func:`verified_iteration` sweeps these where every state outside ``states`` is held at
-    0: each sum is then the one it takes on the whole MDP (an entry left out added a
-    product of 0), and a sweep reads the arrays front to back instead of jumping to each
-    state's rows."""
+    A row r of s with ``gamma * P(s | r) = b < 1`` is kept as its entries to the other
+    states and its reward, each times ``unit[r] = 1 / (1 - b)``: its value ``(reward[r] +
+    gamma * sum_{j != s} P(j | r) v[j]) / (1 - b)`` is then the plain ``reward + gamma *
+    P v`` of the copy, which :func:`verified_iteration` sweeps without looking for
+    self-loops (see there why the update solves them). A row that returns surely (b = 1)
+    is kept as it is, its self-loop included, and ``unit`` infinite (its time to leave).
+    Rows without a self-loop are copied exactly (``unit`` 1).
+
+    The sweeps hold every state outside ``states`` at 0: each sum is then the one it takes
+    on the whole MDP (an entry left out added a product of 0), and a sweep reads the arrays
+    front to back instead of jumping to each state's rows."""
     row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     place = np.full(row_start.size - 1, -1, np.int64)
     for i in range(states.size):
@@ -236,6 +244,7 @@ def swept_rows(csr, reward, allowed, states):
     new_indices = np.empty(indices.size, np.int64)
     new_data = np.empty(data.size)
     new_reward = np.empty(reward.size)
+    new_unit = np.empty(reward.size)
     r_new, e_new = 0, 0
     new_indptr[0] = 0
     for i in range(states.size):
@@ -244,17 +253,26 @@ def swept_rows(csr, reward, allowed, states):
         for r in range(row_start[s], row_start[s + 1]):
             if not allowed[r]:
                 continue
+            back = 0.0
+            for j in range(indptr[r], indptr[r + 1]):
+                if indices[j] == s:
+                    back += data[j]
+            loop = gamma * back
+            unit = 1.0 / (1.0 - loop) if loop < 1.0 else np.inf
+            solved = loop < 1.0
             for j in range(indptr[r], indptr[r + 1]):
                 t = place[indices[j]]
-                if t >= 0:
-                    new_indices[e_new], new_data[e_new] = t, data[j]
+                if t >= 0 and not (solved and t == i):
+                    new_indices[e_new] = t
+                    new_data[e_new] = data[j] * unit if solved else data[j]
                     e_new += 1
-            new_reward[r_new] = reward[r]
+            new_reward[r_new] = reward[r] * unit if solved else reward[r]
+            new_unit[r_new] = unit
             r_new += 1
             new_indptr[r_new] = e_new
     new_start[states.size] = r_new
     return (new_start, new_indptr[:r_new + 1].copy(), new_indices[:e_new].copy(),
-            new_data[:e_new].copy(), new_reward[:r_new].copy())
+            new_data[:e_new].copy(), new_reward[:r_new].copy(), new_unit[:r_new].copy())
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -308,8 +326,9 @@ LEAVE_SWEEPS = 30
 
 
 @njit(cache=True, nogil=True)
-def verified_iteration(csr, reward, gamma, maximise, blocks, values, lower, upper, precision,
-                       max_sweeps, start, work, scale, centred, stall, patient, late):
+def verified_iteration(csr, reward, unit, gamma, maximise, blocks, values, lower, upper,
+                       precision, max_sweeps, start, work, scale, centred, stall, patient,
+                       late):
     """Topological Gauss-Seidel value iteration (in place on ``values``), each result proven
     by a sub- and a super-solution, as optimistic value iteration does (Hartmanns &
     Kaminski, CAV 2020), on the rows :func:`swept_rows` copies: the states are numbered in
@@ -320,7 +339,8 @@ def verified_iteration(csr, reward, gamma, maximise, blocks, values, lower, uppe
     block after those it leads to; each is solved on its own, iterated and its bounds
     proven, before the next, which sees its proven bounds.
 
-    Each update solves the state's self-loops: a row r with ``gamma * P(s | r) =
+    Each update solves the state's self-loops (the copy's rows have them solved, and
+    ``unit`` is each row's factor, :func:`swept_rows`): a row r with ``gamma * P(s | r) =
     b < 1`` is worth ``(reward[r] + gamma * sum_{j != s} P(j | r) v[j]) / (1 - b)``, and the
     best of these is the fixpoint of s's own Bellman equation (``x = best_r (a_r + b_r x)``
     holds exactly at ``x = best_r a_r / (1 - b_r)``, as each ``a_r + b_r x - x`` has the
@@ -425,8 +445,8 @@ def verified_iteration(csr, reward, gamma, maximise, blocks, values, lower, uppe
                                                leave, longest)
         while work < budget and not proven:
             if timing:                  # a specialisation each: no test in the loop
-                change, _, _, solved, leave_rise = _block_sweep(
-                    csr, reward, gamma, sign, first, last, values, delta, leave)
+                change, _, _, leave_rise = _block_sweep(
+                    csr, reward, gamma, sign, first, last, values, delta, leave, unit)
                 timed_sweeps += 1
                 if leave_rise <= LEAVE_SETTLED:
                     longest = _leave_bound(csr, gamma, first, last, leave)
@@ -435,8 +455,8 @@ def verified_iteration(csr, reward, gamma, maximise, blocks, values, lower, uppe
                     timing = False
                 leave_before = leave_rise
             else:
-                change, _, _, solved, _ = _block_sweep(csr, reward, gamma, sign, first, last,
-                                                       values, delta)
+                change, _, _, _ = _block_sweep(csr, reward, gamma, sign, first, last, values,
+                                               delta)
             work += last - first
             swept += 1
             rate = change / previous if previous > 0.0 else 0.0
@@ -782,39 +802,30 @@ def _inherited(csr, first, last, block_of, lower, upper, values):
 
 
 @njit(cache=True, nogil=True)
-def _block_sweep(csr, reward, gamma, sign, first, last, values, delta, leave=None):
-    """One Gauss-Seidel sweep over the states ``first..last - 1``, each update solving the state's
-    self-loops (see :func:`verified_iteration`): ``(change, rise, fall, solved, leave_rise)``,
-    the largest change, rise and fall relative to ``max(1, |v|)`` (0 if none; each state's
-    change is written to ``delta``), whether no row returned to its state surely (then a
-    block of one state is at its fixpoint after one update), and, with ``leave`` (on a
-    block of a Markov chain, 0 outside it), the largest rise of the time to leave updated
-    along the same rows, ``leave(s) = 1 + gamma * sum_t P(t | s) leave(t)`` (infinite where
-    a row returns surely): the rows are loaded once for both. (The update is written out
-    here: a call per state to a compiled helper, even inlined, takes ~1.4 times as long.)"""
+def _block_sweep(csr, reward, gamma, sign, first, last, values, delta, leave=None, unit=None):
+    """One Gauss-Seidel sweep over the states ``first..last - 1`` of :func:`swept_rows`'
+    copy, whose rows have their self-loops solved (see :func:`verified_iteration`):
+    ``(change, rise, fall, leave_rise)``, the largest change, rise and fall relative to
+    ``max(1, |v|)`` (0 if none; each state's change is written to ``delta``), and, with
+    ``leave`` and the rows' ``unit`` (on a block of a Markov chain, ``leave`` 0 outside it),
+    the largest rise of the time to leave updated along the same rows, ``leave(s) =
+    unit[r] + gamma * sum_t P(t | r) leave(t)`` (the copy's rows: infinite where a row
+    returns surely): the rows are loaded once for both. (The update is written out here: a
+    call per state to a compiled helper, even inlined, takes ~1.4 times as long.)"""
     row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
-    rise, fall, solved, leave_rise = 0.0, 0.0, True, 0.0
-    timed = leave is not None
+    rise, fall, leave_rise = 0.0, 0.0, 0.0
+    timed = leave is not None and unit is not None
     for s in range(first, last):
         best = -np.inf
         for r in range(row_start[s], row_start[s + 1]):
-            out, back, ahead = 0.0, 0.0, 0.0
+            out, ahead = 0.0, 0.0
             for j in range(indptr[r], indptr[r + 1]):
-                if indices[j] == s:
-                    back += data[j]
-                else:
-                    out += data[j] * values[indices[j]]
-                    if timed:
-                        ahead += data[j] * leave[indices[j]]
-            loop = gamma * back
-            if loop < 1.0:
-                q = (reward[r] + gamma * out) / (1.0 - loop)
-            else:
-                q = reward[r] + gamma * out + loop * values[s]
-                solved = False
-            best = max(best, sign * q)      # a max of sign * q: no branch on the data
+                out += data[j] * values[indices[j]]
+                if timed:
+                    ahead += data[j] * leave[indices[j]]
+            best = max(best, sign * (reward[r] + gamma * out))   # no branch on the data
             if timed:
-                steps = (1.0 + gamma * ahead) / (1.0 - loop) if loop < 1.0 else np.inf
+                steps = unit[r] + gamma * ahead
                 leave_rise = max(leave_rise, steps - leave[s])
                 leave[s] = steps
         t = sign * best
@@ -822,4 +833,4 @@ def _block_sweep(csr, reward, gamma, sign, first, last, values, delta, leave=Non
         step = delta[s] / max(1.0, abs(t))
         rise, fall = max(rise, step), max(fall, -step)
         values[s] = t
-    return max(rise, fall), rise, fall, solved, leave_rise
+    return max(rise, fall), rise, fall, leave_rise
