@@ -115,11 +115,16 @@ ON_THE_CHAIN = {'Rmax=? [LRA]': 'R=? [S]', 'Rmin=? [LRA]': 'R=? [S]',
 
 
 def earned_by_its_strategy(model: ExplicitModel, text: str, found) -> bool:
-    """Whether the chain of ``found``'s strategy (a row per state) has ``found``'s values
-    for the chain's form of ``text`` (:data:`ON_THE_CHAIN`)."""
+    """Whether the chain of ``found``'s strategy (a row per state; none where every state
+    has one choice, which is then the strategy) has ``found``'s values for the chain's form
+    of ``text`` (:data:`ON_THE_CHAIN`)."""
+    policy = found.policy
+    if policy is None:
+        assert model.mdp.is_chain
+        policy = model.mdp.row_start[:-1]
     rewards = model.rewards["r"]
-    choice = None if rewards.choice is None else rewards.choice[found.policy]
-    chain = ExplicitModel(mdp=model.mdp.chain(found.policy), kind="dtmc", default="r",
+    choice = None if rewards.choice is None else rewards.choice[policy]
+    chain = ExplicitModel(mdp=model.mdp.chain(policy), kind="dtmc", default="r",
                           rewards={"r": RewardStructure(state=rewards.state, choice=choice)})
     return agree(check(chain, parse_property(ON_THE_CHAIN[text])).values, found.values)
 
@@ -209,6 +214,7 @@ def closed_trap_model(seed: int, n: int) -> ExplicitModel:
 @pytest.mark.oracle("stormpy")
 @settings(max_examples=10, deadline=None)
 @given(st.integers(0, 10**6), st.integers(4, 40))
+@example(244, 4)            # one choice in every state: the model is its own strategy
 def test_end_components_no_row_leaves_are_solved_without_a_quotient(tmp_path_factory, seed,
                                                                      n):
     # each member is worth its component's gain (or 0) as it is, the rest is solved on the

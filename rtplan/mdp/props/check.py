@@ -19,8 +19,9 @@ The methods, and why each answer is exact:
   fixpoint's ``||T v - v||_inf``.
 * **discounted** ``Cdiscount=g``: policy iteration with exact solves.
 * **reward until a target** ``R [F φ]``: infinite where φ may be missed with positive
-  probability (for ``max``: under some strategy; ``min``: under every one; from the graph),
-  as Storm reports it; elsewhere backward induction on acyclic models, a linear solve on a
+  probability (for ``max``: under some strategy, which the strategy returned follows there,
+  :func:`rtplan.mdp.graph.missing`; ``min``: under every one; from the graph), as Storm
+  reports it; elsewhere backward induction on acyclic models, a linear solve on a
   DTMC or under a strategy, and policy iteration with exact solves on other MDPs (``Rmin``
   there with the end components of reward 0 collapsed: :mod:`.endcomp`).
 * **instantaneous** ``R [I=k]``: backward induction from the state rewards, k steps.

@@ -30,6 +30,9 @@ and long-run averages ``S``/``LRA`` (Baier & Katoen, Sec. 10.6 and 10.5; de Alfa
   that earns g, and the best expected g reached is solved (on a Markov chain, whose end
   components are its bottom components, the expected g reached on the chain itself, where a
   state that reaches bottom components of one gain only has that gain).
+* Where no row leaves any end component (absorbing traps and goals), the quotient would be
+  the model itself with each member's rows replaced by the one to stay, so it is not built
+  (:func:`_closed_reached`): each member keeps its value, the rest is solved on the model.
 """
 
 from __future__ import annotations
