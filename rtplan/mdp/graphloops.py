@@ -441,12 +441,20 @@ def end_components(csr, row_state, offsets, into, source, inside, rows):
     go, and the states that had only those; ``offsets, into, source`` the rows-by-target
     index): a linear pass, where a split would find them one layer at a time (a random model
     of 10^5 states with 20 % traps: 2 splits, 5 without the peel). On a model without an end
-    component the first peel leaves nothing, and no split is made."""
+    component the first peel leaves nothing, and no split is made.
+
+    An absorbing state (every one of its rows only returns to it) is an end component of its
+    own, and no row of another state into it stays in that state's component: such states
+    are set apart first, so that the first peel already sees the rows into them leave (a
+    random model of 10^6 states with 20 % absorbing traps: no split at all, where the first
+    split of the whole model took 0.4 s)."""
     indptr, indices, data = csr.indptr, csr.indices, csr.data
     n = inside.size
-    state_ok = inside.copy()
+    absorbing = _absorbing(row_state, csr, inside, rows)
+    state_ok = inside & ~absorbing
     row_ok = rows.copy()
-    while True:
+    comp = np.full(n, -1, np.int64)
+    while state_ok.any():
         _peel(row_state, csr, offsets, into, source, state_ok, np.zeros(n, np.bool_), row_ok)
         for r in range(row_state.size):
             if row_ok[r]:
@@ -457,8 +465,8 @@ def end_components(csr, row_state, offsets, into, source, inside, rows):
                     if data[j] > 0 and not state_ok[indices[j]]:
                         row_ok[r] = False
                         break
-        if not state_ok.any():                  # no state can stay for ever
-            return np.full(n, -1, np.int64), row_ok
+        if not state_ok.any():                  # no other state can stay for ever
+            break
         comp = _components(csr, state_ok, row_ok)
         changed = False
         for r in range(row_state.size):
@@ -471,17 +479,45 @@ def end_components(csr, row_state, offsets, into, source, inside, rows):
                         break
         if not changed:
             break
+    for r in range(row_state.size):   # an absorbing state's rows stay in it; no other's
+        if absorbing[row_state[r]]:
+            row_ok[r] = rows[r]
+        elif not state_ok[row_state[r]]:
+            row_ok[r] = False
     number = np.full(n + 1, -1, np.int64)        # components renumbered 0, 1, ... in order
     component = np.full(n, -1, np.int64)
     count = 0
     for s in range(n):
-        if state_ok[s]:
+        if absorbing[s]:
+            component[s] = count
+            count += 1
+        elif state_ok[s]:
             c = comp[s]
             if number[c] < 0:
                 number[c] = count
                 count += 1
             component[s] = number[c]
     return component, row_ok
+
+
+@njit(cache=True, nogil=True)
+def _absorbing(row_state, csr, inside, rows):
+    """The ``inside`` states with at least one of the ``rows`` and none of them that goes
+    anywhere but back to the state (along positive entries)."""
+    indptr, indices, data = csr.indptr, csr.indices, csr.data
+    n = inside.size
+    has = np.zeros(n, np.bool_)
+    leaves = np.zeros(n, np.bool_)
+    for r in range(row_state.size):
+        s = row_state[r]
+        if not (rows[r] and inside[s]):
+            continue
+        has[s] = True
+        for j in range(indptr[r], indptr[r + 1]):
+            if data[j] > 0 and indices[j] != s:
+                leaves[s] = True
+                break
+    return has & ~leaves
 
 
 @njit(cache=True, nogil=True)
