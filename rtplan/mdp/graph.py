@@ -110,25 +110,27 @@ def missing(mdp: MDP, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     probability (the complement of :func:`prob1a`), and one such strategy there: in
     :func:`prob0e` a row that stays in it, elsewhere a row along a path of positive
     probability into it that avoids the target (the state's first row outside them)."""
-    from . import graphloops
     avoidable, rows = avoiding(mdp, target)
-    offsets, into, source = mdp.rows_into_index
-    found = graphloops.backward_search(offsets, into, source, avoidable, target,
-                                       np.ones(mdp.n_rows, dtype=bool), rows)
-    return found, rows
+    return _reaching(mdp, target, avoidable, rows), rows
 
 
 def prob1a(mdp: MDP, target: np.ndarray, avoidable: np.ndarray | None = None) -> np.ndarray:
     """P_min(reach target) = 1: the states that cannot reach, avoiding the target, a state
     where some strategy avoids the target forever (``avoidable``: :func:`prob0e`, if
     known)."""
-    from . import graphloops
     if avoidable is None:
         avoidable = prob0e(mdp, target)
+    return ~_reaching(mdp, target, avoidable, np.zeros(mdp.n_states, dtype=np.int64))
+
+
+def _reaching(mdp: MDP, target: np.ndarray, avoidable: np.ndarray,
+              rows: np.ndarray) -> np.ndarray:
+    """The states with a path into ``avoidable`` that avoids ``target`` (``avoidable``
+    included); ``rows`` gets, for each state found outside it, the row its path leaves by."""
+    from . import graphloops
     offsets, into, source = mdp.rows_into_index
-    return ~graphloops.backward_search(offsets, into, source, avoidable, target,
-                                       np.ones(mdp.n_rows, dtype=bool),
-                                       np.zeros(mdp.n_states, dtype=np.int64))
+    return graphloops.backward_search(offsets, into, source, avoidable, target,
+                                      np.ones(mdp.n_rows, dtype=bool), rows)
 
 
 def prob1e(mdp: MDP, target: np.ndarray) -> np.ndarray:

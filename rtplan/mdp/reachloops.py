@@ -437,12 +437,10 @@ def verified_iteration(csr, reward, unit, gamma, maximise, blocks, values, lower
         timing, leave_before, timed_sweeps = timed, np.inf, 0
         swept, shaped_at, shaped_over = 0, 0, 0.0       # the last failed shaped guess's
         if centred and b == start:              # an exact solve's values: guess at once
-            inherited[:] = _inherited(csr, first, last, block_of, lower, upper,
-                                      values)
-            proven, scale, work, _, _ = _guess(csr, reward, gamma, sign, first, last,
-                                                values, delta, 0.0, inherited,
-                                               lower, upper, precision, scale, work, budget,
-                                               leave, longest)
+            inherited[:] = _inherited(csr, first, last, block_of, lower, upper, values)
+            proven, scale, work, _, _ = _guess(csr, reward, gamma, sign, first, last, values,
+                                               delta, 0.0, inherited, lower, upper, precision,
+                                               scale, work, budget, leave, longest)
         while work < budget and not proven:
             if timing:                  # a specialisation each: no test in the loop
                 change, _, _, leave_rise = _block_sweep(
@@ -482,13 +480,11 @@ def verified_iteration(csr, reward, unit, gamma, maximise, blocks, values, lower
                 continue
             spent = work
             if inherited[0] < 0.0:
-                inherited[:] = _inherited(csr, first, last, block_of, lower, upper,
-                                          values)
+                inherited[:] = _inherited(csr, first, last, block_of, lower, upper, values)
             ahead = max(rate, known)
             proven, scale, work, held, over = _guess(
                 csr, reward, gamma, sign, first, last, values, delta, ahead / (1.0 - ahead),
-                inherited, lower, upper, precision, scale, work, budget,
-                leave, longest)
+                inherited, lower, upper, precision, scale, work, budget, leave, longest)
             if not proven and change == 0.0:        # the iterate is still; so is its guess
                 break
 
@@ -620,18 +616,13 @@ def _shaped_guess(csr, reward, gamma, sign, first, last, values, delta, centre, 
     guess u (likewise below), where a guess of one width for all fails wherever a state's
     row stays in the block (there ``T u - u = T c - c``): one sweep proves it, as soon as
     the largest residuals times the longest time to leave fit the room."""
-    row_start, indptr, indices, data = csr.row_start, csr.indptr, csr.indices, csr.data
     kept = values[first:last].copy()
     values[first:last] = centre
     rise, fall = 0.0, 0.0
+    every_row = np.ones(reward.size, np.bool_)      # the copy holds only rows to optimise over
     for i in range(last - first):
-        best = -np.inf          # T c, the plain Bellman update: the max of sign * q
-        for r in range(row_start[first + i], row_start[first + i + 1]):
-            q = 0.0
-            for j in range(indptr[r], indptr[r + 1]):
-                q += data[j] * values[indices[j]]
-            best = max(best, sign * (reward[r] + gamma * q))
-        rise, fall = max(rise, sign * best - centre[i]), max(fall, centre[i] - sign * best)
+        q = _backup(csr, reward, gamma, every_row, sign > 0.0, values, first + i)[0]
+        rise, fall = max(rise, q - centre[i]), max(fall, centre[i] - q)
     values[first:last] = kept
     work += last - first
     # a margin over the residuals: the slack that lets rounding not decide the proof
