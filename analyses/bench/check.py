@@ -23,7 +23,8 @@ the answers agree.
   choice); ``R{"z"}min=? [F "goal"]`` on a model of
   clusters that are end components of reward 0 (:func:`clustered_mdp`; up to 10^5 states);
   the reach and reward queries on a chain of strongly connected layers of 50 states
-  (``--states`` in all), numbered breadth-first;
+  (``--states`` in all), numbered breadth-first; each imported query timed by rtplan at
+  both precisions and by Storm's two engines in turn, the best of ``--repeat`` such rounds;
 * the whole `rtplan check` process against a bare `python -c "import numpy, scipy"`, with
   rtplan's bytecode compiled first (as any first run leaves it).
 """
@@ -48,6 +49,20 @@ def best(fn, repeat: int) -> tuple[float, object]:
         out = fn()
         times.append(time.perf_counter() - start)
     return min(times), out
+
+
+def interleaved(fns, repeat: int) -> list[tuple[float, object]]:
+    """:func:`best` of each of ``fns``, timed in turn within each of ``repeat`` rounds: a
+    slow spell of the machine (its speed swings 2-3x within minutes) then slows every side
+    of a ratio, not the one that happened to run through it."""
+    times: list[list[float]] = [[] for _ in fns]
+    outs: list[object] = [None] * len(fns)
+    for _ in range(repeat):
+        for i, fn in enumerate(fns):
+            start = time.perf_counter()
+            outs[i] = fn()
+            times[i].append(time.perf_counter() - start)
+    return [(min(t), out) for t, out in zip(times, outs, strict=True)]
 
 
 def random_mdp(n: int, traps: float = 0.01, seed: int = 0):
@@ -275,11 +290,10 @@ def main(argv=None) -> int:
                 found = stormpy.model_checking(built, storm_prop, environment=env) \
                     if env is not None else stormpy.model_checking(built, storm_prop)
                 return found.get_value(built.initial_states[0])
-            t_ours, found = best(lambda prop=prop, ours=ours: ours(model, prop), args.repeat)
-            t_coarse, _ = best(lambda prop=prop, ours=ours: ours(model, prop, numerics=COARSE),
-                               args.repeat)
-            t_storm, v_storm = best(storm_check, args.repeat)
-            t_sound, v_sound = best(lambda f=storm_check: f(sound), args.repeat)
+            (t_ours, found), (t_coarse, _), (t_storm, v_storm), (t_sound, v_sound) = \
+                interleaved((lambda prop=prop, ours=ours: ours(model, prop),
+                             lambda prop=prop, ours=ours: ours(model, prop, numerics=COARSE),
+                             storm_check, lambda f=storm_check: f(sound)), args.repeat)
             imported.append((f"{text}, {name}", t_ours, t_coarse, t_storm, t_sound, found,
                              v_storm, v_sound))
 

@@ -119,5 +119,9 @@ def reach_reward(h: FiniteHorizon, reward: np.ndarray, target: np.ndarray, maxim
 
 def _policy(h: FiniteHorizon) -> np.ndarray:
     """A strategy per round and state: each state's first row, until a round fills it in
-    (a property of fewer steps than the horizon leaves the later rounds so)."""
-    return np.tile(h.kernel.row_start[:-1], (max(h.horizon, 1), 1))
+    (a property of fewer steps than the horizon leaves the later rounds so). Rows as int32
+    where they fit: the table is rounds x states, and a pass writes all of it (10^6
+    states, I=100: 0.8 GB as int64)."""
+    mdp = h.kernel
+    dtype = np.int32 if mdp.n_rows < 2**31 else np.int64
+    return np.tile(mdp.row_start[:-1].astype(dtype), (max(h.horizon, 1), 1))
