@@ -1,7 +1,7 @@
 """Model checking, timed side by side with Storm in one run; prints the ratios and checks that
 the answers agree.
 
-    python analyses/bench/check.py [--repeat 3]
+    python analyses/bench/check.py [--repeat 3] [--states 20000] [--quiet]
 
 * a property on the bundled episodic model in process: rtplan (compiled and checked on the
   round kernel, as `rtplan check` does; and the unrolled explicit model built, then checked)
@@ -199,6 +199,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--states", type=int, default=20_000)
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress bar on stderr (none either where it is no terminal)")
     args = parser.parse_args(argv)
     import stormpy
 
@@ -209,6 +211,7 @@ def main(argv=None) -> int:
     from rtplan.mdp.props.check import Numerics, check
     from rtplan.mdp.props.filters import check_filter
     from rtplan.mdp.props.parse import parse_any, parse_property
+    from rtplan.output.progress import Progress
     from rtplan.pwd.exported import explicit_model
     COARSE = Numerics("auto", 1e-6)      # Storm's default precision, proven here
 
@@ -267,9 +270,9 @@ def main(argv=None) -> int:
     sound.solver().min_max().precision = stormpy.Rational(1e-9)
     imported = []
 
-    def time_imported(name, model, queries):
+    def time_imported(name, model, queries, bar):
         """Each query on ``model`` by rtplan (1e-9 and 1e-6) and Storm (default, sound),
-        parsing excluded; a row each in ``imported``."""
+        parsing excluded; a row each in ``imported``, a tick of ``bar`` each."""
         path = folder / "imported.drn"
         path.write_text(write_drn(model))
         built = stormpy.build_model_from_drn(str(path))
@@ -296,38 +299,47 @@ def main(argv=None) -> int:
                              storm_check, lambda f=storm_check: f(sound)), args.repeat)
             imported.append((f"{text}, {name}", t_ours, t_coarse, t_storm, t_sound, found,
                              v_storm, v_sound))
+            bar()
 
     reach = ('Pmax=? [F "goal"]', 'Pmin=? [F "goal"]')
     rewards = ('R{"r"}max=? [F "done"]', 'R{"r"}min=? [F "done"]',
                'R{"r"}max=? [Cdiscount=0.99]')
-    time_imported(f"{args.states} states, 1% traps", random_mdp(args.states, 0.01), reach)
     big = random_mdp(args.states, 0.2)
-    # a filter over every state (Storm's side reduces the values it returns for all states)
-    time_imported(f"{args.states} states, 20% traps", big,
-                  reach + ('filter(avg, Pmax=? [F "goal"], true)',))
-    # expected rewards on the 20 % model (every path ends in a goal or a trap)
-    time_imported(f"{args.states} states", rewarded(big),
-                  rewards + ('filter(max, R{"r"}min=? [F "done"], true)',))
-    # the forms of the end components and the nested ones, on the same 20 % model; the
-    # reward until absorbed; the long-run forms of its chain (each state's first choice);
-    # the minimum with end components of reward 0
-    time_imported(f"{args.states} states", until_absorbed(big),
-                  ('R{"r"}max=? [LRA]', 'R{"r"}min=? [LRA]', 'R{"r"}max=? [I=100]',
-                   'Pmax=? [F Pmin>=0.5 [F "done"]]', 'R{"c"}max=? [C]', 'R{"c"}min=? [C]'))
-    # on the chain every bottom component is a trap, so "done" holds in all of them (the
-    # graph settles S) and "half" in half of them (S is the chance to end in one)
-    time_imported(f"{args.states} states, its chain", chain_of(until_absorbed(big)),
-                  ('S=? ["done"]', 'S=? ["half"]', 'R{"r"}=? [S]', 'R{"c"}=? [C]'))
+    layers = layered_mdp(args.states // 50, 50)
+    # (row name, the model, made when its turn comes, its queries)
+    suites = [
+        (f"{args.states} states, 1% traps", lambda: random_mdp(args.states, 0.01), reach),
+        # a filter over every state (Storm's side reduces the values it returns for all
+        # states)
+        (f"{args.states} states, 20% traps", lambda: big,
+         reach + ('filter(avg, Pmax=? [F "goal"], true)',)),
+        # expected rewards on the 20 % model (every path ends in a goal or a trap)
+        (f"{args.states} states", lambda: rewarded(big),
+         rewards + ('filter(max, R{"r"}min=? [F "done"], true)',)),
+        # the forms of the end components and the nested ones, on the same 20 % model; the
+        # reward until absorbed; the long-run forms of its chain (each state's first
+        # choice); the minimum with end components of reward 0
+        (f"{args.states} states", lambda: until_absorbed(big),
+         ('R{"r"}max=? [LRA]', 'R{"r"}min=? [LRA]', 'R{"r"}max=? [I=100]',
+          'Pmax=? [F Pmin>=0.5 [F "done"]]', 'R{"c"}max=? [C]', 'R{"c"}min=? [C]')),
+        # on the chain every bottom component is a trap, so "done" holds in all of them (the
+        # graph settles S) and "half" in half of them (S is the chance to end in one)
+        (f"{args.states} states, its chain", lambda: chain_of(until_absorbed(big)),
+         ('S=? ["done"]', 'S=? ["half"]', 'R{"r"}=? [S]', 'R{"c"}=? [C]')),
+    ]
     if args.states <= 100_000:
         # up to 10^5 states: there one block of 24,725 states leaks 2.6e-4 a sweep under
         # the minimum, and each of Storm's engines takes 31-51 s to check it (rtplan 1.6-2.6 s:
         # the block iterated 256 sweeps more, then solved by GMRES, its bounds proven in
         # 294 sweeps in all)
-        time_imported(f"{args.states} states, clusters of 10", clustered_mdp(args.states),
-                      ('R{"z"}min=? [F "goal"]',))
-    chain = layered_mdp(args.states // 50, 50)
-    time_imported(f"{args.states // 50} layers of 50", chain, reach)
-    time_imported(f"{args.states // 50} layers of 50", rewarded(chain), rewards)
+        suites.append((f"{args.states} states, clusters of 10",
+                       lambda: clustered_mdp(args.states), ('R{"z"}min=? [F "goal"]',)))
+    suites += [(f"{args.states // 50} layers of 50", lambda: layers, reach),
+               (f"{args.states // 50} layers of 50", lambda: rewarded(layers), rewards)]
+    with Progress(sum(len(queries) for _, _, queries in suites), "imported MDPs",
+                  enabled=False if args.quiet else None) as bar:
+        for name, make, queries in suites:
+            time_imported(name, make(), queries, bar)
 
     def process(cmd):
         return best(lambda: subprocess.run(cmd, capture_output=True, check=True), args.repeat)[0]

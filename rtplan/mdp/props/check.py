@@ -102,8 +102,8 @@ class CheckResult(Answer):
         ``value -+ bound``: the interval the answer is proven to lie in.
     policy : ndarray or None
         The strategy that attains the value: rows per state, or per (step, state) for
-        bounded properties (``policy[t]``: with t steps done). None for a DTMC or under a
-        given strategy.
+        bounded properties (``policy[t]``: with t steps done; int32 where the rows fit, as
+        that table is steps x states). None for a DTMC or under a given strategy.
     half : ndarray or float
         The proven half-width of ``values`` in every state (one number: the same in all).
     """
