@@ -2,6 +2,8 @@
 Storm writes read back and write out unchanged, and malformed files are one-line errors that
 name the line."""
 
+import json
+
 import numpy as np
 import pytest
 from helpers import BUNDLED, random_pwd_model, storm_drn_values
@@ -148,6 +150,83 @@ def test_a_file_storm_writes_round_trips_through_rtplan(tmp_path, capsys):
     assert model.mdp.n_rows == built.nr_choices
     steps = model.rewards["steps"]
     assert steps.state is not None and steps.choice is not None     # both kinds kept apart
+
+
+@pytest.mark.oracle("stormpy")
+def test_a_file_without_nr_choices_reads_as_storm_reads_it(tmp_path):
+    """@nr_choices is optional in Storm's reader (files of older Storms lack it, among them
+    its own test models): rtplan reads such a file to Storm's numbers, and still counts the
+    choices of a file that declares them."""
+    path = tmp_path / "no_choices.drn"
+    path.write_text(GOOD.replace("@nr_choices\n3\n", ""))
+    model = load_drn(path)
+    assert (model.mdp.n_states, model.mdp.n_rows) == (2, 3)
+    queries = ['Pmax=? [F "init"]', 'R{"r"}max=? [C<=4]', 'R{"r"}min=? [C<=4]']
+    ours = [check(model, parse_property(q)).value for q in queries]
+    assert ours == pytest.approx(storm_values(path, queries), rel=1e-12)
+    assert ours[1] != ours[2]                       # the choices are told apart
+
+
+def test_the_models_kind_is_refused_before_what_its_header_lacks(tmp_path):
+    """A CTMC's header need not have what an MDP's needs: the refusal names the kind."""
+    path = tmp_path / "ctmc.drn"
+    path.write_text(GOOD.replace("@type: MDP", "@type: CTMC").replace("@nr_choices\n3\n", ""))
+    with pytest.raises(ModelError, match="line 1: @type CTMC is not read by rtplan"):
+        load_drn(path)
+
+
+@pytest.mark.parametrize("suffix, start", [(".gz", b"\x1f\x8b"), (".xz", b"\xfd7zXZ\x00"),
+                                           (".bz2", b"BZh")])
+def test_compressed_files_are_written_by_their_name_and_read_by_their_content(
+        tmp_path, capsys, suffix, start):
+    """``export -o m.drn.gz`` compresses, as Storm's exporter does; reading goes by the
+    stream's first bytes (as Storm's reader does), so a renamed file reads the same; the
+    same model gives the same bytes (gzip's header carries no time)."""
+    plain = tmp_path / "m.drn"
+    plain.write_text(GOOD)
+    packed = tmp_path / f"m.drn{suffix}"
+    for _ in range(2):
+        assert main(["export", "--from-drn", str(plain), "-o", str(packed)]) == 0
+        first = packed.read_bytes()
+    assert first.startswith(start) and packed.read_bytes() == first
+    renamed = tmp_path / "renamed.drn"
+    renamed.write_bytes(first)
+    for path in (packed, renamed):
+        model = load_drn(path)
+        assert model.mdp.n_rows == 3 and model.rewards.keys() == {"r"}
+    capsys.readouterr()
+    assert main(["check", "--drn", str(packed), 'R{"r"}max=? [C<=4]', "--json"]) == 0
+    theirs = capsys.readouterr().out
+    assert main(["check", "--drn", str(plain), 'R{"r"}max=? [C<=4]', "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["results"] == json.loads(theirs)["results"]
+
+
+@pytest.mark.parametrize("damage", ["cut short", "a byte changed"])
+def test_a_damaged_compressed_file_is_one_line_naming_it(tmp_path, capsys, damage):
+    import gzip
+    data = gzip.compress(GOOD.encode(), mtime=0)
+    data = data[:len(data) // 2] if damage == "cut short" else \
+        data[:12] + bytes([data[12] ^ 0xFF]) + data[13:]
+    path = tmp_path / "m.drn.gz"
+    path.write_bytes(data)
+    code = main(["export", "--from-drn", str(path), "-o", str(tmp_path / "out.drn")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and str(path) in err, err
+    assert "cannot decompress the file" in err or "cannot read" in err, err
+    assert not (tmp_path / "out.drn").exists()
+
+
+def test_a_compressed_file_that_expands_beyond_the_limit_is_refused(tmp_path, monkeypatch):
+    import gzip
+
+    from rtplan.mdp.io import text
+    monkeypatch.setattr(text, "MAX_FILE_BYTES", len(GOOD) - 1)
+    path = tmp_path / "m.drn.gz"
+    path.write_bytes(gzip.compress(GOOD.encode()))
+    with pytest.raises(ModelError, match=f"decompresses to more than {len(GOOD) - 1} bytes"):
+        load_drn(path)
+    monkeypatch.setattr(text, "MAX_FILE_BYTES", len(GOOD))
+    assert load_drn(path).mdp.n_rows == 3
 
 
 def test_rationals_and_a_dtmc():

@@ -280,6 +280,30 @@ def test_damaged_drn_files(capsys, inputs, tmp_path_factory, seed):
                                      "--quiet"], path)
 
 
+@FUZZ
+@given(st.integers(0, 10**9), st.sampled_from([".gz", ".xz", ".bz2"]))
+def test_damaged_compressed_drn_files(capsys, inputs, tmp_path_factory, seed, suffix):
+    """A compressed DRN file with bytes changed, cut or added at random: read, or refused in
+    one line (a stream that no longer decompresses, or text the damage got through to)."""
+    from rtplan.mdp.io.text import encoded
+    folder = tmp_path_factory.mktemp("packed")
+    path = folder / f"m.drn{suffix}"
+    data = bytearray(encoded(path, _text(inputs / "m.drn")))
+    rng = random.Random(seed)
+    for _ in range(rng.randint(1, 4)):
+        at = rng.randrange(len(data))
+        how = rng.choice(["flip", "cut", "insert"])
+        if how == "flip":
+            data[at] ^= 1 << rng.randrange(8)
+        elif how == "cut":
+            del data[at:at + rng.randint(1, 64)]
+        else:
+            data[at:at] = bytes(rng.randrange(256) for _ in range(rng.randint(1, 8)))
+    path.write_bytes(bytes(data))
+    out = folder / "again.drn"
+    refused_or_answered(capsys, ["export", "--from-drn", str(path), "-o", str(out)], path, [out])
+
+
 @pytest.mark.parametrize("variation", list(HARMLESS))
 def test_harmless_drn_variations_read_the_same(capsys, inputs, tmp_path, variation):
     def exported(path):                 # after its first line, which names the file read

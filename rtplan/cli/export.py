@@ -94,11 +94,13 @@ def run(args: argparse.Namespace) -> int:
         model, source = _source(args)
         if args.format == "drn":
             from ..mdp.io.drn import write_drn
-            text = write_drn(model, header=f"written by rtplan {__version__} from {source}")
+            from ..mdp.io.text import encoded
+            # compressed where the name says so (model.drn.gz), as Storm writes it
+            out.write(encoded(out.path, write_drn(
+                model, header=f"written by rtplan {__version__} from {source}")))
         else:
             from ..mdp.io.jsonio import to_json
-            text = dumps(to_json(model))
-        out.write(text)
+            out.write(dumps(to_json(model)))
         mdp = model.mdp
         read = [source] + ([args.policy] if _is_file(args.policy) else [])
         data = {"read": read, "wrote": [str(out.path)], "format": args.format,

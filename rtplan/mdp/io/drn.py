@@ -10,7 +10,7 @@ A DRN file is a header of ``@`` sections, then the model, one state after anothe
     R1 rounds                       (names on one line; an unnamed structure is an empty name)
     @nr_states
     2
-    @nr_choices
+    @nr_choices                     (optional, as in Storm: where it is given, it is checked)
     3
     @model
     state 0 [0, 1] init             (state id, its reward per structure, its labels;
@@ -20,8 +20,11 @@ A DRN file is a header of ``@`` sections, then the model, one state after anothe
             1 : 0.25                (target : probability)
             0 : 3/4
 
-Reading is strict: a CTMC, a Markov automaton, a parametric model, a missing or unknown
-section, a malformed line, a state or target out of range, a count that does not match, a
+A file compressed by gzip, xz or bzip2 (``model.drn.gz``, as Storm writes and reads it) is
+read as its text, whatever its name.
+
+Reading is strict: a CTMC, a Markov automaton, a parametric or interval model, a missing or
+unknown section, a malformed line, a state or target out of range, a count that does not match, a
 probability outside [0, 1] or a choice whose probabilities do not sum to 1 (within
 :data:`ROW_TOLERANCE`: Storm writes 10 significant digits) is a
 :class:`~rtplan.mdp.errors.ModelError` naming the file and the line. Nothing is renormalised.
@@ -197,17 +200,19 @@ def _rewards(text: str | None, count: int, number: int, lines: _Lines) -> list[f
 BYTES_PER_STATE, BYTES_PER_REWARD, BYTES_PER_CHOICE = 200, 8, 400
 
 
-def _check_size(n_states: int, n_choices: int, n_rewards: int, line: int, lines: _Lines,
+def _check_size(n_states: int, n_choices: int | None, n_rewards: int, line: int, lines: _Lines,
                 memory: int | None) -> None:
     """Refuse, before anything is allocated, counts whose model would not fit in ``memory``
-    bytes (None: no limit)."""
+    bytes (None: no limit); without ``n_choices`` (not declared), one choice a state."""
+    choices = n_states if n_choices is None else n_choices
     need = n_states * (BYTES_PER_STATE + BYTES_PER_REWARD * n_rewards) + \
-        n_choices * (BYTES_PER_CHOICE + BYTES_PER_REWARD * n_rewards)
+        choices * (BYTES_PER_CHOICE + BYTES_PER_REWARD * n_rewards)
     have = memory
     if have is not None and need > have:
-        lines.fail(line, f"@nr_states {n_states} and @nr_choices {n_choices} need at least "
-                   f"{need / 2**30:.1f} GiB of memory to read; this machine has "
-                   f"{have / 2**30:.1f} GiB available")
+        counts = f"@nr_states {n_states}" + ("" if n_choices is None else
+                                             f" and @nr_choices {n_choices}")
+        lines.fail(line, f"{counts} need at least {need / 2**30:.1f} GiB of memory to read; "
+                   f"this machine has {have / 2**30:.1f} GiB available")
 
 
 _STATE = re.compile(r"^state\s+(\d+)\s*(?:\[([^\]]*)\])?\s*(.*)$")
@@ -238,7 +243,7 @@ class _Header:
     reward_names: list[str]
     n_states: int
     states_line: int
-    n_choices: int
+    n_choices: int | None           # None: not declared (Storm reads such files too)
     choices_line: int
     model_line: int
 
@@ -272,16 +277,20 @@ def _read_header(lines: _Lines, memory: int | None) -> _Header:
         first = lines.next()
     if not lines.lines:
         lines.fail(1, "the file is empty (a DRN file starts with its header, @type: MDP)")
-    for key in ("type", "nr_states", "nr_choices", "model"):
-        if key not in header:
-            lines.fail(first[0] if first else len(lines.lines), f"the header has no @{key}")
+    missing_at = first[0] if first else len(lines.lines)
+    if "type" not in header:
+        lines.fail(missing_at, "the header has no @type")
+    # the model's kind first: a CTMC's header is complete without what an MDP's needs
     kind, type_line = header["type"]
     if kind.upper() not in ("MDP", "DTMC"):
         lines.fail(type_line, f"@type {kind} is not read by rtplan (an MDP or a DTMC is)")
     value_type = header.get("value_type", ("double", 0))
     if value_type[0].lower() not in ("double", "rational", ""):
-        lines.fail(value_type[1], f"@value_type {value_type[0]} (parametric?) is not read by "
-                   "rtplan (double or rational is)")
+        lines.fail(value_type[1], f"@value_type {value_type[0]} is not read by rtplan (double "
+                   "or rational is; parametric and interval models are not)")
+    for key in ("nr_states", "model"):
+        if key not in header:
+            lines.fail(missing_at, f"the header has no @{key}")
     for key in ("parameters", "placeholders"):
         if key in header and header[key][0].strip():
             lines.fail(header[key][1], f"@{key} {header[key][0].strip()}: a parametric "
@@ -294,8 +303,9 @@ def _read_header(lines: _Lines, memory: int | None) -> _Header:
         lines.fail(header["reward_models"][1], "a reward structure is named twice")
     declared = _Header(kind=kind.lower(), type_line=type_line, reward_names=reward_names,
                        n_states=int(header["nr_states"][0]), states_line=header["nr_states"][1],
-                       n_choices=int(header["nr_choices"][0]),
-                       choices_line=header["nr_choices"][1], model_line=header["model"][1])
+                       n_choices=int(header["nr_choices"][0]) if "nr_choices" in header else None,
+                       choices_line=header.get("nr_choices", ("", 0))[1],
+                       model_line=header["model"][1])
     _check_size(declared.n_states, declared.n_choices, len(reward_names), declared.states_line,
                 lines, memory)
     return declared
@@ -344,7 +354,7 @@ class _Body:
             lines.fail(header.states_line, f"@nr_states says {header.n_states}, the model lists "
                        f"{self.state + 1}")
         self.close_state()
-        if len(self.row_state) != header.n_choices:
+        if header.n_choices is not None and len(self.row_state) != header.n_choices:
             lines.fail(header.choices_line, f"@nr_choices says {header.n_choices}, the model "
                        f"lists {len(self.row_state)}")
         if "init" not in self.labels or self.labels["init"].sum() != 1:
@@ -444,6 +454,7 @@ def read_drn(text: str, source: str | Path = "<drn>", memory: int | None = None
 
 
 def load_drn(path: str | Path, memory: int | None = None) -> ExplicitModel:
-    """Read a DRN file (a regular file: a FIFO or device is refused), as :func:`read_drn`."""
+    """Read a DRN file (a regular file: a FIFO or device is refused; plain, or compressed by
+    gzip, xz or bzip2), as :func:`read_drn`."""
     from .text import read_text
-    return read_drn(read_text(Path(path)), path, memory)
+    return read_drn(read_text(Path(path), compressed=True), path, memory)
