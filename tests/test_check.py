@@ -88,6 +88,29 @@ def test_malformed_properties_name_the_column(text, column, fault):
         parse_property(text)
     assert str(info.value) == f"property: column {column}: {text!r}: {fault}"
 
+LOWER = "a lower step bound (F>=k, F>k, F[a,b]) is not read by rtplan: a step bound is <=k or <k"
+LTL = ("makes an LTL formula (G F, X X, F a | F b), which rtplan does not read: a path formula "
+       "has one temporal operator, over state formulas")
+
+
+@pytest.mark.parametrize("text, column, fault", [
+    ('Pmax=? [F[2,5] "a"]', 10, LOWER),                  # Storm answers these: say so
+    ('Pmax=? [F>=3 "a"]', 10, LOWER),
+    ('P=? ["a" U>2 "b"]', 11, LOWER),
+    ('Pmin=? [G[1,4] "a"]', 10, LOWER),
+    ('Pmax=? [G F "a"]', 11, "'F' here " + LTL),
+    ('Pmax=? [X X "a"]', 11, "'X' here " + LTL),
+    ('Pmax=? [F "a" | F "b"]', 17, "'F' here " + LTL),
+    ('Pmax=? [(F "a") & (G "b")]', 10, "'F' here " + LTL),
+    ('Pmax=? [F !G "a"]', 12, "'G' here " + LTL),
+])
+def test_what_storm_reads_beyond_the_grammar_is_named(text, column, fault):
+    """The forms Storm answers and rtplan does not (a lower or interval step bound; LTL)
+    are refused by what they are, not by the token where the grammar stopped."""
+    with pytest.raises(ModelError) as info:
+        parse_property(text)
+    assert str(info.value) == f"property: column {column}: {text!r}: {fault}"
+
 
 # -- against Storm -------------------------------------------------------------------------------
 

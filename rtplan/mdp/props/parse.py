@@ -36,8 +36,9 @@ tightest, then ``&``, then ``|``. A query inside a state formula (nested) must c
 ``filter``'s states default to the initial state. Several properties are separated by ``;``.
 With a PRISM program, NUMBER and INT may be expressions over its constants (``F<=K``,
 ``P>=1/N``; an INT's value a whole number). Not supported: LTL beyond one temporal
-operator, time bounds other than ``<=``/``<``, and named properties (the command line
-reads their names: :func:`split_name`).
+operator (a temporal operator where a state formula stands is refused as LTL), step bounds
+other than ``<=``/``<`` (a lower bound or an interval is refused as one), and named
+properties (the command line reads their names: :func:`split_name`).
 Multi-objective queries ``multi(q1, q2)`` parse with :func:`parse_multi` (what they mean:
 :mod:`rtplan.checking.multi`). A property that does not parse is a
 :class:`~rtplan.mdp.errors.ModelError` naming the property and the column: ``unexpected 'x'``
@@ -234,6 +235,11 @@ class _Parser:
     def time(self) -> int | None:
         op = self.accept("<=", "<")
         if op is None:
+            token = self.peek()
+            if token[0] in (">=", ">", "["):
+                # Storm answers F[a,b] on DTMCs and MDPs: say what is read instead
+                raise PropertyError(self.text, token[2] + 1, "a lower step bound (F>=k, F>k, "
+                                    "F[a,b]) is not read by rtplan: a step bound is <=k or <k")
             return None
         return self.integer() - (1 if op[1] == "<" else 0)
 
@@ -302,6 +308,11 @@ class _Parser:
                 start = self.peek()[2]
                 name, self.pos = self.expression(self.text, start)
                 return Label(name, start + 1)
+        token = self.peek()
+        if token[0] in _TEMPORAL:
+            raise PropertyError(self.text, token[2] + 1, f"{token[1]!r} here makes an LTL "
+                                "formula (G F, X X, F a | F b), which rtplan does not read: a "
+                                "path formula has one temporal operator, over state formulas")
         kind, value, start, _ = self.take("!", "string", "true", "false", "(")
         if kind == "!":
             return Not(self.negation())
@@ -327,6 +338,7 @@ class _Parser:
         return True
 
 
+_TEMPORAL = ("F", "G", "X")        # the tokens of a temporal operator over a state formula
 _NAMED = re.compile(r'^\s*"([^"]*)"\s*:\s*')
 
 
