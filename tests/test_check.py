@@ -436,3 +436,20 @@ def test_multi_objective_faults(capsys, text, column, fault):
     assert main(["check", text]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"column {column}" in err and fault in err, err
+
+
+def test_a_step_bound_beyond_memory_is_refused_with_its_estimate():
+    """A float and a 32-bit row per step and state: the estimate is the table's size, and
+    the same bound within that memory is answered."""
+    from rtplan.mdp.props.check import Numerics
+    mdp = random_mdp(3, 30, 2, 0.9)[0]
+    model = ExplicitModel(mdp=mdp, rewards={"r": RewardStructure(state=np.ones(mdp.n_states),
+                                                                 choice=None)})
+    steps = 999
+    need = (8 + 4) * (steps + 1) * mdp.n_states
+    query = parse_property(f'R{{"r"}}max=? [I={steps}]')
+    with pytest.raises(ModelError, match=f"needs about {need / 2**30:.1f} GiB"):
+        check(model, query, numerics=Numerics(memory=need - 1))
+    # every row sums to 1 (up to rounding): the reward of 1 is still earned after 999 steps
+    found = check(model, query, numerics=Numerics(memory=need))
+    assert found.value == pytest.approx(1.0, abs=1e-12)

@@ -185,10 +185,12 @@ def test_compressed_files_are_written_by_their_name_and_read_by_their_content(
     plain = tmp_path / "m.drn"
     plain.write_text(GOOD)
     packed = tmp_path / f"m.drn{suffix}"
+    written = []
     for _ in range(2):
         assert main(["export", "--from-drn", str(plain), "-o", str(packed)]) == 0
-        first = packed.read_bytes()
-    assert first.startswith(start) and packed.read_bytes() == first
+        written.append(packed.read_bytes())
+    first, second = written
+    assert first.startswith(start) and second == first
     renamed = tmp_path / "renamed.drn"
     renamed.write_bytes(first)
     for path in (packed, renamed):

@@ -338,8 +338,8 @@ def _steps(k: int) -> str:
 
 def _steps_fit(mdp: MDP, steps: int, query: Query, memory: int | None) -> None:
     """Refuse a step bound whose step-by-step values and strategy would not fit in ``memory``
-    bytes."""
-    need = 2 * 8 * (steps + 1) * mdp.n_states
+    bytes (a float and a row, :func:`finite.row_dtype`, per step and state)."""
+    need = (8 + np.dtype(finite.row_dtype(mdp)).itemsize) * (steps + 1) * mdp.n_states
     have = memory
     if have is not None and need > have:
         _fail(query, query.column, f"a bound of {steps} steps needs about "

@@ -123,5 +123,9 @@ def _policy(h: FiniteHorizon) -> np.ndarray:
     where they fit: the table is rounds x states, and a pass writes all of it (10^6
     states, I=100: 0.8 GB as int64)."""
     mdp = h.kernel
-    dtype = np.int32 if mdp.n_rows < 2**31 else np.int64
-    return np.tile(mdp.row_start[:-1].astype(dtype), (max(h.horizon, 1), 1))
+    return np.tile(mdp.row_start[:-1].astype(row_dtype(mdp)), (max(h.horizon, 1), 1))
+
+
+def row_dtype(mdp) -> type:
+    """The integer type of a step-by-step strategy's rows: int32 where the rows fit."""
+    return np.int32 if mdp.n_rows < 2**31 else np.int64
